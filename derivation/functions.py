@@ -1,0 +1,244 @@
+"""The generated functions: which derived expressions become code, with what signature.
+
+Argument order is fixed: coefficients A..G (m^2) or geometry l_b, l_p, l_d, l_k (m),
+alpha (rad) first, then the pose theta_x, theta_y, theta_z (rad) or the leg lengths
+rho_1..rho_4 (m), then any extra unknowns.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import sympy as sp
+
+from .closed_form import CIRCLE_SWITCH, derive_closed_form
+from .codegen import FunctionSpec, Output
+from .model import (
+    COEFFICIENT_SYMBOLS,
+    A,
+    GEOMETRY_SYMBOLS,
+    S_ENTRIES,
+    THETA,
+    rho,
+    rotation,
+    s32,
+    s33,
+    squared_leg_lengths,
+)
+from .reduction import derive_eq8, derive_linear_solution
+
+COEFF_IN = ("coefficients", COEFFICIENT_SYMBOLS, "eq 8 coefficients A, B, C, D, E, F, G (m^2)")
+GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
+           "geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3")
+THETA_IN = ("theta", THETA, "ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx")
+RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2")
+
+
+def _rotation_subs():
+    S = rotation()
+    return dict(zip(S_ENTRIES, [S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]]))
+
+
+@cache
+def ik_squared() -> tuple:
+    """rho_i^2(theta) from eq 8 with its derived signs, in A..G."""
+    sub = _rotation_subs()
+    return tuple(r.subs(sub) for r in derive_eq8().reduced)
+
+
+@cache
+def ik_expressions() -> tuple:
+    return tuple(sp.sqrt(q) for q in ik_squared())
+
+
+@cache
+def ik_jacobian_expressions() -> sp.Matrix:
+    """d rho_i / d theta_j = (d rho_i^2 / d theta_j) / (2 rho_i)."""
+    q = ik_squared()
+    r = ik_expressions()
+    return sp.Matrix(4, 3, lambda i, j: sp.diff(q[i], THETA[j]) / (2 * r[i]))
+
+
+def leg_check(S: sp.Matrix) -> tuple:
+    """Leg residuals rho - rho(S) and the redundancy residual for an orthonormal S.
+
+    The redundancy residual is n . (rho - rho(S)) with n the unit left-null vector of the
+    leg Jacobian at S: the one leg-length combination no rotation can change, so for
+    consistent legs it is 0 and under i.i.d. leg noise (sigma) it is N(0, sigma^2) to first
+    order.  The Jacobian is taken with respect to body rates w (dS = S [w]x), whose left null
+    space equals that of d rho / d theta away from theta_y = +-pi/2.
+    """
+    eq8 = derive_eq8()
+    placeholders = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"_S{i + 1}{j + 1}"))
+    P = placeholders
+    sub = dict(zip(S_ENTRIES, [P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 1], P[2, 2]]))
+    q_hat = [red.subs(sub) for red in eq8.reduced]
+    w = sp.symbols("_w1:4")
+    wx = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    dP = P * wx
+    dsub = dict(zip(S_ENTRIES, [dP[0, 1], dP[0, 2], dP[1, 1], dP[1, 2], dP[2, 1], dP[2, 2]]))
+    # d(rho_i^2) = sum_j T_ij K_j ds_j (eq 8 is linear in s); the constant A drops out.
+    dq = [sp.expand(red.subs(dsub) - A) for red in eq8.reduced]
+    Jq = sp.Matrix(4, 3, lambda i, j: sp.diff(dq[i], w[j]))
+    m = [(-1) ** i * Jq.extract([k for k in range(4) if k != i], [0, 1, 2]).det(method="bareiss")
+         for i in range(4)]
+    rho_hat = [sp.sqrt(q) for q in q_hat]
+    # left null of d rho / dw = diag(1 / (2 rho)) Jq is diag(2 rho) m; rho_hat = rho there.
+    n = [2 * rh * mi for rh, mi in zip(rho_hat, m)]
+    norm = sp.sqrt(sum(v**2 for v in n))
+    resid = [r - rh for r, rh in zip(rho, rho_hat)]
+    redundancy = sum(ni * ri for ni, ri in zip(n, resid)) / norm
+    rms = sp.sqrt(sum(ri**2 for ri in resid) / 4)
+    full = dict(zip(P, S))
+    return tuple(r.xreplace(full) for r in resid), rms.xreplace(full), redundancy.xreplace(full)
+
+
+@cache
+def fk_closed_outputs() -> dict:
+    cf = derive_closed_form()
+    use_cramer = sp.Abs(cf.sin_angle) >= sp.Float(CIRCLE_SWITCH)
+    theta = tuple(sp.Piecewise((a, use_cramer), (b, True))
+                  for a, b in zip(cf.theta_cramer, cf.theta_circle))
+    r1 = sp.Matrix([cf.s11, cf.s12, cf.s13])
+    x = [sp.Piecewise((a, use_cramer), (b, True)) for a, b in zip(cf.x_cramer, cf.x_circle)]
+    r2 = x[0] * cf.e1 + x[1] * cf.e2
+    r3 = x[0] * cf.e2 - x[1] * cf.e1
+    S_hat = sp.Matrix([list(r1), list(r2), list(r3)])
+    _, rms, redundancy = leg_check(S_hat)
+    return {
+        "theta": theta,
+        "residual": rms,
+        "redundancy": redundancy,
+        "det": cf.det,
+        "branch": sp.Piecewise((0, use_cramer), (1, True)),
+        "reach": cf.reach,
+        "sin_angle": cf.sin_angle,
+        "circle_disc": sp.Piecewise((1, use_cramer), (cf.circle_disc, True)),
+        "circle_margin": sp.Piecewise((1, use_cramer), (cf.circle_margin, True)),
+    }
+
+
+@cache
+def fk_jacobian_expressions() -> sp.Matrix:
+    theta = fk_closed_outputs()["theta"]
+    return sp.Matrix(3, 4, lambda i, j: sp.diff(theta[i], rho[j]))
+
+
+@cache
+def quasi_closed_expressions() -> dict:
+    """Eqs 12, 15, 16, 11 and the rotation they define, for the paper's method."""
+    lin = derive_linear_solution()
+    s22 = lin.alpha + lin.beta * s33  # eq 14
+    s23 = lin.gamma * s32 + lin.eta
+    col2 = sp.Matrix([lin.s12, s22, s32])
+    col3 = sp.Matrix([lin.s13, s23, s33])
+    col1 = col2.cross(col3)
+    # theta from S (eq 5): theta_x = atan2(s32, s33), theta_y = atan2(-s31, hypot(s11, s21)),
+    # theta_z = atan2(s21, s11)
+    theta = (sp.atan2(s32, s33), sp.atan2(-col1[2], sp.sqrt(col1[0] ** 2 + col1[1] ** 2)),
+             sp.atan2(col1[1], col1[0]))
+    residuals = (*lin.conics, lin.orthogonality)
+    jac = sp.Matrix(3, 2, lambda i, j: sp.diff(residuals[i], (s32, s33)[j]))
+    return {"terms": (lin.s12, lin.s13, lin.alpha, lin.beta, lin.gamma, lin.eta),
+            "residuals": residuals, "jacobian": tuple(jac), "theta": theta}
+
+
+def geometry_leg_lengths() -> tuple:
+    """rho_i directly from eqs 1-7 (points and rotation), not through eq 8."""
+    return tuple(sp.sqrt(q) for q in squared_leg_lengths(rotation()))
+
+
+def specs() -> list[FunctionSpec]:
+    geo = derive_eq8().geometry_coefficients
+    coeffs = tuple(geo[s] for s in COEFFICIENT_SYMBOLS)
+    cjac = tuple(sp.diff(c, g) for c in coeffs for g in GEOMETRY_SYMBOLS)
+    fk = fk_closed_outputs()
+    qc = quasi_closed_expressions()
+    check = leg_check(rotation())
+    return [
+        FunctionSpec(
+            "coefficients", (GEOM_IN,),
+            (Output("coefficients", coeffs, (7,), "A, B, C, D, E, F, G (m^2)"),),
+            "Eq 8 coefficients A-G from the geometry (derived, see EQUATIONS.md).",
+        ),
+        FunctionSpec(
+            "coefficients_jacobian", (GEOM_IN,),
+            (Output("jacobian", cjac, (7, 5), "d(A..G)/d(l_b, l_p, l_d, l_k, alpha)"),),
+            "Jacobian of A-G with respect to the geometry (for geometry identification).",
+        ),
+        FunctionSpec(
+            "ik", (COEFF_IN, THETA_IN),
+            (Output("rho", ik_expressions(), (4,), "leg lengths rho_1..rho_4 (m)"),),
+            "Inverse kinematics from the coefficients: eq 8 with its derived per-leg signs.",
+        ),
+        FunctionSpec(
+            "ik_geometry", (GEOM_IN, THETA_IN),
+            (Output("rho", geometry_leg_lengths(), (4,), "leg lengths rho_1..rho_4 (m)"),),
+            "Inverse kinematics straight from the geometry, eqs 1-7 (no eq 8 reduction).",
+        ),
+        FunctionSpec(
+            "ik_jacobian", (COEFF_IN, THETA_IN),
+            (Output("jacobian", tuple(ik_jacobian_expressions()), (4, 3),
+                    "d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z"),),
+            "Leg Jacobian d rho / d theta of eq 8.",
+        ),
+        FunctionSpec(
+            "fk_closed", (COEFF_IN, RHO_IN),
+            (
+                Output("theta", fk["theta"], (3,), "ZYX angles theta_x, theta_y, theta_z (rad)"),
+                Output("det", (fk["det"],), (), "det M of eq 14 (dimensionless), basis-free"),
+                Output("residual", (fk["residual"],), (),
+                       "RMS over the legs of rho - rho(S) for the rotation found (m)"),
+                Output("redundancy", (fk["redundancy"],), (),
+                       "n . (rho - rho(S)), the fourth-leg consistency residual (m)"),
+                Output("branch", (fk["branch"],), (),
+                       "0: Cramer's rule on eq 14, 1: circle branch (near det M = 0)"),
+                Output("reach", (fk["reach"],), (),
+                       "1 - s12^2 - s13^2 = s11^2; < 0 means no real rotation"),
+                Output("sin_angle", (fk["sin_angle"],), (),
+                       "det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)"),
+                Output("circle_disc", (fk["circle_disc"],), (),
+                       "circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)"),
+                Output("circle_margin", (fk["circle_margin"],), (),
+                       "circle branch: gap (m of leg length) between the other-row residuals of "
+                       "its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)"),
+            ),
+            "Exact closed-form forward kinematics from all four legs (EQUATIONS.md, 'Closed form').",
+        ),
+        FunctionSpec(
+            "leg_check", (COEFF_IN, RHO_IN, THETA_IN),
+            (Output("residual", (check[1],), (), "RMS over the legs of rho - ik(theta) (m)"),
+             Output("redundancy", (check[2],), (),
+                    "n . (rho - ik(theta)), the fourth-leg consistency residual (m)"),
+             Output("leg_residuals", check[0], (4,), "rho - ik(theta) per leg (m)")),
+            "How well a pose explains the legs: the residuals and their redundancy component.",
+        ),
+        FunctionSpec(
+            "fk_jacobian", (COEFF_IN, RHO_IN),
+            (Output("jacobian", tuple(fk_jacobian_expressions()), (3, 4),
+                    "d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg"),),
+            "Jacobian of the closed-form map fk_closed (same branch rule).",
+        ),
+        FunctionSpec(
+            "quasi_closed_terms", (COEFF_IN, RHO_IN),
+            (Output("terms", qc["terms"], (6,), "s12, s13 (eq 12), alpha, beta, gamma, eta (eq 15)"),),
+            "The closed-form part of the paper's quasi-closed method (eqs 12 and 15).",
+            c=False,
+        ),
+        FunctionSpec(
+            "eq16_residuals", (COEFF_IN, RHO_IN, ("unknowns", (s32, s33), "s32, s33")),
+            (Output("residuals", qc["residuals"], (3,),
+                    "eq 16 first and second conic (eqs 9, 10) and eq 11, all = 0 at a solution"),
+             Output("jacobian", qc["jacobian"], (3, 2), "d residuals / d (s32, s33)")),
+            "The paper's two-equation system in (s32, s33) (eq 16) and the orthogonality "
+            "constraint (eq 11).",
+            c=False,
+        ),
+        FunctionSpec(
+            "quasi_closed_theta", (COEFF_IN, RHO_IN, ("unknowns", (s32, s33), "s32, s33")),
+            (Output("theta", qc["theta"], (3,),
+                    "ZYX angles (rad) from columns 2, 3 of S (eqs 12, 14) and col1 = col2 x col3"),),
+            "Angles from the quasi-closed method's (s32, s33).",
+            c=False,
+        ),
+    ]

@@ -1,0 +1,41 @@
+"""Input checking shared by every public function (shapes, dtypes, finiteness)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+
+def as_float_array(x, name: str, last: int, unit: str, *, finite: bool) -> np.ndarray:
+    """``x`` as a float64 array shaped (..., last); raise InputError naming the problem."""
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"{name} must be an array of shape (..., {last}) in {unit}; "
+                         f"could not convert: {exc}") from None
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number)
+                                   or arr.dtype == np.bool_):
+        raise InputError(f"{name} must be numeric, shape (..., {last}) in {unit}; "
+                         f"got dtype {arr.dtype}")
+    if arr.dtype == np.bool_ or np.issubdtype(arr.dtype, np.complexfloating):
+        raise InputError(f"{name} must be real numbers, shape (..., {last}) in {unit}; "
+                         f"got dtype {arr.dtype}")
+    if arr.ndim == 0 or arr.shape[-1] != last:
+        raise InputError(f"{name} must have shape (..., {last}) ({unit}); got shape {arr.shape}")
+    arr = np.asarray(arr, dtype=np.float64)
+    if finite and not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name} must be finite; got {arr[tuple(bad)]!r} at index "
+                         f"{tuple(int(i) for i in bad)}")
+    return arr
+
+
+def as_positive_scalar(x, name: str, unit: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a positive number ({unit}); got {x!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise InputError(f"{name} must be finite and > 0 ({unit}); got {x!r}")
+    return v

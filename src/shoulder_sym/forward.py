@@ -1,0 +1,135 @@
+"""Forward kinematics solvers (four leg lengths -> ZYX angles).
+
+* :func:`closed` - exact closed form from all four legs (generated, vectorised).
+* :func:`quasi_closed` - the paper's method: eq 12 in closed form, eq 16 by constrained
+  optimisation (SciPy SLSQP, eq 11 as the equality constraint), from an initial guess.
+* :func:`least_squares` - generic SciPy ``least_squares`` on the four leg residuals.
+* :func:`refine` - Gauss-Newton on the four leg residuals (maximum likelihood under
+  i.i.d. Gaussian leg noise), with the generated Jacobian.
+
+Each takes the coefficient tuple ``c = (A..G)`` and float64 arrays; ``rho`` is (n, 4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .generated import kinematics as gen
+
+#: Gauss-Newton stops when every angle moved less than this (rad).
+REFINE_STEP_TOL = 1e-13
+REFINE_MAX_ITER = 20
+
+
+def closed(c: tuple, rho: np.ndarray) -> dict:
+    """Closed-form FK (generated ``fk_closed``); returns its named outputs as arrays."""
+    with np.errstate(all="ignore"):
+        out = gen.fk_closed(*c, rho[..., 0], rho[..., 1], rho[..., 2], rho[..., 3])
+    return dict(zip(gen.OUTPUTS["fk_closed"], out))
+
+
+def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
+    """(RMS residual (m), redundancy residual (m)) of a pose against the legs."""
+    with np.errstate(all="ignore"):
+        res, red, _ = gen.leg_check(*c, *np.moveaxis(rho, -1, 0), *np.moveaxis(theta, -1, 0))
+    return res, red
+
+
+def ik(c: tuple, theta: np.ndarray) -> np.ndarray:
+    return gen.ik(*c, theta[..., 0], theta[..., 1], theta[..., 2])
+
+
+def ik_jacobian(c: tuple, theta: np.ndarray) -> np.ndarray:
+    return gen.ik_jacobian(*c, theta[..., 0], theta[..., 1], theta[..., 2])
+
+
+def refine(c: tuple, rho: np.ndarray, theta: np.ndarray,
+           max_iter: int = REFINE_MAX_ITER) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton on rho - ik(theta) from ``theta`` (n, 3); returns (theta, converged)."""
+    theta = np.array(theta, dtype=np.float64, copy=True)
+    active = np.all(np.isfinite(theta), axis=-1)
+    converged = np.zeros(theta.shape[:-1], dtype=bool)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active & ~converged)
+        if idx.size == 0:
+            break
+        th = theta[idx]
+        with np.errstate(all="ignore"):
+            r = rho[idx] - ik(c, th)
+            J = ik_jacobian(c, th)
+            JT = np.swapaxes(J, -1, -2)
+            step = np.linalg.solve(JT @ J, (JT @ r[..., None]))[..., 0]
+        ok = np.all(np.isfinite(step), axis=-1)
+        theta[idx[ok]] = th[ok] + step[ok]
+        active[idx[~ok]] = False
+        converged[idx[ok]] = np.max(np.abs(step[ok]), axis=-1) < REFINE_STEP_TOL
+    return theta, converged
+
+
+def _s_from_theta(theta: np.ndarray) -> tuple[float, float]:
+    """(s32, s33) of S(theta), eq 5: cos(ty) sin(tx), cos(ty) cos(tx)."""
+    tx, ty = theta[0], theta[1]
+    return np.cos(ty) * np.sin(tx), np.cos(ty) * np.cos(tx)
+
+
+def quasi_closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, track: bool = False):
+    """The paper's quasi-closed method, sample by sample; returns (theta, converged).
+
+    eq 12 gives s12, s13 and eq 14 s22, s23 as affine in (s33, s32); (s32, s33) then
+    minimise the squared eq 16 residuals subject to eq 11 (SLSQP), from ``theta0`` (n, 3)
+    or, with ``track``, from the previous sample's solution.
+    """
+    from scipy.optimize import minimize
+
+    n = rho.shape[0]
+    theta = np.full((n, 3), np.nan)
+    converged = np.zeros(n, dtype=bool)
+    x0 = np.array(_s_from_theta(theta0[0]))
+    for k in range(n):
+        r = tuple(rho[k])
+        if not track:
+            x0 = np.array(_s_from_theta(theta0[k]))
+
+        def fun(x, r=r):
+            res, jac = gen.eq16_residuals(*c, *r, x[0], x[1])
+            return float(res[0] ** 2 + res[1] ** 2), 2.0 * (res[0] * jac[0] + res[1] * jac[1])
+
+        def orth(x, r=r):
+            return gen.eq16_residuals(*c, *r, x[0], x[1])[0][2:3]
+
+        def orth_jac(x, r=r):
+            return gen.eq16_residuals(*c, *r, x[0], x[1])[1][2:3]
+
+        with np.errstate(all="ignore"):
+            sol = minimize(fun, x0, jac=True, method="SLSQP",
+                           constraints=[{"type": "eq", "fun": orth, "jac": orth_jac}],
+                           options={"ftol": 1e-16, "maxiter": 200})
+            th = gen.quasi_closed_theta(*c, *r, sol.x[0], sol.x[1])
+        theta[k] = th
+        converged[k] = bool(sol.success) and np.all(np.isfinite(th))
+        if track and np.all(np.isfinite(sol.x)):
+            x0 = sol.x
+    return theta, converged
+
+
+def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
+    """SciPy ``least_squares`` (trust-region reflective) on rho - ik(theta), per sample."""
+    from scipy.optimize import least_squares as scipy_lsq
+
+    n = rho.shape[0]
+    theta = np.full((n, 3), np.nan)
+    converged = np.zeros(n, dtype=bool)
+    for k in range(n):
+        r = rho[k]
+
+        def fun(t, r=r):
+            return r - gen.ik(*c, *t)
+
+        def jac(t):
+            return -gen.ik_jacobian(*c, *t)
+
+        with np.errstate(all="ignore"):
+            sol = scipy_lsq(fun, theta0[k], jac=jac, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        theta[k] = sol.x
+        converged[k] = sol.status > 0
+    return theta, converged

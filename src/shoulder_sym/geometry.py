@@ -1,0 +1,112 @@
+"""The shoulder's model: geometry (paper section 3) and the eq 8 coefficients A-G."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+from .errors import GeometryError
+from .generated import kinematics as _gen
+
+
+def _check_positive(name: str, values: dict) -> None:
+    for key, v in values.items():
+        if not isinstance(v, (int, float, np.floating, np.integer)) or isinstance(v, bool):
+            raise GeometryError(f"{name}.{key} must be a real number; got {type(v).__name__}")
+        if not math.isfinite(v) or v <= 0:
+            raise GeometryError(f"{name}.{key} must be finite and > 0; got {v!r}")
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """Eq 8 coefficients A-G (m^2). The forward and inverse kinematics depend on these only."""
+
+    A: float
+    B: float
+    C: float
+    D: float
+    E: float
+    F: float
+    G: float
+
+    def __post_init__(self):
+        _check_positive("Coefficients", {f.name: getattr(self, f.name) for f in fields(self)})
+        for f in fields(self):
+            object.__setattr__(self, f.name, float(getattr(self, f.name)))
+
+    @classmethod
+    def paper(cls) -> Coefficients:
+        """The paper's measured values (section 4), given there to 4 decimals."""
+        return cls(A=0.0268, B=0.0045, C=0.0083, D=0.0026, E=0.0048, F=0.0092, G=0.0169)
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return astuple(self)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Geometry of paper Fig 2: ``lb = |CA_i|``, ``lp = |CC_1|``, ``ld``, ``lk`` the offsets
+    of P_i in the moving frame (eq 2), all in m; ``alpha`` (rad) the angle between CA_4 and
+    y_0, in (0, pi/2)."""
+
+    lb: float
+    lp: float
+    ld: float
+    lk: float
+    alpha: float
+
+    def __post_init__(self):
+        _check_positive("Geometry", {f.name: getattr(self, f.name) for f in fields(self)})
+        if self.alpha >= math.pi / 2:
+            raise GeometryError(f"Geometry.alpha must be in (0, pi/2) rad; got {self.alpha!r}")
+        for f in fields(self):
+            object.__setattr__(self, f.name, float(getattr(self, f.name)))
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return astuple(self)
+
+    def coefficients(self) -> Coefficients:
+        """A-G of this geometry (derived expressions, generated/EQUATIONS.md)."""
+        return Coefficients(*(float(v) for v in _gen.coefficients(*self.as_tuple())))
+
+
+def geometry_from_coefficients(
+    coefficients: Coefficients, starts: int = 64, seed: int = 0
+) -> list[tuple[Geometry, float]]:
+    """Identify geometries whose A-G match ``coefficients`` in the least-squares sense.
+
+    Seven equations, five unknowns (lb, lp, ld, lk, alpha). Returns every distinct local
+    solution found from ``starts`` seeded random starts, as ``(geometry, residual)`` with the
+    residual the RMS of the relative misfit of A-G, best first. For the paper's values two
+    mirror geometries fit equally well: A-G fix the products lb ld, lb lk, lp ld, lp lk and
+    the sum of squares A, so (lb, lp, ld, lk) -> (k lb, k lp, ld/k, lk/k) keeps B-G and two
+    values of k keep A. The kinematics depends on A-G only, so both give the same FK and IK.
+    """
+    from scipy.optimize import least_squares
+
+    target = np.array(coefficients.as_tuple())
+    rng = np.random.default_rng(seed)
+    scale = math.sqrt(target[0])
+
+    def resid(x):
+        return _gen.coefficients(*x) / target - 1.0
+
+    def jac(x):
+        return _gen.coefficients_jacobian(*x) / target[:, None]
+
+    found: list[tuple[np.ndarray, float]] = []
+    lower = np.array([1e-9] * 4 + [1e-9])
+    upper = np.array([np.inf] * 4 + [math.pi / 2 - 1e-9])
+    for _ in range(starts):
+        x0 = np.concatenate([rng.uniform(0.05, 1.0, 4) * scale, [rng.uniform(0.1, 1.4)]])
+        sol = least_squares(resid, x0, jac=jac, bounds=(lower, upper), xtol=1e-15, ftol=1e-15,
+                            gtol=1e-15, method="trf")
+        r = float(np.sqrt(np.mean(sol.fun**2)))
+        if not any(np.allclose(sol.x, x, rtol=1e-6) for x, _ in found):
+            found.append((sol.x, r))
+    found.sort(key=lambda p: p[1])
+    best = found[0][1]
+    keep = [(Geometry(*map(float, x)), r) for x, r in found if r <= max(10 * best, 1e-12)]
+    return keep

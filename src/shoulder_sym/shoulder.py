@@ -1,0 +1,207 @@
+"""The public façade: :class:`Shoulder` (IK, FK, Jacobians, CRLB, workspace scan)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import forward
+from ._arrays import as_float_array, as_positive_scalar
+from .errors import FKError, InputError
+from .generated import kinematics as gen
+from .geometry import Coefficients, Geometry
+from .status import Status
+
+#: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
+DEFAULT_SIGMA = 1e-5
+#: Default consistency factor: a sample is inconsistent when |redundancy| > FACTOR * sigma.
+#: Under i.i.d. N(0, sigma^2) leg noise the redundancy residual is N(0, sigma^2), so 6 sigma
+#: gives a false-alarm probability of 2e-9 per sample.
+DEFAULT_FACTOR = 6.0
+#: Tolerance (rad) on the workspace bound, so a pose on the boundary is not flagged.
+WORKSPACE_TOL = 1e-9
+
+METHODS = ("closed", "quasi-closed", "least-squares")
+
+
+@dataclass(frozen=True)
+class FKResult:
+    """Result of :meth:`Shoulder.fk`.
+
+    theta: (..., 3) ZYX angles (rad), NaN wherever ``status != 0``.
+    residual: (...) RMS over the four legs of rho - ik(theta) (m).
+    redundancy: (...) fourth-leg consistency residual n . (rho - ik(theta)) (m).
+    status: (...) int codes, see :class:`Status`.
+    raw_theta: (..., 3) what the solver returned before the status checks (for studies of
+        failure; never feed it to a controller).
+    """
+
+    theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    status: np.ndarray
+    raw_theta: np.ndarray
+    method: str
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == Status.OK
+
+
+class Shoulder:
+    """The hydraulic shoulder's kinematics for one set of eq 8 coefficients.
+
+    ``half_range`` (rad) declares the workspace |theta_i| <= half_range used to flag
+    out-of-workspace poses; the paper's workspace is pi/6.
+    """
+
+    def __init__(self, coefficients: Coefficients, half_range: float = math.pi / 6):
+        if not isinstance(coefficients, Coefficients):
+            raise InputError(f"coefficients must be a Coefficients; got {type(coefficients)}")
+        self.coefficients = coefficients
+        self.half_range = as_positive_scalar(half_range, "half_range", "rad")
+        self._c = coefficients.as_tuple()
+
+    @classmethod
+    def paper(cls, **kw) -> Shoulder:
+        return cls(Coefficients.paper(), **kw)
+
+    @classmethod
+    def from_geometry(cls, geometry: Geometry, **kw) -> Shoulder:
+        return cls(geometry.coefficients(), **kw)
+
+    def __repr__(self) -> str:
+        return f"Shoulder({self.coefficients!r}, half_range={self.half_range!r})"
+
+    # -- inverse kinematics and Jacobians -------------------------------------------------
+    def ik(self, theta) -> np.ndarray:
+        """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8)."""
+        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        return forward.ik(self._c, th)
+
+    def jacobian(self, theta) -> np.ndarray:
+        """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
+        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        return forward.ik_jacobian(self._c, th)
+
+    def fk_jacobian(self, rho) -> np.ndarray:
+        """d theta / d rho of the closed-form map, shape (..., 3, 4) in rad/m."""
+        r = as_float_array(rho, "rho", 4, "m", finite=True)
+        with np.errstate(all="ignore"):
+            return gen.fk_jacobian(*self._c, *np.moveaxis(r, -1, 0))
+
+    def crlb(self, theta, sigma: float) -> np.ndarray:
+        """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg
+        noise of standard deviation ``sigma`` (m)."""
+        s = as_positive_scalar(sigma, "sigma", "m")
+        J = self.jacobian(theta)
+        return s * s * np.linalg.inv(np.swapaxes(J, -1, -2) @ J)
+
+    # -- forward kinematics ----------------------------------------------------------------
+    def fk(self, rho, method: str = "closed", *, theta0=None, refine: bool = False,
+           sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR, track: bool = False,
+           errors: str | None = None) -> FKResult:
+        """Forward kinematics: leg lengths rho (..., 4) in m -> :class:`FKResult`.
+
+        method: "closed" (exact, default), "quasi-closed" (the paper's, from ``theta0``,
+            default home; ``track=True`` warm-starts each sample from the previous one),
+            "least-squares" (SciPy on the four leg residuals, from ``theta0``).
+        refine: polish with Gauss-Newton on the four legs (maximum likelihood).
+        sigma: leg noise level (m); |redundancy| > factor * sigma flags INCONSISTENT.
+        errors: "status" (per-sample status, never raises for a bad sample) or "raise"
+            (FKError naming the first bad sample); default "raise" for a single (4,) input,
+            "status" for a batch.
+        """
+        if method not in METHODS:
+            raise InputError(f"method must be one of {METHODS}; got {method!r}")
+        sigma = as_positive_scalar(sigma, "sigma", "m")
+        factor = as_positive_scalar(factor, "factor", "1")
+        r = as_float_array(rho, "rho", 4, "m", finite=False)
+        if errors is None:
+            errors = "raise" if r.ndim == 1 else "status"
+        if errors not in ("raise", "status"):
+            raise InputError(f"errors must be 'raise' or 'status'; got {errors!r}")
+        shape = r.shape[:-1]
+        flat = r.reshape(-1, 4)
+        n = flat.shape[0]
+        if theta0 is None:
+            t0 = np.zeros((n, 3))
+        else:
+            t0 = np.broadcast_to(as_float_array(theta0, "theta0", 3, "rad", finite=True),
+                                 shape + (3,)).reshape(-1, 3)
+
+        status = np.zeros(n, dtype=np.int64)
+        finite = np.all(np.isfinite(flat), axis=-1)
+        status[~finite] = Status.NON_FINITE
+        status[finite & np.any(flat <= 0, axis=-1)] = Status.NON_POSITIVE
+        good = status == Status.OK
+        work = np.where(good[:, None], flat, 1.0)
+
+        def flag(mask, code):
+            status[(status == Status.OK) & mask] = code
+
+        if method == "closed":
+            out = forward.closed(self._c, work)
+            theta = out["theta"]
+            flag(~(out["reach"] > 0) | ~(out["circle_disc"] >= 0) |
+                 ~np.all(np.isfinite(theta), axis=-1), Status.UNREACHABLE)
+            flag(out["circle_margin"] < 2 * factor * sigma, Status.SINGULAR)
+            residual, redundancy = out["residual"], out["redundancy"]
+            explained_check = False
+        else:
+            if method == "quasi-closed":
+                theta, conv = forward.quasi_closed(self._c, work, t0, track=track)
+            else:
+                theta, conv = forward.least_squares(self._c, work, t0)
+            flag(~conv, Status.NOT_CONVERGED)
+            residual = redundancy = None
+            explained_check = True
+        if refine:
+            theta, conv = forward.refine(self._c, work, theta)
+            flag(~conv, Status.NOT_CONVERGED)
+            residual = redundancy = None
+            explained_check = True
+        if residual is None:
+            residual, redundancy = forward.leg_check(self._c, work, theta)
+        flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
+        if explained_check:
+            # The part of the residual a pose could explain must vanish at a solution.
+            explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
+            flag(~(explained <= 2 * factor * sigma), Status.NOT_CONVERGED)
+        flag(np.any(np.abs(theta) > self.half_range + WORKSPACE_TOL, axis=-1),
+             Status.OUT_OF_WORKSPACE)
+
+        raw = theta.copy()
+        theta = np.where((status == Status.OK)[:, None], theta, np.nan)
+        residual = np.where(good, residual, np.nan)
+        redundancy = np.where(good, redundancy, np.nan)
+        if errors == "raise" and np.any(status != Status.OK):
+            k = int(np.flatnonzero(status != Status.OK)[0])
+            idx = np.unravel_index(k, shape) if shape else ()
+            code = Status(int(status[k]))
+            raise FKError(f"fk failed for sample {tuple(int(i) for i in idx)}: "
+                          f"{code.name} ({code.reason}); rho = {flat[k].tolist()} m",
+                          index=tuple(int(i) for i in idx), status=int(code))
+        return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
+                        redundancy=redundancy.reshape(shape), status=status.reshape(shape),
+                        raw_theta=raw.reshape(shape + (3,)), method=method)
+
+    # -- workspace --------------------------------------------------------------------------
+    def workspace_scan(self, half_range: float = math.pi / 3, step: float = math.radians(3),
+                       rcond_threshold: float = 1e-8, det_threshold: float = 0.05,
+                       error_threshold: float = 1e-10) -> WorkspaceScan:
+        """Scan the cube |theta_i| <= half_range (rad) on a grid of spacing ``step`` (rad).
+
+        Reports the minimum reciprocal condition number of J^T J (4-leg Jacobian; below
+        ``rcond_threshold`` is singular, the textbook check), the minimum |det M| of the
+        closed form's 2x2 (below ``det_threshold`` it uses its circle branch or is close to),
+        and the maximum closed-form round-trip error (above ``error_threshold`` rad flagged).
+        """
+        from .workspace import scan
+
+        return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
+
+
+from .workspace import WorkspaceScan  # noqa: E402  (circular-import-safe: type only)

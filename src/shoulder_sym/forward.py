@@ -133,3 +133,70 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
         theta[k] = sol.x
         converged[k] = sol.status > 0
     return theta, converged
+
+
+#: Three-leg Newton: iteration cap and step tolerance (rad).
+THREE_MAX_ITER = 30
+THREE_STEP_TOL = 1e-13
+#: |share| of the three-leg set (see :func:`three_leg_share`) below which it is singular.
+THREE_SHARE_MIN = 0.05
+#: Points (ends included) on the segment theta0 -> theta where the branch is checked.
+THREE_PATH_POINTS = 9
+#: A solution further than this (rad, any angle) from theta0 is not trusted as its branch.
+THREE_MAX_JUMP = 0.5
+
+
+def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
+    """det J3 / sqrt(sum over the four three-leg sets of det^2), signed, in [-1, 1].
+
+    By Cauchy-Binet the denominator is sqrt(det(J^T J)) of all four legs, so this is the
+    share of the three legs without ``excluded`` in the 4-leg conditioning (up to sign the
+    ``excluded`` component of the unit left-null vector). 0 on the three-leg singular
+    surface; its sign tells the three-leg solution branches apart.
+    """
+    J = ik_jacobian(c, theta)
+    dets = np.stack([np.linalg.det(np.delete(J, k, axis=-2)) for k in range(4)], axis=-1)
+    return dets[..., excluded] / np.sqrt(np.sum(dets**2, axis=-1))
+
+
+def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
+    """FK from the three legs other than ``excluded`` (0-based), Newton from ``theta0``.
+
+    Returns (theta, converged, singular, wrong_branch) per sample. Three legs alone are
+    singular on surfaces inside the workspace (:func:`three_leg_share` = 0) and their
+    solutions split into branches there. ``singular``: |share| < THREE_SHARE_MIN at theta0
+    or at the solution. ``wrong_branch``: on the segment theta0 -> theta the share changes
+    sign or comes near 0 (THREE_PATH_POINTS checks), or the solution is more than
+    THREE_MAX_JUMP from theta0; such a pose may be a solution of another branch and is never
+    reported as ok. The answer is the solution connected to theta0: warm-start from a pose
+    close to the truth (e.g. the previous sample of a trajectory).
+    """
+    keep = [k for k in range(4) if k != excluded]
+    theta0 = np.asarray(theta0, dtype=np.float64)
+    theta = theta0.copy()
+    n = theta.shape[0]
+    converged = np.zeros(n, dtype=bool)
+    active = np.ones(n, dtype=bool)
+    with np.errstate(all="ignore"):
+        for _ in range(THREE_MAX_ITER):
+            idx = np.flatnonzero(active & ~converged)
+            if idx.size == 0:
+                break
+            th = theta[idx]
+            r = rho[idx][:, keep] - ik(c, th)[:, keep]
+            J3 = ik_jacobian(c, th)[:, keep, :]
+            step = np.linalg.solve(J3, r[..., None])[..., 0]
+            ok = np.all(np.isfinite(step), axis=-1)
+            theta[idx[ok]] = th[ok] + step[ok]
+            active[idx[~ok]] = False
+            converged[idx[ok]] = np.max(np.abs(step[ok]), axis=-1) < THREE_STEP_TOL
+        converged &= np.all(np.isfinite(theta), axis=-1)
+        share0 = three_leg_share(c, theta0, excluded)
+        share1 = three_leg_share(c, np.where(converged[:, None], theta, theta0), excluded)
+        singular = ~(np.abs(share0) >= THREE_SHARE_MIN) | ~(np.abs(share1) >= THREE_SHARE_MIN)
+        wrong = ~(np.max(np.abs(theta - theta0), axis=-1) <= THREE_MAX_JUMP)
+        for a in np.linspace(0.0, 1.0, THREE_PATH_POINTS)[1:-1]:
+            sh = three_leg_share(c, theta0 + a * (theta - theta0), excluded)
+            wrong |= ~(np.abs(sh) >= THREE_SHARE_MIN) | (np.sign(sh) != np.sign(share0))
+        wrong |= np.sign(share1) != np.sign(share0)
+    return theta, converged, singular, wrong

@@ -102,7 +102,7 @@ class Shoulder:
     # -- forward kinematics ----------------------------------------------------------------
     def fk(self, rho, method: str = "closed", *, theta0=None, refine: bool = False,
            sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR, track: bool = False,
-           errors: str | None = None) -> FKResult:
+           legs=None, errors: str | None = None) -> FKResult:
         """Forward kinematics: leg lengths rho (..., 4) in m -> :class:`FKResult`.
 
         method: "closed" (exact, default), "quasi-closed" (the paper's, from ``theta0``,
@@ -110,12 +110,29 @@ class Shoulder:
             "least-squares" (SciPy on the four leg residuals, from ``theta0``).
         refine: polish with Gauss-Newton on the four legs (maximum likelihood).
         sigma: leg noise level (m); |redundancy| > factor * sigma flags INCONSISTENT.
+        legs: three distinct leg indices (0-based), e.g. (0, 1, 2) when leg 4's sensor is
+            known bad: degraded mode, Newton on those legs from ``theta0`` (default home;
+            warm-start from the previous pose), see :func:`forward.three_legs` for the
+            SINGULAR / WRONG_BRANCH rules. ``residual`` is then the RMS over those three
+            legs and ``redundancy`` the (informational) 4-leg value; no INCONSISTENT check.
         errors: "status" (per-sample status, never raises for a bad sample) or "raise"
             (FKError naming the first bad sample); default "raise" for a single (4,) input,
             "status" for a batch.
         """
         if method not in METHODS:
             raise InputError(f"method must be one of {METHODS}; got {method!r}")
+        excluded = None
+        if legs is not None:
+            try:
+                chosen = sorted(int(k) for k in legs)
+            except (TypeError, ValueError):
+                raise InputError(f"legs must be three leg indices in 0..3; got {legs!r}") from None
+            if len(chosen) != 3 or len(set(chosen)) != 3 or not set(chosen) <= {0, 1, 2, 3}:
+                raise InputError(f"legs must be three distinct leg indices in 0..3; got {legs!r}")
+            if method != "closed" or refine:
+                raise InputError("legs=... runs its own Newton solve; leave method and refine "
+                                 f"at their defaults (got method={method!r}, refine={refine})")
+            excluded = ({0, 1, 2, 3} - set(chosen)).pop()
         sigma = as_positive_scalar(sigma, "sigma", "m")
         factor = as_positive_scalar(factor, "factor", "1")
         r = as_float_array(rho, "rho", 4, "m", finite=False)
@@ -142,7 +159,19 @@ class Shoulder:
         def flag(mask, code):
             status[(status == Status.OK) & mask] = code
 
-        if method == "closed":
+        if excluded is not None:
+            theta, conv, singular, wrong = forward.three_legs(self._c, work, excluded, t0)
+            flag(~(np.abs(forward.three_leg_share(self._c, t0, excluded))
+                   >= forward.THREE_SHARE_MIN), Status.SINGULAR)
+            flag(~conv, Status.NOT_CONVERGED)
+            flag(singular, Status.SINGULAR)
+            flag(wrong, Status.WRONG_BRANCH)
+            with np.errstate(all="ignore"):
+                _, redundancy = forward.leg_check(self._c, work, theta)
+                resid3 = np.delete(work - forward.ik(self._c, theta), excluded, axis=-1)
+            residual = np.sqrt(np.mean(resid3**2, axis=-1))
+            explained_check = False
+        elif method == "closed":
             out = forward.closed(self._c, work)
             theta = out["theta"]
             flag(~(out["reach"] > 0) | ~(out["circle_disc"] >= 0) |
@@ -165,7 +194,10 @@ class Shoulder:
             explained_check = True
         if residual is None:
             residual, redundancy = forward.leg_check(self._c, work, theta)
-        flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
+        if excluded is None:
+            flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
+        else:
+            flag(~(residual <= factor * sigma), Status.NOT_CONVERGED)
         if explained_check:
             # The part of the residual a pose could explain must vanish at a solution.
             explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))

@@ -1,0 +1,35 @@
+import math
+
+import numpy as np
+import pytest
+
+from shoulder_sym import Coefficients, Geometry, Shoulder
+
+HALF = math.pi / 6
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="session")
+def paper():
+    return Shoulder.paper()
+
+
+@pytest.fixture(scope="session")
+def other_geometry():
+    """A geometry unlike the paper's: alpha = 45 deg and different proportions."""
+    return Geometry(lb=0.09, lp=0.07, ld=0.05, lk=0.03, alpha=math.radians(45))
+
+
+@pytest.fixture(scope="session")
+def paper_geometry():
+    from shoulder_sym import geometry_from_coefficients
+
+    return geometry_from_coefficients(Coefficients.paper())[0][0]
+
+
+def poses(rng, n, half=HALF):
+    return rng.uniform(-half, half, (n, 3))

@@ -1,0 +1,137 @@
+"""The derivation itself: eq 8 and its signs, eqs 12-16, determinism of generated/."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sp = pytest.importorskip("sympy")
+
+from derivation import model, reduction  # noqa: E402
+from derivation.closed_form import derive_closed_form, verify_determinant  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_eq8_reduced_form_equals_leg_lengths_for_every_rotation():
+    reduction.verify_eq8_identity()
+
+
+def test_sign_table_is_not_the_printed_one_and_matches_the_derivation():
+    eq8 = reduction.derive_eq8()
+    assert eq8.signs == (
+        (1, 1, -1, -1, -1, -1),
+        (-1, -1, -1, -1, -1, -1),
+        (1, -1, -1, 1, 1, -1),
+        (-1, 1, -1, 1, 1, -1),
+    )
+    assert eq8.signs[0] == reduction.paper_eq8_signs()[0]
+    assert eq8.signs != reduction.paper_eq8_signs()
+
+
+def test_coefficients_in_the_geometry():
+    geo = reduction.derive_eq8().geometry_coefficients
+    lb, lp, ld, lk, al = model.GEOMETRY_SYMBOLS
+    expected = {
+        model.A: lb**2 + lp**2 + ld**2 + lk**2,
+        model.B: 2 * lb * ld * sp.sin(al), model.C: 2 * lb * lk * sp.sin(al),
+        model.D: 2 * lb * ld * sp.cos(al), model.E: 2 * lb * lk * sp.cos(al),
+        model.F: 2 * lp * ld, model.G: 2 * lp * lk,
+    }
+    for k, v in expected.items():
+        assert sp.simplify(geo[k] - v) == 0, k
+
+
+def test_sign_table_reproduces_eqs_12_to_15_exactly():
+    reduction.verify_paper_forms()
+
+
+def test_sign_table_gives_eq12_only_with_legs_1_2_at_p1():
+    """Swapping the leg ends (legs 1, 4 at P1) breaks eq 12: the leg numbering matters."""
+    S = model.generic_rotation()
+    ends = model.moving_points_base(S)
+    pts = model.fixed_points()
+    swapped = [ends[0], ends[1], ends[0], ends[1]]
+    q = [reduction.orthonormal_reduction(sp.expand((e - a).dot(e - a)))
+         for e, a in zip(swapped, pts)]
+    s12_combo = sp.expand(q[0] + q[2] - q[1] - q[3])
+    assert sp.Poly(s12_combo, S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]).coeff_monomial(
+        S[0, 1]) == 0
+
+
+def test_eq16_conics_vanish_at_the_true_rotation(rng):
+    lin = reduction.derive_linear_solution()
+    eq8 = reduction.derive_eq8()
+    vals = dict(zip(model.GEOMETRY_SYMBOLS, map(sp.Rational, ("0.07", "0.12", "0.04", "0.07", "1"))))
+    coeffs = {k: v.subs(vals) for k, v in eq8.geometry_coefficients.items()}
+    for th in rng.uniform(-0.5, 0.5, (5, 3)):
+        S = model.rotation(*(sp.Rational(f"{t:.6f}") for t in th))
+        legs = [sp.sqrt(q.subs(vals)) for q in model.squared_leg_lengths(S)]
+        sub = {**coeffs, **dict(zip(model.rho, legs)), model.s32: S[2, 1], model.s33: S[2, 2]}
+        for expr in (*lin.conics, lin.orthogonality):
+            assert abs(float(expr.subs(sub).evalf(30))) < 1e-25
+
+
+def test_determinant_is_basis_free():
+    verify_determinant()
+    cf = derive_closed_form()
+    # paper coefficients at the home pose: det = (1 - beta gamma) + gamma - beta
+    beta, gamma = -0.0169 / 0.0026, -0.0092 / 0.0048
+    val = (1 - beta * gamma) + gamma - beta
+    pv = reduction.coefficient_values_paper()
+    expr = cf.det_invariant.subs(pv).subs({r: sp.sqrt(sp.Rational(1, 1)) for r in model.rho})
+    # with all four legs equal, s12 = s13 = 0 so s11 = 1: det M reduces to the home value
+    assert abs(float(expr) - val) < 1e-12
+
+
+def _generate(tmp: Path, seed: str) -> None:
+    env = dict(os.environ, PYTHONHASHSEED=seed)
+    subprocess.run([sys.executable, "-m", "derivation.generate", str(tmp)], cwd=ROOT, env=env,
+                   check=True, capture_output=True)
+
+
+def test_regeneration_is_byte_identical_under_another_hash_seed(tmp_path):
+    """`make check-generated` regenerates with PYTHONHASHSEED=0; this uses another seed."""
+    _generate(tmp_path, "4242")
+    committed = sorted(p.name for p in (ROOT / "generated").iterdir()
+                       if p.is_file() and p.suffix not in (".so", ".pyc"))
+    produced = sorted(p.name for p in tmp_path.iterdir())
+    assert produced == committed
+    for name in committed:
+        assert (tmp_path / name).read_bytes() == (ROOT / "generated" / name).read_bytes(), name
+
+
+def test_generated_files_have_the_header():
+    for p in (ROOT / "generated").iterdir():
+        if p.suffix in (".py", ".md", ".c", ".h"):
+            text = p.read_text()
+            head = text[:400]
+            assert "derivation/generate.py" in head or p.name == "__init__.py", p.name
+            assert "do not edit" in head.lower(), p.name
+            assert "sympy" not in head.lower().replace("sympy derivation", ""), p.name
+            assert not any(ch.isdigit() for ch in "".join(
+                w for w in head.split() if w.startswith("20") and len(w) == 10)), p.name
+
+
+def test_numeric_oracle_paths_agree(rng):
+    """PyDy-style: the CSE'd generated code, the non-CSE lambdified expression and exact
+    SymPy substitution agree."""
+    from derivation.functions import ik_expressions
+
+    from shoulder_sym.generated import kinematics as gen
+
+    c = (0.0268, 0.0045, 0.0083, 0.0026, 0.0048, 0.0092, 0.0169)
+    exprs = ik_expressions()
+    lam = sp.lambdify([model.COEFFICIENT_SYMBOLS, model.THETA], list(exprs), "numpy")
+    th = rng.uniform(-0.6, 0.6, (1000, 3))
+    want = np.array(lam(c, th.T)).T
+    got = gen.ik(*c, th[:, 0], th[:, 1], th[:, 2])
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+    for t in th[:20]:
+        sub = {**dict(zip(model.COEFFICIENT_SYMBOLS, map(sp.Float, c))),
+               **dict(zip(model.THETA, map(sp.Float, t)))}
+        exact = np.array([float(e.evalf(30, subs=sub)) for e in exprs])
+        np.testing.assert_allclose(gen.ik(*c, *t), exact, rtol=1e-14, atol=0)

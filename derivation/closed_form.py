@@ -38,6 +38,21 @@ def cross(u, v):
                       u[0] * v[1] - u[1] * v[0]])
 
 
+def eq14_matrix(e1, e2, beta, gamma) -> sp.Matrix:
+    """M of eq 14 in x = (cos phi, sin phi): s22 - beta s33 and s23 - gamma s32 with
+    s22 = r2_y, s23 = r2_z, s32 = r3_y, s33 = r3_z."""
+    return sp.Matrix([
+        [e1[1] - beta * e2[2], e2[1] + beta * e1[2]],
+        [e1[2] - gamma * e2[1], e2[2] + gamma * e1[1]],
+    ])
+
+
+def eq14_determinant(s11, s12, s13, beta, gamma):
+    """det M without the basis: (e1, e2, r1) orthonormal gives e1y e2z - e1z e2y = s11,
+    e1y^2 + e2y^2 = 1 - s12^2, e1z^2 + e2z^2 = 1 - s13^2."""
+    return (1 - beta * gamma) * s11 + gamma * (1 - s12**2) - beta * (1 - s13**2)
+
+
 @dataclass(frozen=True)
 class ClosedForm:
     s11: sp.Expr
@@ -84,15 +99,10 @@ def derive_closed_form() -> ClosedForm:
     e1 = (ey - s12 * r1) / sp.sqrt(1 - s12**2)
     e2 = cross(r1, e1)
     beta, gamma = lin.beta, lin.gamma
-    # s22 - beta s33 = alpha ; s23 - gamma s32 = eta  (eq 14), with s22 = r2_y, s23 = r2_z,
-    # s32 = r3_y, s33 = r3_z.
-    M = sp.Matrix([
-        [e1[1] - beta * e2[2], e2[1] + beta * e1[2]],
-        [e1[2] - gamma * e2[1], e2[2] + gamma * e1[1]],
-    ])
+    M = eq14_matrix(e1, e2, beta, gamma)
     b = sp.Matrix([lin.alpha, lin.eta])
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    det_inv = (1 - beta * gamma) * s11 + gamma * (1 - s12**2) - beta * (1 - s13**2)
+    det_inv = eq14_determinant(s11, s12, s13, beta, gamma)
     n1 = sp.sqrt(M[0, 0] ** 2 + M[0, 1] ** 2)
     n2 = sp.sqrt(M[1, 0] ** 2 + M[1, 1] ** 2)
     sin_angle = det / (n1 * n2)

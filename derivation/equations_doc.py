@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .closed_form import derive_closed_form
+from .closed_form import derive_closed_form, eq14_determinant, eq14_matrix
+from . import model
 from .model import COEFFICIENT_SYMBOLS, S_ENTRIES
 from .reduction import derive_eq8, derive_linear_solution
 
@@ -43,6 +44,86 @@ def equations_markdown() -> str:
     for c in lin.conics:
         out.append(f"$${_tex(c)} = 0$$")
     out.append(f"$${_tex(lin.orthogonality)} = 0$$")
-    out += ["", "## Closed form", "",
-            "$$\\det M = " + _tex(cf.det_invariant) + "$$", ""]
+    out += _closed_form_section(cf)
+    out += _conic_section(lin)
     return "\n".join(out) + "\n"
+
+
+def _closed_form_section(cf) -> list[str]:
+    return [
+        "", "## Closed form from all four legs (beyond the paper)", "",
+        "Eq 12 fixes the first row of $S$: $r_1 = (s_{11}, s_{12}, s_{13})$ with "
+        f"$s_{{11}} = \\sqrt{{{_tex(cf.reach)}}} > 0$ "
+        "($|\\theta_y|, |\\theta_z| < \\pi/2$).",
+        "The other rows are a rotation by one angle $\\phi$ about $r_1$: "
+        "$r_2 = \\cos\\phi\\, e_1 + \\sin\\phi\\, e_2$, "
+        "$r_3 = r_1 \\times r_2 = \\cos\\phi\\, e_2 - \\sin\\phi\\, e_1$, with "
+        "$e_1 = (y_0 - s_{12} r_1)/\\sqrt{1 - s_{12}^2}$ (the projection of $y_0$ on the plane "
+        "orthogonal to $r_1$; $e_1 = y_0$ at home, smooth for $|s_{12}| < 1$) and "
+        "$e_2 = r_1 \\times e_1$.",
+        "",
+        "Eq 14 ($s_{22} - \\beta s_{33} = \\alpha$, $s_{23} - \\gamma s_{32} = \\eta$) is "
+        "then linear in $x = (\\cos\\phi, \\sin\\phi)$: $M x = b$ with",
+        "",
+        f"$$M = {_tex(_symbolic_M())},\\qquad b = \\begin{{pmatrix}}\\alpha\\\\ \\eta"
+        "\\end{pmatrix}.$$",
+        "",
+        "Its determinant does not depend on the basis $(e_1, e_2)$ (checked symbolically by "
+        "`verify_determinant`):",
+        "",
+        f"$$\\det M = {_tex(_symbolic_det())}.$$",
+        "",
+        "For consistent legs $|x| = 1$; the defect is the redundancy (fourth-leg) residual. "
+        "The runtime measures it in metres as $n \\cdot (\\rho - \\rho(\\hat S))$ with "
+        "$n$ the unit left-null vector of the leg Jacobian (generated `leg_check`).",
+        "",
+        "Where $|\\det M| / (|M_{1\\cdot}| |M_{2\\cdot}|) < $ `CIRCLE_SWITCH` the two lines "
+        "of $Mx = b$ are nearly parallel and Cramer's rule would amplify noise by $1/\\det M$; "
+        "there the better-scaled row is intersected with $|x| = 1$ and the other row picks "
+        "the intersection. The gap between the two candidates' other-row residuals, in metres "
+        "of leg length (`circle_margin`), says whether the pick can be trusted at the sensor "
+        "noise; if not, the sample is reported SINGULAR. In the paper's workspace "
+        "$|\\theta| \\le \\pi/6$ the Cramer branch is always used "
+        "(`shoulder-sym workspace` prints the minimum $|\\det M|$).",
+        "",
+    ]
+
+
+def _symbolic_M():
+    e1 = sp.symbols("e_1x e_1y e_1z", real=True)
+    e2 = sp.symbols("e_2x e_2y e_2z", real=True)
+    return eq14_matrix(e1, e2, *sp.symbols("beta gamma", real=True))
+
+
+def _symbolic_det():
+    return eq14_determinant(*sp.symbols("s11 s12 s13 beta gamma", real=True))
+
+
+def _conic_section(lin) -> list[str]:
+    s32, s33 = model.s32, model.s33
+    a, b, g = sp.symbols("alpha beta gamma", real=True)
+    c1 = s32**2 + (a + b * s33) ** 2 - 1
+    c2 = (g * s32) ** 2 + s33**2 - 1
+    jac = sp.Matrix([[sp.diff(c, v) for v in (s32, s33)] for c in (c1, c2)])
+    det = sp.factor(jac.det())
+    return [
+        "## Why eq 16 alone is ill-conditioned near the home pose", "",
+        "At the home pose $s_{12} = s_{13} = 0$ and $\\eta = 0$ (legs 1, 2 and 3, 4 have equal "
+        "sums). Eq 16 becomes",
+        "",
+        f"$${_tex(c1)} = 0,\\qquad {_tex(c2)} = 0.$$",
+        "",
+        "Both conics are then symmetric under $s_{32} \\to -s_{32}$, so their intersections "
+        "come in mirror pairs, and the Jacobian of the pair with respect to "
+        "$(s_{32}, s_{33})$ has determinant",
+        "",
+        f"$${_tex(det)},$$",
+        "",
+        "which vanishes at the true solution $s_{32} = 0$: the two conics are tangent there. "
+        "A tangency is a double root, so a leg error $\\delta$ moves the solution by "
+        "$O(\\sqrt{\\delta})$, and a numerical solver started off the symmetry axis can "
+        "settle on either mirror. Eq 11 is what separates the mirrors, and it is only a "
+        "constraint in the paper's optimisation. The closed form above does not use eq 16 "
+        "at all, so it does not inherit this.",
+        "",
+    ]

@@ -106,7 +106,9 @@ def quasi_closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, track: bool = Fa
                            options={"ftol": 1e-16, "maxiter": 200})
             th = gen.quasi_closed_theta(*c, *r, sol.x[0], sol.x[1])
         theta[k] = th
-        converged[k] = bool(sol.success) and np.all(np.isfinite(th))
+        # SLSQP ends with status 8 ("positive directional derivative in line search") at an
+        # exact optimum once rounding dominates; the leg-residual check judges the answer.
+        converged[k] = sol.status in (0, 8) and np.all(np.isfinite(th))
         if track and np.all(np.isfinite(sol.x)):
             x0 = sol.x
     return theta, converged
@@ -143,7 +145,7 @@ THREE_SHARE_MIN = 0.05
 #: Points (ends included) on the segment theta0 -> theta where the branch is checked.
 THREE_PATH_POINTS = 9
 #: A solution further than this (rad, any angle) from theta0 is not trusted as its branch.
-THREE_MAX_JUMP = 0.5
+THREE_MAX_JUMP = 0.1
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
@@ -168,8 +170,10 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
     or at the solution. ``wrong_branch``: on the segment theta0 -> theta the share changes
     sign or comes near 0 (THREE_PATH_POINTS checks), or the solution is more than
     THREE_MAX_JUMP from theta0; such a pose may be a solution of another branch and is never
-    reported as ok. The answer is the solution connected to theta0: warm-start from a pose
-    close to the truth (e.g. the previous sample of a trajectory).
+    reported as ok. The answer is the solution connected to theta0, which must be close to
+    the truth and on its branch: the controller's setpoint or the previous sample's pose,
+    not a pose from before a stretch of flagged samples (the truth may have crossed the
+    singular surface meanwhile, and three legs cannot tell the two sides apart).
     """
     keep = [k for k in range(4) if k != excluded]
     theta0 = np.asarray(theta0, dtype=np.float64)

@@ -1,0 +1,5 @@
+"""``python -m shoulder_sym``: the ``shoulder-sym`` command line."""
+
+from .cli import main
+
+raise SystemExit(main())

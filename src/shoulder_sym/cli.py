@@ -1,0 +1,492 @@
+"""The ``shoulder-sym`` command line (also ``python -m shoulder_sym``); see docs/cli.md.
+
+Exit status: 0 success; 1 forward kinematics returned a non-OK status (``fk``) or another
+library error; 2 bad arguments (argparse, or an InputError/GeometryError from the library);
+130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError, ShoulderError
+from .geometry import Coefficients, Geometry, geometry_from_coefficients
+from .shoulder import DEFAULT_SIGMA, METHODS, Shoulder
+from .status import Status
+
+PROG = "shoulder-sym"
+#: A workspace scan larger than this many poses is refused (memory: ~200 bytes a pose).
+MAX_SCAN_POSES = 2_000_000
+#: A study of more samples than this is refused.
+MAX_STUDY_SAMPLES = 100_000
+
+
+class UsageError(Exception):
+    """A bad argument found after parsing: one line on stderr, exit 2."""
+
+
+# --------------------------------------------------------------------------- argument types
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    v = _finite(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 2:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 2, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+# --------------------------------------------------------------------------- parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows defaults, except the uninformative None and False."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def _model_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("model (default: the paper's coefficients A-G)")
+    m = g.add_mutually_exclusive_group()
+    m.add_argument("--geometry", nargs=5, type=_finite, metavar=("LB", "LP", "LD", "LK",
+                                                                  "ALPHA_DEG"),
+                   help="geometry of paper Fig 2: lengths in m, alpha in degrees")
+    m.add_argument("--coefficients", nargs=7, type=_finite,
+                   metavar=("A", "B", "C", "D", "E", "F", "G"),
+                   help="eq 8 coefficients A-G in m^2")
+
+
+def _json_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="FILE",
+                   help="also write the result as JSON to FILE ('-': stdout only, the text "
+                        "report then goes to stderr); schema in docs/cli.md")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .study import DEFAULT_SWEEP_SIGMAS, DEFAULT_SWEEP_SLOW_SAMPLES, TRAJECTORIES
+    from .study import METHODS as STUDY_METHODS
+
+    fmt = _Formatter
+    p = _Parser(
+        prog=PROG, formatter_class=fmt,
+        description="Kinematics of the actuator-redundant hydraulic shoulder (3-DOF spherical "
+                    "parallel manipulator, four legs). Angles theta = (theta_x, theta_y, "
+                    "theta_z), S = Rz Ry Rx; leg lengths rho_1..rho_4 in m.",
+        epilog="Negative numbers in exponent form (-1e-3) must follow '--'.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    s = sub.add_parser("ik", formatter_class=fmt, help="inverse kinematics: angles -> legs",
+                       description="Leg lengths rho (m) of an orientation (eq 8).")
+    for name in ("THX", "THY", "THZ"):
+        s.add_argument(name, type=_finite,
+                       help=f"theta_{name[-1].lower()} (rad, or degrees with --deg)")
+    s.add_argument("--deg", action="store_true", help="angles are in degrees")
+    _model_options(s)
+    _json_option(s)
+
+    s = sub.add_parser("fk", formatter_class=fmt, help="forward kinematics: legs -> angles",
+                       description="Orientation of four leg lengths; exits 1 with a message on "
+                                   "stderr when the status is not OK.")
+    for i in range(1, 5):
+        s.add_argument(f"R{i}", type=_finite, help=f"leg length rho_{i} (m)")
+    s.add_argument("--method", choices=METHODS, default="closed", help="FK method")
+    s.add_argument("--refine", action="store_true",
+                   help="polish with Gauss-Newton on the four legs (maximum likelihood)")
+    s.add_argument("--sigma", type=_positive, default=DEFAULT_SIGMA,
+                   help="leg noise level (m); |redundancy| > 6 sigma flags INCONSISTENT")
+    s.add_argument("--theta0", nargs=3, type=_finite, metavar=("THX", "THY", "THZ"),
+                   help="initial guess of the iterative methods (default home 0 0 0); "
+                        "degrees with --deg")
+    s.add_argument("--workspace", type=_positive, default=30.0, metavar="DEG",
+                   help="declared workspace |theta_i| <= DEG; poses outside are flagged")
+    s.add_argument("--deg", action="store_true", help="print (and read --theta0) in degrees")
+    _model_options(s)
+    _json_option(s)
+
+    s = sub.add_parser(
+        "study", formatter_class=fmt, help="the paper's simulation study (section 5)",
+        description="Trajectory -> IK -> (noise) -> every FK method: Table 1 beside the "
+                    "paper's, wrong-branch and flagged shares, time per solve, and a noise "
+                    "sweep against the Cramer-Rao bound.")
+    s.add_argument("--method", nargs="+", action="extend", choices=list(STUDY_METHODS),
+                   metavar="M", help=f"methods to run (default all): {', '.join(STUDY_METHODS)}")
+    s.add_argument("--trajectory", choices=list(TRAJECTORIES), default="via",
+                   help="via: the default via-point trajectory; cubic: one paper-style cubic")
+    s.add_argument("--period", type=_positive, metavar="S",
+                   help="sample period (s); default 101 samples (0.1 s via, 0.05 s cubic); "
+                        "the paper used about 200")
+    s.add_argument("--noise", type=_non_negative, default=0.0, metavar="SIGMA",
+                   help="i.i.d. Gaussian leg noise sigma (m) for Table 1")
+    s.add_argument("--seed", type=_seed, default=0, metavar="N", help="noise seed")
+    s.add_argument("--no-sweep", action="store_true", help="skip the noise sweep")
+    s.add_argument("--sweep-sigmas", nargs="+", type=_positive, metavar="S",
+                   default=list(DEFAULT_SWEEP_SIGMAS), help="noise levels of the sweep (m)")
+    s.add_argument("--sweep-slow-samples", type=_count, default=DEFAULT_SWEEP_SLOW_SAMPLES,
+                   metavar="N",
+                   help="samples the slow (quasi-closed) methods see per sweep level")
+    s.add_argument("--plot", metavar="DIR",
+                   help="write the figures (PNG) into DIR (needs matplotlib)")
+    _model_options(s)
+    _json_option(s)
+
+    s = sub.add_parser(
+        "coefficients", formatter_class=fmt, help="eq 8 coefficients A-G of a geometry",
+        description="A-G of --geometry; otherwise the paper's A-G (or --coefficients) and "
+                    "the geometries identified from them, with their residuals.")
+    _model_options(s)
+    s.add_argument("--starts", type=_count, default=64, metavar="N",
+                   help="random starts of the geometry identification")
+    _json_option(s)
+
+    s = sub.add_parser(
+        "workspace", formatter_class=fmt, help="scan the workspace's conditioning",
+        description="Grid scan of |theta_i| <= half range: conditioning of the legs and of "
+                    "the closed form, and its round-trip error.")
+    s.add_argument("--half-range", type=_positive, default=60.0, metavar="DEG",
+                   help="scan |theta_i| <= DEG")
+    s.add_argument("--step", type=_positive, default=3.0, metavar="DEG", help="grid step")
+    _model_options(s)
+    _json_option(s)
+    return p
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _model(args) -> tuple[Coefficients, Geometry | None, str]:
+    if args.geometry is not None:
+        lb, lp, ld, lk, alpha = args.geometry
+        geom = Geometry(lb, lp, ld, lk, math.radians(alpha))
+        return geom.coefficients(), geom, "geometry"
+    if args.coefficients is not None:
+        return Coefficients(*args.coefficients), None, "coefficients"
+    return Coefficients.paper(), None, "paper"
+
+
+def _geometry_dict(g: Geometry) -> dict:
+    return {"lb_m": g.lb, "lp_m": g.lp, "ld_m": g.ld, "lk_m": g.lk,
+            "alpha_deg": math.degrees(g.alpha)}
+
+
+def _abc(values) -> dict:
+    """{"A": .., ..., "G": ..} from seven coefficients (m^2)."""
+    return dict(zip("ABCDEFG", values, strict=True))
+
+
+def _model_dict(coef: Coefficients, geom: Geometry | None, source: str) -> dict:
+    return {"source": source, "coefficients_m2": _abc(coef.as_tuple()),
+            "geometry": None if geom is None else _geometry_dict(geom)}
+
+
+def _clean(x):
+    """JSON-safe: numpy to Python, NaN and infinities to None."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    return x
+
+
+class _Output:
+    """Text goes to stdout, unless the JSON does (``--json -``): then text goes to stderr."""
+
+    def __init__(self, args):
+        self.json_target = getattr(args, "json", None)
+        self.text = sys.stderr if self.json_target == "-" else sys.stdout
+
+    def print(self, *a) -> None:
+        print(*a, file=self.text)
+
+    def write_json(self, schema: str, payload: dict) -> None:
+        if self.json_target is None:
+            return
+        data = _clean({"schema": f"{PROG}/{schema}/1", "version": __version__, **payload})
+        text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+        if self.json_target == "-":
+            sys.stdout.write(text)
+        else:
+            try:
+                Path(self.json_target).write_text(text)
+            except OSError as exc:
+                raise UsageError(f"cannot write --json {self.json_target}: "
+                                 f"{exc.strerror}") from None
+            self.print(f"wrote {self.json_target}")
+
+
+class _Progress:
+    """A simple counter on stderr: rewritten in place on a terminal, one line per task
+    otherwise."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.open = False
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        if self.tty:
+            self.stream.write(f"\r\033[K[{done}/{total}] {label}")
+            self.open = True
+            if done == total:
+                self.stream.write("\n")
+                self.open = False
+        elif done == total:
+            self.stream.write(f"[{done}/{total}] {label}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.open:
+            self.stream.write("\n")
+            self.open = False
+
+
+def _fmt(v: float, deg: bool = False) -> str:
+    return f"{math.degrees(v) if deg else v:.12g}"
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def cmd_ik(args, out: _Output) -> int:
+    coef, geom, source = _model(args)
+    theta = [args.THX, args.THY, args.THZ]
+    th = np.radians(theta) if args.deg else np.array(theta, dtype=float)
+    rho = Shoulder(coef).ik(th)
+    unit = "deg" if args.deg else "rad"
+    out.print("theta = " + ", ".join(_fmt(v, args.deg) for v in th) + f" {unit}")
+    for i, r in enumerate(rho, 1):
+        out.print(f"rho_{i} = {_fmt(r)} m")
+    out.write_json("ik", {"model": _model_dict(coef, geom, source), "theta_rad": th,
+                          "theta_deg": np.degrees(th), "rho_m": rho})
+    return 0
+
+
+def cmd_fk(args, out: _Output) -> int:
+    from . import forward
+
+    coef, geom, source = _model(args)
+    sh = Shoulder(coef, half_range=math.radians(args.workspace))
+    theta0 = None
+    if args.theta0 is not None:
+        theta0 = np.radians(args.theta0) if args.deg else np.array(args.theta0, dtype=float)
+    rho = np.array([args.R1, args.R2, args.R3, args.R4], dtype=float)
+    res = sh.fk(rho, args.method, theta0=theta0, refine=args.refine, sigma=args.sigma,
+                errors="status")
+    code = Status(int(res.status))
+    unit = "deg" if args.deg else "rad"
+    raw = res.raw_theta
+    raw_res = raw_red = math.nan
+    if np.all(np.isfinite(raw)) and np.all(rho > 0):
+        raw_res, raw_red = (float(v) for v in forward.leg_check(coef.as_tuple(), rho, raw))
+    out.print(f"method = {args.method}{' + refine' if args.refine else ''}")
+    out.print("theta = " + ", ".join(_fmt(v, args.deg) for v in res.theta) + f" {unit}")
+    out.print(f"status = {code.name} ({code.reason})")
+    out.print(f"residual = {_fmt(float(res.residual))} m (RMS over the legs)")
+    out.print(f"redundancy = {_fmt(float(res.redundancy))} m (consistency residual)")
+    out.write_json("fk", {
+        "model": _model_dict(coef, geom, source),
+        "input": {"rho_m": rho, "method": args.method, "refine": args.refine,
+                  "sigma_m": args.sigma, "theta0_rad": theta0,
+                  "workspace_half_range_deg": args.workspace},
+        "ok": code == Status.OK, "status": int(code), "status_name": code.name,
+        "status_reason": code.reason, "theta_rad": res.theta,
+        "theta_deg": np.degrees(res.theta), "residual_m": float(res.residual),
+        "redundancy_m": float(res.redundancy), "raw_theta_rad": raw,
+        "raw_residual_m": raw_res, "raw_redundancy_m": raw_red,
+    })
+    if code != Status.OK:
+        solver = ", ".join(_fmt(v, args.deg) for v in raw)
+        print(f"{PROG}: fk: {code.name}: {code.reason} (the solver returned {solver} {unit}, "
+              f"redundancy {raw_red:.3g} m; no pose is reported)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_study(args, out: _Output) -> int:
+    from . import study
+
+    coef, geom, source = _model(args)
+    sh = Shoulder(coef)
+    if args.period is not None:
+        n = study.make_trajectory(args.trajectory).t
+        if (n[-1] - n[0]) / args.period > MAX_STUDY_SAMPLES:
+            raise UsageError(f"--period {args.period:g} s gives more than {MAX_STUDY_SAMPLES} "
+                             "samples; expected a larger period")
+    plots = None
+    if args.plot is not None:
+        from . import plots as plots_mod
+
+        plots = plots_mod if plots_mod.available() else None
+    progress = _Progress()
+    try:
+        res = study.run_study(sh, args.method, args.trajectory, args.noise, args.seed,
+                              args.period, not args.no_sweep, args.sweep_sigmas,
+                              args.sweep_slow_samples, progress)
+    finally:
+        progress.close()
+    out.print(study.format_report(res))
+    figures = []
+    if args.plot is not None:
+        if plots is None:
+            out.print(f"figures: matplotlib is not installed; no plots written to {args.plot}. "
+                      "Get them with: pip install 'shoulder-sym[plot]'")
+        else:
+            try:
+                figures = [str(f) for f in plots.plot_study(res, args.plot)]
+            except OSError as exc:
+                raise UsageError(f"cannot write figures to {args.plot}: {exc}") from None
+            out.print("figures: " + ", ".join(figures))
+    out.write_json("study", {"model": _model_dict(coef, geom, source), **res.as_dict(),
+                             "figures": figures})
+    return 0
+
+
+def cmd_coefficients(args, out: _Output) -> int:
+    coef, geom, source = _model(args)
+    out.print(f"coefficients (m^2) of the {source}" + (
+        ": " + ", ".join(f"{k} = {_fmt(v)}" for k, v in _geometry_dict(geom).items())
+        if geom is not None else ""))
+    for k, v in _abc(coef.as_tuple()).items():
+        out.print(f"  {k} = {v:.10g}")
+    identified = None
+    if geom is None:
+        identified = []
+        out.print("geometries identified from A-G (geometry_from_coefficients; residual = RMS "
+                  "relative misfit of A-G):")
+        for g, r in geometry_from_coefficients(coef, starts=args.starts):
+            d = _geometry_dict(g)
+            back = g.coefficients().as_tuple()
+            identified.append({**d, "residual": r, "coefficients_m2": _abc(back)})
+            out.print("  " + ", ".join(f"{k} = {v:.6g}" for k, v in d.items())
+                      + f"; residual {r:.3g}")
+    out.write_json("coefficients", {"model": _model_dict(coef, geom, source),
+                                    "coefficients_m2": _abc(coef.as_tuple()),
+                                    "identified_geometries": identified})
+    return 0
+
+
+def cmd_workspace(args, out: _Output) -> int:
+    coef, geom, source = _model(args)
+    n_axis = 2 * int(math.floor(args.half_range / args.step + 1e-9)) + 1
+    if n_axis**3 > MAX_SCAN_POSES:
+        raise UsageError(f"--half-range {args.half_range:g} with --step {args.step:g} gives "
+                         f"{n_axis**3} poses; expected at most {MAX_SCAN_POSES} (larger step)")
+    print(f"scanning {n_axis**3} poses ...", file=sys.stderr)
+    w = Shoulder(coef).workspace_scan(math.radians(args.half_range), math.radians(args.step))
+
+    def pose(p) -> str:
+        return "(" + ", ".join(f"{v:.4g}" for v in np.degrees(p)) + ") deg"
+
+    t = w.thresholds
+    out.print(f"workspace |theta_i| <= {args.half_range:g} deg, step {args.step:g} deg: "
+              f"{w.n_poses} poses")
+    out.print(f"min rcond(J^T J)    = {w.min_rcond:.4g} at {pose(w.min_rcond_pose)}")
+    out.print(f"max cond J          = {w.max_cond_j:.4g}")
+    out.print(f"min |det M|         = {w.min_abs_det:.4g} at {pose(w.min_abs_det_pose)}")
+    out.print(f"max round-trip err  = {w.max_roundtrip_error:.4g} rad at "
+              f"{pose(w.max_roundtrip_pose)}")
+    out.print(f"flagged poses: rcond < {t['rcond']:g}: {len(w.flagged['rcond'])}; "
+              f"|det| < {t['det']:g}: {len(w.flagged['det'])}; "
+              f"round-trip error > {t['error']:g} rad: {len(w.flagged['error'])}")
+    out.write_json("workspace", {
+        "model": _model_dict(coef, geom, source), "half_range_deg": args.half_range,
+        "step_deg": args.step, "n_poses": w.n_poses,
+        "min_rcond": {"value": w.min_rcond, "pose_deg": np.degrees(w.min_rcond_pose)},
+        "max_cond_j": w.max_cond_j,
+        "min_abs_det": {"value": w.min_abs_det, "pose_deg": np.degrees(w.min_abs_det_pose)},
+        "max_roundtrip_error_rad": {"value": w.max_roundtrip_error,
+                                    "pose_deg": np.degrees(w.max_roundtrip_pose)},
+        "thresholds": {"rcond": t["rcond"], "det": t["det"], "error_rad": t["error"]},
+        "flagged_counts": {k: len(v) for k, v in w.flagged.items()},
+        "flagged_poses_deg": {k: np.degrees(v) for k, v in w.flagged.items()},
+    })
+    return 0
+
+
+COMMANDS = {"ik": cmd_ik, "fk": cmd_fk, "study": cmd_study, "coefficients": cmd_coefficients,
+            "workspace": cmd_workspace}
+
+
+def main(argv=None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version (0) and usage errors (2)
+        return int(exc.code or 0)
+    try:
+        return COMMANDS[args.command](args, _Output(args))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except (InputError, UsageError) as exc:
+        print(f"{PROG} {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except ShoulderError as exc:
+        print(f"{PROG} {args.command}: {_one_line(exc)}", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())

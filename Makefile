@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: all demo test pytest check-generated regenerate lint bench bench-quick clean
+.PHONY: all demo test pytest ctest check-generated regenerate lint bench bench-quick clean
 
 all: test
 
@@ -19,10 +19,14 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m shoulder_sym study --plot results/
 
-test: pytest check-generated
+test: pytest ctest check-generated
 
 pytest: $(STAMP)
 	$(PY) -m pytest -q
+
+# The generated C on its own: strict C99 compile, -lm only, round trip and bad-input cases.
+ctest:
+	$(MAKE) -C tests/c run
 
 # Regenerate into a temporary folder and fail on any difference from generated/.
 check-generated: $(STAMP)
@@ -32,6 +36,7 @@ check-generated: $(STAMP)
 	  echo "check-generated: generated/ is current"; rm -rf $$tmp; \
 	else echo "check-generated: generated/ is stale; run 'make regenerate'"; rm -rf $$tmp; exit 1; fi
 
+# Regenerate, then rebuild the C extension (shoulder_sym._ckin) from the new generated C.
 regenerate: $(STAMP)
 	$(PY) -m derivation.generate generated
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
@@ -47,3 +52,4 @@ bench-quick: $(STAMP)
 
 clean:
 	rm -rf build dist *.egg-info src/*.egg-info .pytest_cache results
+	$(MAKE) -C tests/c clean

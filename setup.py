@@ -1,5 +1,38 @@
-"""Build hook; all metadata lives in pyproject.toml."""
+"""Build hook; all metadata lives in pyproject.toml.
 
-from setuptools import setup
+Builds the optional CPython extension ``shoulder_sym._ckin`` from the generated C99
+(generated/shoulder_kinematics.c) and its binding (src/shoulder_sym/_ckin.c).  It is
+``optional``: without a C compiler the install still succeeds and ``backend="c"`` raises
+BackendError.  ``-ffp-contract=off`` keeps the compiler from fusing a*b + c into an FMA,
+so the C performs the numpy module's operations exactly (bit-identical results).
+"""
 
-setup()
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+GCC_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off"]
+MSVC_FLAGS = ["/O2", "/fp:precise"]
+
+
+class BuildExt(build_ext):
+    """Pick the flags for the compiler in use (the GCC/Clang ones mean nothing to MSVC)."""
+
+    def build_extensions(self):
+        flags = MSVC_FLAGS if self.compiler.compiler_type == "msvc" else GCC_FLAGS
+        for ext in self.extensions:
+            ext.extra_compile_args = list(flags)
+        super().build_extensions()
+
+
+setup(
+    ext_modules=[
+        Extension(
+            "shoulder_sym._ckin",
+            sources=["src/shoulder_sym/_ckin.c", "generated/shoulder_kinematics.c"],
+            include_dirs=["generated"],
+            depends=["generated/shoulder_kinematics.h"],
+            optional=True,
+        )
+    ],
+    cmdclass={"build_ext": BuildExt},
+)

@@ -88,12 +88,53 @@ class _PowMixin:
         return repr(float(expr))
 
 
-class NumpyCodePrinter(_PowMixin, NumPyPrinter):
+class _GroupConstantsMixin:
+    """Products and sums print their constant factors and terms (``self._constants``) first,
+    grouped.  Shared by the numpy and C printers so both round the same way."""
+
+    def _is_constant(self, expr) -> bool:
+        return expr.free_symbols <= self._constants
+
+    def _print_Mul(self, expr):  # noqa: N802
+        const = [a for a in expr.args if self._is_constant(a)]
+        var = [a for a in expr.args if not self._is_constant(a)]
+        if not var or not const or (len(const) == 1 and const[0].is_Number):
+            return super()._print_Mul(expr)
+        prec = sp.printing.precedence.PRECEDENCE["Mul"]
+        return (f"({self._print(sp.Mul(*const))})*"
+                f"{self.parenthesize(sp.Mul(*var), prec, strict=False)}")
+
+    def _print_Add(self, expr, order=None):  # noqa: N802
+        # Constant terms first (grouped), then positive terms, so no array is negated.
+        terms = self._as_ordered_terms(expr, order=order)
+        const = [t for t in terms if self._is_constant(t)]
+        var = [t for t in terms if not self._is_constant(t)]
+        if not var:
+            return super()._print_Add(expr, order=order)
+        var = ([t for t in var if not t.could_extract_minus_sign()]
+               + [t for t in var if t.could_extract_minus_sign()])
+        prec = sp.printing.precedence.PRECEDENCE["Add"]
+        out = [f"({self._print(sp.Add(*const))})"] if const else []
+        for t in var:
+            neg = t.could_extract_minus_sign()
+            text = self.parenthesize(-t if neg else t, prec, strict=False)
+            if out:
+                out.append(("- " if neg else "+ ") + text)
+            else:
+                out.append(("-" if neg else "") + text)
+        return " ".join(out)
+
+
+class NumpyCodePrinter(_GroupConstantsMixin, _PowMixin, NumPyPrinter):
+    """Numpy printer; ``constants`` are symbols that are scalars per call (coefficients and
+    temporaries made of them only), see :class:`_GroupConstantsMixin`."""
+
     _sqrt = "numpy.sqrt"
 
-    def __init__(self):
+    def __init__(self, constants=frozenset()):
         super().__init__({"fully_qualified_modules": True, "inline": True,
                           "allow_unknown_functions": False})
+        self._constants = frozenset(constants)
 
     def _print_Piecewise(self, expr):  # noqa: N802
         # numpy.where chains (all branches are evaluated; the runtime silences warnings).
@@ -110,15 +151,36 @@ class NumpyCodePrinter(_PowMixin, NumPyPrinter):
         return f"numpy.maximum({self._print(a)}, {self._print(b)})"
 
 
-class CCodePrinter(_PowMixin, C99CodePrinter):
+class CCodePrinter(_GroupConstantsMixin, _PowMixin, C99CodePrinter):
+    """C99 twin of :class:`NumpyCodePrinter`: the same operations in the same order.
+
+    Only ``<math.h>`` functions of C99 (``sqrt``, ``sin``, ``cos``, ``atan2``, ``fabs``);
+    no ``pow`` (powers are products, as in numpy), no ``M_PI`` (not C99: number symbols
+    print as their double value), Piecewise as one-line ternaries (numpy.where chains).
+    """
+
     _sqrt = "sqrt"
 
-    def __init__(self):
-        super().__init__({"standard": "C99"})
+    def __init__(self, constants=frozenset()):
+        super().__init__({"math_macros": {}})
+        self._constants = frozenset(constants)
+
+    def _print_NumberSymbol(self, expr):  # noqa: N802
+        return repr(float(expr))
+
+    def _print_Piecewise(self, expr):  # noqa: N802
+        *pairs, last = expr.args
+        if last.cond != sp.true:
+            raise ValueError("Piecewise needs a default branch")
+        out = f"({self._print(last.expr)})"
+        for e, c in reversed(pairs):
+            out = f"(({self._print(c)}) ? ({self._print(e)}) : {out})"
+        return out
 
     def _print_Max(self, expr):  # noqa: N802
-        a, b = expr.args
-        return f"fmax({self._print(a)}, {self._print(b)})"
+        # NaN-propagating like numpy.maximum (fmax would drop the NaN).
+        a, b = (self._print(x) for x in expr.args)
+        return f"((({a}) >= ({b}) || ({a}) != ({a})) ? ({a}) : ({b}))"
 
 
 def cse_function(spec: FunctionSpec) -> CseResult:
@@ -134,38 +196,146 @@ def _size(shape) -> int:
     return n
 
 
-def numpy_function(res: CseResult) -> str:
-    spec = res.spec
-    pr = NumpyCodePrinter()
-    args = ", ".join(str(s) for s in spec.input_symbols)
-    lines = [f"def {spec.name}({args}):", '    """' + spec.doc.strip().replace("\n", "\n    ")]
-    lines.append("")
+#: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.
+CONSTANT_GROUPS = ("coefficients", "geometry")
+
+
+def _constant_symbols(spec: FunctionSpec, replacements) -> set:
+    const = {s for group, syms, _ in spec.inputs if group in CONSTANT_GROUPS for s in syms}
+    for sym, expr in replacements:
+        if expr.free_symbols <= const:
+            const.add(sym)
+    return const
+
+
+def _split_condition(res: CseResult):
+    """The sample-dependent condition shared by most Piecewise nodes, or None.
+
+    numpy evaluates every branch of a ``numpy.where``; a function with such a condition is
+    emitted as two specialisations (condition true / false) and a wrapper that runs the
+    second one only on the samples that need it.
+    """
+    const = _constant_symbols(res.spec, res.replacements)
+    counts: dict = {}
+    for expr in [e for _, e in res.replacements] + list(res.outputs):
+        for pw in sorted(expr.atoms(sp.Piecewise), key=sp.default_sort_key):
+            for _, cond in pw.args[:-1]:
+                if not cond.free_symbols <= const:
+                    counts[cond] = counts.get(cond, 0) + 1
+    if not counts:
+        return None
+    return max(counts, key=counts.get)  # the first of the most frequent: deterministic
+
+
+def _specialise(res: CseResult, cond, value: bool):
+    """(replacements, outputs) with ``cond`` fixed to ``value``, dead temporaries dropped."""
+    sub = {cond: sp.true if value else sp.false}
+    outputs = [e.xreplace(sub) for e in res.outputs]
+    if value:
+        outputs.append(cond)
+    repl = [(s, e.xreplace(sub)) for s, e in res.replacements]
+    return _live(repl, outputs), outputs
+
+
+def _live(replacements, outputs) -> list:
+    need = set().union(*(sp.sympify(e).free_symbols for e in outputs))
+    keep = []
+    for sym, expr in reversed(replacements):
+        if sym in need:
+            keep.append((sym, expr))
+            need |= expr.free_symbols
+    return keep[::-1]
+
+
+def _docstring(spec: FunctionSpec) -> list[str]:
+    lines = ['    """' + spec.doc.strip().replace("\n", "\n    "), ""]
     lines.append("    Arguments, in this order:")
-    for group, syms, doc in spec.inputs:
+    for _, syms, doc in spec.inputs:
         lines.append(f"        {', '.join(str(s) for s in syms)}: {doc}")
     lines.append("    Returns:")
     for out in spec.outputs:
         shape = "(...)" if not out.shape else "(..., " + ", ".join(map(str, out.shape)) + ")"
         lines.append(f"        {out.name} {shape}: {out.doc}")
-    lines.append('    """')
-    lines.append("    _shape = _broadcast_shape(" + args + ")")
-    for sym, expr in res.replacements:
-        lines.append(f"    {sym} = {pr.doprint(expr)}")
+    return lines
+
+
+def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[str]:
+    """Statements computing ``outputs`` (flat, spec order) then ``extra`` (returned last).
+
+    Array temporaries are deleted after their last use (memory and cache footprint).
+    """
+    const = _constant_symbols(spec, replacements)
+    pr = NumpyCodePrinter(const)
+    stmts: list = []  # (lhs text, expr or None, printed rhs)
+    for sym, expr in replacements:
+        stmts.append((str(sym), expr, pr.doprint(expr)))
     k = 0
     names = []
     for out in spec.outputs:
         n = _size(out.shape)
-        exprs = [pr.doprint(e) for e in res.outputs[k:k + n]]
+        exprs = outputs[k:k + n]
         k += n
         if not out.shape:
-            lines.append(f"    {out.name} = _scalar(_shape, {exprs[0]})")
+            e = exprs[0]
+            helper = "_scalar" if (e.is_Symbol or e.is_Number) else "_full"
+            stmts.append((out.name, e, f"{helper}(_shape, {pr.doprint(e)})"))
         else:
             trail = ", ".join(map(str, out.shape))
-            lines.append(f"    {out.name} = numpy.empty(_shape + ({trail},))")
-            for idx, e in zip(_indices(out.shape), exprs):
-                lines.append(f"    {out.name}[..., {', '.join(map(str, idx))}] = {e}")
+            stmts.append((out.name, None, f"numpy.empty(_shape + ({trail},))"))
+            for idx, e in zip(_indices(out.shape), exprs, strict=True):
+                lhs = f"{out.name}[..., {', '.join(map(str, idx))}]"
+                stmts.append((lhs, e, pr.doprint(e)))
         names.append(out.name)
+    for i, e in enumerate(extra):
+        stmts.append((f"_extra{i}", e, f"numpy.broadcast_to({pr.doprint(e)}, _shape)"))
+        names.append(f"_extra{i}")
+    temps = {sym for sym, _ in replacements if sym not in const}
+    last = {}
+    for i, (_, expr, _) in enumerate(stmts):
+        if expr is not None:
+            for s in expr.free_symbols & temps:
+                last[s] = i
+    lines = []
+    for i, (lhs, _, rhs) in enumerate(stmts):
+        lines.append(f"    {lhs} = {rhs}")
+        dead = sorted((s for s, j in last.items() if j == i), key=sp.default_sort_key)
+        if dead:
+            lines.append("    del " + ", ".join(map(str, dead)))
     lines.append("    return " + ", ".join(names))
+    return lines
+
+
+def numpy_function(res: CseResult) -> str:
+    """Source of the numpy function for ``res`` (plus two private specialisations when a
+    sample-dependent Piecewise condition splits it, see :func:`_split_condition`)."""
+    spec = res.spec
+    args = ", ".join(str(s) for s in spec.input_symbols)
+    head = [f"def {spec.name}({args}):", *_docstring(spec)]
+    cond = _split_condition(res)
+    if cond is None:
+        lines = head + ['    """', f"    _shape = _broadcast_shape({args})"]
+        lines += _body(spec, res.replacements, list(res.outputs))
+        return "\n".join(lines) + "\n"
+    if_name, else_name = f"_{spec.name}_if", f"_{spec.name}_else"
+    lines = head + [
+        "",
+        f"    Branch by branch: {if_name} on every sample, {else_name} only where the",
+        "    condition it returns last is false (numpy.where would evaluate both everywhere).",
+        '    """',
+        f"    out = {if_name}({args})",
+        "    rest = numpy.logical_not(out[-1])",
+        "    if numpy.any(rest):",
+        f"        _fill(out, rest, {else_name}(*_select(rest, {args})))",
+        "    return out[0]" if len(spec.outputs) == 1 else "    return out[:-1]",
+    ]
+    for name, value in ((if_name, True), (else_name, False)):
+        repl, outs = _specialise(res, cond, value)
+        what = "holds; its outputs, then the condition" if value else "fails"
+        lines += ["", "", f"def {name}({args}):",
+                  f'    """{spec.name} where its branch condition {what}."""',
+                  f"    _shape = _broadcast_shape({args})"]
+        n = len(res.outputs)
+        lines += _body(spec, repl, outs[:n], tuple(outs[n:]))
     return "\n".join(lines) + "\n"
 
 
@@ -180,11 +350,35 @@ import numpy
 
 
 def _broadcast_shape(*args):
-    return numpy.broadcast_shapes(*(numpy.shape(a) for a in args))
+    shapes = {a.shape if type(a) is numpy.ndarray else numpy.shape(a)
+              for a in args if type(a) is not float}
+    shapes.discard(())
+    if len(shapes) <= 1:
+        return shapes.pop() if shapes else ()
+    return numpy.broadcast_shapes(*shapes)
 
 
 def _scalar(shape, value):
     return numpy.broadcast_to(numpy.asarray(value, dtype=numpy.float64), shape).copy()
+
+
+def _full(shape, value):
+    """``value`` (a fresh result) as a float64 array of ``shape``, copied only if needed."""
+    if isinstance(value, numpy.ndarray) and value.shape == shape and value.dtype == numpy.float64:
+        return value
+    return _scalar(shape, value)
+
+
+def _select(mask, *args):
+    """The arguments at the samples where ``mask`` holds (scalars pass through)."""
+    return [a if numpy.ndim(a) == 0 else numpy.broadcast_to(a, mask.shape)[mask] for a in args]
+
+
+def _fill(out, mask, values):
+    if not isinstance(values, tuple):
+        values = (values,)
+    for o, v in zip(out, values):
+        o[mask] = v
 '''
 
 
@@ -212,12 +406,19 @@ def c_function_body(res: CseResult, out_names: dict) -> list[str]:
     """Lines of a C function body: numbered const temporaries, then output stores.
 
     ``out_names`` maps each output name to a C lvalue prefix, e.g. ``{"rho": "rho"}``
-    gives ``rho[0] = ...``; scalar outputs map to a full lvalue such as ``*det``.
+    gives ``rho[0] = ...``; scalar outputs map to a full lvalue such as ``*det``.  Products
+    and sums group their per-call constants exactly as the numpy body of the same
+    replacements does.
     """
-    pr = CCodePrinter()
+    pr = CCodePrinter(_constant_symbols(res.spec, res.replacements))
     lines = []
+    flags = set()  # temporaries holding a condition (a Symbol is also a sympy Boolean)
     for sym, expr in res.replacements:
-        lines.append(f"    const double {sym} = {pr.doprint(expr)};")
+        if isinstance(expr, (sp.core.relational.Relational, sp.logic.boolalg.BooleanFunction,
+                             sp.logic.boolalg.BooleanAtom)) or expr in flags:
+            flags.add(sym)
+        ctype = "int" if sym in flags else "double"
+        lines.append(f"    const {ctype} {sym} = {pr.doprint(expr)};")
     k = 0
     for out in res.spec.outputs:
         n = _size(out.shape)

@@ -6,6 +6,7 @@ Output is deterministic: same bytes on every run and under any PYTHONHASHSEED.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -25,6 +26,21 @@ in rad with S = Rz(theta_z) Ry(theta_y) Rx(theta_x); rho = (rho_1..rho_4) in m, 
 
 CONSTANTS = {
     "CIRCLE_SWITCH": (CIRCLE_SWITCH, "|sin_angle| below which fk_closed uses its circle branch"),
+    # Runtime defaults shared by shoulder_sym (imported from here) and the C header.
+    "DEFAULT_SIGMA": (1e-5, "default leg-length noise level sigma (m): LVDT resolution, 10 um"),
+    "DEFAULT_FACTOR": (6.0, "|redundancy| > FACTOR * sigma is INCONSISTENT; the redundancy "
+                            "residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate"),
+    "DEFAULT_HALF_RANGE": (math.pi / 6, "default workspace |theta_i| <= pi/6 (rad), the paper's"),
+    "WORKSPACE_TOL": (1e-9, "tolerance (rad) on the workspace bound (boundary poses pass)"),
+    # Three-leg FK (forward.three_legs and the C shoulder_fk_three).
+    "THREE_MAX_ITER": (30, "three-leg FK: at most this many Newton steps"),
+    "THREE_STEP_TOL": (1e-13, "three-leg FK: converged when every angle moved less (rad)"),
+    "THREE_SHARE_MIN": (0.05, "three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which "
+                              "the three-leg set is singular"),
+    "THREE_PATH_POINTS": (9, "three-leg FK: points (ends included) on theta0 -> theta where "
+                             "the branch is checked"),
+    "THREE_MAX_JUMP": (0.1, "three-leg FK: a solution further than this (rad) from theta0 is "
+                            "WRONG_BRANCH"),
 }
 
 

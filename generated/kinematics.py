@@ -15,15 +15,57 @@ import numpy
 
 
 def _broadcast_shape(*args):
-    return numpy.broadcast_shapes(*(numpy.shape(a) for a in args))
+    shapes = {a.shape if type(a) is numpy.ndarray else numpy.shape(a)
+              for a in args if type(a) is not float}
+    shapes.discard(())
+    if len(shapes) <= 1:
+        return shapes.pop() if shapes else ()
+    return numpy.broadcast_shapes(*shapes)
 
 
 def _scalar(shape, value):
     return numpy.broadcast_to(numpy.asarray(value, dtype=numpy.float64), shape).copy()
 
 
+def _full(shape, value):
+    """``value`` (a fresh result) as a float64 array of ``shape``, copied only if needed."""
+    if isinstance(value, numpy.ndarray) and value.shape == shape and value.dtype == numpy.float64:
+        return value
+    return _scalar(shape, value)
+
+
+def _select(mask, *args):
+    """The arguments at the samples where ``mask`` holds (scalars pass through)."""
+    return [a if numpy.ndim(a) == 0 else numpy.broadcast_to(a, mask.shape)[mask] for a in args]
+
+
+def _fill(out, mask, values):
+    if not isinstance(values, tuple):
+        values = (values,)
+    for o, v in zip(out, values):
+        o[mask] = v
+
+
 # |sin_angle| below which fk_closed uses its circle branch
 CIRCLE_SWITCH = 0.25
+# default leg-length noise level sigma (m): LVDT resolution, 10 um
+DEFAULT_SIGMA = 1e-05
+# |redundancy| > FACTOR * sigma is INCONSISTENT; the redundancy residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate
+DEFAULT_FACTOR = 6.0
+# default workspace |theta_i| <= pi/6 (rad), the paper's
+DEFAULT_HALF_RANGE = 0.5235987755982988
+# tolerance (rad) on the workspace bound (boundary poses pass)
+WORKSPACE_TOL = 1e-09
+# three-leg FK: at most this many Newton steps
+THREE_MAX_ITER = 30
+# three-leg FK: converged when every angle moved less (rad)
+THREE_STEP_TOL = 1e-13
+# three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which the three-leg set is singular
+THREE_SHARE_MIN = 0.05
+# three-leg FK: points (ends included) on theta0 -> theta where the branch is checked
+THREE_PATH_POINTS = 9
+# three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
+THREE_MAX_JUMP = 0.1
 
 __all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta']
 
@@ -139,25 +181,36 @@ def ik(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
     x3 = numpy.sin(theta_x)
     x4 = numpy.cos(theta_z)
     x5 = x3*x4
-    x6 = B*(-x0*x1 + x2*x5)
+    x6 = (B)*(x2*x5 - x0*x1)
     x7 = -x6
-    x8 = E*(x0*x1*x2 - x5)
+    x8 = (E)*(x0*x1*x2 - x5)
+    del x5
     x9 = x0*x3
+    del x0
     x10 = x1*x4
-    x11 = C*(x10*x2 + x9)
+    del x4
+    x11 = (C)*(x10*x2 + x9)
     x12 = numpy.cos(theta_y)
-    x13 = F*x12*x3
-    x14 = -x11 + x13 + x8
-    x15 = D*(x10 + x2*x9)
-    x16 = G*x1*x12
-    x17 = -A + x15 + x16
+    x13 = (F)*(x12*x3)
+    del x3
+    x14 = x13 + x8 - x11
+    x15 = (D)*(x10 + x2*x9)
+    del x10, x2, x9
+    x16 = (G)*(x1*x12)
+    del x1, x12
+    x17 = (-A) + x15 + x16
     x18 = x11 + x13 + x8
-    x19 = A - x15 - x16
+    del x11, x13, x8
+    x19 = (A) - x15 - x16
+    del x15, x16
     rho = numpy.empty(_shape + (4,))
     rho[..., 0] = numpy.sqrt(-x14 - x17 - x7)
     rho[..., 1] = numpy.sqrt(-x17 - x18 - x6)
+    del x17
     rho[..., 2] = numpy.sqrt(x14 + x19 + x6)
+    del x14, x6
     rho[..., 3] = numpy.sqrt(x18 + x19 + x7)
+    del x18, x19, x7
     return rho
 
 
@@ -182,73 +235,105 @@ def ik_geometry(l_b, l_p, l_d, l_k, alpha, theta_x, theta_y, theta_z):
     x8 = (l_d*l_d)
     x9 = numpy.cos(theta_x)
     x10 = (x9*x9)
-    x11 = x10*x8
+    x11 = (x8)*x10
     x12 = x11*x7
     x13 = numpy.sin(theta_z)
     x14 = (x13*x13)
     x15 = x11*x14
+    del x11
     x16 = numpy.cos(theta_y)
     x17 = (x16*x16)
     x18 = numpy.sin(theta_x)
     x19 = (x18*x18)
-    x20 = x19*x8
+    x20 = (x8)*x19
     x21 = x17*x20
     x22 = (l_k*l_k)
-    x23 = x10*x22
+    x23 = (x22)*x10
+    del x10
     x24 = x17*x23
-    x25 = x19*x22
+    x25 = (x22)*x19
+    del x19
     x26 = x25*x7
     x27 = x14*x25
+    del x25
     x28 = numpy.sin(theta_y)
     x29 = (x28*x28)
     x30 = x20*x29
+    del x20
     x31 = x30*x7
     x32 = x14*x30
+    del x30
     x33 = x23*x29
+    del x23
     x34 = x33*x7
     x35 = x14*x33
-    x36 = l_p*x16
-    x37 = l_k*x9
+    del x33
+    x36 = (l_p)*x16
+    del x16
+    x37 = (l_k)*x9
     x38 = 2.0*x37
     x39 = -x36*x38
     x40 = 2.0*l_d
-    x41 = x40*x9
+    x41 = (x40)*x9
+    del x9
     x42 = l_b*x2
-    x43 = x42*x6
+    x43 = (x42)*x6
     x44 = -x41*x43
     x45 = l_b*x4
-    x46 = x13*x45
+    x46 = (x45)*x13
     x47 = x41*x46
-    x48 = x18*x40
+    del x41
+    x48 = (x40)*x18
     x49 = x28*x48
-    x50 = x13*x42
+    x50 = (x42)*x13
+    del x13
     x51 = -x49*x50
-    x52 = x45*x6
+    x52 = (x45)*x6
+    del x6
     x53 = x49*x52
-    x54 = x0 + x12 + x15 + x21 + x24 + x26 + x27 + x3 + x31 + x32 + x34 + x35 + x39 + x44 - x47 + x5 + x51 + x53
-    x55 = 2.0*l_k*x18
+    del x49
+    x54 = (x0 + x3 + x5) + x12 + x15 + x21 + x24 + x26 + x27 + x31 + x32 + x34 + x35 + x39 + x44 + x51 + x53 - x47
+    x55 = (2.0*l_k)*x18
+    del x18
     x56 = x46*x55
+    del x46
     x57 = x28*x38
+    del x28, x38
     x58 = x52*x57
+    del x52
     x59 = x56 + x58
     x60 = x36*x48
+    del x36
     x61 = x37*x48
+    del x37, x48
     x62 = x61*x7
+    del x7
     x63 = x14*x61
+    del x14
     x64 = x43*x55
+    del x43, x55
     x65 = x17*x61
+    del x17, x61
     x66 = x50*x57
+    del x50, x57
     x67 = x29*x62
     x68 = x29*x63
-    x69 = -x60 - x62 - x63 + x64 + x65 - x66 + x67 + x68
+    del x29
+    x69 = x64 + x65 + x67 + x68 - x60 - x62 - x63 - x66
     x70 = -x56 - x58
-    x71 = x0 + x12 + x15 + x21 + x24 + x26 + x27 + x3 + x31 + x32 + x34 + x35 + x39 + x44 + x47 + x5 + x51 - x53
-    x72 = x60 + x62 + x63 - x64 - x65 + x66 - x67 - x68
+    del x56, x58
+    x71 = (x0 + x3 + x5) + x12 + x15 + x21 + x24 + x26 + x27 + x31 + x32 + x34 + x35 + x39 + x44 + x47 + x51 - x53
+    del x12, x15, x21, x24, x26, x27, x31, x32, x34, x35, x39, x44, x47, x51, x53
+    x72 = x60 + x62 + x63 + x66 - x64 - x65 - x67 - x68
+    del x60, x62, x63, x64, x65, x66, x67, x68
     rho = numpy.empty(_shape + (4,))
     rho[..., 0] = numpy.sqrt(x54 + x59 + x69)
     rho[..., 1] = numpy.sqrt(x69 + x70 + x71)
+    del x69
     rho[..., 2] = numpy.sqrt(x54 + x70 + x72)
+    del x54, x70
     rho[..., 3] = numpy.sqrt(x59 + x71 + x72)
+    del x59, x71, x72
     return rho
 
 
@@ -271,71 +356,104 @@ def ik_jacobian(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
     x6 = x4*x5
     x7 = x2 + x3*x6
     x8 = -x7
-    x9 = E*x8
+    x9 = (E)*x8
     x10 = numpy.cos(theta_y)
     x11 = x0*x10
-    x12 = F*x11
+    x12 = (F)*x11
     x13 = x2*x3 + x6
-    x14 = B*x13
+    x14 = (B)*x13
     x15 = x0*x5
     x16 = x1*x4
-    x17 = -x15 + x16*x3
-    x18 = -C*x17
+    del x1
+    x17 = x16*x3 - x15
+    x18 = (-C)*x17
     x19 = x14 + x18
-    x20 = -x0*x3*x5 + x16
+    x20 = x16 - x0*x3*x5
+    del x5
     x21 = -x20
-    x22 = D*x21
+    x22 = (D)*x21
     x23 = x10*x4
-    x24 = G*x23 - x22
-    x25 = B*x17
+    x24 = (G)*x23 - x22
+    x25 = (B)*x17
     x26 = -x25
-    x27 = E*x21
-    x28 = C*x13
-    x29 = F*x23
-    x30 = x27 - x28 + x29
-    x31 = D*x7
-    x32 = G*x11
-    x33 = -A + x31 + x32
+    x27 = (E)*x21
+    del x21
+    x28 = (C)*x13
+    x29 = (F)*x23
+    del x23
+    x30 = x27 + x29 - x28
+    x31 = (D)*x7
+    del x7
+    x32 = (G)*x11
+    del x11
+    x33 = (-A) + x31 + x32
     x34 = ((1.0/2.0))/numpy.sqrt(-x26 - x30 - x33)
-    x35 = B*x10*x16
-    x36 = C*x10*x2
+    x35 = (B)*(x10*x16)
+    del x16
+    x36 = (C)*(x10*x2)
+    del x2
     x37 = x35 + x36
-    x38 = D*x10*x6
-    x39 = G*x0*x3 - x38
-    x40 = F*x3*x4
-    x41 = E*x10*x15
+    x38 = (D)*(x10*x6)
+    del x6
+    x39 = (G)*(x0*x3) - x38
+    x40 = (F)*(x3*x4)
+    x41 = (E)*(x10*x15)
+    del x15
     x42 = x40 - x41
-    x43 = D*x17
+    x43 = (D)*x17
+    del x17
     x44 = -x43
-    x45 = E*x13
+    x45 = (E)*x13
+    del x13
     x46 = -x45
-    x47 = B*x8
-    x48 = C*x20
+    x47 = (B)*x8
+    del x8
+    x48 = (C)*x20
+    del x20
     x49 = x47 + x48
     x50 = x12 + x9
     x51 = x27 + x28 + x29
+    del x27, x28, x29
     x52 = ((1.0/2.0))/numpy.sqrt(-x25 - x33 - x51)
-    x53 = -x40 + x41
-    x54 = -G*x0*x3 + x38
+    del x33
+    x53 = x41 - x40
+    del x40, x41
+    x54 = x38 - (G)*(x0*x3)
+    del x0, x3, x38
     x55 = x24 + x50
-    x56 = A - x31 - x32
+    x56 = (A) - x31 - x32
+    del x31, x32
     x57 = ((1.0/2.0))/numpy.sqrt(x25 + x30 + x56)
+    del x25, x30
     x58 = x35 - x36
+    del x35, x36
     x59 = x47 - x48
+    del x47, x48
     x60 = ((1.0/2.0))/numpy.sqrt(x26 + x51 + x56)
+    del x26, x51, x56
     jacobian = numpy.empty(_shape + (4, 3,))
-    jacobian[..., 0, 0] = x34*(-x12 + x19 + x24 - x9)
+    jacobian[..., 0, 0] = x34*(x19 + x24 - x12 - x9)
+    del x12, x24, x9
     jacobian[..., 0, 1] = x34*(x37 + x39 + x42)
     jacobian[..., 0, 2] = x34*(x44 + x46 + x49)
-    jacobian[..., 1, 0] = x52*(G*x10*x4 - x19 - x22 - x50)
+    del x34
+    jacobian[..., 1, 0] = x52*((G)*(x10*x4) - x19 - x22 - x50)
+    del x10, x19, x22, x4, x50
     jacobian[..., 1, 1] = x52*(-x37 - x53 - x54)
+    del x37
     jacobian[..., 1, 2] = x52*(-x43 - x45 - x49)
-    jacobian[..., 2, 0] = x57*(x14 - x18 + x55)
+    del x49, x52
+    jacobian[..., 2, 0] = x57*(x14 + x55 - x18)
     jacobian[..., 2, 1] = x57*(x39 + x53 + x58)
+    del x39, x53
     jacobian[..., 2, 2] = x57*(x44 + x45 + x59)
-    jacobian[..., 3, 0] = x60*(-x14 + x18 + x55)
+    del x44, x45, x57
+    jacobian[..., 3, 0] = x60*(x18 + x55 - x14)
+    del x14, x18, x55
     jacobian[..., 3, 1] = x60*(-x42 - x54 - x58)
+    del x42, x54, x58
     jacobian[..., 3, 2] = x60*(-x43 - x46 - x59)
+    del x43, x46, x59, x60
     return jacobian
 
 
@@ -355,7 +473,19 @@ def fk_closed(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
         sin_angle (...): det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)
         circle_disc (...): circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)
         circle_margin (...): circle branch: gap (m of leg length) between the other-row residuals of its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)
+
+    Branch by branch: _fk_closed_if on every sample, _fk_closed_else only where the
+    condition it returns last is false (numpy.where would evaluate both everywhere).
     """
+    out = _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    rest = numpy.logical_not(out[-1])
+    if numpy.any(rest):
+        _fill(out, rest, _fk_closed_else(*_select(rest, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)))
+    return out[:-1]
+
+
+def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_closed where its branch condition holds; its outputs, then the condition."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
     x0 = (rho_3*rho_3)
     x1 = (rho_4*rho_4)
@@ -364,180 +494,458 @@ def fk_closed(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x4 = (rho_2*rho_2)
     x5 = x3 - x4
     x6 = x0 + x2 + x5
-    x7 = (x6*x6)/(B*B)
+    x7 = ((1.0/(B*B)))*(x6*x6)
     x8 = ((1.0/16.0))*x7
-    x9 = 1.0 - x8
+    x9 = (1.0) - x8
     x10 = numpy.sqrt(x9)
     x11 = (1.0/(D))
     x12 = x3 + x4
-    x13 = 4.0*A - x0 - x1 - x12
-    x14 = x11*x13
+    x13 = (4.0*A) - x0 - x1 - x12
+    x14 = (x11)*x13
+    del x13
     x15 = (1.0/(x10))
     x16 = (1.0/(C))
     x17 = -x0
     x18 = x1 + x17 + x5
-    x19 = x16*x18
+    del x5
+    x19 = (x16)*x18
     x20 = x15*x19
     x21 = ((1.0/64.0))*x20
     x22 = (1.0/(B))
-    x23 = x22*x6
+    x23 = (x22)*x6
     x24 = x21*x23
     x25 = x14*x24
-    x26 = (x18*x18)/(C*C)
+    x26 = ((1.0/(C*C)))*(x18*x18)
     x27 = ((1.0/16.0))*x26
-    x28 = -x27 - x8 + 1.0
+    x28 = (1.0) - x27 - x8
     x29 = numpy.sqrt(x28)
     x30 = x10*x29
     x31 = x15*x29
+    del x15
     x32 = x30 + x31*x8
+    del x8
     x33 = G*x11
-    x34 = x10 + x32*x33
+    x34 = x10 + (x33)*x32
     x35 = (1.0/(E))
     x36 = -x12 - x17 - x2
-    x37 = x35*x36
+    del x12, x17, x2
+    x37 = (x35)*x36
+    del x36
     x38 = ((1.0/4.0))*x37
     x39 = x25 + x34*x38
+    del x25, x38
     x40 = ((1.0/256.0))*x26*x7/x9
-    x41 = x33*x40
-    x42 = F*x10
-    x43 = x32 - x35*x42
+    del x26
+    x41 = (x33)*x40
+    x42 = (F)*x10
+    x43 = x32 - (x35)*x42
     x44 = x34*x43
     x45 = x41 + x44
+    del x41, x44
     x46 = (1.0/(x45*x45))
     x47 = x24*x37
+    del x24, x37
     x48 = ((1.0/4.0))*x14
-    x49 = -x33*x47 + x43*x48
+    del x14
+    x49 = x43*x48 - (x33)*x47
+    del x47, x48
     x50 = 1.0/(x45*numpy.sqrt((x39*x39)*x46 + x46*(x49*x49)))
+    del x46
     x51 = x39*x50
+    del x39
     x52 = ((1.0/16.0))*x20
+    del x20
     x53 = x23*x52
+    del x52
     x54 = x49*x50
+    del x49, x50
     x55 = x40 + (x43*x43)
+    del x43
     x56 = numpy.sqrt(x55)
+    del x55
     x57 = (1.0/(D*D))
-    x58 = (G*G)*x40*x57 + (x34*x34)
+    x58 = ((G*G)*x57)*x40 + (x34*x34)
+    del x34, x40
     x59 = numpy.sqrt(x58)
+    del x58
     x60 = numpy.greater_equal(abs(x45)/(abs(x56)*abs(x59)), 0.25)
-    x61 = (1.0/(x58))
-    x62 = x57*x61
     x63 = (1.0/(x59))
-    x64 = -(1.0/16.0)*(x13*x13)*x62 + 1.0
-    x65 = numpy.sqrt(x64)
-    x66 = x41*x63 + x44*x63
-    x67 = x34*x61
-    x68 = x63*x65*numpy.where(numpy.greater(x66*(((1.0/64.0))*G*x13*x15*x16*x18*x22*x43*x57*x6*x61 - x25*x67 - x38), 0.0), -1.0, 1.0)
-    x69 = numpy.less_equal(F, G)
-    x70 = (1.0/(x55))
+    del x59
     x71 = (1.0/(x56))
-    x72 = (1.0/(E*E))
-    x73 = -(1.0/16.0)*(x36*x36)*x70*x72 + 1.0
-    x74 = numpy.sqrt(x73)
-    x75 = x41*x71
-    x76 = -x43*x71
-    x77 = x47*x70
-    x78 = x74*numpy.where(numpy.greater((x34*x76 - x75)*(((1.0/64.0))*G*x11*x15*x16*x18*x22*x35*x36*x43*x6*x70 - x34*x77 - x48), 0.0), -1.0, 1.0)
-    x79 = numpy.where(x69, G*x13*x24*x62 + x34*x68, x38*x43*x70 - x53*x71*x78)
-    x80 = x23*x79
-    x81 = numpy.where(x69, -x33*x53*x68 + x48*x67, x76*x78 - x77)
+    del x56
     x82 = ((1.0/4.0))*x31
+    del x31
     x83 = x23*x82
-    x84 = -(1.0/4.0)*x10*x19 - x21*x7
+    del x23, x82
+    x84 = -((1.0/4.0))*x10*x19 - x21*x7
+    del x21, x7
     x85 = x51*x84 - x54*x83
-    x86 = -x27 + x9
-    x87 = x79*x84 - x81*x83
+    x86 = x9 - x27
+    del x27, x9
     x88 = ((1.0/2.0))*x4
+    del x4
     x89 = ((1.0/2.0))*x3
-    x90 = numpy.where(x60, x54, x81)
-    x91 = numpy.where(x60, x51, x79)
+    del x3
+    x90 = x54
+    x91 = x51
     x92 = x32*x91 - x53*x90
-    x93 = E*x92
+    x93 = (E)*x92
     x94 = x42*x91
+    del x42
     x95 = x32*x90 + x53*x91
-    x96 = G*x95
+    x96 = (G)*x95
     x97 = x10*x90
-    x98 = -A + D*x97 + x96
-    x99 = x93 - x94 + x98
-    x100 = -x88 + x89 - x99
+    x98 = (-A) + (D)*x97 + x96
+    x99 = x93 + x98 - x94
+    x100 = x89 - x88 - x99
     x101 = numpy.sqrt(x100)
     x102 = rho_1 - x101
     x103 = x88 - x89 - x99
+    del x88, x89, x99
     x104 = numpy.sqrt(x103)
     x105 = rho_2 - x104
     x106 = ((1.0/2.0))*x1
+    del x1
     x107 = ((1.0/2.0))*x0
-    x108 = -x93 + x94 + x98
-    x109 = -x106 + x107 - x108
+    del x0
+    x108 = x94 + x98 - x93
+    del x94, x98
+    x109 = x107 - x106 - x108
     x110 = numpy.sqrt(x109)
     x111 = rho_3 - x110
     x112 = x106 - x107 - x108
+    del x106, x107, x108
     x113 = numpy.sqrt(x112)
     x114 = rho_4 - x113
     x115 = x83*x91 + x84*x90
     x116 = (x115*x115)
-    x117 = C*x6
-    x118 = G*x117
-    x119 = F*x116*x118*x22
-    x120 = -x83*x90 + x84*x91
+    x117 = (C)*x6
+    x118 = (G)*x117
+    x119 = (F*x22)*(x116*x118)
+    x120 = x84*x91 - x83*x90
     x121 = (x120*x120)
-    x122 = E*x117
-    x123 = D*x121*x122*x22
+    x122 = (E)*x117
+    del x117
+    x123 = (D*x22)*(x121*x122)
     x124 = -x123
     x125 = x120*x29
     x126 = 4.0*C
     x127 = D*x126
     x128 = F*x127
-    x129 = x125*x128*x95
+    x129 = (x128)*(x125*x95)
     x130 = -x129
     x131 = x115*x29
-    x132 = x128*x131*x92
-    x133 = E*x90
+    x132 = (x128)*(x131*x92)
+    x133 = (E)*x90
+    del x90
     x134 = x120*x30
-    x135 = x127*x133*x134
-    x136 = G*x91
+    x135 = (x127)*(x133*x134)
+    x136 = (G)*x91
+    del x91
     x137 = x115*x30
-    x138 = F*x126*x136*x137
+    del x115, x30
+    x138 = (F*x126)*(x136*x137)
     x139 = B*D
-    x140 = x125*x139
+    x140 = (x139)*x125
     x141 = x140*x18
     x142 = x118*x131
-    x143 = x126*x28
-    x144 = x139*x143*x92
-    x145 = B*x143
+    del x118
+    x143 = (x126)*x28
+    x144 = (x139)*(x143*x92)
+    del x92
+    x145 = (B)*x143
     x146 = x10*x136*x145
     x147 = B*F
-    x148 = G*x116*x147*x19
-    x149 = E*x121*x139*x19
-    x150 = x131*x147
+    x148 = (G*x147)*(x116*x19)
+    del x116
+    x149 = (E*x139)*(x121*x19)
+    del x121, x19
+    x150 = (x147)*x131
+    del x131
     x151 = 4.0*x150*x96
+    del x96
     x152 = 4.0*x140*x93
+    del x140, x93
     x153 = 4.0*B
-    x154 = G*x133*x137*x153
-    x155 = E*x134*x136*x153
-    x156 = x148 - x149 - x151 + x152 + x154 + x155
+    x154 = (G*x153)*(x133*x137)
+    del x133, x137
+    x155 = (E*x153)*(x134*x136)
+    del x134, x136
+    x156 = x148 + x152 + x154 + x155 - x149 - x151
     x157 = x150*x18
-    x158 = E*x145*x97
-    x159 = x122*x125 + x143*x147*x95 - x157 - x158
+    del x150, x18
+    x158 = (E)*(x145*x97)
+    del x145, x97
+    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
+    del x122, x125, x143
     x160 = x156 + x159
-    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 - x142 - x144 - x146 + x160
+    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
     x162 = -x141
+    del x141
     x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
-    x164 = 4.0*B*C*F*x28*x95 + C*E*x120*x29*x6 - x156 - x157 - x158 - x163
-    x165 = -x148 + x149 + x151 - x152 - x154 - x155 + x159 + x163
-    x166 = -x119 + x123 + x129 - x132 - x135 - x138 + x142 + x144 + x146 + x160 + x162
+    del x124, x130
+    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
+    del x120, x156, x157, x158, x6, x95
+    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
+    del x148, x149, x151, x152, x154, x155, x159, x163
+    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
+    del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
+    theta = numpy.empty(_shape + (3,))
+    theta[..., 0] = numpy.arctan2(-x10*x51, x32*x54 + x51*x53)
+    del x10, x32, x53
+    theta[..., 1] = numpy.arctan2(-x51*x83 - x54*x84, numpy.sqrt((x85*x85) + x86))
+    del x51, x54, x83, x84, x86
+    theta[..., 2] = numpy.arctan2(x85, x29)
+    del x29, x85
+    det = _scalar(_shape, x45)
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
+    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
+    del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
+    branch = _scalar(_shape, 0.0)
+    reach = _scalar(_shape, x28)
+    del x28
+    sin_angle = _full(_shape, x45*x63*x71)
+    del x45, x63, x71
+    circle_disc = _scalar(_shape, 1.0)
+    circle_margin = _scalar(_shape, 1.0)
+    _extra0 = numpy.broadcast_to(x60, _shape)
+    del x60
+    return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin, _extra0
+
+
+def _fk_closed_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_closed where its branch condition fails."""
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
+    x2 = -x1
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
+    x5 = x3 - x4
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
+    x10 = numpy.sqrt(x9)
+    x11 = (1.0/(D))
+    x12 = x3 + x4
+    x13 = (4.0*A) - x0 - x1 - x12
+    x14 = (x11)*x13
+    x15 = (1.0/(x10))
+    x16 = (1.0/(C))
+    x17 = -x0
+    x18 = x1 + x17 + x5
+    del x5
+    x19 = (x16)*x18
+    x20 = x15*x19
+    x21 = ((1.0/64.0))*x20
+    x22 = (1.0/(B))
+    x23 = (x22)*x6
+    x24 = x21*x23
+    x25 = x14*x24
+    x26 = ((1.0/(C*C)))*(x18*x18)
+    x27 = ((1.0/16.0))*x26
+    x28 = (1.0) - x27 - x8
+    x29 = numpy.sqrt(x28)
+    x30 = x10*x29
+    x31 = x15*x29
+    x32 = x30 + x31*x8
+    del x8
+    x33 = G*x11
+    x34 = x10 + (x33)*x32
+    x35 = (1.0/(E))
+    x36 = -x12 - x17 - x2
+    del x12, x17, x2
+    x37 = (x35)*x36
+    x38 = ((1.0/4.0))*x37
+    x40 = ((1.0/256.0))*x26*x7/x9
+    del x26
+    x41 = (x33)*x40
+    x42 = (F)*x10
+    x43 = x32 - (x35)*x42
+    x44 = x34*x43
+    x45 = x41 + x44
+    x47 = x24*x37
+    del x37
+    x48 = ((1.0/4.0))*x14
+    del x14
+    x52 = ((1.0/16.0))*x20
+    del x20
+    x53 = x23*x52
+    x55 = x40 + (x43*x43)
+    x56 = numpy.sqrt(x55)
+    x57 = (1.0/(D*D))
+    x58 = ((G*G)*x57)*x40 + (x34*x34)
+    del x40
+    x59 = numpy.sqrt(x58)
+    x61 = (1.0/(x58))
+    del x58
+    x62 = (x57)*x61
+    x63 = (1.0/(x59))
+    del x59
+    x64 = (1.0) - ((1.0/16.0))*(x13*x13)*x62
+    x65 = numpy.sqrt(x64)
+    x66 = x41*x63 + x44*x63
+    x67 = x34*x61
+    x68 = x63*x65*numpy.where(numpy.greater(x66*((((1.0/64.0))*G*x16*x22*x57)*(x13*x15*x18*x43*x6*x61) - x25*x67 - x38), 0.0), -1.0, 1.0)
+    del x25, x61
+    x69 = numpy.less_equal(F, G)
+    x70 = (1.0/(x55))
+    del x55
+    x71 = (1.0/(x56))
+    del x56
+    x72 = (1.0/(E*E))
+    x73 = (1.0) - (((1.0/16.0))*x72)*((x36*x36)*x70)
+    x74 = numpy.sqrt(x73)
+    x75 = x41*x71
+    del x41
+    x76 = -x43*x71
+    x77 = x47*x70
+    del x47
+    x78 = x74*numpy.where(numpy.greater((x34*x76 - x75)*((((1.0/64.0))*G*x11*x16*x22*x35)*(x15*x18*x36*x43*x6*x70) - x34*x77 - x48), 0.0), -1.0, 1.0)
+    del x15, x36
+    x79 = numpy.where(x69, (G)*(x13*x24*x62) + x34*x68, x38*x43*x70 - x53*x71*x78)
+    del x13, x24, x34, x38, x43, x62, x70
+    x80 = x23*x79
+    x81 = numpy.where(x69, x48*x67 - (x33)*(x53*x68), x76*x78 - x77)
+    del x48, x67, x68, x76, x77, x78
+    x82 = ((1.0/4.0))*x31
+    del x31
+    x83 = x23*x82
+    del x23
+    x84 = -((1.0/4.0))*x10*x19 - x21*x7
+    del x21, x7
+    x86 = x9 - x27
+    del x27, x9
+    x87 = x79*x84 - x81*x83
+    x88 = ((1.0/2.0))*x4
+    x89 = ((1.0/2.0))*x3
+    x90 = x81
+    x91 = x79
+    x92 = x32*x91 - x53*x90
+    x93 = (E)*x92
+    x94 = x42*x91
+    del x42
+    x95 = x32*x90 + x53*x91
+    del x53
+    x96 = (G)*x95
+    x97 = x10*x90
+    x98 = (-A) + (D)*x97 + x96
+    x99 = x93 + x98 - x94
+    x100 = x89 - x88 - x99
+    x101 = numpy.sqrt(x100)
+    x102 = rho_1 - x101
+    x103 = x88 - x89 - x99
+    del x88, x89, x99
+    x104 = numpy.sqrt(x103)
+    x105 = rho_2 - x104
+    x106 = ((1.0/2.0))*x1
+    x107 = ((1.0/2.0))*x0
+    x108 = x94 + x98 - x93
+    del x94, x98
+    x109 = x107 - x106 - x108
+    x110 = numpy.sqrt(x109)
+    x111 = rho_3 - x110
+    x112 = x106 - x107 - x108
+    del x106, x107, x108
+    x113 = numpy.sqrt(x112)
+    x114 = rho_4 - x113
+    x115 = x83*x91 + x84*x90
+    x116 = (x115*x115)
+    x117 = (C)*x6
+    x118 = (G)*x117
+    x119 = (F*x22)*(x116*x118)
+    x120 = x84*x91 - x83*x90
+    del x83
+    x121 = (x120*x120)
+    x122 = (E)*x117
+    del x117
+    x123 = (D*x22)*(x121*x122)
+    x124 = -x123
+    x125 = x120*x29
+    x126 = 4.0*C
+    x127 = D*x126
+    x128 = F*x127
+    x129 = (x128)*(x125*x95)
+    x130 = -x129
+    x131 = x115*x29
+    x132 = (x128)*(x131*x92)
+    x133 = (E)*x90
+    del x90
+    x134 = x120*x30
+    x135 = (x127)*(x133*x134)
+    x136 = (G)*x91
+    del x91
+    x137 = x115*x30
+    del x115, x30
+    x138 = (F*x126)*(x136*x137)
+    x139 = B*D
+    x140 = (x139)*x125
+    x141 = x140*x18
+    x142 = x118*x131
+    del x118
+    x143 = (x126)*x28
+    x144 = (x139)*(x143*x92)
+    del x92
+    x145 = (B)*x143
+    x146 = x10*x136*x145
+    x147 = B*F
+    x148 = (G*x147)*(x116*x19)
+    del x116
+    x149 = (E*x139)*(x121*x19)
+    del x121, x19
+    x150 = (x147)*x131
+    del x131
+    x151 = 4.0*x150*x96
+    del x96
+    x152 = 4.0*x140*x93
+    del x140, x93
+    x153 = 4.0*B
+    x154 = (G*x153)*(x133*x137)
+    del x133, x137
+    x155 = (E*x153)*(x134*x136)
+    del x134, x136
+    x156 = x148 + x152 + x154 + x155 - x149 - x151
+    x157 = x150*x18
+    del x150, x18
+    x158 = (E)*(x145*x97)
+    del x145, x97
+    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
+    del x122, x125, x143
+    x160 = x156 + x159
+    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
+    x162 = -x141
+    del x141
+    x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
+    del x124, x130
+    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
+    del x120, x156, x157, x158, x6, x95
+    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
+    del x148, x149, x151, x152, x154, x155, x159, x163
+    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
+    del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
     x167 = ((1.0/4.0))*x72
     x168 = ((1.0/4.0))*x57
     theta = numpy.empty(_shape + (3,))
-    theta[..., 0] = numpy.where(x60, numpy.arctan2(-x10*x51, x32*x54 + x51*x53), numpy.arctan2(-x10*x79, x32*x81 + x52*x80))
-    theta[..., 1] = numpy.where(x60, numpy.arctan2(-x51*x83 - x54*x84, numpy.sqrt((x85*x85) + x86)), numpy.arctan2(-x80*x82 - x81*x84, numpy.sqrt(x86 + (x87*x87))))
-    theta[..., 2] = numpy.where(x60, numpy.arctan2(x85, x29), numpy.arctan2(x87, x29))
+    theta[..., 0] = numpy.arctan2(-x10*x79, x32*x81 + x52*x80)
+    del x10, x32, x52, x79
+    theta[..., 1] = numpy.arctan2(-x80*x82 - x81*x84, numpy.sqrt(x86 + (x87*x87)))
+    del x80, x81, x82, x84, x86
+    theta[..., 2] = numpy.arctan2(x87, x29)
+    del x29, x87
     det = _scalar(_shape, x45)
-    residual = _scalar(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
-    redundancy = _scalar(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
-    branch = _scalar(_shape, numpy.where(x60, 0.0, 1.0))
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
+    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
+    del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
+    branch = _scalar(_shape, 1.0)
     reach = _scalar(_shape, x28)
-    sin_angle = _scalar(_shape, x45*x63*x71)
-    circle_disc = _scalar(_shape, numpy.where(x60, 1.0, numpy.where(x69, x64, x73)))
-    circle_margin = _scalar(_shape, numpy.where(x60, 1.0, numpy.where(x69, 2.0*x65*abs(x66)/numpy.sqrt(x0*x167 + x1*x167 + x167*x3 + x167*x4), 2.0*x74*abs(x44*x71 + x75)/numpy.sqrt(x0*x168 + x1*x168 + x168*x3 + x168*x4))))
+    del x28
+    sin_angle = _full(_shape, x45*x63*x71)
+    del x45, x63
+    circle_disc = _full(_shape, numpy.where(x69, x64, x73))
+    del x64, x73
+    circle_margin = _full(_shape, numpy.where(x69, 2.0*x65*abs(x66)/numpy.sqrt((x167)*x0 + (x167)*x1 + (x167)*x3 + (x167)*x4), 2.0*x74*abs(x44*x71 + x75)/numpy.sqrt((x168)*x0 + (x168)*x1 + (x168)*x3 + (x168)*x4)))
+    del x0, x1, x3, x4, x44, x65, x66, x71, x74, x75
     return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin
 
 
@@ -562,96 +970,131 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
     x5 = numpy.cos(theta_z)
     x6 = x4*x5
     x7 = x3*x6
-    x8 = -x2 + x7
-    x9 = B*x8
+    x8 = x7 - x2
+    x9 = (B)*x8
     x10 = x0*x1*x3 - x6
-    x11 = E*x10
+    del x6
+    x11 = (E)*x10
     x12 = x0*x4
     x13 = x1*x5
     x14 = x13*x3
     x15 = x12 + x14
-    x16 = C*x15
+    x16 = (C)*x15
     x17 = numpy.cos(theta_y)
-    x18 = F*x17
+    x18 = (F)*x17
     x19 = x18*x4
-    x20 = x11 - x16 + x19
+    x20 = x11 + x19 - x16
     x21 = x12*x3 + x13
-    x22 = D*x21
-    x23 = G*x17
+    del x13
+    x22 = (D)*x21
+    x23 = (G)*x17
     x24 = x1*x23
-    x25 = A - x22 - x24
+    x25 = (A) - x22 - x24
     x26 = x20 + x25 + x9
     x27 = numpy.sqrt(x26)
     x28 = rho_3 - x27
     x29 = -x9
     x30 = x11 + x16 + x19
+    del x19
     x31 = x25 + x29 + x30
+    del x25
     x32 = numpy.sqrt(x31)
     x33 = rho_4 - x32
-    x34 = -A + x22 + x24
+    x34 = (-A) + x22 + x24
+    del x24
     x35 = -x20 - x29 - x34
+    del x20, x29
     x36 = numpy.sqrt(x35)
     x37 = rho_1 - x36
     x38 = -x30 - x34 - x9
+    del x30, x34
     x39 = numpy.sqrt(x38)
     x40 = rho_2 - x39
-    x41 = G*(x3*x3)
+    x41 = (G)*(x3*x3)
     x42 = 4.0*C
-    x43 = x42*x8
-    x44 = F*x41*x43
+    x43 = (x42)*x8
+    x44 = (F)*(x41*x43)
     x45 = (x17*x17)
-    x46 = D*x45
-    x47 = E*(x0*x0)
+    x46 = (D)*x45
+    x47 = (E)*(x0*x0)
     x48 = x43*x46*x47
-    x49 = E*x45
+    del x43
+    x49 = (E)*x45
     x50 = x0*x5
-    x51 = x42*x49*x50
+    x51 = (x42)*(x49*x50)
     x52 = x22*x51
-    x53 = G*x45
+    del x22
+    x53 = (G)*x45
     x54 = F*x42
-    x55 = x53*x54*x7
+    x55 = (x54)*(x53*x7)
+    del x7
     x56 = (x17*x17*x17)
-    x57 = D*x2*x5*x54*x56
+    x57 = (D*x54)*(x2*x5*x56)
+    del x2
     x58 = x3*x5
-    x59 = x42*x58
-    x60 = D*x10*x18*x59
-    x61 = -x44 + x48 - x52 - x55 + x57 + x60
+    x59 = (x42)*x58
+    x60 = (D)*(x10*x18*x59)
+    x61 = x48 + x57 + x60 - x44 - x52 - x55
     x62 = 4.0*B
     x63 = F*x62
-    x64 = x15*x41*x63
-    x65 = x46*x62
+    x64 = (x63)*(x15*x41)
+    del x41
+    x65 = (x62)*x46
     x66 = x15*x47*x65
-    x67 = G*x56
-    x68 = E*x12*x5*x62*x67
-    x69 = x58*x62
-    x70 = E*x21*x23*x69
+    del x47
+    x67 = (G)*x56
+    x68 = (E*x62)*(x12*x5*x67)
+    del x12
+    x69 = (x62)*x58
+    del x58
+    x70 = (E)*(x21*x23*x69)
     x71 = x50*x65
+    del x50, x65
     x72 = x11*x71
-    x73 = x14*x53*x63
-    x74 = x64 - x66 - x68 - x70 + x72 + x73
+    del x11
+    x73 = (x63)*(x14*x53)
+    del x14, x53
+    x74 = x64 + x72 + x73 - x66 - x68 - x70
     x75 = (x5*x5)
-    x76 = C*x75
-    x77 = x62*x76
+    x76 = (C)*x75
+    x77 = (x62)*x76
     x78 = -x10*x46*x77
+    del x10, x46
     x79 = x4*x67*x77
+    del x4, x67
     x80 = x16*x71
+    del x71
     x81 = x23*x59*x9
+    del x23, x59
     x82 = x21*x49*x77
-    x83 = -4.0*B*C*E*x0*x45*x5*x8 - 4.0*B*C*F*x1*x56*x75 - 4.0*B*C*F*x15*x17*x3*x5 + x78 + x79 + x80 + x81 + x82
+    del x21, x49, x77
+    x83 = x78 + x79 + x80 + x81 + x82 - (4.0*B*C*E)*(x0*x45*x5*x8) - (4.0*B*C*F)*(x1*x56*x75) - (4.0*B*C*F)*(x15*x17*x3*x5)
+    del x0, x15, x17, x3, x45, x5, x75, x8
     x84 = -x61 - x74 - x83
-    x85 = -x64 + x66 + x68 + x70 - x72 - x73
-    x86 = x44 - x48 + x52 + x55 - x57 - x60
+    x85 = x66 + x68 + x70 - x64 - x72 - x73
+    del x64, x66, x68, x70, x72, x73
+    x86 = x44 + x52 + x55 - x48 - x57 - x60
+    del x44, x48, x52, x55, x57, x60
     x87 = -x83 - x85 - x86
-    x88 = x1*x56*x63*x76 + x16*x18*x69 + x51*x9 + x78 + x79 + x80 + x81 - x82
+    del x83
+    x88 = (x63)*(x1*x56*x76) + x16*x18*x69 + x51*x9 + x78 + x79 + x80 + x81 - x82
+    del x1, x16, x18, x51, x56, x69, x76, x78, x79, x80, x81, x82, x9
     x89 = x61 + x85 + x88
+    del x61, x85
     x90 = x74 + x86 + x88
-    residual = _scalar(_shape, numpy.sqrt(((1.0/4.0))*(x28*x28) + ((1.0/4.0))*(x33*x33) + ((1.0/4.0))*(x37*x37) + ((1.0/4.0))*(x40*x40)))
-    redundancy = _scalar(_shape, (2.0*x27*x28*x87 + 2.0*x32*x33*x84 + 2.0*x36*x37*x89 + 2.0*x39*x40*x90)/numpy.sqrt(4.0*x26*(x87*x87) + 4.0*x31*(x84*x84) + 4.0*x35*(x89*x89) + 4.0*x38*(x90*x90)))
+    del x74, x86, x88
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x28*x28) + ((1.0/4.0))*(x33*x33) + ((1.0/4.0))*(x37*x37) + ((1.0/4.0))*(x40*x40)))
+    redundancy = _full(_shape, (2.0*x27*x28*x87 + 2.0*x32*x33*x84 + 2.0*x36*x37*x89 + 2.0*x39*x40*x90)/numpy.sqrt(4.0*x26*(x87*x87) + 4.0*x31*(x84*x84) + 4.0*x35*(x89*x89) + 4.0*x38*(x90*x90)))
+    del x26, x27, x31, x32, x35, x36, x38, x39, x84, x87, x89, x90
     leg_residuals = numpy.empty(_shape + (4,))
     leg_residuals[..., 0] = x37
+    del x37
     leg_residuals[..., 1] = x40
+    del x40
     leg_residuals[..., 2] = x28
+    del x28
     leg_residuals[..., 3] = x33
+    del x33
     return residual, redundancy, leg_residuals
 
 
@@ -663,7 +1106,19 @@ def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
         rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
     Returns:
         jacobian (..., 3, 4): d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
+
+    Branch by branch: _fk_jacobian_if on every sample, _fk_jacobian_else only where the
+    condition it returns last is false (numpy.where would evaluate both everywhere).
     """
+    out = _fk_jacobian_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    rest = numpy.logical_not(out[-1])
+    if numpy.any(rest):
+        _fill(out, rest, _fk_jacobian_else(*_select(rest, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)))
+    return out[0]
+
+
+def _fk_jacobian_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_jacobian where its branch condition holds; its outputs, then the condition."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
     x0 = (1.0/(B*B))
     x1 = (rho_3*rho_3)
@@ -674,333 +1129,275 @@ def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x6 = x4 - x5
     x7 = x1 + x3 + x6
     x8 = (x7*x7)
-    x9 = x0*x8
+    x9 = (x0)*x8
     x10 = ((1.0/16.0))*x9
-    x11 = 1.0 - x10
+    x11 = (1.0) - x10
     x12 = numpy.sqrt(x11)
     x13 = (1.0/(x12))
     x14 = x4 + x5
-    x15 = 4.0*A - x1 - x14 - x2
+    del x4, x5
+    x15 = (4.0*A) - x1 - x14 - x2
     x16 = (1.0/(D))
     x17 = (1.0/(B))
-    x18 = x17*x7
-    x19 = x16*x18
+    x18 = (x17)*x7
+    x19 = (x16)*x18
     x20 = x15*x19
     x21 = -x1
+    del x1
     x22 = x2 + x21 + x6
+    del x2, x6
     x23 = ((1.0/64.0))*x22
     x24 = (1.0/(C))
-    x25 = x13*x24
+    x25 = (x24)*x13
     x26 = x23*x25
     x27 = x20*x26
     x28 = (1.0/(C*C))
     x29 = (x22*x22)
-    x30 = x28*x29
+    x30 = (x28)*x29
     x31 = ((1.0/16.0))*x30
-    x32 = numpy.sqrt(-x10 - x31 + 1.0)
+    x32 = numpy.sqrt((1.0) - x10 - x31)
     x33 = x13*x32
     x34 = x10*x33 + x12*x32
     x35 = G*x16
-    x36 = x12 + x34*x35
+    x36 = x12 + (x35)*x34
     x37 = (1.0/(E))
-    x38 = x36*x37
+    x38 = (x37)*x36
     x39 = -x14 - x21 - x3
+    del x14, x21, x3
     x40 = ((1.0/4.0))*x39
     x41 = x27 + x38*x40
+    del x27
     x42 = (1.0/(x11))
     x43 = x42*x9
     x44 = ((1.0/256.0))*x30*x43
-    x45 = x35*x44
+    x45 = (x35)*x44
     x46 = F*x37
-    x47 = -x12*x46 + x34
+    x47 = x34 - (x46)*x12
     x48 = x36*x47
     x49 = x45 + x48
+    del x45, x48
     x50 = (1.0/(x49))
     x51 = (x41*x41)
     x52 = (1.0/(x49*x49))
     x53 = x51*x52
     x54 = x18*x26
+    del x26
     x55 = x35*x37
-    x56 = x39*x55
-    x57 = x16*x47
+    x56 = (x55)*x39
+    x57 = (x16)*x47
     x58 = ((1.0/4.0))*x15
-    x59 = -x54*x56 + x57*x58
+    x59 = x57*x58 - x54*x56
+    del x54
     x60 = (x59*x59)
     x61 = x52*x60 + x53
     x62 = (1.0/numpy.sqrt(x61))
     x63 = rho_1*x13
     x64 = ((1.0/32.0))*x63
-    x65 = x22*x24
+    x65 = (x24)*x22
     x66 = x64*x65
-    x67 = x15*x16
-    x68 = x17*x66
-    x69 = x20*x24
+    x67 = (x16)*x15
+    x68 = (x17)*x66
+    x69 = (x24)*x20
     x70 = rho_1*x67
     x71 = (1.0/(numpy.sqrt(x11)*x11))
     x72 = x65*x71
     x73 = ((1.0/512.0))*x72
     x74 = (1.0/(B*B*B))
-    x75 = x74*x8
+    x75 = (x74)*x8
     x76 = x73*x75
     x77 = rho_1*x38
     x78 = ((1.0/8.0))*rho_1
-    x79 = x0*x7
+    x79 = (x0)*x7
     x80 = x78*x79
     x81 = x13*x80
     x82 = ((1.0/128.0))*rho_1
     x83 = (1.0/(B*B*B*B))
     x84 = (x7*x7*x7)
-    x85 = x83*x84
+    x85 = (x83)*x84
     x86 = x32*x71
     x87 = x85*x86
-    x88 = x22*x28
+    x88 = (x28)*x22
     x89 = x78*x88 + x80
     x90 = -x89
     x91 = (1.0/(x32))
     x92 = x12*x91
     x93 = x90*x92
     x94 = x90*x91
+    del x90
     x95 = x13*x94
     x96 = x10*x95 + x33*x80 + x82*x87 + x93
-    x97 = x35*x96
-    x98 = -x81 + x97
-    x99 = x37*x40
-    x100 = -x19*x66 + x64*x69 + x67*x68 + x70*x76 - (1.0/2.0)*x77 + x98*x99
+    del x80, x93
+    x97 = (x35)*x96
+    x98 = x97 - x81
+    del x97
+    x99 = (x37)*x40
+    del x40
+    x100 = x64*x69 + x67*x68 + x70*x76 + x98*x99 - x19*x66 - ((1.0/2.0))*x77
     x101 = x50*x62
     x102 = x101*x12
     x103 = x12*x41
     x104 = ((1.0/64.0))*rho_1
     x105 = x43*x88
+    del x43
     x106 = x104*x105
     x107 = x30*x42*x79
     x108 = x104*x107
+    del x104
     x109 = rho_1*x85
     x110 = (1.0/(x11*x11))
     x111 = x110*x30
+    del x30
     x112 = x109*x111
     x113 = ((1.0/1024.0))*x112
-    x114 = x46*x81 + x96
+    x114 = (x46)*x81 + x96
+    del x81
     x115 = x114*x36
     x116 = x47*x98
-    x117 = -x106*x35 - x108*x35 - x113*x35 - x115 - x116
+    x117 = -(x35)*x106 - (x35)*x108 - (x35)*x113 - x115 - x116
+    del x106, x108, x113
     x118 = x52*x62
     x119 = x117*x118
     x120 = ((1.0/16.0))*x63
+    del x63
     x121 = x120*x65
-    x122 = x17*x67
+    x122 = (x17)*x67
     x123 = x72*x75
+    del x72
     x124 = ((1.0/256.0))*x123
     x125 = ((1.0/2.0))*x37
-    x126 = x125*x39
+    x126 = (x125)*x39
     x127 = ((1.0/2.0))*x52
     x128 = x127*x41
-    x129 = x17*x56
-    x130 = x18*x24
+    x129 = (x17)*x56
+    x130 = (x24)*x18
     x131 = rho_1*x56
     x132 = rho_1*x57
     x133 = x127*x59
+    del x127
     x134 = ((1.0/32.0))*rho_1
-    x135 = x134*x35
+    x135 = (x35)*x134
     x136 = ((1.0/512.0))*x35
     x137 = ((1.0/2.0))/(x49*x49*x49)
-    x138 = x137*(-x105*x135 - x107*x135 - x112*x136 - 2.0*x115 - 2.0*x116)
-    x139 = -x128*(x120*x69 + x121*x122 - x121*x19 + x124*x70 + x126*x98 - x77) - x133*(((1.0/16.0))*G*rho_1*x13*x16*x17*x22*x24*x37*x7 + ((1.0/2.0))*x114*x15*x16 - x120*x130*x56 - x121*x129 - x124*x131 - x132) - x138*x51 - x138*x60
+    x138 = x137*(-x105*x135 - x107*x135 - (x136)*x112 - 2.0*x115 - 2.0*x116)
+    del x112, x115, x116, x135
+    x139 = -x128*(x120*x69 + x121*x122 + x124*x70 + x126*x98 - x121*x19 - x77) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_1*x13*x22*x7) + (((1.0/2.0))*x16)*(x114*x15) - x120*x130*x56 - x121*x129 - x124*x131 - x132) - x138*x51 - x138*x60
+    del x120, x121, x138, x69, x70, x77, x98
     x140 = (1.0/(numpy.sqrt(x61)*x61))
     x141 = x140*x50
     x142 = x139*x141
     x143 = x101*x41
     x144 = x13*x65
+    del x65
     x145 = ((1.0/16.0))*x144
     x146 = x145*x18
     x147 = x101*x34
     x148 = x143*x146 + x147*x59
     x149 = (1.0/((x11*x53/x61 + (x148*x148))))
+    del x53, x61
     x150 = x148*x149
-    x151 = x143*x17
+    del x148
+    x151 = (x17)*x143
     x152 = x144*x78
     x153 = x18*x25
     x154 = x153*x78
+    del x78
     x155 = x123*x82
+    del x82
     x156 = x101*x59
     x157 = x101*x146
     x158 = x130*x64
-    x159 = ((1.0/32.0))*G*rho_1*x13*x16*x17*x22*x24*x37*x7 + ((1.0/4.0))*x114*x15*x16 - x131*x76 - (1.0/2.0)*x132 - x158*x56 - x56*x68
+    del x130
+    x159 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_1*x13*x22*x7) + (((1.0/4.0))*x16)*(x114*x15) - x131*x76 - ((1.0/2.0))*x132 - x158*x56 - x56*x68
+    del x114, x131, x132, x158, x68
     x160 = x146*x41
     x161 = x34*x59
+    del x34
     x162 = x102*x149*x41
+    del x149
     x163 = x44 + (x47*x47)
     x164 = numpy.sqrt(x163)
+    del x163
     x165 = (1.0/(D*D))
     x166 = (G*G)
     x167 = x165*x166
-    x168 = x167*x44 + (x36*x36)
+    x168 = (x167)*x44 + (x36*x36)
+    del x44
     x169 = numpy.sqrt(x168)
+    del x168
     x170 = numpy.greater_equal(abs(x49)/(abs(x164)*abs(x169)), 0.25)
-    x171 = (1.0/(x168))
-    x172 = x165*x171
-    x173 = x15*x172
-    x174 = G*x173
-    x175 = (1.0/(x169))
-    x176 = (x15*x15)*x165
-    x177 = numpy.sqrt(-(1.0/16.0)*x171*x176 + 1.0)
-    x178 = x171*x36
-    x179 = numpy.where(numpy.greater((x175*x45 + x175*x48)*(((1.0/64.0))*G*x13*x15*x165*x17*x171*x22*x24*x47*x7 - x178*x27 - x99), 0.0), -1.0, 1.0)
-    x180 = x177*x179
-    x181 = x175*x180
-    x182 = x174*x54 + x181*x36
-    x183 = numpy.less_equal(F, G)
-    x184 = (1.0/(x163))
-    x185 = x184*x47
-    x186 = (1.0/(x164))
-    x187 = (1.0/(E*E))
-    x188 = x187*(x39*x39)
-    x189 = numpy.sqrt(-(1.0/16.0)*x184*x188 + 1.0)
-    x190 = -x47
-    x191 = x186*x190
-    x192 = x16*x58
-    x193 = x184*x39
-    x194 = numpy.where(numpy.greater((-x186*x45 + x191*x36)*(((1.0/64.0))*G*x13*x16*x17*x184*x22*x24*x37*x39*x47*x7 - x192 - x193*x38*x54), 0.0), -1.0, 1.0)
-    x195 = x189*x194
-    x196 = x186*x195
-    x197 = -x146*x196 + x185*x99
-    x198 = numpy.where(x183, x182, x197)
-    x199 = G*x172*x18
-    x200 = x174*x76
-    x201 = (1.0/(x168*x168))
-    x202 = ((1.0/4.0))*x79
-    x203 = x202*x63
-    x204 = x36*(-x203 + 2.0*x97)
-    x205 = -x106*x167 - x108*x167 - x113*x167 - x204
-    x206 = x201*x205
-    x207 = G*x15*x165*x54
-    x208 = x105*x82
-    x209 = x107*x82
-    x210 = ((1.0/2048.0))*x112
-    x211 = -x167*x208 - x167*x209 - x167*x210 - (1.0/2.0)*x204
-    x212 = x180/(numpy.sqrt(x168)*x168)
-    x213 = x212*x36
-    x214 = ((1.0/32.0))*x176
-    x215 = x173*x78 - x206*x214
-    x216 = x175*x179/x177
-    x217 = x216*x36
-    x218 = x125*x185
-    x219 = (1.0/(x163*x163))
+    del x164, x169, x49
+    x192 = (x16)*x58
+    del x58
     x220 = rho_1*x33
-    x221 = ((1.0/64.0))*x87
-    x222 = ((1.0/8.0))*x9
-    x223 = x47*(rho_1*x221 + x202*x220 + x203*x46 + x222*x95 + 2.0*x93)
-    x224 = -x106 - x108 - x113 - x223
-    x225 = x17*x196
-    x226 = -x208 - x209 - x210 - (1.0/2.0)*x223
-    x227 = x195/(numpy.sqrt(x163)*x163)
-    x228 = x146*x227
-    x229 = x187*x193
-    x230 = x219*x224
-    x231 = ((1.0/32.0))*x188
-    x232 = x229*x78 - x230*x231
-    x233 = x194/x189
-    x234 = x146*x186*x233
-    x235 = numpy.where(x183, rho_1*x200 + x158*x174 + x174*x68 + x181*x98 - x199*x66 + x206*x207 + x211*x213 + x215*x217, -rho_1*x218 + ((1.0/4.0))*x114*x184*x37*x39 - x152*x225 - x154*x196 - x155*x196 + ((1.0/4.0))*x219*x224*x37*x39*x47 - x226*x228 - x232*x234)
-    x236 = x17*x198
-    x237 = x236*x7
-    x238 = x181*x35
-    x239 = x193*x37
-    x240 = numpy.where(x183, -x146*x238 + x178*x192, x191*x195 - x239*x54)
-    x241 = x145*x237 + x240*x34
-    x242 = (1.0/((x11*numpy.where(x183, (x182*x182), (x197*x197)) + (x241*x241))))
-    x243 = x241*x242
-    x244 = x144*x236
-    x245 = x237*x25
-    x246 = x123*x198
     x247 = ((1.0/2.0))*x16
-    x248 = x178*x247
-    x249 = x17*x238
-    x250 = x146*x35
-    x251 = x212*x250
-    x252 = x216*x250
-    x253 = x18*x37
-    x254 = x184*x253
-    x255 = x239*x76
-    x256 = x37*x39
-    x257 = x256*x54
-    x258 = x190*x227
-    x259 = x191*x233
-    x260 = numpy.where(x183, -rho_1*x248 + ((1.0/4.0))*x15*x16*x171*x98 + ((1.0/4.0))*x15*x16*x201*x205*x36 - x152*x249 - x154*x238 - x155*x238 - x211*x251 - x215*x252, -rho_1*x255 - x114*x196 - x158*x239 + x226*x258 - x230*x257 + x232*x259 - x239*x68 + x254*x66)
-    x261 = x12*x198*x242
+    x253 = (x37)*x18
+    x256 = (x37)*x39
     x262 = ((1.0/8.0))*rho_2
     x263 = x262*x79
     x264 = x13*x263
     x265 = ((1.0/32.0))*rho_2
     x266 = x144*x265
     x267 = x20*x25
+    del x20, x25
     x268 = rho_2*x67
     x269 = rho_2*x38
     x270 = x263*x33
     x271 = ((1.0/128.0))*x87
+    del x87
     x272 = rho_2*x271
     x273 = x262*x88 + x263
+    del x263
     x274 = x273*x91
     x275 = x13*x274
-    x276 = x10*x275 - x270 - x272 + x273*x92
-    x277 = x276*x35
+    x276 = x10*x275 + x273*x92 - x270 - x272
+    x277 = (x35)*x276
     x278 = x264 + x277
-    x279 = -x122*x266 - x19*x266 - x265*x267 - x268*x76 - (1.0/2.0)*x269 + ((1.0/4.0))*x278*x37*x39
+    del x277
+    x279 = (((1.0/4.0))*x37)*(x278*x39) - x122*x266 - x19*x266 - x265*x267 - x268*x76 - ((1.0/2.0))*x269
     x280 = ((1.0/64.0))*rho_2
     x281 = x105*x280
     x282 = x107*x280
+    del x280
     x283 = x111*x85
+    del x111
     x284 = rho_2*x283
     x285 = ((1.0/1024.0))*x284
-    x286 = -(1.0/16.0)*x0*x13*x273*x8*x91 - x12*x273*x91 + x264*x46 + x270 + x272
+    x286 = (x46)*x264 + x270 + x272 - (((1.0/16.0))*x0)*(x13*x273*x8*x91) - x12*x273*x91
+    del x270, x272
     x287 = -x286
+    del x286
     x288 = x287*x36
     x289 = x278*x47
-    x290 = x281*x35 + x282*x35 + x285*x35 - x288 - x289
+    x290 = (x35)*x281 + (x35)*x282 + (x35)*x285 - x288 - x289
+    del x281, x282, x285
     x291 = x118*x290
-    x292 = x146*x16
+    x292 = (x16)*x146
     x293 = x122*x145
     x294 = ((1.0/16.0))*x267
     x295 = x129*x145
+    del x145
     x296 = rho_2*x56
     x297 = ((1.0/16.0))*x153
-    x298 = x146*x55
+    x298 = (x55)*x146
+    del x146
     x299 = rho_2*x57
-    x300 = x265*x35
-    x301 = x137*(x105*x300 + x107*x300 + x136*x284 - 2.0*x288 - 2.0*x289)
-    x302 = x141*(-x128*(-rho_2*x292 - rho_2*x293 - rho_2*x294 - x124*x268 - x269 + ((1.0/2.0))*x278*x37*x39) - x133*(rho_2*x295 + rho_2*x298 + x124*x296 + x15*x247*x287 + x296*x297 - x299) - x301*x51 - x301*x60)
+    x300 = (x35)*x265
+    x301 = x137*(x105*x300 + x107*x300 + (x136)*x284 - 2.0*x288 - 2.0*x289)
+    del x284, x288, x289
+    x302 = x141*(-x128*((((1.0/2.0))*x37)*(x278*x39) - rho_2*x292 - rho_2*x293 - rho_2*x294 - x124*x268 - x269) - x133*(rho_2*x295 + rho_2*x298 + x124*x296 + (x247)*(x15*x287) + x296*x297 - x299) - x301*x51 - x301*x60)
+    del x268, x269, x278, x301
     x303 = x144*x262
     x304 = x153*x262
+    del x262
     x305 = ((1.0/128.0))*rho_2
     x306 = x123*x305
+    del x305
     x307 = x153*x256
-    x308 = x253*x35
-    x309 = x129*x266 + x192*x287 + x266*x308 + x296*x76 - (1.0/2.0)*x299 + x300*x307
-    x310 = x17*x174
-    x311 = x153*x174
-    x312 = x13*x202
-    x313 = rho_2*x312
-    x314 = x36*(2.0*x277 + x313)
-    x315 = x167*x281 + x167*x282 + x167*x285 - x314
-    x316 = x201*x207
-    x317 = x105*x305
-    x318 = x107*x305
-    x319 = ((1.0/2048.0))*x284
-    x320 = x167*x317 + x167*x318 + x167*x319 - (1.0/2.0)*x314
-    x321 = x201*x214
-    x322 = x173*x262 - x315*x321
-    x323 = x184*x99
-    x324 = x202*x33
-    x325 = x47*(-rho_2*x221 - rho_2*x324 + ((1.0/8.0))*x0*x13*x273*x8*x91 + 2.0*x12*x273*x91 - x313*x46)
-    x326 = x281 + x282 + x285 - x325
-    x327 = x219*x47*x99
-    x328 = x317 + x318 + x319 - (1.0/2.0)*x325
-    x329 = x219*x231
-    x330 = x229*x262 - x326*x329
-    x331 = numpy.where(x183, -rho_2*x200 + x181*x278 - x199*x266 + x213*x320 + x217*x322 - x265*x311 - x266*x310 + x315*x316, -rho_2*x218 + x196*x304 + x196*x306 + x225*x303 - x228*x328 - x234*x330 + x287*x323 + x326*x327)
-    x332 = x17*x239
-    x333 = x153*x239
-    x334 = x219*x257
-    x335 = numpy.where(x183, -rho_2*x248 + x171*x192*x278 + x192*x201*x315*x36 + x238*x304 + x238*x306 + x249*x303 - x251*x320 - x252*x322, rho_2*x255 + x196*x286 + x254*x266 + x258*x328 + x259*x330 + x265*x333 + x266*x332 - x326*x334)
+    del x256
+    x308 = (x35)*x253
+    del x253
+    x309 = x129*x266 + x192*x287 + x266*x308 + x296*x76 + x300*x307 - ((1.0/2.0))*x299
+    del x192, x266, x287, x296, x299, x300
     x336 = ((1.0/32.0))*rho_3
     x337 = x144*x336
     x338 = rho_3*x67
@@ -1013,186 +1410,732 @@ def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x345 = x343*x91
     x346 = x13*x345
     x347 = rho_3*x271 + x10*x346 + x33*x341 + x344
-    x348 = x347*x35
-    x349 = -x342 + x348
-    x350 = x122*x337 - x19*x337 - x267*x336 + x338*x76 + ((1.0/2.0))*x339 + x349*x99
+    del x341, x344
+    x348 = (x35)*x347
+    x349 = x348 - x342
+    del x348
+    x350 = x122*x337 + x338*x76 + ((1.0/2.0))*x339 + x349*x99 - x19*x337 - x267*x336
     x351 = ((1.0/64.0))*rho_3*x107
     x352 = rho_3*x283
+    del x283
     x353 = ((1.0/1024.0))*x352
-    x354 = x342*x46 + x347
+    x354 = (x46)*x342 + x347
+    del x342
     x355 = x354*x36
     x356 = x349*x47
-    x357 = ((1.0/64.0))*G*rho_3*x0*x16*x22*x28*x42*x8 - x35*x351 - x35*x353 - x355 - x356
+    x357 = (((1.0/64.0))*G*x0*x16*x28)*(rho_3*x22*x42*x8) - (x35)*x351 - (x35)*x353 - x355 - x356
+    del x351, x353
     x358 = x118*x357
     x359 = rho_3*x56
     x360 = rho_3*x57
-    x361 = x137*(((1.0/32.0))*G*rho_3*x0*x16*x22*x28*x42*x8 - x107*x336*x35 - x136*x352 - 2.0*x355 - 2.0*x356)
-    x362 = -x128*(-rho_3*x292 + rho_3*x293 - rho_3*x294 + x124*x338 + x126*x349 + x339) - x133*(((1.0/16.0))*G*rho_3*x13*x16*x17*x24*x37*x39*x7 - rho_3*x295 - rho_3*x298 - x124*x359 + ((1.0/2.0))*x15*x16*x354 - x360) - x361*x51 - x361*x60
+    x361 = x137*((((1.0/32.0))*G*x0*x16*x28)*(rho_3*x22*x42*x8) - (x35)*(x107*x336) - (x136)*x352 - 2.0*x355 - 2.0*x356)
+    del x107, x352, x355, x356
+    x362 = -x128*(rho_3*x293 + x124*x338 + x126*x349 + x339 - rho_3*x292 - rho_3*x294) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_3*x13*x39*x7) + (((1.0/2.0))*x16)*(x15*x354) - rho_3*x295 - rho_3*x298 - x124*x359 - x360) - x361*x51 - x361*x60
+    del x295, x338, x339, x349, x361
     x363 = x141*x362
     x364 = x144*x340
     x365 = x153*x340
+    del x340
     x366 = ((1.0/128.0))*rho_3
     x367 = x123*x366
-    x368 = ((1.0/32.0))*G*rho_3*x13*x16*x17*x24*x37*x39*x7 - x129*x337 + ((1.0/4.0))*x15*x16*x354 - x308*x337 - x359*x76 - (1.0/2.0)*x360
-    x369 = rho_3*x312
-    x370 = x36*(2.0*x348 - x369)
-    x371 = ((1.0/64.0))*rho_3*x0*x165*x166*x22*x28*x42*x8 - x167*x351 - x167*x353 - x370
-    x372 = x107*x366
-    x373 = ((1.0/2048.0))*x352
-    x374 = ((1.0/128.0))*rho_3*x0*x165*x166*x22*x28*x42*x8 - x167*x372 - x167*x373 - (1.0/2.0)*x370
-    x375 = x173*x340 - x321*x371
-    x376 = x47*(rho_3*x221 + rho_3*x324 + x222*x346 + 2.0*x344 + x369*x46)
-    x377 = ((1.0/64.0))*rho_3*x0*x22*x28*x42*x8 - x351 - x353 - x376
-    x378 = ((1.0/128.0))*rho_3*x0*x22*x28*x42*x8 - x372 - x373 - (1.0/2.0)*x376
-    x379 = -x229*x340 - x329*x377
-    x380 = numpy.where(x183, rho_3*x200 + x181*x349 - x199*x337 + x213*x374 + x217*x375 + x310*x337 - x311*x336 + x316*x371, rho_3*x218 + x196*x365 - x196*x367 - x225*x364 - x228*x378 - x234*x379 + x323*x354 + x327*x377)
-    x381 = numpy.where(x183, ((1.0/8.0))*G*rho_3*x13*x16*x17*x175*x177*x179*x24*x7 - rho_3*x248 + ((1.0/4.0))*x15*x16*x171*x349 + ((1.0/4.0))*x15*x16*x201*x36*x371 - x238*x367 - x249*x364 - x251*x374 - x252*x375, -rho_3*x255 - x196*x354 - x254*x337 + x258*x378 + x259*x379 - x332*x337 + x333*x336 - x334*x377)
+    del x366
+    x368 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_3*x13*x39*x7) + (((1.0/4.0))*x16)*(x15*x354) - x129*x337 - x308*x337 - x359*x76 - ((1.0/2.0))*x360
+    del x129, x337, x354, x359, x360
     x382 = ((1.0/8.0))*rho_4
     x383 = x382*x79
     x384 = x13*x383
     x385 = ((1.0/32.0))*rho_4
     x386 = x144*x385
     x387 = rho_4*x67
+    del x67
     x388 = rho_4*x38
+    del x38
     x389 = x33*x383
     x390 = rho_4*x271
+    del x271
     x391 = x382*x88
-    x392 = ((1.0/8.0))*rho_4*x0*x7 - x391
+    del x88
+    x392 = (((1.0/8.0))*x0)*(rho_4*x7) - x391
     x393 = x392*x91
     x394 = x13*x393
-    x395 = x10*x394 - x389 - x390 + x392*x92
-    x396 = x35*x395
+    x395 = x10*x394 + x392*x92 - x389 - x390
+    del x10, x92
+    x396 = (x35)*x395
     x397 = x384 + x396
-    x398 = -x122*x386 - x19*x386 + x267*x385 - x387*x76 + ((1.0/2.0))*x388 + x397*x99
+    del x396
+    x398 = x267*x385 + ((1.0/2.0))*x388 + x397*x99 - x122*x386 - x19*x386 - x387*x76
+    del x122, x19, x267, x76, x99
     x399 = ((1.0/64.0))*rho_4*x105
-    x400 = -(1.0/16.0)*x0*x13*x392*x8*x91 - x12*x392*x91 + x384*x46 + x389 + x390
+    x400 = (x46)*x384 + x389 + x390 - (((1.0/16.0))*x0)*(x13*x392*x8*x91) - x12*x392*x91
+    del x389, x390, x392, x91
     x401 = -x400
+    del x400
     x402 = x36*x401
+    del x36
     x403 = x397*x47
-    x404 = ((1.0/64.0))*G*rho_4*x0*x16*x28*x29*x42*x7 + ((1.0/1024.0))*G*rho_4*x110*x16*x28*x29*x83*x84 - x35*x399 - x402 - x403
+    del x47
+    x404 = (((1.0/64.0))*G*x0*x16*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*G*x16*x28*x83)*(rho_4*x110*x29*x84) - (x35)*x399 - x402 - x403
+    del x399
     x405 = x118*x404
+    del x118
     x406 = rho_4*x57
-    x407 = x35*x385
-    x408 = x137*(((1.0/32.0))*G*rho_4*x0*x16*x28*x29*x42*x7 + ((1.0/512.0))*G*rho_4*x110*x16*x28*x29*x83*x84 - x105*x407 - 2.0*x402 - 2.0*x403)
-    x409 = x141*(-x128*(-rho_4*x292 - rho_4*x293 + rho_4*x294 - x124*x387 + x126*x397 + x388) - x133*(((1.0/16.0))*G*rho_4*x13*x16*x17*x22*x24*x37*x39 + ((1.0/256.0))*G*rho_4*x16*x22*x24*x37*x39*x71*x74*x8 - rho_4*x297*x56 - rho_4*x298 + ((1.0/2.0))*x15*x16*x401 - x406) - x408*x51 - x408*x60)
+    del x57
+    x407 = (x35)*x385
+    x408 = x137*((((1.0/32.0))*G*x0*x16*x28)*(rho_4*x29*x42*x7) + (((1.0/512.0))*G*x16*x28*x83)*(rho_4*x110*x29*x84) - x105*x407 - 2.0*x402 - 2.0*x403)
+    del x105, x110, x137, x29, x402, x403, x42
+    x409 = x141*(-x128*(rho_4*x294 + x126*x397 + x388 - rho_4*x292 - rho_4*x293 - x124*x387) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_4*x13*x22*x39) + (((1.0/256.0))*G*x16*x24*x37*x74)*(rho_4*x22*x39*x71*x8) + (((1.0/2.0))*x16)*(x15*x401) - rho_4*x297*x56 - rho_4*x298 - x406) - x408*x51 - x408*x60)
+    del x124, x126, x128, x141, x292, x293, x294, x297, x298, x387, x388, x397, x408, x51, x56, x60
     x410 = x144*x382
     x411 = x153*x382
+    del x153, x382
     x412 = ((1.0/128.0))*rho_4
     x413 = x123*x412
-    x414 = ((1.0/32.0))*G*rho_4*x13*x16*x17*x22*x24*x37*x39 + ((1.0/512.0))*G*rho_4*x16*x22*x24*x37*x39*x71*x74*x8 + ((1.0/4.0))*x15*x16*x401 - x307*x407 - x308*x386 - (1.0/2.0)*x406
-    x415 = rho_4*x312
-    x416 = x36*(2.0*x396 + x415)
-    x417 = ((1.0/64.0))*rho_4*x0*x165*x166*x28*x29*x42*x7 + ((1.0/1024.0))*rho_4*x110*x165*x166*x28*x29*x83*x84 - x167*x399 - x416
-    x418 = x105*x412
-    x419 = ((1.0/128.0))*rho_4*x0*x165*x166*x28*x29*x42*x7 + ((1.0/2048.0))*rho_4*x110*x165*x166*x28*x29*x83*x84 - x167*x418 - (1.0/2.0)*x416
-    x420 = x173*x382 - x321*x417
-    x421 = x47*(-rho_4*x221 - rho_4*x324 + ((1.0/8.0))*x0*x13*x392*x8*x91 + 2.0*x12*x392*x91 - x415*x46)
-    x422 = ((1.0/64.0))*rho_4*x0*x28*x29*x42*x7 + ((1.0/1024.0))*rho_4*x110*x28*x29*x83*x84 - x399 - x421
-    x423 = ((1.0/128.0))*rho_4*x0*x28*x29*x42*x7 + ((1.0/2048.0))*rho_4*x110*x28*x29*x83*x84 - x418 - (1.0/2.0)*x421
-    x424 = -x229*x382 - x329*x422
-    x425 = numpy.where(x183, -rho_4*x200 + x181*x397 - x199*x386 + x213*x419 + x217*x420 - x310*x386 + x311*x385 + x316*x417, rho_4*x218 - x196*x411 + x196*x413 + x225*x410 - x228*x423 - x234*x424 + x323*x401 + x327*x422)
-    x426 = numpy.where(x183, ((1.0/8.0))*G*rho_4*x13*x16*x17*x175*x177*x179*x22*x24 + ((1.0/128.0))*G*rho_4*x16*x175*x177*x179*x22*x24*x71*x74*x8 - rho_4*x248 + ((1.0/4.0))*x15*x16*x171*x397 + ((1.0/4.0))*x15*x16*x201*x36*x417 - x238*x411 - x251*x419 - x252*x420, rho_4*x255 + x196*x400 - x254*x386 + x258*x423 + x259*x424 + x332*x386 - x333*x385 - x334*x422)
+    del x123, x412
+    x414 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_4*x13*x22*x39) + (((1.0/512.0))*G*x16*x24*x37*x74)*(rho_4*x22*x39*x71*x8) + (((1.0/4.0))*x16)*(x15*x401) - x307*x407 - x308*x386 - ((1.0/2.0))*x406
+    del x15, x307, x308, x386, x39, x401, x406, x407
     x427 = x75*x86
+    del x75, x86
     x428 = x143*x427
     x429 = ((1.0/4.0))*x7
     x430 = x151*x429
-    x431 = x12*x24
+    x431 = (x24)*x12
+    del x12
     x432 = ((1.0/2.0))*x431
-    x433 = x24*x9
+    x433 = (x24)*x9
+    del x9
     x434 = -rho_1*x432 - x109*x73 - x433*x64 - x66*x79
+    del x109, x64, x66
     x435 = x33*x429
-    x436 = x17*x435
+    x436 = (x17)*x435
+    del x435
     x437 = x101*x436
     x438 = x13*x433
-    x439 = -(1.0/4.0)*x22*x431 - x23*x438
+    del x433
+    x439 = -((1.0/4.0))*x22*x431 - x23*x438
+    del x23, x431
     x440 = x101*x439
     x441 = x41*x436
     x442 = x439*x59
-    x443 = -x156*x436 + x41*x440
+    x443 = x41*x440 - x156*x436
     x444 = x11 - x31
+    del x11, x31
     x445 = (x443*x443) + x444
+    del x444
     x446 = numpy.sqrt(x445)
     x447 = x143*x436 + x156*x439
     x448 = (1.0/((x445 + (x447*x447))))
     x449 = x446*x448
-    x450 = x156*x17
+    x450 = (x17)*x156
     x451 = x220*x450
     x452 = x156*x427
+    del x427
     x453 = ((1.0/16.0))*x452
     x454 = ((1.0/2.0))*x156*x18
     x455 = ((1.0/2.0))*x33
     x456 = x18*x455
     x457 = x101*x456
+    del x101
     x458 = x133*x18*x33*x62
+    del x133, x18
     x459 = x456*x59
+    del x456
     x460 = x447*x448/x446
-    x461 = ((1.0/2.0))*x236
-    x462 = x198*x427
-    x463 = x236*x429
-    x464 = x17*x240
-    x465 = x33*x464
-    x466 = x198*x439 - x429*x465
-    x467 = x444 + (x466*x466)
-    x468 = numpy.sqrt(x467)
-    x469 = x236*x435 + x240*x439
-    x470 = (1.0/((x467 + (x469*x469))))
-    x471 = x468*x470
-    x472 = x220*x464
-    x473 = x240*x427
-    x474 = ((1.0/16.0))*x473
-    x475 = x464*x95
-    x476 = ((1.0/2.0))*x7
-    x477 = x469*x470/x468
+    del x446, x447, x448
     x478 = ((1.0/32.0))*x438
+    del x438
     x479 = x144*x79
+    del x144, x79
     x480 = x73*x85
+    del x73, x85
     x481 = rho_2*x432 + rho_2*x478 + rho_2*x480 + x265*x479
     x482 = x33*x450
+    del x33
     x483 = x143*x481
     x484 = x279*x440
     x485 = x41*x439
     x486 = x291*x485
     x487 = x302*x485
     x488 = ((1.0/2.0))*x443
+    x494 = rho_3*x432 + rho_3*x478 - rho_3*x480 - x336*x479
+    del x479, x480
+    x496 = (((1.0/32.0))*x0*x24)*(rho_4*x13*x22*x7) + (((1.0/512.0))*x24*x83)*(rho_4*x22*x71*x84) - rho_4*x432 - rho_4*x478
+    del x22, x432, x478, x84
+    x497 = x143*x496
+    x498 = x398*x440
+    x499 = x405*x485
+    x500 = x409*x485
+    del x485
+    x501 = x383 - x391
+    del x383, x391
+    x505 = (1.0/(x445))
+    del x445
+    x506 = -x443*x505
+    x507 = x429*x450
+    del x429
+    x508 = x436*x59
+    del x436, x59
+    x509 = x32*x505
+    del x505
+    x513 = x450*x455
+    del x450
+    jacobian = numpy.empty(_shape + (3, 4,))
+    jacobian[..., 0, 0] = x150*((((1.0/8.0))*x0)*(rho_1*x13*x41*x50*x62*x7) - x100*x102 - x103*x119 - x103*x142) + x162*(x100*x157 + x119*x160 + x119*x161 + x142*x160 + x142*x161 + x143*x154 + x143*x155 + x147*x159 + x151*x152 + x156*x96)
+    del x152, x154, x155, x96
+    jacobian[..., 0, 1] = x150*(-x102*x279 - x103*x291 - x103*x302 - x143*x264) + x162*(x147*x309 + x156*x276 + x157*x279 + x160*x291 + x160*x302 + x161*x291 + x161*x302 - x143*x304 - x143*x306 - x151*x303)
+    del x264, x276, x303, x304, x306
+    jacobian[..., 0, 2] = x150*((((1.0/8.0))*x0)*(rho_3*x13*x41*x50*x62*x7) - x102*x350 - x103*x358 - x103*x363) + x162*(x143*x367 + x147*x368 + x151*x364 + x156*x347 + x157*x350 + x160*x358 + x160*x363 + x161*x358 + x161*x363 - x143*x365)
+    del x347, x364, x365, x367, x7
+    jacobian[..., 0, 3] = x150*(-x102*x398 - x103*x405 - x103*x409 - x143*x384) + x162*(x143*x411 + x147*x414 + x156*x395 + x157*x398 + x160*x405 + x160*x409 + x161*x405 + x161*x409 - x143*x413 - x151*x410)
+    del x102, x103, x143, x147, x150, x157, x160, x161, x162, x384, x395, x410, x411, x413
+    jacobian[..., 1, 0] = x449*(-x100*x437 - x119*x441 - x119*x442 - x134*x428 - x142*x441 - x142*x442 - ((1.0/2.0))*x151*x220 - x156*x434 - x159*x440 - x430*x95) + x460*(((1.0/2.0))*x443*(2.0*x100*x439*x50*x62 + 2.0*x117*x41*x439*x52*x62 + 2.0*x139*x140*x41*x439*x50 + 2.0*x41*x434*x50*x62 - rho_1*x453 - x117*x458 - x142*x459 - x159*x457 - x451 - x454*x95) - x89)
+    del x220, x443, x89
+    jacobian[..., 1, 1] = x449*((((1.0/2.0))*x17)*(rho_2*x13*x32*x41*x50*x62) + (((1.0/32.0))*x74)*(rho_2*x32*x41*x50*x62*x71*x8) - x156*x481 - x275*x430 - x279*x437 - x291*x441 - x291*x442 - x302*x441 - x302*x442 - x309*x440) + x460*(x273 + x488*(rho_2*x453 + rho_2*x482 + 2.0*x483 + 2.0*x484 + 2.0*x486 + 2.0*x487 - x275*x454 - x290*x458 - x302*x459 - x309*x457))
+    del x273, x279, x290, x481
+    jacobian[..., 1, 2] = x449*(-rho_3*x151*x455 - x156*x494 - x336*x428 - x346*x430 - x350*x437 - x358*x441 - x358*x442 - x363*x441 - x363*x442 - x368*x440) + x460*(x343 + x488*(2.0*x140*x362*x41*x439*x50 + 2.0*x350*x439*x50*x62 + 2.0*x357*x41*x439*x52*x62 + 2.0*x41*x494*x50*x62 - rho_3*x453 - rho_3*x482 - x346*x454 - x357*x458 - x363*x459 - x368*x457))
+    del x151, x343, x428, x455
+    jacobian[..., 1, 3] = x449*((((1.0/2.0))*x17)*(rho_4*x13*x32*x41*x50*x62) + (((1.0/32.0))*x74)*(rho_4*x32*x41*x50*x62*x71*x8) - x156*x496 - x394*x430 - x398*x437 - x405*x441 - x405*x442 - x409*x441 - x409*x442 - x414*x440) + x460*(x488*(rho_4*x453 + rho_4*x482 + 2.0*x497 + 2.0*x498 + 2.0*x499 + 2.0*x500 - x394*x454 - x404*x458 - x409*x459 - x414*x457) + x501)
+    del x13, x156, x32, x398, x404, x430, x440, x441, x442, x449, x453, x454, x457, x458, x459, x460, x482, x488, x496, x501, x71, x8
+    jacobian[..., 2, 0] = x506*x94 + x509*(x100*x439*x50*x62 + x117*x41*x439*x52*x62 + x139*x140*x41*x439*x50 + x41*x434*x50*x62 - x119*x508 - x134*x452 - x142*x508 - x159*x437 - ((1.0/2.0))*x451 - x507*x95)
+    del x100, x117, x119, x134, x139, x142, x159, x434, x451, x94, x95
+    jacobian[..., 2, 1] = x274*x506 + x509*(rho_2*x513 + x265*x452 + x483 + x484 + x486 + x487 - x275*x507 - x291*x508 - x302*x508 - x309*x437)
+    del x265, x274, x275, x291, x302, x309, x483, x484, x486, x487
+    jacobian[..., 2, 2] = x345*x506 + x509*(x140*x362*x41*x439*x50 + x350*x439*x50*x62 + x357*x41*x439*x52*x62 + x41*x494*x50*x62 - rho_3*x513 - x336*x452 - x346*x507 - x358*x508 - x363*x508 - x368*x437)
+    del x140, x336, x345, x346, x350, x357, x358, x362, x363, x368, x41, x439, x494, x50, x52, x62
+    jacobian[..., 2, 3] = x393*x506 + x509*(rho_4*x513 + x385*x452 + x497 + x498 + x499 + x500 - x394*x507 - x405*x508 - x409*x508 - x414*x437)
+    del x385, x393, x394, x405, x409, x414, x437, x452, x497, x498, x499, x500, x506, x507, x508, x509, x513
+    _extra0 = numpy.broadcast_to(x170, _shape)
+    del x170
+    return jacobian, _extra0
+
+
+def _fk_jacobian_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_jacobian where its branch condition fails."""
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = (1.0/(B*B))
+    x1 = (rho_3*rho_3)
+    x2 = (rho_4*rho_4)
+    x3 = -x2
+    x4 = (rho_1*rho_1)
+    x5 = (rho_2*rho_2)
+    x6 = x4 - x5
+    x7 = x1 + x3 + x6
+    x8 = (x7*x7)
+    x9 = (x0)*x8
+    x10 = ((1.0/16.0))*x9
+    x11 = (1.0) - x10
+    x12 = numpy.sqrt(x11)
+    x13 = (1.0/(x12))
+    x14 = x4 + x5
+    del x4, x5
+    x15 = (4.0*A) - x1 - x14 - x2
+    x16 = (1.0/(D))
+    x17 = (1.0/(B))
+    x18 = (x17)*x7
+    x19 = (x16)*x18
+    x20 = x15*x19
+    del x19
+    x21 = -x1
+    del x1
+    x22 = x2 + x21 + x6
+    del x2, x6
+    x23 = ((1.0/64.0))*x22
+    x24 = (1.0/(C))
+    x25 = (x24)*x13
+    x26 = x23*x25
+    x27 = x20*x26
+    del x20
+    x28 = (1.0/(C*C))
+    x29 = (x22*x22)
+    x30 = (x28)*x29
+    x31 = ((1.0/16.0))*x30
+    x32 = numpy.sqrt((1.0) - x10 - x31)
+    x33 = x13*x32
+    x34 = x10*x33 + x12*x32
+    x35 = G*x16
+    x36 = x12 + (x35)*x34
+    x37 = (1.0/(E))
+    x38 = (x37)*x36
+    x39 = -x14 - x21 - x3
+    del x14, x21, x3
+    x40 = ((1.0/4.0))*x39
+    x42 = (1.0/(x11))
+    x43 = x42*x9
+    x44 = ((1.0/256.0))*x30*x43
+    x45 = (x35)*x44
+    x46 = F*x37
+    x47 = x34 - (x46)*x12
+    x48 = x36*x47
+    x54 = x18*x26
+    del x26
+    x58 = ((1.0/4.0))*x15
+    x63 = rho_1*x13
+    x64 = ((1.0/32.0))*x63
+    x65 = (x24)*x22
+    x66 = x64*x65
+    x68 = (x17)*x66
+    x71 = (1.0/(numpy.sqrt(x11)*x11))
+    x72 = x65*x71
+    x73 = ((1.0/512.0))*x72
+    x74 = (1.0/(B*B*B))
+    x75 = (x74)*x8
+    x76 = x73*x75
+    x78 = ((1.0/8.0))*rho_1
+    x79 = (x0)*x7
+    x80 = x78*x79
+    x81 = x13*x80
+    x82 = ((1.0/128.0))*rho_1
+    x83 = (1.0/(B*B*B*B))
+    x84 = (x7*x7*x7)
+    x85 = (x83)*x84
+    x86 = x32*x71
+    x87 = x85*x86
+    x88 = (x28)*x22
+    x89 = x78*x88 + x80
+    x90 = -x89
+    x91 = (1.0/(x32))
+    x92 = x12*x91
+    x93 = x90*x92
+    x94 = x90*x91
+    del x90
+    x95 = x13*x94
+    x96 = x10*x95 + x33*x80 + x82*x87 + x93
+    del x80
+    x97 = (x35)*x96
+    x98 = x97 - x81
+    x99 = (x37)*x40
+    del x40
+    x104 = ((1.0/64.0))*rho_1
+    x105 = x43*x88
+    del x43
+    x106 = x104*x105
+    x107 = x30*x42*x79
+    x108 = x104*x107
+    del x104
+    x109 = rho_1*x85
+    x110 = (1.0/(x11*x11))
+    x111 = x110*x30
+    del x30
+    x112 = x109*x111
+    x113 = ((1.0/1024.0))*x112
+    x114 = (x46)*x81 + x96
+    del x81
+    x123 = x72*x75
+    del x72
+    x125 = ((1.0/2.0))*x37
+    x130 = (x24)*x18
+    x134 = ((1.0/32.0))*rho_1
+    x144 = x13*x65
+    del x65
+    x145 = ((1.0/16.0))*x144
+    x146 = x145*x18
+    x152 = x144*x78
+    x153 = x18*x25
+    x154 = x153*x78
+    x155 = x123*x82
+    x158 = x130*x64
+    del x130
+    x163 = x44 + (x47*x47)
+    x164 = numpy.sqrt(x163)
+    x165 = (1.0/(D*D))
+    x166 = (G*G)
+    x167 = x165*x166
+    x168 = (x167)*x44 + (x36*x36)
+    del x44
+    x169 = numpy.sqrt(x168)
+    x171 = (1.0/(x168))
+    x172 = (x165)*x171
+    x173 = x15*x172
+    x174 = (G)*x173
+    x175 = (1.0/(x169))
+    del x169
+    x176 = (x165)*(x15*x15)
+    x177 = numpy.sqrt((1.0) - ((1.0/16.0))*x171*x176)
+    x178 = x171*x36
+    x179 = numpy.where(numpy.greater((x175*x45 + x175*x48)*((((1.0/64.0))*G*x165*x17*x24)*(x13*x15*x171*x22*x47*x7) - x178*x27 - x99), 0.0), -1.0, 1.0)
+    del x27, x48
+    x180 = x177*x179
+    x181 = x175*x180
+    x182 = x174*x54 + x181*x36
+    x183 = numpy.less_equal(F, G)
+    x184 = (1.0/(x163))
+    x185 = x184*x47
+    x186 = (1.0/(x164))
+    del x164
+    x187 = (1.0/(E*E))
+    x188 = (x187)*(x39*x39)
+    x189 = numpy.sqrt((1.0) - ((1.0/16.0))*x184*x188)
+    x190 = -x47
+    x191 = x186*x190
+    x192 = (x16)*x58
+    del x58
+    x193 = x184*x39
+    x194 = numpy.where(numpy.greater((x191*x36 - x186*x45)*((((1.0/64.0))*G*x16*x17*x24*x37)*(x13*x184*x22*x39*x47*x7) - x192 - x193*x38*x54), 0.0), -1.0, 1.0)
+    del x38, x45
+    x195 = x189*x194
+    x196 = x186*x195
+    x197 = x185*x99 - x146*x196
+    x198 = numpy.where(x183, x182, x197)
+    x199 = (G)*(x172*x18)
+    del x172
+    x200 = x174*x76
+    x201 = (1.0/(x168*x168))
+    x202 = ((1.0/4.0))*x79
+    x203 = x202*x63
+    del x63
+    x204 = x36*(2.0*x97 - x203)
+    del x97
+    x205 = -(x167)*x106 - (x167)*x108 - (x167)*x113 - x204
+    x206 = x201*x205
+    x207 = (G*x165)*(x15*x54)
+    x208 = x105*x82
+    x209 = x107*x82
+    x210 = ((1.0/2048.0))*x112
+    del x112
+    x211 = -(x167)*x208 - (x167)*x209 - (x167)*x210 - ((1.0/2.0))*x204
+    del x204
+    x212 = x180/(numpy.sqrt(x168)*x168)
+    del x168, x180
+    x213 = x212*x36
+    x214 = ((1.0/32.0))*x176
+    del x176
+    x215 = x173*x78 - x206*x214
+    x216 = x175*x179/x177
+    x217 = x216*x36
+    x218 = (x125)*x185
+    del x185
+    x219 = (1.0/(x163*x163))
+    x220 = rho_1*x33
+    x221 = ((1.0/64.0))*x87
+    x222 = ((1.0/8.0))*x9
+    x223 = x47*(rho_1*x221 + x202*x220 + (x46)*x203 + x222*x95 + 2.0*x93)
+    del x203, x93
+    x224 = -x106 - x108 - x113 - x223
+    del x106, x108, x113
+    x225 = (x17)*x196
+    x226 = -x208 - x209 - x210 - ((1.0/2.0))*x223
+    del x208, x209, x210, x223
+    x227 = x195/(numpy.sqrt(x163)*x163)
+    del x163
+    x228 = x146*x227
+    x229 = (x187)*x193
+    x230 = x219*x224
+    x231 = ((1.0/32.0))*x188
+    del x188
+    x232 = x229*x78 - x230*x231
+    x233 = x194/x189
+    del x189, x194
+    x234 = x146*x186*x233
+    del x186
+    x235 = numpy.where(x183, rho_1*x200 + x158*x174 + x174*x68 + x181*x98 + x206*x207 + x211*x213 + x215*x217 - x199*x66, (((1.0/4.0))*x37)*(x114*x184*x39) + (((1.0/4.0))*x37)*(x219*x224*x39*x47) - rho_1*x218 - x152*x225 - x154*x196 - x155*x196 - x226*x228 - x232*x234)
+    del x206, x224
+    x236 = (x17)*x198
+    x237 = x236*x7
+    x238 = (x35)*x181
+    x239 = (x37)*x193
+    del x193
+    x240 = numpy.where(x183, x178*x192 - x146*x238, x191*x195 - x239*x54)
+    del x195
+    x241 = x145*x237 + x240*x34
+    del x145
+    x242 = (1.0/((x11*numpy.where(x183, (x182*x182), (x197*x197)) + (x241*x241))))
+    del x182, x197
+    x243 = x241*x242
+    del x241
+    x244 = x144*x236
+    x245 = x237*x25
+    del x237, x25
+    x246 = x123*x198
+    x247 = ((1.0/2.0))*x16
+    x248 = (x247)*x178
+    del x178
+    x249 = (x17)*x238
+    x250 = (x35)*x146
+    x251 = x212*x250
+    del x212
+    x252 = x216*x250
+    del x216, x250
+    x253 = (x37)*x18
+    x254 = x184*x253
+    del x253
+    x255 = x239*x76
+    del x76
+    x256 = (x37)*x39
+    del x39
+    x257 = x256*x54
+    del x256, x54
+    x258 = x190*x227
+    del x190, x227
+    x259 = x191*x233
+    del x191, x233
+    x260 = numpy.where(x183, (((1.0/4.0))*x16)*(x15*x171*x98) + (((1.0/4.0))*x16)*(x15*x201*x205*x36) - rho_1*x248 - x152*x249 - x154*x238 - x155*x238 - x211*x251 - x215*x252, x226*x258 + x232*x259 + x254*x66 - rho_1*x255 - x114*x196 - x158*x239 - x230*x257 - x239*x68)
+    del x114, x152, x154, x155, x158, x205, x211, x215, x226, x230, x232, x68, x98
+    x261 = x12*x198*x242
+    del x242
+    x262 = ((1.0/8.0))*rho_2
+    x263 = x262*x79
+    x264 = x13*x263
+    x265 = ((1.0/32.0))*rho_2
+    x266 = x144*x265
+    x270 = x263*x33
+    x271 = ((1.0/128.0))*x87
+    del x87
+    x272 = rho_2*x271
+    x273 = x262*x88 + x263
+    del x263
+    x274 = x273*x91
+    x275 = x13*x274
+    x276 = x10*x275 + x273*x92 - x270 - x272
+    x277 = (x35)*x276
+    x278 = x264 + x277
+    x280 = ((1.0/64.0))*rho_2
+    x281 = x105*x280
+    x282 = x107*x280
+    del x280
+    x283 = x111*x85
+    del x111
+    x284 = rho_2*x283
+    x285 = ((1.0/1024.0))*x284
+    x286 = (x46)*x264 + x270 + x272 - (((1.0/16.0))*x0)*(x13*x273*x8*x91) - x12*x273*x91
+    del x270, x272
+    x287 = -x286
+    x303 = x144*x262
+    x304 = x153*x262
+    x305 = ((1.0/128.0))*rho_2
+    x306 = x123*x305
+    x310 = (x17)*x174
+    x311 = x153*x174
+    del x174
+    x312 = x13*x202
+    x313 = rho_2*x312
+    x314 = x36*(2.0*x277 + x313)
+    del x277
+    x315 = (x167)*x281 + (x167)*x282 + (x167)*x285 - x314
+    x316 = x201*x207
+    del x207
+    x317 = x105*x305
+    x318 = x107*x305
+    x319 = ((1.0/2048.0))*x284
+    del x284
+    x320 = (x167)*x317 + (x167)*x318 + (x167)*x319 - ((1.0/2.0))*x314
+    del x314
+    x321 = x201*x214
+    del x214
+    x322 = x173*x262 - x315*x321
+    x323 = x184*x99
+    del x184
+    x324 = x202*x33
+    del x202
+    x325 = x47*((((1.0/8.0))*x0)*(x13*x273*x8*x91) + 2.0*x12*x273*x91 - rho_2*x221 - rho_2*x324 - (x46)*x313)
+    del x313
+    x326 = x281 + x282 + x285 - x325
+    del x281, x282, x285
+    x327 = x219*x47*x99
+    del x99
+    x328 = x317 + x318 + x319 - ((1.0/2.0))*x325
+    del x317, x318, x319, x325
+    x329 = x219*x231
+    del x231
+    x330 = x229*x262 - x326*x329
+    x331 = numpy.where(x183, x181*x278 + x213*x320 + x217*x322 + x315*x316 - rho_2*x200 - x199*x266 - x265*x311 - x266*x310, x196*x304 + x196*x306 + x225*x303 + x287*x323 + x326*x327 - rho_2*x218 - x228*x328 - x234*x330)
+    del x287
+    x332 = (x17)*x239
+    x333 = x153*x239
+    del x239
+    x334 = x219*x257
+    del x219, x257
+    x335 = numpy.where(x183, x171*x192*x278 + x192*x201*x315*x36 + x238*x304 + x238*x306 + x249*x303 - rho_2*x248 - x251*x320 - x252*x322, rho_2*x255 + x196*x286 + x254*x266 + x258*x328 + x259*x330 + x265*x333 + x266*x332 - x326*x334)
+    del x192, x266, x278, x286, x303, x304, x306, x315, x320, x322, x326, x328, x330
+    x336 = ((1.0/32.0))*rho_3
+    x337 = x144*x336
+    x340 = ((1.0/8.0))*rho_3
+    x341 = x340*x79
+    x342 = x13*x341
+    x343 = x340*x88 - x341
+    x344 = x343*x92
+    x345 = x343*x91
+    x346 = x13*x345
+    x347 = rho_3*x271 + x10*x346 + x33*x341 + x344
+    del x341
+    x348 = (x35)*x347
+    x349 = x348 - x342
+    x351 = ((1.0/64.0))*rho_3*x107
+    x352 = rho_3*x283
+    del x283
+    x353 = ((1.0/1024.0))*x352
+    x354 = (x46)*x342 + x347
+    del x342
+    x364 = x144*x340
+    x365 = x153*x340
+    x366 = ((1.0/128.0))*rho_3
+    x367 = x123*x366
+    x369 = rho_3*x312
+    x370 = x36*(2.0*x348 - x369)
+    del x348
+    x371 = (((1.0/64.0))*x0*x165*x166*x28)*(rho_3*x22*x42*x8) - (x167)*x351 - (x167)*x353 - x370
+    x372 = x107*x366
+    del x107
+    x373 = ((1.0/2048.0))*x352
+    del x352
+    x374 = (((1.0/128.0))*x0*x165*x166*x28)*(rho_3*x22*x42*x8) - (x167)*x372 - (x167)*x373 - ((1.0/2.0))*x370
+    del x370
+    x375 = x173*x340 - x321*x371
+    x376 = x47*(rho_3*x221 + rho_3*x324 + x222*x346 + 2.0*x344 + (x46)*x369)
+    del x222, x344, x369
+    x377 = (((1.0/64.0))*x0*x28)*(rho_3*x22*x42*x8) - x351 - x353 - x376
+    del x351, x353
+    x378 = (((1.0/128.0))*x0*x28)*(rho_3*x22*x42*x8) - x372 - x373 - ((1.0/2.0))*x376
+    del x372, x373, x376
+    x379 = -x229*x340 - x329*x377
+    x380 = numpy.where(x183, rho_3*x200 + x181*x349 + x213*x374 + x217*x375 + x310*x337 + x316*x371 - x199*x337 - x311*x336, rho_3*x218 + x196*x365 + x323*x354 + x327*x377 - x196*x367 - x225*x364 - x228*x378 - x234*x379)
+    del x365
+    x381 = numpy.where(x183, (((1.0/8.0))*G*x16*x17*x24)*(rho_3*x13*x175*x177*x179*x7) + (((1.0/4.0))*x16)*(x15*x171*x349) + (((1.0/4.0))*x16)*(x15*x201*x36*x371) - rho_3*x248 - x238*x367 - x249*x364 - x251*x374 - x252*x375, x258*x378 + x259*x379 + x333*x336 - rho_3*x255 - x196*x354 - x254*x337 - x332*x337 - x334*x377)
+    del x249, x337, x349, x354, x364, x367, x371, x374, x375, x377, x378, x379
+    x382 = ((1.0/8.0))*rho_4
+    x383 = x382*x79
+    x384 = x13*x383
+    x385 = ((1.0/32.0))*rho_4
+    x386 = x144*x385
+    x389 = x33*x383
+    x390 = rho_4*x271
+    del x271
+    x391 = x382*x88
+    del x88
+    x392 = (((1.0/8.0))*x0)*(rho_4*x7) - x391
+    x393 = x392*x91
+    x394 = x13*x393
+    x395 = x10*x394 + x392*x92 - x389 - x390
+    del x10, x92
+    x396 = (x35)*x395
+    x397 = x384 + x396
+    x399 = ((1.0/64.0))*rho_4*x105
+    x400 = (x46)*x384 + x389 + x390 - (((1.0/16.0))*x0)*(x13*x392*x8*x91) - x12*x392*x91
+    del x389, x390
+    x401 = -x400
+    x410 = x144*x382
+    x411 = x153*x382
+    del x153
+    x412 = ((1.0/128.0))*rho_4
+    x413 = x123*x412
+    del x123
+    x415 = rho_4*x312
+    del x312
+    x416 = x36*(2.0*x396 + x415)
+    del x396
+    x417 = (((1.0/64.0))*x0*x165*x166*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*x165*x166*x28*x83)*(rho_4*x110*x29*x84) - (x167)*x399 - x416
+    x418 = x105*x412
+    del x105
+    x419 = (((1.0/128.0))*x0*x165*x166*x28)*(rho_4*x29*x42*x7) + (((1.0/2048.0))*x165*x166*x28*x83)*(rho_4*x110*x29*x84) - (x167)*x418 - ((1.0/2.0))*x416
+    del x416
+    x420 = x173*x382 - x321*x417
+    del x173, x321
+    x421 = x47*((((1.0/8.0))*x0)*(x13*x392*x8*x91) + 2.0*x12*x392*x91 - rho_4*x221 - rho_4*x324 - (x46)*x415)
+    del x221, x324, x392, x415, x47, x91
+    x422 = (((1.0/64.0))*x0*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*x28*x83)*(rho_4*x110*x29*x84) - x399 - x421
+    del x399
+    x423 = (((1.0/128.0))*x0*x28)*(rho_4*x29*x42*x7) + (((1.0/2048.0))*x28*x83)*(rho_4*x110*x29*x84) - x418 - ((1.0/2.0))*x421
+    del x110, x29, x418, x42, x421
+    x424 = -x229*x382 - x329*x422
+    del x229, x329
+    x425 = numpy.where(x183, x181*x397 + x213*x419 + x217*x420 + x311*x385 + x316*x417 - rho_4*x200 - x199*x386 - x310*x386, rho_4*x218 + x196*x413 + x225*x410 + x323*x401 + x327*x422 - x196*x411 - x228*x423 - x234*x424)
+    del x181, x199, x200, x213, x217, x218, x225, x228, x234, x310, x311, x316, x323, x327, x401, x410, x413
+    x426 = numpy.where(x183, (((1.0/8.0))*G*x16*x17*x24)*(rho_4*x13*x175*x177*x179*x22) + (((1.0/128.0))*G*x16*x24*x74)*(rho_4*x175*x177*x179*x22*x71*x8) + (((1.0/4.0))*x16)*(x15*x171*x397) + (((1.0/4.0))*x16)*(x15*x201*x36*x417) - rho_4*x248 - x238*x411 - x251*x419 - x252*x420, rho_4*x255 + x196*x400 + x258*x423 + x259*x424 + x332*x386 - x254*x386 - x333*x385 - x334*x422)
+    del x15, x171, x175, x177, x179, x196, x201, x238, x248, x251, x252, x254, x255, x258, x259, x332, x333, x334, x36, x386, x397, x400, x411, x417, x419, x420, x422, x423, x424
+    x427 = x75*x86
+    del x75, x86
+    x429 = ((1.0/4.0))*x7
+    x431 = (x24)*x12
+    x432 = ((1.0/2.0))*x431
+    x433 = (x24)*x9
+    del x9
+    x434 = -rho_1*x432 - x109*x73 - x433*x64 - x66*x79
+    del x109, x64, x66
+    x435 = x33*x429
+    x436 = (x17)*x435
+    x438 = x13*x433
+    del x433
+    x439 = -((1.0/4.0))*x22*x431 - x23*x438
+    del x23, x431
+    x444 = x11 - x31
+    del x11, x31
+    x455 = ((1.0/2.0))*x33
+    x456 = x18*x455
+    del x18, x455
+    x461 = ((1.0/2.0))*x236
+    x462 = x198*x427
+    x463 = x236*x429
+    x464 = (x17)*x240
+    x465 = x33*x464
+    x466 = x198*x439 - x429*x465
+    x467 = x444 + (x466*x466)
+    del x444
+    x468 = numpy.sqrt(x467)
+    x469 = x236*x435 + x240*x439
+    del x236, x435
+    x470 = (1.0/((x467 + (x469*x469))))
+    x471 = x468*x470
+    x472 = x220*x464
+    x473 = x240*x427
+    del x427
+    x474 = ((1.0/16.0))*x473
+    x475 = x464*x95
+    x476 = ((1.0/2.0))*x7
+    x477 = x469*x470/x468
+    del x468, x469, x470
+    x478 = ((1.0/32.0))*x438
+    del x438
+    x479 = x144*x79
+    del x144, x79
+    x480 = x73*x85
+    del x73, x85
+    x481 = rho_2*x432 + rho_2*x478 + rho_2*x480 + x265*x479
     x489 = rho_2*x465
     x490 = x464*x476
     x491 = x198*x481
     x492 = x331*x439
     x493 = ((1.0/2.0))*x466
     x494 = rho_3*x432 + rho_3*x478 - rho_3*x480 - x336*x479
+    del x479, x480
     x495 = rho_3*x465
-    x496 = ((1.0/32.0))*rho_4*x0*x13*x22*x24*x7 + ((1.0/512.0))*rho_4*x22*x24*x71*x83*x84 - rho_4*x432 - rho_4*x478
-    x497 = x143*x496
-    x498 = x398*x440
-    x499 = x405*x485
-    x500 = x409*x485
+    x496 = (((1.0/32.0))*x0*x24)*(rho_4*x13*x22*x7) + (((1.0/512.0))*x24*x83)*(rho_4*x22*x71*x84) - rho_4*x432 - rho_4*x478
+    del x22, x432, x478, x84
     x501 = x383 - x391
+    del x383, x391
     x502 = rho_4*x465
+    del x465
     x503 = x198*x496
     x504 = x425*x439
-    x505 = (1.0/(x445))
-    x506 = -x443*x505
-    x507 = x429*x450
-    x508 = x436*x59
-    x509 = x32*x505
     x510 = (1.0/(x467))
+    del x467
     x511 = -x466*x510
     x512 = x32*x510
-    x513 = x450*x455
+    del x510
     x514 = x429*x464
+    del x464
     jacobian = numpy.empty(_shape + (3, 4,))
-    jacobian[..., 0, 0] = numpy.where(x170, x150*(((1.0/8.0))*rho_1*x0*x13*x41*x50*x62*x7 - x100*x102 - x103*x119 - x103*x142) + x162*(x100*x157 + x119*x160 + x119*x161 + x142*x160 + x142*x161 + x143*x154 + x143*x155 + x147*x159 + x151*x152 + x156*x96), x243*(((1.0/8.0))*rho_1*x0*x13*x198*x7 - x12*x235) + x261*(x146*x235 + x240*x96 + x244*x78 + x245*x78 + x246*x82 + x260*x34))
-    jacobian[..., 0, 1] = numpy.where(x170, x150*(-x102*x279 - x103*x291 - x103*x302 - x143*x264) + x162*(-x143*x304 - x143*x306 + x147*x309 - x151*x303 + x156*x276 + x157*x279 + x160*x291 + x160*x302 + x161*x291 + x161*x302), x243*(-x12*x331 - x198*x264) + x261*(x146*x331 + x240*x276 - x244*x262 - x245*x262 - x246*x305 + x335*x34))
-    jacobian[..., 0, 2] = numpy.where(x170, x150*(((1.0/8.0))*rho_3*x0*x13*x41*x50*x62*x7 - x102*x350 - x103*x358 - x103*x363) + x162*(-x143*x365 + x143*x367 + x147*x368 + x151*x364 + x156*x347 + x157*x350 + x160*x358 + x160*x363 + x161*x358 + x161*x363), x243*(((1.0/8.0))*rho_3*x0*x13*x198*x7 - x12*x380) + x261*(x146*x380 + x240*x347 + x244*x340 - x245*x340 + x246*x366 + x34*x381))
-    jacobian[..., 0, 3] = numpy.where(x170, x150*(-x102*x398 - x103*x405 - x103*x409 - x143*x384) + x162*(x143*x411 - x143*x413 + x147*x414 - x151*x410 + x156*x395 + x157*x398 + x160*x405 + x160*x409 + x161*x405 + x161*x409), x243*(-x12*x425 - x198*x384) + x261*(x146*x425 + x240*x395 - x244*x382 + x245*x382 - x246*x412 + x34*x426))
-    jacobian[..., 1, 0] = numpy.where(x170, x449*(-x100*x437 - x119*x441 - x119*x442 - x134*x428 - x142*x441 - x142*x442 - (1.0/2.0)*x151*x220 - x156*x434 - x159*x440 - x430*x95) + x460*(((1.0/2.0))*x443*(-rho_1*x453 + 2.0*x100*x439*x50*x62 + 2.0*x117*x41*x439*x52*x62 - x117*x458 + 2.0*x139*x140*x41*x439*x50 - x142*x459 - x159*x457 + 2.0*x41*x434*x50*x62 - x451 - x454*x95) - x89), x471*(-x134*x462 - x220*x461 - x235*x436 - x240*x434 - x260*x439 - x463*x95) + x477*(((1.0/2.0))*x466*(-rho_1*x474 + 2.0*x198*x434 + 2.0*x235*x439 - x260*x456 - x472 - x475*x476) - x89))
-    jacobian[..., 1, 1] = numpy.where(x170, x449*(((1.0/2.0))*rho_2*x13*x17*x32*x41*x50*x62 + ((1.0/32.0))*rho_2*x32*x41*x50*x62*x71*x74*x8 - x156*x481 - x275*x430 - x279*x437 - x291*x441 - x291*x442 - x302*x441 - x302*x442 - x309*x440) + x460*(x273 + x488*(rho_2*x453 + rho_2*x482 - x275*x454 - x290*x458 - x302*x459 - x309*x457 + 2.0*x483 + 2.0*x484 + 2.0*x486 + 2.0*x487)), x471*(((1.0/2.0))*rho_2*x13*x17*x198*x32 + ((1.0/32.0))*rho_2*x198*x32*x71*x74*x8 - x240*x481 - x275*x463 - x331*x436 - x335*x439) + x477*(x273 + x493*(rho_2*x474 - x275*x490 - x335*x456 + x489 + 2.0*x491 + 2.0*x492)))
-    jacobian[..., 1, 2] = numpy.where(x170, x449*(-rho_3*x151*x455 - x156*x494 - x336*x428 - x346*x430 - x350*x437 - x358*x441 - x358*x442 - x363*x441 - x363*x442 - x368*x440) + x460*(x343 + x488*(-rho_3*x453 - rho_3*x482 + 2.0*x140*x362*x41*x439*x50 - x346*x454 + 2.0*x350*x439*x50*x62 + 2.0*x357*x41*x439*x52*x62 - x357*x458 - x363*x459 - x368*x457 + 2.0*x41*x494*x50*x62)), x471*(-rho_3*x33*x461 - x240*x494 - x336*x462 - x346*x463 - x380*x436 - x381*x439) + x477*(x343 + x493*(-rho_3*x474 + 2.0*x198*x494 - x346*x490 + 2.0*x380*x439 - x381*x456 - x495)))
-    jacobian[..., 1, 3] = numpy.where(x170, x449*(((1.0/2.0))*rho_4*x13*x17*x32*x41*x50*x62 + ((1.0/32.0))*rho_4*x32*x41*x50*x62*x71*x74*x8 - x156*x496 - x394*x430 - x398*x437 - x405*x441 - x405*x442 - x409*x441 - x409*x442 - x414*x440) + x460*(x488*(rho_4*x453 + rho_4*x482 - x394*x454 - x404*x458 - x409*x459 - x414*x457 + 2.0*x497 + 2.0*x498 + 2.0*x499 + 2.0*x500) + x501), x471*(((1.0/2.0))*rho_4*x13*x17*x198*x32 + ((1.0/32.0))*rho_4*x198*x32*x71*x74*x8 - x240*x496 - x394*x463 - x425*x436 - x426*x439) + x477*(x493*(rho_4*x474 - x394*x490 - x426*x456 + x502 + 2.0*x503 + 2.0*x504) + x501))
-    jacobian[..., 2, 0] = numpy.where(x170, x506*x94 + x509*(x100*x439*x50*x62 + x117*x41*x439*x52*x62 - x119*x508 - x134*x452 + x139*x140*x41*x439*x50 - x142*x508 - x159*x437 + x41*x434*x50*x62 - (1.0/2.0)*x451 - x507*x95), x511*x94 + x512*(-x134*x473 + x198*x434 + x235*x439 - x260*x436 - x429*x475 - (1.0/2.0)*x472))
-    jacobian[..., 2, 1] = numpy.where(x170, x274*x506 + x509*(rho_2*x513 + x265*x452 - x275*x507 - x291*x508 - x302*x508 - x309*x437 + x483 + x484 + x486 + x487), x274*x511 + x512*(x265*x473 - x275*x514 - x335*x436 + ((1.0/2.0))*x489 + x491 + x492))
-    jacobian[..., 2, 2] = numpy.where(x170, x345*x506 + x509*(-rho_3*x513 + x140*x362*x41*x439*x50 - x336*x452 - x346*x507 + x350*x439*x50*x62 + x357*x41*x439*x52*x62 - x358*x508 - x363*x508 - x368*x437 + x41*x494*x50*x62), x345*x511 + x512*(x198*x494 - x336*x473 - x346*x514 + x380*x439 - x381*x436 - (1.0/2.0)*x495))
-    jacobian[..., 2, 3] = numpy.where(x170, x393*x506 + x509*(rho_4*x513 + x385*x452 - x394*x507 - x405*x508 - x409*x508 - x414*x437 + x497 + x498 + x499 + x500), x393*x511 + x512*(x385*x473 - x394*x514 - x426*x436 + ((1.0/2.0))*x502 + x503 + x504))
+    jacobian[..., 0, 0] = x243*((((1.0/8.0))*x0)*(rho_1*x13*x198*x7) - x12*x235) + x261*(x146*x235 + x240*x96 + x244*x78 + x245*x78 + x246*x82 + x260*x34)
+    del x78, x82, x96
+    jacobian[..., 0, 1] = x243*(-x12*x331 - x198*x264) + x261*(x146*x331 + x240*x276 + x335*x34 - x244*x262 - x245*x262 - x246*x305)
+    del x262, x264, x276, x305
+    jacobian[..., 0, 2] = x243*((((1.0/8.0))*x0)*(rho_3*x13*x198*x7) - x12*x380) + x261*(x146*x380 + x240*x347 + x244*x340 + x246*x366 + x34*x381 - x245*x340)
+    del x340, x347, x366, x7
+    jacobian[..., 0, 3] = x243*(-x12*x425 - x198*x384) + x261*(x146*x425 + x240*x395 + x245*x382 + x34*x426 - x244*x382 - x246*x412)
+    del x12, x146, x243, x244, x245, x246, x261, x34, x382, x384, x395, x412
+    jacobian[..., 1, 0] = x471*(-x134*x462 - x220*x461 - x235*x436 - x240*x434 - x260*x439 - x463*x95) + x477*(((1.0/2.0))*x466*(2.0*x198*x434 + 2.0*x235*x439 - rho_1*x474 - x260*x456 - x472 - x475*x476) - x89)
+    del x220, x466, x476, x89, x95
+    jacobian[..., 1, 1] = x471*((((1.0/2.0))*x17)*(rho_2*x13*x198*x32) + (((1.0/32.0))*x74)*(rho_2*x198*x32*x71*x8) - x240*x481 - x275*x463 - x331*x436 - x335*x439) + x477*(x273 + x493*(rho_2*x474 + x489 + 2.0*x491 + 2.0*x492 - x275*x490 - x335*x456))
+    del x273, x331, x481
+    jacobian[..., 1, 2] = x471*(-rho_3*x33*x461 - x240*x494 - x336*x462 - x346*x463 - x380*x436 - x381*x439) + x477*(x343 + x493*(2.0*x198*x494 + 2.0*x380*x439 - rho_3*x474 - x346*x490 - x381*x456 - x495))
+    del x33, x343, x461, x462
+    jacobian[..., 1, 3] = x471*((((1.0/2.0))*x17)*(rho_4*x13*x198*x32) + (((1.0/32.0))*x74)*(rho_4*x198*x32*x71*x8) - x240*x496 - x394*x463 - x425*x436 - x426*x439) + x477*(x493*(rho_4*x474 + x502 + 2.0*x503 + 2.0*x504 - x394*x490 - x426*x456) + x501)
+    del x13, x240, x32, x425, x456, x463, x471, x474, x477, x490, x493, x496, x501, x71, x8
+    jacobian[..., 2, 0] = x511*x94 + x512*(x198*x434 + x235*x439 - x134*x473 - x260*x436 - x429*x475 - ((1.0/2.0))*x472)
+    del x134, x235, x260, x429, x434, x472, x475, x94
+    jacobian[..., 2, 1] = x274*x511 + x512*(x265*x473 + ((1.0/2.0))*x489 + x491 + x492 - x275*x514 - x335*x436)
+    del x265, x274, x275, x335, x489, x491, x492
+    jacobian[..., 2, 2] = x345*x511 + x512*(x198*x494 + x380*x439 - x336*x473 - x346*x514 - x381*x436 - ((1.0/2.0))*x495)
+    del x198, x336, x345, x346, x380, x381, x439, x494, x495
+    jacobian[..., 2, 3] = x393*x511 + x512*(x385*x473 + ((1.0/2.0))*x502 + x503 + x504 - x394*x514 - x426*x436)
+    del x385, x393, x394, x426, x436, x473, x502, x503, x504, x511, x512, x514
     return jacobian
 
 
@@ -1215,14 +2158,18 @@ def quasi_closed_terms(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x6 = -x0
     x7 = (1.0/(D))
     x8 = x3 + x4
+    del x3, x4
     x9 = (1.0/(E))
     terms = numpy.empty(_shape + (6,))
-    terms[..., 0] = ((1.0/4.0))*(x0 + x2 + x5)/B
-    terms[..., 1] = ((1.0/4.0))*(x1 + x5 + x6)/C
-    terms[..., 2] = ((1.0/4.0))*x7*(4.0*A - x0 - x1 - x8)
+    terms[..., 0] = (((1.0/4.0))/B)*(x0 + x2 + x5)
+    terms[..., 1] = (((1.0/4.0))/C)*(x1 + x5 + x6)
+    del x5
+    terms[..., 2] = (((1.0/4.0))*x7)*((4.0*A) - x0 - x1 - x8)
+    del x0, x1
     terms[..., 3] = -G*x7
     terms[..., 4] = -F*x9
-    terms[..., 5] = ((1.0/4.0))*x9*(-x2 - x6 - x8)
+    terms[..., 5] = (((1.0/4.0))*x9)*(-x2 - x6 - x8)
+    del x2, x6, x8
     return terms
 
 
@@ -1250,7 +2197,7 @@ def eq16_residuals(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
     x9 = 2.0*s33
     x10 = A*G*x1
     x11 = (rho_1*rho_1)
-    x12 = x1*x11
+    x12 = (x1)*x11
     x13 = ((1.0/2.0))*A
     x14 = (rho_2*rho_2)
     x15 = x1*x13
@@ -1259,36 +2206,36 @@ def eq16_residuals(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
     x18 = (s33*s33)
     x19 = (G*G)*x1
     x20 = ((1.0/2.0))*G
-    x21 = x12*x20
+    x21 = (x20)*x12
     x22 = x1*x20
-    x23 = x14*x22
-    x24 = x16*x22
-    x25 = x17*x22
+    x23 = (x22)*x14
+    x24 = (x22)*x16
+    x25 = (x22)*x17
     x26 = ((1.0/8.0))*x3
-    x27 = x11*x26
-    x28 = x16*x26
+    x27 = (x26)*x11
+    x28 = (x26)*x16
     x29 = x14*x17
     x30 = ((1.0/8.0))*x12
     x31 = ((1.0/8.0))*x1
-    x32 = x16*x31
+    x32 = (x31)*x16
     x33 = (1.0/(C*C))
     x34 = ((1.0/16.0))*x33
     x35 = (1.0/(E*E))
     x36 = ((1.0/16.0))*x35
     x37 = (F*F)*x35
-    x38 = F*x11
+    x38 = (F)*x11
     x39 = ((1.0/2.0))*x35
-    x40 = x38*x39
+    x40 = (x39)*x38
     x41 = F*x39
-    x42 = x14*x41
-    x43 = x16*x41
-    x44 = x17*x41
+    x42 = (x41)*x14
+    x43 = (x41)*x16
+    x44 = (x41)*x17
     x45 = ((1.0/8.0))*x33
-    x46 = x11*x45
-    x47 = x16*x45
+    x46 = (x45)*x11
+    x47 = (x45)*x16
     x48 = ((1.0/8.0))*x35
-    x49 = x11*x48
-    x50 = x16*x48
+    x49 = (x48)*x11
+    x50 = (x48)*x16
     x51 = s32*s33
     x52 = 1.0/(B*C)
     x53 = ((1.0/16.0))*x52
@@ -1302,13 +2249,14 @@ def eq16_residuals(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
     x61 = G*x60
     x62 = ((1.0/4.0))*x58
     x63 = ((1.0/4.0))*x56
-    x64 = x38*x63
+    x64 = (x63)*x38
+    del x38
     x65 = F*x63
-    x66 = x14*x65
-    x67 = x16*x65
-    x68 = x17*x65
-    x69 = G*s33
-    x70 = x63*x69
+    x66 = (x65)*x14
+    x67 = (x65)*x16
+    x68 = (x65)*x17
+    x69 = (G)*s33
+    x70 = (x63)*x69
     x71 = ((1.0/8.0))*x52
     x72 = x11*x14
     x73 = x16*x17
@@ -1316,16 +2264,24 @@ def eq16_residuals(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
     x75 = 2.0*s32
     x76 = G*x63
     residuals = numpy.empty(_shape + (3,))
-    residuals[..., 0] = (A*A)*x1 + s33*x21 + s33*x23 + s33*x24 + s33*x25 + x0 - x10*x9 - x12*x13 - x14*x15 - x14*x27 - x14*x28 + x14*x30 + x14*x32 - x15*x16 - x15*x17 + x16*x27 + x16*x30 - x17*x27 - x17*x28 + x17*x30 + x17*x32 + x18*x19 + x2*x4 + x2*x8 + x26*x29 + x29*x31 + x4*x5 + x4*x6 + x4*x7 + x5*x8 + x6*x8 + x7*x8 - 1.0
-    residuals[..., 1] = s32*x40 + s32*x42 - s32*x43 - s32*x44 + x0*x37 - x14*x46 + x14*x47 + x14*x49 - x14*x50 - x16*x46 - x16*x49 + x17*x46 - x17*x47 - x17*x49 + x17*x50 + x18 + x2*x34 + x2*x36 - x29*x45 - x29*x48 + x34*x5 + x34*x6 + x34*x7 + x36*x5 + x36*x6 + x36*x7 - 1.0
-    residuals[..., 2] = -s32*x59 + s32*x64 + s32*x66 + s32*x67 + s32*x68 - x11*x62 + x11*x70 - x14*x62 + x14*x70 + x16*x62 - x16*x70 + x17*x62 - x17*x70 + x2*x53 + x2*x57 + x5*x53 + x5*x57 + x51*x61 + x51 - x52*x54 - x52*x55 - x54*x56 - x55*x56 - x71*x72 + x71*x73 + x72*x74 - x73*x74
+    residuals[..., 0] = ((A*A)*x1 - 1.0) + s33*x21 + s33*x23 + s33*x24 + s33*x25 + x0 + x14*x30 + x14*x32 + x16*x27 + x16*x30 + x17*x30 + x17*x32 + (x19)*x18 + (x4)*x2 + (x8)*x2 + (x26)*x29 + (x31)*x29 + (x4)*x5 + (x4)*x6 + (x4)*x7 + (x8)*x5 + (x8)*x6 + (x8)*x7 - (x10)*x9 - (x13)*x12 - (x15)*x14 - x14*x27 - x14*x28 - (x15)*x16 - (x15)*x17 - x17*x27 - x17*x28
+    del x12, x27, x28, x30, x32
+    residuals[..., 1] = (-1.0) + s32*x40 + s32*x42 + (x37)*x0 + x14*x47 + x14*x49 + x17*x46 + x17*x50 + x18 + (x34)*x2 + (x36)*x2 + (x34)*x5 + (x34)*x6 + (x34)*x7 + (x36)*x5 + (x36)*x6 + (x36)*x7 - s32*x43 - s32*x44 - x14*x46 - x14*x50 - x16*x46 - x16*x49 - x17*x47 - x17*x49 - (x45)*x29 - (x48)*x29
+    del x0, x18, x29, x46, x47, x49, x50, x6, x7
+    residuals[..., 2] = s32*x64 + s32*x66 + s32*x67 + s32*x68 + x11*x70 + x14*x70 + (x62)*x16 + (x62)*x17 + (x53)*x2 + (x57)*x2 + (x53)*x5 + (x57)*x5 + (x61)*x51 + x51 + (x71)*x73 + (x74)*x72 - (x59)*s32 - (x62)*x11 - (x62)*x14 - x16*x70 - x17*x70 - (x52)*x54 - (x52)*x55 - (x56)*x54 - (x56)*x55 - (x71)*x72 - (x74)*x73
+    del x2, x5, x51, x54, x55, x70, x72, x73
     jacobian = numpy.empty(_shape + (3, 2,))
     jacobian[..., 0, 0] = x75
-    jacobian[..., 0, 1] = -2.0*x10 + x19*x9 + x21 + x23 + x24 + x25
-    jacobian[..., 1, 0] = x37*x75 + x40 + x42 - x43 - x44
+    jacobian[..., 0, 1] = (-2.0*x10) + (x19)*x9 + x21 + x23 + x24 + x25
+    del x21, x23, x24, x25
+    jacobian[..., 1, 0] = (x37)*x75 + x40 + x42 - x43 - x44
+    del x40, x42, x43, x44, x75
     jacobian[..., 1, 1] = x9
-    jacobian[..., 2, 0] = s33 - x59 + x60*x69 + x64 + x66 + x67 + x68
-    jacobian[..., 2, 1] = s32*x61 + s32 + x11*x76 + x14*x76 - x16*x76 - x17*x76
+    del x9
+    jacobian[..., 2, 0] = (-x59) + s33 + (x60)*x69 + x64 + x66 + x67 + x68
+    del x64, x66, x67, x68, x69
+    jacobian[..., 2, 1] = (x61)*s32 + s32 + (x76)*x11 + (x76)*x14 - (x76)*x16 - (x76)*x17
+    del x11, x14, x16, x17
     return residuals, jacobian
 
 
@@ -1347,17 +2303,23 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     x4 = (rho_1*rho_1)
     x5 = (rho_4*rho_4)
     x6 = x4 - x5
-    x7 = -F*s32*x0 + ((1.0/4.0))*x0*(-x1 - x3 - x6)
+    x7 = (((1.0/4.0))*x0)*(-x1 - x3 - x6) - (F*x0)*s32
     x8 = -x1
-    x9 = ((1.0/4.0))*(x2 + x6 + x8)/B
+    x9 = (((1.0/4.0))/B)*(x2 + x6 + x8)
+    del x6
     x10 = (1.0/(D))
     x11 = x4 + x5
-    x12 = -G*s33*x10 + ((1.0/4.0))*x10*(4.0*A - x1 - x11 - x2)
-    x13 = ((1.0/4.0))*(x11 + x3 + x8)/C
+    del x4, x5
+    x12 = (((1.0/4.0))*x10)*((4.0*A) - x1 - x11 - x2) - (G*x10)*s33
+    del x1, x2
+    x13 = (((1.0/4.0))/C)*(x11 + x3 + x8)
+    del x11, x3, x8
     x14 = s32*x13 - s33*x9
-    x15 = -s32*x7 + s33*x12
+    x15 = s33*x12 - s32*x7
     theta = numpy.empty(_shape + (3,))
     theta[..., 0] = numpy.arctan2(s32, s33)
     theta[..., 1] = numpy.arctan2(x12*x13 - x7*x9, numpy.sqrt((x14*x14) + (x15*x15)))
+    del x12, x13, x7, x9
     theta[..., 2] = numpy.arctan2(x14, x15)
+    del x14, x15
     return theta

@@ -21,11 +21,51 @@ REFINE_STEP_TOL = 1e-13
 REFINE_MAX_ITER = 20
 
 
+def rows_all(mask: np.ndarray) -> np.ndarray:
+    """``np.all(mask, axis=-1)`` for a few columns (numpy's short-axis reduction costs
+    ~20 ns a row; column-wise ands cost ~1 ns)."""
+    out = mask[..., 0].copy()
+    for j in range(1, mask.shape[-1]):
+        out &= mask[..., j]
+    return out
+
+
+def rows_any(mask: np.ndarray) -> np.ndarray:
+    """``np.any(mask, axis=-1)`` for a few columns, see :func:`rows_all`."""
+    out = mask[..., 0].copy()
+    for j in range(1, mask.shape[-1]):
+        out |= mask[..., j]
+    return out
+
+
+#: Samples per call of the generated closed form in :func:`closed`: its few dozen live
+#: array temporaries (64 KiB each) then stay in the L2 cache; one call costs ~0.2 ms of
+#: Python overhead, so much smaller chunks pay for that instead.
+CLOSED_CHUNK = 8192
+
+
 def closed(c: tuple, rho: np.ndarray) -> dict:
-    """Closed-form FK (generated ``fk_closed``); returns its named outputs as arrays."""
+    """Closed-form FK (generated ``fk_closed``); returns its named outputs as arrays.
+
+    ``rho`` (..., 4) in m; batches larger than CLOSED_CHUNK samples run chunk by chunk
+    (contiguous columns per chunk, outputs written into preallocated arrays).
+    """
+    names = gen.OUTPUTS["fk_closed"]
+    flat = rho.reshape(-1, 4)
+    n = flat.shape[0]
     with np.errstate(all="ignore"):
-        out = gen.fk_closed(*c, rho[..., 0], rho[..., 1], rho[..., 2], rho[..., 3])
-    return dict(zip(gen.OUTPUTS["fk_closed"], out))
+        if n <= CLOSED_CHUNK:
+            out = gen.fk_closed(*c, *np.ascontiguousarray(flat.T))
+            return {k: v.reshape(rho.shape[:-1] + v.shape[1:]) for k, v in zip(names, out)}
+        res = None
+        for s in range(0, n, CLOSED_CHUNK):
+            e = min(s + CLOSED_CHUNK, n)
+            out = gen.fk_closed(*c, *np.ascontiguousarray(flat[s:e].T))
+            if res is None:
+                res = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in zip(names, out)}
+            for k, v in zip(names, out):
+                res[k][s:e] = v
+    return {k: v.reshape(rho.shape[:-1] + v.shape[1:]) for k, v in res.items()}
 
 
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
@@ -138,15 +178,13 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
     return theta, converged
 
 
-#: Three-leg Newton: iteration cap and step tolerance (rad).
-THREE_MAX_ITER = 30
-THREE_STEP_TOL = 1e-13
-#: |share| of the three-leg set (see :func:`three_leg_share`) below which it is singular.
-THREE_SHARE_MIN = 0.05
-#: Points (ends included) on the segment theta0 -> theta where the branch is checked.
-THREE_PATH_POINTS = 9
-#: A solution further than this (rad, any angle) from theta0 is not trusted as its branch.
-THREE_MAX_JUMP = 0.1
+# Three-leg Newton settings (iteration cap, step tolerance in rad, singular share, path
+# points, max jump in rad) live in the derivation so the C twin uses the same values.
+THREE_MAX_ITER = gen.THREE_MAX_ITER
+THREE_STEP_TOL = gen.THREE_STEP_TOL
+THREE_SHARE_MIN = gen.THREE_SHARE_MIN
+THREE_PATH_POINTS = gen.THREE_PATH_POINTS
+THREE_MAX_JUMP = gen.THREE_MAX_JUMP
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:

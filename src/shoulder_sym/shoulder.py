@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import forward
+from . import cbackend, forward
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import FKError, InputError
 from .generated import kinematics as gen
@@ -15,13 +15,22 @@ from .geometry import Coefficients, Geometry
 from .status import Status
 
 #: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
-DEFAULT_SIGMA = 1e-5
+#: (This and the next two come from derivation/generate.py CONSTANTS, shared with the C.)
+DEFAULT_SIGMA = gen.DEFAULT_SIGMA
 #: Default consistency factor: a sample is inconsistent when |redundancy| > FACTOR * sigma.
 #: Under i.i.d. N(0, sigma^2) leg noise the redundancy residual is N(0, sigma^2), so 6 sigma
 #: gives a false-alarm probability of 2e-9 per sample.
-DEFAULT_FACTOR = 6.0
+DEFAULT_FACTOR = gen.DEFAULT_FACTOR
 #: Tolerance (rad) on the workspace bound, so a pose on the boundary is not flagged.
-WORKSPACE_TOL = 1e-9
+WORKSPACE_TOL = gen.WORKSPACE_TOL
+BACKENDS = ("numpy", "c")
+
+
+def _use_c(backend: str) -> bool:
+    """True for the C backend; InputError for anything but "numpy" or "c"."""
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
+    return backend == "c"
 
 METHODS = ("closed", "quasi-closed", "least-squares")
 
@@ -76,19 +85,27 @@ class Shoulder:
         return f"Shoulder({self.coefficients!r}, half_range={self.half_range!r})"
 
     # -- inverse kinematics and Jacobians -------------------------------------------------
-    def ik(self, theta) -> np.ndarray:
-        """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8)."""
+    def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
+        """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8).
+        backend: "numpy" or "c" (the generated C99 via shoulder_sym.cbackend)."""
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        if _use_c(backend):
+            return cbackend.ik(self._c, th)
         return forward.ik(self._c, th)
 
-    def jacobian(self, theta) -> np.ndarray:
+    def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        if _use_c(backend):
+            return cbackend.ik_jacobian(self._c, th)
         return forward.ik_jacobian(self._c, th)
 
-    def fk_jacobian(self, rho) -> np.ndarray:
-        """d theta / d rho of the closed-form map, shape (..., 3, 4) in rad/m."""
+    def fk_jacobian(self, rho, *, backend: str = "numpy") -> np.ndarray:
+        """d theta / d rho of the closed-form map, shape (..., 3, 4) in rad/m.
+        backend="c" also gives NaN where rho <= 0 or the map is undefined."""
         r = as_float_array(rho, "rho", 4, "m", finite=True)
+        if _use_c(backend):
+            return cbackend.fk_jacobian(self._c, r)[0]
         with np.errstate(all="ignore"):
             return gen.fk_jacobian(*self._c, *np.moveaxis(r, -1, 0))
 
@@ -102,7 +119,7 @@ class Shoulder:
     # -- forward kinematics ----------------------------------------------------------------
     def fk(self, rho, method: str = "closed", *, theta0=None, refine: bool = False,
            sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR, track: bool = False,
-           legs=None, errors: str | None = None) -> FKResult:
+           legs=None, errors: str | None = None, backend: str = "numpy") -> FKResult:
         """Forward kinematics: leg lengths rho (..., 4) in m -> :class:`FKResult`.
 
         method: "closed" (exact, default), "quasi-closed" (the paper's, from ``theta0``,
@@ -118,9 +135,16 @@ class Shoulder:
         errors: "status" (per-sample status, never raises for a bad sample) or "raise"
             (FKError naming the first bad sample); default "raise" for a single (4,) input,
             "status" for a batch.
+        backend: "numpy" or "c" (generated C99, the same statuses; method="closed" with
+            refine=False only; raw_theta is NaN there for non-finite/non-positive input).
         """
         if method not in METHODS:
             raise InputError(f"method must be one of {METHODS}; got {method!r}")
+        use_c = _use_c(backend)
+        if use_c and (method != "closed" or refine or legs is not None):
+            raise InputError("backend='c' supports method='closed' with refine=False and no "
+                             f"legs only; got method={method!r}, refine={refine!r}, "
+                             f"legs={legs!r}")
         excluded = None
         if legs is not None:
             try:
@@ -143,6 +167,15 @@ class Shoulder:
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
         n = flat.shape[0]
+        if use_c:
+            out = cbackend.fk(self._c, flat, sigma, factor, self.half_range)
+            if errors == "raise" and out["bad"]:
+                _raise_first(out["status"], shape, flat)
+            return FKResult(theta=out["theta"].reshape(shape + (3,)),
+                            residual=out["residual"].reshape(shape),
+                            redundancy=out["redundancy"].reshape(shape),
+                            status=out["status"].reshape(shape),
+                            raw_theta=out["raw_theta"].reshape(shape + (3,)), method=method)
         if theta0 is None:
             t0 = np.zeros((n, 3))
         else:
@@ -150,11 +183,11 @@ class Shoulder:
                                  shape + (3,)).reshape(-1, 3)
 
         status = np.zeros(n, dtype=np.int64)
-        finite = np.all(np.isfinite(flat), axis=-1)
+        finite = forward.rows_all(np.isfinite(flat))
         status[~finite] = Status.NON_FINITE
-        status[finite & np.any(flat <= 0, axis=-1)] = Status.NON_POSITIVE
+        status[finite & forward.rows_any(flat <= 0)] = Status.NON_POSITIVE
         good = status == Status.OK
-        work = np.where(good[:, None], flat, 1.0)
+        work = flat if good.all() else np.where(good[:, None], flat, 1.0)
 
         def flag(mask, code):
             status[(status == Status.OK) & mask] = code
@@ -175,7 +208,7 @@ class Shoulder:
             out = forward.closed(self._c, work)
             theta = out["theta"]
             flag(~(out["reach"] > 0) | ~(out["circle_disc"] >= 0) |
-                 ~np.all(np.isfinite(theta), axis=-1), Status.UNREACHABLE)
+                 ~forward.rows_all(np.isfinite(theta)), Status.UNREACHABLE)
             flag(out["circle_margin"] < 2 * factor * sigma, Status.SINGULAR)
             residual, redundancy = out["residual"], out["redundancy"]
             explained_check = False
@@ -202,7 +235,7 @@ class Shoulder:
             # The part of the residual a pose could explain must vanish at a solution.
             explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
             flag(~(explained <= 2 * factor * sigma), Status.NOT_CONVERGED)
-        flag(np.any(np.abs(theta) > self.half_range + WORKSPACE_TOL, axis=-1),
+        flag(forward.rows_any(np.abs(theta) > self.half_range + WORKSPACE_TOL),
              Status.OUT_OF_WORKSPACE)
 
         raw = theta.copy()
@@ -210,12 +243,7 @@ class Shoulder:
         residual = np.where(good, residual, np.nan)
         redundancy = np.where(good, redundancy, np.nan)
         if errors == "raise" and np.any(status != Status.OK):
-            k = int(np.flatnonzero(status != Status.OK)[0])
-            idx = np.unravel_index(k, shape) if shape else ()
-            code = Status(int(status[k]))
-            raise FKError(f"fk failed for sample {tuple(int(i) for i in idx)}: "
-                          f"{code.name} ({code.reason}); rho = {flat[k].tolist()} m",
-                          index=tuple(int(i) for i in idx), status=int(code))
+            _raise_first(status, shape, flat)
         return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
                         redundancy=redundancy.reshape(shape), status=status.reshape(shape),
                         raw_theta=raw.reshape(shape + (3,)), method=method)
@@ -234,6 +262,16 @@ class Shoulder:
         from .workspace import scan
 
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
+
+
+def _raise_first(status: np.ndarray, shape: tuple, flat: np.ndarray):
+    """Raise FKError naming the first sample whose status is not OK."""
+    k = int(np.flatnonzero(status != Status.OK)[0])
+    idx = np.unravel_index(k, shape) if shape else ()
+    code = Status(int(status[k]))
+    raise FKError(f"fk failed for sample {tuple(int(i) for i in idx)}: "
+                  f"{code.name} ({code.reason}); rho = {flat[k].tolist()} m",
+                  index=tuple(int(i) for i in idx), status=int(code))
 
 
 from .workspace import WorkspaceScan  # noqa: E402  (circular-import-safe: type only)

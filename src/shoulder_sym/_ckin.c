@@ -1,0 +1,394 @@
+/*
+ * shoulder_sym._ckin: CPython binding of the generated C99 kinematics
+ * (generated/shoulder_kinematics.c, built into this extension by setup.py).
+ *
+ * Why a small CPython extension and not cffi or ctypes: the scalar path must cost <= 2 us
+ * per call; measured for this kind of call, a CPython extension takes ~0.15 us, cffi API
+ * mode ~0.9 us with Python objects in and out, ctypes ~2 us.  It also needs nothing at build
+ * time but a C compiler and the Python headers (no numpy headers: batches use the buffer
+ * protocol).  The Python wrapper (cbackend.py) converts inputs once to C-contiguous float64,
+ * allocates the outputs with numpy, and these functions loop in C over the buffers without
+ * copies, with the GIL released.
+ *
+ * Coefficients are passed as a tuple of 7 floats (A..G, m^2).  Buffers must be C-contiguous,
+ * native float64 ("d") or C int ("i", for statuses), with the exact sizes the wrapper makes.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include "shoulder_kinematics.h"
+
+static int parse_coefficients(PyObject *obj, shoulder_coefficients *c)
+{
+    double v[7];
+    Py_ssize_t k;
+    if (!PyTuple_Check(obj) || PyTuple_GET_SIZE(obj) != 7) {
+        PyErr_SetString(PyExc_TypeError, "coefficients must be a tuple of 7 floats (A..G, m^2)");
+        return -1;
+    }
+    for (k = 0; k < 7; ++k) {
+        v[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(obj, k));
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    c->A = v[0];
+    c->B = v[1];
+    c->C = v[2];
+    c->D = v[3];
+    c->E = v[4];
+    c->F = v[5];
+    c->G = v[6];
+    return 0;
+}
+
+/* Get a C-contiguous buffer of `count` items of kind 'd' (double) or 'i' (int);
+ * count < 0: any multiple of -count (the number of rows is returned via *rows). */
+static int get_buffer(PyObject *obj, Py_buffer *view, int writable, char kind,
+                      Py_ssize_t count, Py_ssize_t *rows, const char *name)
+{
+    const char *f;
+    Py_ssize_t itemsize = kind == 'd' ? (Py_ssize_t)sizeof(double) : (Py_ssize_t)sizeof(int);
+    Py_ssize_t items;
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) {
+        return -1;
+    }
+    f = view->format ? view->format : "B";
+    if (f[0] == '@' || f[0] == '=') {
+        ++f;
+    }
+    if (f[0] != kind || f[1] != '\0' || view->itemsize != itemsize) {
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous %s buffer; got format '%s'",
+                     name, kind == 'd' ? "float64" : "C int", view->format ? view->format : "B");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    items = view->len / itemsize;
+    if (count < 0) {
+        if (items % (-count) != 0) {
+            PyErr_Format(PyExc_ValueError, "%s must hold a multiple of %zd values; got %zd",
+                         name, -count, items);
+            PyBuffer_Release(view);
+            return -1;
+        }
+        *rows = items / (-count);
+    } else if (items != count) {
+        PyErr_Format(PyExc_ValueError, "%s must hold %zd values; got %zd", name, count, items);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+/* Read 4 leg lengths from a float64 buffer (e.g. a (4,) ndarray) or a sequence of numbers. */
+static int read_rho(PyObject *obj, double rho[4])
+{
+    Py_ssize_t k;
+    if (PyObject_CheckBuffer(obj)) {
+        Py_buffer view;
+        if (get_buffer(obj, &view, 0, 'd', 4, NULL, "rho") < 0) {
+            return -1;
+        }
+        for (k = 0; k < 4; ++k) {
+            rho[k] = ((const double *)view.buf)[k];
+        }
+        PyBuffer_Release(&view);
+        return 0;
+    } else {
+        PyObject *seq = PySequence_Fast(obj, "rho must be 4 numbers (m)");
+        if (seq == NULL) {
+            return -1;
+        }
+        if (PySequence_Fast_GET_SIZE(seq) != 4) {
+            PyErr_Format(PyExc_ValueError, "rho must hold 4 values; got %zd",
+                         PySequence_Fast_GET_SIZE(seq));
+            Py_DECREF(seq);
+            return -1;
+        }
+        for (k = 0; k < 4; ++k) {
+            rho[k] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, k));
+            if (rho[k] == -1.0 && PyErr_Occurred()) {
+                Py_DECREF(seq);
+                return -1;
+            }
+        }
+        Py_DECREF(seq);
+        return 0;
+    }
+}
+
+/* fk1(coefficients, rho, sigma, factor, half_range)
+ *   -> (theta_x, theta_y, theta_z, residual, redundancy, status): one sample, no arrays.
+ * rho: 4 numbers or a C-contiguous float64 buffer of 4 (m). */
+static PyObject *ckin_fk1(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    shoulder_coefficients c;
+    double rho[4], v[3], theta[3], residual, redundancy;
+    Py_ssize_t k;
+    int status;
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "fk1(coefficients, rho, sigma, factor, half_range)");
+        return NULL;
+    }
+    if (parse_coefficients(args[0], &c) < 0 || read_rho(args[1], rho) < 0) {
+        return NULL;
+    }
+    for (k = 0; k < 3; ++k) {
+        v[k] = PyFloat_AsDouble(args[k + 2]);
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    status = shoulder_fk_ex(&c, rho, v[0], v[1], v[2], theta, &residual, &redundancy);
+    return Py_BuildValue("(dddddi)", theta[0], theta[1], theta[2], residual, redundancy, status);
+}
+
+/* ik1(coefficients, theta_x, theta_y, theta_z) -> (rho_1, rho_2, rho_3, rho_4). */
+static PyObject *ckin_ik1(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    shoulder_coefficients c;
+    double theta[3], rho[4];
+    Py_ssize_t k;
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "ik1(coefficients, theta_x, theta_y, theta_z)");
+        return NULL;
+    }
+    if (parse_coefficients(args[0], &c) < 0) {
+        return NULL;
+    }
+    for (k = 0; k < 3; ++k) {
+        theta[k] = PyFloat_AsDouble(args[k + 1]);
+        if (theta[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    shoulder_ik(&c, theta, rho);
+    return Py_BuildValue("(dddd)", rho[0], rho[1], rho[2], rho[3]);
+}
+
+/* ik(coefficients, theta (n x 3), rho (n x 4, written)) and ik_jacobian(..., jac n x 12). */
+static PyObject *ik_common(PyObject *args, int jacobian)
+{
+    shoulder_coefficients c;
+    PyObject *co, *in, *out;
+    Py_buffer vin, vout;
+    Py_ssize_t n = 0;
+    const Py_ssize_t width = jacobian ? 12 : 4;
+    if (!PyArg_ParseTuple(args, "OOO", &co, &in, &out) || parse_coefficients(co, &c) < 0) {
+        return NULL;
+    }
+    if (get_buffer(in, &vin, 0, 'd', -3, &n, "theta") < 0) {
+        return NULL;
+    }
+    if (get_buffer(out, &vout, 1, 'd', n * width, NULL, jacobian ? "jac" : "rho") < 0) {
+        PyBuffer_Release(&vin);
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    if (jacobian) {
+        shoulder_ik_jacobian_batch(&c, (size_t)n, (const double *)vin.buf, (double *)vout.buf);
+    } else {
+        shoulder_ik_batch(&c, (size_t)n, (const double *)vin.buf, (double *)vout.buf);
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&vin);
+    PyBuffer_Release(&vout);
+    Py_RETURN_NONE;
+}
+
+static PyObject *ckin_ik(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return ik_common(args, 0);
+}
+
+static PyObject *ckin_ik_jacobian(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return ik_common(args, 1);
+}
+
+/* fk(coefficients, rho (n x 4), sigma, factor, half_range,
+ *    theta (n x 3), residual (n), redundancy (n), raw_theta (n x 3), status (n, int))
+ *   -> number of samples whose status is not OK. */
+static PyObject *ckin_fk(PyObject *self, PyObject *args)
+{
+    shoulder_coefficients c;
+    PyObject *co, *o[6];
+    Py_buffer v[6];
+    double sigma, factor, half_range;
+    Py_ssize_t n = 0;
+    size_t bad;
+    int k, held = 0;
+    static const char *const names[6] = {"rho", "theta", "residual", "redundancy",
+                                         "raw_theta", "status"};
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOdddOOOOO", &co, &o[0], &sigma, &factor, &half_range, &o[1],
+                          &o[2], &o[3], &o[4], &o[5])
+        || parse_coefficients(co, &c) < 0) {
+        return NULL;
+    }
+    if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
+        return NULL;
+    }
+    held = 1;
+    {
+        const Py_ssize_t sizes[6] = {0, 3 * n, n, n, 3 * n, n};
+        for (k = 1; k < 6; ++k) {
+            if (get_buffer(o[k], &v[k], 1, k == 5 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
+                goto fail;
+            }
+            held = k + 1;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_fk_batch_ex(&c, (size_t)n, (const double *)v[0].buf, sigma, factor,
+                               half_range, (double *)v[1].buf, (double *)v[2].buf,
+                               (double *)v[3].buf, (double *)v[4].buf, (int *)v[5].buf);
+    Py_END_ALLOW_THREADS
+    for (k = 0; k < 6; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return PyLong_FromSize_t(bad);
+fail:
+    for (k = 0; k < held; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return NULL;
+}
+
+/* fk_jacobian(coefficients, rho (n x 4), jac (n x 12), status (n, int)) -> count of non-OK. */
+static PyObject *ckin_fk_jacobian(PyObject *self, PyObject *args)
+{
+    shoulder_coefficients c;
+    PyObject *co, *rho, *jac, *st;
+    Py_buffer vr, vj, vs;
+    Py_ssize_t n = 0;
+    size_t bad;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOO", &co, &rho, &jac, &st) || parse_coefficients(co, &c) < 0) {
+        return NULL;
+    }
+    if (get_buffer(rho, &vr, 0, 'd', -4, &n, "rho") < 0) {
+        return NULL;
+    }
+    if (get_buffer(jac, &vj, 1, 'd', 12 * n, NULL, "jac") < 0) {
+        PyBuffer_Release(&vr);
+        return NULL;
+    }
+    if (get_buffer(st, &vs, 1, 'i', n, NULL, "status") < 0) {
+        PyBuffer_Release(&vr);
+        PyBuffer_Release(&vj);
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_fk_jacobian_batch(&c, (size_t)n, (const double *)vr.buf, (double *)vj.buf,
+                                     (int *)vs.buf);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&vr);
+    PyBuffer_Release(&vj);
+    PyBuffer_Release(&vs);
+    return PyLong_FromSize_t(bad);
+}
+
+/* fk_three(coefficients, rho (n x 4), excluded_leg (0..3), theta0 (n x 3), sigma, factor,
+ *          half_range, theta (n x 3), residual (n), redundancy (n), status (n, int))
+ *   -> count of non-OK. */
+static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
+{
+    shoulder_coefficients c;
+    PyObject *co, *o[6];
+    Py_buffer v[6];
+    double sigma, factor, half_range;
+    Py_ssize_t n = 0;
+    int excluded, k, held = 0;
+    size_t bad;
+    static const char *const names[6] = {"rho", "theta0", "theta", "residual", "redundancy",
+                                         "status"};
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOiOdddOOOO", &co, &o[0], &excluded, &o[1], &sigma, &factor,
+                          &half_range, &o[2], &o[3], &o[4], &o[5])
+        || parse_coefficients(co, &c) < 0) {
+        return NULL;
+    }
+    if (excluded < 0 || excluded > 3) {
+        PyErr_Format(PyExc_ValueError, "excluded_leg must be 0..3; got %d", excluded);
+        return NULL;
+    }
+    if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
+        return NULL;
+    }
+    held = 1;
+    {
+        const Py_ssize_t sizes[6] = {0, 3 * n, 3 * n, n, n, n};
+        for (k = 1; k < 6; ++k) {
+            if (get_buffer(o[k], &v[k], k >= 2, k == 5 ? 'i' : 'd', sizes[k], NULL, names[k])
+                < 0) {
+                goto fail;
+            }
+            held = k + 1;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_fk_three_batch_ex(&c, (size_t)n, (const double *)v[0].buf, excluded,
+                                     (const double *)v[1].buf, sigma, factor, half_range,
+                                     (double *)v[2].buf, (double *)v[3].buf, (double *)v[4].buf,
+                                     (int *)v[5].buf);
+    Py_END_ALLOW_THREADS
+    for (k = 0; k < 6; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return PyLong_FromSize_t(bad);
+fail:
+    for (k = 0; k < held; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return NULL;
+}
+
+static PyMethodDef ckin_methods[] = {
+    {"fk1", (PyCFunction)(void (*)(void))ckin_fk1, METH_FASTCALL,
+     "fk1(coefficients, rho, sigma, factor, half_range) -> "
+     "(theta_x, theta_y, theta_z, residual, redundancy, status)"},
+    {"ik1", (PyCFunction)(void (*)(void))ckin_ik1, METH_FASTCALL,
+     "ik1(coefficients, theta_x, theta_y, theta_z) -> (rho_1, rho_2, rho_3, rho_4)"},
+    {"ik", ckin_ik, METH_VARARGS, "ik(coefficients, theta, rho_out)"},
+    {"ik_jacobian", ckin_ik_jacobian, METH_VARARGS, "ik_jacobian(coefficients, theta, jac_out)"},
+    {"fk", ckin_fk, METH_VARARGS,
+     "fk(coefficients, rho, sigma, factor, half_range, theta, residual, redundancy, raw_theta, "
+     "status) -> number of non-OK samples"},
+    {"fk_jacobian", ckin_fk_jacobian, METH_VARARGS,
+     "fk_jacobian(coefficients, rho, jac_out, status_out) -> number of non-OK samples"},
+    {"fk_three", ckin_fk_three, METH_VARARGS,
+     "fk_three(coefficients, rho, excluded_leg, theta0, sigma, factor, half_range, theta_out, "
+     "residual_out, redundancy_out, status_out) -> number of non-OK samples"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef ckin_module = {
+    PyModuleDef_HEAD_INIT, "_ckin",
+    "Generated C99 kinematics of the hydraulic shoulder (see shoulder_sym.cbackend).", -1,
+    ckin_methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__ckin(void)
+{
+    PyObject *m = PyModule_Create(&ckin_module);
+    if (m == NULL) {
+        return NULL;
+    }
+    if (PyModule_AddObject(m, "DEFAULT_SIGMA", PyFloat_FromDouble(SHOULDER_DEFAULT_SIGMA)) < 0
+        || PyModule_AddObject(m, "DEFAULT_FACTOR", PyFloat_FromDouble(SHOULDER_DEFAULT_FACTOR)) < 0
+        || PyModule_AddObject(m, "DEFAULT_HALF_RANGE",
+                              PyFloat_FromDouble(SHOULDER_DEFAULT_HALF_RANGE)) < 0
+        || PyModule_AddObject(m, "WORKSPACE_TOL", PyFloat_FromDouble(SHOULDER_WORKSPACE_TOL)) < 0
+        || PyModule_AddStringConstant(m, "SOURCE_SHA256", SHOULDER_SOURCE_SHA256) < 0
+        || PyModule_AddIntConstant(m, "INVALID_ARGUMENT", SHOULDER_INVALID_ARGUMENT) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

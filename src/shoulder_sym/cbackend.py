@@ -1,0 +1,157 @@
+"""The C backend: generated C99 kinematics (generated/shoulder_kinematics.c) via ``_ckin``.
+
+``_ckin`` is a small CPython extension (not cffi: ~0.15 us per scalar call against ~0.9 us
+for cffi API mode; the scalar path must stay <= 2 us).  Batches are converted once to
+C-contiguous float64 (``np.ascontiguousarray``, a no-op for such input), outputs are
+allocated here, and the loops run in C over the buffers with the GIL released.
+
+Every function takes the coefficient tuple ``c = (A..G)`` (m^2) and arrays shaped
+(..., 3) for theta (rad) or (..., 4) for rho (m), like :mod:`shoulder_sym.forward`.
+If the extension was not built (no C compiler at install) every call raises
+:class:`BackendError` saying how to build it; ``backend="numpy"`` needs none of this.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from importlib import resources
+
+import numpy as np
+
+from .errors import BackendError, InputError
+
+try:
+    from . import _ckin
+except ImportError as exc:  # pragma: no cover - depends on the install
+    _ckin = None
+    _IMPORT_ERROR = f"{type(exc).__name__}: {exc}"
+else:
+    _IMPORT_ERROR = ""
+
+BUILD_HINT = ("build it with a C compiler: `pip install -e .` (or `pip install .`) from the "
+              "source tree, or `make regenerate` after regenerating generated/; "
+              "backend='numpy' works without it")
+
+_state = {"checked": False}
+
+
+def _lib():
+    """The extension module, checked once against the generated C source it must match."""
+    if _ckin is None:
+        raise BackendError(f"the C backend (shoulder_sym._ckin) is not built ({_IMPORT_ERROR}); "
+                           f"{BUILD_HINT}")
+    if not _state["checked"]:
+        try:
+            src = resources.files("shoulder_sym.generated") / "shoulder_kinematics.c"
+            text = src.read_bytes()
+        except (FileNotFoundError, OSError):  # pragma: no cover - source not shipped
+            text = None
+        if text is not None and hashlib.sha256(text).hexdigest() != _ckin.SOURCE_SHA256:
+            raise BackendError("the C backend (shoulder_sym._ckin) was built from an older "
+                               "generated/shoulder_kinematics.c; rebuild it: " + BUILD_HINT)
+        _state["checked"] = True
+    return _ckin
+
+
+def available() -> bool:
+    """True if the C backend is built and current."""
+    try:
+        _lib()
+    except BackendError:
+        return False
+    return True
+
+
+def _rows(x, last: int) -> np.ndarray:
+    """``x`` as a C-contiguous float64 (n, last) array (one explicit conversion if needed)."""
+    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1, last)
+
+
+def ik(c: tuple, theta) -> np.ndarray:
+    """Leg lengths (..., 4) in m of theta (..., 3) in rad (eq 8, generated C)."""
+    lib = _lib()
+    theta = np.asarray(theta)
+    th = _rows(theta, 3)
+    rho = np.empty((th.shape[0], 4))
+    lib.ik(c, th, rho)
+    return rho.reshape(theta.shape[:-1] + (4,))
+
+
+def ik_jacobian(c: tuple, theta) -> np.ndarray:
+    """d rho / d theta, (..., 4, 3) in m/rad (generated C)."""
+    lib = _lib()
+    theta = np.asarray(theta)
+    th = _rows(theta, 3)
+    jac = np.empty((th.shape[0], 4, 3))
+    lib.ik_jacobian(c, th, jac)
+    return jac.reshape(theta.shape[:-1] + (4, 3))
+
+
+def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> dict:
+    """Closed-form FK with the checks of ``Shoulder.fk(method="closed")``, in C.
+
+    Returns a dict of theta (..., 3) rad (NaN unless status 0), residual and redundancy
+    (...) m (NaN for non-finite/non-positive input), raw_theta (..., 3) rad (before the
+    checks), status (...) int64 and bad (the count of non-OK samples).
+    """
+    lib = _lib()
+    rho = np.asarray(rho)
+    shape = rho.shape[:-1]
+    r = _rows(rho, 4)
+    n = r.shape[0]
+    theta, raw = np.empty((n, 3)), np.empty((n, 3))
+    residual, redundancy = np.empty(n), np.empty(n)
+    status = np.empty(n, dtype=np.intc)
+    bad = lib.fk(c, r, float(sigma), float(factor), float(half_range), theta, residual,
+                 redundancy, raw, status)
+    return {"theta": theta.reshape(shape + (3,)), "residual": residual.reshape(shape),
+            "redundancy": redundancy.reshape(shape), "raw_theta": raw.reshape(shape + (3,)),
+            "status": status.astype(np.int64).reshape(shape), "bad": bad}
+
+
+def fk_scalar(c: tuple, rho, sigma: float, factor: float, half_range: float) -> tuple:
+    """One sample, no arrays out: rho (4 numbers or a float64 (4,) array, m) ->
+    (theta_x, theta_y, theta_z, residual, redundancy, status) as Python floats and int.
+    The fast scalar path: one C call, no validation beyond the C status checks."""
+    return _lib().fk1(c, rho, sigma, factor, half_range)
+
+
+def fk_jacobian(c: tuple, rho) -> tuple[np.ndarray, np.ndarray]:
+    """(d theta / d rho (..., 3, 4) in rad/m, status (...) int64); NaN where status != 0."""
+    lib = _lib()
+    rho = np.asarray(rho)
+    shape = rho.shape[:-1]
+    r = _rows(rho, 4)
+    jac = np.empty((r.shape[0], 3, 4))
+    status = np.empty(r.shape[0], dtype=np.intc)
+    lib.fk_jacobian(c, r, jac, status)
+    return jac.reshape(shape + (3, 4)), status.astype(np.int64).reshape(shape)
+
+
+def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
+             half_range: float) -> dict:
+    """FK from the three legs other than ``excluded`` (0..3), Newton from ``theta0``: the C
+    twin of ``Shoulder.fk(rho, legs=...)`` (:func:`forward.three_legs`, same statuses).
+
+    rho (..., 4) m (all four must be finite and > 0, as in Python), theta0 broadcast to
+    (..., 3) rad. Returns a dict of theta (..., 3) rad (NaN unless status 0), residual (...)
+    m (RMS of the three used legs), redundancy (...) m (4-leg, informational), status (...)
+    int64 and bad (the count of non-OK samples).
+    """
+    if isinstance(excluded, (bool, np.bool_)) or not isinstance(excluded, (int, np.integer)) \
+            or not 0 <= int(excluded) <= 3:
+        raise InputError(f"excluded must be a leg index 0..3 (int); got {excluded!r}")
+    lib = _lib()
+    rho = np.asarray(rho)
+    shape = rho.shape[:-1]
+    r = _rows(rho, 4)
+    n = r.shape[0]
+    t0 = _rows(np.broadcast_to(np.asarray(theta0, dtype=np.float64), shape + (3,)), 3)
+    theta = np.empty((n, 3))
+    residual, redundancy = np.empty(n), np.empty(n)
+    status = np.empty(n, dtype=np.intc)
+    bad = lib.fk_three(c, r, int(excluded), t0, float(sigma), float(factor), float(half_range),
+                       theta, residual, redundancy, status)
+    return {"theta": theta.reshape(shape + (3,)), "residual": residual.reshape(shape),
+            "redundancy": redundancy.reshape(shape),
+            "status": status.astype(np.int64).reshape(shape), "bad": bad}

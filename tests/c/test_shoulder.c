@@ -1,0 +1,249 @@
+/*
+ * Standalone test of the generated C kinematics (generated/shoulder_kinematics.h and .c).
+ * Includes only the generated header (plus the C standard library), links with -lm only.
+ * Built and run by `make ctest` (tests/c/Makefile); exits non-zero on any failure.
+ *
+ * Checks: IK -> FK round trip on seeded random poses (|theta_i| <= pi/6: every sample OK,
+ * error <= 1e-12 rad; |theta_i| <= pi/3 with half_range pi/3: OK or SINGULAR), the two
+ * Jacobians invert each other, the batch equals the scalar calls, and the status of NaN,
+ * infinite, zero, negative, unreachable, inconsistent and out-of-workspace inputs, with
+ * theta NaN whenever the status is not OK; three-leg FK round trips from close starts.
+ */
+#include <math.h>
+#include <stdio.h>
+
+#include "shoulder_kinematics.h"
+
+#define N_POSES 20000
+#define PI_6 0.52359877559829887
+#define PI_3 1.0471975511965977
+
+static int failures = 0;
+
+static void check(int ok, const char *what)
+{
+    if (!ok) {
+        ++failures;
+        printf("FAIL: %s\n", what);
+    }
+}
+
+/* xorshift64*: a seeded, portable uniform in [lo, hi). */
+static double uniform(unsigned long long *state, double lo, double hi)
+{
+    unsigned long long x = *state;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    *state = x;
+    return lo + (hi - lo) * (double)((x * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
+}
+
+static int all_nan(const double *x, int n)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        if (!isnan(x[k])) return 0;
+    }
+    return 1;
+}
+
+static const shoulder_coefficients PAPER = {0.0268, 0.0045, 0.0083, 0.0026, 0.0048, 0.0092,
+                                            0.0169};
+
+static void test_round_trip(void)
+{
+    unsigned long long seed = 12345u;
+    double worst = 0.0, worst_wide = 0.0, worst_jac = 0.0;
+    int i, k, bad = 0, bad_wide = 0;
+    for (i = 0; i < N_POSES; ++i) {
+        double theta[3], rho[4], out[3], residual, redundancy, jik[12], jfk[12];
+        int s, r, col;
+        for (k = 0; k < 3; ++k) theta[k] = uniform(&seed, -PI_6, PI_6);
+        shoulder_ik(&PAPER, theta, rho);
+        s = shoulder_fk(&PAPER, rho, out, &residual);
+        if (s != SHOULDER_OK) {
+            ++bad;
+            continue;
+        }
+        for (k = 0; k < 3; ++k) worst = fmax(worst, fabs(out[k] - theta[k]));
+        check(residual < 1e-12, "round trip residual < 1e-12 m");
+        /* d theta / d rho (3x4) times d rho / d theta (4x3) is the identity. */
+        shoulder_ik_jacobian(&PAPER, theta, jik);
+        check(shoulder_fk_jacobian(&PAPER, rho, jfk) == SHOULDER_OK, "fk_jacobian OK");
+        for (r = 0; r < 3; ++r) {
+            for (col = 0; col < 3; ++col) {
+                double sum = 0.0;
+                for (k = 0; k < 4; ++k) sum += jfk[4 * r + k] * jik[3 * k + col];
+                worst_jac = fmax(worst_jac, fabs(sum - (r == col ? 1.0 : 0.0)));
+            }
+        }
+        /* Wider poses need the wider workspace; near the circle branch's ambiguity they
+         * may be SINGULAR, never a wrong pose. */
+        for (k = 0; k < 3; ++k) theta[k] = uniform(&seed, -PI_3, PI_3);
+        shoulder_ik(&PAPER, theta, rho);
+        s = shoulder_fk_ex(&PAPER, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR, PI_3,
+                           out, &residual, &redundancy);
+        if (s == SHOULDER_OK) {
+            for (k = 0; k < 3; ++k) worst_wide = fmax(worst_wide, fabs(out[k] - theta[k]));
+        } else {
+            ++bad_wide;
+            check(s == SHOULDER_SINGULAR, "wide pose: OK or SINGULAR");
+            check(all_nan(out, 3), "wide pose: theta NaN unless OK");
+        }
+    }
+    printf("round trip |theta| <= pi/6: %d poses, %d not OK, max error %.3g rad\n", N_POSES,
+           bad, worst);
+    printf("round trip |theta| <= pi/3: %d poses, %d SINGULAR, max error %.3g rad\n", N_POSES,
+           bad_wide, worst_wide);
+    printf("fk_jacobian * ik_jacobian - I: max %.3g\n", worst_jac);
+    check(bad == 0, "every pose in |theta| <= pi/6 is OK");
+    check(worst <= 1e-12, "round trip error <= 1e-12 rad");
+    check(worst_wide <= 1e-11, "wide round trip error <= 1e-11 rad");
+    check(bad_wide < N_POSES / 20, "fewer than 5% of wide poses SINGULAR");
+    check(worst_jac <= 1e-12, "Jacobians invert each other to 1e-12");
+}
+
+static void test_batch(void)
+{
+    enum { NB = 64 };
+    double theta[3 * NB], rho[4 * NB], out[3 * NB], res[NB], one[3], r1;
+    int status[NB], i, k, same = 1;
+    unsigned long long seed = 99u;
+    size_t bad;
+    for (i = 0; i < 3 * NB; ++i) theta[i] = uniform(&seed, -PI_6, PI_6);
+    shoulder_ik_batch(&PAPER, NB, theta, rho);
+    rho[4 * 5 + 2] = NAN;  /* sample 5: NON_FINITE */
+    rho[4 * 9 + 0] = -0.1; /* sample 9: NON_POSITIVE */
+    bad = shoulder_fk_batch(&PAPER, NB, rho, out, res, status);
+    check(bad == 2, "batch counts the 2 bad samples");
+    check(status[5] == SHOULDER_NON_FINITE && status[9] == SHOULDER_NON_POSITIVE,
+          "batch statuses per sample");
+    for (i = 0; i < NB; ++i) {
+        const int s = shoulder_fk(&PAPER, rho + 4 * i, one, &r1);
+        same &= s == status[i];
+        for (k = 0; k < 3; ++k) {
+            same &= (isnan(one[k]) && isnan(out[3 * i + k])) || one[k] == out[3 * i + k];
+        }
+    }
+    check(same, "batch equals the scalar calls bit for bit");
+    check(shoulder_fk_batch(&PAPER, NB, rho, out, NULL, NULL) == 2, "batch with NULL outputs");
+    check(shoulder_fk_batch(&PAPER, 0, rho, out, NULL, NULL) == 0, "empty batch");
+}
+
+static void expect(const double rho[4], int want, const char *what)
+{
+    double theta[3] = {0.0, 0.0, 0.0}, residual = 0.0, jac[12];
+    const int s = shoulder_fk(&PAPER, rho, theta, &residual);
+    char msg[160];
+    snprintf(msg, sizeof msg, "%s: status %d (want %d), theta NaN", what, s, want);
+    check(s == want && all_nan(theta, 3), msg);
+    if (want == SHOULDER_NON_FINITE || want == SHOULDER_NON_POSITIVE) {
+        snprintf(msg, sizeof msg, "%s: residual NaN, fk_jacobian status and NaN", what);
+        check(isnan(residual) && shoulder_fk_jacobian(&PAPER, rho, jac) == want
+              && all_nan(jac, 12), msg);
+    }
+}
+
+static void test_bad_input(void)
+{
+    const double home[3] = {0.0, 0.0, 0.0};
+    const double far[3] = {0.6, 0.0, 0.0};
+    double rho[4], r[4], theta[3], residual, redundancy;
+    int k, s;
+    shoulder_ik(&PAPER, home, rho);
+    for (k = 0; k < 4; ++k) {
+        int j;
+        for (j = 0; j < 4; ++j) r[j] = rho[j];
+        r[k] = NAN;
+        expect(r, SHOULDER_NON_FINITE, "NaN leg");
+        r[k] = INFINITY;
+        expect(r, SHOULDER_NON_FINITE, "+inf leg");
+        r[k] = -INFINITY;
+        expect(r, SHOULDER_NON_FINITE, "-inf leg");
+        r[k] = -rho[k];
+        expect(r, SHOULDER_NON_POSITIVE, "negative leg");
+        r[k] = 0.0;
+        expect(r, SHOULDER_NON_POSITIVE, "zero leg");
+        r[(k + 1) % 4] = NAN;
+        expect(r, SHOULDER_NON_FINITE, "NaN and zero legs: NaN wins");
+    }
+    for (k = 0; k < 4; ++k) r[k] = rho[k];
+    r[0] += 0.1; /* leg 1 10 cm longer than at home (8.5 cm): no real orientation */
+    expect(r, SHOULDER_UNREACHABLE, "leg 1 10 cm too long");
+    for (k = 0; k < 4; ++k) r[k] = rho[k];
+    r[2] += 1e-3; /* a 1 mm sensor fault, 100 sigma */
+    expect(r, SHOULDER_INCONSISTENT, "1 mm fault on leg 3");
+    shoulder_ik(&PAPER, far, rho);
+    expect(rho, SHOULDER_OUT_OF_WORKSPACE, "theta_x = 0.6 rad > pi/6");
+    s = shoulder_fk_ex(&PAPER, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR, PI_3, theta,
+                       &residual, &redundancy);
+    check(s == SHOULDER_OK && fabs(theta[0] - 0.6) < 1e-12 && fabs(redundancy) < 1e-12,
+          "theta_x = 0.6 rad is OK with half_range pi/3");
+}
+
+static void test_three_legs(void)
+{
+    unsigned long long seed = 7u;
+    int i, leg, k, bad = 0, n = 0;
+    double worst = 0.0;
+    for (leg = 0; leg < 4; ++leg) {
+        for (i = 0; i < 2000; ++i) {
+            double theta[3], theta0[3], rho[4], out[3];
+            int s;
+            for (k = 0; k < 3; ++k) {
+                theta[k] = uniform(&seed, -0.45, 0.45);
+                theta0[k] = theta[k] + uniform(&seed, -0.02, 0.02);
+            }
+            shoulder_ik(&PAPER, theta, rho);
+            s = shoulder_fk_three(&PAPER, rho, leg, theta0, out);
+            ++n;
+            if (s != SHOULDER_OK) {
+                ++bad;
+                check(all_nan(out, 3), "three legs: theta NaN unless OK");
+                check(s == SHOULDER_SINGULAR || s == SHOULDER_WRONG_BRANCH
+                      || s == SHOULDER_NOT_CONVERGED,
+                      "three legs from a close start: OK, SINGULAR, NOT_CONVERGED or "
+                      "WRONG_BRANCH");
+                continue;
+            }
+            for (k = 0; k < 3; ++k) worst = fmax(worst, fabs(out[k] - theta[k]));
+        }
+    }
+    printf("three legs: %d solves, %d flagged, max error %.3g rad\n", n, bad, worst);
+    check(worst <= 1e-12, "three-leg round trip error <= 1e-12 rad");
+    /* Three legs alone are singular on surfaces inside the workspace: ~14% of these
+     * poses are within the SHOULDER_THREE_SHARE_MIN band and flagged SINGULAR. */
+    check(bad < n / 5, "fewer than 20% of close-start three-leg solves flagged");
+    {
+        const double home[3] = {0.0, 0.0, 0.0};
+        double rho[4], out[3];
+        shoulder_ik(&PAPER, home, rho);
+        check(shoulder_fk_three(&PAPER, rho, 4, home, out) == SHOULDER_INVALID_ARGUMENT
+              && all_nan(out, 3), "three legs: excluded_leg 4 is an invalid argument");
+        check(shoulder_fk_three(&PAPER, rho, -1, home, out) == SHOULDER_INVALID_ARGUMENT,
+              "three legs: excluded_leg -1 is an invalid argument");
+        rho[1] = -1.0;
+        check(shoulder_fk_three(&PAPER, rho, 0, home, out) == SHOULDER_NON_POSITIVE
+              && all_nan(out, 3), "three legs: negative used leg");
+        rho[1] = NAN;
+        check(shoulder_fk_three(&PAPER, rho, 0, home, out) == SHOULDER_NON_FINITE,
+              "three legs: NaN used leg");
+    }
+}
+
+int main(void)
+{
+    check(SHOULDER_OK == 0 && SHOULDER_NON_FINITE == 1 && SHOULDER_WRONG_BRANCH == 8,
+          "status codes match shoulder_sym.Status");
+    test_round_trip();
+    test_batch();
+    test_bad_input();
+    test_three_legs();
+    if (failures) {
+        printf("test_shoulder: %d FAILED\n", failures);
+        return 1;
+    }
+    printf("test_shoulder: all checks passed\n");
+    return 0;
+}

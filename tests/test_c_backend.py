@@ -1,0 +1,241 @@
+"""The generated C (shoulder_sym._ckin) against the numpy module, on seeded random inputs.
+
+Both print the same sympy.cse result with the same operation order and the C is built with
+-ffp-contract=off, so IK, both Jacobians, residual and redundancy are bit-identical; FK
+angles differ only by numpy's SIMD arctan2 (<= 1 ulp, relative <= 4.5e-16; bound 1e-15).
+Statuses are identical.  The three-leg Newton solve uses a different 3x3 solver than
+numpy's LAPACK, so its converged poses agree to 1e-12 rad and its failure statuses may
+differ between SINGULAR / NOT_CONVERGED / WRONG_BRANCH on chaotic non-converging starts.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from importlib import resources
+
+import numpy as np
+import pytest
+from shoulder_sym.generated import kinematics as gen
+
+from shoulder_sym import BackendError, FKError, InputError, Shoulder, Status, cbackend, forward
+
+N = 100_000
+PI3 = math.pi / 3
+
+
+@pytest.fixture(scope="module")
+def wide() -> Shoulder:
+    return Shoulder.paper(half_range=PI3)
+
+
+def _same(a, b) -> bool:
+    """Bit-identical, NaN where NaN."""
+    return np.array_equal(a, b, equal_nan=True)
+
+
+def _max_rel(a, b) -> float:
+    """max |a - b| / |b| elementwise over finite entries (0 where both are 0)."""
+    a, b = np.asarray(a), np.asarray(b)
+    m = np.isfinite(a) & np.isfinite(b) & (b != 0)
+    assert np.array_equal(a[~m & np.isfinite(b)], b[~m & np.isfinite(b)])
+    return float(np.max(np.abs(a[m] - b[m]) / np.abs(b[m]), initial=0.0))
+
+
+def _poses(rng, n=N, half=PI3):
+    return rng.uniform(-half, half, (n, 3))
+
+
+def _bad_rows(rho: np.ndarray, rng) -> np.ndarray:
+    """Rows with NaN, inf, zero, negative, unreachable and inconsistent leg lengths."""
+    out = []
+    for k in range(4):
+        for v in (np.nan, np.inf, -np.inf, 0.0, -0.05):
+            r = rho[rng.integers(len(rho))].copy()
+            r[k] = v
+            out.append(r)
+        r = rho[rng.integers(len(rho))].copy()
+        r[k] += 0.1  # 10 cm too long: unreachable
+        out.append(r)
+        r = rho[rng.integers(len(rho))].copy()
+        r[k] += 1e-3  # 1 mm sensor fault: inconsistent
+        out.append(r)
+    return np.array(out)
+
+
+def test_c_backend_is_built_and_current():
+    assert cbackend.available(), "build the C backend: pip install -e . (or make regenerate)"
+    lib = cbackend._lib()
+    for name in ("DEFAULT_SIGMA", "DEFAULT_FACTOR", "DEFAULT_HALF_RANGE", "WORKSPACE_TOL"):
+        assert getattr(lib, name) == getattr(gen, name)
+
+
+def test_header_status_enum_matches_python():
+    text = (resources.files("shoulder_sym.generated") / "shoulder_kinematics.h").read_text()
+    enum = {m[1]: int(m[2]) for m in re.finditer(r"SHOULDER_(\w+) = (\d+)", text)}
+    assert enum == {s.name: int(s) for s in Status}
+
+
+def test_ik_and_jacobian_bit_identical():
+    rng = np.random.default_rng(401)
+    th = _poses(rng)
+    s = Shoulder.paper()
+    assert _same(s.ik(th, backend="c"), s.ik(th))
+    assert _same(s.jacobian(th, backend="c"), s.jacobian(th))
+    # broadcasting shapes, non-contiguous and other-dtype input converted once
+    th3 = th[:24].reshape(2, 3, 4, 3)
+    assert s.ik(th3, backend="c").shape == (2, 3, 4, 4)
+    assert s.jacobian(th3, backend="c").shape == (2, 3, 4, 4, 3)
+    assert _same(s.ik(th.T.copy().T[::2], backend="c"), s.ik(th[::2]))
+    assert _same(s.ik(th.astype(np.float32), backend="c"), s.ik(th.astype(np.float32)))
+    assert s.ik([0.0, 0.0, 0.0], backend="c").shape == (4,)
+
+
+def test_fk_matches_numpy_on_1e5_samples(wide):
+    rng = np.random.default_rng(402)
+    th = _poses(rng)
+    rho = wide.ik(th) + rng.normal(0.0, 2e-6, (N, 4))  # noise: some SINGULAR, OUT_OF_WORKSPACE
+    rho = np.concatenate([rho, _bad_rows(rho, rng)])
+    ref = wide.fk(rho, errors="status")
+    out = wide.fk(rho, errors="status", backend="c")
+    assert np.array_equal(out.status, ref.status)
+    counts = np.bincount(ref.status, minlength=len(Status))
+    for code in (Status.OK, Status.NON_FINITE, Status.NON_POSITIVE, Status.UNREACHABLE,
+                 Status.SINGULAR, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE):
+        assert counts[code] > 0, f"no {code.name} sample exercised"
+    branch = forward.closed(wide._c, np.where(np.isfinite(rho) & (rho > 0), rho, 1.0))["branch"]
+    assert np.sum((branch == 1) & (ref.status == Status.OK)) > 1000  # the circle branch
+    assert np.array_equal(np.isnan(out.theta), np.isnan(ref.theta))
+    assert np.all(np.isnan(out.theta[out.status != 0]))
+    assert _max_rel(out.theta, ref.theta) <= 1e-15  # measured 2.2e-16 (arctan2, 1 ulp)
+    assert _same(out.residual, ref.residual)
+    assert _same(out.redundancy, ref.redundancy)
+    good = np.all(np.isfinite(rho) & (rho > 0), axis=-1)
+    assert _max_rel(out.raw_theta[good], ref.raw_theta[good]) <= 1e-15
+    assert np.all(np.isnan(out.raw_theta[~good]))
+
+
+def test_fk_defaults_and_sigma_factor(wide):
+    rng = np.random.default_rng(403)
+    rho = wide.ik(_poses(rng, 20_000)) + rng.normal(0.0, 1e-5, (20_000, 4))
+    s6 = Shoulder.paper()
+    for shoulder, kw in ((s6, {}), (wide, {"sigma": 3e-6, "factor": 4.0})):
+        ref = shoulder.fk(rho, errors="status", **kw)
+        out = shoulder.fk(rho, errors="status", backend="c", **kw)
+        assert np.array_equal(out.status, ref.status)
+        assert len(set(ref.status.tolist())) >= 3
+        assert _max_rel(out.theta, ref.theta) <= 1e-15
+
+
+def test_fk_jacobian_bit_identical(wide):
+    rng = np.random.default_rng(404)
+    rho = wide.ik(_poses(rng))
+    out = wide.fk_jacobian(rho, backend="c")
+    assert _same(out, wide.fk_jacobian(rho))
+    jac, status = cbackend.fk_jacobian(wide._c, np.array([[np.nan, 0.1, 0.1, 0.1],
+                                                          [-0.1, 0.1, 0.1, 0.1]]))
+    assert status.tolist() == [Status.NON_FINITE, Status.NON_POSITIVE]
+    assert np.all(np.isnan(jac))
+
+
+def test_scalar_fk_raises_like_numpy():
+    s = Shoulder.paper()
+    rho = s.ik([0.1, -0.2, 0.3])
+    res = s.fk(rho, backend="c")
+    assert res.theta.shape == (3,) and res.status.shape == ()
+    assert np.allclose(res.theta, [0.1, -0.2, 0.3], rtol=0, atol=1e-14)
+    bad = rho.copy()
+    bad[2] = np.nan
+    with pytest.raises(FKError) as c_err:
+        s.fk(bad, backend="c")
+    with pytest.raises(FKError) as np_err:
+        s.fk(bad)
+    assert str(c_err.value) == str(np_err.value)
+    assert c_err.value.status == Status.NON_FINITE
+    tx, ty, tz, residual, redundancy, status = cbackend.fk_scalar(
+        s._c, rho, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR, s.half_range)
+    assert status == 0 and (tx, ty, tz) == tuple(res.theta)
+    assert cbackend.fk_scalar(s._c, bad, 1e-5, 6.0, s.half_range)[5] == Status.NON_FINITE
+
+
+def test_backend_argument_errors():
+    s = Shoulder.paper()
+    rho = s.ik([0.0, 0.0, 0.0])
+    with pytest.raises(InputError, match="backend"):
+        s.fk(rho, backend="fortran")
+    with pytest.raises(InputError, match="backend"):
+        s.ik([0.0, 0.0, 0.0], backend="C")
+    with pytest.raises(InputError, match="method='closed'"):
+        s.fk(rho, method="least-squares", backend="c")
+    with pytest.raises(InputError, match="refine=False"):
+        s.fk(rho, refine=True, backend="c")
+    with pytest.raises(InputError, match="excluded"):
+        cbackend.fk_three(s._c, rho, 4, np.zeros(3), 1e-5, 6.0, s.half_range)
+
+
+def test_missing_extension_raises_backend_error(monkeypatch):
+    monkeypatch.setattr(cbackend, "_ckin", None)
+    s = Shoulder.paper()
+    with pytest.raises(BackendError, match="pip install -e"):
+        s.fk(s.ik([0.0, 0.0, 0.0]), backend="c")
+    assert not cbackend.available()
+    assert s.fk(s.ik([0.0, 0.0, 0.0])).ok  # numpy keeps working
+
+
+def test_stale_extension_is_detected(monkeypatch):
+    class Stale:
+        SOURCE_SHA256 = "0" * 64
+
+    monkeypatch.setattr(cbackend, "_ckin", Stale)
+    monkeypatch.setitem(cbackend._state, "checked", False)
+    with pytest.raises(BackendError, match="older"):
+        cbackend.ik((1.0,) * 7, np.zeros(3))
+
+
+def test_buffer_validation_in_the_extension():
+    lib = cbackend._lib()
+    c = Shoulder.paper()._c
+    th = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="rho must hold 20"):
+        lib.ik(c, th, np.empty((4, 4)))
+    with pytest.raises(TypeError, match="float64"):
+        lib.ik(c, th.astype(np.float32), np.empty((5, 4)))
+    with pytest.raises(ValueError, match="contiguous"):
+        lib.ik(c, th, np.empty((4, 5)).T)
+    with pytest.raises(TypeError, match="7 floats"):
+        lib.ik(c[:6], th, np.empty((5, 4)))
+
+
+THREE_NAMES = ("THREE_MAX_ITER", "THREE_STEP_TOL", "THREE_SHARE_MIN", "THREE_PATH_POINTS",
+               "THREE_MAX_JUMP")
+
+
+@pytest.mark.skipif(not hasattr(forward, "three_legs"), reason="forward.three_legs not yet")
+def test_fk_three_matches_numpy():
+    for name in THREE_NAMES:  # the C header takes these from generate.CONSTANTS
+        assert getattr(forward, name) == getattr(gen, name), name
+    s = Shoulder.paper()
+    rng = np.random.default_rng(405)
+    n = 20_000
+    th = rng.uniform(-0.5, 0.5, (n, 3))
+    t0 = th + rng.uniform(-0.1, 0.1, (n, 3))
+    rho = s.ik(th) + rng.normal(0.0, 2e-6, (n, 4))
+    rho[::997, 1] = np.nan
+    rho[5::1009, 2] = -0.1
+    for excluded in range(4):
+        legs = tuple(k for k in range(4) if k != excluded)
+        ref = s.fk(rho, legs=legs, theta0=t0, errors="status")
+        out = cbackend.fk_three(s._c, rho, excluded, t0, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR,
+                                s.half_range)
+        ok = ref.status == Status.OK
+        assert np.array_equal(out["status"] == Status.OK, ok)
+        assert np.max(np.abs(out["theta"][ok] - ref.theta[ok])) <= 1e-12  # measured 1.5e-14
+        assert np.all(np.isnan(out["theta"][~ok]))
+        differ = out["status"] != ref.status
+        assert np.mean(differ) <= 1e-3  # measured 0.04 %
+        chaotic = {Status.SINGULAR, Status.NOT_CONVERGED, Status.WRONG_BRANCH}
+        assert set(out["status"][differ].tolist()) <= chaotic
+        assert set(ref.status[differ].tolist()) <= chaotic
+        assert np.array_equal(np.isnan(out["residual"]), np.isnan(ref.residual))
+        both = ok & np.isfinite(ref.residual)
+        assert np.max(np.abs(out["residual"][both] - ref.residual[both])) <= 1e-14

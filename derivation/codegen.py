@@ -4,10 +4,20 @@ A :class:`FunctionSpec` names the inputs (scalar symbols, in a fixed order) and 
 outputs (named blocks of expressions with a shape).  :func:`cse_function` runs a single
 ``sympy.cse`` over *all* outputs of the function; both emitters print that one result,
 so the numpy and the C code perform the same operations in the same order.
+
+The numpy side only changes *which* of those operations run and where results are stored,
+never their order (its output is bit-identical to a plain print of the same CSE): a
+function whose Piecewise nodes share a sample-dependent condition is split into two
+specialisations (:func:`_split_condition`) so the rare branch runs only on the samples
+that need it; intermediates of one statement are updated in place (:func:`_inplace`); and
+array temporaries are deleted after their last use, which keeps a chunk's working set in
+cache.
 """
 
 from __future__ import annotations
 
+import ast
+import re
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -259,6 +269,73 @@ def _docstring(spec: FunctionSpec) -> list[str]:
     return lines
 
 
+#: numpy functions whose result is a fresh float64 array (so later operators may update it
+#: in place); any other call's result is left alone.
+_FLOAT_CALLS = {"numpy.sqrt", "numpy.arctan2", "numpy.where", "numpy.maximum", "numpy.sin",
+                "numpy.cos", "abs"}
+_AUG = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+
+
+def _inplace(lhs: str, rhs: str, const: set) -> list[str]:
+    """``lhs = rhs`` as statements that update fresh intermediates in place.
+
+    ``a*b*c`` becomes ``_t0 = a*b; _t0 *= c``: each array operator after the first reuses
+    the buffer of its fresh left (or, for + and *, right) operand instead of allocating
+    one.  The same IEEE operations in the same order, so bit-identical results; arrays
+    involved must share one shape (the inputs are broadcast on entry).  Subexpressions of
+    per-call constants (names in ``const``) stay inline Python-float arithmetic.
+    """
+    out: list[str] = []
+    temps: list[str] = []
+
+    def is_const(node) -> bool:
+        return all(n.id in const or n.id == "numpy" for n in ast.walk(node)
+                   if isinstance(n, ast.Name))
+
+    def fresh(text: str) -> str:
+        name = f"_t{len(temps)}"
+        temps.append(name)
+        out.append(f"{name} = {text}")
+        return name
+
+    def emit(node) -> tuple[str, bool]:  # (operand text, is a fresh temporary we own)
+        if is_const(node) or isinstance(node, (ast.Name, ast.Constant, ast.Attribute)):
+            return ast.unparse(node), False
+        if isinstance(node, ast.BinOp) and type(node.op) in _AUG:
+            op = _AUG[type(node.op)]
+            (a, fa), (b, fb) = emit(node.left), emit(node.right)
+            if fa:
+                out.append(f"{a} {op}= {b}")
+                return a, True
+            if fb and op in "+*":  # a + t == t + a and a*t == t*a exactly (IEEE)
+                out.append(f"{b} {op}= {a}")
+                return b, True
+            return fresh(f"{_paren(a)} {op} {_paren(b)}"), True
+        if isinstance(node, ast.Call) and not node.keywords:
+            args = [emit(x)[0] for x in node.args]
+            func = ast.unparse(node.func)
+            text = f"{func}({', '.join(args)})"
+            return fresh(text), func in _FLOAT_CALLS
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            a, _ = emit(node.operand)
+            return fresh(f"-{_paren(a)}"), True
+        return fresh(ast.unparse(node)), False
+
+    result, _ = emit(ast.parse(rhs, mode="eval").body)
+    if result in temps and "[" not in lhs:
+        out = [re.sub(rf"\b{result}\b", lhs, line) for line in out]
+        temps.remove(result)
+    else:
+        out.append(f"{lhs} = {result}")
+    if temps:
+        out.append("del " + ", ".join(temps))
+    return out
+
+
+def _paren(text: str) -> str:
+    return text if re.fullmatch(r"[\w.]+", text) else f"({text})"
+
+
 def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[str]:
     """Statements computing ``outputs`` (flat, spec order) then ``extra`` (returned last).
 
@@ -266,6 +343,13 @@ def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[
     """
     const = _constant_symbols(spec, replacements)
     pr = NumpyCodePrinter(const)
+    args = ", ".join(str(s) for s in spec.input_symbols)
+    sample = [str(s) for group, syms, _ in spec.inputs if group not in CONSTANT_GROUPS
+              for s in syms]
+    lines = [f"    _shape = _broadcast_shape({args})"]
+    if sample:
+        lines.append(f"    {', '.join(sample)}{',' if len(sample) == 1 else ''} = "
+                     f"_inputs(_shape, {', '.join(sample)})")
     stmts: list = []  # (lhs text, expr or None, printed rhs)
     for sym, expr in replacements:
         stmts.append((str(sym), expr, pr.doprint(expr)))
@@ -295,9 +379,9 @@ def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[
         if expr is not None:
             for s in expr.free_symbols & temps:
                 last[s] = i
-    lines = []
+    names_const = {str(s) for s in const} | {"_shape"}
     for i, (lhs, _, rhs) in enumerate(stmts):
-        lines.append(f"    {lhs} = {rhs}")
+        lines += ["    " + line for line in _inplace(lhs, rhs, names_const)]
         dead = sorted((s for s, j in last.items() if j == i), key=sp.default_sort_key)
         if dead:
             lines.append("    del " + ", ".join(map(str, dead)))
@@ -313,7 +397,7 @@ def numpy_function(res: CseResult) -> str:
     head = [f"def {spec.name}({args}):", *_docstring(spec)]
     cond = _split_condition(res)
     if cond is None:
-        lines = head + ['    """', f"    _shape = _broadcast_shape({args})"]
+        lines = head + ['    """']
         lines += _body(spec, res.replacements, list(res.outputs))
         return "\n".join(lines) + "\n"
     if_name, else_name = f"_{spec.name}_if", f"_{spec.name}_else"
@@ -332,8 +416,7 @@ def numpy_function(res: CseResult) -> str:
         repl, outs = _specialise(res, cond, value)
         what = "holds; its outputs, then the condition" if value else "fails"
         lines += ["", "", f"def {name}({args}):",
-                  f'    """{spec.name} where its branch condition {what}."""',
-                  f"    _shape = _broadcast_shape({args})"]
+                  f'    """{spec.name} where its branch condition {what}."""']
         n = len(res.outputs)
         lines += _body(spec, repl, outs[:n], tuple(outs[n:]))
     return "\n".join(lines) + "\n"
@@ -360,6 +443,15 @@ def _broadcast_shape(*args):
 
 def _scalar(shape, value):
     return numpy.broadcast_to(numpy.asarray(value, dtype=numpy.float64), shape).copy()
+
+
+def _inputs(shape, *args):
+    """Per-sample arguments as float64 of the broadcast shape (views, never written), so
+    that the in-place updates of intermediates never meet a smaller array."""
+    return [a if (type(a) is float and shape == ()) or (
+        type(a) is numpy.ndarray and a.shape == shape and a.dtype == numpy.float64)
+            else numpy.broadcast_to(numpy.asarray(a, dtype=numpy.float64), shape)
+            for a in args]
 
 
 def _full(shape, value):

@@ -51,21 +51,25 @@ def closed(c: tuple, rho: np.ndarray) -> dict:
     (contiguous columns per chunk, outputs written into preallocated arrays).
     """
     names = gen.OUTPUTS["fk_closed"]
+    lead = rho.shape[:-1]
     flat = rho.reshape(-1, 4)
     n = flat.shape[0]
     with np.errstate(all="ignore"):
+        if n == 1:  # Python floats: scalar arithmetic, ~3x faster than 1-element arrays
+            out = gen.fk_closed(*c, *(float(v) for v in flat[0]))
+            return {k: v.reshape(lead + v.shape) for k, v in zip(names, out, strict=True)}
         if n <= CLOSED_CHUNK:
             out = gen.fk_closed(*c, *np.ascontiguousarray(flat.T))
-            return {k: v.reshape(rho.shape[:-1] + v.shape[1:]) for k, v in zip(names, out)}
-        res = None
+            return {k: v.reshape(lead + v.shape[1:]) for k, v in zip(names, out, strict=True)}
+        res = {}
         for s in range(0, n, CLOSED_CHUNK):
             e = min(s + CLOSED_CHUNK, n)
             out = gen.fk_closed(*c, *np.ascontiguousarray(flat[s:e].T))
-            if res is None:
-                res = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in zip(names, out)}
-            for k, v in zip(names, out):
+            for k, v in zip(names, out, strict=True):
+                if k not in res:
+                    res[k] = np.empty((n,) + v.shape[1:], v.dtype)
                 res[k][s:e] = v
-    return {k: v.reshape(rho.shape[:-1] + v.shape[1:]) for k, v in res.items()}
+    return {k: v.reshape(lead + v.shape[1:]) for k, v in res.items()}
 
 
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):

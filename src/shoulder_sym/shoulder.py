@@ -33,6 +33,8 @@ def _use_c(backend: str) -> bool:
     return backend == "c"
 
 METHODS = ("closed", "quasi-closed", "least-squares")
+#: Larger numpy closed-form batches run FK_CHUNK samples at a time (see _fk_in_chunks).
+FK_CHUNK = forward.CLOSED_CHUNK
 
 
 @dataclass(frozen=True)
@@ -176,6 +178,8 @@ class Shoulder:
                             redundancy=out["redundancy"].reshape(shape),
                             status=out["status"].reshape(shape),
                             raw_theta=out["raw_theta"].reshape(shape + (3,)), method=method)
+        if method == "closed" and not refine and excluded is None and n > FK_CHUNK:
+            return _fk_in_chunks(self, flat, shape, errors, sigma=sigma, factor=factor)
         if theta0 is None:
             t0 = np.zeros((n, 3))
         else:
@@ -183,14 +187,19 @@ class Shoulder:
                                  shape + (3,)).reshape(-1, 3)
 
         status = np.zeros(n, dtype=np.int64)
-        finite = forward.rows_all(np.isfinite(flat))
-        status[~finite] = Status.NON_FINITE
-        status[finite & forward.rows_any(flat <= 0)] = Status.NON_POSITIVE
-        good = status == Status.OK
-        work = flat if good.all() else np.where(good[:, None], flat, 1.0)
+        finite_each = np.isfinite(flat)
+        good = forward.rows_all(finite_each & (flat > 0))
+        if good.all():  # the common case: no per-sample fix-up passes
+            work = flat
+        else:
+            finite = forward.rows_all(finite_each)
+            status[~finite] = Status.NON_FINITE
+            status[finite & ~good] = Status.NON_POSITIVE
+            work = np.where(good[:, None], flat, 1.0)
 
         def flag(mask, code):
-            status[(status == Status.OK) & mask] = code
+            if mask.any():  # usually not: one pass instead of three
+                status[(status == Status.OK) & mask] = code
 
         if excluded is not None:
             theta, conv, singular, wrong = forward.three_legs(self._c, work, excluded, t0)
@@ -207,8 +216,8 @@ class Shoulder:
         elif method == "closed":
             out = forward.closed(self._c, work)
             theta = out["theta"]
-            flag(~(out["reach"] > 0) | ~(out["circle_disc"] >= 0) |
-                 ~forward.rows_all(np.isfinite(theta)), Status.UNREACHABLE)
+            flag(~((out["reach"] > 0) & (out["circle_disc"] >= 0)
+                   & forward.rows_all(np.isfinite(theta))), Status.UNREACHABLE)
             flag(out["circle_margin"] < 2 * factor * sigma, Status.SINGULAR)
             residual, redundancy = out["residual"], out["redundancy"]
             explained_check = False
@@ -239,11 +248,14 @@ class Shoulder:
              Status.OUT_OF_WORKSPACE)
 
         raw = theta.copy()
-        theta = np.where((status == Status.OK)[:, None], theta, np.nan)
-        residual = np.where(good, residual, np.nan)
-        redundancy = np.where(good, redundancy, np.nan)
-        if errors == "raise" and np.any(status != Status.OK):
-            _raise_first(status, shape, flat)
+        ok = status == Status.OK
+        if not ok.all():
+            theta = np.where(ok[:, None], theta, np.nan)
+            if not good.all():
+                residual = np.where(good, residual, np.nan)
+                redundancy = np.where(good, redundancy, np.nan)
+            if errors == "raise":
+                _raise_first(status, shape, flat)
         return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
                         redundancy=redundancy.reshape(shape), status=status.reshape(shape),
                         raw_theta=raw.reshape(shape + (3,)), method=method)
@@ -262,6 +274,25 @@ class Shoulder:
         from .workspace import scan
 
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
+
+
+def _fk_in_chunks(shoulder: Shoulder, flat: np.ndarray, shape: tuple, errors: str,
+                  **kw) -> FKResult:
+    """``shoulder.fk`` (closed form, numpy) over rows ``flat`` (n, 4), FK_CHUNK at a time,
+    so every pass of the status pipeline runs on cache-resident arrays."""
+    n = flat.shape[0]
+    theta, raw = np.empty((n, 3)), np.empty((n, 3))
+    residual, redundancy, status = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    for s in range(0, n, FK_CHUNK):
+        e = min(s + FK_CHUNK, n)
+        r = shoulder.fk(flat[s:e], errors="status", **kw)
+        theta[s:e], raw[s:e], status[s:e] = r.theta, r.raw_theta, r.status
+        residual[s:e], redundancy[s:e] = r.residual, r.redundancy
+    if errors == "raise" and np.any(status != Status.OK):
+        _raise_first(status, shape, flat)
+    return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
+                    redundancy=redundancy.reshape(shape), status=status.reshape(shape),
+                    raw_theta=raw.reshape(shape + (3,)), method="closed")
 
 
 def _raise_first(status: np.ndarray, shape: tuple, flat: np.ndarray):

@@ -1,0 +1,517 @@
+"""Every FK path of shoulder-sym side by side: one machine, one set of seeded inputs.
+
+``make bench`` (= ``python benchmarks/run.py``) writes benchmarks/RESULTS.md and
+benchmarks/results.json (``--out DIR`` writes them elsewhere); ``--quick`` is a smoke test
+(tiny batches, one repeat: its figures mean nothing; written to a temporary directory
+unless ``--out`` is given).  See benchmarks/README.md.
+
+Timings are the median, min and max over the repeats after one warm-up call, per sample
+for batches, per solve for the iterative solvers and per call for single-sample calls.
+Errors are against the true poses the leg lengths were made from.  Peak memory is the
+tracemalloc peak of one extra call (numpy registers its buffers with tracemalloc).  Speed is
+never asserted: the targets print as PASS / MISS lines and the exit status stays 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import scipy
+from baselines import THREE_LEGS, fsolve_three_legs
+
+from shoulder_sym import Shoulder, trajectory
+from shoulder_sym.shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA
+
+try:
+    from shoulder_sym import cbackend
+except ImportError:  # before the C backend landed
+    cbackend = None
+
+HERE = Path(__file__).resolve().parent
+SEED = 20240611
+THREADS = 2
+#: fsolve tracks the default trajectory (sampled every 10 ms) every TRAJ_STEP-th sample.
+TRAJ_STEP = 3
+
+#: Targets of issue 6 (seconds per unit, or a speed-up factor).
+NUMPY_BATCH_MAX = 150e-9
+C_BATCH_MAX = 60e-9
+SCALAR_C_MAX = 2e-6
+SPEEDUP_MIN = 1e4
+
+
+# -- measuring ----------------------------------------------------------------------------
+def _timed(fn, repeats: int):
+    """(output of the warm-up call, list of wall times in s of ``repeats`` further calls)."""
+    out = fn()
+    times = []
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    finally:
+        if gc_was:
+            gc.enable()
+    return out, times
+
+
+def _peak_bytes(fn) -> int:
+    gc.collect()
+    tracemalloc.start()
+    try:
+        fn()
+        return int(tracemalloc.get_traced_memory()[1])
+    finally:
+        tracemalloc.stop()
+
+
+def _fk_error(theta, status, truth):
+    """(max |theta - truth| over OK samples in rad, number of OK samples)."""
+    ok = np.asarray(status) == 0
+    err = np.abs(np.asarray(theta)[ok] - truth[ok])
+    return float(np.max(err, initial=0.0)), int(ok.sum())
+
+
+class Bench:
+    """Collects rows: each a path at one size, with times, error and memory."""
+
+    def __init__(self, quick: bool):
+        self.quick = quick
+        self.rows: list[dict] = []
+
+    def add(self, key, group, path, backend, n, per, fn, check=None, repeats=5, memory=False,
+            units=None):
+        """Time ``fn`` (one call handles ``units`` = n units of ``per``), then check it.
+
+        ``check(output)`` returns (error, error description, number of OK units) or None.
+        """
+        row = {"key": key, "group": group, "path": path, "backend": backend, "n": n,
+               "per": per, "repeats": 1 if self.quick else repeats}
+        print(f"  {path} [{backend}] n={n} ...", end="", flush=True, file=sys.stderr)
+        try:
+            out, times = _timed(fn, row["repeats"])
+        except _Unavailable as exc:
+            row.update(available=False, note=str(exc))
+            print(f" {exc}", file=sys.stderr)
+            self.rows.append(row)
+            return row
+        units = units or n
+        per_unit = np.asarray(times) / units
+        row.update(available=True, median_s=float(np.median(per_unit)),
+                   min_s=float(per_unit.min()), max_s=float(per_unit.max()))
+        if check is not None:
+            err, what, n_ok = check(out)
+            row.update(error=err, error_what=what, ok=n_ok)
+        if memory:
+            peak = _peak_bytes(fn)
+            row.update(peak_bytes=peak, bytes_per_unit=peak / units)
+        print(f" {_fmt_time(row['median_s'])}/{per}", file=sys.stderr)
+        self.rows.append(row)
+        return row
+
+    def get(self, key):
+        for r in self.rows:
+            if r["key"] == key and r.get("available"):
+                return r
+        return None
+
+
+class _Unavailable(RuntimeError):
+    pass
+
+
+def _c_ready() -> bool:
+    return cbackend is not None and cbackend.available()
+
+
+def _need_c():
+    if not _c_ready():
+        raise _Unavailable("C backend not available")
+
+
+# -- the paths ----------------------------------------------------------------------------
+def run_all(quick: bool) -> Bench:
+    b = Bench(quick)
+    s = Shoulder.paper()
+    c = s._c
+    rng = np.random.default_rng(SEED)
+    sizes = [100, 1000] if quick else [1_000, 10_000, 100_000, 1_000_000]
+    n_max = sizes[-1]
+    theta_all = rng.uniform(-math.pi / 6, math.pi / 6, (n_max, 3))
+    rho_all = s.ik(theta_all)
+    n_solve = 5 if quick else 300
+    n_mid = 1000 if quick else 100_000
+    n_refine = 100 if quick else 10_000
+    n_scalar = 50 if quick else 2000
+
+    print("closed form, batches", file=sys.stderr)
+    for backend in ("numpy", "c"):
+        for n in sizes:
+            rho, truth = rho_all[:n], theta_all[:n]
+
+            def fn(rho=rho, backend=backend):
+                if backend == "c":
+                    _need_c()
+                    return s.fk(rho, backend="c")
+                return s.fk(rho)
+
+            def check(res, truth=truth):
+                err, ok = _fk_error(res.theta, res.status, truth)
+                return err, "rad vs true pose", ok
+
+            b.add(f"fk_closed_{backend}_{n}", "FK", "closed form, batch", backend, n, "sample",
+                  fn, check, repeats=5 if n >= 1_000_000 else 7, memory=True)
+    parts = np.array_split(rho_all, THREADS)
+    with ThreadPoolExecutor(THREADS) as pool:
+        for backend in ("numpy", "c"):
+            def fn(backend=backend):
+                if backend == "c":
+                    _need_c()
+                    return list(pool.map(lambda p: s.fk(p, backend="c"), parts))
+                return list(pool.map(s.fk, parts))
+
+            def check(res):
+                theta = np.concatenate([r.theta for r in res])
+                status = np.concatenate([r.status for r in res])
+                err, ok = _fk_error(theta, status, theta_all)
+                return err, "rad vs true pose", ok
+
+            b.add(f"fk_closed_{backend}_{THREADS}threads_{n_max}", "FK",
+                  f"closed form, batch, {THREADS} threads over chunks", backend, n_max,
+                  "sample", fn, check, repeats=5)
+
+    print("single-sample calls", file=sys.stderr)
+    rows1 = [np.array(r) for r in rho_all[:n_scalar]]
+    truth1 = theta_all[:n_scalar]
+
+    def scalar_check(res):
+        theta = np.array([r.theta for r in res])
+        status = np.array([int(r.status) for r in res])
+        err, ok = _fk_error(theta, status, truth1)
+        return err, "rad vs true pose", ok
+
+    b.add("fk_scalar_numpy", "FK", "single-sample Shoulder.fk call", "numpy", n_scalar,
+          "call", lambda: [s.fk(r) for r in rows1], scalar_check)
+
+    def scalar_c():
+        _need_c()
+        return [s.fk(r, backend="c") for r in rows1]
+
+    b.add("fk_scalar_c", "FK", "single-sample Shoulder.fk call", "c", n_scalar, "call",
+          scalar_c, scalar_check)
+    lists1 = [tuple(float(v) for v in r) for r in rho_all[:n_scalar]]
+
+    def scalar_raw():
+        _need_c()
+        f, sig, fac, hr = cbackend.fk_scalar, DEFAULT_SIGMA, DEFAULT_FACTOR, s.half_range
+        return [f(c, r, sig, fac, hr) for r in lists1]
+
+    def raw_check(res):
+        theta = np.array([r[:3] for r in res])
+        status = np.array([r[5] for r in res])
+        err, ok = _fk_error(theta, status, truth1)
+        return err, "rad vs true pose", ok
+
+    b.add("fk_scalar_c_raw", "FK", "single-sample cbackend.fk_scalar call", "c", n_scalar,
+          "call", scalar_raw, raw_check)
+
+    print("refined and iterative solvers", file=sys.stderr)
+    rho, truth = rho_all[:n_refine], theta_all[:n_refine]
+    b.add("fk_closed_refine_numpy", "FK", "closed form + Gauss-Newton refine, batch", "numpy",
+          n_refine, "sample", lambda: s.fk(rho, refine=True),
+          lambda res, truth=truth: _fk_check_pair(res, truth), repeats=5, memory=True)
+    rho, truth = rho_all[:n_solve], theta_all[:n_solve]
+    traj = trajectory.default_trajectory().theta[::TRAJ_STEP][:n_solve]
+    rho_traj = s.ik(traj)
+    b.add("fk_quasi_closed", "FK", "paper's quasi-closed (SLSQP on eq 16), from home", "scipy",
+          n_solve, "solve", lambda: s.fk(rho, method="quasi-closed"),
+          lambda res, truth=truth: _fk_check_pair(res, truth), repeats=3)
+    b.add("fk_quasi_closed_track", "FK",
+          "paper's quasi-closed, warm start along the default trajectory", "scipy",
+          len(traj), "solve", lambda: s.fk(rho_traj, method="quasi-closed", track=True),
+          lambda res: _fk_check_pair(res, traj), repeats=3)
+    b.add("fk_least_squares", "FK", "scipy least_squares on the 4 legs, from home", "scipy",
+          n_solve, "solve", lambda: s.fk(rho, method="least-squares"),
+          lambda res, truth=truth: _fk_check_pair(res, truth), repeats=3)
+    legs = "".join(str(k + 1) for k in THREE_LEGS)
+
+    def fsolve_check(out):
+        theta, ok = out
+        err = np.abs(theta[ok] - traj[ok])
+        return float(np.max(err, initial=0.0)), "rad vs true pose", int(ok.sum())
+
+    b.add("fk_fsolve_three_legs", "FK",
+          f"scipy fsolve on legs {legs}, warm start along the default trajectory", "scipy",
+          len(traj), "solve", lambda: fsolve_three_legs(c, rho_traj, traj[0] * 0.0),
+          fsolve_check, repeats=3)
+
+    print("IK and Jacobians", file=sys.stderr)
+    th, rho = theta_all[:n_mid], rho_all[:n_mid]
+    ref = {"ik": s.ik(th), "jacobian": s.jacobian(th)}
+    J_ik = ref["jacobian"]
+    for backend in ("numpy", "c"):
+        for name, label in (("ik", "IK (eq 8), batch"), ("jacobian", "IK Jacobian, batch")):
+            def fn(name=name, backend=backend):
+                if backend == "c":
+                    _need_c()
+                    return getattr(s, name)(th, backend="c")
+                return getattr(s, name)(th)
+
+            def check(out, name=name, backend=backend):
+                if backend == "numpy":
+                    return 0.0, "reference", n_mid
+                return float(np.max(np.abs(out - ref[name]))), "vs numpy", n_mid
+
+            b.add(f"{name}_{backend}", "IK", label, backend, n_mid, "sample", fn, check,
+                  repeats=7, memory=True)
+
+        def fkj(backend=backend):
+            if backend == "c":
+                _need_c()
+                return s.fk_jacobian(rho, backend="c")
+            return s.fk_jacobian(rho)
+
+        def fkj_check(out):
+            eye = np.abs(out @ J_ik - np.eye(3))
+            return float(np.nanmax(eye)), "in J_fk J_ik - I", int(np.sum(np.isfinite(
+                out).all(axis=(-1, -2))))
+
+        b.add(f"fk_jacobian_{backend}", "IK", "FK Jacobian (closed form), batch", backend,
+              n_mid, "sample", fkj, fkj_check, repeats=7, memory=True)
+    return b
+
+
+def _fk_check_pair(res, truth):
+    err, ok = _fk_error(res.theta, res.status, truth)
+    return err, "rad vs true pose", ok
+
+
+# -- targets, machine, output -------------------------------------------------------------
+def targets(b: Bench) -> list[dict]:
+    big = max(r["n"] for r in b.rows if r["key"].startswith("fk_closed_numpy_"))
+    out = []
+
+    def add(name, key, limit, value, ok, detail):
+        out.append({"target": name, "row": key, "limit": limit, "value": value,
+                    "pass": None if value is None else bool(ok), "detail": detail})
+
+    r = b.get(f"fk_closed_numpy_{big}")
+    add(f"numpy batch <= 150 ns/sample at n={big}", r and r["key"], NUMPY_BATCH_MAX,
+        r and r["median_s"], r and r["median_s"] <= NUMPY_BATCH_MAX,
+        r and f"median {_fmt_time(r['median_s'])}/sample")
+    r = b.get(f"fk_closed_c_{big}")
+    add(f"C batch <= 60 ns/sample at n={big}", r and r["key"], C_BATCH_MAX,
+        r and r["median_s"], r and r["median_s"] <= C_BATCH_MAX,
+        r and f"median {_fmt_time(r['median_s'])}/sample" or "C backend not available")
+    cands = [x for x in (b.get("fk_scalar_c_raw"), b.get("fk_scalar_c")) if x]
+    r = min(cands, key=lambda x: x["median_s"]) if cands else None
+    add("scalar C-backed call <= 2 us", r and r["key"], SCALAR_C_MAX, r and r["median_s"],
+        r and r["median_s"] <= SCALAR_C_MAX,
+        r and f"{r['path']}: median {_fmt_time(r['median_s'])}" or "C backend not available")
+    lsq = b.get("fk_least_squares")
+    for backend in ("numpy", "c"):
+        r = b.get(f"fk_closed_{backend}_{big}")
+        value = lsq["median_s"] / r["median_s"] if (r and lsq) else None
+        add(f"closed form ({backend} batch) >= 1e4x faster per solve than least_squares",
+            r and r["key"], SPEEDUP_MIN, value, value is not None and value >= SPEEDUP_MIN,
+            value is not None and f"x{value:,.0f}" or "C backend not available")
+    return out
+
+
+def calibration() -> float:
+    """Median time (s) of one numpy multiply of two 8192-double arrays: a yardstick for
+    comparing runs on a machine whose speed varies with the load of its host."""
+    a, b = np.random.default_rng(0).random((2, 8192))
+    times = []
+    for _ in range(21):
+        t0 = time.perf_counter()
+        for _ in range(200):
+            a * b
+        times.append((time.perf_counter() - t0) / 200)
+    return float(np.median(times))
+
+
+def machine() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "logical_cpus": os.cpu_count(),
+            "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+            else os.cpu_count(),
+            "platform": platform.platform(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__,
+            "env": {k: os.environ[k] for k in sorted(os.environ)
+                    if k.startswith(("OPENBLAS", "OMP_", "MKL_"))}}
+    try:
+        cfg = np.show_config(mode="dicts")
+        blas = cfg["Build Dependencies"]["blas"]
+        info["blas"] = (f"{blas.get('name')} {blas.get('version')} "
+                        f"({blas.get('openblas configuration', '').strip()})").strip()
+        simd = cfg.get("SIMD Extensions", {})
+        info["numpy_simd"] = " ".join(simd.get("found", [])) or "none found"
+    except Exception as exc:  # numpy < 1.26 has no dict mode
+        info["blas"] = f"unknown ({type(exc).__name__})"
+    try:
+        import threadpoolctl
+
+        info["threadpools"] = [{k: p.get(k) for k in ("internal_api", "version",
+                                                       "num_threads", "architecture")}
+                               for p in threadpoolctl.threadpool_info()]
+    except ImportError:
+        pass
+    info["c_backend"] = "available" if _c_ready() else "not available"
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=HERE, capture_output=True, text=True).stdout.strip()
+        info["git"] = head + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        info["git"] = "unknown"
+    return info
+
+
+def _fmt_time(t) -> str:
+    if t is None:
+        return "-"
+    if t < 1e-6:
+        return f"{t * 1e9:.1f} ns"
+    if t < 1e-3:
+        return f"{t * 1e6:.2f} us"
+    return f"{t * 1e3:.2f} ms"
+
+
+def _fmt_bytes(x) -> str:
+    return f"{x / 2**20:.1f} MiB" if x >= 2**20 else f"{x / 2**10:.1f} KiB"
+
+
+GROUPS = {"FK": "Forward kinematics", "IK": "Inverse kinematics and Jacobians"}
+
+
+def ratios(b: Bench) -> dict:
+    """Set each row's ``ratio`` (median over the fastest median of its group); {group: key}."""
+    fastest = {}
+    for g in GROUPS:
+        rows = [r for r in b.rows if r["group"] == g and r.get("available")]
+        if not rows:
+            continue
+        fast = min(rows, key=lambda r: r["median_s"])
+        fastest[g] = fast["key"]
+        for r in rows:
+            r["ratio"] = r["median_s"] / fast["median_s"]
+    return fastest
+
+
+def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) -> str:
+    quick = " (QUICK: a smoke test, the figures mean nothing)" if b.quick else ""
+    env = f"; env {info['env']}" if info["env"] else "; no OPENBLAS_/OMP_/MKL_ variables set"
+    lines = ["# shoulder-sym benchmarks", "",
+             f"Produced by `{command}` on {info['date']} in {info['wall_s']} s{quick}.", "",
+             f"- CPU: {info['cpu']}; {info['logical_cpus']} logical CPUs "
+             f"({info['usable_cpus']} usable)",
+             f"- {info['platform']}; Python {info['python']}; numpy {info['numpy']} "
+             f"(SIMD: {info.get('numpy_simd', '?')}); scipy {info['scipy']}",
+             f"- BLAS: {info['blas']}{env}",
+             f"- C backend: {info['c_backend']}; git {info['git']}; load average (1, 5, 15 min) "
+             f"before the run {info.get('loadavg_before', '?')}",
+             f"- yardstick: one numpy multiply of two 8192-double arrays takes "
+             f"{_fmt_time(info['yardstick_s'])} (median; before the run)", "",
+             "Time per sample (batches), per solve (iterative solvers) or per call (single "
+             "samples): median and [min - max] over the repeats after one warm-up call. "
+             "Ratio: median over the fastest median of the same table. Error: max abs "
+             "error over the OK samples. Memory: tracemalloc peak of one call (bytes per "
+             "sample in brackets). Inputs: poses uniform in |theta_i| <= pi/6 (seed "
+             f"{SEED}) and their exact leg lengths.", ""]
+    for g, title in GROUPS.items():
+        rows = [r for r in b.rows if r["group"] == g]
+        if not rows:
+            continue
+        lines += [f"## {title}", "",
+                  "| path | backend | n | per | median | [min - max] | max error | ok "
+                  "| peak memory | ratio |",
+                  "|---|---|---:|---|---:|---:|---|---:|---:|---:|"]
+        for r in rows:
+            head = f"| {r['path']} | {r['backend']} | {r['n']:,} | {r['per']} |"
+            if not r.get("available"):
+                lines.append(f"{head} {r['note']} | | | | | |")
+                continue
+            if "error" not in r:
+                err = "-"
+            elif r["error_what"] == "reference":
+                err = "(reference)"
+            else:
+                err = f"{r['error']:.1e} {r['error_what']}"
+            mem = (f"{_fmt_bytes(r['peak_bytes'])} ({r['bytes_per_unit']:.0f} B)"
+                   if "peak_bytes" in r else "-")
+            ok = f"{r['ok']:,}" if "ok" in r else "-"
+            lines.append(f"{head} {_fmt_time(r['median_s'])} | [{_fmt_time(r['min_s'])} - "
+                         f"{_fmt_time(r['max_s'])}] | {err} | {ok} | {mem} | "
+                         f"x{r['ratio']:,.1f} |")
+        lines.append("")
+    lines += ["## Targets", ""]
+    for t in tg:
+        verdict = {True: "PASS", False: "MISS", None: "N/A"}[t["pass"]]
+        lines.append(f"- {verdict}: {t['target']} ({t['detail']})")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smoke test: tiny n, one repeat")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="directory for RESULTS.md and results.json (default: benchmarks/, "
+                         "or a temporary directory with --quick, so a smoke test never "
+                         "overwrites the committed results)")
+    args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.gettempdir()) / "shoulder-sym-bench-quick" if args.quick \
+            else HERE
+    command = "python benchmarks/run.py" + (" --quick" if args.quick else "")
+    load = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+    yardstick = calibration()
+    t0 = time.perf_counter()
+    b = run_all(args.quick)
+    tg = targets(b)
+    info = machine()
+    info["loadavg_before"] = load
+    info["yardstick_s"] = yardstick
+    info["date"] = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    info["wall_s"] = round(time.perf_counter() - t0, 1)
+    fastest = ratios(b)
+    text = markdown(b, tg, info, command, fastest)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "RESULTS.md").write_text(text, encoding="utf-8")
+    data = {"schema": 1, "command": command, "quick": args.quick, "seed": SEED,
+            "machine": info, "fastest": fastest, "rows": b.rows, "targets": tg}
+    (args.out / "results.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    print(text)
+    print(f"wrote {args.out / 'RESULTS.md'} and results.json in {info['wall_s']} s",
+          file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,42 @@
+"""`benchmarks/run.py --quick` runs and writes its JSON and markdown (no speed assertions)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_quick_benchmark_writes_results(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick",
+                           "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert {"schema", "command", "quick", "seed", "machine", "fastest", "rows",
+            "targets"} <= data.keys()
+    assert data["quick"] is True
+    assert {"cpu", "logical_cpus", "python", "numpy", "blas", "c_backend"} <= data["machine"].keys()
+    keys = {r["key"] for r in data["rows"]}
+    for key in ("fk_closed_numpy_1000", "fk_closed_c_1000", "fk_scalar_numpy", "fk_scalar_c",
+                "fk_closed_refine_numpy", "fk_quasi_closed", "fk_least_squares",
+                "fk_fsolve_three_legs", "ik_numpy", "jacobian_numpy", "fk_jacobian_numpy",
+                "ik_c", "jacobian_c", "fk_jacobian_c"):
+        assert key in keys, key
+    for r in data["rows"]:
+        assert {"key", "group", "path", "backend", "n", "per", "available"} <= r.keys()
+        if r["available"]:
+            assert {"median_s", "min_s", "max_s", "ratio"} <= r.keys()
+            assert r["min_s"] <= r["median_s"] <= r["max_s"]
+        else:
+            assert r["note"] == "C backend not available"
+    numpy_fk = next(r for r in data["rows"] if r["key"] == "fk_closed_numpy_1000")
+    assert numpy_fk["error"] < 1e-12 and numpy_fk["ok"] == 1000 and numpy_fk["peak_bytes"] > 0
+    assert len(data["targets"]) == 5
+    for t in data["targets"]:
+        assert {"target", "limit", "value", "pass", "detail"} <= t.keys()
+    text = (tmp_path / "RESULTS.md").read_text()
+    assert "## Targets" in text and "closed form, batch" in text

@@ -589,7 +589,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
     if (excluded_leg < 0 || excluded_leg > 3) {
         return SHOULDER_INVALID_ARGUMENT;
     }
-    status = check_legs(rho, -1);
+    status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
     if (status == SHOULDER_OK
         && (!isfinite(theta0[0]) || !isfinite(theta0[1]) || !isfinite(theta0[2]))) {
         status = SHOULDER_NON_FINITE;

@@ -69,7 +69,8 @@ class ClosedForm:
     x_cramer: sp.Matrix
     x_circle: sp.Matrix
     circle_disc: sp.Expr  # 1 - |p|^2 of the circle branch, must be >= 0 there
-    circle_margin: sp.Expr  # other-row residual gap between the two intersections, in m of leg length
+    # other-row residual gap between the two intersections, in m of leg length
+    circle_margin: sp.Expr
     theta_cramer: tuple
     theta_circle: tuple
 
@@ -155,7 +156,7 @@ def verify_determinant() -> None:
     lin = derive_linear_solution()
     del lin
     q = sp.symbols("q_1:5", positive=True)
-    d = diff.subs({r: sp.sqrt(qq) for r, qq in zip(rho, q)})
+    d = diff.subs({r: sp.sqrt(qq) for r, qq in zip(rho, q, strict=True)})
     if sp.simplify(d) != 0:
         raise AssertionError("det M depends on the basis")
 

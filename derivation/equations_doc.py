@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .closed_form import derive_closed_form, eq14_determinant, eq14_matrix
 from . import model
+from .closed_form import derive_closed_form, eq14_determinant, eq14_matrix
 from .model import COEFFICIENT_SYMBOLS, S_ENTRIES
 from .reduction import derive_eq8, derive_linear_solution
 

@@ -15,10 +15,10 @@ from .closed_form import CIRCLE_SWITCH, derive_closed_form
 from .codegen import FunctionSpec, Output
 from .model import (
     COEFFICIENT_SYMBOLS,
-    A,
     GEOMETRY_SYMBOLS,
     S_ENTRIES,
     THETA,
+    A,
     rho,
     rotation,
     s32,
@@ -36,7 +36,8 @@ RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3
 
 def _rotation_subs():
     S = rotation()
-    return dict(zip(S_ENTRIES, [S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]]))
+    entries = [S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]]
+    return dict(zip(S_ENTRIES, entries, strict=True))
 
 
 @cache
@@ -71,12 +72,13 @@ def leg_check(S: sp.Matrix) -> tuple:
     eq8 = derive_eq8()
     placeholders = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"_S{i + 1}{j + 1}"))
     P = placeholders
-    sub = dict(zip(S_ENTRIES, [P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 1], P[2, 2]]))
+    sub = dict(zip(S_ENTRIES, [P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 1], P[2, 2]], strict=True))
     q_hat = [red.subs(sub) for red in eq8.reduced]
     w = sp.symbols("_w1:4")
     wx = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
     dP = P * wx
-    dsub = dict(zip(S_ENTRIES, [dP[0, 1], dP[0, 2], dP[1, 1], dP[1, 2], dP[2, 1], dP[2, 2]]))
+    dentries = [dP[0, 1], dP[0, 2], dP[1, 1], dP[1, 2], dP[2, 1], dP[2, 2]]
+    dsub = dict(zip(S_ENTRIES, dentries, strict=True))
     # d(rho_i^2) = sum_j T_ij K_j ds_j (eq 8 is linear in s); the constant A drops out.
     dq = [sp.expand(red.subs(dsub) - A) for red in eq8.reduced]
     Jq = sp.Matrix(4, 3, lambda i, j: sp.diff(dq[i], w[j]))
@@ -84,12 +86,12 @@ def leg_check(S: sp.Matrix) -> tuple:
          for i in range(4)]
     rho_hat = [sp.sqrt(q) for q in q_hat]
     # left null of d rho / dw = diag(1 / (2 rho)) Jq is diag(2 rho) m; rho_hat = rho there.
-    n = [2 * rh * mi for rh, mi in zip(rho_hat, m)]
+    n = [2 * rh * mi for rh, mi in zip(rho_hat, m, strict=True)]
     norm = sp.sqrt(sum(v**2 for v in n))
-    resid = [r - rh for r, rh in zip(rho, rho_hat)]
-    redundancy = sum(ni * ri for ni, ri in zip(n, resid)) / norm
+    resid = [r - rh for r, rh in zip(rho, rho_hat, strict=True)]
+    redundancy = sum(ni * ri for ni, ri in zip(n, resid, strict=True)) / norm
     rms = sp.sqrt(sum(ri**2 for ri in resid) / 4)
-    full = dict(zip(P, S))
+    full = dict(zip(P, S, strict=True))
     return tuple(r.xreplace(full) for r in resid), rms.xreplace(full), redundancy.xreplace(full)
 
 
@@ -98,9 +100,10 @@ def fk_closed_outputs() -> dict:
     cf = derive_closed_form()
     use_cramer = sp.Abs(cf.sin_angle) >= sp.Float(CIRCLE_SWITCH)
     theta = tuple(sp.Piecewise((a, use_cramer), (b, True))
-                  for a, b in zip(cf.theta_cramer, cf.theta_circle))
+                  for a, b in zip(cf.theta_cramer, cf.theta_circle, strict=True))
     r1 = sp.Matrix([cf.s11, cf.s12, cf.s13])
-    x = [sp.Piecewise((a, use_cramer), (b, True)) for a, b in zip(cf.x_cramer, cf.x_circle)]
+    x = [sp.Piecewise((a, use_cramer), (b, True))
+         for a, b in zip(cf.x_cramer, cf.x_circle, strict=True)]
     r2 = x[0] * cf.e1 + x[1] * cf.e2
     r3 = x[0] * cf.e2 - x[1] * cf.e1
     S_hat = sp.Matrix([list(r1), list(r2), list(r3)])
@@ -201,9 +204,11 @@ def specs() -> list[FunctionSpec]:
                        "circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)"),
                 Output("circle_margin", (fk["circle_margin"],), (),
                        "circle branch: gap (m of leg length) between the other-row residuals of "
-                       "its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)"),
+                       "its two candidates; below a few sigma the branch is ambiguous "
+                       "(1 for Cramer)"),
             ),
-            "Exact closed-form forward kinematics from all four legs (EQUATIONS.md, 'Closed form').",
+            "Exact closed-form forward kinematics from all four legs "
+            "(EQUATIONS.md, 'Closed form').",
         ),
         FunctionSpec(
             "leg_check", (COEFF_IN, RHO_IN, THETA_IN),
@@ -221,7 +226,8 @@ def specs() -> list[FunctionSpec]:
         ),
         FunctionSpec(
             "quasi_closed_terms", (COEFF_IN, RHO_IN),
-            (Output("terms", qc["terms"], (6,), "s12, s13 (eq 12), alpha, beta, gamma, eta (eq 15)"),),
+            (Output("terms", qc["terms"], (6,),
+                    "s12, s13 (eq 12), alpha, beta, gamma, eta (eq 15)"),),
             "The closed-form part of the paper's quasi-closed method (eqs 12 and 15).",
             c=False,
         ),
@@ -237,7 +243,8 @@ def specs() -> list[FunctionSpec]:
         FunctionSpec(
             "quasi_closed_theta", (COEFF_IN, RHO_IN, ("unknowns", (s32, s33), "s32, s33")),
             (Output("theta", qc["theta"], (3,),
-                    "ZYX angles (rad) from columns 2, 3 of S (eqs 12, 14) and col1 = col2 x col3"),),
+                    "ZYX angles (rad) from columns 2, 3 of S (eqs 12, 14) and "
+                    "col1 = col2 x col3"),),
             "Angles from the quasi-closed method's (s32, s33).",
             c=False,
         ),

@@ -89,7 +89,7 @@ def derive_eq8() -> Eq8:
             row.append(sign)
         signs.append(tuple(row))
     reduced = tuple(
-        A + sum(sg * K * s for sg, K, s in zip(row, (B, C, D, E, F, G), S_ENTRIES))
+        A + sum(sg * K * s for sg, K, s in zip(row, (B, C, D, E, F, G), S_ENTRIES, strict=True))
         for row in signs
     )
     return Eq8(geometry_coefficients=geo, signs=tuple(signs), reduced=reduced)
@@ -100,8 +100,8 @@ def verify_eq8_identity() -> None:
     eq8 = derive_eq8()
     S = rotation()
     exact = squared_leg_lengths(S)
-    sub = dict(zip(S_ENTRIES, [S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]]))
-    for i, (q, red) in enumerate(zip(exact, eq8.reduced)):
+    sub = dict(zip(S_ENTRIES, [S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]], strict=True))
+    for i, (q, red) in enumerate(zip(exact, eq8.reduced, strict=True)):
         diff = red.subs(sub).subs(eq8.geometry_coefficients) - q
         if sp.simplify(sp.expand_trig(diff)) != 0:
             raise AssertionError(f"eq 8 does not hold for leg {i + 1}")
@@ -127,7 +127,7 @@ class LinearSolution:
 def derive_linear_solution() -> LinearSolution:
     """Solve eq 8 (with q_i = rho_i^2) for s12, s13, s22, s23 given s32, s33 (eqs 12-16)."""
     eq8 = derive_eq8()
-    eqs = [sp.Eq(r**2, red) for r, red in zip(rho, eq8.reduced)]
+    eqs = [sp.Eq(r**2, red) for r, red in zip(rho, eq8.reduced, strict=True)]
     sol = sp.solve(eqs, [s12, s13, s22, s23], dict=True)
     if len(sol) != 1:
         raise AssertionError("eq 8 is not uniquely solvable for s12, s13, s22, s23")
@@ -180,4 +180,4 @@ def paper_eq8_signs() -> tuple:
 def coefficient_values_paper() -> dict:
     """The paper's measured coefficients (m^2), section 4."""
     vals = ("0.0268", "0.0045", "0.0083", "0.0026", "0.0048", "0.0092", "0.0169")
-    return dict(zip(COEFFICIENT_SYMBOLS, (sp.Rational(v) for v in vals)))
+    return dict(zip(COEFFICIENT_SYMBOLS, (sp.Rational(v) for v in vals), strict=True))

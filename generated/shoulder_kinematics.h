@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "ede13c034abbdfafadfad5bb91d9916b021b2a3e5a52c445a927015458a9e2df"
+#define SHOULDER_SOURCE_SHA256 "a723640b3f7329400be14518e82c590324fea3396d392373ae8852d71c3f6e0a"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)

@@ -239,3 +239,16 @@ def test_fk_three_matches_numpy():
         assert np.array_equal(np.isnan(out["residual"]), np.isnan(ref.residual))
         both = ok & np.isfinite(ref.residual)
         assert np.max(np.abs(out["residual"][both] - ref.residual[both])) <= 1e-14
+
+
+def test_fk_three_ignores_the_dead_sensor_like_numpy():
+    s = Shoulder.paper()
+    th = np.array([[0.1, -0.1, 0.2], [0.05, 0.2, -0.1]])
+    rho = s.ik(th)
+    rho[0, 2] = np.nan
+    rho[1, 2] = -1.0
+    out = cbackend.fk_three(s._c, rho, 2, th + 1e-3, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR,
+                            s.half_range)
+    ref = s.fk(rho, legs=(0, 1, 3), theta0=th + 1e-3)
+    assert out["status"].tolist() == ref.status.tolist() == [Status.OK, Status.OK]
+    assert np.max(np.abs(out["theta"] - th)) <= 1e-12

@@ -56,7 +56,7 @@ def test_sign_table_gives_eq12_only_with_legs_1_2_at_p1():
     pts = model.fixed_points()
     swapped = [ends[0], ends[1], ends[0], ends[1]]
     q = [reduction.orthonormal_reduction(sp.expand((e - a).dot(e - a)))
-         for e, a in zip(swapped, pts)]
+         for e, a in zip(swapped, pts, strict=True)]
     s12_combo = sp.expand(q[0] + q[2] - q[1] - q[3])
     assert sp.Poly(s12_combo, S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 1], S[2, 2]).coeff_monomial(
         S[0, 1]) == 0
@@ -65,12 +65,14 @@ def test_sign_table_gives_eq12_only_with_legs_1_2_at_p1():
 def test_eq16_conics_vanish_at_the_true_rotation(rng):
     lin = reduction.derive_linear_solution()
     eq8 = reduction.derive_eq8()
-    vals = dict(zip(model.GEOMETRY_SYMBOLS, map(sp.Rational, ("0.07", "0.12", "0.04", "0.07", "1"))))
+    lengths = map(sp.Rational, ("0.07", "0.12", "0.04", "0.07", "1"))
+    vals = dict(zip(model.GEOMETRY_SYMBOLS, lengths, strict=True))
     coeffs = {k: v.subs(vals) for k, v in eq8.geometry_coefficients.items()}
     for th in rng.uniform(-0.5, 0.5, (5, 3)):
         S = model.rotation(*(sp.Rational(f"{t:.6f}") for t in th))
         legs = [sp.sqrt(q.subs(vals)) for q in model.squared_leg_lengths(S)]
-        sub = {**coeffs, **dict(zip(model.rho, legs)), model.s32: S[2, 1], model.s33: S[2, 2]}
+        sub = {**coeffs, **dict(zip(model.rho, legs, strict=True)),
+               model.s32: S[2, 1], model.s33: S[2, 2]}
         for expr in (*lin.conics, lin.orthogonality):
             assert abs(float(expr.subs(sub).evalf(30))) < 1e-25
 
@@ -119,9 +121,9 @@ def test_generated_files_have_the_header():
 def test_numeric_oracle_paths_agree(rng):
     """PyDy-style: the CSE'd generated code, the non-CSE lambdified expression and exact
     SymPy substitution agree."""
-    from derivation.functions import ik_expressions
-
     from shoulder_sym.generated import kinematics as gen
+
+    from derivation.functions import ik_expressions
 
     c = (0.0268, 0.0045, 0.0083, 0.0026, 0.0048, 0.0092, 0.0169)
     exprs = ik_expressions()
@@ -131,7 +133,7 @@ def test_numeric_oracle_paths_agree(rng):
     got = gen.ik(*c, th[:, 0], th[:, 1], th[:, 2])
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
     for t in th[:20]:
-        sub = {**dict(zip(model.COEFFICIENT_SYMBOLS, map(sp.Float, c))),
-               **dict(zip(model.THETA, map(sp.Float, t)))}
+        sub = {**dict(zip(model.COEFFICIENT_SYMBOLS, map(sp.Float, c), strict=True)),
+               **dict(zip(model.THETA, map(sp.Float, t), strict=True))}
         exact = np.array([float(e.evalf(30, subs=sub)) for e in exprs])
         np.testing.assert_allclose(gen.ik(*c, *t), exact, rtol=1e-14, atol=0)

@@ -164,7 +164,7 @@ def test_fk_jacobian_against_a_high_precision_oracle(rng):
                 up, dn = list(base), list(base)
                 up[j] += h
                 dn[j] -= h
-                col = [(a - b) / (2 * h) for a, b in zip(lam(c, up), lam(c, dn))]
+                col = [(a - b) / (2 * h) for a, b in zip(lam(c, up), lam(c, dn), strict=True)]
                 np.testing.assert_allclose(got[k, :, j], [float(v) for v in col], rtol=1e-12,
                                            atol=1e-12)
 

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from shoulder_sym.generated import kinematics as gen
 
 from shoulder_sym import Coefficients, Geometry, InputError, Shoulder, geometry_from_coefficients
-from shoulder_sym.generated import kinematics as gen
 
 from .conftest import poses
 
@@ -73,7 +73,7 @@ def test_paper_coefficients_round_trip_through_the_geometry():
         assert abs(math.degrees(geom.alpha) - 60.0) < 0.1
         back = geom.coefficients().as_tuple()
         # the paper prints 4 decimals: every coefficient must agree within 5e-5 m^2
-        assert max(abs(a - b) for a, b in zip(back, paper.as_tuple())) <= 5e-5
+        assert max(abs(a - b) for a, b in zip(back, paper.as_tuple(), strict=True)) <= 5e-5
         assert resid < 2e-3
     a, b = (g for g, _ in sols)
     assert a.lb * a.ld == pytest.approx(b.lb * b.ld, rel=1e-9)

@@ -125,3 +125,19 @@ def test_three_legs_bad_arguments():
         PAPER.fk([0.1] * 4, legs=(0, 1))
     with pytest.raises(InputError, match="leave method"):
         PAPER.fk([0.1] * 4, legs=(0, 1, 2), refine=True)
+
+
+@pytest.mark.parametrize("dead", [np.nan, np.inf, -1.0, 0.0])
+def test_three_legs_ignore_the_dead_sensor(dead, rng):
+    """A dead excluded sensor (NaN, inf, <= 0) must not block the degraded mode."""
+    th = poses(rng, 200) * 0.5
+    rho = PAPER.ik(th)
+    rho[:, 3] = dead
+    res = PAPER.fk(rho, legs=(0, 1, 2), theta0=th + 1e-3)
+    assert not np.any(res.status == Status.NON_FINITE)
+    assert not np.any(res.status == Status.NON_POSITIVE)
+    assert res.ok.mean() > 0.7
+    assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-9
+    # the four-leg solve still refuses the sample
+    assert np.all(PAPER.fk(rho).status == (Status.NON_FINITE if not np.isfinite(dead)
+                                           else Status.NON_POSITIVE))

@@ -116,8 +116,8 @@ def test_cubic_trajectory_and_other_model():
 
 def test_default_trajectory_size():
     t = study.make_trajectory("via")
-    assert t.t.size == 101 and t.t[-1] == DEFAULT_KNOTS.times[-1]
-    assert study.make_trajectory("cubic").t.size == 101
+    assert t.t.size == 201 and t.t[-1] == DEFAULT_KNOTS.times[-1]
+    assert study.make_trajectory("cubic").t.size == 201
     assert study.make_trajectory("via", 0.05).t.size == 201
 
 

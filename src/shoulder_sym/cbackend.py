@@ -133,7 +133,8 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
     """FK from the three legs other than ``excluded`` (0..3), Newton from ``theta0``: the C
     twin of ``Shoulder.fk(rho, legs=...)`` (:func:`forward.three_legs`, same statuses).
 
-    rho (..., 4) m (all four must be finite and > 0, as in Python), theta0 broadcast to
+    rho (..., 4) m (the three used legs must be finite and > 0; the excluded one is not
+    checked, as in Python), theta0 broadcast to
     (..., 3) rad. Returns a dict of theta (..., 3) rad (NaN unless status 0), residual (...)
     m (RMS of the three used legs), redundancy (...) m (4-leg, informational), status (...)
     int64 and bad (the count of non-OK samples).

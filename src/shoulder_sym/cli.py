@@ -167,8 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", choices=list(TRAJECTORIES), default="via",
                    help="via: the default via-point trajectory; cubic: one paper-style cubic")
     s.add_argument("--period", type=_positive, metavar="S",
-                   help="sample period (s); default 101 samples (0.1 s via, 0.05 s cubic); "
-                        "the paper used about 200")
+                   help="sample period (s); default 201 samples (0.05 s via, 0.025 s cubic), "
+                        "as the paper's about 200")
     s.add_argument("--noise", type=_non_negative, default=0.0, metavar="SIGMA",
                    help="i.i.d. Gaussian leg noise sigma (m) for Table 1")
     s.add_argument("--seed", type=_seed, default=0, metavar="N", help="noise seed")

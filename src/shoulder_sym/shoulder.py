@@ -187,8 +187,10 @@ class Shoulder:
                                  shape + (3,)).reshape(-1, 3)
 
         status = np.zeros(n, dtype=np.int64)
-        finite_each = np.isfinite(flat)
-        good = forward.rows_all(finite_each & (flat > 0))
+        # in degraded mode the excluded (known bad) sensor is not checked
+        used = flat if excluded is None else np.delete(flat, excluded, axis=-1)
+        finite_each = np.isfinite(used)
+        good = forward.rows_all(finite_each & (used > 0))
         if good.all():  # the common case: no per-sample fix-up passes
             work = flat
         else:

@@ -54,12 +54,11 @@ PAPER_TABLE1_TEXT = {
     "theta_y": (".014", ".0072", "3.6e-5", ".0041"),
     "theta_z": (".025", ".0171", "8.5e-5", ".0053"),
 }
-#: Trajectories: name -> (factory, default period in s). Both give 101 samples by default so
-#: the quasi-closed methods (~0.1 s a solve) keep the default run short; the paper used about
-#: 200 (its SSE / MSE ratios are 205, 200 and 201): pass period=0.05 (via) or 0.025 (cubic).
+#: Trajectories: name -> (factory, default period in s). Both give 201 samples by default,
+#: as the paper's (its SSE / MSE ratios are 205, 200 and 201).
 TRAJECTORIES = {
-    "via": (traj_mod.default_trajectory, 0.1),
-    "cubic": (traj_mod.paper_cubic, 0.05),
+    "via": (traj_mod.default_trajectory, 0.05),
+    "cubic": (traj_mod.paper_cubic, 0.025),
 }
 DEFAULT_SWEEP_SIGMAS = (1e-6, 1e-5, 1e-4, 1e-3)
 #: Samples the slow methods see per sigma in the noise sweep (contiguous, see window_start).
@@ -265,7 +264,7 @@ class StudyResult:
 
 def make_trajectory(name: str = "via", period: float | None = None) -> traj_mod.Trajectory:
     """The study's trajectory: "via" (:func:`trajectory.default_trajectory`) or "cubic"
-    (:func:`trajectory.paper_cubic`), sampled every ``period`` s (default: 101 samples)."""
+    (:func:`trajectory.paper_cubic`), sampled every ``period`` s (default: 201 samples)."""
     if name not in TRAJECTORIES:
         raise InputError(f"trajectory must be one of {tuple(TRAJECTORIES)}; got {name!r}")
     factory, default_period = TRAJECTORIES[name]
@@ -386,7 +385,7 @@ def run_study(shoulder: Shoulder | None = None, methods=None, trajectory: str = 
 
     shoulder: the model (default :meth:`Shoulder.paper`); methods: keys of :data:`METHODS`
     (default all); trajectory: "via" or "cubic"; noise: leg noise sigma (m, >= 0) drawn from
-    ``default_rng(seed)``; period: sample period (s, default 101 samples); sweep: also run
+    ``default_rng(seed)``; period: sample period (s, default 201 samples); sweep: also run
     :func:`noise_sweep`; progress: called as ``progress(label, done, total)``.
     """
     t_start = time.perf_counter()

@@ -3,7 +3,7 @@
 # Run from the top level with `make ctest` (part of `make test`).
 GEN := ../../generated
 BUILD := build
-STRICT := -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion -Wshadow -O2 -ffp-contract=off
+STRICT := -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion -Wshadow -O2 -ffp-contract=off -fno-math-errno
 
 .PHONY: run clean
 

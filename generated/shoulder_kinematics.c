@@ -1861,7 +1861,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy)
 {
-    double th[3], share0, share1, rho_hat[4], sq = 0.0, res4, red, legs[4];
+    double th[3], share0, share1, sq = 0.0, res4, red, legs[4];
     int status, converged, singular, wrong = 0, i, k;
     set_nan(theta, 3);
     if (residual) *residual = NAN;
@@ -1893,12 +1893,11 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
         if (!(fabs(sh) >= SHOULDER_THREE_SHARE_MIN) || sign_of(sh) != sign_of(share0)) wrong = 1;
     }
     if (sign_of(share1) != sign_of(share0)) wrong = 1;
-    shoulder_gen_ik(c, th, rho_hat);
-    for (i = 0; i < 4; ++i) {
-        if (i != excluded_leg) sq += (rho[i] - rho_hat[i]) * (rho[i] - rho_hat[i]);
-    }
     shoulder_gen_leg_check(c, rho, th, &res4, &red, legs);
     (void)res4;
+    for (i = 0; i < 4; ++i) {
+        if (i != excluded_leg) sq += legs[i] * legs[i];
+    }
     if (residual) *residual = sqrt(sq / 3.0);
     if (redundancy) *redundancy = red;
     if (!(fabs(share0) >= SHOULDER_THREE_SHARE_MIN)) {

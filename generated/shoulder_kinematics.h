@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "a723640b3f7329400be14518e82c590324fea3396d392373ae8852d71c3f6e0a"
+#define SHOULDER_SOURCE_SHA256 "954b624a3bd7afb2c203f77bef8a6acd8899bddb53404557ad74bccc388849ec"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)

@@ -217,7 +217,7 @@ static PyObject *ckin_ik_jacobian(PyObject *self, PyObject *args)
 static PyObject *ckin_fk(PyObject *self, PyObject *args)
 {
     shoulder_coefficients c;
-    PyObject *co, *o[6];
+    PyObject *co, *o[6], *result = NULL;
     Py_buffer v[6];
     double sigma, factor, half_range;
     Py_ssize_t n = 0;
@@ -249,15 +249,12 @@ static PyObject *ckin_fk(PyObject *self, PyObject *args)
                                half_range, (double *)v[1].buf, (double *)v[2].buf,
                                (double *)v[3].buf, (double *)v[4].buf, (int *)v[5].buf);
     Py_END_ALLOW_THREADS
-    for (k = 0; k < 6; ++k) {
-        PyBuffer_Release(&v[k]);
-    }
-    return PyLong_FromSize_t(bad);
-fail:
+    result = PyLong_FromSize_t(bad);
+fail: /* on success all six buffers are held */
     for (k = 0; k < held; ++k) {
         PyBuffer_Release(&v[k]);
     }
-    return NULL;
+    return result;
 }
 
 /* fk_jacobian(coefficients, rho (n x 4), jac (n x 12), status (n, int)) -> count of non-OK. */
@@ -300,7 +297,7 @@ static PyObject *ckin_fk_jacobian(PyObject *self, PyObject *args)
 static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
 {
     shoulder_coefficients c;
-    PyObject *co, *o[6];
+    PyObject *co, *o[6], *result = NULL;
     Py_buffer v[6];
     double sigma, factor, half_range;
     Py_ssize_t n = 0;
@@ -338,15 +335,12 @@ static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
                                      (double *)v[2].buf, (double *)v[3].buf, (double *)v[4].buf,
                                      (int *)v[5].buf);
     Py_END_ALLOW_THREADS
-    for (k = 0; k < 6; ++k) {
-        PyBuffer_Release(&v[k]);
-    }
-    return PyLong_FromSize_t(bad);
-fail:
+    result = PyLong_FromSize_t(bad);
+fail: /* on success all six buffers are held */
     for (k = 0; k < held; ++k) {
         PyBuffer_Release(&v[k]);
     }
-    return NULL;
+    return result;
 }
 
 static PyMethodDef ckin_methods[] = {

@@ -59,24 +59,23 @@ def _non_negative(text: str) -> float:
     return v
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 2, got {text!r}")
-    return v
+def _int_at_least(minimum: int):
+    """argparse type: an integer >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
+_count = _int_at_least(2)
+_seed = _int_at_least(0)
 
 
 # --------------------------------------------------------------------------- parser
@@ -338,7 +337,7 @@ def cmd_fk(args, out: _Output) -> int:
     raw = res.raw_theta
     raw_res = raw_red = math.nan
     if np.all(np.isfinite(raw)) and np.all(rho > 0):
-        raw_res, raw_red = (float(v) for v in forward.leg_check(coef.as_tuple(), rho, raw))
+        raw_res, raw_red = (float(v) for v in forward.leg_check(coef.as_tuple(), rho, raw)[:2])
     out.print(f"method = {args.method}{' + refine' if args.refine else ''}")
     out.print("theta = " + ", ".join(_fmt(v, args.deg) for v in res.theta) + f" {unit}")
     out.print(f"status = {code.name} ({code.reason})")

@@ -73,10 +73,10 @@ def closed(c: tuple, rho: np.ndarray) -> dict:
 
 
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
-    """(RMS residual (m), redundancy residual (m)) of a pose against the legs."""
+    """(RMS residual (m), redundancy residual (m), rho - ik(theta) per leg (..., 4) in m)
+    of a pose against the legs (generated ``leg_check``)."""
     with np.errstate(all="ignore"):
-        res, red, _ = gen.leg_check(*c, *np.moveaxis(rho, -1, 0), *np.moveaxis(theta, -1, 0))
-    return res, red
+        return gen.leg_check(*c, *np.moveaxis(rho, -1, 0), *np.moveaxis(theta, -1, 0))
 
 
 def ik(c: tuple, theta: np.ndarray) -> np.ndarray:
@@ -207,12 +207,13 @@ def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
 def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
     """FK from the three legs other than ``excluded`` (0-based), Newton from ``theta0``.
 
-    Returns (theta, converged, singular, wrong_branch) per sample. Three legs alone are
-    singular on surfaces inside the workspace (:func:`three_leg_share` = 0) and their
-    solutions split into branches there. ``singular``: |share| < THREE_SHARE_MIN at theta0
-    or at the solution. ``wrong_branch``: on the segment theta0 -> theta the share changes
-    sign or comes near 0 (THREE_PATH_POINTS checks), or the solution is more than
-    THREE_MAX_JUMP from theta0; such a pose may be a solution of another branch and is never
+    Returns (theta, converged, singular_start, singular_end, wrong_branch) per sample.
+    Three legs alone are singular on surfaces inside the workspace (:func:`three_leg_share`
+    = 0) and their solutions split into branches there. ``singular_start`` /
+    ``singular_end``: |share| < THREE_SHARE_MIN at theta0 / at the solution.
+    ``wrong_branch``: on the segment theta0 -> theta the share changes sign or comes near 0
+    (THREE_PATH_POINTS checks), or the solution is more than THREE_MAX_JUMP from theta0;
+    such a pose may be a solution of another branch and is never
     reported as ok. The answer is the solution connected to theta0, which must be close to
     the truth and on its branch: the controller's setpoint or the previous sample's pose,
     not a pose from before a stretch of flagged samples (the truth may have crossed the
@@ -240,10 +241,11 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
         converged &= np.all(np.isfinite(theta), axis=-1)
         share0 = three_leg_share(c, theta0, excluded)
         share1 = three_leg_share(c, np.where(converged[:, None], theta, theta0), excluded)
-        singular = ~(np.abs(share0) >= THREE_SHARE_MIN) | ~(np.abs(share1) >= THREE_SHARE_MIN)
+        singular_start = ~(np.abs(share0) >= THREE_SHARE_MIN)
+        singular_end = ~(np.abs(share1) >= THREE_SHARE_MIN)
         wrong = ~(np.max(np.abs(theta - theta0), axis=-1) <= THREE_MAX_JUMP)
         for a in np.linspace(0.0, 1.0, THREE_PATH_POINTS)[1:-1]:
             sh = three_leg_share(c, theta0 + a * (theta - theta0), excluded)
             wrong |= ~(np.abs(sh) >= THREE_SHARE_MIN) | (np.sign(sh) != np.sign(share0))
         wrong |= np.sign(share1) != np.sign(share0)
-    return theta, converged, singular, wrong
+    return theta, converged, singular_start, singular_end, wrong

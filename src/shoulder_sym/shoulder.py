@@ -60,6 +60,14 @@ class FKResult:
     def ok(self) -> np.ndarray:
         return self.status == Status.OK
 
+    @classmethod
+    def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
+                   raw_theta) -> FKResult:
+        """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
+        return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
+                   redundancy=redundancy.reshape(shape), status=status.reshape(shape),
+                   raw_theta=raw_theta.reshape(shape + (3,)), method=method)
+
 
 class Shoulder:
     """The hydraulic shoulder's kinematics for one set of eq 8 coefficients.
@@ -173,11 +181,8 @@ class Shoulder:
             out = cbackend.fk(self._c, flat, sigma, factor, self.half_range)
             if errors == "raise" and out["bad"]:
                 _raise_first(out["status"], shape, flat)
-            return FKResult(theta=out["theta"].reshape(shape + (3,)),
-                            residual=out["residual"].reshape(shape),
-                            redundancy=out["redundancy"].reshape(shape),
-                            status=out["status"].reshape(shape),
-                            raw_theta=out["raw_theta"].reshape(shape + (3,)), method=method)
+            return FKResult._from_flat(shape, method, out["theta"], out["residual"],
+                                       out["redundancy"], out["status"], out["raw_theta"])
         if method == "closed" and not refine and excluded is None and n > FK_CHUNK:
             return _fk_in_chunks(self, flat, shape, errors, sigma=sigma, factor=factor)
         if theta0 is None:
@@ -204,16 +209,13 @@ class Shoulder:
                 status[(status == Status.OK) & mask] = code
 
         if excluded is not None:
-            theta, conv, singular, wrong = forward.three_legs(self._c, work, excluded, t0)
-            flag(~(np.abs(forward.three_leg_share(self._c, t0, excluded))
-                   >= forward.THREE_SHARE_MIN), Status.SINGULAR)
+            theta, conv, sing0, sing1, wrong = forward.three_legs(self._c, work, excluded, t0)
+            flag(sing0, Status.SINGULAR)
             flag(~conv, Status.NOT_CONVERGED)
-            flag(singular, Status.SINGULAR)
+            flag(sing1, Status.SINGULAR)
             flag(wrong, Status.WRONG_BRANCH)
-            with np.errstate(all="ignore"):
-                _, redundancy = forward.leg_check(self._c, work, theta)
-                resid3 = np.delete(work - forward.ik(self._c, theta), excluded, axis=-1)
-            residual = np.sqrt(np.mean(resid3**2, axis=-1))
+            _, redundancy, legs_res = forward.leg_check(self._c, work, theta)
+            residual = np.sqrt(np.mean(np.delete(legs_res, excluded, axis=-1) ** 2, axis=-1))
             explained_check = False
         elif method == "closed":
             out = forward.closed(self._c, work)
@@ -237,7 +239,7 @@ class Shoulder:
             residual = redundancy = None
             explained_check = True
         if residual is None:
-            residual, redundancy = forward.leg_check(self._c, work, theta)
+            residual, redundancy, _ = forward.leg_check(self._c, work, theta)
         if excluded is None:
             flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
         else:
@@ -258,9 +260,7 @@ class Shoulder:
                 redundancy = np.where(good, redundancy, np.nan)
             if errors == "raise":
                 _raise_first(status, shape, flat)
-        return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
-                        redundancy=redundancy.reshape(shape), status=status.reshape(shape),
-                        raw_theta=raw.reshape(shape + (3,)), method=method)
+        return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw)
 
     # -- workspace --------------------------------------------------------------------------
     def workspace_scan(self, half_range: float = math.pi / 3, step: float = math.radians(3),
@@ -292,9 +292,7 @@ def _fk_in_chunks(shoulder: Shoulder, flat: np.ndarray, shape: tuple, errors: st
         residual[s:e], redundancy[s:e] = r.residual, r.redundancy
     if errors == "raise" and np.any(status != Status.OK):
         _raise_first(status, shape, flat)
-    return FKResult(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
-                    redundancy=redundancy.reshape(shape), status=status.reshape(shape),
-                    raw_theta=raw.reshape(shape + (3,)), method="closed")
+    return FKResult._from_flat(shape, "closed", theta, residual, redundancy, status, raw)
 
 
 def _raise_first(status: np.ndarray, shape: tuple, flat: np.ndarray):

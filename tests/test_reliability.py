@@ -141,3 +141,12 @@ def test_three_legs_ignore_the_dead_sensor(dead, rng):
     # the four-leg solve still refuses the sample
     assert np.all(PAPER.fk(rho).status == (Status.NON_FINITE if not np.isfinite(dead)
                                            else Status.NON_POSITIVE))
+
+
+def test_three_leg_conditioning_shows_why_the_fourth_leg_matters():
+    from shoulder_sym.faults import three_leg_conditioning
+
+    cond = three_leg_conditioning(PAPER, n=20_000, seed=1)
+    assert cond["max_cond_four_legs"] < 3
+    assert cond["max_cond_three_legs"] > 1e4
+    assert 0 < cond["share_q05"] < cond["share_q25"] < cond["share_median"] < 1

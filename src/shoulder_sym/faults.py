@@ -42,6 +42,31 @@ def detection_curve(shoulder: Shoulder, ratios, sigma: float = 1e-5,
     return rows
 
 
+def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) -> dict:
+    """How much each leg takes part in the redundancy, over poses uniform in the workspace.
+
+    |share_k| = |n_k| (:func:`forward.three_leg_share`): a bias on leg k shows in the
+    redundancy residual as n_k * bias, and the other three legs are singular where it is 0.
+    Returns its quartiles over all (pose, leg) pairs and the largest condition number of a
+    three-leg Jacobian and of the four-leg one.
+    """
+    from . import forward
+
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    theta = rng.uniform(-h, h, (n, 3))
+    share = np.abs(np.stack([forward.three_leg_share(shoulder._c, theta, k)
+                             for k in range(4)], axis=-1))
+    J = shoulder.jacobian(theta)
+    sv4 = np.linalg.svd(J, compute_uv=False)
+    cond3 = max(float(np.max(s[:, 0] / s[:, -1])) for s in
+                (np.linalg.svd(np.delete(J, k, axis=-2), compute_uv=False) for k in range(4)))
+    q = np.quantile(share, [0.05, 0.25, 0.5])
+    return {"share_q05": float(q[0]), "share_q25": float(q[1]), "share_median": float(q[2]),
+            "max_cond_three_legs": cond3,
+            "max_cond_four_legs": float(np.max(sv4[:, 0] / sv4[:, -1]))}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
     ap.add_argument("--sigma", type=float, default=1e-5, help="leg noise (m)")
@@ -58,10 +83,16 @@ def main(argv=None) -> int:
     print("|---:|---:|---:|")
     for r in rows:
         print(f"| {r['bias_over_sigma']:g} | {r['flagged']:.4f} | {r['other_status']:.4f} |")
+    cond = three_leg_conditioning(Shoulder.paper(), seed=args.seed)
+    print(f"|n_k| over (pose, leg) pairs: 5 % quantile {cond['share_q05']:.3g}, "
+          f"quartile {cond['share_q25']:.3g}, median {cond['share_median']:.3g}; "
+          f"max cond J: three legs {cond['max_cond_three_legs']:.3g}, "
+          f"four legs {cond['max_cond_four_legs']:.3g}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"schema": "shoulder-sym/faults/1", "sigma": args.sigma,
-                       "factor": args.factor, "rows": rows}, fh, indent=2)
+                       "factor": args.factor, "rows": rows, "conditioning": cond}, fh,
+                      indent=2)
     return 0
 
 

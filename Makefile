@@ -3,51 +3,61 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# The C extension is rebuilt whenever a C source it is built from changes.
+C_SOURCES := $(wildcard src/c/*.c src/c/*.h generated/shoulder_gen.*) src/shoulder_sym/_ckin.c setup.py
+EXT_STAMP := $(VENV)/.extension
 
-.PHONY: all demo test pytest ctest check-generated regenerate lint bench bench-quick clean
+.PHONY: all venv demo test pytest ctest check-generated regenerate lint bench bench-quick clean
 
 all: test
 
-$(STAMP): pyproject.toml setup.py
+# setuptools >= 77 and wheel in the venv itself: `make regenerate` rebuilds the extension
+# without build isolation (fast, offline), which needs them there.
+$(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
+	$(PY) -m pip install --quiet --no-build-isolation -e '.[dev]'
+	touch $@ $(EXT_STAMP)
+
+$(EXT_STAMP): $(STAMP) $(C_SOURCES)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
 
-venv: $(STAMP)
+venv: $(EXT_STAMP)
 
-demo: $(STAMP)
+demo: $(EXT_STAMP)
 	$(PY) -m shoulder_sym study --plot results/
 
 test: pytest ctest check-generated
 
-pytest: $(STAMP)
+pytest: $(EXT_STAMP)
 	$(PY) -m pytest -q
 
-# The generated C on its own: strict C99 compile, -lm only, round trip and bad-input cases.
+# The C API on its own: strict C99 compile, -lm only, round trip and bad-input cases.
 ctest:
 	$(MAKE) -C tests/c run
 
-# Regenerate into a temporary folder and fail on any difference from generated/.
+# Regenerate into a temporary folder under another PYTHONHASHSEED than `make regenerate`
+# uses, and fail on any difference from generated/ (stale or hash-seed dependent).
 check-generated: $(STAMP)
 	@tmp=$$(mktemp -d) && \
-	$(PY) -m derivation.generate $$tmp 2>/dev/null && \
+	PYTHONHASHSEED=1 $(PY) -m derivation.generate $$tmp 2>/dev/null && \
 	if diff -ru --exclude=__pycache__ --exclude='*.so' generated $$tmp; then \
 	  echo "check-generated: generated/ is current"; rm -rf $$tmp; \
 	else echo "check-generated: generated/ is stale; run 'make regenerate'"; rm -rf $$tmp; exit 1; fi
 
 # Regenerate, then rebuild the C extension (shoulder_sym._ckin) from the new generated C.
 regenerate: $(STAMP)
-	$(PY) -m derivation.generate generated
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	PYTHONHASHSEED=0 $(PY) -m derivation.generate generated
+	$(MAKE) $(EXT_STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src derivation tests benchmarks
 
-bench: $(STAMP)
+bench: $(EXT_STAMP)
 	$(PY) benchmarks/run.py
 
-bench-quick: $(STAMP)
+bench-quick: $(EXT_STAMP)
 	$(PY) benchmarks/run.py --quick
 
 clean:

@@ -1,7 +1,8 @@
 """Build hook; all metadata lives in pyproject.toml.
 
-Builds the optional CPython extension ``shoulder_sym._ckin`` from the generated C99
-(generated/shoulder_kinematics.c) and its binding (src/shoulder_sym/_ckin.c).  It is
+Builds the optional CPython extension ``shoulder_sym._ckin`` from the generated C99 kernels
+(generated/shoulder_gen.c), the hand-written C API (src/c/shoulder_kinematics.c) and the
+binding (src/shoulder_sym/_ckin.c).  It is
 ``optional``: without a C compiler the install still succeeds and ``backend="c"`` raises
 BackendError.  ``-ffp-contract=off`` keeps the compiler from fusing a*b + c into an FMA,
 so the C performs the numpy module's operations exactly (bit-identical results).
@@ -30,9 +31,10 @@ setup(
     ext_modules=[
         Extension(
             "shoulder_sym._ckin",
-            sources=["src/shoulder_sym/_ckin.c", "generated/shoulder_kinematics.c"],
-            include_dirs=["generated"],
-            depends=["generated/shoulder_kinematics.h"],
+            sources=["src/shoulder_sym/_ckin.c", "src/c/shoulder_kinematics.c",
+                     "generated/shoulder_gen.c"],
+            include_dirs=["src/c", "generated"],
+            depends=["src/c/shoulder_kinematics.h", "generated/shoulder_gen.h"],
             optional=True,
         )
     ],

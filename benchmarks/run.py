@@ -150,7 +150,7 @@ def _need_c():
 def run_all(quick: bool) -> Bench:
     b = Bench(quick)
     s = Shoulder.paper()
-    c = s._c
+    c = s.coefficient_tuple
     rng = np.random.default_rng(SEED)
     sizes = [100, 1000] if quick else [1_000, 10_000, 100_000, 1_000_000]
     n_max = sizes[-1]

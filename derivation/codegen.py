@@ -1,23 +1,23 @@
-"""Turn derived SymPy expressions into numpy and C99 source with one CSE pass each.
+"""Turn derived SymPy expressions into numpy and C99 source from one CSE pass.
 
 A :class:`FunctionSpec` names the inputs (scalar symbols, in a fixed order) and the
 outputs (named blocks of expressions with a shape).  :func:`cse_function` runs a single
-``sympy.cse`` over *all* outputs of the function; both emitters print that one result,
-so the numpy and the C code perform the same operations in the same order.
+``sympy.cse`` over *all* outputs of the function; the numpy printer here and the C emitter
+(:mod:`derivation.c_emit`) print that one result, so numpy and C perform the same
+operations in the same order.
 
-The numpy side only changes *which* of those operations run and where results are stored,
-never their order (its output is bit-identical to a plain print of the same CSE): a
-function whose Piecewise nodes share a sample-dependent condition is split into two
-specialisations (:func:`_split_condition`) so the rare branch runs only on the samples
-that need it; intermediates of one statement are updated in place (:func:`_inplace`); and
-array temporaries are deleted after their last use, which keeps a chunk's working set in
-cache.
+The numpy body is the CSE printed as it is: one plain statement per temporary, in order,
+and a ``del`` after each temporary's last use (a liveness pass, no rewriting of the
+printed text).  The one structural choice: a function whose Piecewise nodes share a
+sample-dependent condition is emitted as two specialisations (:func:`split_condition`)
+so the rare branch runs only on the samples that need it; C does the same.  Chunking of
+large batches, which keeps the temporaries in cache, is the runtime's
+(``shoulder_sym.forward``).  Multi-output functions return a NamedTuple of their outputs.
 """
 
 from __future__ import annotations
 
-import ast
-import re
+import math
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -199,18 +199,11 @@ def cse_function(spec: FunctionSpec) -> CseResult:
     return CseResult(spec=spec, replacements=list(repl), outputs=list(reduced))
 
 
-def _size(shape) -> int:
-    n = 1
-    for s in shape:
-        n *= s
-    return n
-
-
 #: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.
 CONSTANT_GROUPS = ("coefficients", "geometry")
 
 
-def _constant_symbols(spec: FunctionSpec, replacements) -> set:
+def constant_symbols(spec: FunctionSpec, replacements) -> set:
     const = {s for group, syms, _ in spec.inputs if group in CONSTANT_GROUPS for s in syms}
     for sym, expr in replacements:
         if expr.free_symbols <= const:
@@ -218,14 +211,14 @@ def _constant_symbols(spec: FunctionSpec, replacements) -> set:
     return const
 
 
-def _split_condition(res: CseResult):
+def split_condition(res: CseResult):
     """The sample-dependent condition shared by most Piecewise nodes, or None.
 
     numpy evaluates every branch of a ``numpy.where``; a function with such a condition is
     emitted as two specialisations (condition true / false) and a wrapper that runs the
     second one only on the samples that need it.
     """
-    const = _constant_symbols(res.spec, res.replacements)
+    const = constant_symbols(res.spec, res.replacements)
     counts: dict = {}
     for expr in [e for _, e in res.replacements] + list(res.outputs):
         for pw in sorted(expr.atoms(sp.Piecewise), key=sp.default_sort_key):
@@ -237,7 +230,7 @@ def _split_condition(res: CseResult):
     return max(counts, key=counts.get)  # the first of the most frequent: deterministic
 
 
-def _specialise(res: CseResult, cond, value: bool):
+def specialise(res: CseResult, cond, value: bool):
     """(replacements, outputs) with ``cond`` fixed to ``value``, dead temporaries dropped."""
     sub = {cond: sp.true if value else sp.false}
     outputs = [e.xreplace(sub) for e in res.outputs]
@@ -269,98 +262,24 @@ def _docstring(spec: FunctionSpec) -> list[str]:
     return lines
 
 
-#: numpy functions whose result is a fresh float64 array (so later operators may update it
-#: in place); any other call's result is left alone.
-_FLOAT_CALLS = {"numpy.sqrt", "numpy.arctan2", "numpy.where", "numpy.maximum", "numpy.sin",
-                "numpy.cos", "abs"}
-_AUG = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
-
-
-def _inplace(lhs: str, rhs: str, const: set) -> list[str]:
-    """``lhs = rhs`` as statements that update fresh intermediates in place.
-
-    ``a*b*c`` becomes ``_t0 = a*b; _t0 *= c``: each array operator after the first reuses
-    the buffer of its fresh left (or, for + and *, right) operand instead of allocating
-    one.  The same IEEE operations in the same order, so bit-identical results; arrays
-    involved must share one shape (the inputs are broadcast on entry).  Subexpressions of
-    per-call constants (names in ``const``) stay inline Python-float arithmetic.
-    """
-    out: list[str] = []
-    temps: list[str] = []
-
-    def is_const(node) -> bool:
-        return all(n.id in const or n.id == "numpy" for n in ast.walk(node)
-                   if isinstance(n, ast.Name))
-
-    def fresh(text: str) -> str:
-        name = f"_t{len(temps)}"
-        temps.append(name)
-        out.append(f"{name} = {text}")
-        return name
-
-    def emit(node) -> tuple[str, bool]:  # (operand text, is a fresh temporary we own)
-        if is_const(node) or isinstance(node, (ast.Name, ast.Constant, ast.Attribute)):
-            return ast.unparse(node), False
-        if isinstance(node, ast.BinOp) and type(node.op) in _AUG:
-            op = _AUG[type(node.op)]
-            (a, fa), (b, fb) = emit(node.left), emit(node.right)
-            if fa:
-                out.append(f"{a} {op}= {b}")
-                return a, True
-            if fb and op in "+*":  # a + t == t + a and a*t == t*a exactly (IEEE)
-                out.append(f"{b} {op}= {a}")
-                return b, True
-            return fresh(f"{_paren(a)} {op} {_paren(b)}"), True
-        if isinstance(node, ast.Call) and not node.keywords:
-            args = [emit(x)[0] for x in node.args]
-            func = ast.unparse(node.func)
-            text = f"{func}({', '.join(args)})"
-            return fresh(text), func in _FLOAT_CALLS
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-            a, _ = emit(node.operand)
-            return fresh(f"-{_paren(a)}"), True
-        return fresh(ast.unparse(node)), False
-
-    result, _ = emit(ast.parse(rhs, mode="eval").body)
-    if result in temps and "[" not in lhs:
-        out = [re.sub(rf"\b{result}\b", lhs, line) for line in out]
-        temps.remove(result)
-    else:
-        out.append(f"{lhs} = {result}")
-    if temps:
-        out.append("del " + ", ".join(temps))
-    return out
-
-
-def _paren(text: str) -> str:
-    return text if re.fullmatch(r"[\w.]+", text) else f"({text})"
-
-
 def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[str]:
     """Statements computing ``outputs`` (flat, spec order) then ``extra`` (returned last).
 
-    Array temporaries are deleted after their last use (memory and cache footprint).
+    One plain assignment per CSE temporary, in CSE order; array temporaries are deleted
+    after their last use (memory and cache footprint).  Returns the outputs as a tuple.
     """
-    const = _constant_symbols(spec, replacements)
+    const = constant_symbols(spec, replacements)
     pr = NumpyCodePrinter(const)
     args = ", ".join(str(s) for s in spec.input_symbols)
-    sample = [str(s) for group, syms, _ in spec.inputs if group not in CONSTANT_GROUPS
-              for s in syms]
-    lines = [f"    _shape = _broadcast_shape({args})"]
-    if sample:
-        lines.append(f"    {', '.join(sample)}{',' if len(sample) == 1 else ''} = "
-                     f"_inputs(_shape, {', '.join(sample)})")
-    stmts: list = []  # (lhs text, expr or None, printed rhs)
-    for sym, expr in replacements:
-        stmts.append((str(sym), expr, pr.doprint(expr)))
+    stmts: list = [(str(sym), expr, pr.doprint(expr)) for sym, expr in replacements]
     k = 0
     names = []
     for out in spec.outputs:
-        n = _size(out.shape)
+        n = math.prod(out.shape)
         exprs = outputs[k:k + n]
         k += n
         if not out.shape:
-            e = exprs[0]
+            e = exprs[0]  # a bare symbol or number is copied: an output never aliases an input
             helper = "_scalar" if (e.is_Symbol or e.is_Number) else "_full"
             stmts.append((out.name, e, f"{helper}(_shape, {pr.doprint(e)})"))
         else:
@@ -379,27 +298,45 @@ def _body(spec: FunctionSpec, replacements, outputs, extra: tuple = ()) -> list[
         if expr is not None:
             for s in expr.free_symbols & temps:
                 last[s] = i
-    names_const = {str(s) for s in const} | {"_shape"}
+    lines = [f"    _shape = _broadcast_shape({args})"]
     for i, (lhs, _, rhs) in enumerate(stmts):
-        lines += ["    " + line for line in _inplace(lhs, rhs, names_const)]
+        lines.append(f"    {lhs} = {rhs}")
         dead = sorted((s for s, j in last.items() if j == i), key=sp.default_sort_key)
         if dead:
             lines.append("    del " + ", ".join(map(str, dead)))
-    lines.append("    return " + ", ".join(names))
+    lines.append("    return " + ", ".join(names) + ("," if len(names) == 1 else ""))
+    return lines
+
+
+def result_type(spec: FunctionSpec) -> str:
+    """Name of the NamedTuple a multi-output function returns: fk_closed -> FkClosed."""
+    return "".join(part.capitalize() for part in spec.name.split("_"))
+
+
+def _named_tuple(spec: FunctionSpec) -> list[str]:
+    lines = [f"class {result_type(spec)}(NamedTuple):",
+             f'    """Outputs of :func:`{spec.name}`, in order."""', ""]
+    for out in spec.outputs:
+        shape = "(...)" if not out.shape else "(..., " + ", ".join(map(str, out.shape)) + ")"
+        lines.append(f"    {out.name}: numpy.ndarray  #: {shape} {out.doc}")
     return lines
 
 
 def numpy_function(res: CseResult) -> str:
     """Source of the numpy function for ``res`` (plus two private specialisations when a
-    sample-dependent Piecewise condition splits it, see :func:`_split_condition`)."""
+    sample-dependent Piecewise condition splits it, see :func:`split_condition`).
+
+    A single-output function returns its array; a multi-output one its NamedTuple."""
     spec = res.spec
     args = ", ".join(str(s) for s in spec.input_symbols)
     head = [f"def {spec.name}({args}):", *_docstring(spec)]
-    cond = _split_condition(res)
+    single = len(spec.outputs) == 1
+    cond = split_condition(res)
     if cond is None:
-        lines = head + ['    """']
-        lines += _body(spec, res.replacements, list(res.outputs))
-        return "\n".join(lines) + "\n"
+        body = _body(spec, res.replacements, list(res.outputs))
+        names = body.pop()[len("    return "):].rstrip(",")
+        ret = names if single else f"{result_type(spec)}({names})"
+        return "\n".join(head + ['    """', *body, "    return " + ret]) + "\n"
     if_name, else_name = f"_{spec.name}_if", f"_{spec.name}_else"
     lines = head + [
         "",
@@ -410,10 +347,10 @@ def numpy_function(res: CseResult) -> str:
         "    rest = numpy.logical_not(out[-1])",
         "    if numpy.any(rest):",
         f"        _fill(out, rest, {else_name}(*_select(rest, {args})))",
-        "    return out[0]" if len(spec.outputs) == 1 else "    return out[:-1]",
+        "    return out[0]" if single else f"    return {result_type(spec)}(*out[:-1])",
     ]
     for name, value in ((if_name, True), (else_name, False)):
-        repl, outs = _specialise(res, cond, value)
+        repl, outs = specialise(res, cond, value)
         what = "holds; its outputs, then the condition" if value else "fails"
         lines += ["", "", f"def {name}({args}):",
                   f'    """{spec.name} where its branch condition {what}."""']
@@ -428,70 +365,21 @@ def _indices(shape):
     return [(i, j) for i in range(shape[0]) for j in range(shape[1])]
 
 
-NUMPY_PRELUDE = '''
-import numpy
+def numpy_module(results: list, template: str) -> str:
+    """The generated numpy module: ``template`` (derivation/templates/kinematics.py.in)
+    with its ``$header``, ``$all``, ``$types`` and ``$functions`` filled in."""
+    from string import Template
 
-
-def _broadcast_shape(*args):
-    shapes = {a.shape if type(a) is numpy.ndarray else numpy.shape(a)
-              for a in args if type(a) is not float}
-    shapes.discard(())
-    if len(shapes) <= 1:
-        return shapes.pop() if shapes else ()
-    return numpy.broadcast_shapes(*shapes)
-
-
-def _scalar(shape, value):
-    return numpy.broadcast_to(numpy.asarray(value, dtype=numpy.float64), shape).copy()
-
-
-def _inputs(shape, *args):
-    """Per-sample arguments as float64 of the broadcast shape (views, never written), so
-    that the in-place updates of intermediates never meet a smaller array."""
-    return [a if (type(a) is float and shape == ()) or (
-        type(a) is numpy.ndarray and a.shape == shape and a.dtype == numpy.float64)
-            else numpy.broadcast_to(numpy.asarray(a, dtype=numpy.float64), shape)
-            for a in args]
-
-
-def _full(shape, value):
-    """``value`` (a fresh result) as a float64 array of ``shape``, copied only if needed."""
-    if isinstance(value, numpy.ndarray) and value.shape == shape and value.dtype == numpy.float64:
-        return value
-    return _scalar(shape, value)
-
-
-def _select(mask, *args):
-    """The arguments at the samples where ``mask`` holds (scalars pass through)."""
-    return [a if numpy.ndim(a) == 0 else numpy.broadcast_to(a, mask.shape)[mask] for a in args]
-
-
-def _fill(out, mask, values):
-    if not isinstance(values, tuple):
-        values = (values,)
-    for o, v in zip(out, values):
-        o[mask] = v
-'''
-
-
-def numpy_module(results: list, docstring: str, constants: dict) -> str:
-    head = '"""' + "\n".join(HEADER_LINES) + "\n\n" + docstring.strip() + '\n"""\n'
-    parts = [head, "# ruff: noqa\n", NUMPY_PRELUDE.lstrip("\n")]
-    if constants:
-        parts.append("")
-        for name, (value, doc) in constants.items():
-            parts.append(f"# {doc}\n{name} = {value!r}")
-        parts.append("")
-    parts.append("__all__ = [" + ", ".join(repr(r.spec.name) for r in results) + "]\n")
-    parts.append("# The names of each function's outputs, in the order it returns them.")
-    parts.append("OUTPUTS = {")
-    for r in results:
-        names = ", ".join(repr(o.name) for o in r.spec.outputs)
-        parts.append(f"    {r.spec.name!r}: ({names},),")
-    parts.append("}\n")
-    for r in results:
-        parts.append("\n" + numpy_function(r))
-    return "\n".join(parts).rstrip("\n") + "\n"
+    multi = [r for r in results if len(r.spec.outputs) > 1]
+    types = "\n\n\n".join("\n".join(_named_tuple(r.spec)) for r in multi)
+    names = sorted([r.spec.name for r in results] + [result_type(r.spec) for r in multi])
+    text = Template(template).substitute(
+        header="\n".join(HEADER_LINES),
+        all="__all__ = [\n" + "".join(f"    {n!r},\n" for n in names) + "]",
+        types=types,
+        functions="\n\n".join(numpy_function(r) for r in results).rstrip("\n"),
+    )
+    return text.rstrip("\n") + "\n"
 
 
 def c_function_body(res: CseResult, out_names: dict) -> list[str]:
@@ -502,7 +390,7 @@ def c_function_body(res: CseResult, out_names: dict) -> list[str]:
     and sums group their per-call constants exactly as the numpy body of the same
     replacements does.
     """
-    pr = CCodePrinter(_constant_symbols(res.spec, res.replacements))
+    pr = CCodePrinter(constant_symbols(res.spec, res.replacements))
     lines = []
     flags = set()  # temporaries holding a condition (a Symbol is also a sympy Boolean)
     for sym, expr in res.replacements:
@@ -513,7 +401,7 @@ def c_function_body(res: CseResult, out_names: dict) -> list[str]:
         lines.append(f"    const {ctype} {sym} = {pr.doprint(expr)};")
     k = 0
     for out in res.spec.outputs:
-        n = _size(out.shape)
+        n = math.prod(out.shape)
         lv = out_names[out.name]
         for i, e in enumerate(res.outputs[k:k + n]):
             target = lv if not out.shape else f"{lv}[{i}]"

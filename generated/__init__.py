@@ -1,1 +1,1 @@
-"""Generated code (numpy, C99) and EQUATIONS.md; see derivation/. Do not edit."""
+"""Generated code (numpy, C99), schema and EQUATIONS.md; see derivation/. Do not edit."""

@@ -4,94 +4,68 @@ Do not edit by hand: changes are overwritten and `make check-generated` fails.
 Numpy kinematics of the hydraulic shoulder, generated from the SymPy derivation.
 
 Every function broadcasts its scalar arguments over leading axes and returns float64
-arrays shaped (...) + (trailing shape). Conventions: theta = (theta_x, theta_y, theta_z)
-in rad with S = Rz(theta_z) Ry(theta_y) Rx(theta_x); rho = (rho_1..rho_4) in m, legs 1 and
-2 end at P1, legs 3 and 4 at P2; coefficients A-G in m^2.
+arrays shaped (...) + (trailing shape); a function with several outputs returns them as a
+NamedTuple (defined below). Conventions: theta = (theta_x, theta_y, theta_z) in rad with
+S = Rz(theta_z) Ry(theta_y) Rx(theta_x); rho = (rho_1..rho_4) in m, legs 1 and 2 end at
+P1, legs 3 and 4 at P2; coefficients A-G in m^2.
 """
-
 # ruff: noqa
+
+from typing import NamedTuple
 
 import numpy
 
+from shoulder_sym._kernel_support import broadcast_shape as _broadcast_shape
+from shoulder_sym._kernel_support import fill as _fill
+from shoulder_sym._kernel_support import full as _full
+from shoulder_sym._kernel_support import scalar as _scalar
+from shoulder_sym._kernel_support import select as _select
 
-def _broadcast_shape(*args):
-    shapes = {a.shape if type(a) is numpy.ndarray else numpy.shape(a)
-              for a in args if type(a) is not float}
-    shapes.discard(())
-    if len(shapes) <= 1:
-        return shapes.pop() if shapes else ()
-    return numpy.broadcast_shapes(*shapes)
-
-
-def _scalar(shape, value):
-    return numpy.broadcast_to(numpy.asarray(value, dtype=numpy.float64), shape).copy()
-
-
-def _inputs(shape, *args):
-    """Per-sample arguments as float64 of the broadcast shape (views, never written), so
-    that the in-place updates of intermediates never meet a smaller array."""
-    return [a if (type(a) is float and shape == ()) or (
-        type(a) is numpy.ndarray and a.shape == shape and a.dtype == numpy.float64)
-            else numpy.broadcast_to(numpy.asarray(a, dtype=numpy.float64), shape)
-            for a in args]
-
-
-def _full(shape, value):
-    """``value`` (a fresh result) as a float64 array of ``shape``, copied only if needed."""
-    if isinstance(value, numpy.ndarray) and value.shape == shape and value.dtype == numpy.float64:
-        return value
-    return _scalar(shape, value)
+__all__ = [
+    'Eq16Residuals',
+    'FkClosed',
+    'LegCheck',
+    'coefficients',
+    'coefficients_jacobian',
+    'eq16_residuals',
+    'fk_closed',
+    'fk_jacobian',
+    'ik',
+    'ik_geometry',
+    'ik_jacobian',
+    'leg_check',
+    'quasi_closed_terms',
+    'quasi_closed_theta',
+]
 
 
-def _select(mask, *args):
-    """The arguments at the samples where ``mask`` holds (scalars pass through)."""
-    return [a if numpy.ndim(a) == 0 else numpy.broadcast_to(a, mask.shape)[mask] for a in args]
+class FkClosed(NamedTuple):
+    """Outputs of :func:`fk_closed`, in order."""
+
+    theta: numpy.ndarray  #: (..., 3) ZYX angles theta_x, theta_y, theta_z (rad)
+    det: numpy.ndarray  #: (...) det M of eq 14 (dimensionless), basis-free
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - rho(S) for the rotation found (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - rho(S)), the fourth-leg consistency residual (m)
+    branch: numpy.ndarray  #: (...) 0: Cramer's rule on eq 14, 1: circle branch (near det M = 0)
+    reach: numpy.ndarray  #: (...) 1 - s12^2 - s13^2 = s11^2; < 0 means no real rotation
+    sin_angle: numpy.ndarray  #: (...) det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)
+    circle_disc: numpy.ndarray  #: (...) circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)
+    circle_margin: numpy.ndarray  #: (...) circle branch: gap (m of leg length) between the other-row residuals of its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)
 
 
-def _fill(out, mask, values):
-    if not isinstance(values, tuple):
-        values = (values,)
-    for o, v in zip(out, values):
-        o[mask] = v
+class LegCheck(NamedTuple):
+    """Outputs of :func:`leg_check`, in order."""
+
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(theta) (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik(theta)), the fourth-leg consistency residual (m)
+    leg_residuals: numpy.ndarray  #: (..., 4) rho - ik(theta) per leg (m)
 
 
-# |sin_angle| below which fk_closed uses its circle branch
-CIRCLE_SWITCH = 0.25
-# default leg-length noise level sigma (m): LVDT resolution, 10 um
-DEFAULT_SIGMA = 1e-05
-# |redundancy| > FACTOR * sigma is INCONSISTENT; the redundancy residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate
-DEFAULT_FACTOR = 6.0
-# default workspace |theta_i| <= pi/6 (rad), the paper's
-DEFAULT_HALF_RANGE = 0.5235987755982988
-# tolerance (rad) on the workspace bound (boundary poses pass)
-WORKSPACE_TOL = 1e-09
-# three-leg FK: at most this many Newton steps
-THREE_MAX_ITER = 30
-# three-leg FK: converged when every angle moved less (rad)
-THREE_STEP_TOL = 1e-13
-# three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which the three-leg set is singular
-THREE_SHARE_MIN = 0.05
-# three-leg FK: points (ends included) on theta0 -> theta where the branch is checked
-THREE_PATH_POINTS = 9
-# three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
-THREE_MAX_JUMP = 0.1
+class Eq16Residuals(NamedTuple):
+    """Outputs of :func:`eq16_residuals`, in order."""
 
-__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta']
-
-# The names of each function's outputs, in the order it returns them.
-OUTPUTS = {
-    'coefficients': ('coefficients',),
-    'coefficients_jacobian': ('jacobian',),
-    'ik': ('rho',),
-    'ik_geometry': ('rho',),
-    'ik_jacobian': ('jacobian',),
-    'fk_closed': ('theta', 'det', 'residual', 'redundancy', 'branch', 'reach', 'sin_angle', 'circle_disc', 'circle_margin',),
-    'leg_check': ('residual', 'redundancy', 'leg_residuals',),
-    'fk_jacobian': ('jacobian',),
-    'quasi_closed_terms': ('terms',),
-    'eq16_residuals': ('residuals', 'jacobian',),
-    'quasi_closed_theta': ('theta',),
-}
+    residuals: numpy.ndarray  #: (..., 3) eq 16 first and second conic (eqs 9, 10) and eq 11, all = 0 at a solution
+    jacobian: numpy.ndarray  #: (..., 3, 2) d residuals / d (s32, s33)
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -103,18 +77,18 @@ def coefficients(l_b, l_p, l_d, l_k, alpha):
         coefficients (..., 7): A, B, C, D, E, F, G (m^2)
     """
     _shape = _broadcast_shape(l_b, l_p, l_d, l_k, alpha)
-    x0 = 2.0 * l_b
-    x1 = x0 * numpy.sin(alpha)
-    x2 = x0 * numpy.cos(alpha)
-    x3 = 2.0 * l_p
+    x0 = 2.0*l_b
+    x1 = x0*numpy.sin(alpha)
+    x2 = x0*numpy.cos(alpha)
+    x3 = 2.0*l_p
     coefficients = numpy.empty(_shape + (7,))
-    coefficients[..., 0] = l_b * l_b + l_d * l_d + l_k * l_k + l_p * l_p
-    coefficients[..., 1] = l_d * x1
-    coefficients[..., 2] = l_k * x1
-    coefficients[..., 3] = l_d * x2
-    coefficients[..., 4] = l_k * x2
-    coefficients[..., 5] = l_d * x3
-    coefficients[..., 6] = l_k * x3
+    coefficients[..., 0] = (l_b*l_b) + (l_d*l_d) + (l_k*l_k) + (l_p*l_p)
+    coefficients[..., 1] = l_d*x1
+    coefficients[..., 2] = l_k*x1
+    coefficients[..., 3] = l_d*x2
+    coefficients[..., 4] = l_k*x2
+    coefficients[..., 5] = l_d*x3
+    coefficients[..., 6] = l_k*x3
     return coefficients
 
 
@@ -127,40 +101,40 @@ def coefficients_jacobian(l_b, l_p, l_d, l_k, alpha):
         jacobian (..., 7, 5): d(A..G)/d(l_b, l_p, l_d, l_k, alpha)
     """
     _shape = _broadcast_shape(l_b, l_p, l_d, l_k, alpha)
-    x0 = 2.0 * l_b
-    x1 = 2.0 * l_p
-    x2 = 2.0 * l_d
-    x3 = 2.0 * l_k
+    x0 = 2.0*l_b
+    x1 = 2.0*l_p
+    x2 = 2.0*l_d
+    x3 = 2.0*l_k
     x4 = numpy.sin(alpha)
-    x5 = x0 * x4
+    x5 = x0*x4
     x6 = numpy.cos(alpha)
-    x7 = x0 * x6
-    jacobian = numpy.empty(_shape + (7, 5))
+    x7 = x0*x6
+    jacobian = numpy.empty(_shape + (7, 5,))
     jacobian[..., 0, 0] = x0
     jacobian[..., 0, 1] = x1
     jacobian[..., 0, 2] = x2
     jacobian[..., 0, 3] = x3
     jacobian[..., 0, 4] = 0.0
-    jacobian[..., 1, 0] = x2 * x4
+    jacobian[..., 1, 0] = x2*x4
     jacobian[..., 1, 1] = 0.0
     jacobian[..., 1, 2] = x5
     jacobian[..., 1, 3] = 0.0
-    jacobian[..., 1, 4] = l_d * x7
-    jacobian[..., 2, 0] = x3 * x4
+    jacobian[..., 1, 4] = l_d*x7
+    jacobian[..., 2, 0] = x3*x4
     jacobian[..., 2, 1] = 0.0
     jacobian[..., 2, 2] = 0.0
     jacobian[..., 2, 3] = x5
-    jacobian[..., 2, 4] = l_k * x7
-    jacobian[..., 3, 0] = x2 * x6
+    jacobian[..., 2, 4] = l_k*x7
+    jacobian[..., 3, 0] = x2*x6
     jacobian[..., 3, 1] = 0.0
     jacobian[..., 3, 2] = x7
     jacobian[..., 3, 3] = 0.0
-    jacobian[..., 3, 4] = -l_d * x5
-    jacobian[..., 4, 0] = x3 * x6
+    jacobian[..., 3, 4] = -l_d*x5
+    jacobian[..., 4, 0] = x3*x6
     jacobian[..., 4, 1] = 0.0
     jacobian[..., 4, 2] = 0.0
     jacobian[..., 4, 3] = x7
-    jacobian[..., 4, 4] = -l_k * x5
+    jacobian[..., 4, 4] = -l_k*x5
     jacobian[..., 5, 0] = 0.0
     jacobian[..., 5, 1] = x2
     jacobian[..., 5, 2] = x1
@@ -184,77 +158,41 @@ def ik(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
         rho (..., 4): leg lengths rho_1..rho_4 (m)
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z)
-    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
     x0 = numpy.sin(theta_z)
     x1 = numpy.cos(theta_x)
     x2 = numpy.sin(theta_y)
     x3 = numpy.sin(theta_x)
     x4 = numpy.cos(theta_z)
-    x5 = x3 * x4
-    x6 = x2 * x5
-    _t1 = x0 * x1
-    x6 -= _t1
-    x6 *= B
-    del _t1
+    x5 = x3*x4
+    x6 = (B)*(x2*x5 - x0*x1)
     x7 = -x6
-    x8 = x0 * x1
-    x8 *= x2
-    x8 -= x5
-    x8 *= E
+    x8 = (E)*(x0*x1*x2 - x5)
     del x5
-    x9 = x0 * x3
+    x9 = x0*x3
     del x0
-    x10 = x1 * x4
+    x10 = x1*x4
     del x4
-    x11 = x10 * x2
-    x11 += x9
-    x11 *= C
+    x11 = (C)*(x10*x2 + x9)
     x12 = numpy.cos(theta_y)
-    x13 = x12 * x3
-    x13 *= F
+    x13 = (F)*(x12*x3)
     del x3
-    x14 = x13 + x8
-    x14 -= x11
-    x15 = x2 * x9
-    x15 += x10
-    x15 *= D
+    x14 = x13 + x8 - x11
+    x15 = (D)*(x10 + x2*x9)
     del x10, x2, x9
-    x16 = x1 * x12
-    x16 *= G
+    x16 = (G)*(x1*x12)
     del x1, x12
-    x17 = (-A) + x15
-    x17 += x16
-    x18 = x11 + x13
-    x18 += x8
+    x17 = (-A) + x15 + x16
+    x18 = x11 + x13 + x8
     del x11, x13, x8
-    x19 = A - x15
-    x19 -= x16
+    x19 = (A) - x15 - x16
     del x15, x16
     rho = numpy.empty(_shape + (4,))
-    _t0 = -x14
-    _t0 -= x17
-    _t0 -= x7
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 0] = _t1
-    del _t0, _t1
-    _t0 = -x17
-    _t0 -= x18
-    _t0 -= x6
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 1] = _t1
-    del _t0, _t1
+    rho[..., 0] = numpy.sqrt(-x14 - x17 - x7)
+    rho[..., 1] = numpy.sqrt(-x17 - x18 - x6)
     del x17
-    _t0 = x14 + x19
-    _t0 += x6
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 2] = _t1
-    del _t0, _t1
+    rho[..., 2] = numpy.sqrt(x14 + x19 + x6)
     del x14, x6
-    _t0 = x18 + x19
-    _t0 += x7
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 3] = _t1
-    del _t0, _t1
+    rho[..., 3] = numpy.sqrt(x18 + x19 + x7)
     del x18, x19, x7
     return rho
 
@@ -269,176 +207,115 @@ def ik_geometry(l_b, l_p, l_d, l_k, alpha, theta_x, theta_y, theta_z):
         rho (..., 4): leg lengths rho_1..rho_4 (m)
     """
     _shape = _broadcast_shape(l_b, l_p, l_d, l_k, alpha, theta_x, theta_y, theta_z)
-    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
-    x0 = l_p * l_p
-    x1 = l_b * l_b
+    x0 = (l_p*l_p)
+    x1 = (l_b*l_b)
     x2 = numpy.cos(alpha)
-    x3 = x1 * (x2 * x2)
+    x3 = x1*(x2*x2)
     x4 = numpy.sin(alpha)
-    x5 = x1 * (x4 * x4)
+    x5 = x1*(x4*x4)
     x6 = numpy.cos(theta_z)
-    x7 = x6 * x6
-    x8 = l_d * l_d
+    x7 = (x6*x6)
+    x8 = (l_d*l_d)
     x9 = numpy.cos(theta_x)
-    x10 = x9 * x9
-    x11 = x8 * x10
-    x12 = x11 * x7
+    x10 = (x9*x9)
+    x11 = (x8)*x10
+    x12 = x11*x7
     x13 = numpy.sin(theta_z)
-    x14 = x13 * x13
-    x15 = x11 * x14
+    x14 = (x13*x13)
+    x15 = x11*x14
     del x11
     x16 = numpy.cos(theta_y)
-    x17 = x16 * x16
+    x17 = (x16*x16)
     x18 = numpy.sin(theta_x)
-    x19 = x18 * x18
-    x20 = x8 * x19
-    x21 = x17 * x20
-    x22 = l_k * l_k
-    x23 = x22 * x10
+    x19 = (x18*x18)
+    x20 = (x8)*x19
+    x21 = x17*x20
+    x22 = (l_k*l_k)
+    x23 = (x22)*x10
     del x10
-    x24 = x17 * x23
-    x25 = x22 * x19
+    x24 = x17*x23
+    x25 = (x22)*x19
     del x19
-    x26 = x25 * x7
-    x27 = x14 * x25
+    x26 = x25*x7
+    x27 = x14*x25
     del x25
     x28 = numpy.sin(theta_y)
-    x29 = x28 * x28
-    x30 = x20 * x29
+    x29 = (x28*x28)
+    x30 = x20*x29
     del x20
-    x31 = x30 * x7
-    x32 = x14 * x30
+    x31 = x30*x7
+    x32 = x14*x30
     del x30
-    x33 = x23 * x29
+    x33 = x23*x29
     del x23
-    x34 = x33 * x7
-    x35 = x14 * x33
+    x34 = x33*x7
+    x35 = x14*x33
     del x33
-    x36 = l_p * x16
+    x36 = (l_p)*x16
     del x16
-    x37 = l_k * x9
-    x38 = 2.0 * x37
-    x39 = -x36
-    x39 *= x38
-    x40 = 2.0 * l_d
-    x41 = x40 * x9
+    x37 = (l_k)*x9
+    x38 = 2.0*x37
+    x39 = -x36*x38
+    x40 = 2.0*l_d
+    x41 = (x40)*x9
     del x9
-    x42 = l_b * x2
-    x43 = x42 * x6
-    x44 = -x41
-    x44 *= x43
-    x45 = l_b * x4
-    x46 = x45 * x13
-    x47 = x41 * x46
+    x42 = l_b*x2
+    x43 = (x42)*x6
+    x44 = -x41*x43
+    x45 = l_b*x4
+    x46 = (x45)*x13
+    x47 = x41*x46
     del x41
-    x48 = x40 * x18
-    x49 = x28 * x48
-    x50 = x42 * x13
+    x48 = (x40)*x18
+    x49 = x28*x48
+    x50 = (x42)*x13
     del x13
-    x51 = -x49
-    x51 *= x50
-    x52 = x45 * x6
+    x51 = -x49*x50
+    x52 = (x45)*x6
     del x6
-    x53 = x49 * x52
+    x53 = x49*x52
     del x49
-    x54 = (x0 + x3 + x5) + x12
-    x54 += x15
-    x54 += x21
-    x54 += x24
-    x54 += x26
-    x54 += x27
-    x54 += x31
-    x54 += x32
-    x54 += x34
-    x54 += x35
-    x54 += x39
-    x54 += x44
-    x54 += x51
-    x54 += x53
-    x54 -= x47
-    x55 = (2.0 * l_k) * x18
+    x54 = (x0 + x3 + x5) + x12 + x15 + x21 + x24 + x26 + x27 + x31 + x32 + x34 + x35 + x39 + x44 + x51 + x53 - x47
+    x55 = (2.0*l_k)*x18
     del x18
-    x56 = x46 * x55
+    x56 = x46*x55
     del x46
-    x57 = x28 * x38
+    x57 = x28*x38
     del x28, x38
-    x58 = x52 * x57
+    x58 = x52*x57
     del x52
     x59 = x56 + x58
-    x60 = x36 * x48
+    x60 = x36*x48
     del x36
-    x61 = x37 * x48
+    x61 = x37*x48
     del x37, x48
-    x62 = x61 * x7
+    x62 = x61*x7
     del x7
-    x63 = x14 * x61
+    x63 = x14*x61
     del x14
-    x64 = x43 * x55
+    x64 = x43*x55
     del x43, x55
-    x65 = x17 * x61
+    x65 = x17*x61
     del x17, x61
-    x66 = x50 * x57
+    x66 = x50*x57
     del x50, x57
-    x67 = x29 * x62
-    x68 = x29 * x63
+    x67 = x29*x62
+    x68 = x29*x63
     del x29
-    x69 = x64 + x65
-    x69 += x67
-    x69 += x68
-    x69 -= x60
-    x69 -= x62
-    x69 -= x63
-    x69 -= x66
-    x70 = -x56
-    x70 -= x58
+    x69 = x64 + x65 + x67 + x68 - x60 - x62 - x63 - x66
+    x70 = -x56 - x58
     del x56, x58
-    x71 = (x0 + x3 + x5) + x12
-    x71 += x15
-    x71 += x21
-    x71 += x24
-    x71 += x26
-    x71 += x27
-    x71 += x31
-    x71 += x32
-    x71 += x34
-    x71 += x35
-    x71 += x39
-    x71 += x44
-    x71 += x47
-    x71 += x51
-    x71 -= x53
+    x71 = (x0 + x3 + x5) + x12 + x15 + x21 + x24 + x26 + x27 + x31 + x32 + x34 + x35 + x39 + x44 + x47 + x51 - x53
     del x12, x15, x21, x24, x26, x27, x31, x32, x34, x35, x39, x44, x47, x51, x53
-    x72 = x60 + x62
-    x72 += x63
-    x72 += x66
-    x72 -= x64
-    x72 -= x65
-    x72 -= x67
-    x72 -= x68
+    x72 = x60 + x62 + x63 + x66 - x64 - x65 - x67 - x68
     del x60, x62, x63, x64, x65, x66, x67, x68
     rho = numpy.empty(_shape + (4,))
-    _t0 = x54 + x59
-    _t0 += x69
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 0] = _t1
-    del _t0, _t1
-    _t0 = x69 + x70
-    _t0 += x71
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 1] = _t1
-    del _t0, _t1
+    rho[..., 0] = numpy.sqrt(x54 + x59 + x69)
+    rho[..., 1] = numpy.sqrt(x69 + x70 + x71)
     del x69
-    _t0 = x54 + x70
-    _t0 += x72
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 2] = _t1
-    del _t0, _t1
+    rho[..., 2] = numpy.sqrt(x54 + x70 + x72)
     del x54, x70
-    _t0 = x59 + x71
-    _t0 += x72
-    _t1 = numpy.sqrt(_t0)
-    rho[..., 3] = _t1
-    del _t0, _t1
+    rho[..., 3] = numpy.sqrt(x59 + x71 + x72)
     del x59, x71, x72
     return rho
 
@@ -453,208 +330,112 @@ def ik_jacobian(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
         jacobian (..., 4, 3): d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z)
-    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
     x0 = numpy.cos(theta_x)
     x1 = numpy.cos(theta_z)
-    x2 = x0 * x1
+    x2 = x0*x1
     x3 = numpy.sin(theta_y)
     x4 = numpy.sin(theta_x)
     x5 = numpy.sin(theta_z)
-    x6 = x4 * x5
-    x7 = x3 * x6
-    x7 += x2
+    x6 = x4*x5
+    x7 = x2 + x3*x6
     x8 = -x7
-    x9 = E * x8
+    x9 = (E)*x8
     x10 = numpy.cos(theta_y)
-    x11 = x0 * x10
-    x12 = F * x11
-    x13 = x2 * x3
-    x13 += x6
-    x14 = B * x13
-    x15 = x0 * x5
-    x16 = x1 * x4
+    x11 = x0*x10
+    x12 = (F)*x11
+    x13 = x2*x3 + x6
+    x14 = (B)*x13
+    x15 = x0*x5
+    x16 = x1*x4
     del x1
-    x17 = x16 * x3
-    x17 -= x15
-    x18 = (-C) * x17
+    x17 = x16*x3 - x15
+    x18 = (-C)*x17
     x19 = x14 + x18
-    _t0 = x0 * x3
-    _t0 *= x5
-    x20 = x16 - _t0
-    del _t0
+    x20 = x16 - x0*x3*x5
     del x5
     x21 = -x20
-    x22 = D * x21
-    x23 = x10 * x4
-    x24 = G * x23
-    x24 -= x22
-    x25 = B * x17
+    x22 = (D)*x21
+    x23 = x10*x4
+    x24 = (G)*x23 - x22
+    x25 = (B)*x17
     x26 = -x25
-    x27 = E * x21
+    x27 = (E)*x21
     del x21
-    x28 = C * x13
-    x29 = F * x23
+    x28 = (C)*x13
+    x29 = (F)*x23
     del x23
-    x30 = x27 + x29
-    x30 -= x28
-    x31 = D * x7
+    x30 = x27 + x29 - x28
+    x31 = (D)*x7
     del x7
-    x32 = G * x11
+    x32 = (G)*x11
     del x11
-    x33 = (-A) + x31
-    x33 += x32
-    _t0 = -x26
-    _t0 -= x30
-    _t0 -= x33
-    _t1 = numpy.sqrt(_t0)
-    x34 = (1.0 / 2.0) / _t1
-    del _t0, _t1
-    x35 = x10 * x16
-    x35 *= B
+    x33 = (-A) + x31 + x32
+    x34 = ((1.0/2.0))/numpy.sqrt(-x26 - x30 - x33)
+    x35 = (B)*(x10*x16)
     del x16
-    x36 = x10 * x2
-    x36 *= C
+    x36 = (C)*(x10*x2)
     del x2
     x37 = x35 + x36
-    x38 = x10 * x6
-    x38 *= D
+    x38 = (D)*(x10*x6)
     del x6
-    x39 = x0 * x3
-    x39 *= G
-    x39 -= x38
-    x40 = x3 * x4
-    x40 *= F
-    x41 = x10 * x15
-    x41 *= E
+    x39 = (G)*(x0*x3) - x38
+    x40 = (F)*(x3*x4)
+    x41 = (E)*(x10*x15)
     del x15
     x42 = x40 - x41
-    x43 = D * x17
+    x43 = (D)*x17
     del x17
     x44 = -x43
-    x45 = E * x13
+    x45 = (E)*x13
     del x13
     x46 = -x45
-    x47 = B * x8
+    x47 = (B)*x8
     del x8
-    x48 = C * x20
+    x48 = (C)*x20
     del x20
     x49 = x47 + x48
     x50 = x12 + x9
-    x51 = x27 + x28
-    x51 += x29
+    x51 = x27 + x28 + x29
     del x27, x28, x29
-    _t0 = -x25
-    _t0 -= x33
-    _t0 -= x51
-    _t1 = numpy.sqrt(_t0)
-    x52 = (1.0 / 2.0) / _t1
-    del _t0, _t1
+    x52 = ((1.0/2.0))/numpy.sqrt(-x25 - x33 - x51)
     del x33
     x53 = x41 - x40
     del x40, x41
-    _t0 = x0 * x3
-    _t0 *= G
-    x54 = x38 - _t0
-    del _t0
+    x54 = x38 - (G)*(x0*x3)
     del x0, x3, x38
     x55 = x24 + x50
-    x56 = A - x31
-    x56 -= x32
+    x56 = (A) - x31 - x32
     del x31, x32
-    _t0 = x25 + x30
-    _t0 += x56
-    _t1 = numpy.sqrt(_t0)
-    x57 = (1.0 / 2.0) / _t1
-    del _t0, _t1
+    x57 = ((1.0/2.0))/numpy.sqrt(x25 + x30 + x56)
     del x25, x30
     x58 = x35 - x36
     del x35, x36
     x59 = x47 - x48
     del x47, x48
-    _t0 = x26 + x51
-    _t0 += x56
-    _t1 = numpy.sqrt(_t0)
-    x60 = (1.0 / 2.0) / _t1
-    del _t0, _t1
+    x60 = ((1.0/2.0))/numpy.sqrt(x26 + x51 + x56)
     del x26, x51, x56
-    jacobian = numpy.empty(_shape + (4, 3))
-    _t0 = x19 + x24
-    _t0 -= x12
-    _t0 -= x9
-    _t0 *= x34
-    jacobian[..., 0, 0] = _t0
-    del _t0
+    jacobian = numpy.empty(_shape + (4, 3,))
+    jacobian[..., 0, 0] = x34*(x19 + x24 - x12 - x9)
     del x12, x24, x9
-    _t0 = x37 + x39
-    _t0 += x42
-    _t0 *= x34
-    jacobian[..., 0, 1] = _t0
-    del _t0
-    _t0 = x44 + x46
-    _t0 += x49
-    _t0 *= x34
-    jacobian[..., 0, 2] = _t0
-    del _t0
+    jacobian[..., 0, 1] = x34*(x37 + x39 + x42)
+    jacobian[..., 0, 2] = x34*(x44 + x46 + x49)
     del x34
-    _t0 = x10 * x4
-    _t0 *= G
-    _t0 -= x19
-    _t0 -= x22
-    _t0 -= x50
-    _t0 *= x52
-    jacobian[..., 1, 0] = _t0
-    del _t0
+    jacobian[..., 1, 0] = x52*((G)*(x10*x4) - x19 - x22 - x50)
     del x10, x19, x22, x4, x50
-    _t0 = -x37
-    _t0 -= x53
-    _t0 -= x54
-    _t0 *= x52
-    jacobian[..., 1, 1] = _t0
-    del _t0
+    jacobian[..., 1, 1] = x52*(-x37 - x53 - x54)
     del x37
-    _t0 = -x43
-    _t0 -= x45
-    _t0 -= x49
-    _t0 *= x52
-    jacobian[..., 1, 2] = _t0
-    del _t0
+    jacobian[..., 1, 2] = x52*(-x43 - x45 - x49)
     del x49, x52
-    _t0 = x14 + x55
-    _t0 -= x18
-    _t0 *= x57
-    jacobian[..., 2, 0] = _t0
-    del _t0
-    _t0 = x39 + x53
-    _t0 += x58
-    _t0 *= x57
-    jacobian[..., 2, 1] = _t0
-    del _t0
+    jacobian[..., 2, 0] = x57*(x14 + x55 - x18)
+    jacobian[..., 2, 1] = x57*(x39 + x53 + x58)
     del x39, x53
-    _t0 = x44 + x45
-    _t0 += x59
-    _t0 *= x57
-    jacobian[..., 2, 2] = _t0
-    del _t0
+    jacobian[..., 2, 2] = x57*(x44 + x45 + x59)
     del x44, x45, x57
-    _t0 = x18 + x55
-    _t0 -= x14
-    _t0 *= x60
-    jacobian[..., 3, 0] = _t0
-    del _t0
+    jacobian[..., 3, 0] = x60*(x18 + x55 - x14)
     del x14, x18, x55
-    _t0 = -x42
-    _t0 -= x54
-    _t0 -= x58
-    _t0 *= x60
-    jacobian[..., 3, 1] = _t0
-    del _t0
+    jacobian[..., 3, 1] = x60*(-x42 - x54 - x58)
     del x42, x54, x58
-    _t0 = -x43
-    _t0 -= x46
-    _t0 -= x59
-    _t0 *= x60
-    jacobian[..., 3, 2] = _t0
-    del _t0
+    jacobian[..., 3, 2] = x60*(-x43 - x46 - x59)
     del x43, x46, x59, x60
     return jacobian
 
@@ -683,431 +464,230 @@ def fk_closed(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     rest = numpy.logical_not(out[-1])
     if numpy.any(rest):
         _fill(out, rest, _fk_closed_else(*_select(rest, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)))
-    return out[:-1]
+    return FkClosed(*out[:-1])
 
 
 def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     """fk_closed where its branch condition holds; its outputs, then the condition."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
-    rho_1, rho_2, rho_3, rho_4 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4)
-    x0 = rho_3 * rho_3
-    x1 = rho_4 * rho_4
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
     x2 = -x1
-    x3 = rho_1 * rho_1
-    x4 = rho_2 * rho_2
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
     x5 = x3 - x4
-    x6 = x0 + x2
-    x6 += x5
-    x7 = x6 * x6
-    x7 *= 1.0 / (B * B)
-    x8 = (1.0 / 16.0) * x7
-    x9 = 1.0 - x8
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
     x10 = numpy.sqrt(x9)
-    x11 = 1.0 / D
+    x11 = (1.0/(D))
     x12 = x3 + x4
-    x13 = (4.0 * A) - x0
-    x13 -= x1
-    x13 -= x12
-    x14 = x11 * x13
+    x13 = (4.0*A) - x0 - x1 - x12
+    x14 = (x11)*x13
     del x13
-    x15 = 1.0 / x10
-    x16 = 1.0 / C
+    x15 = (1.0/(x10))
+    x16 = (1.0/(C))
     x17 = -x0
-    x18 = x1 + x17
-    x18 += x5
+    x18 = x1 + x17 + x5
     del x5
-    x19 = x16 * x18
-    x20 = x15 * x19
-    x21 = (1.0 / 64.0) * x20
-    x22 = 1.0 / B
-    x23 = x22 * x6
-    x24 = x21 * x23
-    x25 = x14 * x24
-    x26 = x18 * x18
-    x26 *= 1.0 / (C * C)
-    x27 = (1.0 / 16.0) * x26
-    x28 = 1.0 - x27
-    x28 -= x8
+    x19 = (x16)*x18
+    x20 = x15*x19
+    x21 = ((1.0/64.0))*x20
+    x22 = (1.0/(B))
+    x23 = (x22)*x6
+    x24 = x21*x23
+    x25 = x14*x24
+    x26 = ((1.0/(C*C)))*(x18*x18)
+    x27 = ((1.0/16.0))*x26
+    x28 = (1.0) - x27 - x8
     x29 = numpy.sqrt(x28)
-    x30 = x10 * x29
-    x31 = x15 * x29
+    x30 = x10*x29
+    x31 = x15*x29
     del x15
-    x32 = x31 * x8
-    x32 += x30
+    x32 = x30 + x31*x8
     del x8
-    x33 = G * x11
-    x34 = x33 * x32
-    x34 += x10
-    x35 = 1.0 / E
-    x36 = -x12
-    x36 -= x17
-    x36 -= x2
+    x33 = G*x11
+    x34 = x10 + (x33)*x32
+    x35 = (1.0/(E))
+    x36 = -x12 - x17 - x2
     del x12, x17, x2
-    x37 = x35 * x36
+    x37 = (x35)*x36
     del x36
-    x38 = (1.0 / 4.0) * x37
-    x39 = x34 * x38
-    x39 += x25
+    x38 = ((1.0/4.0))*x37
+    x39 = x25 + x34*x38
     del x25, x38
-    x40 = (1.0 / 256.0) * x26
-    x40 *= x7
-    x40 /= x9
+    x40 = ((1.0/256.0))*x26*x7/x9
     del x26
-    x41 = x33 * x40
-    x42 = F * x10
-    _t0 = x35 * x42
-    x43 = x32 - _t0
-    del _t0
-    x44 = x34 * x43
+    x41 = (x33)*x40
+    x42 = (F)*x10
+    x43 = x32 - (x35)*x42
+    x44 = x34*x43
     x45 = x41 + x44
     del x41, x44
-    _t0 = x45 * x45
-    x46 = 1.0 / _t0
-    del _t0
-    x47 = x24 * x37
+    x46 = (1.0/(x45*x45))
+    x47 = x24*x37
     del x24, x37
-    x48 = (1.0 / 4.0) * x14
+    x48 = ((1.0/4.0))*x14
     del x14
-    x49 = x43 * x48
-    _t1 = x33 * x47
-    x49 -= _t1
-    del _t1
+    x49 = x43*x48 - (x33)*x47
     del x47, x48
-    _t0 = x39 * x39
-    _t0 *= x46
-    _t1 = x49 * x49
-    _t1 *= x46
-    _t0 += _t1
-    _t2 = numpy.sqrt(_t0)
-    _t2 *= x45
-    x50 = 1.0 / _t2
-    del _t0, _t1, _t2
+    x50 = 1.0/(x45*numpy.sqrt((x39*x39)*x46 + x46*(x49*x49)))
     del x46
-    x51 = x39 * x50
+    x51 = x39*x50
     del x39
-    x52 = (1.0 / 16.0) * x20
+    x52 = ((1.0/16.0))*x20
     del x20
-    x53 = x23 * x52
+    x53 = x23*x52
     del x52
-    x54 = x49 * x50
+    x54 = x49*x50
     del x49, x50
-    x55 = x43 * x43
-    x55 += x40
+    x55 = x40 + (x43*x43)
     del x43
     x56 = numpy.sqrt(x55)
     del x55
-    x57 = 1.0 / (D * D)
-    x58 = (G * G * x57) * x40
-    _t1 = x34 * x34
-    x58 += _t1
-    del _t1
+    x57 = (1.0/(D*D))
+    x58 = ((G*G)*x57)*x40 + (x34*x34)
     del x34, x40
     x59 = numpy.sqrt(x58)
     del x58
-    _t0 = abs(x45)
-    _t1 = abs(x56)
-    _t2 = abs(x59)
-    _t1 *= _t2
-    _t0 /= _t1
-    x60 = numpy.greater_equal(_t0, 0.25)
-    del _t0, _t1, _t2
-    x63 = 1.0 / x59
+    x60 = numpy.greater_equal(abs(x45)/(abs(x56)*abs(x59)), 0.25)
+    x63 = (1.0/(x59))
     del x59
-    x71 = 1.0 / x56
+    x71 = (1.0/(x56))
     del x56
-    x82 = (1.0 / 4.0) * x31
+    x82 = ((1.0/4.0))*x31
     del x31
-    x83 = x23 * x82
+    x83 = x23*x82
     del x23, x82
-    x84 = (-(1.0 / 4.0)) * x10
-    x84 *= x19
-    _t1 = x21 * x7
-    x84 -= _t1
-    del _t1
+    x84 = -((1.0/4.0))*x10*x19 - x21*x7
     del x21, x7
-    x85 = x51 * x84
-    _t1 = x54 * x83
-    x85 -= _t1
-    del _t1
+    x85 = x51*x84 - x54*x83
     x86 = x9 - x27
     del x27, x9
-    x88 = (1.0 / 2.0) * x4
+    x88 = ((1.0/2.0))*x4
     del x4
-    x89 = (1.0 / 2.0) * x3
+    x89 = ((1.0/2.0))*x3
     del x3
     x90 = x54
     x91 = x51
-    x92 = x32 * x91
-    _t1 = x53 * x90
-    x92 -= _t1
-    del _t1
-    x93 = E * x92
-    x94 = x42 * x91
+    x92 = x32*x91 - x53*x90
+    x93 = (E)*x92
+    x94 = x42*x91
     del x42
-    x95 = x32 * x90
-    _t1 = x53 * x91
-    x95 += _t1
-    del _t1
-    x96 = G * x95
-    x97 = x10 * x90
-    x98 = D * x97
-    x98 += -A
-    x98 += x96
-    x99 = x93 + x98
-    x99 -= x94
-    x100 = x89 - x88
-    x100 -= x99
+    x95 = x32*x90 + x53*x91
+    x96 = (G)*x95
+    x97 = x10*x90
+    x98 = (-A) + (D)*x97 + x96
+    x99 = x93 + x98 - x94
+    x100 = x89 - x88 - x99
     x101 = numpy.sqrt(x100)
     x102 = rho_1 - x101
-    x103 = x88 - x89
-    x103 -= x99
+    x103 = x88 - x89 - x99
     del x88, x89, x99
     x104 = numpy.sqrt(x103)
     x105 = rho_2 - x104
-    x106 = (1.0 / 2.0) * x1
+    x106 = ((1.0/2.0))*x1
     del x1
-    x107 = (1.0 / 2.0) * x0
+    x107 = ((1.0/2.0))*x0
     del x0
-    x108 = x94 + x98
-    x108 -= x93
+    x108 = x94 + x98 - x93
     del x94, x98
-    x109 = x107 - x106
-    x109 -= x108
+    x109 = x107 - x106 - x108
     x110 = numpy.sqrt(x109)
     x111 = rho_3 - x110
-    x112 = x106 - x107
-    x112 -= x108
+    x112 = x106 - x107 - x108
     del x106, x107, x108
     x113 = numpy.sqrt(x112)
     x114 = rho_4 - x113
-    x115 = x83 * x91
-    _t1 = x84 * x90
-    x115 += _t1
-    del _t1
-    x116 = x115 * x115
-    x117 = C * x6
-    x118 = G * x117
-    x119 = x116 * x118
-    x119 *= F * x22
-    x120 = x84 * x91
-    _t1 = x83 * x90
-    x120 -= _t1
-    del _t1
-    x121 = x120 * x120
-    x122 = E * x117
+    x115 = x83*x91 + x84*x90
+    x116 = (x115*x115)
+    x117 = (C)*x6
+    x118 = (G)*x117
+    x119 = (F*x22)*(x116*x118)
+    x120 = x84*x91 - x83*x90
+    x121 = (x120*x120)
+    x122 = (E)*x117
     del x117
-    x123 = x121 * x122
-    x123 *= D * x22
+    x123 = (D*x22)*(x121*x122)
     x124 = -x123
-    x125 = x120 * x29
-    x126 = 4.0 * C
-    x127 = D * x126
-    x128 = F * x127
-    x129 = x125 * x95
-    x129 *= x128
+    x125 = x120*x29
+    x126 = 4.0*C
+    x127 = D*x126
+    x128 = F*x127
+    x129 = (x128)*(x125*x95)
     x130 = -x129
-    x131 = x115 * x29
-    x132 = x131 * x92
-    x132 *= x128
-    x133 = E * x90
+    x131 = x115*x29
+    x132 = (x128)*(x131*x92)
+    x133 = (E)*x90
     del x90
-    x134 = x120 * x30
-    x135 = x133 * x134
-    x135 *= x127
-    x136 = G * x91
+    x134 = x120*x30
+    x135 = (x127)*(x133*x134)
+    x136 = (G)*x91
     del x91
-    x137 = x115 * x30
+    x137 = x115*x30
     del x115, x30
-    x138 = x136 * x137
-    x138 *= F * x126
-    x139 = B * D
-    x140 = x139 * x125
-    x141 = x140 * x18
-    x142 = x118 * x131
+    x138 = (F*x126)*(x136*x137)
+    x139 = B*D
+    x140 = (x139)*x125
+    x141 = x140*x18
+    x142 = x118*x131
     del x118
-    x143 = x126 * x28
-    x144 = x143 * x92
-    x144 *= x139
+    x143 = (x126)*x28
+    x144 = (x139)*(x143*x92)
     del x92
-    x145 = B * x143
-    x146 = x10 * x136
-    x146 *= x145
-    x147 = B * F
-    x148 = x116 * x19
-    x148 *= G * x147
+    x145 = (B)*x143
+    x146 = x10*x136*x145
+    x147 = B*F
+    x148 = (G*x147)*(x116*x19)
     del x116
-    x149 = x121 * x19
-    x149 *= E * x139
+    x149 = (E*x139)*(x121*x19)
     del x121, x19
-    x150 = x147 * x131
+    x150 = (x147)*x131
     del x131
-    x151 = 4.0 * x150
-    x151 *= x96
+    x151 = 4.0*x150*x96
     del x96
-    x152 = 4.0 * x140
-    x152 *= x93
+    x152 = 4.0*x140*x93
     del x140, x93
-    x153 = 4.0 * B
-    x154 = x133 * x137
-    x154 *= G * x153
+    x153 = 4.0*B
+    x154 = (G*x153)*(x133*x137)
     del x133, x137
-    x155 = x134 * x136
-    x155 *= E * x153
+    x155 = (E*x153)*(x134*x136)
     del x134, x136
-    x156 = x148 + x152
-    x156 += x154
-    x156 += x155
-    x156 -= x149
-    x156 -= x151
-    x157 = x150 * x18
+    x156 = x148 + x152 + x154 + x155 - x149 - x151
+    x157 = x150*x18
     del x150, x18
-    x158 = x145 * x97
-    x158 *= E
+    x158 = (E)*(x145*x97)
     del x145, x97
-    x159 = x122 * x125
-    _t1 = x143 * x95
-    _t1 *= x147
-    x159 += _t1
-    x159 -= x157
-    x159 -= x158
-    del _t1
+    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
     del x122, x125, x143
     x160 = x156 + x159
-    x161 = x119 + x124
-    x161 += x130
-    x161 += x132
-    x161 += x135
-    x161 += x138
-    x161 += x141
-    x161 += x160
-    x161 -= x142
-    x161 -= x144
-    x161 -= x146
+    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
     x162 = -x141
     del x141
-    x163 = x119 + x124
-    x163 += x130
-    x163 += x132
-    x163 += x135
-    x163 += x138
-    x163 += x142
-    x163 += x144
-    x163 += x146
-    x163 += x162
+    x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
     del x124, x130
-    x164 = x28 * x95
-    x164 *= 4.0 * B * C * F
-    _t1 = x120 * x29
-    _t1 *= x6
-    _t1 *= C * E
-    x164 += _t1
-    x164 -= x156
-    x164 -= x157
-    x164 -= x158
-    x164 -= x163
-    del _t1
+    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
     del x120, x156, x157, x158, x6, x95
-    x165 = x149 + x151
-    x165 += x159
-    x165 += x163
-    x165 -= x148
-    x165 -= x152
-    x165 -= x154
-    x165 -= x155
+    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
     del x148, x149, x151, x152, x154, x155, x159, x163
-    x166 = x123 + x129
-    x166 += x142
-    x166 += x144
-    x166 += x146
-    x166 += x160
-    x166 += x162
-    x166 -= x119
-    x166 -= x132
-    x166 -= x135
-    x166 -= x138
+    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
     del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
     theta = numpy.empty(_shape + (3,))
-    _t0 = -x10
-    _t0 *= x51
-    _t1 = x32 * x54
-    _t2 = x51 * x53
-    _t1 += _t2
-    _t3 = numpy.arctan2(_t0, _t1)
-    theta[..., 0] = _t3
-    del _t0, _t1, _t2, _t3
+    theta[..., 0] = numpy.arctan2(-x10*x51, x32*x54 + x51*x53)
     del x10, x32, x53
-    _t0 = -x51
-    _t0 *= x83
-    _t1 = x54 * x84
-    _t0 -= _t1
-    _t2 = x85 * x85
-    _t2 += x86
-    _t3 = numpy.sqrt(_t2)
-    _t4 = numpy.arctan2(_t0, _t3)
-    theta[..., 1] = _t4
-    del _t0, _t1, _t2, _t3, _t4
+    theta[..., 1] = numpy.arctan2(-x51*x83 - x54*x84, numpy.sqrt((x85*x85) + x86))
     del x51, x54, x83, x84, x86
-    _t0 = numpy.arctan2(x85, x29)
-    theta[..., 2] = _t0
-    del _t0
+    theta[..., 2] = numpy.arctan2(x85, x29)
     del x29, x85
     det = _scalar(_shape, x45)
-    _t0 = x102 * x102
-    _t0 *= 1.0 / 4.0
-    _t1 = x105 * x105
-    _t1 *= 1.0 / 4.0
-    _t0 += _t1
-    _t2 = x111 * x111
-    _t2 *= 1.0 / 4.0
-    _t0 += _t2
-    _t3 = x114 * x114
-    _t3 *= 1.0 / 4.0
-    _t0 += _t3
-    _t4 = numpy.sqrt(_t0)
-    residual = _full(_shape, _t4)
-    del _t0, _t1, _t2, _t3, _t4
-    _t0 = 2.0 * x101
-    _t0 *= x102
-    _t0 *= x164
-    _t1 = 2.0 * x104
-    _t1 *= x105
-    _t1 *= x161
-    _t0 += _t1
-    _t2 = 2.0 * x110
-    _t2 *= x111
-    _t2 *= x166
-    _t0 += _t2
-    _t3 = 2.0 * x113
-    _t3 *= x114
-    _t3 *= x165
-    _t0 += _t3
-    _t4 = 4.0 * x100
-    _t5 = x164 * x164
-    _t4 *= _t5
-    _t6 = 4.0 * x103
-    _t7 = x161 * x161
-    _t6 *= _t7
-    _t4 += _t6
-    _t8 = 4.0 * x109
-    _t9 = x166 * x166
-    _t8 *= _t9
-    _t4 += _t8
-    _t10 = 4.0 * x112
-    _t11 = x165 * x165
-    _t10 *= _t11
-    _t4 += _t10
-    _t12 = numpy.sqrt(_t4)
-    _t0 /= _t12
-    redundancy = _full(_shape, _t0)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
+    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
     del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
     branch = _scalar(_shape, 0.0)
     reach = _scalar(_shape, x28)
     del x28
-    _t0 = x45 * x63
-    _t0 *= x71
-    sin_angle = _full(_shape, _t0)
-    del _t0
+    sin_angle = _full(_shape, x45*x63*x71)
     del x45, x63, x71
     circle_disc = _scalar(_shape, 1.0)
     circle_margin = _scalar(_shape, 1.0)
@@ -1119,505 +699,235 @@ def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
 def _fk_closed_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     """fk_closed where its branch condition fails."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
-    rho_1, rho_2, rho_3, rho_4 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4)
-    x0 = rho_3 * rho_3
-    x1 = rho_4 * rho_4
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
     x2 = -x1
-    x3 = rho_1 * rho_1
-    x4 = rho_2 * rho_2
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
     x5 = x3 - x4
-    x6 = x0 + x2
-    x6 += x5
-    x7 = x6 * x6
-    x7 *= 1.0 / (B * B)
-    x8 = (1.0 / 16.0) * x7
-    x9 = 1.0 - x8
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
     x10 = numpy.sqrt(x9)
-    x11 = 1.0 / D
+    x11 = (1.0/(D))
     x12 = x3 + x4
-    x13 = (4.0 * A) - x0
-    x13 -= x1
-    x13 -= x12
-    x14 = x11 * x13
-    x15 = 1.0 / x10
-    x16 = 1.0 / C
+    x13 = (4.0*A) - x0 - x1 - x12
+    x14 = (x11)*x13
+    x15 = (1.0/(x10))
+    x16 = (1.0/(C))
     x17 = -x0
-    x18 = x1 + x17
-    x18 += x5
+    x18 = x1 + x17 + x5
     del x5
-    x19 = x16 * x18
-    x20 = x15 * x19
-    x21 = (1.0 / 64.0) * x20
-    x22 = 1.0 / B
-    x23 = x22 * x6
-    x24 = x21 * x23
-    x25 = x14 * x24
-    x26 = x18 * x18
-    x26 *= 1.0 / (C * C)
-    x27 = (1.0 / 16.0) * x26
-    x28 = 1.0 - x27
-    x28 -= x8
+    x19 = (x16)*x18
+    x20 = x15*x19
+    x21 = ((1.0/64.0))*x20
+    x22 = (1.0/(B))
+    x23 = (x22)*x6
+    x24 = x21*x23
+    x25 = x14*x24
+    x26 = ((1.0/(C*C)))*(x18*x18)
+    x27 = ((1.0/16.0))*x26
+    x28 = (1.0) - x27 - x8
     x29 = numpy.sqrt(x28)
-    x30 = x10 * x29
-    x31 = x15 * x29
-    x32 = x31 * x8
-    x32 += x30
+    x30 = x10*x29
+    x31 = x15*x29
+    x32 = x30 + x31*x8
     del x8
-    x33 = G * x11
-    x34 = x33 * x32
-    x34 += x10
-    x35 = 1.0 / E
-    x36 = -x12
-    x36 -= x17
-    x36 -= x2
+    x33 = G*x11
+    x34 = x10 + (x33)*x32
+    x35 = (1.0/(E))
+    x36 = -x12 - x17 - x2
     del x12, x17, x2
-    x37 = x35 * x36
-    x38 = (1.0 / 4.0) * x37
-    x40 = (1.0 / 256.0) * x26
-    x40 *= x7
-    x40 /= x9
+    x37 = (x35)*x36
+    x38 = ((1.0/4.0))*x37
+    x40 = ((1.0/256.0))*x26*x7/x9
     del x26
-    x41 = x33 * x40
-    x42 = F * x10
-    _t0 = x35 * x42
-    x43 = x32 - _t0
-    del _t0
-    x44 = x34 * x43
+    x41 = (x33)*x40
+    x42 = (F)*x10
+    x43 = x32 - (x35)*x42
+    x44 = x34*x43
     x45 = x41 + x44
-    x47 = x24 * x37
+    x47 = x24*x37
     del x37
-    x48 = (1.0 / 4.0) * x14
+    x48 = ((1.0/4.0))*x14
     del x14
-    x52 = (1.0 / 16.0) * x20
+    x52 = ((1.0/16.0))*x20
     del x20
-    x53 = x23 * x52
-    x55 = x43 * x43
-    x55 += x40
+    x53 = x23*x52
+    x55 = x40 + (x43*x43)
     x56 = numpy.sqrt(x55)
-    x57 = 1.0 / (D * D)
-    x58 = (G * G * x57) * x40
-    _t1 = x34 * x34
-    x58 += _t1
-    del _t1
+    x57 = (1.0/(D*D))
+    x58 = ((G*G)*x57)*x40 + (x34*x34)
     del x40
     x59 = numpy.sqrt(x58)
-    x61 = 1.0 / x58
+    x61 = (1.0/(x58))
     del x58
-    x62 = x57 * x61
-    x63 = 1.0 / x59
+    x62 = (x57)*x61
+    x63 = (1.0/(x59))
     del x59
-    _t0 = x13 * x13
-    _t0 *= 1.0 / 16.0
-    _t0 *= x62
-    x64 = 1.0 - _t0
-    del _t0
+    x64 = (1.0) - ((1.0/16.0))*(x13*x13)*x62
     x65 = numpy.sqrt(x64)
-    x66 = x41 * x63
-    _t1 = x44 * x63
-    x66 += _t1
-    del _t1
-    x67 = x34 * x61
-    x68 = x63 * x65
-    _t1 = x13 * x15
-    _t1 *= x18
-    _t1 *= x43
-    _t1 *= x6
-    _t1 *= x61
-    _t1 *= 1.0 / 64.0 * G * x16 * x22 * x57
-    _t2 = x25 * x67
-    _t1 -= _t2
-    _t1 -= x38
-    _t1 *= x66
-    _t3 = numpy.greater(_t1, 0.0)
-    _t4 = numpy.where(_t3, -1.0, 1.0)
-    x68 *= _t4
-    del _t1, _t2, _t3, _t4
+    x66 = x41*x63 + x44*x63
+    x67 = x34*x61
+    x68 = x63*x65*numpy.where(numpy.greater(x66*((((1.0/64.0))*G*x16*x22*x57)*(x13*x15*x18*x43*x6*x61) - x25*x67 - x38), 0.0), -1.0, 1.0)
     del x25, x61
     x69 = numpy.less_equal(F, G)
-    x70 = 1.0 / x55
+    x70 = (1.0/(x55))
     del x55
-    x71 = 1.0 / x56
+    x71 = (1.0/(x56))
     del x56
-    x72 = 1.0 / (E * E)
-    _t0 = x36 * x36
-    _t0 *= x70
-    _t0 *= 1.0 / 16.0 * x72
-    x73 = 1.0 - _t0
-    del _t0
+    x72 = (1.0/(E*E))
+    x73 = (1.0) - (((1.0/16.0))*x72)*((x36*x36)*x70)
     x74 = numpy.sqrt(x73)
-    x75 = x41 * x71
+    x75 = x41*x71
     del x41
-    x76 = -x43
-    x76 *= x71
-    x77 = x47 * x70
+    x76 = -x43*x71
+    x77 = x47*x70
     del x47
-    _t0 = x34 * x76
-    _t0 -= x75
-    _t1 = x15 * x18
-    _t1 *= x36
-    _t1 *= x43
-    _t1 *= x6
-    _t1 *= x70
-    _t1 *= 1.0 / 64.0 * G * x11 * x16 * x22 * x35
-    _t2 = x34 * x77
-    _t1 -= _t2
-    _t1 -= x48
-    _t0 *= _t1
-    _t3 = numpy.greater(_t0, 0.0)
-    x78 = numpy.where(_t3, -1.0, 1.0)
-    x78 *= x74
-    del _t0, _t1, _t2, _t3
+    x78 = x74*numpy.where(numpy.greater((x34*x76 - x75)*((((1.0/64.0))*G*x11*x16*x22*x35)*(x15*x18*x36*x43*x6*x70) - x34*x77 - x48), 0.0), -1.0, 1.0)
     del x15, x36
-    _t0 = x13 * x24
-    _t0 *= x62
-    _t0 *= G
-    _t1 = x34 * x68
-    _t0 += _t1
-    _t2 = x38 * x43
-    _t2 *= x70
-    _t3 = x53 * x71
-    _t3 *= x78
-    _t2 -= _t3
-    x79 = numpy.where(x69, _t0, _t2)
-    del _t0, _t1, _t2, _t3
+    x79 = numpy.where(x69, (G)*(x13*x24*x62) + x34*x68, x38*x43*x70 - x53*x71*x78)
     del x13, x24, x34, x38, x43, x62, x70
-    x80 = x23 * x79
-    _t0 = x48 * x67
-    _t1 = x53 * x68
-    _t1 *= x33
-    _t0 -= _t1
-    _t2 = x76 * x78
-    _t2 -= x77
-    x81 = numpy.where(x69, _t0, _t2)
-    del _t0, _t1, _t2
+    x80 = x23*x79
+    x81 = numpy.where(x69, x48*x67 - (x33)*(x53*x68), x76*x78 - x77)
     del x48, x67, x68, x76, x77, x78
-    x82 = (1.0 / 4.0) * x31
+    x82 = ((1.0/4.0))*x31
     del x31
-    x83 = x23 * x82
+    x83 = x23*x82
     del x23
-    x84 = (-(1.0 / 4.0)) * x10
-    x84 *= x19
-    _t1 = x21 * x7
-    x84 -= _t1
-    del _t1
+    x84 = -((1.0/4.0))*x10*x19 - x21*x7
     del x21, x7
     x86 = x9 - x27
     del x27, x9
-    x87 = x79 * x84
-    _t1 = x81 * x83
-    x87 -= _t1
-    del _t1
-    x88 = (1.0 / 2.0) * x4
-    x89 = (1.0 / 2.0) * x3
+    x87 = x79*x84 - x81*x83
+    x88 = ((1.0/2.0))*x4
+    x89 = ((1.0/2.0))*x3
     x90 = x81
     x91 = x79
-    x92 = x32 * x91
-    _t1 = x53 * x90
-    x92 -= _t1
-    del _t1
-    x93 = E * x92
-    x94 = x42 * x91
+    x92 = x32*x91 - x53*x90
+    x93 = (E)*x92
+    x94 = x42*x91
     del x42
-    x95 = x32 * x90
-    _t1 = x53 * x91
-    x95 += _t1
-    del _t1
+    x95 = x32*x90 + x53*x91
     del x53
-    x96 = G * x95
-    x97 = x10 * x90
-    x98 = D * x97
-    x98 += -A
-    x98 += x96
-    x99 = x93 + x98
-    x99 -= x94
-    x100 = x89 - x88
-    x100 -= x99
+    x96 = (G)*x95
+    x97 = x10*x90
+    x98 = (-A) + (D)*x97 + x96
+    x99 = x93 + x98 - x94
+    x100 = x89 - x88 - x99
     x101 = numpy.sqrt(x100)
     x102 = rho_1 - x101
-    x103 = x88 - x89
-    x103 -= x99
+    x103 = x88 - x89 - x99
     del x88, x89, x99
     x104 = numpy.sqrt(x103)
     x105 = rho_2 - x104
-    x106 = (1.0 / 2.0) * x1
-    x107 = (1.0 / 2.0) * x0
-    x108 = x94 + x98
-    x108 -= x93
+    x106 = ((1.0/2.0))*x1
+    x107 = ((1.0/2.0))*x0
+    x108 = x94 + x98 - x93
     del x94, x98
-    x109 = x107 - x106
-    x109 -= x108
+    x109 = x107 - x106 - x108
     x110 = numpy.sqrt(x109)
     x111 = rho_3 - x110
-    x112 = x106 - x107
-    x112 -= x108
+    x112 = x106 - x107 - x108
     del x106, x107, x108
     x113 = numpy.sqrt(x112)
     x114 = rho_4 - x113
-    x115 = x83 * x91
-    _t1 = x84 * x90
-    x115 += _t1
-    del _t1
-    x116 = x115 * x115
-    x117 = C * x6
-    x118 = G * x117
-    x119 = x116 * x118
-    x119 *= F * x22
-    x120 = x84 * x91
-    _t1 = x83 * x90
-    x120 -= _t1
-    del _t1
+    x115 = x83*x91 + x84*x90
+    x116 = (x115*x115)
+    x117 = (C)*x6
+    x118 = (G)*x117
+    x119 = (F*x22)*(x116*x118)
+    x120 = x84*x91 - x83*x90
     del x83
-    x121 = x120 * x120
-    x122 = E * x117
+    x121 = (x120*x120)
+    x122 = (E)*x117
     del x117
-    x123 = x121 * x122
-    x123 *= D * x22
+    x123 = (D*x22)*(x121*x122)
     x124 = -x123
-    x125 = x120 * x29
-    x126 = 4.0 * C
-    x127 = D * x126
-    x128 = F * x127
-    x129 = x125 * x95
-    x129 *= x128
+    x125 = x120*x29
+    x126 = 4.0*C
+    x127 = D*x126
+    x128 = F*x127
+    x129 = (x128)*(x125*x95)
     x130 = -x129
-    x131 = x115 * x29
-    x132 = x131 * x92
-    x132 *= x128
-    x133 = E * x90
+    x131 = x115*x29
+    x132 = (x128)*(x131*x92)
+    x133 = (E)*x90
     del x90
-    x134 = x120 * x30
-    x135 = x133 * x134
-    x135 *= x127
-    x136 = G * x91
+    x134 = x120*x30
+    x135 = (x127)*(x133*x134)
+    x136 = (G)*x91
     del x91
-    x137 = x115 * x30
+    x137 = x115*x30
     del x115, x30
-    x138 = x136 * x137
-    x138 *= F * x126
-    x139 = B * D
-    x140 = x139 * x125
-    x141 = x140 * x18
-    x142 = x118 * x131
+    x138 = (F*x126)*(x136*x137)
+    x139 = B*D
+    x140 = (x139)*x125
+    x141 = x140*x18
+    x142 = x118*x131
     del x118
-    x143 = x126 * x28
-    x144 = x143 * x92
-    x144 *= x139
+    x143 = (x126)*x28
+    x144 = (x139)*(x143*x92)
     del x92
-    x145 = B * x143
-    x146 = x10 * x136
-    x146 *= x145
-    x147 = B * F
-    x148 = x116 * x19
-    x148 *= G * x147
+    x145 = (B)*x143
+    x146 = x10*x136*x145
+    x147 = B*F
+    x148 = (G*x147)*(x116*x19)
     del x116
-    x149 = x121 * x19
-    x149 *= E * x139
+    x149 = (E*x139)*(x121*x19)
     del x121, x19
-    x150 = x147 * x131
+    x150 = (x147)*x131
     del x131
-    x151 = 4.0 * x150
-    x151 *= x96
+    x151 = 4.0*x150*x96
     del x96
-    x152 = 4.0 * x140
-    x152 *= x93
+    x152 = 4.0*x140*x93
     del x140, x93
-    x153 = 4.0 * B
-    x154 = x133 * x137
-    x154 *= G * x153
+    x153 = 4.0*B
+    x154 = (G*x153)*(x133*x137)
     del x133, x137
-    x155 = x134 * x136
-    x155 *= E * x153
+    x155 = (E*x153)*(x134*x136)
     del x134, x136
-    x156 = x148 + x152
-    x156 += x154
-    x156 += x155
-    x156 -= x149
-    x156 -= x151
-    x157 = x150 * x18
+    x156 = x148 + x152 + x154 + x155 - x149 - x151
+    x157 = x150*x18
     del x150, x18
-    x158 = x145 * x97
-    x158 *= E
+    x158 = (E)*(x145*x97)
     del x145, x97
-    x159 = x122 * x125
-    _t1 = x143 * x95
-    _t1 *= x147
-    x159 += _t1
-    x159 -= x157
-    x159 -= x158
-    del _t1
+    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
     del x122, x125, x143
     x160 = x156 + x159
-    x161 = x119 + x124
-    x161 += x130
-    x161 += x132
-    x161 += x135
-    x161 += x138
-    x161 += x141
-    x161 += x160
-    x161 -= x142
-    x161 -= x144
-    x161 -= x146
+    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
     x162 = -x141
     del x141
-    x163 = x119 + x124
-    x163 += x130
-    x163 += x132
-    x163 += x135
-    x163 += x138
-    x163 += x142
-    x163 += x144
-    x163 += x146
-    x163 += x162
+    x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
     del x124, x130
-    x164 = x28 * x95
-    x164 *= 4.0 * B * C * F
-    _t1 = x120 * x29
-    _t1 *= x6
-    _t1 *= C * E
-    x164 += _t1
-    x164 -= x156
-    x164 -= x157
-    x164 -= x158
-    x164 -= x163
-    del _t1
+    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
     del x120, x156, x157, x158, x6, x95
-    x165 = x149 + x151
-    x165 += x159
-    x165 += x163
-    x165 -= x148
-    x165 -= x152
-    x165 -= x154
-    x165 -= x155
+    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
     del x148, x149, x151, x152, x154, x155, x159, x163
-    x166 = x123 + x129
-    x166 += x142
-    x166 += x144
-    x166 += x146
-    x166 += x160
-    x166 += x162
-    x166 -= x119
-    x166 -= x132
-    x166 -= x135
-    x166 -= x138
+    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
     del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
-    x167 = 1.0 / 4.0 * x72
-    x168 = 1.0 / 4.0 * x57
+    x167 = ((1.0/4.0))*x72
+    x168 = ((1.0/4.0))*x57
     theta = numpy.empty(_shape + (3,))
-    _t0 = -x10
-    _t0 *= x79
-    _t1 = x32 * x81
-    _t2 = x52 * x80
-    _t1 += _t2
-    _t3 = numpy.arctan2(_t0, _t1)
-    theta[..., 0] = _t3
-    del _t0, _t1, _t2, _t3
+    theta[..., 0] = numpy.arctan2(-x10*x79, x32*x81 + x52*x80)
     del x10, x32, x52, x79
-    _t0 = -x80
-    _t0 *= x82
-    _t1 = x81 * x84
-    _t0 -= _t1
-    _t2 = x87 * x87
-    _t2 += x86
-    _t3 = numpy.sqrt(_t2)
-    _t4 = numpy.arctan2(_t0, _t3)
-    theta[..., 1] = _t4
-    del _t0, _t1, _t2, _t3, _t4
+    theta[..., 1] = numpy.arctan2(-x80*x82 - x81*x84, numpy.sqrt(x86 + (x87*x87)))
     del x80, x81, x82, x84, x86
-    _t0 = numpy.arctan2(x87, x29)
-    theta[..., 2] = _t0
-    del _t0
+    theta[..., 2] = numpy.arctan2(x87, x29)
     del x29, x87
     det = _scalar(_shape, x45)
-    _t0 = x102 * x102
-    _t0 *= 1.0 / 4.0
-    _t1 = x105 * x105
-    _t1 *= 1.0 / 4.0
-    _t0 += _t1
-    _t2 = x111 * x111
-    _t2 *= 1.0 / 4.0
-    _t0 += _t2
-    _t3 = x114 * x114
-    _t3 *= 1.0 / 4.0
-    _t0 += _t3
-    _t4 = numpy.sqrt(_t0)
-    residual = _full(_shape, _t4)
-    del _t0, _t1, _t2, _t3, _t4
-    _t0 = 2.0 * x101
-    _t0 *= x102
-    _t0 *= x164
-    _t1 = 2.0 * x104
-    _t1 *= x105
-    _t1 *= x161
-    _t0 += _t1
-    _t2 = 2.0 * x110
-    _t2 *= x111
-    _t2 *= x166
-    _t0 += _t2
-    _t3 = 2.0 * x113
-    _t3 *= x114
-    _t3 *= x165
-    _t0 += _t3
-    _t4 = 4.0 * x100
-    _t5 = x164 * x164
-    _t4 *= _t5
-    _t6 = 4.0 * x103
-    _t7 = x161 * x161
-    _t6 *= _t7
-    _t4 += _t6
-    _t8 = 4.0 * x109
-    _t9 = x166 * x166
-    _t8 *= _t9
-    _t4 += _t8
-    _t10 = 4.0 * x112
-    _t11 = x165 * x165
-    _t10 *= _t11
-    _t4 += _t10
-    _t12 = numpy.sqrt(_t4)
-    _t0 /= _t12
-    redundancy = _full(_shape, _t0)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
+    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
     del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
     branch = _scalar(_shape, 1.0)
     reach = _scalar(_shape, x28)
     del x28
-    _t0 = x45 * x63
-    _t0 *= x71
-    sin_angle = _full(_shape, _t0)
-    del _t0
+    sin_angle = _full(_shape, x45*x63*x71)
     del x45, x63
-    _t0 = numpy.where(x69, x64, x73)
-    circle_disc = _full(_shape, _t0)
-    del _t0
+    circle_disc = _full(_shape, numpy.where(x69, x64, x73))
     del x64, x73
-    _t0 = 2.0 * x65
-    _t1 = abs(x66)
-    _t0 *= _t1
-    _t2 = x167 * x0
-    _t3 = x167 * x1
-    _t2 += _t3
-    _t4 = x167 * x3
-    _t2 += _t4
-    _t5 = x167 * x4
-    _t2 += _t5
-    _t6 = numpy.sqrt(_t2)
-    _t0 /= _t6
-    _t7 = 2.0 * x74
-    _t8 = x44 * x71
-    _t8 += x75
-    _t9 = abs(_t8)
-    _t7 *= _t9
-    _t10 = x168 * x0
-    _t11 = x168 * x1
-    _t10 += _t11
-    _t12 = x168 * x3
-    _t10 += _t12
-    _t13 = x168 * x4
-    _t10 += _t13
-    _t14 = numpy.sqrt(_t10)
-    _t7 /= _t14
-    _t15 = numpy.where(x69, _t0, _t7)
-    circle_margin = _full(_shape, _t15)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    circle_margin = _full(_shape, numpy.where(x69, 2.0*x65*abs(x66)/numpy.sqrt((x167)*x0 + (x167)*x1 + (x167)*x3 + (x167)*x4), 2.0*x74*abs(x44*x71 + x75)/numpy.sqrt((x168)*x0 + (x168)*x1 + (x168)*x3 + (x168)*x4)))
     del x0, x1, x3, x4, x44, x65, x66, x71, x74, x75
     return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin
 
@@ -1635,265 +945,129 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
         leg_residuals (..., 4): rho - ik(theta) per leg (m)
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
-    rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z = _inputs(_shape, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
     x0 = numpy.sin(theta_z)
     x1 = numpy.cos(theta_x)
-    x2 = x0 * x1
+    x2 = x0*x1
     x3 = numpy.sin(theta_y)
     x4 = numpy.sin(theta_x)
     x5 = numpy.cos(theta_z)
-    x6 = x4 * x5
-    x7 = x3 * x6
+    x6 = x4*x5
+    x7 = x3*x6
     x8 = x7 - x2
-    x9 = B * x8
-    x10 = x0 * x1
-    x10 *= x3
-    x10 -= x6
+    x9 = (B)*x8
+    x10 = x0*x1*x3 - x6
     del x6
-    x11 = E * x10
-    x12 = x0 * x4
-    x13 = x1 * x5
-    x14 = x13 * x3
+    x11 = (E)*x10
+    x12 = x0*x4
+    x13 = x1*x5
+    x14 = x13*x3
     x15 = x12 + x14
-    x16 = C * x15
+    x16 = (C)*x15
     x17 = numpy.cos(theta_y)
-    x18 = F * x17
-    x19 = x18 * x4
-    x20 = x11 + x19
-    x20 -= x16
-    x21 = x12 * x3
-    x21 += x13
+    x18 = (F)*x17
+    x19 = x18*x4
+    x20 = x11 + x19 - x16
+    x21 = x12*x3 + x13
     del x13
-    x22 = D * x21
-    x23 = G * x17
-    x24 = x1 * x23
-    x25 = A - x22
-    x25 -= x24
-    x26 = x20 + x25
-    x26 += x9
+    x22 = (D)*x21
+    x23 = (G)*x17
+    x24 = x1*x23
+    x25 = (A) - x22 - x24
+    x26 = x20 + x25 + x9
     x27 = numpy.sqrt(x26)
     x28 = rho_3 - x27
     x29 = -x9
-    x30 = x11 + x16
-    x30 += x19
+    x30 = x11 + x16 + x19
     del x19
-    x31 = x25 + x29
-    x31 += x30
+    x31 = x25 + x29 + x30
     del x25
     x32 = numpy.sqrt(x31)
     x33 = rho_4 - x32
-    x34 = (-A) + x22
-    x34 += x24
+    x34 = (-A) + x22 + x24
     del x24
-    x35 = -x20
-    x35 -= x29
-    x35 -= x34
+    x35 = -x20 - x29 - x34
     del x20, x29
     x36 = numpy.sqrt(x35)
     x37 = rho_1 - x36
-    x38 = -x30
-    x38 -= x34
-    x38 -= x9
+    x38 = -x30 - x34 - x9
     del x30, x34
     x39 = numpy.sqrt(x38)
     x40 = rho_2 - x39
-    x41 = x3 * x3
-    x41 *= G
-    x42 = 4.0 * C
-    x43 = x42 * x8
-    x44 = x41 * x43
-    x44 *= F
-    x45 = x17 * x17
-    x46 = D * x45
-    x47 = x0 * x0
-    x47 *= E
-    x48 = x43 * x46
-    x48 *= x47
+    x41 = (G)*(x3*x3)
+    x42 = 4.0*C
+    x43 = (x42)*x8
+    x44 = (F)*(x41*x43)
+    x45 = (x17*x17)
+    x46 = (D)*x45
+    x47 = (E)*(x0*x0)
+    x48 = x43*x46*x47
     del x43
-    x49 = E * x45
-    x50 = x0 * x5
-    x51 = x49 * x50
-    x51 *= x42
-    x52 = x22 * x51
+    x49 = (E)*x45
+    x50 = x0*x5
+    x51 = (x42)*(x49*x50)
+    x52 = x22*x51
     del x22
-    x53 = G * x45
-    x54 = F * x42
-    x55 = x53 * x7
-    x55 *= x54
+    x53 = (G)*x45
+    x54 = F*x42
+    x55 = (x54)*(x53*x7)
     del x7
-    x56 = x17 * x17
-    x56 *= x17
-    x57 = x2 * x5
-    x57 *= x56
-    x57 *= D * x54
+    x56 = (x17*x17*x17)
+    x57 = (D*x54)*(x2*x5*x56)
     del x2
-    x58 = x3 * x5
-    x59 = x42 * x58
-    x60 = x10 * x18
-    x60 *= x59
-    x60 *= D
-    x61 = x48 + x57
-    x61 += x60
-    x61 -= x44
-    x61 -= x52
-    x61 -= x55
-    x62 = 4.0 * B
-    x63 = F * x62
-    x64 = x15 * x41
-    x64 *= x63
+    x58 = x3*x5
+    x59 = (x42)*x58
+    x60 = (D)*(x10*x18*x59)
+    x61 = x48 + x57 + x60 - x44 - x52 - x55
+    x62 = 4.0*B
+    x63 = F*x62
+    x64 = (x63)*(x15*x41)
     del x41
-    x65 = x62 * x46
-    x66 = x15 * x47
-    x66 *= x65
+    x65 = (x62)*x46
+    x66 = x15*x47*x65
     del x47
-    x67 = G * x56
-    x68 = x12 * x5
-    x68 *= x67
-    x68 *= E * x62
+    x67 = (G)*x56
+    x68 = (E*x62)*(x12*x5*x67)
     del x12
-    x69 = x62 * x58
+    x69 = (x62)*x58
     del x58
-    x70 = x21 * x23
-    x70 *= x69
-    x70 *= E
-    x71 = x50 * x65
+    x70 = (E)*(x21*x23*x69)
+    x71 = x50*x65
     del x50, x65
-    x72 = x11 * x71
+    x72 = x11*x71
     del x11
-    x73 = x14 * x53
-    x73 *= x63
+    x73 = (x63)*(x14*x53)
     del x14, x53
-    x74 = x64 + x72
-    x74 += x73
-    x74 -= x66
-    x74 -= x68
-    x74 -= x70
-    x75 = x5 * x5
-    x76 = C * x75
-    x77 = x62 * x76
-    x78 = -x10
-    x78 *= x46
-    x78 *= x77
+    x74 = x64 + x72 + x73 - x66 - x68 - x70
+    x75 = (x5*x5)
+    x76 = (C)*x75
+    x77 = (x62)*x76
+    x78 = -x10*x46*x77
     del x10, x46
-    x79 = x4 * x67
-    x79 *= x77
+    x79 = x4*x67*x77
     del x4, x67
-    x80 = x16 * x71
+    x80 = x16*x71
     del x71
-    x81 = x23 * x59
-    x81 *= x9
+    x81 = x23*x59*x9
     del x23, x59
-    x82 = x21 * x49
-    x82 *= x77
+    x82 = x21*x49*x77
     del x21, x49, x77
-    x83 = x78 + x79
-    x83 += x80
-    x83 += x81
-    x83 += x82
-    _t1 = x0 * x45
-    _t1 *= x5
-    _t1 *= x8
-    _t1 *= 4.0 * B * C * E
-    x83 -= _t1
-    _t2 = x1 * x56
-    _t2 *= x75
-    _t2 *= 4.0 * B * C * F
-    x83 -= _t2
-    _t3 = x15 * x17
-    _t3 *= x3
-    _t3 *= x5
-    _t3 *= 4.0 * B * C * F
-    x83 -= _t3
-    del _t1, _t2, _t3
+    x83 = x78 + x79 + x80 + x81 + x82 - (4.0*B*C*E)*(x0*x45*x5*x8) - (4.0*B*C*F)*(x1*x56*x75) - (4.0*B*C*F)*(x15*x17*x3*x5)
     del x0, x15, x17, x3, x45, x5, x75, x8
-    x84 = -x61
-    x84 -= x74
-    x84 -= x83
-    x85 = x66 + x68
-    x85 += x70
-    x85 -= x64
-    x85 -= x72
-    x85 -= x73
+    x84 = -x61 - x74 - x83
+    x85 = x66 + x68 + x70 - x64 - x72 - x73
     del x64, x66, x68, x70, x72, x73
-    x86 = x44 + x52
-    x86 += x55
-    x86 -= x48
-    x86 -= x57
-    x86 -= x60
+    x86 = x44 + x52 + x55 - x48 - x57 - x60
     del x44, x48, x52, x55, x57, x60
-    x87 = -x83
-    x87 -= x85
-    x87 -= x86
+    x87 = -x83 - x85 - x86
     del x83
-    x88 = x1 * x56
-    x88 *= x76
-    x88 *= x63
-    _t1 = x16 * x18
-    _t1 *= x69
-    x88 += _t1
-    _t2 = x51 * x9
-    x88 += _t2
-    x88 += x78
-    x88 += x79
-    x88 += x80
-    x88 += x81
-    x88 -= x82
-    del _t1, _t2
+    x88 = (x63)*(x1*x56*x76) + x16*x18*x69 + x51*x9 + x78 + x79 + x80 + x81 - x82
     del x1, x16, x18, x51, x56, x69, x76, x78, x79, x80, x81, x82, x9
-    x89 = x61 + x85
-    x89 += x88
+    x89 = x61 + x85 + x88
     del x61, x85
-    x90 = x74 + x86
-    x90 += x88
+    x90 = x74 + x86 + x88
     del x74, x86, x88
-    _t0 = x28 * x28
-    _t0 *= 1.0 / 4.0
-    _t1 = x33 * x33
-    _t1 *= 1.0 / 4.0
-    _t0 += _t1
-    _t2 = x37 * x37
-    _t2 *= 1.0 / 4.0
-    _t0 += _t2
-    _t3 = x40 * x40
-    _t3 *= 1.0 / 4.0
-    _t0 += _t3
-    _t4 = numpy.sqrt(_t0)
-    residual = _full(_shape, _t4)
-    del _t0, _t1, _t2, _t3, _t4
-    _t0 = 2.0 * x27
-    _t0 *= x28
-    _t0 *= x87
-    _t1 = 2.0 * x32
-    _t1 *= x33
-    _t1 *= x84
-    _t0 += _t1
-    _t2 = 2.0 * x36
-    _t2 *= x37
-    _t2 *= x89
-    _t0 += _t2
-    _t3 = 2.0 * x39
-    _t3 *= x40
-    _t3 *= x90
-    _t0 += _t3
-    _t4 = 4.0 * x26
-    _t5 = x87 * x87
-    _t4 *= _t5
-    _t6 = 4.0 * x31
-    _t7 = x84 * x84
-    _t6 *= _t7
-    _t4 += _t6
-    _t8 = 4.0 * x35
-    _t9 = x89 * x89
-    _t8 *= _t9
-    _t4 += _t8
-    _t10 = 4.0 * x38
-    _t11 = x90 * x90
-    _t10 *= _t11
-    _t4 += _t10
-    _t12 = numpy.sqrt(_t4)
-    _t0 /= _t12
-    redundancy = _full(_shape, _t0)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x28*x28) + ((1.0/4.0))*(x33*x33) + ((1.0/4.0))*(x37*x37) + ((1.0/4.0))*(x40*x40)))
+    redundancy = _full(_shape, (2.0*x27*x28*x87 + 2.0*x32*x33*x84 + 2.0*x36*x37*x89 + 2.0*x39*x40*x90)/numpy.sqrt(4.0*x26*(x87*x87) + 4.0*x31*(x84*x84) + 4.0*x35*(x89*x89) + 4.0*x38*(x90*x90)))
     del x26, x27, x31, x32, x35, x36, x38, x39, x84, x87, x89, x90
     leg_residuals = numpy.empty(_shape + (4,))
     leg_residuals[..., 0] = x37
@@ -1904,7 +1078,7 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
     del x28
     leg_residuals[..., 3] = x33
     del x33
-    return residual, redundancy, leg_residuals
+    return LegCheck(residual, redundancy, leg_residuals)
 
 
 def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
@@ -1929,1446 +1103,488 @@ def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
 def _fk_jacobian_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     """fk_jacobian where its branch condition holds; its outputs, then the condition."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
-    rho_1, rho_2, rho_3, rho_4 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4)
-    x0 = 1.0 / (B * B)
-    x1 = rho_3 * rho_3
-    x2 = rho_4 * rho_4
+    x0 = (1.0/(B*B))
+    x1 = (rho_3*rho_3)
+    x2 = (rho_4*rho_4)
     x3 = -x2
-    x4 = rho_1 * rho_1
-    x5 = rho_2 * rho_2
+    x4 = (rho_1*rho_1)
+    x5 = (rho_2*rho_2)
     x6 = x4 - x5
-    x7 = x1 + x3
-    x7 += x6
-    x8 = x7 * x7
-    x9 = x0 * x8
-    x10 = (1.0 / 16.0) * x9
-    x11 = 1.0 - x10
+    x7 = x1 + x3 + x6
+    x8 = (x7*x7)
+    x9 = (x0)*x8
+    x10 = ((1.0/16.0))*x9
+    x11 = (1.0) - x10
     x12 = numpy.sqrt(x11)
-    x13 = 1.0 / x12
+    x13 = (1.0/(x12))
     x14 = x4 + x5
     del x4, x5
-    x15 = (4.0 * A) - x1
-    x15 -= x14
-    x15 -= x2
-    x16 = 1.0 / D
-    x17 = 1.0 / B
-    x18 = x17 * x7
-    x19 = x16 * x18
-    x20 = x15 * x19
+    x15 = (4.0*A) - x1 - x14 - x2
+    x16 = (1.0/(D))
+    x17 = (1.0/(B))
+    x18 = (x17)*x7
+    x19 = (x16)*x18
+    x20 = x15*x19
     x21 = -x1
     del x1
-    x22 = x2 + x21
-    x22 += x6
+    x22 = x2 + x21 + x6
     del x2, x6
-    x23 = (1.0 / 64.0) * x22
-    x24 = 1.0 / C
-    x25 = x24 * x13
-    x26 = x23 * x25
-    x27 = x20 * x26
-    x28 = 1.0 / (C * C)
-    x29 = x22 * x22
-    x30 = x28 * x29
-    x31 = (1.0 / 16.0) * x30
-    _t0 = 1.0 - x10
-    _t0 -= x31
-    x32 = numpy.sqrt(_t0)
-    del _t0
-    x33 = x13 * x32
-    x34 = x10 * x33
-    _t1 = x12 * x32
-    x34 += _t1
-    del _t1
-    x35 = G * x16
-    x36 = x35 * x34
-    x36 += x12
-    x37 = 1.0 / E
-    x38 = x37 * x36
-    x39 = -x14
-    x39 -= x21
-    x39 -= x3
+    x23 = ((1.0/64.0))*x22
+    x24 = (1.0/(C))
+    x25 = (x24)*x13
+    x26 = x23*x25
+    x27 = x20*x26
+    x28 = (1.0/(C*C))
+    x29 = (x22*x22)
+    x30 = (x28)*x29
+    x31 = ((1.0/16.0))*x30
+    x32 = numpy.sqrt((1.0) - x10 - x31)
+    x33 = x13*x32
+    x34 = x10*x33 + x12*x32
+    x35 = G*x16
+    x36 = x12 + (x35)*x34
+    x37 = (1.0/(E))
+    x38 = (x37)*x36
+    x39 = -x14 - x21 - x3
     del x14, x21, x3
-    x40 = (1.0 / 4.0) * x39
-    x41 = x38 * x40
-    x41 += x27
+    x40 = ((1.0/4.0))*x39
+    x41 = x27 + x38*x40
     del x27
-    x42 = 1.0 / x11
-    x43 = x42 * x9
-    x44 = (1.0 / 256.0) * x30
-    x44 *= x43
-    x45 = x35 * x44
-    x46 = F * x37
-    _t0 = x46 * x12
-    x47 = x34 - _t0
-    del _t0
-    x48 = x36 * x47
+    x42 = (1.0/(x11))
+    x43 = x42*x9
+    x44 = ((1.0/256.0))*x30*x43
+    x45 = (x35)*x44
+    x46 = F*x37
+    x47 = x34 - (x46)*x12
+    x48 = x36*x47
     x49 = x45 + x48
     del x45, x48
-    x50 = 1.0 / x49
-    x51 = x41 * x41
-    _t0 = x49 * x49
-    x52 = 1.0 / _t0
-    del _t0
-    x53 = x51 * x52
-    x54 = x18 * x26
+    x50 = (1.0/(x49))
+    x51 = (x41*x41)
+    x52 = (1.0/(x49*x49))
+    x53 = x51*x52
+    x54 = x18*x26
     del x26
-    x55 = x35 * x37
-    x56 = x55 * x39
-    x57 = x16 * x47
-    x58 = (1.0 / 4.0) * x15
-    x59 = x57 * x58
-    _t1 = x54 * x56
-    x59 -= _t1
-    del _t1
+    x55 = x35*x37
+    x56 = (x55)*x39
+    x57 = (x16)*x47
+    x58 = ((1.0/4.0))*x15
+    x59 = x57*x58 - x54*x56
     del x54
-    x60 = x59 * x59
-    x61 = x52 * x60
-    x61 += x53
-    _t0 = numpy.sqrt(x61)
-    x62 = 1.0 / _t0
-    del _t0
-    x63 = rho_1 * x13
-    x64 = (1.0 / 32.0) * x63
-    x65 = x24 * x22
-    x66 = x64 * x65
-    x67 = x16 * x15
-    x68 = x17 * x66
-    x69 = x24 * x20
-    x70 = rho_1 * x67
-    _t0 = numpy.sqrt(x11)
-    _t0 *= x11
-    x71 = 1.0 / _t0
-    del _t0
-    x72 = x65 * x71
-    x73 = (1.0 / 512.0) * x72
-    x74 = 1.0 / (B * B * B)
-    x75 = x74 * x8
-    x76 = x73 * x75
-    x77 = rho_1 * x38
-    x78 = (1.0 / 8.0) * rho_1
-    x79 = x0 * x7
-    x80 = x78 * x79
-    x81 = x13 * x80
-    x82 = (1.0 / 128.0) * rho_1
-    x83 = 1.0 / (B * B * B * B)
-    x84 = x7 * x7
-    x84 *= x7
-    x85 = x83 * x84
-    x86 = x32 * x71
-    x87 = x85 * x86
-    x88 = x28 * x22
-    x89 = x78 * x88
-    x89 += x80
+    x60 = (x59*x59)
+    x61 = x52*x60 + x53
+    x62 = (1.0/numpy.sqrt(x61))
+    x63 = rho_1*x13
+    x64 = ((1.0/32.0))*x63
+    x65 = (x24)*x22
+    x66 = x64*x65
+    x67 = (x16)*x15
+    x68 = (x17)*x66
+    x69 = (x24)*x20
+    x70 = rho_1*x67
+    x71 = (1.0/(numpy.sqrt(x11)*x11))
+    x72 = x65*x71
+    x73 = ((1.0/512.0))*x72
+    x74 = (1.0/(B*B*B))
+    x75 = (x74)*x8
+    x76 = x73*x75
+    x77 = rho_1*x38
+    x78 = ((1.0/8.0))*rho_1
+    x79 = (x0)*x7
+    x80 = x78*x79
+    x81 = x13*x80
+    x82 = ((1.0/128.0))*rho_1
+    x83 = (1.0/(B*B*B*B))
+    x84 = (x7*x7*x7)
+    x85 = (x83)*x84
+    x86 = x32*x71
+    x87 = x85*x86
+    x88 = (x28)*x22
+    x89 = x78*x88 + x80
     x90 = -x89
-    x91 = 1.0 / x32
-    x92 = x12 * x91
-    x93 = x90 * x92
-    x94 = x90 * x91
+    x91 = (1.0/(x32))
+    x92 = x12*x91
+    x93 = x90*x92
+    x94 = x90*x91
     del x90
-    x95 = x13 * x94
-    x96 = x10 * x95
-    _t1 = x33 * x80
-    x96 += _t1
-    _t2 = x82 * x87
-    x96 += _t2
-    x96 += x93
-    del _t1, _t2
+    x95 = x13*x94
+    x96 = x10*x95 + x33*x80 + x82*x87 + x93
     del x80, x93
-    x97 = x35 * x96
+    x97 = (x35)*x96
     x98 = x97 - x81
     del x97
-    x99 = x37 * x40
+    x99 = (x37)*x40
     del x40
-    x100 = x64 * x69
-    _t1 = x67 * x68
-    x100 += _t1
-    _t2 = x70 * x76
-    x100 += _t2
-    _t3 = x98 * x99
-    x100 += _t3
-    _t4 = x19 * x66
-    x100 -= _t4
-    _t5 = (1.0 / 2.0) * x77
-    x100 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
-    x101 = x50 * x62
-    x102 = x101 * x12
-    x103 = x12 * x41
-    x104 = (1.0 / 64.0) * rho_1
-    x105 = x43 * x88
+    x100 = x64*x69 + x67*x68 + x70*x76 + x98*x99 - x19*x66 - ((1.0/2.0))*x77
+    x101 = x50*x62
+    x102 = x101*x12
+    x103 = x12*x41
+    x104 = ((1.0/64.0))*rho_1
+    x105 = x43*x88
     del x43
-    x106 = x104 * x105
-    x107 = x30 * x42
-    x107 *= x79
-    x108 = x104 * x107
+    x106 = x104*x105
+    x107 = x30*x42*x79
+    x108 = x104*x107
     del x104
-    x109 = rho_1 * x85
-    _t0 = x11 * x11
-    x110 = 1.0 / _t0
-    del _t0
-    x111 = x110 * x30
+    x109 = rho_1*x85
+    x110 = (1.0/(x11*x11))
+    x111 = x110*x30
     del x30
-    x112 = x109 * x111
-    x113 = (1.0 / 1024.0) * x112
-    x114 = x46 * x81
-    x114 += x96
+    x112 = x109*x111
+    x113 = ((1.0/1024.0))*x112
+    x114 = (x46)*x81 + x96
     del x81
-    x115 = x114 * x36
-    x116 = x47 * x98
-    x117 = (-x35) * x106
-    _t1 = x35 * x108
-    x117 -= _t1
-    _t2 = x35 * x113
-    x117 -= _t2
-    x117 -= x115
-    x117 -= x116
-    del _t1, _t2
+    x115 = x114*x36
+    x116 = x47*x98
+    x117 = -(x35)*x106 - (x35)*x108 - (x35)*x113 - x115 - x116
     del x106, x108, x113
-    x118 = x52 * x62
-    x119 = x117 * x118
-    x120 = (1.0 / 16.0) * x63
+    x118 = x52*x62
+    x119 = x117*x118
+    x120 = ((1.0/16.0))*x63
     del x63
-    x121 = x120 * x65
-    x122 = x17 * x67
-    x123 = x72 * x75
+    x121 = x120*x65
+    x122 = (x17)*x67
+    x123 = x72*x75
     del x72
-    x124 = (1.0 / 256.0) * x123
-    x125 = 1.0 / 2.0 * x37
-    x126 = x125 * x39
-    x127 = (1.0 / 2.0) * x52
-    x128 = x127 * x41
-    x129 = x17 * x56
-    x130 = x24 * x18
-    x131 = rho_1 * x56
-    x132 = rho_1 * x57
-    x133 = x127 * x59
+    x124 = ((1.0/256.0))*x123
+    x125 = ((1.0/2.0))*x37
+    x126 = (x125)*x39
+    x127 = ((1.0/2.0))*x52
+    x128 = x127*x41
+    x129 = (x17)*x56
+    x130 = (x24)*x18
+    x131 = rho_1*x56
+    x132 = rho_1*x57
+    x133 = x127*x59
     del x127
-    x134 = (1.0 / 32.0) * rho_1
-    x135 = x35 * x134
-    x136 = 1.0 / 512.0 * x35
-    _t0 = x49 * x49
-    _t0 *= x49
-    x137 = (1.0 / 2.0) / _t0
-    del _t0
-    x138 = -x105
-    x138 *= x135
-    _t1 = x107 * x135
-    x138 -= _t1
-    _t2 = x136 * x112
-    x138 -= _t2
-    _t3 = 2.0 * x115
-    x138 -= _t3
-    _t4 = 2.0 * x116
-    x138 -= _t4
-    x138 *= x137
-    del _t1, _t2, _t3, _t4
+    x134 = ((1.0/32.0))*rho_1
+    x135 = (x35)*x134
+    x136 = ((1.0/512.0))*x35
+    x137 = ((1.0/2.0))/(x49*x49*x49)
+    x138 = x137*(-x105*x135 - x107*x135 - (x136)*x112 - 2.0*x115 - 2.0*x116)
     del x112, x115, x116, x135
-    x139 = -x128
-    _t1 = x120 * x69
-    _t2 = x121 * x122
-    _t1 += _t2
-    _t3 = x124 * x70
-    _t1 += _t3
-    _t4 = x126 * x98
-    _t1 += _t4
-    _t5 = x121 * x19
-    _t1 -= _t5
-    _t1 -= x77
-    x139 *= _t1
-    _t6 = rho_1 * x13
-    _t6 *= x22
-    _t6 *= x7
-    _t6 *= 1.0 / 16.0 * G * x16 * x17 * x24 * x37
-    _t7 = x114 * x15
-    _t7 *= 1.0 / 2.0 * x16
-    _t6 += _t7
-    _t8 = x120 * x130
-    _t8 *= x56
-    _t6 -= _t8
-    _t9 = x121 * x129
-    _t6 -= _t9
-    _t10 = x124 * x131
-    _t6 -= _t10
-    _t6 -= x132
-    _t6 *= x133
-    x139 -= _t6
-    _t11 = x138 * x51
-    x139 -= _t11
-    _t12 = x138 * x60
-    x139 -= _t12
-    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    x139 = -x128*(x120*x69 + x121*x122 + x124*x70 + x126*x98 - x121*x19 - x77) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_1*x13*x22*x7) + (((1.0/2.0))*x16)*(x114*x15) - x120*x130*x56 - x121*x129 - x124*x131 - x132) - x138*x51 - x138*x60
     del x120, x121, x138, x69, x70, x77, x98
-    _t0 = numpy.sqrt(x61)
-    _t0 *= x61
-    x140 = 1.0 / _t0
-    del _t0
-    x141 = x140 * x50
-    x142 = x139 * x141
-    x143 = x101 * x41
-    x144 = x13 * x65
+    x140 = (1.0/(numpy.sqrt(x61)*x61))
+    x141 = x140*x50
+    x142 = x139*x141
+    x143 = x101*x41
+    x144 = x13*x65
     del x65
-    x145 = (1.0 / 16.0) * x144
-    x146 = x145 * x18
-    x147 = x101 * x34
-    x148 = x143 * x146
-    _t1 = x147 * x59
-    x148 += _t1
-    del _t1
-    _t0 = x11 * x53
-    _t0 /= x61
-    _t1 = x148 * x148
-    _t0 += _t1
-    x149 = 1.0 / _t0
-    del _t0, _t1
+    x145 = ((1.0/16.0))*x144
+    x146 = x145*x18
+    x147 = x101*x34
+    x148 = x143*x146 + x147*x59
+    x149 = (1.0/((x11*x53/x61 + (x148*x148))))
     del x53, x61
-    x150 = x148 * x149
+    x150 = x148*x149
     del x148
-    x151 = x17 * x143
-    x152 = x144 * x78
-    x153 = x18 * x25
-    x154 = x153 * x78
+    x151 = (x17)*x143
+    x152 = x144*x78
+    x153 = x18*x25
+    x154 = x153*x78
     del x78
-    x155 = x123 * x82
+    x155 = x123*x82
     del x82
-    x156 = x101 * x59
-    x157 = x101 * x146
-    x158 = x130 * x64
+    x156 = x101*x59
+    x157 = x101*x146
+    x158 = x130*x64
     del x130
-    x159 = rho_1 * x13
-    x159 *= x22
-    x159 *= x7
-    x159 *= 1.0 / 32.0 * G * x16 * x17 * x24 * x37
-    _t1 = x114 * x15
-    _t1 *= 1.0 / 4.0 * x16
-    x159 += _t1
-    _t2 = x131 * x76
-    x159 -= _t2
-    _t3 = (1.0 / 2.0) * x132
-    x159 -= _t3
-    _t4 = x158 * x56
-    x159 -= _t4
-    _t5 = x56 * x68
-    x159 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
+    x159 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_1*x13*x22*x7) + (((1.0/4.0))*x16)*(x114*x15) - x131*x76 - ((1.0/2.0))*x132 - x158*x56 - x56*x68
     del x114, x131, x132, x158, x68
-    x160 = x146 * x41
-    x161 = x34 * x59
+    x160 = x146*x41
+    x161 = x34*x59
     del x34
-    x162 = x102 * x149
-    x162 *= x41
+    x162 = x102*x149*x41
     del x149
-    x163 = x47 * x47
-    x163 += x44
+    x163 = x44 + (x47*x47)
     x164 = numpy.sqrt(x163)
     del x163
-    x165 = 1.0 / (D * D)
-    x166 = G * G
-    x167 = x165 * x166
-    x168 = x167 * x44
-    _t1 = x36 * x36
-    x168 += _t1
-    del _t1
+    x165 = (1.0/(D*D))
+    x166 = (G*G)
+    x167 = x165*x166
+    x168 = (x167)*x44 + (x36*x36)
     del x44
     x169 = numpy.sqrt(x168)
     del x168
-    _t0 = abs(x49)
-    _t1 = abs(x164)
-    _t2 = abs(x169)
-    _t1 *= _t2
-    _t0 /= _t1
-    x170 = numpy.greater_equal(_t0, 0.25)
-    del _t0, _t1, _t2
+    x170 = numpy.greater_equal(abs(x49)/(abs(x164)*abs(x169)), 0.25)
     del x164, x169, x49
-    x192 = x16 * x58
+    x192 = (x16)*x58
     del x58
-    x220 = rho_1 * x33
-    x247 = 1.0 / 2.0 * x16
-    x253 = x37 * x18
-    x256 = x37 * x39
-    x262 = (1.0 / 8.0) * rho_2
-    x263 = x262 * x79
-    x264 = x13 * x263
-    x265 = (1.0 / 32.0) * rho_2
-    x266 = x144 * x265
-    x267 = x20 * x25
+    x220 = rho_1*x33
+    x247 = ((1.0/2.0))*x16
+    x253 = (x37)*x18
+    x256 = (x37)*x39
+    x262 = ((1.0/8.0))*rho_2
+    x263 = x262*x79
+    x264 = x13*x263
+    x265 = ((1.0/32.0))*rho_2
+    x266 = x144*x265
+    x267 = x20*x25
     del x20, x25
-    x268 = rho_2 * x67
-    x269 = rho_2 * x38
-    x270 = x263 * x33
-    x271 = (1.0 / 128.0) * x87
+    x268 = rho_2*x67
+    x269 = rho_2*x38
+    x270 = x263*x33
+    x271 = ((1.0/128.0))*x87
     del x87
-    x272 = rho_2 * x271
-    x273 = x262 * x88
-    x273 += x263
+    x272 = rho_2*x271
+    x273 = x262*x88 + x263
     del x263
-    x274 = x273 * x91
-    x275 = x13 * x274
-    x276 = x10 * x275
-    _t1 = x273 * x92
-    x276 += _t1
-    x276 -= x270
-    x276 -= x272
-    del _t1
-    x277 = x35 * x276
+    x274 = x273*x91
+    x275 = x13*x274
+    x276 = x10*x275 + x273*x92 - x270 - x272
+    x277 = (x35)*x276
     x278 = x264 + x277
     del x277
-    x279 = x278 * x39
-    x279 *= 1.0 / 4.0 * x37
-    _t1 = x122 * x266
-    x279 -= _t1
-    _t2 = x19 * x266
-    x279 -= _t2
-    _t3 = x265 * x267
-    x279 -= _t3
-    _t4 = x268 * x76
-    x279 -= _t4
-    _t5 = (1.0 / 2.0) * x269
-    x279 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
-    x280 = (1.0 / 64.0) * rho_2
-    x281 = x105 * x280
-    x282 = x107 * x280
+    x279 = (((1.0/4.0))*x37)*(x278*x39) - x122*x266 - x19*x266 - x265*x267 - x268*x76 - ((1.0/2.0))*x269
+    x280 = ((1.0/64.0))*rho_2
+    x281 = x105*x280
+    x282 = x107*x280
     del x280
-    x283 = x111 * x85
+    x283 = x111*x85
     del x111
-    x284 = rho_2 * x283
-    x285 = (1.0 / 1024.0) * x284
-    x286 = x46 * x264
-    x286 += x270
-    x286 += x272
-    _t1 = x13 * x273
-    _t1 *= x8
-    _t1 *= x91
-    _t1 *= 1.0 / 16.0 * x0
-    x286 -= _t1
-    _t2 = x12 * x273
-    _t2 *= x91
-    x286 -= _t2
-    del _t1, _t2
+    x284 = rho_2*x283
+    x285 = ((1.0/1024.0))*x284
+    x286 = (x46)*x264 + x270 + x272 - (((1.0/16.0))*x0)*(x13*x273*x8*x91) - x12*x273*x91
     del x270, x272
     x287 = -x286
     del x286
-    x288 = x287 * x36
-    x289 = x278 * x47
-    x290 = x35 * x281
-    _t1 = x35 * x282
-    x290 += _t1
-    _t2 = x35 * x285
-    x290 += _t2
-    x290 -= x288
-    x290 -= x289
-    del _t1, _t2
+    x288 = x287*x36
+    x289 = x278*x47
+    x290 = (x35)*x281 + (x35)*x282 + (x35)*x285 - x288 - x289
     del x281, x282, x285
-    x291 = x118 * x290
-    x292 = x16 * x146
-    x293 = x122 * x145
-    x294 = (1.0 / 16.0) * x267
-    x295 = x129 * x145
+    x291 = x118*x290
+    x292 = (x16)*x146
+    x293 = x122*x145
+    x294 = ((1.0/16.0))*x267
+    x295 = x129*x145
     del x145
-    x296 = rho_2 * x56
-    x297 = (1.0 / 16.0) * x153
-    x298 = x55 * x146
+    x296 = rho_2*x56
+    x297 = ((1.0/16.0))*x153
+    x298 = (x55)*x146
     del x146
-    x299 = rho_2 * x57
-    x300 = x35 * x265
-    x301 = x105 * x300
-    _t1 = x107 * x300
-    x301 += _t1
-    _t2 = x136 * x284
-    x301 += _t2
-    _t3 = 2.0 * x288
-    x301 -= _t3
-    _t4 = 2.0 * x289
-    x301 -= _t4
-    x301 *= x137
-    del _t1, _t2, _t3, _t4
+    x299 = rho_2*x57
+    x300 = (x35)*x265
+    x301 = x137*(x105*x300 + x107*x300 + (x136)*x284 - 2.0*x288 - 2.0*x289)
     del x284, x288, x289
-    x302 = -x128
-    _t1 = x278 * x39
-    _t1 *= 1.0 / 2.0 * x37
-    _t2 = rho_2 * x292
-    _t1 -= _t2
-    _t3 = rho_2 * x293
-    _t1 -= _t3
-    _t4 = rho_2 * x294
-    _t1 -= _t4
-    _t5 = x124 * x268
-    _t1 -= _t5
-    _t1 -= x269
-    x302 *= _t1
-    _t6 = rho_2 * x295
-    _t7 = rho_2 * x298
-    _t6 += _t7
-    _t8 = x124 * x296
-    _t6 += _t8
-    _t9 = x15 * x287
-    _t9 *= x247
-    _t6 += _t9
-    _t10 = x296 * x297
-    _t6 += _t10
-    _t6 -= x299
-    _t6 *= x133
-    x302 -= _t6
-    _t11 = x301 * x51
-    x302 -= _t11
-    _t12 = x301 * x60
-    x302 -= _t12
-    x302 *= x141
-    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    x302 = x141*(-x128*((((1.0/2.0))*x37)*(x278*x39) - rho_2*x292 - rho_2*x293 - rho_2*x294 - x124*x268 - x269) - x133*(rho_2*x295 + rho_2*x298 + x124*x296 + (x247)*(x15*x287) + x296*x297 - x299) - x301*x51 - x301*x60)
     del x268, x269, x278, x301
-    x303 = x144 * x262
-    x304 = x153 * x262
+    x303 = x144*x262
+    x304 = x153*x262
     del x262
-    x305 = (1.0 / 128.0) * rho_2
-    x306 = x123 * x305
+    x305 = ((1.0/128.0))*rho_2
+    x306 = x123*x305
     del x305
-    x307 = x153 * x256
+    x307 = x153*x256
     del x256
-    x308 = x35 * x253
+    x308 = (x35)*x253
     del x253
-    x309 = x129 * x266
-    _t1 = x192 * x287
-    x309 += _t1
-    _t2 = x266 * x308
-    x309 += _t2
-    _t3 = x296 * x76
-    x309 += _t3
-    _t4 = x300 * x307
-    x309 += _t4
-    _t5 = (1.0 / 2.0) * x299
-    x309 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
+    x309 = x129*x266 + x192*x287 + x266*x308 + x296*x76 + x300*x307 - ((1.0/2.0))*x299
     del x192, x266, x287, x296, x299, x300
-    x336 = (1.0 / 32.0) * rho_3
-    x337 = x144 * x336
-    x338 = rho_3 * x67
-    x339 = rho_3 * x38
-    x340 = (1.0 / 8.0) * rho_3
-    x341 = x340 * x79
-    x342 = x13 * x341
-    x343 = x340 * x88
-    x343 -= x341
-    x344 = x343 * x92
-    x345 = x343 * x91
-    x346 = x13 * x345
-    x347 = rho_3 * x271
-    _t1 = x10 * x346
-    x347 += _t1
-    _t2 = x33 * x341
-    x347 += _t2
-    x347 += x344
-    del _t1, _t2
+    x336 = ((1.0/32.0))*rho_3
+    x337 = x144*x336
+    x338 = rho_3*x67
+    x339 = rho_3*x38
+    x340 = ((1.0/8.0))*rho_3
+    x341 = x340*x79
+    x342 = x13*x341
+    x343 = x340*x88 - x341
+    x344 = x343*x92
+    x345 = x343*x91
+    x346 = x13*x345
+    x347 = rho_3*x271 + x10*x346 + x33*x341 + x344
     del x341, x344
-    x348 = x35 * x347
+    x348 = (x35)*x347
     x349 = x348 - x342
     del x348
-    x350 = x122 * x337
-    _t1 = x338 * x76
-    x350 += _t1
-    _t2 = (1.0 / 2.0) * x339
-    x350 += _t2
-    _t3 = x349 * x99
-    x350 += _t3
-    _t4 = x19 * x337
-    x350 -= _t4
-    _t5 = x267 * x336
-    x350 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
-    x351 = (1.0 / 64.0) * rho_3
-    x351 *= x107
-    x352 = rho_3 * x283
+    x350 = x122*x337 + x338*x76 + ((1.0/2.0))*x339 + x349*x99 - x19*x337 - x267*x336
+    x351 = ((1.0/64.0))*rho_3*x107
+    x352 = rho_3*x283
     del x283
-    x353 = (1.0 / 1024.0) * x352
-    x354 = x46 * x342
-    x354 += x347
+    x353 = ((1.0/1024.0))*x352
+    x354 = (x46)*x342 + x347
     del x342
-    x355 = x354 * x36
-    x356 = x349 * x47
-    x357 = rho_3 * x22
-    x357 *= x42
-    x357 *= x8
-    x357 *= 1.0 / 64.0 * G * x0 * x16 * x28
-    _t1 = x35 * x351
-    x357 -= _t1
-    _t2 = x35 * x353
-    x357 -= _t2
-    x357 -= x355
-    x357 -= x356
-    del _t1, _t2
+    x355 = x354*x36
+    x356 = x349*x47
+    x357 = (((1.0/64.0))*G*x0*x16*x28)*(rho_3*x22*x42*x8) - (x35)*x351 - (x35)*x353 - x355 - x356
     del x351, x353
-    x358 = x118 * x357
-    x359 = rho_3 * x56
-    x360 = rho_3 * x57
-    x361 = rho_3 * x22
-    x361 *= x42
-    x361 *= x8
-    x361 *= 1.0 / 32.0 * G * x0 * x16 * x28
-    _t1 = x107 * x336
-    _t1 *= x35
-    x361 -= _t1
-    _t2 = x136 * x352
-    x361 -= _t2
-    _t3 = 2.0 * x355
-    x361 -= _t3
-    _t4 = 2.0 * x356
-    x361 -= _t4
-    x361 *= x137
-    del _t1, _t2, _t3, _t4
+    x358 = x118*x357
+    x359 = rho_3*x56
+    x360 = rho_3*x57
+    x361 = x137*((((1.0/32.0))*G*x0*x16*x28)*(rho_3*x22*x42*x8) - (x35)*(x107*x336) - (x136)*x352 - 2.0*x355 - 2.0*x356)
     del x107, x352, x355, x356
-    x362 = -x128
-    _t1 = rho_3 * x293
-    _t2 = x124 * x338
-    _t1 += _t2
-    _t3 = x126 * x349
-    _t1 += _t3
-    _t1 += x339
-    _t4 = rho_3 * x292
-    _t1 -= _t4
-    _t5 = rho_3 * x294
-    _t1 -= _t5
-    x362 *= _t1
-    _t6 = rho_3 * x13
-    _t6 *= x39
-    _t6 *= x7
-    _t6 *= 1.0 / 16.0 * G * x16 * x17 * x24 * x37
-    _t7 = x15 * x354
-    _t7 *= 1.0 / 2.0 * x16
-    _t6 += _t7
-    _t8 = rho_3 * x295
-    _t6 -= _t8
-    _t9 = rho_3 * x298
-    _t6 -= _t9
-    _t10 = x124 * x359
-    _t6 -= _t10
-    _t6 -= x360
-    _t6 *= x133
-    x362 -= _t6
-    _t11 = x361 * x51
-    x362 -= _t11
-    _t12 = x361 * x60
-    x362 -= _t12
-    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    x362 = -x128*(rho_3*x293 + x124*x338 + x126*x349 + x339 - rho_3*x292 - rho_3*x294) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_3*x13*x39*x7) + (((1.0/2.0))*x16)*(x15*x354) - rho_3*x295 - rho_3*x298 - x124*x359 - x360) - x361*x51 - x361*x60
     del x295, x338, x339, x349, x361
-    x363 = x141 * x362
-    x364 = x144 * x340
-    x365 = x153 * x340
+    x363 = x141*x362
+    x364 = x144*x340
+    x365 = x153*x340
     del x340
-    x366 = (1.0 / 128.0) * rho_3
-    x367 = x123 * x366
+    x366 = ((1.0/128.0))*rho_3
+    x367 = x123*x366
     del x366
-    x368 = rho_3 * x13
-    x368 *= x39
-    x368 *= x7
-    x368 *= 1.0 / 32.0 * G * x16 * x17 * x24 * x37
-    _t1 = x15 * x354
-    _t1 *= 1.0 / 4.0 * x16
-    x368 += _t1
-    _t2 = x129 * x337
-    x368 -= _t2
-    _t3 = x308 * x337
-    x368 -= _t3
-    _t4 = x359 * x76
-    x368 -= _t4
-    _t5 = (1.0 / 2.0) * x360
-    x368 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
+    x368 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_3*x13*x39*x7) + (((1.0/4.0))*x16)*(x15*x354) - x129*x337 - x308*x337 - x359*x76 - ((1.0/2.0))*x360
     del x129, x337, x354, x359, x360
-    x382 = (1.0 / 8.0) * rho_4
-    x383 = x382 * x79
-    x384 = x13 * x383
-    x385 = (1.0 / 32.0) * rho_4
-    x386 = x144 * x385
-    x387 = rho_4 * x67
+    x382 = ((1.0/8.0))*rho_4
+    x383 = x382*x79
+    x384 = x13*x383
+    x385 = ((1.0/32.0))*rho_4
+    x386 = x144*x385
+    x387 = rho_4*x67
     del x67
-    x388 = rho_4 * x38
+    x388 = rho_4*x38
     del x38
-    x389 = x33 * x383
-    x390 = rho_4 * x271
+    x389 = x33*x383
+    x390 = rho_4*x271
     del x271
-    x391 = x382 * x88
+    x391 = x382*x88
     del x88
-    x392 = rho_4 * x7
-    x392 *= 1.0 / 8.0 * x0
-    x392 -= x391
-    x393 = x392 * x91
-    x394 = x13 * x393
-    x395 = x10 * x394
-    _t1 = x392 * x92
-    x395 += _t1
-    x395 -= x389
-    x395 -= x390
-    del _t1
+    x392 = (((1.0/8.0))*x0)*(rho_4*x7) - x391
+    x393 = x392*x91
+    x394 = x13*x393
+    x395 = x10*x394 + x392*x92 - x389 - x390
     del x10, x92
-    x396 = x35 * x395
+    x396 = (x35)*x395
     x397 = x384 + x396
     del x396
-    x398 = x267 * x385
-    _t1 = (1.0 / 2.0) * x388
-    x398 += _t1
-    _t2 = x397 * x99
-    x398 += _t2
-    _t3 = x122 * x386
-    x398 -= _t3
-    _t4 = x19 * x386
-    x398 -= _t4
-    _t5 = x387 * x76
-    x398 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
+    x398 = x267*x385 + ((1.0/2.0))*x388 + x397*x99 - x122*x386 - x19*x386 - x387*x76
     del x122, x19, x267, x76, x99
-    x399 = (1.0 / 64.0) * rho_4
-    x399 *= x105
-    x400 = x46 * x384
-    x400 += x389
-    x400 += x390
-    _t1 = x13 * x392
-    _t1 *= x8
-    _t1 *= x91
-    _t1 *= 1.0 / 16.0 * x0
-    x400 -= _t1
-    _t2 = x12 * x392
-    _t2 *= x91
-    x400 -= _t2
-    del _t1, _t2
+    x399 = ((1.0/64.0))*rho_4*x105
+    x400 = (x46)*x384 + x389 + x390 - (((1.0/16.0))*x0)*(x13*x392*x8*x91) - x12*x392*x91
     del x389, x390, x392, x91
     x401 = -x400
     del x400
-    x402 = x36 * x401
+    x402 = x36*x401
     del x36
-    x403 = x397 * x47
+    x403 = x397*x47
     del x47
-    x404 = rho_4 * x29
-    x404 *= x42
-    x404 *= x7
-    x404 *= 1.0 / 64.0 * G * x0 * x16 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 1024.0 * G * x16 * x28 * x83
-    x404 += _t1
-    _t2 = x35 * x399
-    x404 -= _t2
-    x404 -= x402
-    x404 -= x403
-    del _t1, _t2
+    x404 = (((1.0/64.0))*G*x0*x16*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*G*x16*x28*x83)*(rho_4*x110*x29*x84) - (x35)*x399 - x402 - x403
     del x399
-    x405 = x118 * x404
+    x405 = x118*x404
     del x118
-    x406 = rho_4 * x57
+    x406 = rho_4*x57
     del x57
-    x407 = x35 * x385
-    x408 = rho_4 * x29
-    x408 *= x42
-    x408 *= x7
-    x408 *= 1.0 / 32.0 * G * x0 * x16 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 512.0 * G * x16 * x28 * x83
-    x408 += _t1
-    _t2 = x105 * x407
-    x408 -= _t2
-    _t3 = 2.0 * x402
-    x408 -= _t3
-    _t4 = 2.0 * x403
-    x408 -= _t4
-    x408 *= x137
-    del _t1, _t2, _t3, _t4
+    x407 = (x35)*x385
+    x408 = x137*((((1.0/32.0))*G*x0*x16*x28)*(rho_4*x29*x42*x7) + (((1.0/512.0))*G*x16*x28*x83)*(rho_4*x110*x29*x84) - x105*x407 - 2.0*x402 - 2.0*x403)
     del x105, x110, x137, x29, x402, x403, x42
-    x409 = -x128
-    _t1 = rho_4 * x294
-    _t2 = x126 * x397
-    _t1 += _t2
-    _t1 += x388
-    _t3 = rho_4 * x292
-    _t1 -= _t3
-    _t4 = rho_4 * x293
-    _t1 -= _t4
-    _t5 = x124 * x387
-    _t1 -= _t5
-    x409 *= _t1
-    _t6 = rho_4 * x13
-    _t6 *= x22
-    _t6 *= x39
-    _t6 *= 1.0 / 16.0 * G * x16 * x17 * x24 * x37
-    _t7 = rho_4 * x22
-    _t7 *= x39
-    _t7 *= x71
-    _t7 *= x8
-    _t7 *= 1.0 / 256.0 * G * x16 * x24 * x37 * x74
-    _t6 += _t7
-    _t8 = x15 * x401
-    _t8 *= 1.0 / 2.0 * x16
-    _t6 += _t8
-    _t9 = rho_4 * x297
-    _t9 *= x56
-    _t6 -= _t9
-    _t10 = rho_4 * x298
-    _t6 -= _t10
-    _t6 -= x406
-    _t6 *= x133
-    x409 -= _t6
-    _t11 = x408 * x51
-    x409 -= _t11
-    _t12 = x408 * x60
-    x409 -= _t12
-    x409 *= x141
-    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12
+    x409 = x141*(-x128*(rho_4*x294 + x126*x397 + x388 - rho_4*x292 - rho_4*x293 - x124*x387) - x133*((((1.0/16.0))*G*x16*x17*x24*x37)*(rho_4*x13*x22*x39) + (((1.0/256.0))*G*x16*x24*x37*x74)*(rho_4*x22*x39*x71*x8) + (((1.0/2.0))*x16)*(x15*x401) - rho_4*x297*x56 - rho_4*x298 - x406) - x408*x51 - x408*x60)
     del x124, x126, x128, x141, x292, x293, x294, x297, x298, x387, x388, x397, x408, x51, x56, x60
-    x410 = x144 * x382
-    x411 = x153 * x382
+    x410 = x144*x382
+    x411 = x153*x382
     del x153, x382
-    x412 = (1.0 / 128.0) * rho_4
-    x413 = x123 * x412
+    x412 = ((1.0/128.0))*rho_4
+    x413 = x123*x412
     del x123, x412
-    x414 = rho_4 * x13
-    x414 *= x22
-    x414 *= x39
-    x414 *= 1.0 / 32.0 * G * x16 * x17 * x24 * x37
-    _t1 = rho_4 * x22
-    _t1 *= x39
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 512.0 * G * x16 * x24 * x37 * x74
-    x414 += _t1
-    _t2 = x15 * x401
-    _t2 *= 1.0 / 4.0 * x16
-    x414 += _t2
-    _t3 = x307 * x407
-    x414 -= _t3
-    _t4 = x308 * x386
-    x414 -= _t4
-    _t5 = (1.0 / 2.0) * x406
-    x414 -= _t5
-    del _t1, _t2, _t3, _t4, _t5
+    x414 = (((1.0/32.0))*G*x16*x17*x24*x37)*(rho_4*x13*x22*x39) + (((1.0/512.0))*G*x16*x24*x37*x74)*(rho_4*x22*x39*x71*x8) + (((1.0/4.0))*x16)*(x15*x401) - x307*x407 - x308*x386 - ((1.0/2.0))*x406
     del x15, x307, x308, x386, x39, x401, x406, x407
-    x427 = x75 * x86
+    x427 = x75*x86
     del x75, x86
-    x428 = x143 * x427
-    x429 = (1.0 / 4.0) * x7
-    x430 = x151 * x429
-    x431 = x24 * x12
+    x428 = x143*x427
+    x429 = ((1.0/4.0))*x7
+    x430 = x151*x429
+    x431 = (x24)*x12
     del x12
-    x432 = (1.0 / 2.0) * x431
-    x433 = x24 * x9
+    x432 = ((1.0/2.0))*x431
+    x433 = (x24)*x9
     del x9
-    x434 = -rho_1
-    x434 *= x432
-    _t1 = x109 * x73
-    x434 -= _t1
-    _t2 = x433 * x64
-    x434 -= _t2
-    _t3 = x66 * x79
-    x434 -= _t3
-    del _t1, _t2, _t3
+    x434 = -rho_1*x432 - x109*x73 - x433*x64 - x66*x79
     del x109, x64, x66
-    x435 = x33 * x429
-    x436 = x17 * x435
+    x435 = x33*x429
+    x436 = (x17)*x435
     del x435
-    x437 = x101 * x436
-    x438 = x13 * x433
+    x437 = x101*x436
+    x438 = x13*x433
     del x433
-    x439 = (-(1.0 / 4.0)) * x22
-    x439 *= x431
-    _t1 = x23 * x438
-    x439 -= _t1
-    del _t1
+    x439 = -((1.0/4.0))*x22*x431 - x23*x438
     del x23, x431
-    x440 = x101 * x439
-    x441 = x41 * x436
-    x442 = x439 * x59
-    x443 = x41 * x440
-    _t1 = x156 * x436
-    x443 -= _t1
-    del _t1
+    x440 = x101*x439
+    x441 = x41*x436
+    x442 = x439*x59
+    x443 = x41*x440 - x156*x436
     x444 = x11 - x31
     del x11, x31
-    x445 = x443 * x443
-    x445 += x444
+    x445 = (x443*x443) + x444
     del x444
     x446 = numpy.sqrt(x445)
-    x447 = x143 * x436
-    _t1 = x156 * x439
-    x447 += _t1
-    del _t1
-    _t0 = x447 * x447
-    _t0 += x445
-    x448 = 1.0 / _t0
-    del _t0
-    x449 = x446 * x448
-    x450 = x17 * x156
-    x451 = x220 * x450
-    x452 = x156 * x427
+    x447 = x143*x436 + x156*x439
+    x448 = (1.0/((x445 + (x447*x447))))
+    x449 = x446*x448
+    x450 = (x17)*x156
+    x451 = x220*x450
+    x452 = x156*x427
     del x427
-    x453 = (1.0 / 16.0) * x452
-    x454 = (1.0 / 2.0) * x156
-    x454 *= x18
-    x455 = (1.0 / 2.0) * x33
-    x456 = x18 * x455
-    x457 = x101 * x456
+    x453 = ((1.0/16.0))*x452
+    x454 = ((1.0/2.0))*x156*x18
+    x455 = ((1.0/2.0))*x33
+    x456 = x18*x455
+    x457 = x101*x456
     del x101
-    x458 = x133 * x18
-    x458 *= x33
-    x458 *= x62
+    x458 = x133*x18*x33*x62
     del x133, x18
-    x459 = x456 * x59
+    x459 = x456*x59
     del x456
-    x460 = x447 * x448
-    x460 /= x446
+    x460 = x447*x448/x446
     del x446, x447, x448
-    x478 = (1.0 / 32.0) * x438
+    x478 = ((1.0/32.0))*x438
     del x438
-    x479 = x144 * x79
+    x479 = x144*x79
     del x144, x79
-    x480 = x73 * x85
+    x480 = x73*x85
     del x73, x85
-    x481 = rho_2 * x432
-    _t1 = rho_2 * x478
-    x481 += _t1
-    _t2 = rho_2 * x480
-    x481 += _t2
-    _t3 = x265 * x479
-    x481 += _t3
-    del _t1, _t2, _t3
-    x482 = x33 * x450
+    x481 = rho_2*x432 + rho_2*x478 + rho_2*x480 + x265*x479
+    x482 = x33*x450
     del x33
-    x483 = x143 * x481
-    x484 = x279 * x440
-    x485 = x41 * x439
-    x486 = x291 * x485
-    x487 = x302 * x485
-    x488 = (1.0 / 2.0) * x443
-    x494 = rho_3 * x432
-    _t1 = rho_3 * x478
-    x494 += _t1
-    _t2 = rho_3 * x480
-    x494 -= _t2
-    _t3 = x336 * x479
-    x494 -= _t3
-    del _t1, _t2, _t3
+    x483 = x143*x481
+    x484 = x279*x440
+    x485 = x41*x439
+    x486 = x291*x485
+    x487 = x302*x485
+    x488 = ((1.0/2.0))*x443
+    x494 = rho_3*x432 + rho_3*x478 - rho_3*x480 - x336*x479
     del x479, x480
-    x496 = rho_4 * x13
-    x496 *= x22
-    x496 *= x7
-    x496 *= 1.0 / 32.0 * x0 * x24
-    _t1 = rho_4 * x22
-    _t1 *= x71
-    _t1 *= x84
-    _t1 *= 1.0 / 512.0 * x24 * x83
-    x496 += _t1
-    _t2 = rho_4 * x432
-    x496 -= _t2
-    _t3 = rho_4 * x478
-    x496 -= _t3
-    del _t1, _t2, _t3
+    x496 = (((1.0/32.0))*x0*x24)*(rho_4*x13*x22*x7) + (((1.0/512.0))*x24*x83)*(rho_4*x22*x71*x84) - rho_4*x432 - rho_4*x478
     del x22, x432, x478, x84
-    x497 = x143 * x496
-    x498 = x398 * x440
-    x499 = x405 * x485
-    x500 = x409 * x485
+    x497 = x143*x496
+    x498 = x398*x440
+    x499 = x405*x485
+    x500 = x409*x485
     del x485
     x501 = x383 - x391
     del x383, x391
-    x505 = 1.0 / x445
+    x505 = (1.0/(x445))
     del x445
-    x506 = -x443
-    x506 *= x505
-    x507 = x429 * x450
+    x506 = -x443*x505
+    x507 = x429*x450
     del x429
-    x508 = x436 * x59
+    x508 = x436*x59
     del x436, x59
-    x509 = x32 * x505
+    x509 = x32*x505
     del x505
-    x513 = x450 * x455
+    x513 = x450*x455
     del x450
-    jacobian = numpy.empty(_shape + (3, 4))
-    _t0 = rho_1 * x13
-    _t0 *= x41
-    _t0 *= x50
-    _t0 *= x62
-    _t0 *= x7
-    _t0 *= 1.0 / 8.0 * x0
-    _t1 = x100 * x102
-    _t0 -= _t1
-    _t2 = x103 * x119
-    _t0 -= _t2
-    _t3 = x103 * x142
-    _t0 -= _t3
-    _t0 *= x150
-    _t4 = x100 * x157
-    _t5 = x119 * x160
-    _t4 += _t5
-    _t6 = x119 * x161
-    _t4 += _t6
-    _t7 = x142 * x160
-    _t4 += _t7
-    _t8 = x142 * x161
-    _t4 += _t8
-    _t9 = x143 * x154
-    _t4 += _t9
-    _t10 = x143 * x155
-    _t4 += _t10
-    _t11 = x147 * x159
-    _t4 += _t11
-    _t12 = x151 * x152
-    _t4 += _t12
-    _t13 = x156 * x96
-    _t4 += _t13
-    _t4 *= x162
-    _t0 += _t4
-    jacobian[..., 0, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13
+    jacobian = numpy.empty(_shape + (3, 4,))
+    jacobian[..., 0, 0] = x150*((((1.0/8.0))*x0)*(rho_1*x13*x41*x50*x62*x7) - x100*x102 - x103*x119 - x103*x142) + x162*(x100*x157 + x119*x160 + x119*x161 + x142*x160 + x142*x161 + x143*x154 + x143*x155 + x147*x159 + x151*x152 + x156*x96)
     del x152, x154, x155, x96
-    _t0 = -x102
-    _t0 *= x279
-    _t1 = x103 * x291
-    _t0 -= _t1
-    _t2 = x103 * x302
-    _t0 -= _t2
-    _t3 = x143 * x264
-    _t0 -= _t3
-    _t0 *= x150
-    _t4 = x147 * x309
-    _t5 = x156 * x276
-    _t4 += _t5
-    _t6 = x157 * x279
-    _t4 += _t6
-    _t7 = x160 * x291
-    _t4 += _t7
-    _t8 = x160 * x302
-    _t4 += _t8
-    _t9 = x161 * x291
-    _t4 += _t9
-    _t10 = x161 * x302
-    _t4 += _t10
-    _t11 = x143 * x304
-    _t4 -= _t11
-    _t12 = x143 * x306
-    _t4 -= _t12
-    _t13 = x151 * x303
-    _t4 -= _t13
-    _t4 *= x162
-    _t0 += _t4
-    jacobian[..., 0, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13
+    jacobian[..., 0, 1] = x150*(-x102*x279 - x103*x291 - x103*x302 - x143*x264) + x162*(x147*x309 + x156*x276 + x157*x279 + x160*x291 + x160*x302 + x161*x291 + x161*x302 - x143*x304 - x143*x306 - x151*x303)
     del x264, x276, x303, x304, x306
-    _t0 = rho_3 * x13
-    _t0 *= x41
-    _t0 *= x50
-    _t0 *= x62
-    _t0 *= x7
-    _t0 *= 1.0 / 8.0 * x0
-    _t1 = x102 * x350
-    _t0 -= _t1
-    _t2 = x103 * x358
-    _t0 -= _t2
-    _t3 = x103 * x363
-    _t0 -= _t3
-    _t0 *= x150
-    _t4 = x143 * x367
-    _t5 = x147 * x368
-    _t4 += _t5
-    _t6 = x151 * x364
-    _t4 += _t6
-    _t7 = x156 * x347
-    _t4 += _t7
-    _t8 = x157 * x350
-    _t4 += _t8
-    _t9 = x160 * x358
-    _t4 += _t9
-    _t10 = x160 * x363
-    _t4 += _t10
-    _t11 = x161 * x358
-    _t4 += _t11
-    _t12 = x161 * x363
-    _t4 += _t12
-    _t13 = x143 * x365
-    _t4 -= _t13
-    _t4 *= x162
-    _t0 += _t4
-    jacobian[..., 0, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13
+    jacobian[..., 0, 2] = x150*((((1.0/8.0))*x0)*(rho_3*x13*x41*x50*x62*x7) - x102*x350 - x103*x358 - x103*x363) + x162*(x143*x367 + x147*x368 + x151*x364 + x156*x347 + x157*x350 + x160*x358 + x160*x363 + x161*x358 + x161*x363 - x143*x365)
     del x347, x364, x365, x367, x7
-    _t0 = -x102
-    _t0 *= x398
-    _t1 = x103 * x405
-    _t0 -= _t1
-    _t2 = x103 * x409
-    _t0 -= _t2
-    _t3 = x143 * x384
-    _t0 -= _t3
-    _t0 *= x150
-    _t4 = x143 * x411
-    _t5 = x147 * x414
-    _t4 += _t5
-    _t6 = x156 * x395
-    _t4 += _t6
-    _t7 = x157 * x398
-    _t4 += _t7
-    _t8 = x160 * x405
-    _t4 += _t8
-    _t9 = x160 * x409
-    _t4 += _t9
-    _t10 = x161 * x405
-    _t4 += _t10
-    _t11 = x161 * x409
-    _t4 += _t11
-    _t12 = x143 * x413
-    _t4 -= _t12
-    _t13 = x151 * x410
-    _t4 -= _t13
-    _t4 *= x162
-    _t0 += _t4
-    jacobian[..., 0, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13
+    jacobian[..., 0, 3] = x150*(-x102*x398 - x103*x405 - x103*x409 - x143*x384) + x162*(x143*x411 + x147*x414 + x156*x395 + x157*x398 + x160*x405 + x160*x409 + x161*x405 + x161*x409 - x143*x413 - x151*x410)
     del x102, x103, x143, x147, x150, x157, x160, x161, x162, x384, x395, x410, x411, x413
-    _t0 = -x100
-    _t0 *= x437
-    _t1 = x119 * x441
-    _t0 -= _t1
-    _t2 = x119 * x442
-    _t0 -= _t2
-    _t3 = x134 * x428
-    _t0 -= _t3
-    _t4 = x142 * x441
-    _t0 -= _t4
-    _t5 = x142 * x442
-    _t0 -= _t5
-    _t6 = (1.0 / 2.0) * x151
-    _t6 *= x220
-    _t0 -= _t6
-    _t7 = x156 * x434
-    _t0 -= _t7
-    _t8 = x159 * x440
-    _t0 -= _t8
-    _t9 = x430 * x95
-    _t0 -= _t9
-    _t0 *= x449
-    _t10 = (1.0 / 2.0) * x443
-    _t11 = 2.0 * x100
-    _t11 *= x439
-    _t11 *= x50
-    _t11 *= x62
-    _t12 = 2.0 * x117
-    _t12 *= x41
-    _t12 *= x439
-    _t12 *= x52
-    _t12 *= x62
-    _t11 += _t12
-    _t13 = 2.0 * x139
-    _t13 *= x140
-    _t13 *= x41
-    _t13 *= x439
-    _t13 *= x50
-    _t11 += _t13
-    _t14 = 2.0 * x41
-    _t14 *= x434
-    _t14 *= x50
-    _t14 *= x62
-    _t11 += _t14
-    _t15 = rho_1 * x453
-    _t11 -= _t15
-    _t16 = x117 * x458
-    _t11 -= _t16
-    _t17 = x142 * x459
-    _t11 -= _t17
-    _t18 = x159 * x457
-    _t11 -= _t18
-    _t11 -= x451
-    _t19 = x454 * x95
-    _t11 -= _t19
-    _t10 *= _t11
-    _t10 -= x89
-    _t10 *= x460
-    _t0 += _t10
-    jacobian[..., 1, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19
+    jacobian[..., 1, 0] = x449*(-x100*x437 - x119*x441 - x119*x442 - x134*x428 - x142*x441 - x142*x442 - ((1.0/2.0))*x151*x220 - x156*x434 - x159*x440 - x430*x95) + x460*(((1.0/2.0))*x443*(2.0*x100*x439*x50*x62 + 2.0*x117*x41*x439*x52*x62 + 2.0*x139*x140*x41*x439*x50 + 2.0*x41*x434*x50*x62 - rho_1*x453 - x117*x458 - x142*x459 - x159*x457 - x451 - x454*x95) - x89)
     del x220, x443, x89
-    _t0 = rho_2 * x13
-    _t0 *= x32
-    _t0 *= x41
-    _t0 *= x50
-    _t0 *= x62
-    _t0 *= 1.0 / 2.0 * x17
-    _t1 = rho_2 * x32
-    _t1 *= x41
-    _t1 *= x50
-    _t1 *= x62
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 32.0 * x74
-    _t0 += _t1
-    _t2 = x156 * x481
-    _t0 -= _t2
-    _t3 = x275 * x430
-    _t0 -= _t3
-    _t4 = x279 * x437
-    _t0 -= _t4
-    _t5 = x291 * x441
-    _t0 -= _t5
-    _t6 = x291 * x442
-    _t0 -= _t6
-    _t7 = x302 * x441
-    _t0 -= _t7
-    _t8 = x302 * x442
-    _t0 -= _t8
-    _t9 = x309 * x440
-    _t0 -= _t9
-    _t0 *= x449
-    _t10 = rho_2 * x453
-    _t11 = rho_2 * x482
-    _t10 += _t11
-    _t12 = 2.0 * x483
-    _t10 += _t12
-    _t13 = 2.0 * x484
-    _t10 += _t13
-    _t14 = 2.0 * x486
-    _t10 += _t14
-    _t15 = 2.0 * x487
-    _t10 += _t15
-    _t16 = x275 * x454
-    _t10 -= _t16
-    _t17 = x290 * x458
-    _t10 -= _t17
-    _t18 = x302 * x459
-    _t10 -= _t18
-    _t19 = x309 * x457
-    _t10 -= _t19
-    _t10 *= x488
-    _t10 += x273
-    _t10 *= x460
-    _t0 += _t10
-    jacobian[..., 1, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19
+    jacobian[..., 1, 1] = x449*((((1.0/2.0))*x17)*(rho_2*x13*x32*x41*x50*x62) + (((1.0/32.0))*x74)*(rho_2*x32*x41*x50*x62*x71*x8) - x156*x481 - x275*x430 - x279*x437 - x291*x441 - x291*x442 - x302*x441 - x302*x442 - x309*x440) + x460*(x273 + x488*(rho_2*x453 + rho_2*x482 + 2.0*x483 + 2.0*x484 + 2.0*x486 + 2.0*x487 - x275*x454 - x290*x458 - x302*x459 - x309*x457))
     del x273, x279, x290, x481
-    _t0 = -rho_3
-    _t0 *= x151
-    _t0 *= x455
-    _t1 = x156 * x494
-    _t0 -= _t1
-    _t2 = x336 * x428
-    _t0 -= _t2
-    _t3 = x346 * x430
-    _t0 -= _t3
-    _t4 = x350 * x437
-    _t0 -= _t4
-    _t5 = x358 * x441
-    _t0 -= _t5
-    _t6 = x358 * x442
-    _t0 -= _t6
-    _t7 = x363 * x441
-    _t0 -= _t7
-    _t8 = x363 * x442
-    _t0 -= _t8
-    _t9 = x368 * x440
-    _t0 -= _t9
-    _t0 *= x449
-    _t10 = 2.0 * x140
-    _t10 *= x362
-    _t10 *= x41
-    _t10 *= x439
-    _t10 *= x50
-    _t11 = 2.0 * x350
-    _t11 *= x439
-    _t11 *= x50
-    _t11 *= x62
-    _t10 += _t11
-    _t12 = 2.0 * x357
-    _t12 *= x41
-    _t12 *= x439
-    _t12 *= x52
-    _t12 *= x62
-    _t10 += _t12
-    _t13 = 2.0 * x41
-    _t13 *= x494
-    _t13 *= x50
-    _t13 *= x62
-    _t10 += _t13
-    _t14 = rho_3 * x453
-    _t10 -= _t14
-    _t15 = rho_3 * x482
-    _t10 -= _t15
-    _t16 = x346 * x454
-    _t10 -= _t16
-    _t17 = x357 * x458
-    _t10 -= _t17
-    _t18 = x363 * x459
-    _t10 -= _t18
-    _t19 = x368 * x457
-    _t10 -= _t19
-    _t10 *= x488
-    _t10 += x343
-    _t10 *= x460
-    _t0 += _t10
-    jacobian[..., 1, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19
+    jacobian[..., 1, 2] = x449*(-rho_3*x151*x455 - x156*x494 - x336*x428 - x346*x430 - x350*x437 - x358*x441 - x358*x442 - x363*x441 - x363*x442 - x368*x440) + x460*(x343 + x488*(2.0*x140*x362*x41*x439*x50 + 2.0*x350*x439*x50*x62 + 2.0*x357*x41*x439*x52*x62 + 2.0*x41*x494*x50*x62 - rho_3*x453 - rho_3*x482 - x346*x454 - x357*x458 - x363*x459 - x368*x457))
     del x151, x343, x428, x455
-    _t0 = rho_4 * x13
-    _t0 *= x32
-    _t0 *= x41
-    _t0 *= x50
-    _t0 *= x62
-    _t0 *= 1.0 / 2.0 * x17
-    _t1 = rho_4 * x32
-    _t1 *= x41
-    _t1 *= x50
-    _t1 *= x62
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 32.0 * x74
-    _t0 += _t1
-    _t2 = x156 * x496
-    _t0 -= _t2
-    _t3 = x394 * x430
-    _t0 -= _t3
-    _t4 = x398 * x437
-    _t0 -= _t4
-    _t5 = x405 * x441
-    _t0 -= _t5
-    _t6 = x405 * x442
-    _t0 -= _t6
-    _t7 = x409 * x441
-    _t0 -= _t7
-    _t8 = x409 * x442
-    _t0 -= _t8
-    _t9 = x414 * x440
-    _t0 -= _t9
-    _t0 *= x449
-    _t10 = rho_4 * x453
-    _t11 = rho_4 * x482
-    _t10 += _t11
-    _t12 = 2.0 * x497
-    _t10 += _t12
-    _t13 = 2.0 * x498
-    _t10 += _t13
-    _t14 = 2.0 * x499
-    _t10 += _t14
-    _t15 = 2.0 * x500
-    _t10 += _t15
-    _t16 = x394 * x454
-    _t10 -= _t16
-    _t17 = x404 * x458
-    _t10 -= _t17
-    _t18 = x409 * x459
-    _t10 -= _t18
-    _t19 = x414 * x457
-    _t10 -= _t19
-    _t10 *= x488
-    _t10 += x501
-    _t10 *= x460
-    _t0 += _t10
-    jacobian[..., 1, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19
+    jacobian[..., 1, 3] = x449*((((1.0/2.0))*x17)*(rho_4*x13*x32*x41*x50*x62) + (((1.0/32.0))*x74)*(rho_4*x32*x41*x50*x62*x71*x8) - x156*x496 - x394*x430 - x398*x437 - x405*x441 - x405*x442 - x409*x441 - x409*x442 - x414*x440) + x460*(x488*(rho_4*x453 + rho_4*x482 + 2.0*x497 + 2.0*x498 + 2.0*x499 + 2.0*x500 - x394*x454 - x404*x458 - x409*x459 - x414*x457) + x501)
     del x13, x156, x32, x398, x404, x430, x440, x441, x442, x449, x453, x454, x457, x458, x459, x460, x482, x488, x496, x501, x71, x8
-    _t0 = x506 * x94
-    _t1 = x100 * x439
-    _t1 *= x50
-    _t1 *= x62
-    _t2 = x117 * x41
-    _t2 *= x439
-    _t2 *= x52
-    _t2 *= x62
-    _t1 += _t2
-    _t3 = x139 * x140
-    _t3 *= x41
-    _t3 *= x439
-    _t3 *= x50
-    _t1 += _t3
-    _t4 = x41 * x434
-    _t4 *= x50
-    _t4 *= x62
-    _t1 += _t4
-    _t5 = x119 * x508
-    _t1 -= _t5
-    _t6 = x134 * x452
-    _t1 -= _t6
-    _t7 = x142 * x508
-    _t1 -= _t7
-    _t8 = x159 * x437
-    _t1 -= _t8
-    _t9 = (1.0 / 2.0) * x451
-    _t1 -= _t9
-    _t10 = x507 * x95
-    _t1 -= _t10
-    _t1 *= x509
-    _t0 += _t1
-    jacobian[..., 2, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10
+    jacobian[..., 2, 0] = x506*x94 + x509*(x100*x439*x50*x62 + x117*x41*x439*x52*x62 + x139*x140*x41*x439*x50 + x41*x434*x50*x62 - x119*x508 - x134*x452 - x142*x508 - x159*x437 - ((1.0/2.0))*x451 - x507*x95)
     del x100, x117, x119, x134, x139, x142, x159, x434, x451, x94, x95
-    _t0 = x274 * x506
-    _t1 = rho_2 * x513
-    _t2 = x265 * x452
-    _t1 += _t2
-    _t1 += x483
-    _t1 += x484
-    _t1 += x486
-    _t1 += x487
-    _t3 = x275 * x507
-    _t1 -= _t3
-    _t4 = x291 * x508
-    _t1 -= _t4
-    _t5 = x302 * x508
-    _t1 -= _t5
-    _t6 = x309 * x437
-    _t1 -= _t6
-    _t1 *= x509
-    _t0 += _t1
-    jacobian[..., 2, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6
+    jacobian[..., 2, 1] = x274*x506 + x509*(rho_2*x513 + x265*x452 + x483 + x484 + x486 + x487 - x275*x507 - x291*x508 - x302*x508 - x309*x437)
     del x265, x274, x275, x291, x302, x309, x483, x484, x486, x487
-    _t0 = x345 * x506
-    _t1 = x140 * x362
-    _t1 *= x41
-    _t1 *= x439
-    _t1 *= x50
-    _t2 = x350 * x439
-    _t2 *= x50
-    _t2 *= x62
-    _t1 += _t2
-    _t3 = x357 * x41
-    _t3 *= x439
-    _t3 *= x52
-    _t3 *= x62
-    _t1 += _t3
-    _t4 = x41 * x494
-    _t4 *= x50
-    _t4 *= x62
-    _t1 += _t4
-    _t5 = rho_3 * x513
-    _t1 -= _t5
-    _t6 = x336 * x452
-    _t1 -= _t6
-    _t7 = x346 * x507
-    _t1 -= _t7
-    _t8 = x358 * x508
-    _t1 -= _t8
-    _t9 = x363 * x508
-    _t1 -= _t9
-    _t10 = x368 * x437
-    _t1 -= _t10
-    _t1 *= x509
-    _t0 += _t1
-    jacobian[..., 2, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10
+    jacobian[..., 2, 2] = x345*x506 + x509*(x140*x362*x41*x439*x50 + x350*x439*x50*x62 + x357*x41*x439*x52*x62 + x41*x494*x50*x62 - rho_3*x513 - x336*x452 - x346*x507 - x358*x508 - x363*x508 - x368*x437)
     del x140, x336, x345, x346, x350, x357, x358, x362, x363, x368, x41, x439, x494, x50, x52, x62
-    _t0 = x393 * x506
-    _t1 = rho_4 * x513
-    _t2 = x385 * x452
-    _t1 += _t2
-    _t1 += x497
-    _t1 += x498
-    _t1 += x499
-    _t1 += x500
-    _t3 = x394 * x507
-    _t1 -= _t3
-    _t4 = x405 * x508
-    _t1 -= _t4
-    _t5 = x409 * x508
-    _t1 -= _t5
-    _t6 = x414 * x437
-    _t1 -= _t6
-    _t1 *= x509
-    _t0 += _t1
-    jacobian[..., 2, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6
+    jacobian[..., 2, 3] = x393*x506 + x509*(rho_4*x513 + x385*x452 + x497 + x498 + x499 + x500 - x394*x507 - x405*x508 - x409*x508 - x414*x437)
     del x385, x393, x394, x405, x409, x414, x437, x452, x497, x498, x499, x500, x506, x507, x508, x509, x513
     _extra0 = numpy.broadcast_to(x170, _shape)
     del x170
@@ -3378,1502 +1594,532 @@ def _fk_jacobian_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
 def _fk_jacobian_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     """fk_jacobian where its branch condition fails."""
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
-    rho_1, rho_2, rho_3, rho_4 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4)
-    x0 = 1.0 / (B * B)
-    x1 = rho_3 * rho_3
-    x2 = rho_4 * rho_4
+    x0 = (1.0/(B*B))
+    x1 = (rho_3*rho_3)
+    x2 = (rho_4*rho_4)
     x3 = -x2
-    x4 = rho_1 * rho_1
-    x5 = rho_2 * rho_2
+    x4 = (rho_1*rho_1)
+    x5 = (rho_2*rho_2)
     x6 = x4 - x5
-    x7 = x1 + x3
-    x7 += x6
-    x8 = x7 * x7
-    x9 = x0 * x8
-    x10 = (1.0 / 16.0) * x9
-    x11 = 1.0 - x10
+    x7 = x1 + x3 + x6
+    x8 = (x7*x7)
+    x9 = (x0)*x8
+    x10 = ((1.0/16.0))*x9
+    x11 = (1.0) - x10
     x12 = numpy.sqrt(x11)
-    x13 = 1.0 / x12
+    x13 = (1.0/(x12))
     x14 = x4 + x5
     del x4, x5
-    x15 = (4.0 * A) - x1
-    x15 -= x14
-    x15 -= x2
-    x16 = 1.0 / D
-    x17 = 1.0 / B
-    x18 = x17 * x7
-    x19 = x16 * x18
-    x20 = x15 * x19
+    x15 = (4.0*A) - x1 - x14 - x2
+    x16 = (1.0/(D))
+    x17 = (1.0/(B))
+    x18 = (x17)*x7
+    x19 = (x16)*x18
+    x20 = x15*x19
     del x19
     x21 = -x1
     del x1
-    x22 = x2 + x21
-    x22 += x6
+    x22 = x2 + x21 + x6
     del x2, x6
-    x23 = (1.0 / 64.0) * x22
-    x24 = 1.0 / C
-    x25 = x24 * x13
-    x26 = x23 * x25
-    x27 = x20 * x26
+    x23 = ((1.0/64.0))*x22
+    x24 = (1.0/(C))
+    x25 = (x24)*x13
+    x26 = x23*x25
+    x27 = x20*x26
     del x20
-    x28 = 1.0 / (C * C)
-    x29 = x22 * x22
-    x30 = x28 * x29
-    x31 = (1.0 / 16.0) * x30
-    _t0 = 1.0 - x10
-    _t0 -= x31
-    x32 = numpy.sqrt(_t0)
-    del _t0
-    x33 = x13 * x32
-    x34 = x10 * x33
-    _t1 = x12 * x32
-    x34 += _t1
-    del _t1
-    x35 = G * x16
-    x36 = x35 * x34
-    x36 += x12
-    x37 = 1.0 / E
-    x38 = x37 * x36
-    x39 = -x14
-    x39 -= x21
-    x39 -= x3
+    x28 = (1.0/(C*C))
+    x29 = (x22*x22)
+    x30 = (x28)*x29
+    x31 = ((1.0/16.0))*x30
+    x32 = numpy.sqrt((1.0) - x10 - x31)
+    x33 = x13*x32
+    x34 = x10*x33 + x12*x32
+    x35 = G*x16
+    x36 = x12 + (x35)*x34
+    x37 = (1.0/(E))
+    x38 = (x37)*x36
+    x39 = -x14 - x21 - x3
     del x14, x21, x3
-    x40 = (1.0 / 4.0) * x39
-    x42 = 1.0 / x11
-    x43 = x42 * x9
-    x44 = (1.0 / 256.0) * x30
-    x44 *= x43
-    x45 = x35 * x44
-    x46 = F * x37
-    _t0 = x46 * x12
-    x47 = x34 - _t0
-    del _t0
-    x48 = x36 * x47
-    x54 = x18 * x26
+    x40 = ((1.0/4.0))*x39
+    x42 = (1.0/(x11))
+    x43 = x42*x9
+    x44 = ((1.0/256.0))*x30*x43
+    x45 = (x35)*x44
+    x46 = F*x37
+    x47 = x34 - (x46)*x12
+    x48 = x36*x47
+    x54 = x18*x26
     del x26
-    x58 = (1.0 / 4.0) * x15
-    x63 = rho_1 * x13
-    x64 = (1.0 / 32.0) * x63
-    x65 = x24 * x22
-    x66 = x64 * x65
-    x68 = x17 * x66
-    _t0 = numpy.sqrt(x11)
-    _t0 *= x11
-    x71 = 1.0 / _t0
-    del _t0
-    x72 = x65 * x71
-    x73 = (1.0 / 512.0) * x72
-    x74 = 1.0 / (B * B * B)
-    x75 = x74 * x8
-    x76 = x73 * x75
-    x78 = (1.0 / 8.0) * rho_1
-    x79 = x0 * x7
-    x80 = x78 * x79
-    x81 = x13 * x80
-    x82 = (1.0 / 128.0) * rho_1
-    x83 = 1.0 / (B * B * B * B)
-    x84 = x7 * x7
-    x84 *= x7
-    x85 = x83 * x84
-    x86 = x32 * x71
-    x87 = x85 * x86
-    x88 = x28 * x22
-    x89 = x78 * x88
-    x89 += x80
+    x58 = ((1.0/4.0))*x15
+    x63 = rho_1*x13
+    x64 = ((1.0/32.0))*x63
+    x65 = (x24)*x22
+    x66 = x64*x65
+    x68 = (x17)*x66
+    x71 = (1.0/(numpy.sqrt(x11)*x11))
+    x72 = x65*x71
+    x73 = ((1.0/512.0))*x72
+    x74 = (1.0/(B*B*B))
+    x75 = (x74)*x8
+    x76 = x73*x75
+    x78 = ((1.0/8.0))*rho_1
+    x79 = (x0)*x7
+    x80 = x78*x79
+    x81 = x13*x80
+    x82 = ((1.0/128.0))*rho_1
+    x83 = (1.0/(B*B*B*B))
+    x84 = (x7*x7*x7)
+    x85 = (x83)*x84
+    x86 = x32*x71
+    x87 = x85*x86
+    x88 = (x28)*x22
+    x89 = x78*x88 + x80
     x90 = -x89
-    x91 = 1.0 / x32
-    x92 = x12 * x91
-    x93 = x90 * x92
-    x94 = x90 * x91
+    x91 = (1.0/(x32))
+    x92 = x12*x91
+    x93 = x90*x92
+    x94 = x90*x91
     del x90
-    x95 = x13 * x94
-    x96 = x10 * x95
-    _t1 = x33 * x80
-    x96 += _t1
-    _t2 = x82 * x87
-    x96 += _t2
-    x96 += x93
-    del _t1, _t2
+    x95 = x13*x94
+    x96 = x10*x95 + x33*x80 + x82*x87 + x93
     del x80
-    x97 = x35 * x96
+    x97 = (x35)*x96
     x98 = x97 - x81
-    x99 = x37 * x40
+    x99 = (x37)*x40
     del x40
-    x104 = (1.0 / 64.0) * rho_1
-    x105 = x43 * x88
+    x104 = ((1.0/64.0))*rho_1
+    x105 = x43*x88
     del x43
-    x106 = x104 * x105
-    x107 = x30 * x42
-    x107 *= x79
-    x108 = x104 * x107
+    x106 = x104*x105
+    x107 = x30*x42*x79
+    x108 = x104*x107
     del x104
-    x109 = rho_1 * x85
-    _t0 = x11 * x11
-    x110 = 1.0 / _t0
-    del _t0
-    x111 = x110 * x30
+    x109 = rho_1*x85
+    x110 = (1.0/(x11*x11))
+    x111 = x110*x30
     del x30
-    x112 = x109 * x111
-    x113 = (1.0 / 1024.0) * x112
-    x114 = x46 * x81
-    x114 += x96
+    x112 = x109*x111
+    x113 = ((1.0/1024.0))*x112
+    x114 = (x46)*x81 + x96
     del x81
-    x123 = x72 * x75
+    x123 = x72*x75
     del x72
-    x125 = 1.0 / 2.0 * x37
-    x130 = x24 * x18
-    x134 = (1.0 / 32.0) * rho_1
-    x144 = x13 * x65
+    x125 = ((1.0/2.0))*x37
+    x130 = (x24)*x18
+    x134 = ((1.0/32.0))*rho_1
+    x144 = x13*x65
     del x65
-    x145 = (1.0 / 16.0) * x144
-    x146 = x145 * x18
-    x152 = x144 * x78
-    x153 = x18 * x25
-    x154 = x153 * x78
-    x155 = x123 * x82
-    x158 = x130 * x64
+    x145 = ((1.0/16.0))*x144
+    x146 = x145*x18
+    x152 = x144*x78
+    x153 = x18*x25
+    x154 = x153*x78
+    x155 = x123*x82
+    x158 = x130*x64
     del x130
-    x163 = x47 * x47
-    x163 += x44
+    x163 = x44 + (x47*x47)
     x164 = numpy.sqrt(x163)
-    x165 = 1.0 / (D * D)
-    x166 = G * G
-    x167 = x165 * x166
-    x168 = x167 * x44
-    _t1 = x36 * x36
-    x168 += _t1
-    del _t1
+    x165 = (1.0/(D*D))
+    x166 = (G*G)
+    x167 = x165*x166
+    x168 = (x167)*x44 + (x36*x36)
     del x44
     x169 = numpy.sqrt(x168)
-    x171 = 1.0 / x168
-    x172 = x165 * x171
-    x173 = x15 * x172
-    x174 = G * x173
-    x175 = 1.0 / x169
+    x171 = (1.0/(x168))
+    x172 = (x165)*x171
+    x173 = x15*x172
+    x174 = (G)*x173
+    x175 = (1.0/(x169))
     del x169
-    x176 = x15 * x15
-    x176 *= x165
-    _t0 = (1.0 / 16.0) * x171
-    _t0 *= x176
-    _t1 = 1.0 - _t0
-    x177 = numpy.sqrt(_t1)
-    del _t0, _t1
-    x178 = x171 * x36
-    _t0 = x175 * x45
-    _t1 = x175 * x48
-    _t0 += _t1
-    _t2 = x13 * x15
-    _t2 *= x171
-    _t2 *= x22
-    _t2 *= x47
-    _t2 *= x7
-    _t2 *= 1.0 / 64.0 * G * x165 * x17 * x24
-    _t3 = x178 * x27
-    _t2 -= _t3
-    _t2 -= x99
-    _t0 *= _t2
-    _t4 = numpy.greater(_t0, 0.0)
-    x179 = numpy.where(_t4, -1.0, 1.0)
-    del _t0, _t1, _t2, _t3, _t4
+    x176 = (x165)*(x15*x15)
+    x177 = numpy.sqrt((1.0) - ((1.0/16.0))*x171*x176)
+    x178 = x171*x36
+    x179 = numpy.where(numpy.greater((x175*x45 + x175*x48)*((((1.0/64.0))*G*x165*x17*x24)*(x13*x15*x171*x22*x47*x7) - x178*x27 - x99), 0.0), -1.0, 1.0)
     del x27, x48
-    x180 = x177 * x179
-    x181 = x175 * x180
-    x182 = x174 * x54
-    _t1 = x181 * x36
-    x182 += _t1
-    del _t1
+    x180 = x177*x179
+    x181 = x175*x180
+    x182 = x174*x54 + x181*x36
     x183 = numpy.less_equal(F, G)
-    x184 = 1.0 / x163
-    x185 = x184 * x47
-    x186 = 1.0 / x164
+    x184 = (1.0/(x163))
+    x185 = x184*x47
+    x186 = (1.0/(x164))
     del x164
-    x187 = 1.0 / (E * E)
-    x188 = x39 * x39
-    x188 *= x187
-    _t0 = (1.0 / 16.0) * x184
-    _t0 *= x188
-    _t1 = 1.0 - _t0
-    x189 = numpy.sqrt(_t1)
-    del _t0, _t1
+    x187 = (1.0/(E*E))
+    x188 = (x187)*(x39*x39)
+    x189 = numpy.sqrt((1.0) - ((1.0/16.0))*x184*x188)
     x190 = -x47
-    x191 = x186 * x190
-    x192 = x16 * x58
+    x191 = x186*x190
+    x192 = (x16)*x58
     del x58
-    x193 = x184 * x39
-    _t0 = x191 * x36
-    _t1 = x186 * x45
-    _t0 -= _t1
-    _t2 = x13 * x184
-    _t2 *= x22
-    _t2 *= x39
-    _t2 *= x47
-    _t2 *= x7
-    _t2 *= 1.0 / 64.0 * G * x16 * x17 * x24 * x37
-    _t2 -= x192
-    _t3 = x193 * x38
-    _t3 *= x54
-    _t2 -= _t3
-    _t0 *= _t2
-    _t4 = numpy.greater(_t0, 0.0)
-    x194 = numpy.where(_t4, -1.0, 1.0)
-    del _t0, _t1, _t2, _t3, _t4
+    x193 = x184*x39
+    x194 = numpy.where(numpy.greater((x191*x36 - x186*x45)*((((1.0/64.0))*G*x16*x17*x24*x37)*(x13*x184*x22*x39*x47*x7) - x192 - x193*x38*x54), 0.0), -1.0, 1.0)
     del x38, x45
-    x195 = x189 * x194
-    x196 = x186 * x195
-    x197 = x185 * x99
-    _t1 = x146 * x196
-    x197 -= _t1
-    del _t1
+    x195 = x189*x194
+    x196 = x186*x195
+    x197 = x185*x99 - x146*x196
     x198 = numpy.where(x183, x182, x197)
-    x199 = x172 * x18
-    x199 *= G
+    x199 = (G)*(x172*x18)
     del x172
-    x200 = x174 * x76
-    _t0 = x168 * x168
-    x201 = 1.0 / _t0
-    del _t0
-    x202 = (1.0 / 4.0) * x79
-    x203 = x202 * x63
+    x200 = x174*x76
+    x201 = (1.0/(x168*x168))
+    x202 = ((1.0/4.0))*x79
+    x203 = x202*x63
     del x63
-    x204 = 2.0 * x97
-    x204 -= x203
-    x204 *= x36
+    x204 = x36*(2.0*x97 - x203)
     del x97
-    x205 = (-x167) * x106
-    _t1 = x167 * x108
-    x205 -= _t1
-    _t2 = x167 * x113
-    x205 -= _t2
-    x205 -= x204
-    del _t1, _t2
-    x206 = x201 * x205
-    x207 = x15 * x54
-    x207 *= G * x165
-    x208 = x105 * x82
-    x209 = x107 * x82
-    x210 = (1.0 / 2048.0) * x112
+    x205 = -(x167)*x106 - (x167)*x108 - (x167)*x113 - x204
+    x206 = x201*x205
+    x207 = (G*x165)*(x15*x54)
+    x208 = x105*x82
+    x209 = x107*x82
+    x210 = ((1.0/2048.0))*x112
     del x112
-    x211 = (-x167) * x208
-    _t1 = x167 * x209
-    x211 -= _t1
-    _t2 = x167 * x210
-    x211 -= _t2
-    _t3 = (1.0 / 2.0) * x204
-    x211 -= _t3
-    del _t1, _t2, _t3
+    x211 = -(x167)*x208 - (x167)*x209 - (x167)*x210 - ((1.0/2.0))*x204
     del x204
-    _t0 = numpy.sqrt(x168)
-    _t0 *= x168
-    x212 = x180 / _t0
-    del _t0
+    x212 = x180/(numpy.sqrt(x168)*x168)
     del x168, x180
-    x213 = x212 * x36
-    x214 = (1.0 / 32.0) * x176
+    x213 = x212*x36
+    x214 = ((1.0/32.0))*x176
     del x176
-    x215 = x173 * x78
-    _t1 = x206 * x214
-    x215 -= _t1
-    del _t1
-    x216 = x175 * x179
-    x216 /= x177
-    x217 = x216 * x36
-    x218 = x125 * x185
+    x215 = x173*x78 - x206*x214
+    x216 = x175*x179/x177
+    x217 = x216*x36
+    x218 = (x125)*x185
     del x185
-    _t0 = x163 * x163
-    x219 = 1.0 / _t0
-    del _t0
-    x220 = rho_1 * x33
-    x221 = (1.0 / 64.0) * x87
-    x222 = (1.0 / 8.0) * x9
-    x223 = rho_1 * x221
-    _t1 = x202 * x220
-    x223 += _t1
-    _t2 = x46 * x203
-    x223 += _t2
-    _t3 = x222 * x95
-    x223 += _t3
-    _t4 = 2.0 * x93
-    x223 += _t4
-    x223 *= x47
-    del _t1, _t2, _t3, _t4
+    x219 = (1.0/(x163*x163))
+    x220 = rho_1*x33
+    x221 = ((1.0/64.0))*x87
+    x222 = ((1.0/8.0))*x9
+    x223 = x47*(rho_1*x221 + x202*x220 + (x46)*x203 + x222*x95 + 2.0*x93)
     del x203, x93
-    x224 = -x106
-    x224 -= x108
-    x224 -= x113
-    x224 -= x223
+    x224 = -x106 - x108 - x113 - x223
     del x106, x108, x113
-    x225 = x17 * x196
-    x226 = -x208
-    x226 -= x209
-    x226 -= x210
-    _t1 = (1.0 / 2.0) * x223
-    x226 -= _t1
-    del _t1
+    x225 = (x17)*x196
+    x226 = -x208 - x209 - x210 - ((1.0/2.0))*x223
     del x208, x209, x210, x223
-    _t0 = numpy.sqrt(x163)
-    _t0 *= x163
-    x227 = x195 / _t0
-    del _t0
+    x227 = x195/(numpy.sqrt(x163)*x163)
     del x163
-    x228 = x146 * x227
-    x229 = x187 * x193
-    x230 = x219 * x224
-    x231 = (1.0 / 32.0) * x188
+    x228 = x146*x227
+    x229 = (x187)*x193
+    x230 = x219*x224
+    x231 = ((1.0/32.0))*x188
     del x188
-    x232 = x229 * x78
-    _t1 = x230 * x231
-    x232 -= _t1
-    del _t1
-    x233 = x194 / x189
+    x232 = x229*x78 - x230*x231
+    x233 = x194/x189
     del x189, x194
-    x234 = x146 * x186
-    x234 *= x233
+    x234 = x146*x186*x233
     del x186
-    _t0 = rho_1 * x200
-    _t1 = x158 * x174
-    _t0 += _t1
-    _t2 = x174 * x68
-    _t0 += _t2
-    _t3 = x181 * x98
-    _t0 += _t3
-    _t4 = x206 * x207
-    _t0 += _t4
-    _t5 = x211 * x213
-    _t0 += _t5
-    _t6 = x215 * x217
-    _t0 += _t6
-    _t7 = x199 * x66
-    _t0 -= _t7
-    _t8 = x114 * x184
-    _t8 *= x39
-    _t8 *= 1.0 / 4.0 * x37
-    _t9 = x219 * x224
-    _t9 *= x39
-    _t9 *= x47
-    _t9 *= 1.0 / 4.0 * x37
-    _t8 += _t9
-    _t10 = rho_1 * x218
-    _t8 -= _t10
-    _t11 = x152 * x225
-    _t8 -= _t11
-    _t12 = x154 * x196
-    _t8 -= _t12
-    _t13 = x155 * x196
-    _t8 -= _t13
-    _t14 = x226 * x228
-    _t8 -= _t14
-    _t15 = x232 * x234
-    _t8 -= _t15
-    x235 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x235 = numpy.where(x183, rho_1*x200 + x158*x174 + x174*x68 + x181*x98 + x206*x207 + x211*x213 + x215*x217 - x199*x66, (((1.0/4.0))*x37)*(x114*x184*x39) + (((1.0/4.0))*x37)*(x219*x224*x39*x47) - rho_1*x218 - x152*x225 - x154*x196 - x155*x196 - x226*x228 - x232*x234)
     del x206, x224
-    x236 = x17 * x198
-    x237 = x236 * x7
-    x238 = x35 * x181
-    x239 = x37 * x193
+    x236 = (x17)*x198
+    x237 = x236*x7
+    x238 = (x35)*x181
+    x239 = (x37)*x193
     del x193
-    _t0 = x178 * x192
-    _t1 = x146 * x238
-    _t0 -= _t1
-    _t2 = x191 * x195
-    _t3 = x239 * x54
-    _t2 -= _t3
-    x240 = numpy.where(x183, _t0, _t2)
-    del _t0, _t1, _t2, _t3
+    x240 = numpy.where(x183, x178*x192 - x146*x238, x191*x195 - x239*x54)
     del x195
-    x241 = x145 * x237
-    _t1 = x240 * x34
-    x241 += _t1
-    del _t1
+    x241 = x145*x237 + x240*x34
     del x145
-    _t0 = x182 * x182
-    _t1 = x197 * x197
-    _t2 = numpy.where(x183, _t0, _t1)
-    _t2 *= x11
-    _t3 = x241 * x241
-    _t2 += _t3
-    x242 = 1.0 / _t2
-    del _t0, _t1, _t2, _t3
+    x242 = (1.0/((x11*numpy.where(x183, (x182*x182), (x197*x197)) + (x241*x241))))
     del x182, x197
-    x243 = x241 * x242
+    x243 = x241*x242
     del x241
-    x244 = x144 * x236
-    x245 = x237 * x25
+    x244 = x144*x236
+    x245 = x237*x25
     del x237, x25
-    x246 = x123 * x198
-    x247 = 1.0 / 2.0 * x16
-    x248 = x247 * x178
+    x246 = x123*x198
+    x247 = ((1.0/2.0))*x16
+    x248 = (x247)*x178
     del x178
-    x249 = x17 * x238
-    x250 = x35 * x146
-    x251 = x212 * x250
+    x249 = (x17)*x238
+    x250 = (x35)*x146
+    x251 = x212*x250
     del x212
-    x252 = x216 * x250
+    x252 = x216*x250
     del x216, x250
-    x253 = x37 * x18
-    x254 = x184 * x253
+    x253 = (x37)*x18
+    x254 = x184*x253
     del x253
-    x255 = x239 * x76
+    x255 = x239*x76
     del x76
-    x256 = x37 * x39
+    x256 = (x37)*x39
     del x39
-    x257 = x256 * x54
+    x257 = x256*x54
     del x256, x54
-    x258 = x190 * x227
+    x258 = x190*x227
     del x190, x227
-    x259 = x191 * x233
+    x259 = x191*x233
     del x191, x233
-    _t0 = x15 * x171
-    _t0 *= x98
-    _t0 *= 1.0 / 4.0 * x16
-    _t1 = x15 * x201
-    _t1 *= x205
-    _t1 *= x36
-    _t1 *= 1.0 / 4.0 * x16
-    _t0 += _t1
-    _t2 = rho_1 * x248
-    _t0 -= _t2
-    _t3 = x152 * x249
-    _t0 -= _t3
-    _t4 = x154 * x238
-    _t0 -= _t4
-    _t5 = x155 * x238
-    _t0 -= _t5
-    _t6 = x211 * x251
-    _t0 -= _t6
-    _t7 = x215 * x252
-    _t0 -= _t7
-    _t8 = x226 * x258
-    _t9 = x232 * x259
-    _t8 += _t9
-    _t10 = x254 * x66
-    _t8 += _t10
-    _t11 = rho_1 * x255
-    _t8 -= _t11
-    _t12 = x114 * x196
-    _t8 -= _t12
-    _t13 = x158 * x239
-    _t8 -= _t13
-    _t14 = x230 * x257
-    _t8 -= _t14
-    _t15 = x239 * x68
-    _t8 -= _t15
-    x260 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x260 = numpy.where(x183, (((1.0/4.0))*x16)*(x15*x171*x98) + (((1.0/4.0))*x16)*(x15*x201*x205*x36) - rho_1*x248 - x152*x249 - x154*x238 - x155*x238 - x211*x251 - x215*x252, x226*x258 + x232*x259 + x254*x66 - rho_1*x255 - x114*x196 - x158*x239 - x230*x257 - x239*x68)
     del x114, x152, x154, x155, x158, x205, x211, x215, x226, x230, x232, x68, x98
-    x261 = x12 * x198
-    x261 *= x242
+    x261 = x12*x198*x242
     del x242
-    x262 = (1.0 / 8.0) * rho_2
-    x263 = x262 * x79
-    x264 = x13 * x263
-    x265 = (1.0 / 32.0) * rho_2
-    x266 = x144 * x265
-    x270 = x263 * x33
-    x271 = (1.0 / 128.0) * x87
+    x262 = ((1.0/8.0))*rho_2
+    x263 = x262*x79
+    x264 = x13*x263
+    x265 = ((1.0/32.0))*rho_2
+    x266 = x144*x265
+    x270 = x263*x33
+    x271 = ((1.0/128.0))*x87
     del x87
-    x272 = rho_2 * x271
-    x273 = x262 * x88
-    x273 += x263
+    x272 = rho_2*x271
+    x273 = x262*x88 + x263
     del x263
-    x274 = x273 * x91
-    x275 = x13 * x274
-    x276 = x10 * x275
-    _t1 = x273 * x92
-    x276 += _t1
-    x276 -= x270
-    x276 -= x272
-    del _t1
-    x277 = x35 * x276
+    x274 = x273*x91
+    x275 = x13*x274
+    x276 = x10*x275 + x273*x92 - x270 - x272
+    x277 = (x35)*x276
     x278 = x264 + x277
-    x280 = (1.0 / 64.0) * rho_2
-    x281 = x105 * x280
-    x282 = x107 * x280
+    x280 = ((1.0/64.0))*rho_2
+    x281 = x105*x280
+    x282 = x107*x280
     del x280
-    x283 = x111 * x85
+    x283 = x111*x85
     del x111
-    x284 = rho_2 * x283
-    x285 = (1.0 / 1024.0) * x284
-    x286 = x46 * x264
-    x286 += x270
-    x286 += x272
-    _t1 = x13 * x273
-    _t1 *= x8
-    _t1 *= x91
-    _t1 *= 1.0 / 16.0 * x0
-    x286 -= _t1
-    _t2 = x12 * x273
-    _t2 *= x91
-    x286 -= _t2
-    del _t1, _t2
+    x284 = rho_2*x283
+    x285 = ((1.0/1024.0))*x284
+    x286 = (x46)*x264 + x270 + x272 - (((1.0/16.0))*x0)*(x13*x273*x8*x91) - x12*x273*x91
     del x270, x272
     x287 = -x286
-    x303 = x144 * x262
-    x304 = x153 * x262
-    x305 = (1.0 / 128.0) * rho_2
-    x306 = x123 * x305
-    x310 = x17 * x174
-    x311 = x153 * x174
+    x303 = x144*x262
+    x304 = x153*x262
+    x305 = ((1.0/128.0))*rho_2
+    x306 = x123*x305
+    x310 = (x17)*x174
+    x311 = x153*x174
     del x174
-    x312 = x13 * x202
-    x313 = rho_2 * x312
-    x314 = 2.0 * x277
-    x314 += x313
-    x314 *= x36
+    x312 = x13*x202
+    x313 = rho_2*x312
+    x314 = x36*(2.0*x277 + x313)
     del x277
-    x315 = x167 * x281
-    _t1 = x167 * x282
-    x315 += _t1
-    _t2 = x167 * x285
-    x315 += _t2
-    x315 -= x314
-    del _t1, _t2
-    x316 = x201 * x207
+    x315 = (x167)*x281 + (x167)*x282 + (x167)*x285 - x314
+    x316 = x201*x207
     del x207
-    x317 = x105 * x305
-    x318 = x107 * x305
-    x319 = (1.0 / 2048.0) * x284
+    x317 = x105*x305
+    x318 = x107*x305
+    x319 = ((1.0/2048.0))*x284
     del x284
-    x320 = x167 * x317
-    _t1 = x167 * x318
-    x320 += _t1
-    _t2 = x167 * x319
-    x320 += _t2
-    _t3 = (1.0 / 2.0) * x314
-    x320 -= _t3
-    del _t1, _t2, _t3
+    x320 = (x167)*x317 + (x167)*x318 + (x167)*x319 - ((1.0/2.0))*x314
     del x314
-    x321 = x201 * x214
+    x321 = x201*x214
     del x214
-    x322 = x173 * x262
-    _t1 = x315 * x321
-    x322 -= _t1
-    del _t1
-    x323 = x184 * x99
+    x322 = x173*x262 - x315*x321
+    x323 = x184*x99
     del x184
-    x324 = x202 * x33
+    x324 = x202*x33
     del x202
-    x325 = x13 * x273
-    x325 *= x8
-    x325 *= x91
-    x325 *= 1.0 / 8.0 * x0
-    _t1 = 2.0 * x12
-    _t1 *= x273
-    _t1 *= x91
-    x325 += _t1
-    _t2 = rho_2 * x221
-    x325 -= _t2
-    _t3 = rho_2 * x324
-    x325 -= _t3
-    _t4 = x46 * x313
-    x325 -= _t4
-    x325 *= x47
-    del _t1, _t2, _t3, _t4
+    x325 = x47*((((1.0/8.0))*x0)*(x13*x273*x8*x91) + 2.0*x12*x273*x91 - rho_2*x221 - rho_2*x324 - (x46)*x313)
     del x313
-    x326 = x281 + x282
-    x326 += x285
-    x326 -= x325
+    x326 = x281 + x282 + x285 - x325
     del x281, x282, x285
-    x327 = x219 * x47
-    x327 *= x99
+    x327 = x219*x47*x99
     del x99
-    x328 = x317 + x318
-    x328 += x319
-    _t1 = (1.0 / 2.0) * x325
-    x328 -= _t1
-    del _t1
+    x328 = x317 + x318 + x319 - ((1.0/2.0))*x325
     del x317, x318, x319, x325
-    x329 = x219 * x231
+    x329 = x219*x231
     del x231
-    x330 = x229 * x262
-    _t1 = x326 * x329
-    x330 -= _t1
-    del _t1
-    _t0 = x181 * x278
-    _t1 = x213 * x320
-    _t0 += _t1
-    _t2 = x217 * x322
-    _t0 += _t2
-    _t3 = x315 * x316
-    _t0 += _t3
-    _t4 = rho_2 * x200
-    _t0 -= _t4
-    _t5 = x199 * x266
-    _t0 -= _t5
-    _t6 = x265 * x311
-    _t0 -= _t6
-    _t7 = x266 * x310
-    _t0 -= _t7
-    _t8 = x196 * x304
-    _t9 = x196 * x306
-    _t8 += _t9
-    _t10 = x225 * x303
-    _t8 += _t10
-    _t11 = x287 * x323
-    _t8 += _t11
-    _t12 = x326 * x327
-    _t8 += _t12
-    _t13 = rho_2 * x218
-    _t8 -= _t13
-    _t14 = x228 * x328
-    _t8 -= _t14
-    _t15 = x234 * x330
-    _t8 -= _t15
-    x331 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x330 = x229*x262 - x326*x329
+    x331 = numpy.where(x183, x181*x278 + x213*x320 + x217*x322 + x315*x316 - rho_2*x200 - x199*x266 - x265*x311 - x266*x310, x196*x304 + x196*x306 + x225*x303 + x287*x323 + x326*x327 - rho_2*x218 - x228*x328 - x234*x330)
     del x287
-    x332 = x17 * x239
-    x333 = x153 * x239
+    x332 = (x17)*x239
+    x333 = x153*x239
     del x239
-    x334 = x219 * x257
+    x334 = x219*x257
     del x219, x257
-    _t0 = x171 * x192
-    _t0 *= x278
-    _t1 = x192 * x201
-    _t1 *= x315
-    _t1 *= x36
-    _t0 += _t1
-    _t2 = x238 * x304
-    _t0 += _t2
-    _t3 = x238 * x306
-    _t0 += _t3
-    _t4 = x249 * x303
-    _t0 += _t4
-    _t5 = rho_2 * x248
-    _t0 -= _t5
-    _t6 = x251 * x320
-    _t0 -= _t6
-    _t7 = x252 * x322
-    _t0 -= _t7
-    _t8 = rho_2 * x255
-    _t9 = x196 * x286
-    _t8 += _t9
-    _t10 = x254 * x266
-    _t8 += _t10
-    _t11 = x258 * x328
-    _t8 += _t11
-    _t12 = x259 * x330
-    _t8 += _t12
-    _t13 = x265 * x333
-    _t8 += _t13
-    _t14 = x266 * x332
-    _t8 += _t14
-    _t15 = x326 * x334
-    _t8 -= _t15
-    x335 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x335 = numpy.where(x183, x171*x192*x278 + x192*x201*x315*x36 + x238*x304 + x238*x306 + x249*x303 - rho_2*x248 - x251*x320 - x252*x322, rho_2*x255 + x196*x286 + x254*x266 + x258*x328 + x259*x330 + x265*x333 + x266*x332 - x326*x334)
     del x192, x266, x278, x286, x303, x304, x306, x315, x320, x322, x326, x328, x330
-    x336 = (1.0 / 32.0) * rho_3
-    x337 = x144 * x336
-    x340 = (1.0 / 8.0) * rho_3
-    x341 = x340 * x79
-    x342 = x13 * x341
-    x343 = x340 * x88
-    x343 -= x341
-    x344 = x343 * x92
-    x345 = x343 * x91
-    x346 = x13 * x345
-    x347 = rho_3 * x271
-    _t1 = x10 * x346
-    x347 += _t1
-    _t2 = x33 * x341
-    x347 += _t2
-    x347 += x344
-    del _t1, _t2
+    x336 = ((1.0/32.0))*rho_3
+    x337 = x144*x336
+    x340 = ((1.0/8.0))*rho_3
+    x341 = x340*x79
+    x342 = x13*x341
+    x343 = x340*x88 - x341
+    x344 = x343*x92
+    x345 = x343*x91
+    x346 = x13*x345
+    x347 = rho_3*x271 + x10*x346 + x33*x341 + x344
     del x341
-    x348 = x35 * x347
+    x348 = (x35)*x347
     x349 = x348 - x342
-    x351 = (1.0 / 64.0) * rho_3
-    x351 *= x107
-    x352 = rho_3 * x283
+    x351 = ((1.0/64.0))*rho_3*x107
+    x352 = rho_3*x283
     del x283
-    x353 = (1.0 / 1024.0) * x352
-    x354 = x46 * x342
-    x354 += x347
+    x353 = ((1.0/1024.0))*x352
+    x354 = (x46)*x342 + x347
     del x342
-    x364 = x144 * x340
-    x365 = x153 * x340
-    x366 = (1.0 / 128.0) * rho_3
-    x367 = x123 * x366
-    x369 = rho_3 * x312
-    x370 = 2.0 * x348
-    x370 -= x369
-    x370 *= x36
+    x364 = x144*x340
+    x365 = x153*x340
+    x366 = ((1.0/128.0))*rho_3
+    x367 = x123*x366
+    x369 = rho_3*x312
+    x370 = x36*(2.0*x348 - x369)
     del x348
-    x371 = rho_3 * x22
-    x371 *= x42
-    x371 *= x8
-    x371 *= 1.0 / 64.0 * x0 * x165 * x166 * x28
-    _t1 = x167 * x351
-    x371 -= _t1
-    _t2 = x167 * x353
-    x371 -= _t2
-    x371 -= x370
-    del _t1, _t2
-    x372 = x107 * x366
+    x371 = (((1.0/64.0))*x0*x165*x166*x28)*(rho_3*x22*x42*x8) - (x167)*x351 - (x167)*x353 - x370
+    x372 = x107*x366
     del x107
-    x373 = (1.0 / 2048.0) * x352
+    x373 = ((1.0/2048.0))*x352
     del x352
-    x374 = rho_3 * x22
-    x374 *= x42
-    x374 *= x8
-    x374 *= 1.0 / 128.0 * x0 * x165 * x166 * x28
-    _t1 = x167 * x372
-    x374 -= _t1
-    _t2 = x167 * x373
-    x374 -= _t2
-    _t3 = (1.0 / 2.0) * x370
-    x374 -= _t3
-    del _t1, _t2, _t3
+    x374 = (((1.0/128.0))*x0*x165*x166*x28)*(rho_3*x22*x42*x8) - (x167)*x372 - (x167)*x373 - ((1.0/2.0))*x370
     del x370
-    x375 = x173 * x340
-    _t1 = x321 * x371
-    x375 -= _t1
-    del _t1
-    x376 = rho_3 * x221
-    _t1 = rho_3 * x324
-    x376 += _t1
-    _t2 = x222 * x346
-    x376 += _t2
-    _t3 = 2.0 * x344
-    x376 += _t3
-    _t4 = x46 * x369
-    x376 += _t4
-    x376 *= x47
-    del _t1, _t2, _t3, _t4
+    x375 = x173*x340 - x321*x371
+    x376 = x47*(rho_3*x221 + rho_3*x324 + x222*x346 + 2.0*x344 + (x46)*x369)
     del x222, x344, x369
-    x377 = rho_3 * x22
-    x377 *= x42
-    x377 *= x8
-    x377 *= 1.0 / 64.0 * x0 * x28
-    x377 -= x351
-    x377 -= x353
-    x377 -= x376
+    x377 = (((1.0/64.0))*x0*x28)*(rho_3*x22*x42*x8) - x351 - x353 - x376
     del x351, x353
-    x378 = rho_3 * x22
-    x378 *= x42
-    x378 *= x8
-    x378 *= 1.0 / 128.0 * x0 * x28
-    x378 -= x372
-    x378 -= x373
-    _t1 = (1.0 / 2.0) * x376
-    x378 -= _t1
-    del _t1
+    x378 = (((1.0/128.0))*x0*x28)*(rho_3*x22*x42*x8) - x372 - x373 - ((1.0/2.0))*x376
     del x372, x373, x376
-    x379 = -x229
-    x379 *= x340
-    _t1 = x329 * x377
-    x379 -= _t1
-    del _t1
-    _t0 = rho_3 * x200
-    _t1 = x181 * x349
-    _t0 += _t1
-    _t2 = x213 * x374
-    _t0 += _t2
-    _t3 = x217 * x375
-    _t0 += _t3
-    _t4 = x310 * x337
-    _t0 += _t4
-    _t5 = x316 * x371
-    _t0 += _t5
-    _t6 = x199 * x337
-    _t0 -= _t6
-    _t7 = x311 * x336
-    _t0 -= _t7
-    _t8 = rho_3 * x218
-    _t9 = x196 * x365
-    _t8 += _t9
-    _t10 = x323 * x354
-    _t8 += _t10
-    _t11 = x327 * x377
-    _t8 += _t11
-    _t12 = x196 * x367
-    _t8 -= _t12
-    _t13 = x225 * x364
-    _t8 -= _t13
-    _t14 = x228 * x378
-    _t8 -= _t14
-    _t15 = x234 * x379
-    _t8 -= _t15
-    x380 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x379 = -x229*x340 - x329*x377
+    x380 = numpy.where(x183, rho_3*x200 + x181*x349 + x213*x374 + x217*x375 + x310*x337 + x316*x371 - x199*x337 - x311*x336, rho_3*x218 + x196*x365 + x323*x354 + x327*x377 - x196*x367 - x225*x364 - x228*x378 - x234*x379)
     del x365
-    _t0 = rho_3 * x13
-    _t0 *= x175
-    _t0 *= x177
-    _t0 *= x179
-    _t0 *= x7
-    _t0 *= 1.0 / 8.0 * G * x16 * x17 * x24
-    _t1 = x15 * x171
-    _t1 *= x349
-    _t1 *= 1.0 / 4.0 * x16
-    _t0 += _t1
-    _t2 = x15 * x201
-    _t2 *= x36
-    _t2 *= x371
-    _t2 *= 1.0 / 4.0 * x16
-    _t0 += _t2
-    _t3 = rho_3 * x248
-    _t0 -= _t3
-    _t4 = x238 * x367
-    _t0 -= _t4
-    _t5 = x249 * x364
-    _t0 -= _t5
-    _t6 = x251 * x374
-    _t0 -= _t6
-    _t7 = x252 * x375
-    _t0 -= _t7
-    _t8 = x258 * x378
-    _t9 = x259 * x379
-    _t8 += _t9
-    _t10 = x333 * x336
-    _t8 += _t10
-    _t11 = rho_3 * x255
-    _t8 -= _t11
-    _t12 = x196 * x354
-    _t8 -= _t12
-    _t13 = x254 * x337
-    _t8 -= _t13
-    _t14 = x332 * x337
-    _t8 -= _t14
-    _t15 = x334 * x377
-    _t8 -= _t15
-    x381 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x381 = numpy.where(x183, (((1.0/8.0))*G*x16*x17*x24)*(rho_3*x13*x175*x177*x179*x7) + (((1.0/4.0))*x16)*(x15*x171*x349) + (((1.0/4.0))*x16)*(x15*x201*x36*x371) - rho_3*x248 - x238*x367 - x249*x364 - x251*x374 - x252*x375, x258*x378 + x259*x379 + x333*x336 - rho_3*x255 - x196*x354 - x254*x337 - x332*x337 - x334*x377)
     del x249, x337, x349, x354, x364, x367, x371, x374, x375, x377, x378, x379
-    x382 = (1.0 / 8.0) * rho_4
-    x383 = x382 * x79
-    x384 = x13 * x383
-    x385 = (1.0 / 32.0) * rho_4
-    x386 = x144 * x385
-    x389 = x33 * x383
-    x390 = rho_4 * x271
+    x382 = ((1.0/8.0))*rho_4
+    x383 = x382*x79
+    x384 = x13*x383
+    x385 = ((1.0/32.0))*rho_4
+    x386 = x144*x385
+    x389 = x33*x383
+    x390 = rho_4*x271
     del x271
-    x391 = x382 * x88
+    x391 = x382*x88
     del x88
-    x392 = rho_4 * x7
-    x392 *= 1.0 / 8.0 * x0
-    x392 -= x391
-    x393 = x392 * x91
-    x394 = x13 * x393
-    x395 = x10 * x394
-    _t1 = x392 * x92
-    x395 += _t1
-    x395 -= x389
-    x395 -= x390
-    del _t1
+    x392 = (((1.0/8.0))*x0)*(rho_4*x7) - x391
+    x393 = x392*x91
+    x394 = x13*x393
+    x395 = x10*x394 + x392*x92 - x389 - x390
     del x10, x92
-    x396 = x35 * x395
+    x396 = (x35)*x395
     x397 = x384 + x396
-    x399 = (1.0 / 64.0) * rho_4
-    x399 *= x105
-    x400 = x46 * x384
-    x400 += x389
-    x400 += x390
-    _t1 = x13 * x392
-    _t1 *= x8
-    _t1 *= x91
-    _t1 *= 1.0 / 16.0 * x0
-    x400 -= _t1
-    _t2 = x12 * x392
-    _t2 *= x91
-    x400 -= _t2
-    del _t1, _t2
+    x399 = ((1.0/64.0))*rho_4*x105
+    x400 = (x46)*x384 + x389 + x390 - (((1.0/16.0))*x0)*(x13*x392*x8*x91) - x12*x392*x91
     del x389, x390
     x401 = -x400
-    x410 = x144 * x382
-    x411 = x153 * x382
+    x410 = x144*x382
+    x411 = x153*x382
     del x153
-    x412 = (1.0 / 128.0) * rho_4
-    x413 = x123 * x412
+    x412 = ((1.0/128.0))*rho_4
+    x413 = x123*x412
     del x123
-    x415 = rho_4 * x312
+    x415 = rho_4*x312
     del x312
-    x416 = 2.0 * x396
-    x416 += x415
-    x416 *= x36
+    x416 = x36*(2.0*x396 + x415)
     del x396
-    x417 = rho_4 * x29
-    x417 *= x42
-    x417 *= x7
-    x417 *= 1.0 / 64.0 * x0 * x165 * x166 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 1024.0 * x165 * x166 * x28 * x83
-    x417 += _t1
-    _t2 = x167 * x399
-    x417 -= _t2
-    x417 -= x416
-    del _t1, _t2
-    x418 = x105 * x412
+    x417 = (((1.0/64.0))*x0*x165*x166*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*x165*x166*x28*x83)*(rho_4*x110*x29*x84) - (x167)*x399 - x416
+    x418 = x105*x412
     del x105
-    x419 = rho_4 * x29
-    x419 *= x42
-    x419 *= x7
-    x419 *= 1.0 / 128.0 * x0 * x165 * x166 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 2048.0 * x165 * x166 * x28 * x83
-    x419 += _t1
-    _t2 = x167 * x418
-    x419 -= _t2
-    _t3 = (1.0 / 2.0) * x416
-    x419 -= _t3
-    del _t1, _t2, _t3
+    x419 = (((1.0/128.0))*x0*x165*x166*x28)*(rho_4*x29*x42*x7) + (((1.0/2048.0))*x165*x166*x28*x83)*(rho_4*x110*x29*x84) - (x167)*x418 - ((1.0/2.0))*x416
     del x416
-    x420 = x173 * x382
-    _t1 = x321 * x417
-    x420 -= _t1
-    del _t1
+    x420 = x173*x382 - x321*x417
     del x173, x321
-    x421 = x13 * x392
-    x421 *= x8
-    x421 *= x91
-    x421 *= 1.0 / 8.0 * x0
-    _t1 = 2.0 * x12
-    _t1 *= x392
-    _t1 *= x91
-    x421 += _t1
-    _t2 = rho_4 * x221
-    x421 -= _t2
-    _t3 = rho_4 * x324
-    x421 -= _t3
-    _t4 = x46 * x415
-    x421 -= _t4
-    x421 *= x47
-    del _t1, _t2, _t3, _t4
+    x421 = x47*((((1.0/8.0))*x0)*(x13*x392*x8*x91) + 2.0*x12*x392*x91 - rho_4*x221 - rho_4*x324 - (x46)*x415)
     del x221, x324, x392, x415, x47, x91
-    x422 = rho_4 * x29
-    x422 *= x42
-    x422 *= x7
-    x422 *= 1.0 / 64.0 * x0 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 1024.0 * x28 * x83
-    x422 += _t1
-    x422 -= x399
-    x422 -= x421
-    del _t1
+    x422 = (((1.0/64.0))*x0*x28)*(rho_4*x29*x42*x7) + (((1.0/1024.0))*x28*x83)*(rho_4*x110*x29*x84) - x399 - x421
     del x399
-    x423 = rho_4 * x29
-    x423 *= x42
-    x423 *= x7
-    x423 *= 1.0 / 128.0 * x0 * x28
-    _t1 = rho_4 * x110
-    _t1 *= x29
-    _t1 *= x84
-    _t1 *= 1.0 / 2048.0 * x28 * x83
-    x423 += _t1
-    x423 -= x418
-    _t2 = (1.0 / 2.0) * x421
-    x423 -= _t2
-    del _t1, _t2
+    x423 = (((1.0/128.0))*x0*x28)*(rho_4*x29*x42*x7) + (((1.0/2048.0))*x28*x83)*(rho_4*x110*x29*x84) - x418 - ((1.0/2.0))*x421
     del x110, x29, x418, x42, x421
-    x424 = -x229
-    x424 *= x382
-    _t1 = x329 * x422
-    x424 -= _t1
-    del _t1
+    x424 = -x229*x382 - x329*x422
     del x229, x329
-    _t0 = x181 * x397
-    _t1 = x213 * x419
-    _t0 += _t1
-    _t2 = x217 * x420
-    _t0 += _t2
-    _t3 = x311 * x385
-    _t0 += _t3
-    _t4 = x316 * x417
-    _t0 += _t4
-    _t5 = rho_4 * x200
-    _t0 -= _t5
-    _t6 = x199 * x386
-    _t0 -= _t6
-    _t7 = x310 * x386
-    _t0 -= _t7
-    _t8 = rho_4 * x218
-    _t9 = x196 * x413
-    _t8 += _t9
-    _t10 = x225 * x410
-    _t8 += _t10
-    _t11 = x323 * x401
-    _t8 += _t11
-    _t12 = x327 * x422
-    _t8 += _t12
-    _t13 = x196 * x411
-    _t8 -= _t13
-    _t14 = x228 * x423
-    _t8 -= _t14
-    _t15 = x234 * x424
-    _t8 -= _t15
-    x425 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x425 = numpy.where(x183, x181*x397 + x213*x419 + x217*x420 + x311*x385 + x316*x417 - rho_4*x200 - x199*x386 - x310*x386, rho_4*x218 + x196*x413 + x225*x410 + x323*x401 + x327*x422 - x196*x411 - x228*x423 - x234*x424)
     del x181, x199, x200, x213, x217, x218, x225, x228, x234, x310, x311, x316, x323, x327, x401, x410, x413
-    _t0 = rho_4 * x13
-    _t0 *= x175
-    _t0 *= x177
-    _t0 *= x179
-    _t0 *= x22
-    _t0 *= 1.0 / 8.0 * G * x16 * x17 * x24
-    _t1 = rho_4 * x175
-    _t1 *= x177
-    _t1 *= x179
-    _t1 *= x22
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 128.0 * G * x16 * x24 * x74
-    _t0 += _t1
-    _t2 = x15 * x171
-    _t2 *= x397
-    _t2 *= 1.0 / 4.0 * x16
-    _t0 += _t2
-    _t3 = x15 * x201
-    _t3 *= x36
-    _t3 *= x417
-    _t3 *= 1.0 / 4.0 * x16
-    _t0 += _t3
-    _t4 = rho_4 * x248
-    _t0 -= _t4
-    _t5 = x238 * x411
-    _t0 -= _t5
-    _t6 = x251 * x419
-    _t0 -= _t6
-    _t7 = x252 * x420
-    _t0 -= _t7
-    _t8 = rho_4 * x255
-    _t9 = x196 * x400
-    _t8 += _t9
-    _t10 = x258 * x423
-    _t8 += _t10
-    _t11 = x259 * x424
-    _t8 += _t11
-    _t12 = x332 * x386
-    _t8 += _t12
-    _t13 = x254 * x386
-    _t8 -= _t13
-    _t14 = x333 * x385
-    _t8 -= _t14
-    _t15 = x334 * x422
-    _t8 -= _t15
-    x426 = numpy.where(x183, _t0, _t8)
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15
+    x426 = numpy.where(x183, (((1.0/8.0))*G*x16*x17*x24)*(rho_4*x13*x175*x177*x179*x22) + (((1.0/128.0))*G*x16*x24*x74)*(rho_4*x175*x177*x179*x22*x71*x8) + (((1.0/4.0))*x16)*(x15*x171*x397) + (((1.0/4.0))*x16)*(x15*x201*x36*x417) - rho_4*x248 - x238*x411 - x251*x419 - x252*x420, rho_4*x255 + x196*x400 + x258*x423 + x259*x424 + x332*x386 - x254*x386 - x333*x385 - x334*x422)
     del x15, x171, x175, x177, x179, x196, x201, x238, x248, x251, x252, x254, x255, x258, x259, x332, x333, x334, x36, x386, x397, x400, x411, x417, x419, x420, x422, x423, x424
-    x427 = x75 * x86
+    x427 = x75*x86
     del x75, x86
-    x429 = (1.0 / 4.0) * x7
-    x431 = x24 * x12
-    x432 = (1.0 / 2.0) * x431
-    x433 = x24 * x9
+    x429 = ((1.0/4.0))*x7
+    x431 = (x24)*x12
+    x432 = ((1.0/2.0))*x431
+    x433 = (x24)*x9
     del x9
-    x434 = -rho_1
-    x434 *= x432
-    _t1 = x109 * x73
-    x434 -= _t1
-    _t2 = x433 * x64
-    x434 -= _t2
-    _t3 = x66 * x79
-    x434 -= _t3
-    del _t1, _t2, _t3
+    x434 = -rho_1*x432 - x109*x73 - x433*x64 - x66*x79
     del x109, x64, x66
-    x435 = x33 * x429
-    x436 = x17 * x435
-    x438 = x13 * x433
+    x435 = x33*x429
+    x436 = (x17)*x435
+    x438 = x13*x433
     del x433
-    x439 = (-(1.0 / 4.0)) * x22
-    x439 *= x431
-    _t1 = x23 * x438
-    x439 -= _t1
-    del _t1
+    x439 = -((1.0/4.0))*x22*x431 - x23*x438
     del x23, x431
     x444 = x11 - x31
     del x11, x31
-    x455 = (1.0 / 2.0) * x33
-    x456 = x18 * x455
+    x455 = ((1.0/2.0))*x33
+    x456 = x18*x455
     del x18, x455
-    x461 = (1.0 / 2.0) * x236
-    x462 = x198 * x427
-    x463 = x236 * x429
-    x464 = x17 * x240
-    x465 = x33 * x464
-    x466 = x198 * x439
-    _t1 = x429 * x465
-    x466 -= _t1
-    del _t1
-    x467 = x466 * x466
-    x467 += x444
+    x461 = ((1.0/2.0))*x236
+    x462 = x198*x427
+    x463 = x236*x429
+    x464 = (x17)*x240
+    x465 = x33*x464
+    x466 = x198*x439 - x429*x465
+    x467 = x444 + (x466*x466)
     del x444
     x468 = numpy.sqrt(x467)
-    x469 = x236 * x435
-    _t1 = x240 * x439
-    x469 += _t1
-    del _t1
+    x469 = x236*x435 + x240*x439
     del x236, x435
-    _t0 = x469 * x469
-    _t0 += x467
-    x470 = 1.0 / _t0
-    del _t0
-    x471 = x468 * x470
-    x472 = x220 * x464
-    x473 = x240 * x427
+    x470 = (1.0/((x467 + (x469*x469))))
+    x471 = x468*x470
+    x472 = x220*x464
+    x473 = x240*x427
     del x427
-    x474 = (1.0 / 16.0) * x473
-    x475 = x464 * x95
-    x476 = (1.0 / 2.0) * x7
-    x477 = x469 * x470
-    x477 /= x468
+    x474 = ((1.0/16.0))*x473
+    x475 = x464*x95
+    x476 = ((1.0/2.0))*x7
+    x477 = x469*x470/x468
     del x468, x469, x470
-    x478 = (1.0 / 32.0) * x438
+    x478 = ((1.0/32.0))*x438
     del x438
-    x479 = x144 * x79
+    x479 = x144*x79
     del x144, x79
-    x480 = x73 * x85
+    x480 = x73*x85
     del x73, x85
-    x481 = rho_2 * x432
-    _t1 = rho_2 * x478
-    x481 += _t1
-    _t2 = rho_2 * x480
-    x481 += _t2
-    _t3 = x265 * x479
-    x481 += _t3
-    del _t1, _t2, _t3
-    x489 = rho_2 * x465
-    x490 = x464 * x476
-    x491 = x198 * x481
-    x492 = x331 * x439
-    x493 = (1.0 / 2.0) * x466
-    x494 = rho_3 * x432
-    _t1 = rho_3 * x478
-    x494 += _t1
-    _t2 = rho_3 * x480
-    x494 -= _t2
-    _t3 = x336 * x479
-    x494 -= _t3
-    del _t1, _t2, _t3
+    x481 = rho_2*x432 + rho_2*x478 + rho_2*x480 + x265*x479
+    x489 = rho_2*x465
+    x490 = x464*x476
+    x491 = x198*x481
+    x492 = x331*x439
+    x493 = ((1.0/2.0))*x466
+    x494 = rho_3*x432 + rho_3*x478 - rho_3*x480 - x336*x479
     del x479, x480
-    x495 = rho_3 * x465
-    x496 = rho_4 * x13
-    x496 *= x22
-    x496 *= x7
-    x496 *= 1.0 / 32.0 * x0 * x24
-    _t1 = rho_4 * x22
-    _t1 *= x71
-    _t1 *= x84
-    _t1 *= 1.0 / 512.0 * x24 * x83
-    x496 += _t1
-    _t2 = rho_4 * x432
-    x496 -= _t2
-    _t3 = rho_4 * x478
-    x496 -= _t3
-    del _t1, _t2, _t3
+    x495 = rho_3*x465
+    x496 = (((1.0/32.0))*x0*x24)*(rho_4*x13*x22*x7) + (((1.0/512.0))*x24*x83)*(rho_4*x22*x71*x84) - rho_4*x432 - rho_4*x478
     del x22, x432, x478, x84
     x501 = x383 - x391
     del x383, x391
-    x502 = rho_4 * x465
+    x502 = rho_4*x465
     del x465
-    x503 = x198 * x496
-    x504 = x425 * x439
-    x510 = 1.0 / x467
+    x503 = x198*x496
+    x504 = x425*x439
+    x510 = (1.0/(x467))
     del x467
-    x511 = -x466
-    x511 *= x510
-    x512 = x32 * x510
+    x511 = -x466*x510
+    x512 = x32*x510
     del x510
-    x514 = x429 * x464
+    x514 = x429*x464
     del x464
-    jacobian = numpy.empty(_shape + (3, 4))
-    _t0 = rho_1 * x13
-    _t0 *= x198
-    _t0 *= x7
-    _t0 *= 1.0 / 8.0 * x0
-    _t1 = x12 * x235
-    _t0 -= _t1
-    _t0 *= x243
-    _t2 = x146 * x235
-    _t3 = x240 * x96
-    _t2 += _t3
-    _t4 = x244 * x78
-    _t2 += _t4
-    _t5 = x245 * x78
-    _t2 += _t5
-    _t6 = x246 * x82
-    _t2 += _t6
-    _t7 = x260 * x34
-    _t2 += _t7
-    _t2 *= x261
-    _t0 += _t2
-    jacobian[..., 0, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7
+    jacobian = numpy.empty(_shape + (3, 4,))
+    jacobian[..., 0, 0] = x243*((((1.0/8.0))*x0)*(rho_1*x13*x198*x7) - x12*x235) + x261*(x146*x235 + x240*x96 + x244*x78 + x245*x78 + x246*x82 + x260*x34)
     del x78, x82, x96
-    _t0 = -x12
-    _t0 *= x331
-    _t1 = x198 * x264
-    _t0 -= _t1
-    _t0 *= x243
-    _t2 = x146 * x331
-    _t3 = x240 * x276
-    _t2 += _t3
-    _t4 = x335 * x34
-    _t2 += _t4
-    _t5 = x244 * x262
-    _t2 -= _t5
-    _t6 = x245 * x262
-    _t2 -= _t6
-    _t7 = x246 * x305
-    _t2 -= _t7
-    _t2 *= x261
-    _t0 += _t2
-    jacobian[..., 0, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7
+    jacobian[..., 0, 1] = x243*(-x12*x331 - x198*x264) + x261*(x146*x331 + x240*x276 + x335*x34 - x244*x262 - x245*x262 - x246*x305)
     del x262, x264, x276, x305
-    _t0 = rho_3 * x13
-    _t0 *= x198
-    _t0 *= x7
-    _t0 *= 1.0 / 8.0 * x0
-    _t1 = x12 * x380
-    _t0 -= _t1
-    _t0 *= x243
-    _t2 = x146 * x380
-    _t3 = x240 * x347
-    _t2 += _t3
-    _t4 = x244 * x340
-    _t2 += _t4
-    _t5 = x246 * x366
-    _t2 += _t5
-    _t6 = x34 * x381
-    _t2 += _t6
-    _t7 = x245 * x340
-    _t2 -= _t7
-    _t2 *= x261
-    _t0 += _t2
-    jacobian[..., 0, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7
+    jacobian[..., 0, 2] = x243*((((1.0/8.0))*x0)*(rho_3*x13*x198*x7) - x12*x380) + x261*(x146*x380 + x240*x347 + x244*x340 + x246*x366 + x34*x381 - x245*x340)
     del x340, x347, x366, x7
-    _t0 = -x12
-    _t0 *= x425
-    _t1 = x198 * x384
-    _t0 -= _t1
-    _t0 *= x243
-    _t2 = x146 * x425
-    _t3 = x240 * x395
-    _t2 += _t3
-    _t4 = x245 * x382
-    _t2 += _t4
-    _t5 = x34 * x426
-    _t2 += _t5
-    _t6 = x244 * x382
-    _t2 -= _t6
-    _t7 = x246 * x412
-    _t2 -= _t7
-    _t2 *= x261
-    _t0 += _t2
-    jacobian[..., 0, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7
+    jacobian[..., 0, 3] = x243*(-x12*x425 - x198*x384) + x261*(x146*x425 + x240*x395 + x245*x382 + x34*x426 - x244*x382 - x246*x412)
     del x12, x146, x243, x244, x245, x246, x261, x34, x382, x384, x395, x412
-    _t0 = -x134
-    _t0 *= x462
-    _t1 = x220 * x461
-    _t0 -= _t1
-    _t2 = x235 * x436
-    _t0 -= _t2
-    _t3 = x240 * x434
-    _t0 -= _t3
-    _t4 = x260 * x439
-    _t0 -= _t4
-    _t5 = x463 * x95
-    _t0 -= _t5
-    _t0 *= x471
-    _t6 = (1.0 / 2.0) * x466
-    _t7 = 2.0 * x198
-    _t7 *= x434
-    _t8 = 2.0 * x235
-    _t8 *= x439
-    _t7 += _t8
-    _t9 = rho_1 * x474
-    _t7 -= _t9
-    _t10 = x260 * x456
-    _t7 -= _t10
-    _t7 -= x472
-    _t11 = x475 * x476
-    _t7 -= _t11
-    _t6 *= _t7
-    _t6 -= x89
-    _t6 *= x477
-    _t0 += _t6
-    jacobian[..., 1, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11
+    jacobian[..., 1, 0] = x471*(-x134*x462 - x220*x461 - x235*x436 - x240*x434 - x260*x439 - x463*x95) + x477*(((1.0/2.0))*x466*(2.0*x198*x434 + 2.0*x235*x439 - rho_1*x474 - x260*x456 - x472 - x475*x476) - x89)
     del x220, x466, x476, x89, x95
-    _t0 = rho_2 * x13
-    _t0 *= x198
-    _t0 *= x32
-    _t0 *= 1.0 / 2.0 * x17
-    _t1 = rho_2 * x198
-    _t1 *= x32
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 32.0 * x74
-    _t0 += _t1
-    _t2 = x240 * x481
-    _t0 -= _t2
-    _t3 = x275 * x463
-    _t0 -= _t3
-    _t4 = x331 * x436
-    _t0 -= _t4
-    _t5 = x335 * x439
-    _t0 -= _t5
-    _t0 *= x471
-    _t6 = rho_2 * x474
-    _t6 += x489
-    _t7 = 2.0 * x491
-    _t6 += _t7
-    _t8 = 2.0 * x492
-    _t6 += _t8
-    _t9 = x275 * x490
-    _t6 -= _t9
-    _t10 = x335 * x456
-    _t6 -= _t10
-    _t6 *= x493
-    _t6 += x273
-    _t6 *= x477
-    _t0 += _t6
-    jacobian[..., 1, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10
+    jacobian[..., 1, 1] = x471*((((1.0/2.0))*x17)*(rho_2*x13*x198*x32) + (((1.0/32.0))*x74)*(rho_2*x198*x32*x71*x8) - x240*x481 - x275*x463 - x331*x436 - x335*x439) + x477*(x273 + x493*(rho_2*x474 + x489 + 2.0*x491 + 2.0*x492 - x275*x490 - x335*x456))
     del x273, x331, x481
-    _t0 = -rho_3
-    _t0 *= x33
-    _t0 *= x461
-    _t1 = x240 * x494
-    _t0 -= _t1
-    _t2 = x336 * x462
-    _t0 -= _t2
-    _t3 = x346 * x463
-    _t0 -= _t3
-    _t4 = x380 * x436
-    _t0 -= _t4
-    _t5 = x381 * x439
-    _t0 -= _t5
-    _t0 *= x471
-    _t6 = 2.0 * x198
-    _t6 *= x494
-    _t7 = 2.0 * x380
-    _t7 *= x439
-    _t6 += _t7
-    _t8 = rho_3 * x474
-    _t6 -= _t8
-    _t9 = x346 * x490
-    _t6 -= _t9
-    _t10 = x381 * x456
-    _t6 -= _t10
-    _t6 -= x495
-    _t6 *= x493
-    _t6 += x343
-    _t6 *= x477
-    _t0 += _t6
-    jacobian[..., 1, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10
+    jacobian[..., 1, 2] = x471*(-rho_3*x33*x461 - x240*x494 - x336*x462 - x346*x463 - x380*x436 - x381*x439) + x477*(x343 + x493*(2.0*x198*x494 + 2.0*x380*x439 - rho_3*x474 - x346*x490 - x381*x456 - x495))
     del x33, x343, x461, x462
-    _t0 = rho_4 * x13
-    _t0 *= x198
-    _t0 *= x32
-    _t0 *= 1.0 / 2.0 * x17
-    _t1 = rho_4 * x198
-    _t1 *= x32
-    _t1 *= x71
-    _t1 *= x8
-    _t1 *= 1.0 / 32.0 * x74
-    _t0 += _t1
-    _t2 = x240 * x496
-    _t0 -= _t2
-    _t3 = x394 * x463
-    _t0 -= _t3
-    _t4 = x425 * x436
-    _t0 -= _t4
-    _t5 = x426 * x439
-    _t0 -= _t5
-    _t0 *= x471
-    _t6 = rho_4 * x474
-    _t6 += x502
-    _t7 = 2.0 * x503
-    _t6 += _t7
-    _t8 = 2.0 * x504
-    _t6 += _t8
-    _t9 = x394 * x490
-    _t6 -= _t9
-    _t10 = x426 * x456
-    _t6 -= _t10
-    _t6 *= x493
-    _t6 += x501
-    _t6 *= x477
-    _t0 += _t6
-    jacobian[..., 1, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10
+    jacobian[..., 1, 3] = x471*((((1.0/2.0))*x17)*(rho_4*x13*x198*x32) + (((1.0/32.0))*x74)*(rho_4*x198*x32*x71*x8) - x240*x496 - x394*x463 - x425*x436 - x426*x439) + x477*(x493*(rho_4*x474 + x502 + 2.0*x503 + 2.0*x504 - x394*x490 - x426*x456) + x501)
     del x13, x240, x32, x425, x456, x463, x471, x474, x477, x490, x493, x496, x501, x71, x8
-    _t0 = x511 * x94
-    _t1 = x198 * x434
-    _t2 = x235 * x439
-    _t1 += _t2
-    _t3 = x134 * x473
-    _t1 -= _t3
-    _t4 = x260 * x436
-    _t1 -= _t4
-    _t5 = x429 * x475
-    _t1 -= _t5
-    _t6 = (1.0 / 2.0) * x472
-    _t1 -= _t6
-    _t1 *= x512
-    _t0 += _t1
-    jacobian[..., 2, 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6
+    jacobian[..., 2, 0] = x511*x94 + x512*(x198*x434 + x235*x439 - x134*x473 - x260*x436 - x429*x475 - ((1.0/2.0))*x472)
     del x134, x235, x260, x429, x434, x472, x475, x94
-    _t0 = x274 * x511
-    _t1 = x265 * x473
-    _t2 = (1.0 / 2.0) * x489
-    _t1 += _t2
-    _t1 += x491
-    _t1 += x492
-    _t3 = x275 * x514
-    _t1 -= _t3
-    _t4 = x335 * x436
-    _t1 -= _t4
-    _t1 *= x512
-    _t0 += _t1
-    jacobian[..., 2, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4
+    jacobian[..., 2, 1] = x274*x511 + x512*(x265*x473 + ((1.0/2.0))*x489 + x491 + x492 - x275*x514 - x335*x436)
     del x265, x274, x275, x335, x489, x491, x492
-    _t0 = x345 * x511
-    _t1 = x198 * x494
-    _t2 = x380 * x439
-    _t1 += _t2
-    _t3 = x336 * x473
-    _t1 -= _t3
-    _t4 = x346 * x514
-    _t1 -= _t4
-    _t5 = x381 * x436
-    _t1 -= _t5
-    _t6 = (1.0 / 2.0) * x495
-    _t1 -= _t6
-    _t1 *= x512
-    _t0 += _t1
-    jacobian[..., 2, 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6
+    jacobian[..., 2, 2] = x345*x511 + x512*(x198*x494 + x380*x439 - x336*x473 - x346*x514 - x381*x436 - ((1.0/2.0))*x495)
     del x198, x336, x345, x346, x380, x381, x439, x494, x495
-    _t0 = x393 * x511
-    _t1 = x385 * x473
-    _t2 = (1.0 / 2.0) * x502
-    _t1 += _t2
-    _t1 += x503
-    _t1 += x504
-    _t3 = x394 * x514
-    _t1 -= _t3
-    _t4 = x426 * x436
-    _t1 -= _t4
-    _t1 *= x512
-    _t0 += _t1
-    jacobian[..., 2, 3] = _t0
-    del _t0, _t1, _t2, _t3, _t4
+    jacobian[..., 2, 3] = x393*x511 + x512*(x385*x473 + ((1.0/2.0))*x502 + x503 + x504 - x394*x514 - x426*x436)
     del x385, x393, x394, x426, x436, x473, x502, x503, x504, x511, x512, x514
-    return jacobian
+    return jacobian,
 
 
 def quasi_closed_terms(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
@@ -4886,45 +2132,26 @@ def quasi_closed_terms(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
         terms (..., 6): s12, s13 (eq 12), alpha, beta, gamma, eta (eq 15)
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
-    rho_1, rho_2, rho_3, rho_4 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4)
-    x0 = rho_3 * rho_3
-    x1 = rho_4 * rho_4
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
     x2 = -x1
-    x3 = rho_1 * rho_1
-    x4 = rho_2 * rho_2
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
     x5 = x3 - x4
     x6 = -x0
-    x7 = 1.0 / D
+    x7 = (1.0/(D))
     x8 = x3 + x4
     del x3, x4
-    x9 = 1.0 / E
+    x9 = (1.0/(E))
     terms = numpy.empty(_shape + (6,))
-    _t0 = x0 + x2
-    _t0 += x5
-    _t0 *= 1.0 / 4.0 / B
-    terms[..., 0] = _t0
-    del _t0
-    _t0 = x1 + x5
-    _t0 += x6
-    _t0 *= 1.0 / 4.0 / C
-    terms[..., 1] = _t0
-    del _t0
+    terms[..., 0] = (((1.0/4.0))/B)*(x0 + x2 + x5)
+    terms[..., 1] = (((1.0/4.0))/C)*(x1 + x5 + x6)
     del x5
-    _t0 = (4.0 * A) - x0
-    _t0 -= x1
-    _t0 -= x8
-    _t0 *= 1.0 / 4.0 * x7
-    terms[..., 2] = _t0
-    del _t0
+    terms[..., 2] = (((1.0/4.0))*x7)*((4.0*A) - x0 - x1 - x8)
     del x0, x1
-    terms[..., 3] = -G * x7
-    terms[..., 4] = -F * x9
-    _t0 = -x2
-    _t0 -= x6
-    _t0 -= x8
-    _t0 *= 1.0 / 4.0 * x9
-    terms[..., 5] = _t0
-    del _t0
+    terms[..., 3] = -G*x7
+    terms[..., 4] = -F*x9
+    terms[..., 5] = (((1.0/4.0))*x9)*(-x2 - x6 - x8)
     del x2, x6, x8
     return terms
 
@@ -4941,312 +2168,104 @@ def eq16_residuals(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
         jacobian (..., 3, 2): d residuals / d (s32, s33)
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33)
-    rho_1, rho_2, rho_3, rho_4, s32, s33 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4, s32, s33)
-    x0 = s32 * s32
-    x1 = 1.0 / (D * D)
-    x2 = rho_1 * rho_1
-    x2 *= rho_1
-    x2 *= rho_1
-    x3 = 1.0 / (B * B)
-    x4 = 1.0 / 16.0 * x3
-    x5 = rho_2 * rho_2
-    x5 *= rho_2
-    x5 *= rho_2
-    x6 = rho_3 * rho_3
-    x6 *= rho_3
-    x6 *= rho_3
-    x7 = rho_4 * rho_4
-    x7 *= rho_4
-    x7 *= rho_4
-    x8 = 1.0 / 16.0 * x1
-    x9 = 2.0 * s33
-    x10 = A * G * x1
-    x11 = rho_1 * rho_1
-    x12 = x1 * x11
-    x13 = 1.0 / 2.0 * A
-    x14 = rho_2 * rho_2
-    x15 = x1 * x13
-    x16 = rho_3 * rho_3
-    x17 = rho_4 * rho_4
-    x18 = s33 * s33
-    x19 = G * G * x1
-    x20 = 1.0 / 2.0 * G
-    x21 = x20 * x12
-    x22 = x1 * x20
-    x23 = x22 * x14
-    x24 = x22 * x16
-    x25 = x22 * x17
-    x26 = 1.0 / 8.0 * x3
-    x27 = x26 * x11
-    x28 = x26 * x16
-    x29 = x14 * x17
-    x30 = (1.0 / 8.0) * x12
-    x31 = 1.0 / 8.0 * x1
-    x32 = x31 * x16
-    x33 = 1.0 / (C * C)
-    x34 = 1.0 / 16.0 * x33
-    x35 = 1.0 / (E * E)
-    x36 = 1.0 / 16.0 * x35
-    x37 = F * F * x35
-    x38 = F * x11
-    x39 = 1.0 / 2.0 * x35
-    x40 = x39 * x38
-    x41 = F * x39
-    x42 = x41 * x14
-    x43 = x41 * x16
-    x44 = x41 * x17
-    x45 = 1.0 / 8.0 * x33
-    x46 = x45 * x11
-    x47 = x45 * x16
-    x48 = 1.0 / 8.0 * x35
-    x49 = x48 * x11
-    x50 = x48 * x16
-    x51 = s32 * s33
-    x52 = 1.0 / (B * C)
-    x53 = 1.0 / 16.0 * x52
-    x54 = (1.0 / 16.0) * x6
-    x55 = (1.0 / 16.0) * x7
-    x56 = 1.0 / (D * E)
-    x57 = 1.0 / 16.0 * x56
-    x58 = A * x56
-    x59 = F * x58
-    x60 = F * x56
-    x61 = G * x60
-    x62 = 1.0 / 4.0 * x58
-    x63 = 1.0 / 4.0 * x56
-    x64 = x63 * x38
+    x0 = (s32*s32)
+    x1 = (1.0/(D*D))
+    x2 = (rho_1*rho_1*rho_1*rho_1)
+    x3 = (1.0/(B*B))
+    x4 = ((1.0/16.0))*x3
+    x5 = (rho_2*rho_2*rho_2*rho_2)
+    x6 = (rho_3*rho_3*rho_3*rho_3)
+    x7 = (rho_4*rho_4*rho_4*rho_4)
+    x8 = ((1.0/16.0))*x1
+    x9 = 2.0*s33
+    x10 = A*G*x1
+    x11 = (rho_1*rho_1)
+    x12 = (x1)*x11
+    x13 = ((1.0/2.0))*A
+    x14 = (rho_2*rho_2)
+    x15 = x1*x13
+    x16 = (rho_3*rho_3)
+    x17 = (rho_4*rho_4)
+    x18 = (s33*s33)
+    x19 = (G*G)*x1
+    x20 = ((1.0/2.0))*G
+    x21 = (x20)*x12
+    x22 = x1*x20
+    x23 = (x22)*x14
+    x24 = (x22)*x16
+    x25 = (x22)*x17
+    x26 = ((1.0/8.0))*x3
+    x27 = (x26)*x11
+    x28 = (x26)*x16
+    x29 = x14*x17
+    x30 = ((1.0/8.0))*x12
+    x31 = ((1.0/8.0))*x1
+    x32 = (x31)*x16
+    x33 = (1.0/(C*C))
+    x34 = ((1.0/16.0))*x33
+    x35 = (1.0/(E*E))
+    x36 = ((1.0/16.0))*x35
+    x37 = (F*F)*x35
+    x38 = (F)*x11
+    x39 = ((1.0/2.0))*x35
+    x40 = (x39)*x38
+    x41 = F*x39
+    x42 = (x41)*x14
+    x43 = (x41)*x16
+    x44 = (x41)*x17
+    x45 = ((1.0/8.0))*x33
+    x46 = (x45)*x11
+    x47 = (x45)*x16
+    x48 = ((1.0/8.0))*x35
+    x49 = (x48)*x11
+    x50 = (x48)*x16
+    x51 = s32*s33
+    x52 = 1.0/(B*C)
+    x53 = ((1.0/16.0))*x52
+    x54 = ((1.0/16.0))*x6
+    x55 = ((1.0/16.0))*x7
+    x56 = 1.0/(D*E)
+    x57 = ((1.0/16.0))*x56
+    x58 = A*x56
+    x59 = F*x58
+    x60 = F*x56
+    x61 = G*x60
+    x62 = ((1.0/4.0))*x58
+    x63 = ((1.0/4.0))*x56
+    x64 = (x63)*x38
     del x38
-    x65 = F * x63
-    x66 = x65 * x14
-    x67 = x65 * x16
-    x68 = x65 * x17
-    x69 = G * s33
-    x70 = x63 * x69
-    x71 = 1.0 / 8.0 * x52
-    x72 = x11 * x14
-    x73 = x16 * x17
-    x74 = 1.0 / 8.0 * x56
-    x75 = 2.0 * s32
-    x76 = G * x63
+    x65 = F*x63
+    x66 = (x65)*x14
+    x67 = (x65)*x16
+    x68 = (x65)*x17
+    x69 = (G)*s33
+    x70 = (x63)*x69
+    x71 = ((1.0/8.0))*x52
+    x72 = x11*x14
+    x73 = x16*x17
+    x74 = ((1.0/8.0))*x56
+    x75 = 2.0*s32
+    x76 = G*x63
     residuals = numpy.empty(_shape + (3,))
-    _t0 = s33 * x21
-    _t0 += A * A * x1 - 1.0
-    _t1 = s33 * x23
-    _t0 += _t1
-    _t2 = s33 * x24
-    _t0 += _t2
-    _t3 = s33 * x25
-    _t0 += _t3
-    _t0 += x0
-    _t4 = x14 * x30
-    _t0 += _t4
-    _t5 = x14 * x32
-    _t0 += _t5
-    _t6 = x16 * x27
-    _t0 += _t6
-    _t7 = x16 * x30
-    _t0 += _t7
-    _t8 = x17 * x30
-    _t0 += _t8
-    _t9 = x17 * x32
-    _t0 += _t9
-    _t10 = x19 * x18
-    _t0 += _t10
-    _t11 = x4 * x2
-    _t0 += _t11
-    _t12 = x8 * x2
-    _t0 += _t12
-    _t13 = x26 * x29
-    _t0 += _t13
-    _t14 = x31 * x29
-    _t0 += _t14
-    _t15 = x4 * x5
-    _t0 += _t15
-    _t16 = x4 * x6
-    _t0 += _t16
-    _t17 = x4 * x7
-    _t0 += _t17
-    _t18 = x8 * x5
-    _t0 += _t18
-    _t19 = x8 * x6
-    _t0 += _t19
-    _t20 = x8 * x7
-    _t0 += _t20
-    _t21 = x10 * x9
-    _t0 -= _t21
-    _t22 = x13 * x12
-    _t0 -= _t22
-    _t23 = x15 * x14
-    _t0 -= _t23
-    _t24 = x14 * x27
-    _t0 -= _t24
-    _t25 = x14 * x28
-    _t0 -= _t25
-    _t26 = x15 * x16
-    _t0 -= _t26
-    _t27 = x15 * x17
-    _t0 -= _t27
-    _t28 = x17 * x27
-    _t0 -= _t28
-    _t29 = x17 * x28
-    _t0 -= _t29
-    residuals[..., 0] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19, _t20, _t21, _t22, _t23, _t24, _t25, _t26, _t27, _t28, _t29
+    residuals[..., 0] = ((A*A)*x1 - 1.0) + s33*x21 + s33*x23 + s33*x24 + s33*x25 + x0 + x14*x30 + x14*x32 + x16*x27 + x16*x30 + x17*x30 + x17*x32 + (x19)*x18 + (x4)*x2 + (x8)*x2 + (x26)*x29 + (x31)*x29 + (x4)*x5 + (x4)*x6 + (x4)*x7 + (x8)*x5 + (x8)*x6 + (x8)*x7 - (x10)*x9 - (x13)*x12 - (x15)*x14 - x14*x27 - x14*x28 - (x15)*x16 - (x15)*x17 - x17*x27 - x17*x28
     del x12, x27, x28, x30, x32
-    _t0 = s32 * x40
-    _t0 += -1.0
-    _t1 = s32 * x42
-    _t0 += _t1
-    _t2 = x37 * x0
-    _t0 += _t2
-    _t3 = x14 * x47
-    _t0 += _t3
-    _t4 = x14 * x49
-    _t0 += _t4
-    _t5 = x17 * x46
-    _t0 += _t5
-    _t6 = x17 * x50
-    _t0 += _t6
-    _t0 += x18
-    _t7 = x34 * x2
-    _t0 += _t7
-    _t8 = x36 * x2
-    _t0 += _t8
-    _t9 = x34 * x5
-    _t0 += _t9
-    _t10 = x34 * x6
-    _t0 += _t10
-    _t11 = x34 * x7
-    _t0 += _t11
-    _t12 = x36 * x5
-    _t0 += _t12
-    _t13 = x36 * x6
-    _t0 += _t13
-    _t14 = x36 * x7
-    _t0 += _t14
-    _t15 = s32 * x43
-    _t0 -= _t15
-    _t16 = s32 * x44
-    _t0 -= _t16
-    _t17 = x14 * x46
-    _t0 -= _t17
-    _t18 = x14 * x50
-    _t0 -= _t18
-    _t19 = x16 * x46
-    _t0 -= _t19
-    _t20 = x16 * x49
-    _t0 -= _t20
-    _t21 = x17 * x47
-    _t0 -= _t21
-    _t22 = x17 * x49
-    _t0 -= _t22
-    _t23 = x45 * x29
-    _t0 -= _t23
-    _t24 = x48 * x29
-    _t0 -= _t24
-    residuals[..., 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19, _t20, _t21, _t22, _t23, _t24
+    residuals[..., 1] = (-1.0) + s32*x40 + s32*x42 + (x37)*x0 + x14*x47 + x14*x49 + x17*x46 + x17*x50 + x18 + (x34)*x2 + (x36)*x2 + (x34)*x5 + (x34)*x6 + (x34)*x7 + (x36)*x5 + (x36)*x6 + (x36)*x7 - s32*x43 - s32*x44 - x14*x46 - x14*x50 - x16*x46 - x16*x49 - x17*x47 - x17*x49 - (x45)*x29 - (x48)*x29
     del x0, x18, x29, x46, x47, x49, x50, x6, x7
-    _t0 = s32 * x64
-    _t1 = s32 * x66
-    _t0 += _t1
-    _t2 = s32 * x67
-    _t0 += _t2
-    _t3 = s32 * x68
-    _t0 += _t3
-    _t4 = x11 * x70
-    _t0 += _t4
-    _t5 = x14 * x70
-    _t0 += _t5
-    _t6 = x62 * x16
-    _t0 += _t6
-    _t7 = x62 * x17
-    _t0 += _t7
-    _t8 = x53 * x2
-    _t0 += _t8
-    _t9 = x57 * x2
-    _t0 += _t9
-    _t10 = x53 * x5
-    _t0 += _t10
-    _t11 = x57 * x5
-    _t0 += _t11
-    _t12 = x61 * x51
-    _t0 += _t12
-    _t0 += x51
-    _t13 = x71 * x73
-    _t0 += _t13
-    _t14 = x74 * x72
-    _t0 += _t14
-    _t15 = x59 * s32
-    _t0 -= _t15
-    _t16 = x62 * x11
-    _t0 -= _t16
-    _t17 = x62 * x14
-    _t0 -= _t17
-    _t18 = x16 * x70
-    _t0 -= _t18
-    _t19 = x17 * x70
-    _t0 -= _t19
-    _t20 = x52 * x54
-    _t0 -= _t20
-    _t21 = x52 * x55
-    _t0 -= _t21
-    _t22 = x56 * x54
-    _t0 -= _t22
-    _t23 = x56 * x55
-    _t0 -= _t23
-    _t24 = x71 * x72
-    _t0 -= _t24
-    _t25 = x74 * x73
-    _t0 -= _t25
-    residuals[..., 2] = _t0
-    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18, _t19, _t20, _t21, _t22, _t23, _t24, _t25
+    residuals[..., 2] = s32*x64 + s32*x66 + s32*x67 + s32*x68 + x11*x70 + x14*x70 + (x62)*x16 + (x62)*x17 + (x53)*x2 + (x57)*x2 + (x53)*x5 + (x57)*x5 + (x61)*x51 + x51 + (x71)*x73 + (x74)*x72 - (x59)*s32 - (x62)*x11 - (x62)*x14 - x16*x70 - x17*x70 - (x52)*x54 - (x52)*x55 - (x56)*x54 - (x56)*x55 - (x71)*x72 - (x74)*x73
     del x2, x5, x51, x54, x55, x70, x72, x73
-    jacobian = numpy.empty(_shape + (3, 2))
+    jacobian = numpy.empty(_shape + (3, 2,))
     jacobian[..., 0, 0] = x75
-    _t0 = x19 * x9
-    _t0 += -2.0 * x10
-    _t0 += x21
-    _t0 += x23
-    _t0 += x24
-    _t0 += x25
-    jacobian[..., 0, 1] = _t0
-    del _t0
+    jacobian[..., 0, 1] = (-2.0*x10) + (x19)*x9 + x21 + x23 + x24 + x25
     del x21, x23, x24, x25
-    _t0 = x37 * x75
-    _t0 += x40
-    _t0 += x42
-    _t0 -= x43
-    _t0 -= x44
-    jacobian[..., 1, 0] = _t0
-    del _t0
+    jacobian[..., 1, 0] = (x37)*x75 + x40 + x42 - x43 - x44
     del x40, x42, x43, x44, x75
     jacobian[..., 1, 1] = x9
     del x9
-    _t0 = (-x59) + s33
-    _t1 = x60 * x69
-    _t0 += _t1
-    _t0 += x64
-    _t0 += x66
-    _t0 += x67
-    _t0 += x68
-    jacobian[..., 2, 0] = _t0
-    del _t0, _t1
+    jacobian[..., 2, 0] = (-x59) + s33 + (x60)*x69 + x64 + x66 + x67 + x68
     del x64, x66, x67, x68, x69
-    _t0 = x61 * s32
-    _t0 += s32
-    _t1 = x76 * x11
-    _t0 += _t1
-    _t2 = x76 * x14
-    _t0 += _t2
-    _t3 = x76 * x16
-    _t0 -= _t3
-    _t4 = x76 * x17
-    _t0 -= _t4
-    jacobian[..., 2, 1] = _t0
-    del _t0, _t1, _t2, _t3, _t4
+    jacobian[..., 2, 1] = (x61)*s32 + s32 + (x76)*x11 + (x76)*x14 - (x76)*x16 - (x76)*x17
     del x11, x14, x16, x17
-    return residuals, jacobian
+    return Eq16Residuals(residuals, jacobian)
 
 
 def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33):
@@ -5260,66 +2279,30 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
         theta (..., 3): ZYX angles (rad) from columns 2, 3 of S (eqs 12, 14) and col1 = col2 x col3
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33)
-    rho_1, rho_2, rho_3, rho_4, s32, s33 = _inputs(_shape, rho_1, rho_2, rho_3, rho_4, s32, s33)
-    x0 = 1.0 / E
-    x1 = rho_2 * rho_2
-    x2 = rho_3 * rho_3
+    x0 = (1.0/(E))
+    x1 = (rho_2*rho_2)
+    x2 = (rho_3*rho_3)
     x3 = -x2
-    x4 = rho_1 * rho_1
-    x5 = rho_4 * rho_4
+    x4 = (rho_1*rho_1)
+    x5 = (rho_4*rho_4)
     x6 = x4 - x5
-    x7 = -x1
-    x7 -= x3
-    x7 -= x6
-    x7 *= 1.0 / 4.0 * x0
-    _t1 = (F * x0) * s32
-    x7 -= _t1
-    del _t1
+    x7 = (((1.0/4.0))*x0)*(-x1 - x3 - x6) - (F*x0)*s32
     x8 = -x1
-    x9 = x2 + x6
-    x9 += x8
-    x9 *= 1.0 / 4.0 / B
+    x9 = (((1.0/4.0))/B)*(x2 + x6 + x8)
     del x6
-    x10 = 1.0 / D
+    x10 = (1.0/(D))
     x11 = x4 + x5
     del x4, x5
-    x12 = (4.0 * A) - x1
-    x12 -= x11
-    x12 -= x2
-    x12 *= 1.0 / 4.0 * x10
-    _t1 = (G * x10) * s33
-    x12 -= _t1
-    del _t1
+    x12 = (((1.0/4.0))*x10)*((4.0*A) - x1 - x11 - x2) - (G*x10)*s33
     del x1, x2
-    x13 = x11 + x3
-    x13 += x8
-    x13 *= 1.0 / 4.0 / C
+    x13 = (((1.0/4.0))/C)*(x11 + x3 + x8)
     del x11, x3, x8
-    x14 = s32 * x13
-    _t1 = s33 * x9
-    x14 -= _t1
-    del _t1
-    x15 = s33 * x12
-    _t1 = s32 * x7
-    x15 -= _t1
-    del _t1
+    x14 = s32*x13 - s33*x9
+    x15 = s33*x12 - s32*x7
     theta = numpy.empty(_shape + (3,))
-    _t0 = numpy.arctan2(s32, s33)
-    theta[..., 0] = _t0
-    del _t0
-    _t0 = x12 * x13
-    _t1 = x7 * x9
-    _t0 -= _t1
-    _t2 = x14 * x14
-    _t3 = x15 * x15
-    _t2 += _t3
-    _t4 = numpy.sqrt(_t2)
-    _t5 = numpy.arctan2(_t0, _t4)
-    theta[..., 1] = _t5
-    del _t0, _t1, _t2, _t3, _t4, _t5
+    theta[..., 0] = numpy.arctan2(s32, s33)
+    theta[..., 1] = numpy.arctan2(x12*x13 - x7*x9, numpy.sqrt((x14*x14) + (x15*x15)))
     del x12, x13, x7, x9
-    _t0 = numpy.arctan2(x14, x15)
-    theta[..., 2] = _t0
-    del _t0
+    theta[..., 2] = numpy.arctan2(x14, x15)
     del x14, x15
     return theta

@@ -16,7 +16,7 @@ from importlib import resources
 
 import numpy as np
 import pytest
-from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
 
 from shoulder_sym import BackendError, FKError, InputError, Shoulder, Status, cbackend, forward
 
@@ -67,11 +67,11 @@ def test_c_backend_is_built_and_current():
     assert cbackend.available(), "build the C backend: pip install -e . (or make regenerate)"
     lib = cbackend._lib()
     for name in ("DEFAULT_SIGMA", "DEFAULT_FACTOR", "DEFAULT_HALF_RANGE", "WORKSPACE_TOL"):
-        assert getattr(lib, name) == getattr(gen, name)
+        assert getattr(lib, name) == getattr(schema, name)
 
 
 def test_header_status_enum_matches_python():
-    text = (resources.files("shoulder_sym.generated") / "shoulder_kinematics.h").read_text()
+    text = (resources.files("shoulder_sym.generated") / "shoulder_gen.h").read_text()
     enum = {m[1]: int(m[2]) for m in re.finditer(r"SHOULDER_(\w+) = (\d+)", text)}
     assert enum == {s.name: int(s) for s in Status}
 
@@ -103,7 +103,8 @@ def test_fk_matches_numpy_on_1e5_samples(wide):
     for code in (Status.OK, Status.NON_FINITE, Status.NON_POSITIVE, Status.UNREACHABLE,
                  Status.SINGULAR, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE):
         assert counts[code] > 0, f"no {code.name} sample exercised"
-    branch = forward.closed(wide._c, np.where(np.isfinite(rho) & (rho > 0), rho, 1.0))["branch"]
+    valid = np.where(np.isfinite(rho) & (rho > 0), rho, 1.0)
+    branch = forward.closed(wide.coefficient_tuple, valid).branch
     assert np.sum((branch == 1) & (ref.status == Status.OK)) > 1000  # the circle branch
     assert np.array_equal(np.isnan(out.theta), np.isnan(ref.theta))
     assert np.all(np.isnan(out.theta[out.status != 0]))
@@ -132,7 +133,7 @@ def test_fk_jacobian_bit_identical(wide):
     rho = wide.ik(_poses(rng))
     out = wide.fk_jacobian(rho, backend="c")
     assert _same(out, wide.fk_jacobian(rho))
-    jac, status = cbackend.fk_jacobian(wide._c, np.array([[np.nan, 0.1, 0.1, 0.1],
+    jac, status = cbackend.fk_jacobian(wide.coefficient_tuple, np.array([[np.nan, 0.1, 0.1, 0.1],
                                                           [-0.1, 0.1, 0.1, 0.1]]))
     assert status.tolist() == [Status.NON_FINITE, Status.NON_POSITIVE]
     assert np.all(np.isnan(jac))
@@ -153,9 +154,10 @@ def test_scalar_fk_raises_like_numpy():
     assert str(c_err.value) == str(np_err.value)
     assert c_err.value.status == Status.NON_FINITE
     tx, ty, tz, residual, redundancy, status = cbackend.fk_scalar(
-        s._c, rho, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR, s.half_range)
+        s.coefficient_tuple, rho, schema.DEFAULT_SIGMA, schema.DEFAULT_FACTOR, s.half_range)
     assert status == 0 and (tx, ty, tz) == tuple(res.theta)
-    assert cbackend.fk_scalar(s._c, bad, 1e-5, 6.0, s.half_range)[5] == Status.NON_FINITE
+    c = s.coefficient_tuple
+    assert cbackend.fk_scalar(c, bad, 1e-5, 6.0, s.half_range)[5] == Status.NON_FINITE
 
 
 def test_backend_argument_errors():
@@ -170,7 +172,7 @@ def test_backend_argument_errors():
     with pytest.raises(InputError, match="refine=False"):
         s.fk(rho, refine=True, backend="c")
     with pytest.raises(InputError, match="excluded"):
-        cbackend.fk_three(s._c, rho, 4, np.zeros(3), 1e-5, 6.0, s.half_range)
+        cbackend.fk_three(s.coefficient_tuple, rho, 4, np.zeros(3), 1e-5, 6.0, s.half_range)
 
 
 def test_missing_extension_raises_backend_error(monkeypatch):
@@ -194,7 +196,7 @@ def test_stale_extension_is_detected(monkeypatch):
 
 def test_buffer_validation_in_the_extension():
     lib = cbackend._lib()
-    c = Shoulder.paper()._c
+    c = Shoulder.paper().coefficient_tuple
     th = np.zeros((5, 3))
     with pytest.raises(ValueError, match="rho must hold 20"):
         lib.ik(c, th, np.empty((4, 4)))
@@ -212,8 +214,8 @@ THREE_NAMES = ("THREE_MAX_ITER", "THREE_STEP_TOL", "THREE_SHARE_MIN", "THREE_PAT
 
 @pytest.mark.skipif(not hasattr(forward, "three_legs"), reason="forward.three_legs not yet")
 def test_fk_three_matches_numpy():
-    for name in THREE_NAMES:  # the C header takes these from generate.CONSTANTS
-        assert getattr(forward, name) == getattr(gen, name), name
+    for name in THREE_NAMES:  # the C header takes these from derivation/schema.py too
+        assert getattr(forward, name) == getattr(schema, name), name
     s = Shoulder.paper()
     rng = np.random.default_rng(405)
     n = 20_000
@@ -225,20 +227,20 @@ def test_fk_three_matches_numpy():
     for excluded in range(4):
         legs = tuple(k for k in range(4) if k != excluded)
         ref = s.fk(rho, legs=legs, theta0=t0, errors="status")
-        out = cbackend.fk_three(s._c, rho, excluded, t0, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR,
-                                s.half_range)
+        out = cbackend.fk_three(s.coefficient_tuple, rho, excluded, t0, schema.DEFAULT_SIGMA,
+                                schema.DEFAULT_FACTOR, s.half_range)
         ok = ref.status == Status.OK
-        assert np.array_equal(out["status"] == Status.OK, ok)
-        assert np.max(np.abs(out["theta"][ok] - ref.theta[ok])) <= 1e-12  # measured 1.5e-14
-        assert np.all(np.isnan(out["theta"][~ok]))
-        differ = out["status"] != ref.status
+        assert np.array_equal(out.status == Status.OK, ok)
+        assert np.max(np.abs(out.theta[ok] - ref.theta[ok])) <= 1e-12  # measured 1.5e-14
+        assert np.all(np.isnan(out.theta[~ok]))
+        differ = out.status != ref.status
         assert np.mean(differ) <= 1e-3  # measured 0.04 %
         chaotic = {Status.SINGULAR, Status.NOT_CONVERGED, Status.WRONG_BRANCH}
-        assert set(out["status"][differ].tolist()) <= chaotic
+        assert set(out.status[differ].tolist()) <= chaotic
         assert set(ref.status[differ].tolist()) <= chaotic
-        assert np.array_equal(np.isnan(out["residual"]), np.isnan(ref.residual))
+        assert np.array_equal(np.isnan(out.residual), np.isnan(ref.residual))
         both = ok & np.isfinite(ref.residual)
-        assert np.max(np.abs(out["residual"][both] - ref.residual[both])) <= 1e-14
+        assert np.max(np.abs(out.residual[both] - ref.residual[both])) <= 1e-14
 
 
 def test_fk_three_ignores_the_dead_sensor_like_numpy():
@@ -247,8 +249,8 @@ def test_fk_three_ignores_the_dead_sensor_like_numpy():
     rho = s.ik(th)
     rho[0, 2] = np.nan
     rho[1, 2] = -1.0
-    out = cbackend.fk_three(s._c, rho, 2, th + 1e-3, gen.DEFAULT_SIGMA, gen.DEFAULT_FACTOR,
-                            s.half_range)
+    out = cbackend.fk_three(s.coefficient_tuple, rho, 2, th + 1e-3, schema.DEFAULT_SIGMA,
+                            schema.DEFAULT_FACTOR, s.half_range)
     ref = s.fk(rho, legs=(0, 1, 3), theta0=th + 1e-3)
-    assert out["status"].tolist() == ref.status.tolist() == [Status.OK, Status.OK]
-    assert np.max(np.abs(out["theta"] - th)) <= 1e-12
+    assert out.status.tolist() == ref.status.tolist() == [Status.OK, Status.OK]
+    assert np.max(np.abs(out.theta - th)) <= 1e-12

@@ -1,8 +1,5 @@
 """The derivation itself: eq 8 and its signs, eqs 12-16, determinism of generated/."""
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -67,9 +64,11 @@ def test_eq16_conics_vanish_at_the_true_rotation(rng):
     eq8 = reduction.derive_eq8()
     lengths = map(sp.Rational, ("0.07", "0.12", "0.04", "0.07", "1"))
     vals = dict(zip(model.GEOMETRY_SYMBOLS, lengths, strict=True))
+    # 50-digit floats (exact rationals through sin/cos/sqrt take ~30 s for the same check)
+    vals = {k: sp.Float(v, 50) for k, v in vals.items()}
     coeffs = {k: v.subs(vals) for k, v in eq8.geometry_coefficients.items()}
     for th in rng.uniform(-0.5, 0.5, (5, 3)):
-        S = model.rotation(*(sp.Rational(f"{t:.6f}") for t in th))
+        S = model.rotation(*(sp.Float(sp.Rational(f"{t:.6f}"), 50) for t in th))
         legs = [sp.sqrt(q.subs(vals)) for q in model.squared_leg_lengths(S)]
         sub = {**coeffs, **dict(zip(model.rho, legs, strict=True)),
                model.s32: S[2, 1], model.s33: S[2, 2]}
@@ -89,21 +88,8 @@ def test_determinant_is_basis_free():
     assert abs(float(expr) - val) < 1e-12
 
 
-def _generate(tmp: Path, seed: str) -> None:
-    env = dict(os.environ, PYTHONHASHSEED=seed)
-    subprocess.run([sys.executable, "-m", "derivation.generate", str(tmp)], cwd=ROOT, env=env,
-                   check=True, capture_output=True)
-
-
-def test_regeneration_is_byte_identical_under_another_hash_seed(tmp_path):
-    """`make check-generated` regenerates with PYTHONHASHSEED=0; this uses another seed."""
-    _generate(tmp_path, "4242")
-    committed = sorted(p.name for p in (ROOT / "generated").iterdir()
-                       if p.is_file() and p.suffix not in (".so", ".pyc"))
-    produced = sorted(p.name for p in tmp_path.iterdir())
-    assert produced == committed
-    for name in committed:
-        assert (tmp_path / name).read_bytes() == (ROOT / "generated" / name).read_bytes(), name
+# Hash-seed determinism: `make regenerate` writes generated/ under PYTHONHASHSEED=0 and
+# `make check-generated` (part of `make test`) regenerates under PYTHONHASHSEED=1 and diffs.
 
 
 def test_generated_files_have_the_header():

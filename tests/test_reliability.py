@@ -114,8 +114,8 @@ def test_three_legs_never_ok_on_another_branch(rng):
     from shoulder_sym import forward
 
     ok = res.ok
-    share0 = forward.three_leg_share(PAPER._c, t0[ok], 3)
-    share1 = forward.three_leg_share(PAPER._c, res.theta[ok], 3)
+    share0 = forward.three_leg_share(PAPER.coefficient_tuple, t0[ok], 3)
+    share1 = forward.three_leg_share(PAPER.coefficient_tuple, res.theta[ok], 3)
     assert np.all(np.sign(share0) == np.sign(share1))
     assert np.all(np.abs(share1) >= forward.THREE_SHARE_MIN)
 

@@ -1,6 +1,6 @@
 /*
- * shoulder_sym._ckin: CPython binding of the generated C99 kinematics
- * (generated/shoulder_kinematics.c, built into this extension by setup.py).
+ * shoulder_sym._ckin: CPython binding of the C99 kinematics API (src/c/shoulder_kinematics.c
+ * over the generated kernels generated/shoulder_gen.c, built into this extension by setup.py).
  *
  * Why a small CPython extension and not cffi or ctypes: the scalar path must cost <= 2 us
  * per call; measured for this kind of call, a CPython extension takes ~0.15 us, cffi API

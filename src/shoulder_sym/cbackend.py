@@ -1,4 +1,4 @@
-"""The C backend: generated C99 kinematics (generated/shoulder_kinematics.c) via ``_ckin``.
+"""The C backend: the C99 API (src/c/, over the generated kernels) via ``_ckin``.
 
 ``_ckin`` is a small CPython extension (not cffi: ~0.15 us per scalar call against ~0.9 us
 for cffi API mode; the scalar path must stay <= 2 us).  Batches are converted once to
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 from importlib import resources
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,13 +43,13 @@ def _lib():
                            f"{BUILD_HINT}")
     if not _state["checked"]:
         try:
-            src = resources.files("shoulder_sym.generated") / "shoulder_kinematics.c"
+            src = resources.files("shoulder_sym.generated") / "shoulder_gen.c"
             text = src.read_bytes()
         except (FileNotFoundError, OSError):  # pragma: no cover - source not shipped
             text = None
         if text is not None and hashlib.sha256(text).hexdigest() != _ckin.SOURCE_SHA256:
             raise BackendError("the C backend (shoulder_sym._ckin) was built from an older "
-                               "generated/shoulder_kinematics.c; rebuild it: " + BUILD_HINT)
+                               "generated/shoulder_gen.c; rebuild it: " + BUILD_HINT)
         _state["checked"] = True
     return _ckin
 
@@ -87,13 +88,33 @@ def ik_jacobian(c: tuple, theta) -> np.ndarray:
     return jac.reshape(theta.shape[:-1] + (4, 3))
 
 
-def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> dict:
-    """Closed-form FK with the checks of ``Shoulder.fk(method="closed")``, in C.
+class FK(NamedTuple):
+    """Result of :func:`fk`: theta (..., 3) rad (NaN unless status 0), residual and
+    redundancy (...) m (NaN for non-finite/non-positive input), raw_theta (..., 3) rad
+    (before the checks), status (...) int64, bad (the count of non-OK samples)."""
 
-    Returns a dict of theta (..., 3) rad (NaN unless status 0), residual and redundancy
-    (...) m (NaN for non-finite/non-positive input), raw_theta (..., 3) rad (before the
-    checks), status (...) int64 and bad (the count of non-OK samples).
-    """
+    theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    raw_theta: np.ndarray
+    status: np.ndarray
+    bad: int
+
+
+class FKThree(NamedTuple):
+    """Result of :func:`fk_three`: theta (..., 3) rad (NaN unless status 0), residual (...)
+    m (RMS of the three used legs), redundancy (...) m (4-leg, informational), status
+    (...) int64, bad (the count of non-OK samples)."""
+
+    theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    status: np.ndarray
+    bad: int
+
+
+def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
+    """Closed-form FK with the checks of ``Shoulder.fk(method="closed")``, in C."""
     lib = _lib()
     rho = np.asarray(rho)
     shape = rho.shape[:-1]
@@ -104,9 +125,8 @@ def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> dict:
     status = np.empty(n, dtype=np.intc)
     bad = lib.fk(c, r, float(sigma), float(factor), float(half_range), theta, residual,
                  redundancy, raw, status)
-    return {"theta": theta.reshape(shape + (3,)), "residual": residual.reshape(shape),
-            "redundancy": redundancy.reshape(shape), "raw_theta": raw.reshape(shape + (3,)),
-            "status": status.astype(np.int64).reshape(shape), "bad": bad}
+    return FK(theta.reshape(shape + (3,)), residual.reshape(shape), redundancy.reshape(shape),
+              raw.reshape(shape + (3,)), status.astype(np.int64).reshape(shape), bad)
 
 
 def fk_scalar(c: tuple, rho, sigma: float, factor: float, half_range: float) -> tuple:
@@ -129,15 +149,12 @@ def fk_jacobian(c: tuple, rho) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
-             half_range: float) -> dict:
+             half_range: float) -> FKThree:
     """FK from the three legs other than ``excluded`` (0..3), Newton from ``theta0``: the C
     twin of ``Shoulder.fk(rho, legs=...)`` (:func:`forward.three_legs`, same statuses).
 
     rho (..., 4) m (the three used legs must be finite and > 0; the excluded one is not
-    checked, as in Python), theta0 broadcast to
-    (..., 3) rad. Returns a dict of theta (..., 3) rad (NaN unless status 0), residual (...)
-    m (RMS of the three used legs), redundancy (...) m (4-leg, informational), status (...)
-    int64 and bad (the count of non-OK samples).
+    checked, as in Python), theta0 broadcast to (..., 3) rad.
     """
     if isinstance(excluded, (bool, np.bool_)) or not isinstance(excluded, (int, np.integer)) \
             or not 0 <= int(excluded) <= 3:
@@ -153,6 +170,5 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
     status = np.empty(n, dtype=np.intc)
     bad = lib.fk_three(c, r, int(excluded), t0, float(sigma), float(factor), float(half_range),
                        theta, residual, redundancy, status)
-    return {"theta": theta.reshape(shape + (3,)), "residual": residual.reshape(shape),
-            "redundancy": redundancy.reshape(shape),
-            "status": status.astype(np.int64).reshape(shape), "bad": bad}
+    return FKThree(theta.reshape(shape + (3,)), residual.reshape(shape),
+                   redundancy.reshape(shape), status.astype(np.int64).reshape(shape), bad)

@@ -55,7 +55,7 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
     rng = np.random.default_rng(seed)
     h = shoulder.half_range
     theta = rng.uniform(-h, h, (n, 3))
-    share = np.abs(np.stack([forward.three_leg_share(shoulder._c, theta, k)
+    share = np.abs(np.stack([forward.three_leg_share(shoulder.coefficient_tuple, theta, k)
                              for k in range(4)], axis=-1))
     J = shoulder.jacobian(theta)
     sv4 = np.linalg.svd(J, compute_uv=False)

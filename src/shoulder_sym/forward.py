@@ -12,9 +12,12 @@ Each takes the coefficient tuple ``c = (A..G)`` and float64 arrays; ``rho`` is (
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .generated import kinematics as gen
+from .generated import schema
 
 #: Gauss-Newton stops when every angle moved less than this (rad).
 REFINE_STEP_TOL = 1e-13
@@ -44,32 +47,34 @@ def rows_any(mask: np.ndarray) -> np.ndarray:
 CLOSED_CHUNK = 8192
 
 
-def closed(c: tuple, rho: np.ndarray) -> dict:
-    """Closed-form FK (generated ``fk_closed``); returns its named outputs as arrays.
+def closed(c: tuple, rho: np.ndarray) -> gen.FkClosed:
+    """Closed-form FK (generated ``fk_closed``): its outputs (theta, det, residual, ...) as
+    a :class:`generated.kinematics.FkClosed` of arrays shaped like ``rho`` without its
+    last axis.
 
     ``rho`` (..., 4) in m; batches larger than CLOSED_CHUNK samples run chunk by chunk
     (contiguous columns per chunk, outputs written into preallocated arrays).
     """
-    names = gen.OUTPUTS["fk_closed"]
     lead = rho.shape[:-1]
     flat = rho.reshape(-1, 4)
     n = flat.shape[0]
     with np.errstate(all="ignore"):
         if n == 1:  # Python floats: scalar arithmetic, ~3x faster than 1-element arrays
             out = gen.fk_closed(*c, *(float(v) for v in flat[0]))
-            return {k: v.reshape(lead + v.shape) for k, v in zip(names, out, strict=True)}
+            return gen.FkClosed(*(v.reshape(lead + v.shape) for v in out))
         if n <= CLOSED_CHUNK:
             out = gen.fk_closed(*c, *np.ascontiguousarray(flat.T))
-            return {k: v.reshape(lead + v.shape[1:]) for k, v in zip(names, out, strict=True)}
-        res = {}
-        for s in range(0, n, CLOSED_CHUNK):
-            e = min(s + CLOSED_CHUNK, n)
-            out = gen.fk_closed(*c, *np.ascontiguousarray(flat[s:e].T))
-            for k, v in zip(names, out, strict=True):
-                if k not in res:
-                    res[k] = np.empty((n,) + v.shape[1:], v.dtype)
-                res[k][s:e] = v
-    return {k: v.reshape(lead + v.shape[1:]) for k, v in res.items()}
+        else:
+            parts = None
+            for s in range(0, n, CLOSED_CHUNK):
+                e = min(s + CLOSED_CHUNK, n)
+                chunk = gen.fk_closed(*c, *np.ascontiguousarray(flat[s:e].T))
+                if parts is None:
+                    parts = [np.empty((n,) + v.shape[1:], v.dtype) for v in chunk]
+                for dst, v in zip(parts, chunk, strict=True):
+                    dst[s:e] = v
+            out = gen.FkClosed(*parts)
+    return gen.FkClosed(*(v.reshape(lead + v.shape[1:]) for v in out))
 
 
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
@@ -184,11 +189,11 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
 
 # Three-leg Newton settings (iteration cap, step tolerance in rad, singular share, path
 # points, max jump in rad) live in the derivation so the C twin uses the same values.
-THREE_MAX_ITER = gen.THREE_MAX_ITER
-THREE_STEP_TOL = gen.THREE_STEP_TOL
-THREE_SHARE_MIN = gen.THREE_SHARE_MIN
-THREE_PATH_POINTS = gen.THREE_PATH_POINTS
-THREE_MAX_JUMP = gen.THREE_MAX_JUMP
+THREE_MAX_ITER = schema.THREE_MAX_ITER
+THREE_STEP_TOL = schema.THREE_STEP_TOL
+THREE_SHARE_MIN = schema.THREE_SHARE_MIN
+THREE_PATH_POINTS = schema.THREE_PATH_POINTS
+THREE_MAX_JUMP = schema.THREE_MAX_JUMP
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
@@ -204,10 +209,21 @@ def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
     return dets[..., excluded] / np.sqrt(np.sum(dets**2, axis=-1))
 
 
-def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
+class ThreeLegs(NamedTuple):
+    """Result of :func:`three_legs`, per sample: theta (n, 3) rad and four masks (n)."""
+
+    theta: np.ndarray
+    converged: np.ndarray
+    singular_start: np.ndarray
+    singular_end: np.ndarray
+    wrong_branch: np.ndarray
+
+
+def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray) -> ThreeLegs:
     """FK from the three legs other than ``excluded`` (0-based), Newton from ``theta0``.
 
-    Returns (theta, converged, singular_start, singular_end, wrong_branch) per sample.
+    Returns a :class:`ThreeLegs` (theta, converged, singular_start, singular_end,
+    wrong_branch) per sample.
     Three legs alone are singular on surfaces inside the workspace (:func:`three_leg_share`
     = 0) and their solutions split into branches there. ``singular_start`` /
     ``singular_end``: |share| < THREE_SHARE_MIN at theta0 / at the solution.
@@ -248,4 +264,4 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray):
             sh = three_leg_share(c, theta0 + a * (theta - theta0), excluded)
             wrong |= ~(np.abs(sh) >= THREE_SHARE_MIN) | (np.sign(sh) != np.sign(share0))
         wrong |= np.sign(share1) != np.sign(share0)
-    return theta, converged, singular_start, singular_end, wrong
+    return ThreeLegs(theta, converged, singular_start, singular_end, wrong)

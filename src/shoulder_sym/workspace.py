@@ -37,15 +37,15 @@ def scan(shoulder, half_range, step, rcond_threshold, det_threshold, error_thres
     n = int(np.floor(half_range / step + 1e-9))
     axis = np.arange(-n, n + 1) * step
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-    c = shoulder._c
+    c = shoulder.coefficient_tuple
     J = forward.ik_jacobian(c, grid)
     sv = np.linalg.svd(J, compute_uv=False)
     cond_j = sv[:, 0] / sv[:, -1]
     rcond = 1.0 / cond_j**2
     out = forward.closed(c, forward.ik(c, grid))
-    err = np.max(np.abs(out["theta"] - grid), axis=-1)
+    err = np.max(np.abs(out.theta - grid), axis=-1)
     err = np.where(np.isfinite(err), err, np.inf)
-    adet = np.abs(out["det"])
+    adet = np.abs(out.det)
     i, j, k = int(np.argmin(rcond)), int(np.argmin(adet)), int(np.argmax(err))
     return WorkspaceScan(
         half_range=float(half_range), step=float(step), n_poses=int(grid.shape[0]),

@@ -1,6 +1,7 @@
 /*
- * Standalone test of the generated C kinematics (generated/shoulder_kinematics.h and .c).
- * Includes only the generated header (plus the C standard library), links with -lm only.
+ * Standalone test of the C99 API (src/c/shoulder_kinematics.h and .c over the generated
+ * kernels generated/shoulder_gen.c). Includes only the API header (plus the C standard
+ * library), links with -lm only.
  * Built and run by `make ctest` (tests/c/Makefile); exits non-zero on any failure.
  *
  * Checks: IK -> FK round trip on seeded random poses (|theta_i| <= pi/6: every sample OK,

@@ -1,0 +1,96 @@
+"""The one definition of the status codes and the runtime constants.
+
+The generator writes both into generated/: the Python ``Status`` enum and constants
+(``generated/schema.py``, which ``shoulder_sym`` imports) and the C ``shoulder_status``
+enum and ``SHOULDER_*`` macros (``generated/shoulder_gen.h``).  Nothing else defines them.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .closed_form import CIRCLE_SWITCH
+
+#: (name, value, reason, what to do). When several apply to a sample, the first in this
+#: order is reported.
+STATUSES = (
+    ("OK", 0, "ok", "use theta"),
+    ("NON_FINITE", 1, "a leg length is NaN or infinite",
+     "check the sensor read-out; with one leg known bad use the three-leg mode"),
+    ("NON_POSITIVE", 2, "a leg length is not positive",
+     "check the sensor's zero and units (m)"),
+    ("UNREACHABLE", 3, "no real orientation has these leg lengths",
+     "the legs are far from any pose: a gross sensor fault or the wrong coefficients"),
+    ("SINGULAR", 4,
+     "singular or ambiguous: more than one pose fits the legs within the noise",
+     "do not use theta; keep the previous pose or move away from the singular set"),
+    ("INCONSISTENT", 5, "the legs are inconsistent (redundancy residual above tolerance)",
+     "a leg sensor is faulty or sigma is too small; find the leg (faults module)"),
+    ("NOT_CONVERGED", 6, "the iterative solver did not converge",
+     "use the closed form, or a better theta0"),
+    ("OUT_OF_WORKSPACE", 7, "the pose is outside the declared workspace",
+     "the pose is not clipped: widen half_range if the motion is legitimate"),
+    ("WRONG_BRANCH", 8,
+     "the iterative solve reached a pose on another branch than theta0",
+     "give theta0 as the setpoint or the previous pose"),
+)
+
+#: Return code of the C API for an invalid argument (no sample status).
+INVALID_ARGUMENT = -1
+
+#: name -> (value, doc): defaults and tolerances shared by the Python runtime and the C API.
+CONSTANTS = {
+    "CIRCLE_SWITCH": (CIRCLE_SWITCH, "|sin_angle| below which fk_closed uses its circle branch"),
+    "DEFAULT_SIGMA": (1e-5, "default leg-length noise level sigma (m): LVDT resolution, 10 um"),
+    "DEFAULT_FACTOR": (6.0, "|redundancy| > FACTOR * sigma is INCONSISTENT; the redundancy "
+                            "residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate"),
+    "DEFAULT_HALF_RANGE": (math.pi / 6, "default workspace |theta_i| <= pi/6 (rad), the paper's"),
+    "WORKSPACE_TOL": (1e-9, "tolerance (rad) on the workspace bound (boundary poses pass)"),
+    "THREE_MAX_ITER": (30, "three-leg FK: at most this many Newton steps"),
+    "THREE_STEP_TOL": (1e-13, "three-leg FK: converged when every angle moved less (rad)"),
+    "THREE_SHARE_MIN": (0.05, "three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which "
+                              "the three-leg set is singular"),
+    "THREE_PATH_POINTS": (9, "three-leg FK: points (ends included) on theta0 -> theta where "
+                             "the branch is checked"),
+    "THREE_MAX_JUMP": (0.1, "three-leg FK: a solution further than this (rad) from theta0 is "
+                            "WRONG_BRANCH"),
+}
+
+
+def _literal(value) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"constant {value!r} has no literal form")
+    return repr(value)  # shortest round-trip repr: Python and C read the same double
+
+
+def python_module(template: str, header: str) -> str:
+    """generated/schema.py from derivation/templates/schema.py.in."""
+    from string import Template
+
+    members = "\n".join(f"    {name} = {value}  #: {reason}"
+                        for name, value, reason, _ in STATUSES)
+    reasons = "\n".join(f"    {value}: {reason!r}," for _, value, reason, _ in STATUSES)
+    actions = "\n".join(f"    {value}: {action!r}," for _, value, _, action in STATUSES)
+    consts = "\n\n".join(f"#: {doc}\n{name} = {_literal(value)}"
+                         for name, (value, doc) in CONSTANTS.items())
+    return Template(template).substitute(header=header, members=members, reasons=reasons,
+                                         actions=actions, constants=consts,
+                                         invalid=INVALID_ARGUMENT)
+
+
+def c_declarations() -> str:
+    """The ``SHOULDER_*`` macros and the ``shoulder_status`` enum for generated/shoulder_gen.h."""
+    parts = []
+    for name, (value, doc) in CONSTANTS.items():
+        parts.append(f"/* {doc} */\n#define SHOULDER_{name} {_literal(value)}")
+    enum = ["/* Per-sample status (shoulder_sym.Status): the same codes and meanings.",
+            " * When several apply, the first in this order is reported. */",
+            "typedef enum {"]
+    for k, (name, value, reason, _) in enumerate(STATUSES):
+        comma = "," if k + 1 < len(STATUSES) else ""
+        enum.append(f"    SHOULDER_{name} = {value}{comma} /* {reason} */")
+    enum.append("} shoulder_status;")
+    parts.append("\n".join(enum))
+    parts.append("/* Returned by the API for an invalid argument (no sample status). */\n"
+                 f"#define SHOULDER_INVALID_ARGUMENT ({INVALID_ARGUMENT})")
+    return "\n\n".join(parts)

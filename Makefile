@@ -28,23 +28,20 @@ venv: $(EXT_STAMP)
 demo: $(EXT_STAMP)
 	$(PY) -m shoulder_sym study --plot results/
 
-test: pytest ctest check-generated
+# pytest includes tests/test_generated_current.py (generated/ is current); two workers.
+test: ctest pytest
 
 pytest: $(EXT_STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 # The C API on its own: strict C99 compile, -lm only, round trip and bad-input cases.
 ctest:
 	$(MAKE) -C tests/c run
 
 # Regenerate into a temporary folder under another PYTHONHASHSEED than `make regenerate`
-# uses, and fail on any difference from generated/ (stale or hash-seed dependent).
+# uses and fail, with a unified diff, on any difference from generated/ (also in `make test`).
 check-generated: $(STAMP)
-	@tmp=$$(mktemp -d) && \
-	PYTHONHASHSEED=1 $(PY) -m derivation.generate $$tmp 2>/dev/null && \
-	if diff -ru --exclude=__pycache__ --exclude='*.so' generated $$tmp; then \
-	  echo "check-generated: generated/ is current"; rm -rf $$tmp; \
-	else echo "check-generated: generated/ is stale; run 'make regenerate'"; rm -rf $$tmp; exit 1; fi
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_generated_current.py
 
 # Regenerate, then rebuild the C extension (shoulder_sym._ckin) from the new generated C.
 regenerate: $(STAMP)

@@ -33,3 +33,9 @@ def paper_geometry():
 
 def poses(rng, n, half=HALF):
     return rng.uniform(-half, half, (n, 3))
+
+
+def pytest_collection_modifyitems(items):
+    """Run the slow regeneration check first, so that under ``pytest -n 2`` (``make test``)
+    one worker regenerates while the other runs the rest of the suite."""
+    items.sort(key=lambda item: item.nodeid.split("::")[0] != "tests/test_generated_current.py")

@@ -12,11 +12,11 @@ import sys
 
 import numpy as np
 
-from .shoulder import DEFAULT_FACTOR, Shoulder
+from .shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA, Shoulder
 from .status import Status
 
 
-def detection_curve(shoulder: Shoulder, ratios, sigma: float = 1e-5,
+def detection_curve(shoulder: Shoulder, ratios, sigma: float = DEFAULT_SIGMA,
                     factor: float = DEFAULT_FACTOR, n: int = 20_000, seed: int = 0) -> list[dict]:
     """For each bias ratio delta / sigma: the share of samples flagged INCONSISTENT.
 
@@ -69,7 +69,7 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
-    ap.add_argument("--sigma", type=float, default=1e-5, help="leg noise (m)")
+    ap.add_argument("--sigma", type=float, default=DEFAULT_SIGMA, help="leg noise (m)")
     ap.add_argument("--factor", type=float, default=DEFAULT_FACTOR)
     ap.add_argument("-n", type=int, default=20_000, help="samples per ratio")
     ap.add_argument("--seed", type=int, default=0)

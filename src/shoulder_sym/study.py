@@ -413,8 +413,6 @@ def run_study(shoulder: Shoulder | None = None, methods=None, trajectory: str = 
 
 # --------------------------------------------------------------------------- text output
 
-_ANGLE_TEXT = {"theta_x": "theta_x", "theta_y": "theta_y", "theta_z": "theta_z"}
-
 
 def _g(v: float, width: int = 9) -> str:
     return f"{'nan':>{width}}" if not math.isfinite(v) else f"{v:{width}.2e}"

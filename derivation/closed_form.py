@@ -75,6 +75,50 @@ class ClosedForm:
     theta_circle: tuple
 
 
+@dataclass(frozen=True)
+class CircleRow:
+    """Row k of eq 14 (m . x = b_k) met with the unit circle: x = p +- t n."""
+
+    p: sp.Matrix  # foot of the row's line on the origin
+    n: sp.Matrix  # unit direction of the line
+    t: sp.Expr  # half chord; NaN when the row misses the circle
+    disc: sp.Expr  # 1 - |p|^2, < 0 when the row misses the circle
+    mo: sp.Matrix  # the other row
+    bo: sp.Expr  # the other row's right-hand side
+    scale: sp.Expr  # |d b_o / d rho|: converts the other row's residual to m of leg length
+
+
+def circle_row(M: sp.Matrix, b: sp.Matrix, k: int) -> CircleRow:
+    o = 1 - k
+    m = M.row(k).T
+    nn = m.dot(m)
+    disc = 1 - b[k] ** 2 / nn
+    scale = sp.sqrt(sum(sp.diff(b[o], r) ** 2 for r in rho))
+    return CircleRow(p=b[k] / nn * m, n=sp.Matrix([-m[1], m[0]]) / sp.sqrt(nn),
+                     t=sp.sqrt(disc), disc=disc, mo=M.row(o).T, bo=b[o], scale=scale)
+
+
+def alternatives(cf: ClosedForm, x_hat) -> tuple[list, list]:
+    """The second candidate of each row of eq 14, for the ambiguity check.
+
+    Row k of M x = b meets the unit circle in two points; the one on the other side of
+    ``x_hat`` (the closed form's answer) is the row's alternative.  Another pose can
+    explain the legs within the noise only near such a point (r1 is fixed by eq 12 and
+    both rows must hold within the noise), so these two points, polished by Gauss-Newton,
+    are the candidates the runtime tests.  Returns ([x_alt_0, x_alt_1], [margin_0,
+    margin_1]) with margin the other row's residual at x_alt in m of leg length (NaN where
+    the row misses the circle).
+    """
+    xs, margins = [], []
+    for k in (0, 1):
+        row = circle_row(cf.M, cf.b, k)
+        side = (sp.Matrix(x_hat) - row.p).dot(row.n)
+        x = row.p - sp.Piecewise((1, side > 0), (-1, True)) * row.t * row.n
+        xs.append(x)
+        margins.append(sp.Abs(row.mo.dot(x) - row.bo) / row.scale)
+    return xs, margins
+
+
 def theta_from_rows(r1, x, e1, e2):
     """ZYX angles from S whose rows are r1, r2 = c e1 + s e2, r3 = c e2 - s e1 (eq 5)."""
     c, s = x
@@ -114,23 +158,14 @@ def derive_closed_form() -> ClosedForm:
     # Circle branch: row k (the beta row if G >= F, which scales its right-hand side better,
     # else the gamma row) meets |x| = 1 at p +- t n; the other row chooses the sign.
     def circle(k):
-        o = 1 - k
-        m = M.row(k).T
-        nn = m.dot(m)
-        p = b[k] / nn * m
-        nvec = sp.Matrix([-m[1], m[0]]) / sp.sqrt(nn)
-        disc = 1 - b[k] ** 2 / nn
-        t = sp.sqrt(disc)  # NaN when the row misses the circle: reported as unreachable
-        mo = M.row(o).T
+        row = circle_row(M, b, k)
         # other-row residual at p + sigma t n is (mo.p - b_o) + sigma t (mo.n):
         # pick sigma = -sign((mo.p - b_o)(mo.n)).
-        lead = (mo.dot(p) - b[o]) * mo.dot(nvec)
+        lead = (row.mo.dot(row.p) - row.bo) * row.mo.dot(row.n)
         sgn = sp.Piecewise((-1, lead > 0), (1, True))
-        x = p + sgn * t * nvec
-        # The gap in leg-length units (m): divide by |d b_o / d rho|.
-        scale = sp.sqrt(sum(sp.diff(b[o], r) ** 2 for r in rho))
-        margin = 2 * t * sp.Abs(mo.dot(nvec)) / scale
-        return x, disc, margin
+        x = row.p + sgn * row.t * row.n
+        margin = 2 * row.t * sp.Abs(row.mo.dot(row.n)) / row.scale
+        return x, row.disc, margin
 
     xk0, disc0, marg0 = circle(0)
     xk1, disc1, marg1 = circle(1)

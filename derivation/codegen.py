@@ -160,6 +160,20 @@ class NumpyCodePrinter(_GroupConstantsMixin, _PowMixin, NumPyPrinter):
         a, b = expr.args
         return f"numpy.maximum({self._print(a)}, {self._print(b)})"
 
+    def _print_And(self, expr):  # noqa: N802
+        # pairwise, so a per-call (scalar) condition and a per-sample one broadcast
+        return self._logical("numpy.logical_and", expr)
+
+    def _print_Or(self, expr):  # noqa: N802
+        return self._logical("numpy.logical_or", expr)
+
+    def _logical(self, func, expr):
+        args = sorted(expr.args, key=sp.default_sort_key)
+        out = self._print(args[0])
+        for a in args[1:]:
+            out = f"{func}({out}, {self._print(a)})"
+        return out
+
 
 class CCodePrinter(_GroupConstantsMixin, _PowMixin, C99CodePrinter):
     """C99 twin of :class:`NumpyCodePrinter`: the same operations in the same order.

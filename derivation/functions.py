@@ -11,7 +11,7 @@ from functools import cache
 
 import sympy as sp
 
-from .closed_form import CIRCLE_SWITCH, derive_closed_form
+from .closed_form import CIRCLE_SWITCH, alternatives, derive_closed_form, theta_from_rows
 from .codegen import FunctionSpec, Output
 from .model import (
     COEFFICIENT_SYMBOLS,
@@ -61,7 +61,8 @@ def ik_jacobian_expressions() -> sp.Matrix:
 
 
 def leg_check(S: sp.Matrix) -> tuple:
-    """Leg residuals rho - rho(S) and the redundancy residual for an orthonormal S.
+    """Leg residuals rho - rho(S), their RMS, the redundancy residual and the unit left-null
+    vector n of the leg Jacobian, for an orthonormal S.
 
     The redundancy residual is n . (rho - rho(S)) with n the unit left-null vector of the
     leg Jacobian at S: the one leg-length combination no rotation can change, so for
@@ -92,7 +93,9 @@ def leg_check(S: sp.Matrix) -> tuple:
     redundancy = sum(ni * ri for ni, ri in zip(n, resid, strict=True)) / norm
     rms = sp.sqrt(sum(ri**2 for ri in resid) / 4)
     full = dict(zip(P, S, strict=True))
-    return tuple(r.xreplace(full) for r in resid), rms.xreplace(full), redundancy.xreplace(full)
+    null = tuple((ni / norm).xreplace(full) for ni in n)
+    return (tuple(r.xreplace(full) for r in resid), rms.xreplace(full),
+            redundancy.xreplace(full), null)
 
 
 @cache
@@ -107,8 +110,12 @@ def fk_closed_outputs() -> dict:
     r2 = x[0] * cf.e1 + x[1] * cf.e2
     r3 = x[0] * cf.e2 - x[1] * cf.e1
     S_hat = sp.Matrix([list(r1), list(r2), list(r3)])
-    _, rms, redundancy = leg_check(S_hat)
+    _, rms, redundancy, null = leg_check(S_hat)
+    x_alt, alt_margin = alternatives(cf, x)
     return {
+        "null": null,
+        "alt_margin": tuple(alt_margin),
+        "alt_theta": tuple(t for xa in x_alt for t in theta_from_rows(r1, xa, cf.e1, cf.e2)),
         "theta": theta,
         "residual": rms,
         "redundancy": redundancy,
@@ -206,16 +213,33 @@ def specs() -> list[FunctionSpec]:
                        "circle branch: gap (m of leg length) between the other-row residuals of "
                        "its two candidates; below a few sigma the branch is ambiguous "
                        "(1 for Cramer)"),
+                Output("null", fk["null"], (4,),
+                       "unit left-null vector n of d rho / d theta at the pose found "
+                       "(redundancy = n . (rho - rho(S)); a bias b on leg k moves it by n_k b)"),
+                Output("alt_margin", fk["alt_margin"], (2,),
+                       "for each row of eq 14, the other row's residual (m of leg length) at "
+                       "the row's second intersection with |x| = 1 (the alternative pose; NaN "
+                       "where the row misses the circle)"),
             ),
             "Exact closed-form forward kinematics from all four legs "
             "(EQUATIONS.md, 'Closed form').",
+        ),
+        FunctionSpec(
+            "fk_alternatives", (COEFF_IN, RHO_IN),
+            (Output("theta", fk["alt_theta"], (2, 3),
+                    "ZYX angles (rad) of the alternative pose of each row of eq 14"),),
+            "The two alternative poses of the closed form (see fk_closed's alt_margin): each "
+            "row's second intersection with the unit circle, for the ambiguity check.",
         ),
         FunctionSpec(
             "leg_check", (COEFF_IN, RHO_IN, THETA_IN),
             (Output("residual", (check[1],), (), "RMS over the legs of rho - ik(theta) (m)"),
              Output("redundancy", (check[2],), (),
                     "n . (rho - ik(theta)), the fourth-leg consistency residual (m)"),
-             Output("leg_residuals", check[0], (4,), "rho - ik(theta) per leg (m)")),
+             Output("leg_residuals", check[0], (4,), "rho - ik(theta) per leg (m)"),
+             Output("null", check[3], (4,),
+                    "unit left-null vector n of d rho / d theta at theta (the redundancy "
+                    "direction; a bias b on leg k moves the redundancy by n_k b)")),
             "How well a pose explains the legs: the residuals and their redundancy component.",
         ),
         FunctionSpec(

@@ -46,6 +46,22 @@ CONSTANTS = {
                             "residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate"),
     "DEFAULT_HALF_RANGE": (math.pi / 6, "default workspace |theta_i| <= pi/6 (rad), the paper's"),
     "WORKSPACE_TOL": (1e-9, "tolerance (rad) on the workspace bound (boundary poses pass)"),
+    "MAX_HALF_RANGE": (math.pi / 3, "largest workspace half range (rad) a Shoulder accepts: "
+                                    "the range over which the acceptance test is verified"),
+    "ACCEPT_FACTOR": (4.0, "a four-leg answer is within the noise of the maximum-likelihood "
+                           "pose when the explained part of its leg residual, |r - (n.r) n|, "
+                           "is <= ACCEPT_FACTOR * sigma (a Mahalanobis distance in the "
+                           "Cramer-Rao metric); the closed form polishes by Gauss-Newton where "
+                           "it is not, iterative methods are NOT_CONVERGED"),
+    "ALT_SCREEN": (60.0, "ambiguity screen: an alternative of the closed form whose other-row "
+                         "residual is below ALT_SCREEN * sigma (m of leg length) is polished "
+                         "and tested as a second solution"),
+    "REFINE_MAX_ITER": (20, "Gauss-Newton on the four legs (refine, polish): at most this "
+                            "many steps"),
+    "REFINE_STEP_TOL": (1e-13, "Gauss-Newton on the four legs: converged when every angle "
+                               "moved less (rad)"),
+    "DISTINCT_FACTOR": (6.0, "two accepted poses are distinct solutions (SINGULAR) when their "
+                             "Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR"),
     "THREE_MAX_ITER": (30, "three-leg FK: at most this many Newton steps"),
     "THREE_STEP_TOL": (1e-13, "three-leg FK: converged when every angle moved less (rad)"),
     "THREE_SHARE_MIN": (0.05, "three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which "

@@ -28,6 +28,7 @@ __all__ = [
     'coefficients',
     'coefficients_jacobian',
     'eq16_residuals',
+    'fk_alternatives',
     'fk_closed',
     'fk_jacobian',
     'ik',
@@ -51,6 +52,8 @@ class FkClosed(NamedTuple):
     sin_angle: numpy.ndarray  #: (...) det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)
     circle_disc: numpy.ndarray  #: (...) circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)
     circle_margin: numpy.ndarray  #: (...) circle branch: gap (m of leg length) between the other-row residuals of its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)
+    null: numpy.ndarray  #: (..., 4) unit left-null vector n of d rho / d theta at the pose found (redundancy = n . (rho - rho(S)); a bias b on leg k moves it by n_k b)
+    alt_margin: numpy.ndarray  #: (..., 2) for each row of eq 14, the other row's residual (m of leg length) at the row's second intersection with |x| = 1 (the alternative pose; NaN where the row misses the circle)
 
 
 class LegCheck(NamedTuple):
@@ -59,6 +62,7 @@ class LegCheck(NamedTuple):
     residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(theta) (m)
     redundancy: numpy.ndarray  #: (...) n . (rho - ik(theta)), the fourth-leg consistency residual (m)
     leg_residuals: numpy.ndarray  #: (..., 4) rho - ik(theta) per leg (m)
+    null: numpy.ndarray  #: (..., 4) unit left-null vector n of d rho / d theta at theta (the redundancy direction; a bias b on leg k moves the redundancy by n_k b)
 
 
 class Eq16Residuals(NamedTuple):
@@ -456,6 +460,8 @@ def fk_closed(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
         sin_angle (...): det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)
         circle_disc (...): circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)
         circle_margin (...): circle branch: gap (m of leg length) between the other-row residuals of its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)
+        null (..., 4): unit left-null vector n of d rho / d theta at the pose found (redundancy = n . (rho - rho(S)); a bias b on leg k moves it by n_k b)
+        alt_margin (..., 2): for each row of eq 14, the other row's residual (m of leg length) at the row's second intersection with |x| = 1 (the alternative pose; NaN where the row misses the circle)
 
     Branch by branch: _fk_closed_if on every sample, _fk_closed_else only where the
     condition it returns last is false (numpy.where would evaluate both everywhere).
@@ -485,7 +491,6 @@ def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x12 = x3 + x4
     x13 = (4.0*A) - x0 - x1 - x12
     x14 = (x11)*x13
-    del x13
     x15 = (1.0/(x10))
     x16 = (1.0/(C))
     x17 = -x0
@@ -513,10 +518,9 @@ def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x36 = -x12 - x17 - x2
     del x12, x17, x2
     x37 = (x35)*x36
-    del x36
     x38 = ((1.0/4.0))*x37
     x39 = x25 + x34*x38
-    del x25, x38
+    del x25
     x40 = ((1.0/256.0))*x26*x7/x9
     del x26
     x41 = (x33)*x40
@@ -527,11 +531,10 @@ def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     del x41, x44
     x46 = (1.0/(x45*x45))
     x47 = x24*x37
-    del x24, x37
+    del x37
     x48 = ((1.0/4.0))*x14
     del x14
     x49 = x43*x48 - (x33)*x47
-    del x47, x48
     x50 = 1.0/(x45*numpy.sqrt((x39*x39)*x46 + x46*(x49*x49)))
     del x46
     x51 = x39*x50
@@ -543,157 +546,225 @@ def _fk_closed_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x54 = x49*x50
     del x49, x50
     x55 = x40 + (x43*x43)
-    del x43
     x56 = numpy.sqrt(x55)
-    del x55
     x57 = (1.0/(D*D))
-    x58 = ((G*G)*x57)*x40 + (x34*x34)
-    del x34, x40
-    x59 = numpy.sqrt(x58)
-    del x58
-    x60 = numpy.greater_equal(abs(x45)/(abs(x56)*abs(x59)), 0.25)
-    x63 = (1.0/(x59))
-    del x59
-    x71 = (1.0/(x56))
+    x58 = ((G*G)*x57)*x40
+    del x40
+    x59 = (x34*x34)
+    x60 = x58 + x59
+    del x58, x59
+    x61 = numpy.sqrt(x60)
+    x62 = numpy.greater_equal(abs(x45)/(abs(x56)*abs(x61)), 0.25)
+    x63 = (1.0/(x60))
+    del x60
+    x64 = (x57)*x63
+    x65 = (G)*(x13*x24*x64)
+    del x24
+    x66 = (1.0/(x61))
+    del x61
+    x68 = x34*x63
+    del x63
+    x71 = (1.0) - ((1.0/16.0))*(x13*x13)*x64
+    del x13, x64
+    x72 = numpy.sqrt(x71)
+    del x71
+    x73 = x34*x66
+    x74 = x72*x73
+    x76 = (1.0/(x55))
+    del x55
+    x77 = x38*x43*x76
+    x78 = (1.0/(x56))
     del x56
-    x82 = ((1.0/4.0))*x31
+    x80 = -x43
+    x81 = x78*x80
+    del x80
+    x82 = x47*x76
+    del x47
+    x85 = (1.0/(E*E))
+    x86 = (1.0) - (((1.0/16.0))*x85)*((x36*x36)*x76)
+    del x36, x76
+    x87 = numpy.sqrt(x86)
+    del x86
+    x88 = x53*x78
+    x89 = x87*x88
+    x92 = x48*x68
+    del x68
+    x93 = (x33)*x53
+    x94 = x66*x93
+    x95 = x72*x94
+    del x72
+    x96 = x81*x87
+    del x87
+    x98 = ((1.0/4.0))*x31
     del x31
-    x83 = x23*x82
-    del x23, x82
-    x84 = -((1.0/4.0))*x10*x19 - x21*x7
+    x99 = x23*x98
+    del x23, x98
+    x100 = -((1.0/4.0))*x10*x19 - x21*x7
     del x21, x7
-    x85 = x51*x84 - x54*x83
-    x86 = x9 - x27
+    x101 = x100*x51 - x54*x99
+    x102 = x9 - x27
     del x27, x9
-    x88 = ((1.0/2.0))*x4
-    del x4
-    x89 = ((1.0/2.0))*x3
-    del x3
-    x90 = x54
-    x91 = x51
-    x92 = x32*x91 - x53*x90
-    x93 = (E)*x92
-    x94 = x42*x91
+    x104 = ((1.0/2.0))*x4
+    x105 = ((1.0/2.0))*x3
+    x106 = x54
+    x107 = x51
+    x108 = x107*x32 - x106*x53
+    x109 = (E)*x108
+    x110 = x107*x42
     del x42
-    x95 = x32*x90 + x53*x91
-    x96 = (G)*x95
-    x97 = x10*x90
-    x98 = (-A) + (D)*x97 + x96
-    x99 = x93 + x98 - x94
-    x100 = x89 - x88 - x99
-    x101 = numpy.sqrt(x100)
-    x102 = rho_1 - x101
-    x103 = x88 - x89 - x99
-    del x88, x89, x99
-    x104 = numpy.sqrt(x103)
-    x105 = rho_2 - x104
-    x106 = ((1.0/2.0))*x1
-    del x1
-    x107 = ((1.0/2.0))*x0
-    del x0
-    x108 = x94 + x98 - x93
-    del x94, x98
-    x109 = x107 - x106 - x108
-    x110 = numpy.sqrt(x109)
-    x111 = rho_3 - x110
-    x112 = x106 - x107 - x108
-    del x106, x107, x108
-    x113 = numpy.sqrt(x112)
-    x114 = rho_4 - x113
-    x115 = x83*x91 + x84*x90
-    x116 = (x115*x115)
-    x117 = (C)*x6
-    x118 = (G)*x117
-    x119 = (F*x22)*(x116*x118)
-    x120 = x84*x91 - x83*x90
-    x121 = (x120*x120)
-    x122 = (E)*x117
-    del x117
-    x123 = (D*x22)*(x121*x122)
-    x124 = -x123
-    x125 = x120*x29
-    x126 = 4.0*C
-    x127 = D*x126
-    x128 = F*x127
-    x129 = (x128)*(x125*x95)
-    x130 = -x129
-    x131 = x115*x29
-    x132 = (x128)*(x131*x92)
-    x133 = (E)*x90
-    del x90
-    x134 = x120*x30
-    x135 = (x127)*(x133*x134)
-    x136 = (G)*x91
-    del x91
-    x137 = x115*x30
-    del x115, x30
-    x138 = (F*x126)*(x136*x137)
-    x139 = B*D
-    x140 = (x139)*x125
-    x141 = x140*x18
-    x142 = x118*x131
-    del x118
-    x143 = (x126)*x28
-    x144 = (x139)*(x143*x92)
-    del x92
-    x145 = (B)*x143
-    x146 = x10*x136*x145
-    x147 = B*F
-    x148 = (G*x147)*(x116*x19)
-    del x116
-    x149 = (E*x139)*(x121*x19)
-    del x121, x19
-    x150 = (x147)*x131
-    del x131
-    x151 = 4.0*x150*x96
-    del x96
-    x152 = 4.0*x140*x93
-    del x140, x93
-    x153 = 4.0*B
-    x154 = (G*x153)*(x133*x137)
-    del x133, x137
-    x155 = (E*x153)*(x134*x136)
-    del x134, x136
-    x156 = x148 + x152 + x154 + x155 - x149 - x151
-    x157 = x150*x18
-    del x150, x18
-    x158 = (E)*(x145*x97)
-    del x145, x97
-    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
-    del x122, x125, x143
-    x160 = x156 + x159
-    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
-    x162 = -x141
-    del x141
-    x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
-    del x124, x130
-    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
-    del x120, x156, x157, x158, x6, x95
-    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
-    del x148, x149, x151, x152, x154, x155, x159, x163
-    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
-    del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
+    x111 = x106*x32 + x107*x53
+    x112 = (G)*x111
+    x113 = x10*x106
+    x114 = (-A) + (D)*x113 + x112
+    x115 = x109 + x114 - x110
+    x116 = x105 - x104 - x115
+    x117 = numpy.sqrt(x116)
+    x118 = rho_1 - x117
+    x119 = x104 - x105 - x115
+    del x104, x105, x115
+    x120 = numpy.sqrt(x119)
+    x121 = rho_2 - x120
+    x122 = ((1.0/2.0))*x1
+    x123 = ((1.0/2.0))*x0
+    x124 = x110 + x114 - x109
+    del x110, x114
+    x125 = x123 - x122 - x124
+    x126 = numpy.sqrt(x125)
+    x127 = rho_3 - x126
+    x128 = x122 - x123 - x124
+    del x122, x123, x124
+    x129 = numpy.sqrt(x128)
+    x130 = rho_4 - x129
+    x131 = x100*x106 + x107*x99
+    x132 = (x131*x131)
+    x133 = (C)*x6
+    x134 = (G)*x133
+    x135 = (F*x22)*(x132*x134)
+    x136 = x100*x107 - x106*x99
+    x137 = (x136*x136)
+    x138 = (E)*x133
+    del x133
+    x139 = (D*x22)*(x137*x138)
+    x140 = -x139
+    x141 = x136*x29
+    x142 = 4.0*C
+    x143 = D*x142
+    x144 = F*x143
+    x145 = (x144)*(x111*x141)
+    x146 = -x145
+    x147 = x131*x29
+    x148 = (x144)*(x108*x147)
+    x149 = (E)*x106
+    del x106
+    x150 = x136*x30
+    x151 = (x143)*(x149*x150)
+    x152 = (G)*x107
+    del x107
+    x153 = x131*x30
+    del x131, x30
+    x154 = (F*x142)*(x152*x153)
+    x155 = B*D
+    x156 = (x155)*x141
+    x157 = x156*x18
+    x158 = x134*x147
+    del x134
+    x159 = (x142)*x28
+    x160 = (x155)*(x108*x159)
+    del x108
+    x161 = (B)*x159
+    x162 = x10*x152*x161
+    x163 = B*F
+    x164 = (G*x163)*(x132*x19)
+    del x132
+    x165 = (E*x155)*(x137*x19)
+    del x137, x19
+    x166 = (x163)*x147
+    del x147
+    x167 = 4.0*x112*x166
+    del x112
+    x168 = 4.0*x109*x156
+    del x109, x156
+    x169 = 4.0*B
+    x170 = (G*x169)*(x149*x153)
+    del x149, x153
+    x171 = (E*x169)*(x150*x152)
+    del x150, x152
+    x172 = x164 + x168 + x170 + x171 - x165 - x167
+    x173 = x166*x18
+    del x166, x18
+    x174 = (E)*(x113*x161)
+    del x113, x161
+    x175 = (x163)*(x111*x159) + x138*x141 - x173 - x174
+    del x138, x141, x159
+    x176 = x172 + x175
+    x177 = x135 + x140 + x146 + x148 + x151 + x154 + x157 + x176 - x158 - x160 - x162
+    x178 = -x157
+    del x157
+    x179 = x135 + x140 + x146 + x148 + x151 + x154 + x158 + x160 + x162 + x178
+    del x140, x146
+    x180 = (4.0*B*C*F)*(x111*x28) + (C*E)*(x136*x29*x6) - x172 - x173 - x174 - x179
+    del x111, x136, x172, x173, x174, x6
+    x181 = x165 + x167 + x175 + x179 - x164 - x168 - x170 - x171
+    del x164, x165, x167, x168, x170, x171, x175, x179
+    x182 = x139 + x145 + x158 + x160 + x162 + x176 + x178 - x135 - x148 - x151 - x154
+    del x135, x139, x145, x148, x151, x154, x158, x160, x162, x176, x178
+    x183 = (1.0/numpy.sqrt(4.0*x116*(x180*x180) + 4.0*x119*(x177*x177) + 4.0*x125*(x182*x182) + 4.0*x128*(x181*x181)))
+    del x116, x119, x125, x128
+    x184 = 2.0*x117*x180
+    del x117, x180
+    x185 = 2.0*x120*x177
+    del x120, x177
+    x186 = 2.0*x126*x182
+    del x126, x182
+    x187 = 2.0*x129*x181
+    del x129, x181
+    x188 = ((1.0/4.0))*x85
+    x189 = (1.0/numpy.sqrt((x188)*x0 + (x188)*x1 + (x188)*x3 + (x188)*x4))
+    x190 = ((1.0/4.0))*x57
+    x191 = (1.0/numpy.sqrt((x190)*x0 + (x190)*x1 + (x190)*x3 + (x190)*x4))
+    del x0, x1, x3, x4
+    x192 = -x65
+    del x65
+    x201 = -x77
+    x203 = numpy.where(numpy.greater(x73*(x192 + x51) - x94*(x54 - x92), 0.0), 1.0, -1.0)
+    del x73, x94
+    x208 = numpy.where(numpy.greater(x81*(x54 + x82) - x88*(x201 + x51), 0.0), 1.0, -1.0)
+    del x201, x81, x88
     theta = numpy.empty(_shape + (3,))
     theta[..., 0] = numpy.arctan2(-x10*x51, x32*x54 + x51*x53)
-    del x10, x32, x53
-    theta[..., 1] = numpy.arctan2(-x51*x83 - x54*x84, numpy.sqrt((x85*x85) + x86))
-    del x51, x54, x83, x84, x86
-    theta[..., 2] = numpy.arctan2(x85, x29)
-    del x29, x85
+    del x10, x32
+    theta[..., 1] = numpy.arctan2(-x100*x54 - x51*x99, numpy.sqrt((x101*x101) + x102))
+    del x100, x102, x51, x54, x99
+    theta[..., 2] = numpy.arctan2(x101, x29)
+    del x101, x29
     det = _scalar(_shape, x45)
-    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
-    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
-    del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x118*x118) + ((1.0/4.0))*(x121*x121) + ((1.0/4.0))*(x127*x127) + ((1.0/4.0))*(x130*x130)))
+    redundancy = _full(_shape, x183*(x118*x184 + x121*x185 + x127*x186 + x130*x187))
+    del x118, x121, x127, x130
     branch = _scalar(_shape, 0.0)
     reach = _scalar(_shape, x28)
     del x28
-    sin_angle = _full(_shape, x45*x63*x71)
-    del x45, x63, x71
+    sin_angle = _full(_shape, x45*x66*x78)
+    del x45, x66, x78
     circle_disc = _scalar(_shape, 1.0)
     circle_margin = _scalar(_shape, 1.0)
-    _extra0 = numpy.broadcast_to(x60, _shape)
-    del x60
-    return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin, _extra0
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = x183*x184
+    del x184
+    null[..., 1] = x183*x185
+    del x185
+    null[..., 2] = x183*x186
+    del x186
+    null[..., 3] = x183*x187
+    del x183, x187
+    alt_margin = numpy.empty(_shape + (2,))
+    alt_margin[..., 0] = x189*abs(x38 + x43*(x192 + x203*x74) + x53*(x203*x95 + x92))
+    del x189, x192, x203, x38, x43, x53, x74, x92, x95
+    alt_margin[..., 1] = x191*abs(x34*(x208*x96 + x82) + x48 - x93*(x208*x89 + x77))
+    del x191, x208, x34, x48, x77, x82, x89, x93, x96
+    _extra0 = numpy.broadcast_to(x62, _shape)
+    del x62
+    return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin, null, alt_margin, _extra0
 
 
 def _fk_closed_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
@@ -758,178 +829,607 @@ def _fk_closed_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x55 = x40 + (x43*x43)
     x56 = numpy.sqrt(x55)
     x57 = (1.0/(D*D))
-    x58 = ((G*G)*x57)*x40 + (x34*x34)
-    del x40
-    x59 = numpy.sqrt(x58)
-    x61 = (1.0/(x58))
-    del x58
-    x62 = (x57)*x61
-    x63 = (1.0/(x59))
-    del x59
-    x64 = (1.0) - ((1.0/16.0))*(x13*x13)*x62
-    x65 = numpy.sqrt(x64)
-    x66 = x41*x63 + x44*x63
-    x67 = x34*x61
-    x68 = x63*x65*numpy.where(numpy.greater(x66*((((1.0/64.0))*G*x16*x22*x57)*(x13*x15*x18*x43*x6*x61) - x25*x67 - x38), 0.0), -1.0, 1.0)
-    del x25, x61
-    x69 = numpy.less_equal(F, G)
-    x70 = (1.0/(x55))
+    x58 = ((G*G)*x57)*x40
+    x59 = (x34*x34)
+    x60 = x58 + x59
+    x61 = numpy.sqrt(x60)
+    x63 = (1.0/(x60))
+    del x60
+    x64 = (x57)*x63
+    x65 = (G)*(x13*x24*x64)
+    del x24
+    x66 = (1.0/(x61))
+    del x61
+    x67 = x41*x66 + x44*x66
+    x68 = x34*x63
+    x69 = numpy.greater(x67*((((1.0/64.0))*G*x16*x22*x57)*(x13*x15*x18*x43*x6*x63) - x25*x68 - x38), 0.0)
+    del x25
+    x70 = numpy.where(x69, -1.0, 1.0)
+    x71 = (1.0) - ((1.0/16.0))*(x13*x13)*x64
+    del x13, x64
+    x72 = numpy.sqrt(x71)
+    x73 = x34*x66
+    x74 = x72*x73
+    x75 = numpy.less_equal(F, G)
+    x76 = (1.0/(x55))
     del x55
-    x71 = (1.0/(x56))
+    x77 = x38*x43*x76
+    x78 = (1.0/(x56))
     del x56
-    x72 = (1.0/(E*E))
-    x73 = (1.0) - (((1.0/16.0))*x72)*((x36*x36)*x70)
-    x74 = numpy.sqrt(x73)
-    x75 = x41*x71
+    x79 = x41*x78
     del x41
-    x76 = -x43*x71
-    x77 = x47*x70
+    x80 = -x43
+    x81 = x78*x80
+    x82 = x47*x76
     del x47
-    x78 = x74*numpy.where(numpy.greater((x34*x76 - x75)*((((1.0/64.0))*G*x11*x16*x22*x35)*(x15*x18*x36*x43*x6*x70) - x34*x77 - x48), 0.0), -1.0, 1.0)
-    del x15, x36
-    x79 = numpy.where(x69, (G)*(x13*x24*x62) + x34*x68, x38*x43*x70 - x53*x71*x78)
-    del x13, x24, x34, x38, x43, x62, x70
-    x80 = x23*x79
-    x81 = numpy.where(x69, x48*x67 - (x33)*(x53*x68), x76*x78 - x77)
-    del x48, x67, x68, x76, x77, x78
-    x82 = ((1.0/4.0))*x31
+    x83 = numpy.greater((x34*x81 - x79)*((((1.0/64.0))*G*x11*x16*x22*x35)*(x15*x18*x36*x43*x6*x76) - x34*x82 - x48), 0.0)
+    del x15
+    x84 = numpy.where(x83, -1.0, 1.0)
+    x85 = (1.0/(E*E))
+    x86 = (1.0) - (((1.0/16.0))*x85)*((x36*x36)*x76)
+    del x36
+    x87 = numpy.sqrt(x86)
+    x88 = x53*x78
+    x89 = x87*x88
+    x90 = numpy.where(x75, x65 + x70*x74, x77 - x84*x89)
+    x91 = x23*x90
+    x92 = x48*x68
+    del x68
+    x93 = (x33)*x53
+    x94 = x66*x93
+    x95 = x72*x94
+    x96 = x81*x87
+    x97 = numpy.where(x75, x92 - x70*x95, x84*x96 - x82)
+    del x70, x84
+    x98 = ((1.0/4.0))*x31
     del x31
-    x83 = x23*x82
+    x99 = x23*x98
     del x23
-    x84 = -((1.0/4.0))*x10*x19 - x21*x7
+    x100 = -((1.0/4.0))*x10*x19 - x21*x7
     del x21, x7
-    x86 = x9 - x27
+    x102 = x9 - x27
     del x27, x9
-    x87 = x79*x84 - x81*x83
-    x88 = ((1.0/2.0))*x4
-    x89 = ((1.0/2.0))*x3
-    x90 = x81
-    x91 = x79
-    x92 = x32*x91 - x53*x90
-    x93 = (E)*x92
-    x94 = x42*x91
+    x103 = x100*x90 - x97*x99
+    x104 = ((1.0/2.0))*x4
+    x105 = ((1.0/2.0))*x3
+    x106 = x97
+    x107 = x90
+    x108 = x107*x32 - x106*x53
+    x109 = (E)*x108
+    x110 = x107*x42
     del x42
-    x95 = x32*x90 + x53*x91
-    del x53
-    x96 = (G)*x95
-    x97 = x10*x90
-    x98 = (-A) + (D)*x97 + x96
-    x99 = x93 + x98 - x94
-    x100 = x89 - x88 - x99
-    x101 = numpy.sqrt(x100)
-    x102 = rho_1 - x101
-    x103 = x88 - x89 - x99
-    del x88, x89, x99
-    x104 = numpy.sqrt(x103)
-    x105 = rho_2 - x104
-    x106 = ((1.0/2.0))*x1
-    x107 = ((1.0/2.0))*x0
-    x108 = x94 + x98 - x93
-    del x94, x98
-    x109 = x107 - x106 - x108
-    x110 = numpy.sqrt(x109)
-    x111 = rho_3 - x110
-    x112 = x106 - x107 - x108
-    del x106, x107, x108
-    x113 = numpy.sqrt(x112)
-    x114 = rho_4 - x113
-    x115 = x83*x91 + x84*x90
-    x116 = (x115*x115)
-    x117 = (C)*x6
-    x118 = (G)*x117
-    x119 = (F*x22)*(x116*x118)
-    x120 = x84*x91 - x83*x90
-    del x83
-    x121 = (x120*x120)
-    x122 = (E)*x117
-    del x117
-    x123 = (D*x22)*(x121*x122)
-    x124 = -x123
-    x125 = x120*x29
-    x126 = 4.0*C
-    x127 = D*x126
-    x128 = F*x127
-    x129 = (x128)*(x125*x95)
-    x130 = -x129
-    x131 = x115*x29
-    x132 = (x128)*(x131*x92)
-    x133 = (E)*x90
-    del x90
-    x134 = x120*x30
-    x135 = (x127)*(x133*x134)
-    x136 = (G)*x91
-    del x91
-    x137 = x115*x30
-    del x115, x30
-    x138 = (F*x126)*(x136*x137)
-    x139 = B*D
-    x140 = (x139)*x125
-    x141 = x140*x18
-    x142 = x118*x131
-    del x118
-    x143 = (x126)*x28
-    x144 = (x139)*(x143*x92)
-    del x92
-    x145 = (B)*x143
-    x146 = x10*x136*x145
-    x147 = B*F
-    x148 = (G*x147)*(x116*x19)
-    del x116
-    x149 = (E*x139)*(x121*x19)
-    del x121, x19
-    x150 = (x147)*x131
-    del x131
-    x151 = 4.0*x150*x96
-    del x96
-    x152 = 4.0*x140*x93
-    del x140, x93
-    x153 = 4.0*B
-    x154 = (G*x153)*(x133*x137)
-    del x133, x137
-    x155 = (E*x153)*(x134*x136)
-    del x134, x136
-    x156 = x148 + x152 + x154 + x155 - x149 - x151
-    x157 = x150*x18
-    del x150, x18
-    x158 = (E)*(x145*x97)
-    del x145, x97
-    x159 = x122*x125 + (x147)*(x143*x95) - x157 - x158
-    del x122, x125, x143
-    x160 = x156 + x159
-    x161 = x119 + x124 + x130 + x132 + x135 + x138 + x141 + x160 - x142 - x144 - x146
-    x162 = -x141
-    del x141
-    x163 = x119 + x124 + x130 + x132 + x135 + x138 + x142 + x144 + x146 + x162
-    del x124, x130
-    x164 = (4.0*B*C*F)*(x28*x95) + (C*E)*(x120*x29*x6) - x156 - x157 - x158 - x163
-    del x120, x156, x157, x158, x6, x95
-    x165 = x149 + x151 + x159 + x163 - x148 - x152 - x154 - x155
-    del x148, x149, x151, x152, x154, x155, x159, x163
-    x166 = x123 + x129 + x142 + x144 + x146 + x160 + x162 - x119 - x132 - x135 - x138
-    del x119, x123, x129, x132, x135, x138, x142, x144, x146, x160, x162
-    x167 = ((1.0/4.0))*x72
-    x168 = ((1.0/4.0))*x57
+    x111 = x106*x32 + x107*x53
+    x112 = (G)*x111
+    x113 = x10*x106
+    x114 = (-A) + (D)*x113 + x112
+    x115 = x109 + x114 - x110
+    x116 = x105 - x104 - x115
+    x117 = numpy.sqrt(x116)
+    x118 = rho_1 - x117
+    x119 = x104 - x105 - x115
+    del x104, x105, x115
+    x120 = numpy.sqrt(x119)
+    x121 = rho_2 - x120
+    x122 = ((1.0/2.0))*x1
+    x123 = ((1.0/2.0))*x0
+    x124 = x110 + x114 - x109
+    del x110, x114
+    x125 = x123 - x122 - x124
+    x126 = numpy.sqrt(x125)
+    x127 = rho_3 - x126
+    x128 = x122 - x123 - x124
+    del x122, x123, x124
+    x129 = numpy.sqrt(x128)
+    x130 = rho_4 - x129
+    x131 = x100*x106 + x107*x99
+    x132 = (x131*x131)
+    x133 = (C)*x6
+    x134 = (G)*x133
+    x135 = (F*x22)*(x132*x134)
+    x136 = x100*x107 - x106*x99
+    del x99
+    x137 = (x136*x136)
+    x138 = (E)*x133
+    del x133
+    x139 = (D*x22)*(x137*x138)
+    x140 = -x139
+    x141 = x136*x29
+    x142 = 4.0*C
+    x143 = D*x142
+    x144 = F*x143
+    x145 = (x144)*(x111*x141)
+    x146 = -x145
+    x147 = x131*x29
+    x148 = (x144)*(x108*x147)
+    x149 = (E)*x106
+    del x106
+    x150 = x136*x30
+    x151 = (x143)*(x149*x150)
+    x152 = (G)*x107
+    del x107
+    x153 = x131*x30
+    del x131, x30
+    x154 = (F*x142)*(x152*x153)
+    x155 = B*D
+    x156 = (x155)*x141
+    x157 = x156*x18
+    x158 = x134*x147
+    del x134
+    x159 = (x142)*x28
+    x160 = (x155)*(x108*x159)
+    del x108
+    x161 = (B)*x159
+    x162 = x10*x152*x161
+    x163 = B*F
+    x164 = (G*x163)*(x132*x19)
+    del x132
+    x165 = (E*x155)*(x137*x19)
+    del x137, x19
+    x166 = (x163)*x147
+    del x147
+    x167 = 4.0*x112*x166
+    del x112
+    x168 = 4.0*x109*x156
+    del x109, x156
+    x169 = 4.0*B
+    x170 = (G*x169)*(x149*x153)
+    del x149, x153
+    x171 = (E*x169)*(x150*x152)
+    del x150, x152
+    x172 = x164 + x168 + x170 + x171 - x165 - x167
+    x173 = x166*x18
+    del x166, x18
+    x174 = (E)*(x113*x161)
+    del x113, x161
+    x175 = (x163)*(x111*x159) + x138*x141 - x173 - x174
+    del x138, x141, x159
+    x176 = x172 + x175
+    x177 = x135 + x140 + x146 + x148 + x151 + x154 + x157 + x176 - x158 - x160 - x162
+    x178 = -x157
+    del x157
+    x179 = x135 + x140 + x146 + x148 + x151 + x154 + x158 + x160 + x162 + x178
+    del x140, x146
+    x180 = (4.0*B*C*F)*(x111*x28) + (C*E)*(x136*x29*x6) - x172 - x173 - x174 - x179
+    del x111, x136, x172, x173, x174, x6
+    x181 = x165 + x167 + x175 + x179 - x164 - x168 - x170 - x171
+    del x164, x165, x167, x168, x170, x171, x175, x179
+    x182 = x139 + x145 + x158 + x160 + x162 + x176 + x178 - x135 - x148 - x151 - x154
+    del x135, x139, x145, x148, x151, x154, x158, x160, x162, x176, x178
+    x183 = (1.0/numpy.sqrt(4.0*x116*(x180*x180) + 4.0*x119*(x177*x177) + 4.0*x125*(x182*x182) + 4.0*x128*(x181*x181)))
+    del x116, x119, x125, x128
+    x184 = 2.0*x117*x180
+    del x117, x180
+    x185 = 2.0*x120*x177
+    del x120, x177
+    x186 = 2.0*x126*x182
+    del x126, x182
+    x187 = 2.0*x129*x181
+    del x129, x181
+    x188 = ((1.0/4.0))*x85
+    x189 = (1.0/numpy.sqrt((x188)*x0 + (x188)*x1 + (x188)*x3 + (x188)*x4))
+    x190 = ((1.0/4.0))*x57
+    x191 = (1.0/numpy.sqrt((x190)*x0 + (x190)*x1 + (x190)*x3 + (x190)*x4))
+    del x0, x1, x3, x4
+    x192 = -x65
+    x193 = numpy.logical_and(x69, x75)
+    x194 = x63*x72
+    del x63
+    x195 = x194*x59
+    del x59
+    x196 = x194*x58 + x195
+    del x194, x58
+    x197 = numpy.logical_and(numpy.logical_and(x69, x75), x83)
+    del x69
+    x198 = x82 + x92
+    x199 = x94*(-x198 - x96)
+    x200 = x192 + x77
+    x201 = -x77
+    x202 = x201 + x65
+    del x201, x65
+    x203 = numpy.where(numpy.where(x193, numpy.less(x196, 0.0), numpy.where(x197, numpy.less(x195 + x199, 0.0), numpy.where(x75, numpy.greater(x196, 0.0), numpy.where(x83, numpy.less(x199 - x73*(x200 + x89), 0.0), numpy.greater(x73*(-x202 - x89) - x94*(x96 - x198), 0.0))))), 1.0, -1.0)
+    del x195, x196, x199, x73, x94
+    x204 = x81*(x198 + x95)
+    x205 = x76*x87
+    del x76
+    x206 = x205*x40
+    del x40
+    x207 = x205*(x80*x80) + x206
+    del x205, x80
+    x208 = numpy.where(numpy.where(x193, numpy.greater(x204 - x88*(-x200 - x74), 0.0), numpy.where(x197, numpy.greater(x204 - x206, 0.0), numpy.where(x75, numpy.greater(x81*(x198 - x95) - x88*(x202 + x74), 0.0), numpy.where(x83, numpy.less(x207, 0.0), numpy.greater(x207, 0.0))))), 1.0, -1.0)
+    del x193, x197, x198, x200, x202, x204, x206, x207, x81, x83, x88
     theta = numpy.empty(_shape + (3,))
-    theta[..., 0] = numpy.arctan2(-x10*x79, x32*x81 + x52*x80)
-    del x10, x32, x52, x79
-    theta[..., 1] = numpy.arctan2(-x80*x82 - x81*x84, numpy.sqrt(x86 + (x87*x87)))
-    del x80, x81, x82, x84, x86
-    theta[..., 2] = numpy.arctan2(x87, x29)
-    del x29, x87
+    theta[..., 0] = numpy.arctan2(-x10*x90, x32*x97 + x52*x91)
+    del x10, x32, x52, x90
+    theta[..., 1] = numpy.arctan2(-x100*x97 - x91*x98, numpy.sqrt(x102 + (x103*x103)))
+    del x100, x102, x91, x97, x98
+    theta[..., 2] = numpy.arctan2(x103, x29)
+    del x103, x29
     det = _scalar(_shape, x45)
-    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x102*x102) + ((1.0/4.0))*(x105*x105) + ((1.0/4.0))*(x111*x111) + ((1.0/4.0))*(x114*x114)))
-    redundancy = _full(_shape, (2.0*x101*x102*x164 + 2.0*x104*x105*x161 + 2.0*x110*x111*x166 + 2.0*x113*x114*x165)/numpy.sqrt(4.0*x100*(x164*x164) + 4.0*x103*(x161*x161) + 4.0*x109*(x166*x166) + 4.0*x112*(x165*x165)))
-    del x100, x101, x102, x103, x104, x105, x109, x110, x111, x112, x113, x114, x161, x164, x165, x166
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x118*x118) + ((1.0/4.0))*(x121*x121) + ((1.0/4.0))*(x127*x127) + ((1.0/4.0))*(x130*x130)))
+    redundancy = _full(_shape, x183*(x118*x184 + x121*x185 + x127*x186 + x130*x187))
+    del x118, x121, x127, x130
     branch = _scalar(_shape, 1.0)
     reach = _scalar(_shape, x28)
     del x28
-    sin_angle = _full(_shape, x45*x63*x71)
-    del x45, x63
-    circle_disc = _full(_shape, numpy.where(x69, x64, x73))
-    del x64, x73
-    circle_margin = _full(_shape, numpy.where(x69, 2.0*x65*abs(x66)/numpy.sqrt((x167)*x0 + (x167)*x1 + (x167)*x3 + (x167)*x4), 2.0*x74*abs(x44*x71 + x75)/numpy.sqrt((x168)*x0 + (x168)*x1 + (x168)*x3 + (x168)*x4)))
-    del x0, x1, x3, x4, x44, x65, x66, x71, x74, x75
-    return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin
+    sin_angle = _full(_shape, x45*x66*x78)
+    del x45, x66
+    circle_disc = _full(_shape, numpy.where(x75, x71, x86))
+    del x71, x86
+    circle_margin = _full(_shape, numpy.where(x75, 2.0*x189*x72*abs(x67), 2.0*x191*x87*abs(x44*x78 + x79)))
+    del x44, x67, x72, x78, x79, x87
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = x183*x184
+    del x184
+    null[..., 1] = x183*x185
+    del x185
+    null[..., 2] = x183*x186
+    del x186
+    null[..., 3] = x183*x187
+    del x183, x187
+    alt_margin = numpy.empty(_shape + (2,))
+    alt_margin[..., 0] = x189*abs(x38 + x43*(x192 + x203*x74) + x53*(x203*x95 + x92))
+    del x189, x192, x203, x38, x43, x53, x74, x92, x95
+    alt_margin[..., 1] = x191*abs(x34*(x208*x96 + x82) + x48 - x93*(x208*x89 + x77))
+    del x191, x208, x34, x48, x77, x82, x89, x93, x96
+    return theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin, null, alt_margin
+
+
+def fk_alternatives(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """The two alternative poses of the closed form (see fk_closed's alt_margin): each row's second intersection with the unit circle, for the ambiguity check.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+    Returns:
+        theta (..., 2, 3): ZYX angles (rad) of the alternative pose of each row of eq 14
+
+    Branch by branch: _fk_alternatives_if on every sample, _fk_alternatives_else only where the
+    condition it returns last is false (numpy.where would evaluate both everywhere).
+    """
+    out = _fk_alternatives_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    rest = numpy.logical_not(out[-1])
+    if numpy.any(rest):
+        _fill(out, rest, _fk_alternatives_else(*_select(rest, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)))
+    return out[0]
+
+
+def _fk_alternatives_if(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_alternatives where its branch condition holds; its outputs, then the condition."""
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
+    x2 = -x1
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
+    x5 = x3 - x4
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
+    x10 = numpy.sqrt(x9)
+    x11 = x3 + x4
+    del x3, x4
+    x12 = (4.0*A) - x0 - x1 - x11
+    x13 = (1.0/(D*D))
+    x14 = -x0
+    del x0
+    x15 = x1 + x14 + x5
+    del x1, x5
+    x16 = ((1.0/(C*C)))*(x15*x15)
+    x17 = ((1.0/256.0))*x16*x7/x9
+    x18 = ((G*G)*x13)*x17
+    x19 = ((1.0/16.0))*x16
+    del x16
+    x20 = numpy.sqrt((1.0) - x19 - x8)
+    x21 = (1.0/(x10))
+    x22 = x20*x21
+    x23 = x10*x20 + x22*x8
+    del x8
+    x24 = (1.0/(D))
+    x25 = G*x24
+    x26 = x10 + (x25)*x23
+    x27 = (x26*x26)
+    x28 = x18 + x27
+    x29 = (1.0/(x28))
+    x30 = (x13)*x29
+    x31 = (1.0/(C))
+    x32 = (x31)*x15
+    x33 = x21*x32
+    x34 = ((1.0/64.0))*x33
+    x35 = (1.0/(B))
+    x36 = (x35)*x6
+    x37 = x34*x36
+    x38 = (G)*(x12*x30*x37)
+    x39 = -x38
+    x40 = (1.0/(E))
+    x41 = x23 - (F*x40)*x10
+    x42 = x17 + (x41*x41)
+    x43 = numpy.sqrt(x42)
+    x44 = numpy.sqrt(x28)
+    del x28
+    x45 = (x25)*x17
+    x46 = x26*x41
+    x47 = x45 + x46
+    x48 = numpy.greater_equal(abs(x47)/(abs(x43)*abs(x44)), 0.25)
+    x49 = (x24)*x12
+    x50 = x37*x49
+    x51 = -x11 - x14 - x2
+    del x11, x14, x2
+    x52 = (x40)*x51
+    x53 = ((1.0/4.0))*x52
+    x54 = x26*x53 + x50
+    x55 = (1.0/(x47*x47))
+    x56 = x37*x52
+    del x37, x52
+    x57 = ((1.0/4.0))*x49
+    del x49
+    x58 = x41*x57 - (x25)*x56
+    x59 = 1.0/(x47*numpy.sqrt((x54*x54)*x55 + x55*(x58*x58)))
+    del x47, x55
+    x60 = x54*x59
+    del x54
+    x61 = (1.0/(x44))
+    del x44
+    x62 = x26*x61
+    x63 = x26*x29
+    x64 = x57*x63
+    x65 = x58*x59
+    del x58, x59
+    x66 = ((1.0/16.0))*x33
+    del x33
+    x67 = x36*x66
+    x68 = (x25)*(x61*x67)
+    x69 = numpy.less_equal(F, G)
+    x70 = numpy.greater((x45*x61 + x46*x61)*((((1.0/64.0))*G*x13*x31*x35)*(x12*x15*x21*x29*x41*x6) - x50*x63 - x53), 0.0)
+    del x46, x50, x61, x63
+    x71 = numpy.logical_and(x69, x70)
+    x72 = numpy.sqrt((1.0) - ((1.0/16.0))*(x12*x12)*x30)
+    del x12, x30
+    x73 = x29*x72
+    del x29
+    x74 = x27*x73
+    del x27
+    x75 = x18*x73 + x74
+    del x18, x73
+    x76 = (1.0/(x43))
+    del x43
+    x77 = -x41
+    x78 = x76*x77
+    x79 = (1.0/(x42))
+    del x42
+    x80 = x56*x79
+    del x56
+    x81 = numpy.greater((x26*x78 - x45*x76)*((((1.0/64.0))*G*x24*x31*x35*x40)*(x15*x21*x41*x51*x6*x79) - x26*x80 - x57), 0.0)
+    del x15, x21, x26, x45, x57, x6
+    x82 = numpy.logical_and(numpy.logical_and(x69, x70), x81)
+    del x70
+    x83 = numpy.sqrt((1.0) - (((1.0/16.0))/(E*E))*((x51*x51)*x79))
+    del x51
+    x84 = x78*x83
+    x85 = x64 + x80
+    x86 = x68*(-x84 - x85)
+    x87 = x67*x76
+    del x76
+    x88 = x83*x87
+    x89 = x41*x53*x79
+    del x41, x53
+    x90 = x39 + x89
+    x91 = -x89
+    x92 = x38 + x91
+    del x38
+    x93 = 1.0
+    x94 = x62*x72
+    x95 = -x39 - (x93)*x94
+    x96 = x36*x95
+    x97 = x68*x72
+    del x72
+    x98 = x64 + (x93)*x97
+    x99 = ((1.0/4.0))*x22
+    del x22
+    x100 = -((1.0/4.0))*x10*x32 - x34*x7
+    del x32, x34, x7
+    x101 = x36*x99
+    del x36
+    x102 = x100*x95 - x101*x98
+    x103 = x9 - x19
+    del x19, x9
+    x104 = x78*(x85 + x97)
+    x105 = x79*x83
+    del x79, x83
+    x106 = x105*x17
+    del x17
+    x107 = x105*(x77*x77) + x106
+    del x105, x77
+    x108 = numpy.where(numpy.where(x48, numpy.greater(x78*(x65 + x80) - x87*(x60 + x91), 0.0), numpy.where(x71, numpy.greater(x104 - x87*(-x90 - x94), 0.0), numpy.where(x82, numpy.greater(x104 - x106, 0.0), numpy.where(x69, numpy.greater(x78*(x85 - x97) - x87*(x92 + x94), 0.0), numpy.where(x81, numpy.less(x107, 0.0), numpy.greater(x107, 0.0)))))), 1.0, -1.0)
+    del x104, x106, x107, x78, x87, x91, x94, x97
+    x109 = x108*x88 + x89
+    del x89
+    x110 = -x108*x84 - x80
+    del x108, x80
+    x111 = x100*x109 - x101*x110
+    theta = numpy.empty(_shape + (2, 3,))
+    theta[..., 0, 0] = numpy.arctan2(-x10*x95, x23*x98 + x66*x96)
+    del x66, x95
+    theta[..., 0, 1] = numpy.arctan2(-x100*x98 - x96*x99, numpy.sqrt((x102*x102) + x103))
+    del x96, x98, x99
+    theta[..., 0, 2] = numpy.arctan2(x102, x20)
+    del x102
+    theta[..., 1, 0] = numpy.arctan2(-x10*x109, x109*x67 + x110*x23)
+    del x10, x23, x67
+    theta[..., 1, 1] = numpy.arctan2(-x100*x110 - x101*x109, numpy.sqrt(x103 + (x111*x111)))
+    del x100, x101, x103, x109, x110
+    theta[..., 1, 2] = numpy.arctan2(x111, x20)
+    del x111, x20
+    _extra0 = numpy.broadcast_to(numpy.where(x48, numpy.greater(x62*(x39 + x60) - x68*(x65 - x64), 0.0), numpy.where(x71, numpy.less(x75, 0.0), numpy.where(x82, numpy.less(x74 + x86, 0.0), numpy.where(x69, numpy.greater(x75, 0.0), numpy.where(x81, numpy.greater(x62*(x88 + x90) - x86, 0.0), numpy.greater(x62*(-x88 - x92) - x68*(x84 - x85), 0.0)))))), _shape)
+    del x39, x48, x60, x62, x64, x65, x68, x71, x74, x75, x81, x82, x84, x85, x86, x88, x90, x92
+    return theta, _extra0
+
+
+def _fk_alternatives_else(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_alternatives where its branch condition fails."""
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
+    x2 = -x1
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
+    x5 = x3 - x4
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
+    x10 = numpy.sqrt(x9)
+    x11 = x3 + x4
+    del x3, x4
+    x12 = (4.0*A) - x0 - x1 - x11
+    x13 = (1.0/(D*D))
+    x14 = -x0
+    del x0
+    x15 = x1 + x14 + x5
+    del x1, x5
+    x16 = ((1.0/(C*C)))*(x15*x15)
+    x17 = ((1.0/256.0))*x16*x7/x9
+    x18 = ((G*G)*x13)*x17
+    x19 = ((1.0/16.0))*x16
+    del x16
+    x20 = numpy.sqrt((1.0) - x19 - x8)
+    x21 = (1.0/(x10))
+    x22 = x20*x21
+    x23 = x10*x20 + x22*x8
+    del x8
+    x24 = (1.0/(D))
+    x25 = G*x24
+    x26 = x10 + (x25)*x23
+    x27 = (x26*x26)
+    x28 = x18 + x27
+    del x18, x27
+    x29 = (1.0/(x28))
+    x30 = (x13)*x29
+    x31 = (1.0/(C))
+    x32 = (x31)*x15
+    x33 = x21*x32
+    x34 = ((1.0/64.0))*x33
+    x35 = (1.0/(B))
+    x36 = (x35)*x6
+    x37 = x34*x36
+    x38 = (G)*(x12*x30*x37)
+    x39 = -x38
+    x40 = (1.0/(E))
+    x41 = x23 - (F*x40)*x10
+    x42 = x17 + (x41*x41)
+    x43 = numpy.sqrt(x42)
+    x44 = numpy.sqrt(x28)
+    del x28
+    x45 = (x25)*x17
+    x46 = x26*x41
+    x47 = x45 + x46
+    x48 = numpy.greater_equal(abs(x47)/(abs(x43)*abs(x44)), 0.25)
+    x49 = (x24)*x12
+    x50 = x37*x49
+    x51 = -x11 - x14 - x2
+    del x11, x14, x2
+    x52 = (x40)*x51
+    x53 = ((1.0/4.0))*x52
+    x54 = x26*x53 + x50
+    x55 = (1.0/(x47*x47))
+    x56 = x37*x52
+    del x37, x52
+    x57 = ((1.0/4.0))*x49
+    del x49
+    x58 = x41*x57 - (x25)*x56
+    x59 = 1.0/(x47*numpy.sqrt((x54*x54)*x55 + x55*(x58*x58)))
+    del x47, x55
+    x60 = x54*x59
+    del x54
+    x61 = (1.0/(x44))
+    del x44
+    x62 = x26*x61
+    x63 = x26*x29
+    x64 = x57*x63
+    x65 = x58*x59
+    del x58, x59
+    x66 = ((1.0/16.0))*x33
+    del x33
+    x67 = x36*x66
+    x68 = (x25)*(x61*x67)
+    x69 = numpy.less_equal(F, G)
+    x70 = numpy.greater((x45*x61 + x46*x61)*((((1.0/64.0))*G*x13*x31*x35)*(x12*x15*x21*x29*x41*x6) - x50*x63 - x53), 0.0)
+    del x29, x46, x50, x61, x63
+    x71 = numpy.logical_and(x69, x70)
+    x72 = numpy.sqrt((1.0) - ((1.0/16.0))*(x12*x12)*x30)
+    del x12, x30
+    x76 = (1.0/(x43))
+    del x43
+    x77 = -x41
+    x78 = x76*x77
+    x79 = (1.0/(x42))
+    del x42
+    x80 = x56*x79
+    del x56
+    x81 = numpy.greater((x26*x78 - x45*x76)*((((1.0/64.0))*G*x24*x31*x35*x40)*(x15*x21*x41*x51*x6*x79) - x26*x80 - x57), 0.0)
+    del x15, x21, x26, x45, x57, x6
+    x82 = numpy.logical_and(numpy.logical_and(x69, x70), x81)
+    del x70
+    x83 = numpy.sqrt((1.0) - (((1.0/16.0))/(E*E))*((x51*x51)*x79))
+    del x51
+    x84 = x78*x83
+    x85 = x64 + x80
+    x87 = x67*x76
+    del x76
+    x88 = x83*x87
+    x89 = x41*x53*x79
+    del x41, x53
+    x90 = x39 + x89
+    x91 = -x89
+    x92 = x38 + x91
+    del x38
+    x93 = -1.0
+    x94 = x62*x72
+    del x62
+    x95 = -x39 - (x93)*x94
+    del x39
+    x96 = x36*x95
+    x97 = x68*x72
+    del x68, x72
+    x98 = x64 + (x93)*x97
+    del x64
+    x99 = ((1.0/4.0))*x22
+    del x22
+    x100 = -((1.0/4.0))*x10*x32 - x34*x7
+    del x32, x34, x7
+    x101 = x36*x99
+    del x36
+    x102 = x100*x95 - x101*x98
+    x103 = x9 - x19
+    del x19, x9
+    x104 = x78*(x85 + x97)
+    x105 = x79*x83
+    del x79, x83
+    x106 = x105*x17
+    del x17
+    x107 = x105*(x77*x77) + x106
+    del x105, x77
+    x108 = numpy.where(numpy.where(x48, numpy.greater(x78*(x65 + x80) - x87*(x60 + x91), 0.0), numpy.where(x71, numpy.greater(x104 - x87*(-x90 - x94), 0.0), numpy.where(x82, numpy.greater(x104 - x106, 0.0), numpy.where(x69, numpy.greater(x78*(x85 - x97) - x87*(x92 + x94), 0.0), numpy.where(x81, numpy.less(x107, 0.0), numpy.greater(x107, 0.0)))))), 1.0, -1.0)
+    del x104, x106, x107, x48, x60, x65, x71, x78, x81, x82, x85, x87, x90, x91, x92, x94, x97
+    x109 = x108*x88 + x89
+    del x88, x89
+    x110 = -x108*x84 - x80
+    del x108, x80, x84
+    x111 = x100*x109 - x101*x110
+    theta = numpy.empty(_shape + (2, 3,))
+    theta[..., 0, 0] = numpy.arctan2(-x10*x95, x23*x98 + x66*x96)
+    del x66, x95
+    theta[..., 0, 1] = numpy.arctan2(-x100*x98 - x96*x99, numpy.sqrt((x102*x102) + x103))
+    del x96, x98, x99
+    theta[..., 0, 2] = numpy.arctan2(x102, x20)
+    del x102
+    theta[..., 1, 0] = numpy.arctan2(-x10*x109, x109*x67 + x110*x23)
+    del x10, x23, x67
+    theta[..., 1, 1] = numpy.arctan2(-x100*x110 - x101*x109, numpy.sqrt(x103 + (x111*x111)))
+    del x100, x101, x103, x109, x110
+    theta[..., 1, 2] = numpy.arctan2(x111, x20)
+    del x111, x20
+    return theta,
 
 
 def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
@@ -943,6 +1443,7 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
         residual (...): RMS over the legs of rho - ik(theta) (m)
         redundancy (...): n . (rho - ik(theta)), the fourth-leg consistency residual (m)
         leg_residuals (..., 4): rho - ik(theta) per leg (m)
+        null (..., 4): unit left-null vector n of d rho / d theta at theta (the redundancy direction; a bias b on leg k moves the redundancy by n_k b)
     """
     _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
     x0 = numpy.sin(theta_z)
@@ -1066,9 +1567,18 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
     del x61, x85
     x90 = x74 + x86 + x88
     del x74, x86, x88
+    x91 = (1.0/numpy.sqrt(4.0*x26*(x87*x87) + 4.0*x31*(x84*x84) + 4.0*x35*(x89*x89) + 4.0*x38*(x90*x90)))
+    del x26, x31, x35, x38
+    x92 = 2.0*x27*x87
+    del x27, x87
+    x93 = 2.0*x32*x84
+    del x32, x84
+    x94 = 2.0*x36*x89
+    del x36, x89
+    x95 = 2.0*x39*x90
+    del x39, x90
     residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x28*x28) + ((1.0/4.0))*(x33*x33) + ((1.0/4.0))*(x37*x37) + ((1.0/4.0))*(x40*x40)))
-    redundancy = _full(_shape, (2.0*x27*x28*x87 + 2.0*x32*x33*x84 + 2.0*x36*x37*x89 + 2.0*x39*x40*x90)/numpy.sqrt(4.0*x26*(x87*x87) + 4.0*x31*(x84*x84) + 4.0*x35*(x89*x89) + 4.0*x38*(x90*x90)))
-    del x26, x27, x31, x32, x35, x36, x38, x39, x84, x87, x89, x90
+    redundancy = _full(_shape, x91*(x28*x92 + x33*x93 + x37*x94 + x40*x95))
     leg_residuals = numpy.empty(_shape + (4,))
     leg_residuals[..., 0] = x37
     del x37
@@ -1078,7 +1588,16 @@ def leg_check(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y,
     del x28
     leg_residuals[..., 3] = x33
     del x33
-    return LegCheck(residual, redundancy, leg_residuals)
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = x91*x94
+    del x94
+    null[..., 1] = x91*x95
+    del x95
+    null[..., 2] = x91*x92
+    del x92
+    null[..., 3] = x91*x93
+    del x91, x93
+    return LegCheck(residual, redundancy, leg_residuals, null)
 
 
 def fk_jacobian(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

@@ -79,6 +79,24 @@ DEFAULT_HALF_RANGE = 0.5235987755982988
 #: tolerance (rad) on the workspace bound (boundary poses pass)
 WORKSPACE_TOL = 1e-09
 
+#: largest workspace half range (rad) a Shoulder accepts: the range over which the acceptance test is verified
+MAX_HALF_RANGE = 1.0471975511965976
+
+#: a four-leg answer is within the noise of the maximum-likelihood pose when the explained part of its leg residual, |r - (n.r) n|, is <= ACCEPT_FACTOR * sigma (a Mahalanobis distance in the Cramer-Rao metric); the closed form polishes by Gauss-Newton where it is not, iterative methods are NOT_CONVERGED
+ACCEPT_FACTOR = 4.0
+
+#: ambiguity screen: an alternative of the closed form whose other-row residual is below ALT_SCREEN * sigma (m of leg length) is polished and tested as a second solution
+ALT_SCREEN = 60.0
+
+#: Gauss-Newton on the four legs (refine, polish): at most this many steps
+REFINE_MAX_ITER = 20
+
+#: Gauss-Newton on the four legs: converged when every angle moved less (rad)
+REFINE_STEP_TOL = 1e-13
+
+#: two accepted poses are distinct solutions (SINGULAR) when their Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR
+DISTINCT_FACTOR = 6.0
+
 #: three-leg FK: at most this many Newton steps
 THREE_MAX_ITER = 30
 

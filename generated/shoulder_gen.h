@@ -29,6 +29,24 @@ extern "C" {
 /* tolerance (rad) on the workspace bound (boundary poses pass) */
 #define SHOULDER_WORKSPACE_TOL 1e-09
 
+/* largest workspace half range (rad) a Shoulder accepts: the range over which the acceptance test is verified */
+#define SHOULDER_MAX_HALF_RANGE 1.0471975511965976
+
+/* a four-leg answer is within the noise of the maximum-likelihood pose when the explained part of its leg residual, |r - (n.r) n|, is <= ACCEPT_FACTOR * sigma (a Mahalanobis distance in the Cramer-Rao metric); the closed form polishes by Gauss-Newton where it is not, iterative methods are NOT_CONVERGED */
+#define SHOULDER_ACCEPT_FACTOR 4.0
+
+/* ambiguity screen: an alternative of the closed form whose other-row residual is below ALT_SCREEN * sigma (m of leg length) is polished and tested as a second solution */
+#define SHOULDER_ALT_SCREEN 60.0
+
+/* Gauss-Newton on the four legs (refine, polish): at most this many steps */
+#define SHOULDER_REFINE_MAX_ITER 20
+
+/* Gauss-Newton on the four legs: converged when every angle moved less (rad) */
+#define SHOULDER_REFINE_STEP_TOL 1e-13
+
+/* two accepted poses are distinct solutions (SINGULAR) when their Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR */
+#define SHOULDER_DISTINCT_FACTOR 6.0
+
 /* three-leg FK: at most this many Newton steps */
 #define SHOULDER_THREE_MAX_ITER 30
 
@@ -65,7 +83,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "d12b2ff05b886744606b560b4c7617eeaa6a7f45fdda31fe7f9b0d1f1bc4560a"
+#define SHOULDER_SOURCE_SHA256 "da3e2f3cc5f5f4933d8470f97c102c199869fc2dba8fd940cdaa76eff8215493"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -114,8 +132,17 @@ void shoulder_gen_ik_jacobian(const shoulder_coefficients *c, const double theta
  *   out sin_angle: det M / (|row 1| |row 2|) of eq 14 in (cos phi, sin phi)
  *   out circle_disc: circle branch: 1 - |p|^2, < 0 means the row misses |x| = 1 (1 for Cramer)
  *   out circle_margin: circle branch: gap (m of leg length) between the other-row residuals of its two candidates; below a few sigma the branch is ambiguous (1 for Cramer)
+ *   out null [4, row-major]: unit left-null vector n of d rho / d theta at the pose found (redundancy = n . (rho - rho(S)); a bias b on leg k moves it by n_k b)
+ *   out alt_margin [2, row-major]: for each row of eq 14, the other row's residual (m of leg length) at the row's second intersection with |x| = 1 (the alternative pose; NaN where the row misses the circle)
  */
-void shoulder_gen_fk_closed(const shoulder_coefficients *c, const double rho[4], double theta[3], double *det, double *residual, double *redundancy, double *branch, double *reach, double *sin_angle, double *circle_disc, double *circle_margin);
+void shoulder_gen_fk_closed(const shoulder_coefficients *c, const double rho[4], double theta[3], double *det, double *residual, double *redundancy, double *branch, double *reach, double *sin_angle, double *circle_disc, double *circle_margin, double null[4], double alt_margin[2]);
+
+/* The two alternative poses of the closed form (see fk_closed's alt_margin): each row's second intersection with the unit circle, for the ambiguity check.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   out theta [2x3, row-major]: ZYX angles (rad) of the alternative pose of each row of eq 14
+ */
+void shoulder_gen_fk_alternatives(const shoulder_coefficients *c, const double rho[4], double theta[6]);
 
 /* How well a pose explains the legs: the residuals and their redundancy component.
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
@@ -124,8 +151,9 @@ void shoulder_gen_fk_closed(const shoulder_coefficients *c, const double rho[4],
  *   out residual: RMS over the legs of rho - ik(theta) (m)
  *   out redundancy: n . (rho - ik(theta)), the fourth-leg consistency residual (m)
  *   out leg_residuals [4, row-major]: rho - ik(theta) per leg (m)
+ *   out null [4, row-major]: unit left-null vector n of d rho / d theta at theta (the redundancy direction; a bias b on leg k moves the redundancy by n_k b)
  */
-void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4]);
+void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4], double null[4]);
 
 /* Jacobian of the closed-form map fk_closed (same branch rule).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)

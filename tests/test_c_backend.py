@@ -93,8 +93,8 @@ def test_ik_and_jacobian_bit_identical():
 
 def test_fk_matches_numpy_on_1e5_samples(wide):
     rng = np.random.default_rng(402)
-    th = _poses(rng)
-    rho = wide.ik(th) + rng.normal(0.0, 2e-6, (N, 4))  # noise: some SINGULAR, OUT_OF_WORKSPACE
+    th = _poses(rng, half=1.05 * PI3)  # 14 % beyond the bound: OUT_OF_WORKSPACE
+    rho = wide.ik(th) + rng.normal(0.0, 2e-6, (N, 4))  # noise: some SINGULAR, polished
     rho = np.concatenate([rho, _bad_rows(rho, rng)])
     ref = wide.fk(rho, errors="status")
     out = wide.fk(rho, errors="status", backend="c")
@@ -108,9 +108,21 @@ def test_fk_matches_numpy_on_1e5_samples(wide):
     assert np.sum((branch == 1) & (ref.status == Status.OK)) > 1000  # the circle branch
     assert np.array_equal(np.isnan(out.theta), np.isnan(ref.theta))
     assert np.all(np.isnan(out.theta[out.status != 0]))
-    assert _max_rel(out.theta, ref.theta) <= 1e-15  # measured 2.2e-16 (arctan2, 1 ulp)
-    assert _same(out.residual, ref.residual)
-    assert _same(out.redundancy, ref.redundancy)
+    # the closed form's own answers: 1 ulp (arctan2); polished ones (Gauss-Newton to steps
+    # < 1e-13 rad, LAPACK in numpy, Gaussian elimination in C): 1e-12 rad
+    polished = ref.ok & np.any(ref.theta != ref.raw_theta, axis=-1)
+    assert polished.sum() > 100
+    plain = ref.ok & ~polished
+    assert _max_rel(out.theta[plain], ref.theta[plain]) <= 1e-15  # measured 2.2e-16
+    assert np.max(np.abs(out.theta[polished] - ref.theta[polished])) <= 1e-12
+    assert _same(out.residual[plain], ref.residual[plain])
+    assert _same(out.redundancy[plain], ref.redundancy[plain])
+    assert np.array_equal(np.isnan(out.residual), np.isnan(ref.residual))
+    both = np.isfinite(ref.residual)
+    assert np.max(np.abs(out.residual[both] - ref.residual[both])) <= 1e-15
+    assert np.max(np.abs(out.redundancy[both] - ref.redundancy[both])) <= 1e-15
+    assert _same(out.detectable[plain], ref.detectable[plain])
+    assert _max_rel(out.detectable[polished], ref.detectable[polished]) <= 1e-9
     good = np.all(np.isfinite(rho) & (rho > 0), axis=-1)
     assert _max_rel(out.raw_theta[good], ref.raw_theta[good]) <= 1e-15
     assert np.all(np.isnan(out.raw_theta[~good]))
@@ -125,7 +137,9 @@ def test_fk_defaults_and_sigma_factor(wide):
         out = shoulder.fk(rho, errors="status", backend="c", **kw)
         assert np.array_equal(out.status, ref.status)
         assert len(set(ref.status.tolist())) >= 3
-        assert _max_rel(out.theta, ref.theta) <= 1e-15
+        plain = ref.ok & np.all(ref.theta == ref.raw_theta, axis=-1)
+        assert _max_rel(out.theta[plain], ref.theta[plain]) <= 1e-15
+        assert np.max(np.abs(out.theta[ref.ok] - ref.theta[ref.ok])) <= 1e-12  # polished
 
 
 def test_fk_jacobian_bit_identical(wide):

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from shoulder_sym import InputError, Shoulder, Status
+from shoulder_sym.generated import schema
 from shoulder_sym.faults import detection_curve
 from shoulder_sym.trajectory import default_trajectory
 
@@ -18,15 +19,34 @@ PAPER = Shoulder.paper()
 
 
 def _check_contract(rho, res, sigma=1e-5, factor=6.0):
-    """Either status != OK (and theta NaN) or ik(theta) reproduces rho within the residual."""
+    """Either status != OK (and theta NaN) or ik(theta) reproduces rho within the noise:
+    the residual is the one reported, its redundancy component within factor sigma, the
+    part a pose change explains within ACCEPT_FACTOR sigma (the answer is within the noise
+    of the maximum-likelihood pose), and theta inside the workspace up to the noise."""
     ok = res.status == Status.OK
     assert np.all(np.isnan(res.theta[~ok]))
+    assert np.all(np.isnan(res.detectable[~ok]))
     if np.any(ok):
         back = PAPER.ik(res.theta[ok])
-        rms = np.sqrt(np.mean((back - rho[ok]) ** 2, axis=-1))
+        r = rho[ok] - back
+        rms = np.sqrt(np.mean(r**2, axis=-1))
         np.testing.assert_allclose(rms, res.residual[ok], rtol=1e-6, atol=1e-15)
         assert np.all(np.abs(res.redundancy[ok]) <= factor * sigma)
-        assert np.all(np.abs(res.theta[ok]) <= PAPER.half_range + 1e-9)
+        n = _null(PAPER.jacobian(res.theta[ok]))
+        along = np.sum(r * n, axis=-1)
+        np.testing.assert_allclose(np.abs(along), np.abs(res.redundancy[ok]), rtol=1e-6,
+                                   atol=1e-15)
+        explained = np.linalg.norm(r - along[:, None] * n, axis=-1)
+        assert np.all(explained <= schema.ACCEPT_FACTOR * sigma * (1 + 1e-9))
+        margin = factor * np.sqrt(np.diagonal(PAPER.crlb(res.theta[ok], sigma),
+                                              axis1=-2, axis2=-1))
+        assert np.all(np.abs(res.theta[ok]) <= PAPER.half_range + 1e-9 + margin)
+
+
+def _null(J):
+    """Unit left-null vectors (n, 4) of the leg Jacobians J (n, 4, 3), by SVD (sign free)."""
+    u = np.linalg.svd(J)[0]
+    return u[..., :, 3]
 
 
 @settings(max_examples=300, deadline=None)

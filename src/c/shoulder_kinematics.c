@@ -42,61 +42,256 @@ void shoulder_ik_jacobian(const shoulder_coefficients *c, const double theta[3],
     shoulder_gen_ik_jacobian(c, theta, jac);
 }
 
-/* Shoulder.fk(method="closed", refine=False) check for check; raw (or NULL) gets the angles. */
-static int fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
-                   double factor, double half_range, double theta[3], double *raw,
-                   double *residual, double *redundancy)
+/* Solve m x = b (3x3, row-major) by Gaussian elimination with partial pivoting. */
+static void solve3(const double m_in[9], const double b_in[3], double x[3])
 {
-    double th[3], det, res, red, branch, reach, sin_angle, disc, margin;
+    double m[9], b[3];
+    int i, j, k;
+    for (i = 0; i < 9; ++i) m[i] = m_in[i];
+    for (i = 0; i < 3; ++i) b[i] = b_in[i];
+    for (k = 0; k < 3; ++k) {
+        int p = k;
+        for (i = k + 1; i < 3; ++i) {
+            if (fabs(m[3 * i + k]) > fabs(m[3 * p + k])) p = i;
+        }
+        if (p != k) {
+            double t;
+            for (j = 0; j < 3; ++j) {
+                t = m[3 * k + j];
+                m[3 * k + j] = m[3 * p + j];
+                m[3 * p + j] = t;
+            }
+            t = b[k];
+            b[k] = b[p];
+            b[p] = t;
+        }
+        for (i = k + 1; i < 3; ++i) {
+            const double f = m[3 * i + k] / m[3 * k + k];
+            for (j = k; j < 3; ++j) {
+                m[3 * i + j] -= f * m[3 * k + j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    for (i = 2; i >= 0; --i) {
+        double s = b[i];
+        for (j = i + 1; j < 3; ++j) {
+            s -= m[3 * i + j] * x[j];
+        }
+        x[i] = s / m[3 * i + i];
+    }
+}
+
+/* J^T J (3x3) of the 4x3 leg Jacobian jac. */
+static void normal_matrix(const double jac[12], double jtj[9])
+{
+    int i, j, k;
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            double s = 0.0;
+            for (k = 0; k < 4; ++k) s += jac[3 * k + i] * jac[3 * k + j];
+            jtj[3 * i + j] = s;
+        }
+    }
+}
+
+/* Gauss-Newton on rho - ik(theta) from th (updated in place), as forward.refine: at most
+ * SHOULDER_REFINE_MAX_ITER steps, converged when every |step| < SHOULDER_REFINE_STEP_TOL.
+ * Returns 1 if converged; stops (0) at a non-finite step. */
+static int gauss_newton(const shoulder_coefficients *c, const double rho[4], double th[3])
+{
+    double rho_hat[4], jac[12], jtj[9], jtr[3], step[3];
+    int it, i, k;
+    if (!isfinite(th[0]) || !isfinite(th[1]) || !isfinite(th[2])) return 0;
+    for (it = 0; it < SHOULDER_REFINE_MAX_ITER; ++it) {
+        double big = 0.0;
+        shoulder_gen_ik(c, th, rho_hat);
+        shoulder_gen_ik_jacobian(c, th, jac);
+        normal_matrix(jac, jtj);
+        for (i = 0; i < 3; ++i) {
+            double s = 0.0;
+            for (k = 0; k < 4; ++k) s += jac[3 * k + i] * (rho[k] - rho_hat[k]);
+            jtr[i] = s;
+        }
+        solve3(jtj, jtr, step);
+        if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) return 0;
+        for (i = 0; i < 3; ++i) {
+            th[i] += step[i];
+            big = fmax(big, fabs(step[i]));
+        }
+        if (big < SHOULDER_REFINE_STEP_TOL) return 1;
+    }
+    return 0;
+}
+
+/* |r - (n.r) n| (m) from the RMS residual and the redundancy n.r (strategies._explained). */
+static double explained(double residual, double redundancy)
+{
+    const double e = 4.0 * residual * residual - redundancy * redundancy;
+    return sqrt(e > 0.0 ? e : 0.0);
+}
+
+/* A pose polished to the maximum likelihood, with its leg check. */
+typedef struct {
+    double theta[3], residual, redundancy, null[4];
+    int converged;
+} polished;
+
+static void polish(const shoulder_coefficients *c, const double rho[4], const double start[3],
+                   polished *p)
+{
+    double legs[4];
+    int k;
+    for (k = 0; k < 3; ++k) p->theta[k] = start[k];
+    p->converged = gauss_newton(c, rho, p->theta);
+    shoulder_gen_leg_check(c, rho, p->theta, &p->residual, &p->redundancy, legs, p->null);
+}
+
+/* A polished pose passes the acceptance test (strategies._ambiguous "passes"). */
+static int accepted(const polished *p, double sigma, double factor)
+{
+    return p->converged && fabs(p->redundancy) <= factor * sigma
+           && explained(p->residual, p->redundancy) <= SHOULDER_ACCEPT_FACTOR * sigma;
+}
+
+/* |J(theta) (other - theta)| / sigma. */
+static double cramer_rao_distance(const shoulder_coefficients *c, const double theta[3],
+                                  const double other[3], double sigma)
+{
+    double jac[12], s = 0.0;
+    int i;
+    shoulder_gen_ik_jacobian(c, theta, jac);
+    for (i = 0; i < 4; ++i) {
+        const double d = jac[3 * i] * (other[0] - theta[0]) + jac[3 * i + 1] * (other[1] - theta[1])
+                         + jac[3 * i + 2] * (other[2] - theta[2]);
+        s += d * d;
+    }
+    return sqrt(s) / sigma;
+}
+
+/* Beyond the workspace by more than the noise: |theta_i| > half_range + WORKSPACE_TOL +
+ * factor sigma sqrt(CRLB_ii) for some i (strategies._out_of_workspace). */
+static int out_of_workspace(const shoulder_coefficients *c, const double th[3], double sigma,
+                            double factor, double half_range)
+{
+    double jac[12], m[9], det;
+    int k, beyond = 0;
+    for (k = 0; k < 3; ++k) {
+        if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL) beyond = 1;
+    }
+    if (!beyond) return 0;
+    shoulder_gen_ik_jacobian(c, th, jac);
+    normal_matrix(jac, m);
+    det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
+          + m[2] * (m[3] * m[7] - m[4] * m[6]);
+    {
+        const double cof[3] = {m[4] * m[8] - m[5] * m[7], m[0] * m[8] - m[2] * m[6],
+                               m[0] * m[4] - m[1] * m[3]};
+        for (k = 0; k < 3; ++k) {
+            const double margin = factor * sigma * sqrt(cof[k] / det);
+            if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL + margin) return 1;
+        }
+    }
+    return 0;
+}
+
+/* Shoulder.fk(method="closed", refine=False), check for check (strategies.py). */
+static int fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
+                   double factor, double half_range, shoulder_fk_result *out)
+{
+    double th[3], det, res, red, branch, reach, sin_angle, disc, margin, null[4], alt_margin[2];
     int status = check_legs(rho, -1);
     int k;
     if (status != SHOULDER_OK) {
-        set_nan(theta, 3);
-        if (raw) set_nan(raw, 3);
-        if (residual) *residual = NAN;
-        if (redundancy) *redundancy = NAN;
+        set_nan(out->theta, 3);
+        set_nan(out->raw_theta, 3);
+        set_nan(out->detectable, 4);
+        out->residual = NAN;
+        out->redundancy = NAN;
         return status;
     }
     shoulder_gen_fk_closed(c, rho, th, &det, &res, &red, &branch, &reach, &sin_angle, &disc,
-                           &margin);
+                           &margin, null, alt_margin);
     (void)det;
     (void)branch;
     (void)sin_angle;
+    for (k = 0; k < 3; ++k) out->raw_theta[k] = th[k];
     if (!(reach > 0.0) || !(disc >= 0.0) || !isfinite(th[0]) || !isfinite(th[1])
         || !isfinite(th[2])) {
         status = SHOULDER_UNREACHABLE;
     } else if (margin < 2.0 * factor * sigma) {
         status = SHOULDER_SINGULAR;
-    } else if (!(fabs(red) <= factor * sigma)) {
-        status = SHOULDER_INCONSISTENT;
-    } else {
-        for (k = 0; k < 3; ++k) {
-            if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL) {
-                status = SHOULDER_OUT_OF_WORKSPACE;
+    }
+    /* 1. within ACCEPT_FACTOR sigma of the maximum-likelihood pose, else polish */
+    if (status == SHOULDER_OK && !(explained(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma)) {
+        polished p;
+        polish(c, rho, th, &p);
+        for (k = 0; k < 3; ++k) th[k] = p.theta[k];
+        for (k = 0; k < 4; ++k) null[k] = p.null[k];
+        res = p.residual;
+        red = p.redundancy;
+        if (!p.converged || !(explained(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma)) {
+            status = SHOULDER_NOT_CONVERGED;
+        }
+    }
+    /* 2. ambiguity: a second, distinct pose near an alternative of the closed form */
+    if (status == SHOULDER_OK && (alt_margin[0] < SHOULDER_ALT_SCREEN * sigma
+                                  || alt_margin[1] < SHOULDER_ALT_SCREEN * sigma)) {
+        double alt[6];
+        shoulder_gen_fk_alternatives(c, rho, alt);
+        for (k = 0; k < 2 && status == SHOULDER_OK; ++k) {
+            polished p;
+            if (!(alt_margin[k] < SHOULDER_ALT_SCREEN * sigma) || !isfinite(alt[3 * k])
+                || !isfinite(alt[3 * k + 1]) || !isfinite(alt[3 * k + 2])) {
+                continue;
+            }
+            polish(c, rho, alt + 3 * k, &p);
+            if (accepted(&p, sigma, factor)
+                && cramer_rao_distance(c, th, p.theta, sigma) > SHOULDER_DISTINCT_FACTOR) {
+                status = SHOULDER_SINGULAR;
             }
         }
     }
-    for (k = 0; k < 3; ++k) {
-        if (raw) raw[k] = th[k];
-        theta[k] = status == SHOULDER_OK ? th[k] : NAN;
+    /* 3. consistency, 4. the workspace beyond the noise */
+    if (status == SHOULDER_OK && !(fabs(red) <= factor * sigma)) {
+        status = SHOULDER_INCONSISTENT;
     }
-    if (residual) *residual = res;
-    if (redundancy) *redundancy = red;
+    if (status == SHOULDER_OK && out_of_workspace(c, th, sigma, factor, half_range)) {
+        status = SHOULDER_OUT_OF_WORKSPACE;
+    }
+    for (k = 0; k < 3; ++k) out->theta[k] = status == SHOULDER_OK ? th[k] : NAN;
+    for (k = 0; k < 4; ++k) {
+        out->detectable[k] = status == SHOULDER_OK ? factor * sigma / fabs(null[k]) : NAN;
+    }
+    out->residual = res;
+    out->redundancy = red;
     return status;
+}
+
+int shoulder_fk_full(const shoulder_coefficients *c, const double rho[4], double sigma,
+                     double factor, double half_range, shoulder_fk_result *out)
+{
+    return fk_core(c, rho, sigma, factor, half_range, out);
 }
 
 int shoulder_fk_ex(const shoulder_coefficients *c, const double rho[4], double sigma,
                    double factor, double half_range, double theta[3], double *residual,
                    double *redundancy)
 {
-    return fk_core(c, rho, sigma, factor, half_range, theta, NULL, residual, redundancy);
+    shoulder_fk_result r;
+    const int status = fk_core(c, rho, sigma, factor, half_range, &r);
+    int k;
+    for (k = 0; k < 3; ++k) theta[k] = r.theta[k];
+    if (residual) *residual = r.residual;
+    if (redundancy) *redundancy = r.redundancy;
+    return status;
 }
 
 int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double theta[3],
                 double *residual)
 {
-    return fk_core(c, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR,
-                   SHOULDER_DEFAULT_HALF_RANGE, theta, NULL, residual, NULL);
+    return shoulder_fk_ex(c, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR,
+                          SHOULDER_DEFAULT_HALF_RANGE, theta, residual, NULL);
 }
 
 int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jac[12])
@@ -117,17 +312,35 @@ int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho[4], do
     return status;
 }
 
+size_t shoulder_fk_batch_full(const shoulder_coefficients *c, size_t n, const double *rho,
+                              double sigma, double factor, double half_range,
+                              shoulder_fk_result *out, int *status)
+{
+    size_t i, bad = 0;
+    for (i = 0; i < n; ++i) {
+        const int s = fk_core(c, rho + 4 * i, sigma, factor, half_range, out + i);
+        if (status) status[i] = s;
+        if (s != SHOULDER_OK) ++bad;
+    }
+    return bad;
+}
+
 size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const double *rho,
                             double sigma, double factor, double half_range, double *theta,
                             double *residual, double *redundancy, double *raw_theta,
                             int *status)
 {
     size_t i, bad = 0;
+    int k;
     for (i = 0; i < n; ++i) {
-        const int s = fk_core(c, rho + 4 * i, sigma, factor, half_range, theta + 3 * i,
-                              raw_theta ? raw_theta + 3 * i : NULL,
-                              residual ? residual + i : NULL,
-                              redundancy ? redundancy + i : NULL);
+        shoulder_fk_result r;
+        const int s = fk_core(c, rho + 4 * i, sigma, factor, half_range, &r);
+        for (k = 0; k < 3; ++k) theta[3 * i + (size_t)k] = r.theta[k];
+        if (raw_theta) {
+            for (k = 0; k < 3; ++k) raw_theta[3 * i + (size_t)k] = r.raw_theta[k];
+        }
+        if (residual) residual[i] = r.residual;
+        if (redundancy) redundancy[i] = r.redundancy;
         if (status) status[i] = s;
         if (s != SHOULDER_OK) ++bad;
     }
@@ -174,46 +387,6 @@ static double sign_of(double x)
     return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : (x == 0.0 ? 0.0 : x));
 }
 
-/* Solve m x = b (3x3, row-major) by Gaussian elimination with partial pivoting. */
-static void solve3(const double m_in[9], const double b_in[3], double x[3])
-{
-    double m[9], b[3];
-    int i, j, k;
-    for (i = 0; i < 9; ++i) m[i] = m_in[i];
-    for (i = 0; i < 3; ++i) b[i] = b_in[i];
-    for (k = 0; k < 3; ++k) {
-        int p = k;
-        for (i = k + 1; i < 3; ++i) {
-            if (fabs(m[3 * i + k]) > fabs(m[3 * p + k])) p = i;
-        }
-        if (p != k) {
-            double t;
-            for (j = 0; j < 3; ++j) {
-                t = m[3 * k + j];
-                m[3 * k + j] = m[3 * p + j];
-                m[3 * p + j] = t;
-            }
-            t = b[k];
-            b[k] = b[p];
-            b[p] = t;
-        }
-        for (i = k + 1; i < 3; ++i) {
-            const double f = m[3 * i + k] / m[3 * k + k];
-            for (j = k; j < 3; ++j) {
-                m[3 * i + j] -= f * m[3 * k + j];
-            }
-            b[i] -= f * b[k];
-        }
-    }
-    for (i = 2; i >= 0; --i) {
-        double s = b[i];
-        for (j = i + 1; j < 3; ++j) {
-            s -= m[3 * i + j] * x[j];
-        }
-        x[i] = s / m[3 * i + i];
-    }
-}
-
 /* Newton on the three legs without excluded_leg from theta0; returns 1 if converged. */
 static int three_leg_newton(const shoulder_coefficients *c, const double rho[4],
                             int excluded_leg, const double theta0[3], double th[3])
@@ -250,7 +423,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy)
 {
-    double th[3], share0, share1, sq = 0.0, res4, red, legs[4];
+    double th[3], share0, share1, sq = 0.0, res4, red, legs[4], null4[4];
     int status, converged, singular, wrong = 0, i, k;
     set_nan(theta, 3);
     if (residual) *residual = NAN;
@@ -282,7 +455,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
         if (!(fabs(sh) >= SHOULDER_THREE_SHARE_MIN) || sign_of(sh) != sign_of(share0)) wrong = 1;
     }
     if (sign_of(share1) != sign_of(share0)) wrong = 1;
-    shoulder_gen_leg_check(c, rho, th, &res4, &red, legs);
+    shoulder_gen_leg_check(c, rho, th, &res4, &red, legs, null4);
     (void)res4;
     for (i = 0; i < 4; ++i) {
         if (i != excluded_leg) sq += legs[i] * legs[i];

@@ -55,13 +55,42 @@ int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double thet
  *   SHOULDER_NON_POSITIVE     a rho is <= 0;
  *   SHOULDER_UNREACHABLE      no real rotation (reach <= 0, circle_disc < 0, theta not finite);
  *   SHOULDER_SINGULAR         circle_margin < 2 * factor * sigma (two poses fit the noise);
+ *   SHOULDER_NOT_CONVERGED    the closed form is not within SHOULDER_ACCEPT_FACTOR sigma of
+ *                             the maximum-likelihood pose (|r - (n.r) n| of the leg residual r)
+ *                             and Gauss-Newton from it (the polish) does not get there;
+ *   SHOULDER_SINGULAR         a second pose, more than SHOULDER_DISTINCT_FACTOR noise units
+ *                             away, passes the same test (polished from the closed form's
+ *                             alternatives whose screen is < SHOULDER_ALT_SCREEN sigma);
  *   SHOULDER_INCONSISTENT     |redundancy| > factor * sigma (legs disagree; a faulty sensor);
- *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
+ *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + factor sigma sqrt(CRLB_ii)
+ *                             + SHOULDER_WORKSPACE_TOL (beyond the bound by more than noise).
+ * theta is the polished pose where the closed form was polished, else the closed form's.
  * sigma: leg noise level (m, > 0); factor (> 0); half_range (rad, > 0).
  * residual, redundancy (m, each or NULL): as computed, NaN for non-finite/non-positive input. */
 int shoulder_fk_ex(const shoulder_coefficients *c, const double rho[4], double sigma,
                    double factor, double half_range, double theta[3], double *residual,
                    double *redundancy);
+
+/* Everything the closed-form FK computes for one sample (12 doubles, in this order). */
+typedef struct {
+    double theta[3];      /* rad; NaN unless SHOULDER_OK */
+    double raw_theta[3];  /* the closed form's angles before the checks and the polish
+                           * (for studies of failure, never for control) */
+    double residual;      /* RMS over the legs of rho - ik(theta) (m) */
+    double redundancy;    /* n . (rho - ik(theta)) (m) */
+    double detectable[4]; /* per leg, the sensor bias (m) the redundancy test detects at
+                           * this pose, factor * sigma / |n_k|; NaN unless SHOULDER_OK */
+} shoulder_fk_result;
+
+/* shoulder_fk_ex with every output in one struct; the same status. */
+int shoulder_fk_full(const shoulder_coefficients *c, const double rho[4], double sigma,
+                     double factor, double half_range, shoulder_fk_result *out);
+
+/* shoulder_fk_full over n samples: rho n x 4, out n, status n (or NULL).  Returns the count
+ * of non-OK samples. */
+size_t shoulder_fk_batch_full(const shoulder_coefficients *c, size_t n, const double *rho,
+                              double sigma, double factor, double half_range,
+                              shoulder_fk_result *out, int *status);
 
 /* Jacobian d theta / d rho of the closed-form map (same branch rule): jac[12], 3x4 row-major
  * (rad/m).  Returns SHOULDER_NON_FINITE / SHOULDER_NON_POSITIVE for bad input and

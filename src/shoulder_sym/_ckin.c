@@ -18,6 +18,11 @@
 
 #include "shoulder_kinematics.h"
 
+/* shoulder_fk_result is 12 doubles with no padding: Python passes an (n, 12) float64 array. */
+#define FK_RESULT_DOUBLES 12
+typedef char fk_result_is_12_doubles[sizeof(shoulder_fk_result) == FK_RESULT_DOUBLES * sizeof(double)
+                                     ? 1 : -1];
+
 static int parse_coefficients(PyObject *obj, shoulder_coefficients *c)
 {
     double v[7];
@@ -211,23 +216,21 @@ static PyObject *ckin_ik_jacobian(PyObject *self, PyObject *args)
     return ik_common(args, 1);
 }
 
-/* fk(coefficients, rho (n x 4), sigma, factor, half_range,
- *    theta (n x 3), residual (n), redundancy (n), raw_theta (n x 3), status (n, int))
- *   -> number of samples whose status is not OK. */
+/* fk(coefficients, rho (n x 4), sigma, factor, half_range, out (n x 12: the fields of
+ *    shoulder_fk_result), status (n, int)) -> number of samples whose status is not OK. */
 static PyObject *ckin_fk(PyObject *self, PyObject *args)
 {
     shoulder_coefficients c;
-    PyObject *co, *o[6], *result = NULL;
-    Py_buffer v[6];
+    PyObject *co, *o[3], *result = NULL;
+    Py_buffer v[3];
     double sigma, factor, half_range;
     Py_ssize_t n = 0;
     size_t bad;
     int k, held = 0;
-    static const char *const names[6] = {"rho", "theta", "residual", "redundancy",
-                                         "raw_theta", "status"};
+    static const char *const names[3] = {"rho", "out", "status"};
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOdddOOOOO", &co, &o[0], &sigma, &factor, &half_range, &o[1],
-                          &o[2], &o[3], &o[4], &o[5])
+    if (!PyArg_ParseTuple(args, "OOdddOO", &co, &o[0], &sigma, &factor, &half_range, &o[1],
+                          &o[2])
         || parse_coefficients(co, &c) < 0) {
         return NULL;
     }
@@ -236,21 +239,20 @@ static PyObject *ckin_fk(PyObject *self, PyObject *args)
     }
     held = 1;
     {
-        const Py_ssize_t sizes[6] = {0, 3 * n, n, n, 3 * n, n};
-        for (k = 1; k < 6; ++k) {
-            if (get_buffer(o[k], &v[k], 1, k == 5 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
+        const Py_ssize_t sizes[3] = {0, FK_RESULT_DOUBLES * n, n};
+        for (k = 1; k < 3; ++k) {
+            if (get_buffer(o[k], &v[k], 1, k == 2 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
                 goto fail;
             }
             held = k + 1;
         }
     }
     Py_BEGIN_ALLOW_THREADS
-    bad = shoulder_fk_batch_ex(&c, (size_t)n, (const double *)v[0].buf, sigma, factor,
-                               half_range, (double *)v[1].buf, (double *)v[2].buf,
-                               (double *)v[3].buf, (double *)v[4].buf, (int *)v[5].buf);
+    bad = shoulder_fk_batch_full(&c, (size_t)n, (const double *)v[0].buf, sigma, factor,
+                                 half_range, (shoulder_fk_result *)v[1].buf, (int *)v[2].buf);
     Py_END_ALLOW_THREADS
     result = PyLong_FromSize_t(bad);
-fail: /* on success all six buffers are held */
+fail: /* on success all three buffers are held */
     for (k = 0; k < held; ++k) {
         PyBuffer_Release(&v[k]);
     }

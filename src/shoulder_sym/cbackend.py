@@ -91,12 +91,14 @@ def ik_jacobian(c: tuple, theta) -> np.ndarray:
 class FK(NamedTuple):
     """Result of :func:`fk`: theta (..., 3) rad (NaN unless status 0), residual and
     redundancy (...) m (NaN for non-finite/non-positive input), raw_theta (..., 3) rad
-    (before the checks), status (...) int64, bad (the count of non-OK samples)."""
+    (before the checks), detectable (..., 4) m (NaN unless status 0), status (...) int64,
+    bad (the count of non-OK samples)."""
 
     theta: np.ndarray
     residual: np.ndarray
     redundancy: np.ndarray
     raw_theta: np.ndarray
+    detectable: np.ndarray
     status: np.ndarray
     bad: int
 
@@ -120,13 +122,12 @@ def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
     shape = rho.shape[:-1]
     r = _rows(rho, 4)
     n = r.shape[0]
-    theta, raw = np.empty((n, 3)), np.empty((n, 3))
-    residual, redundancy = np.empty(n), np.empty(n)
+    out = np.empty((n, 12))  # the fields of shoulder_fk_result, in order
     status = np.empty(n, dtype=np.intc)
-    bad = lib.fk(c, r, float(sigma), float(factor), float(half_range), theta, residual,
-                 redundancy, raw, status)
-    return FK(theta.reshape(shape + (3,)), residual.reshape(shape), redundancy.reshape(shape),
-              raw.reshape(shape + (3,)), status.astype(np.int64).reshape(shape), bad)
+    bad = lib.fk(c, r, float(sigma), float(factor), float(half_range), out, status)
+    return FK(out[:, 0:3].reshape(shape + (3,)), out[:, 6].reshape(shape),
+              out[:, 7].reshape(shape), out[:, 3:6].reshape(shape + (3,)),
+              out[:, 8:12].reshape(shape + (4,)), status.astype(np.int64).reshape(shape), bad)
 
 
 def fk_scalar(c: tuple, rho, sigma: float, factor: float, half_range: float) -> tuple:

@@ -19,9 +19,10 @@ import numpy as np
 from .generated import kinematics as gen
 from .generated import schema
 
-#: Gauss-Newton stops when every angle moved less than this (rad).
-REFINE_STEP_TOL = 1e-13
-REFINE_MAX_ITER = 20
+#: Gauss-Newton stops when every angle moved less than this (rad), after at most
+#: REFINE_MAX_ITER steps (derivation/schema.py, shared with the C polish step).
+REFINE_STEP_TOL = schema.REFINE_STEP_TOL
+REFINE_MAX_ITER = schema.REFINE_MAX_ITER
 
 
 def rows_all(mask: np.ndarray) -> np.ndarray:

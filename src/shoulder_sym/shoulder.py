@@ -12,7 +12,7 @@ from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
 from .generated import kinematics as gen
 from .generated import schema
-from .geometry import Coefficients, Geometry
+from .geometry import Coefficients, Geometry, check_conditioning
 from .status import Status
 from .workspace import WorkspaceScan, scan
 
@@ -42,6 +42,9 @@ class FKResult:
     status: (...) int codes, see :class:`Status`.
     raw_theta: (..., 3) what the solver returned before the status checks (for studies of
         failure; never feed it to a controller).
+    detectable: (..., 4) per leg, the sensor bias (m) at which the redundancy test reaches
+        its threshold at this pose, factor * sigma / |n_k|: a fault on leg k smaller than
+        this is invisible here. NaN where the sample is not OK.
     """
 
     theta: np.ndarray
@@ -49,6 +52,7 @@ class FKResult:
     redundancy: np.ndarray
     status: np.ndarray
     raw_theta: np.ndarray
+    detectable: np.ndarray
     method: str
 
     @property
@@ -57,11 +61,12 @@ class FKResult:
 
     @classmethod
     def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
-                   raw_theta) -> FKResult:
+                   raw_theta, detectable) -> FKResult:
         """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
         return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
                    redundancy=redundancy.reshape(shape), status=status.reshape(shape),
-                   raw_theta=raw_theta.reshape(shape + (3,)), method=method)
+                   raw_theta=raw_theta.reshape(shape + (3,)),
+                   detectable=detectable.reshape(shape + (4,)), method=method)
 
 
 class Shoulder:
@@ -76,6 +81,12 @@ class Shoulder:
             raise InputError(f"coefficients must be a Coefficients; got {type(coefficients)}")
         self.coefficients = coefficients
         self.half_range = as_positive_scalar(half_range, "half_range", "rad")
+        if self.half_range > schema.MAX_HALF_RANGE:
+            raise InputError(f"half_range must be <= {schema.MAX_HALF_RANGE!r} rad (pi/3), the "
+                             "range over which the FK acceptance test is verified; got "
+                             f"{half_range!r}")
+        #: max cond(d rho / d theta) over the workspace (GeometryError above MAX_CONDITION)
+        self.condition = check_conditioning(coefficients, self.half_range)
         self._c = coefficients.as_tuple()
 
     @property

@@ -20,6 +20,7 @@ import numpy as np
 from . import cbackend, forward
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import FKError, InputError
+from .generated import kinematics as gen
 from .generated import schema
 from .status import Status
 
@@ -85,15 +86,18 @@ class FKOptions:
 class Estimate(NamedTuple):
     """What a strategy found for a chunk of n samples.
 
-    theta (n, 3) rad; residual, redundancy (n) m or None (then computed from the legs);
-    flags: (mask, Status) pairs in the order they apply; explained_check: also require
-    the part of the residual that a pose could explain to vanish (iterative solvers)."""
+    theta (n, 3) rad; residual, redundancy (n) m and null (n, 4) or None (then computed
+    from the legs); closed: the closed form's outputs if the strategy ran it; flags:
+    (mask, Status) pairs in the order they apply; polish: Gauss-Newton the samples whose
+    answer is not within the noise of the maximum-likelihood pose (the closed form), else
+    such samples are NOT_CONVERGED (iterative solvers)."""
 
     theta: np.ndarray
     residual: np.ndarray | None
     redundancy: np.ndarray | None
+    null: np.ndarray | None
+    closed: object
     flags: tuple
-    explained_check: bool
 
 
 def closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
@@ -104,20 +108,20 @@ def closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Es
     unreachable = ~((out.reach > 0) & (out.circle_disc >= 0)
                     & forward.rows_all(np.isfinite(theta)))
     singular = out.circle_margin < 2 * opts.factor * opts.sigma
-    return Estimate(theta, out.residual, out.redundancy,
-                    ((unreachable, Status.UNREACHABLE), (singular, Status.SINGULAR)), False)
+    return Estimate(theta, out.residual, out.redundancy, out.null, out,
+                    ((unreachable, Status.UNREACHABLE), (singular, Status.SINGULAR)))
 
 
 def quasi_closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
     """The paper's method (eq 12 closed, eq 16 by SLSQP) from ``theta0``."""
     theta, conv = forward.quasi_closed(c, rho, theta0, track=opts.track)
-    return Estimate(theta, None, None, ((~conv, Status.NOT_CONVERGED),), True)
+    return Estimate(theta, None, None, None, None, ((~conv, Status.NOT_CONVERGED),))
 
 
 def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
     """SciPy ``least_squares`` on the four leg residuals from ``theta0``."""
     theta, conv = forward.least_squares(c, rho, theta0)
-    return Estimate(theta, None, None, ((~conv, Status.NOT_CONVERGED),), True)
+    return Estimate(theta, None, None, None, None, ((~conv, Status.NOT_CONVERGED),))
 
 
 def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
@@ -125,52 +129,89 @@ def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -
     (:func:`forward.three_legs` for the SINGULAR / WRONG_BRANCH rules).  The residual is
     the RMS over the three legs, the redundancy the (informational) four-leg value."""
     sol = forward.three_legs(c, rho, opts.excluded, theta0)
-    _, redundancy, legs_res = forward.leg_check(c, rho, sol.theta)
-    residual = np.sqrt(np.mean(np.delete(legs_res, opts.excluded, axis=-1) ** 2, axis=-1))
+    lc = forward.leg_check(c, rho, sol.theta)
+    residual = np.sqrt(np.mean(np.delete(lc.leg_residuals, opts.excluded, axis=-1) ** 2,
+                               axis=-1))
     flags = ((sol.singular_start, Status.SINGULAR), (~sol.converged, Status.NOT_CONVERGED),
              (sol.singular_end, Status.SINGULAR), (sol.wrong_branch, Status.WRONG_BRANCH))
-    return Estimate(sol.theta, residual, redundancy, flags, False)
+    return Estimate(sol.theta, residual, lc.redundancy, lc.null, None, flags)
 
 
 def refine(c: tuple, rho: np.ndarray, est: Estimate) -> Estimate:
     """Gauss-Newton on the four legs from a strategy's estimate (maximum likelihood)."""
     theta, conv = forward.refine(c, rho, est.theta)
-    return Estimate(theta, None, None, est.flags + ((~conv, Status.NOT_CONVERGED),), True)
+    return Estimate(theta, None, None, None, est.closed,
+                    est.flags + ((~conv, Status.NOT_CONVERGED),))
 
 
 STRATEGIES = {"closed": closed, "quasi-closed": quasi_closed, "least-squares": least_squares}
 
 
-def _statuses(c: tuple, rho: np.ndarray, est: Estimate, status: np.ndarray, opts: FKOptions,
-              half_range: float):
-    """Apply the strategy's flags, then the shared checks, to ``status`` (in place: a code
-    is set only where none is yet).  Returns (residual, redundancy)."""
-
-    def flag(mask, code):
-        if mask.any():  # usually not: one pass instead of three
-            status[(status == Status.OK) & mask] = code
-
-    for mask, code in est.flags:
-        flag(mask, code)
-    residual, redundancy = est.residual, est.redundancy
-    if residual is None:
-        residual, redundancy, _ = forward.leg_check(c, rho, est.theta)
-    if opts.excluded is None:
-        flag(~(np.abs(redundancy) <= opts.factor * opts.sigma), Status.INCONSISTENT)
-    else:
-        flag(~(residual <= opts.factor * opts.sigma), Status.NOT_CONVERGED)
-    if est.explained_check:
-        # The part of the residual a pose could explain must vanish at a solution.
-        explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
-        flag(~(explained <= 2 * opts.factor * opts.sigma), Status.NOT_CONVERGED)
-    flag(forward.rows_any(np.abs(est.theta) > half_range + schema.WORKSPACE_TOL),
-         Status.OUT_OF_WORKSPACE)
-    return residual, redundancy
+def _flag(status: np.ndarray, mask: np.ndarray, code: Status) -> None:
+    """Set ``code`` where ``mask`` holds and no code is set yet."""
+    if mask.any():  # usually not: one pass instead of three
+        status[(status == Status.OK) & mask] = code
 
 
-def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
-           half_range: float) -> tuple:
-    """(theta, residual, redundancy, status, raw_theta) of rows ``flat`` (n, 4) on numpy."""
+def _explained(residual: np.ndarray, redundancy: np.ndarray) -> np.ndarray:
+    """|r - (n.r) n| (m): the part of the leg residual r that a change of pose explains
+    (r has 4 legs, RMS ``residual``; n.r = ``redundancy``).  0 at the maximum-likelihood
+    pose; its square over sigma^2 is the Cramer-Rao distance to it, to first order."""
+    return np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
+
+
+class Checked(NamedTuple):
+    """A polished four-leg pose with its leg check: theta (n, 3) rad, residual, redundancy
+    (n) m, null (n, 4), converged (n)."""
+
+    theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    null: np.ndarray
+    converged: np.ndarray
+
+
+def _polish(c: tuple, rho: np.ndarray, theta: np.ndarray) -> Checked:
+    """Gauss-Newton to the maximum-likelihood pose from ``theta``, with its leg check."""
+    th, conv = forward.refine(c, rho, theta)
+    lc = forward.leg_check(c, rho, th)
+    return Checked(th, lc.residual, lc.redundancy, lc.null, conv)
+
+
+def _cramer_rao_distance(c: tuple, theta: np.ndarray, other: np.ndarray,
+                         sigma: float) -> np.ndarray:
+    """|J(theta) (other - theta)| / sigma: how many noise units apart two poses are."""
+    J = forward.ik_jacobian(c, theta)
+    d = (J @ (other - theta)[..., None])[..., 0]
+    return np.sqrt(np.sum(d * d, axis=-1)) / sigma
+
+
+class Batch(NamedTuple):
+    """Per-sample arrays of a whole batch after the first (chunked) pass of :func:`run`.
+
+    rho: the leg lengths the solver saw (invalid rows replaced by 1.0); theta, raw_theta
+    (n, 3) rad; residual, redundancy (n) m; null (n, 4); status (n); valid (n): the input
+    was finite and positive; far (n): the answer is not within ACCEPT_FACTOR sigma of the
+    maximum-likelihood pose; screen (n, 2): the closed form's alternatives to test;
+    closed_theta (n, 3): the closed form's answer, a candidate for the iterative methods
+    (None for the closed form itself)."""
+
+    rho: np.ndarray
+    theta: np.ndarray
+    raw_theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    null: np.ndarray
+    status: np.ndarray
+    valid: np.ndarray
+    far: np.ndarray
+    screen: np.ndarray
+    closed_theta: np.ndarray | None
+
+
+def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> tuple:
+    """First pass over rows ``flat`` (n, 4): input checks, the strategy, its flags and the
+    leg check; the fields of :class:`Batch` in order."""
     n = flat.shape[0]
     status = np.zeros(n, dtype=np.int64)
     # in degraded mode the excluded (known bad) sensor is not checked
@@ -190,21 +231,137 @@ def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
         est = STRATEGIES[opts.method](c, work, theta0, opts)
         if opts.refine:
             est = refine(c, work, est)
-    residual, redundancy = _statuses(c, work, est, status, opts, half_range)
-    theta, raw = est.theta, est.theta.copy()
-    if not (status == Status.OK).all():
-        theta = np.where((status == Status.OK)[:, None], theta, np.nan)
-        if not good.all():
-            residual = np.where(good, residual, np.nan)
-            redundancy = np.where(good, redundancy, np.nan)
-    return theta, residual, redundancy, status, raw
+    for mask, code in est.flags:
+        _flag(status, mask, code)
+    theta, residual, redundancy, null = est.theta, est.residual, est.redundancy, est.null
+    if residual is None:
+        lc = forward.leg_check(c, work, theta)
+        residual, redundancy, null = lc.residual, lc.redundancy, lc.null
+    if opts.excluded is not None:
+        none = np.zeros(n, dtype=bool)
+        return (work, theta, theta.copy(), residual, redundancy, null, status, good, none,
+                np.zeros((n, 2), dtype=bool), None)
+    cf = est.closed if est.closed is not None else forward.closed(c, work)
+    with np.errstate(invalid="ignore"):
+        far = ~(_explained(residual, redundancy) <= schema.ACCEPT_FACTOR * opts.sigma)
+        screen = cf.alt_margin < schema.ALT_SCREEN * opts.sigma
+    return (work, theta, theta.copy(), residual, redundancy, null, status, good, far, screen,
+            None if est.closed is not None else cf.theta)
+
+
+def _accept(c: tuple, b: Batch, opts: FKOptions) -> None:
+    """Second pass, four legs, on the samples that need it (in place on ``b``'s arrays).
+
+    1. The explained part of the leg residual must be within ACCEPT_FACTOR sigma (the
+       answer is then within that many noise units of the maximum-likelihood pose): the
+       closed form is polished by Gauss-Newton where it is not, the iterative methods are
+       NOT_CONVERGED.
+    2. Ambiguity: where a second, distinct pose passes the same test, SINGULAR.
+    3. Consistency: |n . r| <= factor sigma, else INCONSISTENT.
+    """
+    status, far = b.status, b.far
+    if opts.method == "closed" and not opts.refine:
+        idx = np.flatnonzero(far & (status == Status.OK))
+        if idx.size:
+            got = _polish(c, b.rho[idx], b.theta[idx])
+            b.theta[idx], b.residual[idx] = got.theta, got.residual
+            b.redundancy[idx], b.null[idx] = got.redundancy, got.null
+            with np.errstate(invalid="ignore"):
+                far[idx] = ~got.converged | ~(_explained(got.residual, got.redundancy)
+                                              <= schema.ACCEPT_FACTOR * opts.sigma)
+    _flag(status, far, Status.NOT_CONVERGED)
+    _flag(status, _ambiguous(c, b, opts), Status.SINGULAR)
+    _flag(status, ~(np.abs(b.redundancy) <= opts.factor * opts.sigma), Status.INCONSISTENT)
+
+
+def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
+    """Where a second, distinct pose also passes the acceptance test (n) -> SINGULAR.
+
+    Candidates, for the samples still OK: the closed form's two alternatives (each row of
+    eq 14 meets the unit circle twice; another pose can fit the legs only near the second
+    point of a row, see derivation.closed_form.alternatives) where the other row's
+    residual there is below ALT_SCREEN sigma, and for the iterative methods the closed
+    form's own answer.  Each is polished by Gauss-Newton and accepted like an answer; it
+    counts when it is more than DISTINCT_FACTOR noise units from the answer."""
+    n = b.status.shape[0]
+    out = np.zeros(n, dtype=bool)
+    ok = b.status == Status.OK
+    rows, starts = [], []
+    idx = np.flatnonzero(ok & (b.screen[:, 0] | b.screen[:, 1]))
+    if idx.size:
+        with np.errstate(all="ignore"):
+            alt = gen.fk_alternatives(*c, *np.ascontiguousarray(b.rho[idx].T))
+        for k in (0, 1):
+            sel = b.screen[idx, k]
+            rows.append(idx[sel])
+            starts.append(alt[sel, k])
+    if b.closed_theta is not None:
+        idx = np.flatnonzero(ok)
+        rows.append(idx)
+        starts.append(b.closed_theta[idx])
+    if not rows:
+        return out
+    at = np.concatenate(rows)
+    start = np.concatenate(starts)
+    keep = forward.rows_all(np.isfinite(start))
+    at, start = at[keep], start[keep]
+    if at.size == 0:
+        return out
+    got = _polish(c, b.rho[at], start)
+    sig = opts.sigma
+    with np.errstate(invalid="ignore"):
+        passes = (got.converged & (np.abs(got.redundancy) <= opts.factor * sig)
+                  & (_explained(got.residual, got.redundancy) <= schema.ACCEPT_FACTOR * sig))
+        distinct = _cramer_rao_distance(c, b.theta[at], got.theta, sig) \
+            > schema.DISTINCT_FACTOR
+    out[at[passes & distinct]] = True
+    return out
+
+
+def _out_of_workspace(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> np.ndarray:
+    """Beyond the declared bound by more than the noise: |theta_i| > half_range +
+    factor sqrt(CRLB_ii) (+ WORKSPACE_TOL), so noise never takes a pose out of service
+    (four legs; the three-leg mode keeps the plain bound)."""
+    with np.errstate(invalid="ignore"):
+        out = forward.rows_any(np.abs(b.theta) > half_range + schema.WORKSPACE_TOL)
+    idx = np.flatnonzero(out & (b.status == Status.OK))
+    if idx.size and opts.excluded is None:  # three legs: the plain bound
+        J = forward.ik_jacobian(c, b.theta[idx])
+        cov = np.linalg.inv(np.swapaxes(J, -1, -2) @ J)
+        margin = opts.factor * opts.sigma * np.sqrt(np.diagonal(cov, axis1=-2, axis2=-1))
+        out[idx] = forward.rows_any(np.abs(b.theta[idx])
+                                    > half_range + schema.WORKSPACE_TOL + margin)
+    return out
+
+
+def _finish(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> tuple:
+    """The shared checks after the first pass; (theta, residual, redundancy, status,
+    raw_theta, detectable) with theta NaN where not OK."""
+    status = b.status
+    if opts.excluded is None:
+        _accept(c, b, opts)
+    else:
+        _flag(status, ~(b.residual <= opts.factor * opts.sigma), Status.NOT_CONVERGED)
+    _flag(status, _out_of_workspace(c, b, opts, half_range), Status.OUT_OF_WORKSPACE)
+    ok = status == Status.OK
+    with np.errstate(divide="ignore"):
+        detectable = np.where(ok[:, None], opts.factor * opts.sigma / np.abs(b.null), np.nan)
+    theta, residual, redundancy = b.theta, b.residual, b.redundancy
+    if not ok.all():
+        theta = np.where(ok[:, None], theta, np.nan)
+        if not b.valid.all():
+            residual = np.where(b.valid, residual, np.nan)
+            redundancy = np.where(b.valid, redundancy, np.nan)
+    return theta, residual, redundancy, status, b.raw_theta, detectable
 
 
 def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
-    """``Shoulder.fk``: validate the arrays, run the strategy chunk by chunk (one pass
-    for quasi-closed tracking, whose warm start runs through the whole batch), apply the
-    ``errors`` policy.  Returns (shape, theta, residual, redundancy, status, raw_theta) with
-    per-sample arrays flattened to (n, ...)."""
+    """``Shoulder.fk``: validate the arrays; a first pass chunk by chunk (the strategy and
+    its flags, FK_CHUNK samples at a time so the kernels' temporaries stay in cache; one
+    pass for quasi-closed tracking, whose warm start runs through the whole batch); the
+    acceptance checks over the whole batch, on the samples that need them; the ``errors``
+    policy.  Returns (shape, theta, residual, redundancy, status, raw_theta, detectable)
+    with per-sample arrays flattened to (n, ...)."""
     r = as_float_array(rho, "rho", 4, "m", finite=False)
     errors = opts.errors or ("raise" if r.ndim == 1 else "status")
     shape = r.shape[:-1]
@@ -212,7 +369,8 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
     n = flat.shape[0]
     if opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)
-        parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta)
+        parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta,
+                 out.detectable)
     else:
         if theta0 is None:
             t0 = np.zeros((n, 3))
@@ -221,15 +379,13 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
                                  shape + (3,)).reshape(-1, 3)
         step = n if (opts.track or n <= FK_CHUNK) else FK_CHUNK
         if step == n:
-            parts = _chunk(c, flat, t0, opts, half_range)
+            batch = Batch(*_chunk(c, flat, t0, opts))
         else:
-            parts = (np.empty((n, 3)), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
-                     np.empty((n, 3)))
-            for s in range(0, n, step):
-                e = min(s + step, n)
-                for dst, src in zip(parts, _chunk(c, flat[s:e], t0[s:e], opts, half_range),
-                                    strict=True):
-                    dst[s:e] = src
+            pieces = [_chunk(c, flat[s:s + step], t0[s:s + step], opts)
+                      for s in range(0, n, step)]
+            batch = Batch(*(None if p[0] is None else np.concatenate(p)
+                            for p in zip(*pieces, strict=True)))
+        parts = _finish(c, batch, opts, half_range)
     if errors == "raise":
         status = parts[3]
         if np.any(status != Status.OK):

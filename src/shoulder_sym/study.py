@@ -307,7 +307,7 @@ def run_method(shoulder: Shoulder, spec: MethodSpec, rho: np.ndarray, theta_true
             progress(spec.label, b, n)
     fin = np.all(np.isfinite(theta), axis=-1)
     work = np.where(fin[:, None], theta, 0.0)
-    _, red, _ = forward.leg_check(shoulder.coefficients.as_tuple(), rho, work)
+    red = forward.leg_check(shoulder.coefficients.as_tuple(), rho, work).redundancy
     red = np.where(fin, red, np.nan)
     return MethodResult(spec, theta, status, red, elapsed, np.asarray(theta_true))
 

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from shoulder_sym.generated import schema
 
 from shoulder_sym import InputError, Shoulder, Status
-from shoulder_sym.generated import schema
 from shoulder_sym.faults import detection_curve
 from shoulder_sym.trajectory import default_trajectory
 

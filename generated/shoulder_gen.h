@@ -38,6 +38,9 @@ extern "C" {
 /* ambiguity screen: an alternative of the closed form whose other-row residual is below ALT_SCREEN * sigma (m of leg length) is polished and tested as a second solution */
 #define SHOULDER_ALT_SCREEN 60.0
 
+/* of the accepted poses the one with the smallest |redundancy| is the answer; another, distinct one whose squared redundancy is within (AMBIGUITY_FACTOR sigma)^2 of it makes the sample SINGULAR (its posterior odds exceed exp(-12.5) = 4e-6) */
+#define SHOULDER_AMBIGUITY_FACTOR 5.0
+
 /* Gauss-Newton on the four legs (refine, polish): at most this many steps */
 #define SHOULDER_REFINE_MAX_ITER 20
 

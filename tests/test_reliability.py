@@ -38,8 +38,8 @@ def _check_contract(rho, res, sigma=1e-5, factor=6.0):
                                    atol=1e-15)
         explained = np.linalg.norm(r - along[:, None] * n, axis=-1)
         assert np.all(explained <= schema.ACCEPT_FACTOR * sigma * (1 + 1e-9))
-        margin = factor * np.sqrt(np.diagonal(PAPER.crlb(res.theta[ok], sigma),
-                                              axis1=-2, axis2=-1))
+        margin = (factor + schema.ACCEPT_FACTOR) * np.sqrt(
+            np.diagonal(PAPER.crlb(res.theta[ok], sigma), axis1=-2, axis2=-1))
         assert np.all(np.abs(res.theta[ok]) <= PAPER.half_range + 1e-9 + margin)
 
 

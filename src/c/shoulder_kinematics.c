@@ -170,7 +170,8 @@ static double cramer_rao_distance(const shoulder_coefficients *c, const double t
 }
 
 /* Beyond the workspace by more than the noise: |theta_i| > half_range + WORKSPACE_TOL +
- * factor sigma sqrt(CRLB_ii) for some i (strategies._out_of_workspace). */
+ * (factor + SHOULDER_ACCEPT_FACTOR) sigma sqrt(CRLB_ii) for some i
+ * (strategies._out_of_workspace). */
 static int out_of_workspace(const shoulder_coefficients *c, const double th[3], double sigma,
                             double factor, double half_range)
 {
@@ -188,11 +189,48 @@ static int out_of_workspace(const shoulder_coefficients *c, const double th[3], 
         const double cof[3] = {m[4] * m[8] - m[5] * m[7], m[0] * m[8] - m[2] * m[6],
                                m[0] * m[4] - m[1] * m[3]};
         for (k = 0; k < 3; ++k) {
-            const double margin = factor * sigma * sqrt(cof[k] / det);
+            const double margin = (factor + SHOULDER_ACCEPT_FACTOR) * sigma * sqrt(cof[k] / det);
             if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL + margin) return 1;
         }
     }
     return 0;
+}
+
+/* Of the answer (th, res, red, null; in the pool if its |red| <= factor sigma) and the
+ * accepted candidates cand[0..n) (each distinct from the answer), the one with the smallest
+ * |redundancy| wins and replaces the answer; another, distinct one within
+ * (SHOULDER_AMBIGUITY_FACTOR sigma)^2 of its squared redundancy: SHOULDER_SINGULAR. */
+static int choose(const shoulder_coefficients *c, double sigma, double factor, double th[3],
+                  double *res, double *red, double null[4], const polished *cand, int n)
+{
+    const double limit = (SHOULDER_AMBIGUITY_FACTOR * sigma) * (SHOULDER_AMBIGUITY_FACTOR * sigma);
+    double r2[3];
+    int in_pool[3], best = -1, k, j;
+    r2[0] = (*red) * (*red);
+    in_pool[0] = fabs(*red) <= factor * sigma;
+    for (k = 0; k < n; ++k) {
+        r2[k + 1] = cand[k].redundancy * cand[k].redundancy;
+        in_pool[k + 1] = 1;
+    }
+    for (k = 0; k <= n; ++k) {
+        if (in_pool[k] && (best < 0 || r2[k] < r2[best])) best = k;
+    }
+    for (k = 0; k <= n; ++k) {
+        if (!in_pool[k] || k == best || !(r2[k] <= r2[best] + limit)) continue;
+        if (k == 0 || best == 0
+            || cramer_rao_distance(c, cand[best - 1].theta, cand[k - 1].theta, sigma)
+                   > SHOULDER_DISTINCT_FACTOR) {
+            return SHOULDER_SINGULAR;
+        }
+    }
+    if (best > 0) {
+        const polished *p = &cand[best - 1];
+        for (j = 0; j < 3; ++j) th[j] = p->theta[j];
+        for (j = 0; j < 4; ++j) null[j] = p->null[j];
+        *res = p->residual;
+        *red = p->redundancy;
+    }
+    return SHOULDER_OK;
 }
 
 /* Shoulder.fk(method="closed", refine=False), check for check (strategies.py). */
@@ -234,22 +272,28 @@ static int fk_core(const shoulder_coefficients *c, const double rho[4], double s
             status = SHOULDER_NOT_CONVERGED;
         }
     }
-    /* 2. ambiguity: a second, distinct pose near an alternative of the closed form */
+    /* 2. ambiguity: a second, distinct pose near an alternative of the closed form
+     *    (strategies._ambiguous, the same rule) */
     if (status == SHOULDER_OK && (alt_margin[0] < SHOULDER_ALT_SCREEN * sigma
                                   || alt_margin[1] < SHOULDER_ALT_SCREEN * sigma)) {
         double alt[6];
+        polished cand[2];
+        int n_cand = 0;
         shoulder_gen_fk_alternatives(c, rho, alt);
-        for (k = 0; k < 2 && status == SHOULDER_OK; ++k) {
-            polished p;
+        for (k = 0; k < 2; ++k) {
             if (!(alt_margin[k] < SHOULDER_ALT_SCREEN * sigma) || !isfinite(alt[3 * k])
                 || !isfinite(alt[3 * k + 1]) || !isfinite(alt[3 * k + 2])) {
                 continue;
             }
-            polish(c, rho, alt + 3 * k, &p);
-            if (accepted(&p, sigma, factor)
-                && cramer_rao_distance(c, th, p.theta, sigma) > SHOULDER_DISTINCT_FACTOR) {
-                status = SHOULDER_SINGULAR;
+            polish(c, rho, alt + 3 * k, &cand[n_cand]);
+            if (accepted(&cand[n_cand], sigma, factor)
+                && cramer_rao_distance(c, th, cand[n_cand].theta, sigma)
+                       > SHOULDER_DISTINCT_FACTOR) {
+                ++n_cand;
             }
+        }
+        if (n_cand > 0) {
+            status = choose(c, sigma, factor, th, &res, &red, null, cand, n_cand);
         }
     }
     /* 3. consistency, 4. the workspace beyond the noise */

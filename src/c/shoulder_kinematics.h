@@ -62,8 +62,9 @@ int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double thet
  *                             away, passes the same test (polished from the closed form's
  *                             alternatives whose screen is < SHOULDER_ALT_SCREEN sigma);
  *   SHOULDER_INCONSISTENT     |redundancy| > factor * sigma (legs disagree; a faulty sensor);
- *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + factor sigma sqrt(CRLB_ii)
- *                             + SHOULDER_WORKSPACE_TOL (beyond the bound by more than noise).
+ *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + (factor + SHOULDER_ACCEPT_FACTOR)
+ *                             sigma sqrt(CRLB_ii) + SHOULDER_WORKSPACE_TOL (beyond the
+ *                             bound by more than the noise can move a pose).
  * theta is the polished pose where the closed form was polished, else the closed form's.
  * sigma: leg noise level (m, > 0); factor (> 0); half_range (rad, > 0).
  * residual, redundancy (m, each or NULL): as computed, NaN for non-finite/non-positive input. */

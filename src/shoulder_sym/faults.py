@@ -67,6 +67,49 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
             "max_cond_four_legs": float(np.max(sv4[:, 0] / sv4[:, -1]))}
 
 
+def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_SIGMA,
+                seed: int = 1) -> list[dict]:
+    """OK-but-wrong counts per FK path and workspace (the acceptance test's figures).
+
+    Poses uniform in |theta_i| <= half_range for pi/6 and pi/3, i.i.d. N(0, sigma^2) noise
+    on the four legs. "Wrong" = status OK and some |theta_hat_i - theta_i| more than
+    10 sqrt(CRLB_ii) at the true pose. The closed form (numpy and C) and refine run on
+    ``n`` samples, the per-sample SciPy methods on ``n_slow``. ``raw`` counts what the
+    closed form's own answer (``raw_theta``) would give without the checks.
+    """
+    from . import cbackend
+
+    rows = []
+    for half in (math.pi / 6, math.pi / 3):
+        s = Shoulder.paper(half_range=half)
+        rng = np.random.default_rng(seed)
+        theta = rng.uniform(-half, half, (n, 3))
+        rho = s.ik(theta) + rng.normal(0.0, sigma, (n, 4))
+        sd = np.sqrt(np.diagonal(s.crlb(theta, sigma), axis1=-2, axis2=-1))
+        paths = [("closed", {}), ("closed, refine=True", {"refine": True})]
+        if cbackend.available():
+            paths.append(("closed, backend='c'", {"backend": "c"}))
+        paths += [("quasi-closed (tracking)", {"method": "quasi-closed", "track": True}),
+                  ("least-squares from home", {"method": "least-squares"})]
+        for label, kw in paths:
+            m = n if kw.get("method") is None else n_slow
+            res = s.fk(rho[:m], sigma=sigma, **kw)
+            if kw.get("track"):  # tracking needs a path: start at the first true pose
+                res = s.fk(rho[:m], sigma=sigma, theta0=theta[:1], **kw)
+            z = np.max(np.abs(res.theta - theta[:m]) / sd[:m], axis=-1)
+            ok = res.ok
+            row = {"half_range_deg": round(math.degrees(half)), "path": label, "n": m,
+                   "ok": float(np.mean(ok)), "ok_but_wrong": int(np.sum(ok & (z > 10))),
+                   "singular": int(np.sum(res.status == Status.SINGULAR))}
+            if label == "closed":
+                zr = np.max(np.abs(res.raw_theta - theta[:m]) / sd[:m], axis=-1)
+                row["raw_wrong"] = int(np.sum(np.isfinite(zr) & (zr > 10)))
+                row["polished"] = float(np.mean(ok & np.any(res.theta != res.raw_theta,
+                                                            axis=-1)))
+            rows.append(row)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
     ap.add_argument("--sigma", type=float, default=DEFAULT_SIGMA, help="leg noise (m)")
@@ -74,7 +117,28 @@ def main(argv=None) -> int:
     ap.add_argument("-n", type=int, default=20_000, help="samples per ratio")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write the rows as JSON to this file")
+    ap.add_argument("--trust", action="store_true",
+                    help="instead: OK-but-wrong counts per FK path and workspace "
+                         "(10^6 noisy samples; the README's Failure modes figures)")
+    ap.add_argument("--trust-n", type=float, default=1e6, help="samples for --trust")
     args = ap.parse_args(argv)
+    if args.trust:
+        rows = trust_table(n=int(args.trust_n), sigma=args.sigma)
+        print(f"sigma = {args.sigma:g} m; wrong = OK and |error| > 10 sqrt(CRLB)")
+        print("| workspace | path | samples | OK | OK but wrong | SINGULAR |")
+        print("|---|---|---:|---:|---:|---:|")
+        for r in rows:
+            print(f"| ±{r['half_range_deg']}° | {r['path']} | {r['n']:,} | {r['ok']:.5f} | "
+                  f"{r['ok_but_wrong']} | {r['singular']} |")
+        for r in rows:
+            if "raw_wrong" in r:
+                print(f"±{r['half_range_deg']}°: the closed form's own answer is wrong on "
+                      f"{r['raw_wrong']} samples; {100 * r['polished']:.2f} % are polished")
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"schema": "shoulder-sym/trust/1", "sigma": args.sigma,
+                           "rows": rows}, fh, indent=2)
+        return 0
     ratios = [0, 2, 4, 6, 8, 10, 15, 20, 30, 50]
     rows = detection_curve(Shoulder.paper(), ratios, args.sigma, args.factor, args.n, args.seed)
     print(f"sigma = {args.sigma:g} m, threshold |redundancy| > {args.factor:g} sigma, "

@@ -275,14 +275,18 @@ def _accept(c: tuple, b: Batch, opts: FKOptions) -> None:
 
 
 def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
-    """Where a second, distinct pose also passes the acceptance test (n) -> SINGULAR.
+    """Where a second, distinct pose explains the legs about as well (n) -> SINGULAR.
 
     Candidates, for the samples still OK: the closed form's two alternatives (each row of
     eq 14 meets the unit circle twice; another pose can fit the legs only near the second
     point of a row, see derivation.closed_form.alternatives) where the other row's
     residual there is below ALT_SCREEN sigma, and for the iterative methods the closed
-    form's own answer.  Each is polished by Gauss-Newton and accepted like an answer; it
-    counts when it is more than DISTINCT_FACTOR noise units from the answer."""
+    form's own answer.  Each is polished by Gauss-Newton and accepted like an answer
+    (converged, |redundancy| <= factor sigma, explained part within ACCEPT_FACTOR sigma);
+    it counts when it is more than DISTINCT_FACTOR noise units from the answer.  Of the
+    accepted poses (the answer too, if its redundancy passes) the one with the smallest
+    |redundancy| wins and replaces the answer (in place on ``b``); another distinct one
+    within (AMBIGUITY_FACTOR sigma)^2 of its squared redundancy makes the sample SINGULAR."""
     n = b.status.shape[0]
     out = np.zeros(n, dtype=bool)
     ok = b.status == Status.OK
@@ -314,21 +318,40 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
                   & (_explained(got.residual, got.redundancy) <= schema.ACCEPT_FACTOR * sig))
         distinct = _cramer_rao_distance(c, b.theta[at], got.theta, sig) \
             > schema.DISTINCT_FACTOR
-    out[at[passes & distinct]] = True
+    cand = np.flatnonzero(passes & distinct)
+    limit = (schema.AMBIGUITY_FACTOR * sig) ** 2
+    for i in np.unique(at[cand]):  # rare: samples with a second accepted pose
+        sel = cand[at[cand] == i]
+        thetas = [b.theta[i], *got.theta[sel]]
+        r2 = [b.redundancy[i] ** 2, *got.redundancy[sel] ** 2]
+        pool = ([0] if abs(b.redundancy[i]) <= opts.factor * sig else []) + list(
+            range(1, len(thetas)))
+        best = min(pool, key=lambda k: r2[k])
+        near = [k for k in pool if k != best and r2[k] <= r2[best] + limit]
+        if any(k == 0 or best == 0 or _cramer_rao_distance(c, thetas[best], thetas[k], sig)
+               > schema.DISTINCT_FACTOR for k in near):
+            out[i] = True
+        elif best != 0:  # a clearly better pose than the answer: it is the answer
+            j = sel[best - 1]
+            b.theta[i], b.residual[i] = got.theta[j], got.residual[j]
+            b.redundancy[i], b.null[i] = got.redundancy[j], got.null[j]
     return out
 
 
 def _out_of_workspace(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> np.ndarray:
     """Beyond the declared bound by more than the noise: |theta_i| > half_range +
-    factor sqrt(CRLB_ii) (+ WORKSPACE_TOL), so noise never takes a pose out of service
-    (four legs; the three-leg mode keeps the plain bound)."""
+    (factor + ACCEPT_FACTOR) sqrt(CRLB_ii) (+ WORKSPACE_TOL): the maximum-likelihood pose
+    is within factor sqrt(CRLB_ii) of the truth, an accepted answer within ACCEPT_FACTOR
+    noise units of it; so noise never takes a pose out of service (four legs; the
+    three-leg mode keeps the plain bound)."""
     with np.errstate(invalid="ignore"):
         out = forward.rows_any(np.abs(b.theta) > half_range + schema.WORKSPACE_TOL)
     idx = np.flatnonzero(out & (b.status == Status.OK))
     if idx.size and opts.excluded is None:  # three legs: the plain bound
         J = forward.ik_jacobian(c, b.theta[idx])
         cov = np.linalg.inv(np.swapaxes(J, -1, -2) @ J)
-        margin = opts.factor * opts.sigma * np.sqrt(np.diagonal(cov, axis1=-2, axis2=-1))
+        margin = ((opts.factor + schema.ACCEPT_FACTOR) * opts.sigma
+                  * np.sqrt(np.diagonal(cov, axis1=-2, axis2=-1)))
         out[idx] = forward.rows_any(np.abs(b.theta[idx])
                                     > half_range + schema.WORKSPACE_TOL + margin)
     return out

@@ -13,10 +13,18 @@ import math
 
 import numpy as np
 import pytest
-
-from shoulder_sym import Coefficients, Geometry, GeometryError, InputError, Shoulder, Status
-from shoulder_sym import cbackend, forward
 from shoulder_sym.generated import schema
+
+from shoulder_sym import (
+    Coefficients,
+    Geometry,
+    GeometryError,
+    InputError,
+    Shoulder,
+    Status,
+    cbackend,
+    forward,
+)
 
 SIGMA = 1e-5
 

@@ -35,8 +35,16 @@ STATUSES = (
      "give theta0 as the setpoint or the previous pose"),
 )
 
-#: Return code of the C API for an invalid argument (no sample status).
-INVALID_ARGUMENT = -1
+#: The C API's code for an invalid argument, first in the C enum (every other check comes
+#: after it): (name, value, reason, what to do).  C only: Python raises InputError naming the
+#: argument instead, so ``shoulder_sym.Status`` (the codes an FKResult can hold) leaves it out
+#: and its docstring says so.
+INVALID_ARGUMENT_STATUS = (
+    "INVALID_ARGUMENT", -1,
+    "an argument is invalid: sigma, factor or half_range not finite and > 0, or "
+    "excluded_leg not in 0..3; a batch gives it to every sample",
+    "fix the call (Python raises InputError instead)")
+INVALID_ARGUMENT = INVALID_ARGUMENT_STATUS[1]
 
 #: name -> (value, doc): defaults and tolerances shared by the Python runtime and the C API.
 CONSTANTS = {
@@ -75,7 +83,8 @@ def python_module(template: str, header: str) -> str:
                          for name, (value, doc) in CONSTANTS.items())
     return Template(template).substitute(header=header, members=members, reasons=reasons,
                                          actions=actions, constants=consts,
-                                         invalid=INVALID_ARGUMENT)
+                                         invalid=INVALID_ARGUMENT,
+                                         invalid_reason=INVALID_ARGUMENT_STATUS[2])
 
 
 def c_declarations() -> str:
@@ -83,14 +92,15 @@ def c_declarations() -> str:
     parts = []
     for name, (value, doc) in CONSTANTS.items():
         parts.append(f"/* {doc} */\n#define SHOULDER_{name} {_literal(value)}")
-    enum = ["/* Per-sample status (shoulder_sym.Status): the same codes and meanings.",
-            " * When several apply, the first in this order is reported. */",
+    enum = ["/* Status of a call and of each sample (shoulder_sym.Status: the same codes and",
+            " * meanings, except SHOULDER_INVALID_ARGUMENT, which is C only: Python raises",
+            " * InputError for a bad argument).  When several apply, the first in this order",
+            " * is reported. */",
             "typedef enum {"]
-    for k, (name, value, reason, _) in enumerate(STATUSES):
-        comma = "," if k + 1 < len(STATUSES) else ""
+    rows = (INVALID_ARGUMENT_STATUS,) + STATUSES
+    for k, (name, value, reason, _) in enumerate(rows):
+        comma = "," if k + 1 < len(rows) else ""
         enum.append(f"    SHOULDER_{name} = {value}{comma} /* {reason} */")
     enum.append("} shoulder_status;")
     parts.append("\n".join(enum))
-    parts.append("/* Returned by the API for an invalid argument (no sample status). */\n"
-                 f"#define SHOULDER_INVALID_ARGUMENT ({INVALID_ARGUMENT})")
     return "\n\n".join(parts)

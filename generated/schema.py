@@ -14,6 +14,11 @@ class Status(IntEnum):
 
     When several apply, the first in this order is reported. ``reason`` says what the
     code means, ``action`` what to do about it.
+
+    The C API has one more code, ``SHOULDER_INVALID_ARGUMENT`` (= ``INVALID_ARGUMENT``,
+    -1: an argument is invalid: sigma, factor or half_range not finite and > 0, or excluded_leg not in 0..3; a batch gives it to every sample); it is not a member here because Python raises
+    :class:`shoulder_sym.errors.InputError` naming the bad argument instead, so no
+    ``FKResult`` ever holds it.
     """
 
     OK = 0  #: ok
@@ -61,7 +66,7 @@ ACTIONS = {
     8: 'give theta0 as the setpoint or the previous pose',
 }
 
-#: Return code of the C API for an invalid argument (not a per-sample status).
+#: The C API's SHOULDER_INVALID_ARGUMENT (not a Status: Python raises InputError instead).
 INVALID_ARGUMENT = -1
 
 #: |sin_angle| below which fk_closed uses its circle branch

@@ -44,9 +44,12 @@ extern "C" {
 /* three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH */
 #define SHOULDER_THREE_MAX_JUMP 0.1
 
-/* Per-sample status (shoulder_sym.Status): the same codes and meanings.
- * When several apply, the first in this order is reported. */
+/* Status of a call and of each sample (shoulder_sym.Status: the same codes and
+ * meanings, except SHOULDER_INVALID_ARGUMENT, which is C only: Python raises
+ * InputError for a bad argument).  When several apply, the first in this order
+ * is reported. */
 typedef enum {
+    SHOULDER_INVALID_ARGUMENT = -1, /* an argument is invalid: sigma, factor or half_range not finite and > 0, or excluded_leg not in 0..3; a batch gives it to every sample */
     SHOULDER_OK = 0, /* ok */
     SHOULDER_NON_FINITE = 1, /* a leg length is NaN or infinite */
     SHOULDER_NON_POSITIVE = 2, /* a leg length is not positive */
@@ -57,9 +60,6 @@ typedef enum {
     SHOULDER_OUT_OF_WORKSPACE = 7, /* the pose is outside the declared workspace */
     SHOULDER_WRONG_BRANCH = 8 /* the iterative solve reached a pose on another branch than theta0 */
 } shoulder_status;
-
-/* Returned by the API for an invalid argument (no sample status). */
-#define SHOULDER_INVALID_ARGUMENT (-1)
 
 /* Eq 8 coefficients (m^2); the kinematics depends on these only. */
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;

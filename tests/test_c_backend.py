@@ -72,8 +72,12 @@ def test_c_backend_is_built_and_current():
 
 def test_header_status_enum_matches_python():
     text = (resources.files("shoulder_sym.generated") / "shoulder_gen.h").read_text()
-    enum = {m[1]: int(m[2]) for m in re.finditer(r"SHOULDER_(\w+) = (\d+)", text)}
-    assert enum == {s.name: int(s) for s in Status}
+    enum = {m[1]: int(m[2]) for m in re.finditer(r"SHOULDER_(\w+) = (-?\d+)", text)}
+    # SHOULDER_INVALID_ARGUMENT is in the C enum only: Python raises InputError instead
+    assert enum == {s.name: int(s) for s in Status} | {"INVALID_ARGUMENT": -1}
+    assert schema.INVALID_ARGUMENT == cbackend._lib().INVALID_ARGUMENT == -1
+    assert "INVALID_ARGUMENT" not in Status.__members__
+    assert "SHOULDER_INVALID_ARGUMENT" in (Status.__doc__ or "")
 
 
 def test_ik_and_jacobian_bit_identical():
@@ -254,3 +258,51 @@ def test_fk_three_ignores_the_dead_sensor_like_numpy():
     ref = s.fk(rho, legs=(0, 1, 3), theta0=th + 1e-3)
     assert out.status.tolist() == ref.status.tolist() == [Status.OK, Status.OK]
     assert np.max(np.abs(out.theta - th)) <= 1e-12
+
+
+@pytest.mark.parametrize("bad", [{"sigma": np.nan}, {"sigma": True}, {"factor": 0.0},
+                                 {"factor": -1.0}, {"half_range": np.nan},
+                                 {"half_range": np.inf}])
+def test_invalid_check_arguments(bad):
+    """cbackend raises InputError naming the argument; the extension itself (no Python
+    checks) gives every sample SHOULDER_INVALID_ARGUMENT with NaN outputs and counts n."""
+    s = Shoulder.paper()
+    c = s.coefficient_tuple
+    rho = s.ik(np.array([[0.1, 0.0, 0.0], [0.9, 0.0, 0.0], [0.0, 0.2, -0.1]]))
+    args = {"sigma": 1e-5, "factor": 6.0, "half_range": s.half_range} | bad
+    name = next(iter(bad))
+    with pytest.raises(InputError, match=name):
+        cbackend.fk(c, rho, **args)
+    with pytest.raises(InputError, match=name):
+        cbackend.fk_three(c, rho, 0, np.zeros(3), **args)
+    if isinstance(bad[name], bool):
+        return
+    lib = cbackend._lib()
+    theta, raw = np.zeros((3, 3)), np.zeros((3, 3))
+    res, red, st = np.zeros(3), np.zeros(3), np.zeros(3, dtype=np.intc)
+    assert lib.fk(c, rho, args["sigma"], args["factor"], args["half_range"], theta, res, red,
+                  raw, st) == 3
+    assert st.tolist() == [schema.INVALID_ARGUMENT] * 3
+    assert np.isnan(theta).all() and np.isnan(raw).all() and np.isnan(res).all()
+    assert lib.fk_three(c, rho, 1, np.zeros((3, 3)), args["sigma"], args["factor"],
+                        args["half_range"], theta, res, red, st) == 3
+    assert st.tolist() == [schema.INVALID_ARGUMENT] * 3 and np.isnan(theta).all()
+    out = cbackend.fk_scalar(c, rho[1], args["sigma"], args["factor"], args["half_range"])
+    assert out[5] == schema.INVALID_ARGUMENT and all(math.isnan(v) for v in out[:5])
+
+
+def test_fk_three_warm_start_in_place_through_the_binding():
+    """theta0 and theta the same array: the C API reads each warm start before writing."""
+    s = Shoulder.paper()
+    c = s.coefficient_tuple
+    rng = np.random.default_rng(407)
+    th = rng.uniform(-0.4, 0.4, (200, 3))
+    rho = s.ik(th)
+    t0 = th + 0.01
+    ref = cbackend.fk_three(c, rho, 3, t0, 1e-5, 6.0, s.half_range)
+    buf = t0.copy()
+    res, red, st = np.empty(200), np.empty(200), np.empty(200, dtype=np.intc)
+    bad = cbackend._lib().fk_three(c, rho, 3, buf, 1e-5, 6.0, s.half_range, buf, res, red, st)
+    assert bad == ref.bad < 100
+    assert st.tolist() == ref.status.tolist()
+    np.testing.assert_array_equal(buf, ref.theta)

@@ -32,24 +32,49 @@ static void set_nan(double *x, size_t n)
     }
 }
 
+/* Copy n inputs to a local array first, so that an output may overlap them (in place). */
+static void copy_in(double *dst, const double *src, int n)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        dst[k] = src[k];
+    }
+}
+
+/* 1 if sigma, factor and half_range are each finite and > 0 (else the call is
+ * SHOULDER_INVALID_ARGUMENT: a NaN half_range would switch the workspace check off). */
+static int valid_checks(double sigma, double factor, double half_range)
+{
+    return sigma > 0.0 && isfinite(sigma) && factor > 0.0 && isfinite(factor)
+           && half_range > 0.0 && isfinite(half_range);
+}
+
 void shoulder_ik(const shoulder_coefficients *c, const double theta[3], double rho[4])
 {
-    shoulder_gen_ik(c, theta, rho);
+    double th[3];
+    copy_in(th, theta, 3);
+    shoulder_gen_ik(c, th, rho);
 }
 
 void shoulder_ik_jacobian(const shoulder_coefficients *c, const double theta[3], double jac[12])
 {
-    shoulder_gen_ik_jacobian(c, theta, jac);
+    double th[3];
+    copy_in(th, theta, 3);
+    shoulder_gen_ik_jacobian(c, th, jac);
 }
 
-/* Shoulder.fk(method="closed", refine=False) check for check; raw (or NULL) gets the angles. */
-static int fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
+/* Shoulder.fk(method="closed", refine=False) check for check; raw (or NULL) gets the angles.
+ * rho is copied before any output is written (theta, raw may overlap it). */
+static int fk_core(const shoulder_coefficients *c, const double rho_in[4], double sigma,
                    double factor, double half_range, double theta[3], double *raw,
                    double *residual, double *redundancy)
 {
-    double th[3], det, res, red, branch, reach, sin_angle, disc, margin;
-    int status = check_legs(rho, -1);
+    double rho[4], th[3], det, res, red, branch, reach, sin_angle, disc, margin;
+    int status;
     int k;
+    copy_in(rho, rho_in, 4);
+    status = valid_checks(sigma, factor, half_range) ? check_legs(rho, -1)
+                                                       : SHOULDER_INVALID_ARGUMENT;
     if (status != SHOULDER_OK) {
         set_nan(theta, 3);
         if (raw) set_nan(raw, 3);
@@ -99,10 +124,12 @@ int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double thet
                    SHOULDER_DEFAULT_HALF_RANGE, theta, NULL, residual, NULL);
 }
 
-int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jac[12])
+int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho_in[4], double jac[12])
 {
-    int status = check_legs(rho, -1);
-    int k;
+    double rho[4];
+    int status, k;
+    copy_in(rho, rho_in, 4);
+    status = check_legs(rho, -1);
     if (status == SHOULDER_OK) {
         shoulder_gen_fk_jacobian(c, rho, jac);
         for (k = 0; k < 12; ++k) {
@@ -246,16 +273,20 @@ static int three_leg_newton(const shoulder_coefficients *c, const double rho[4],
     return 0;
 }
 
-int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
-                         const double theta0[3], double sigma, double factor, double half_range,
-                         double theta[3], double *residual, double *redundancy)
+int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
+                         int excluded_leg, const double theta0_in[3], double sigma,
+                         double factor, double half_range, double theta[3], double *residual,
+                         double *redundancy)
 {
-    double th[3], share0, share1, sq = 0.0, res4, red, legs[4];
+    double rho[4], theta0[3], th[3], share0, share1, sq = 0.0, res4, red, legs[4];
     int status, converged, singular, wrong = 0, i, k;
+    /* Inputs first: theta may be theta0 (the warm start in place) or overlap rho. */
+    copy_in(rho, rho_in, 4);
+    copy_in(theta0, theta0_in, 3);
     set_nan(theta, 3);
     if (residual) *residual = NAN;
     if (redundancy) *redundancy = NAN;
-    if (excluded_leg < 0 || excluded_leg > 3) {
+    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)) {
         return SHOULDER_INVALID_ARGUMENT;
     }
     status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
@@ -320,12 +351,15 @@ int shoulder_fk_three(const shoulder_coefficients *c, const double rho[4], int e
                                 NULL, NULL);
 }
 
+/* The batches whose output rows are wider than their input rows (ik, ik_jacobian,
+ * fk_jacobian) run from the last sample to the first: with the output at the input's
+ * address, sample i's output then only covers input rows already read (j >= i). */
 void shoulder_ik_batch(const shoulder_coefficients *c, size_t n, const double *theta,
                        double *rho)
 {
     size_t i;
-    for (i = 0; i < n; ++i) {
-        shoulder_gen_ik(c, theta + 3 * i, rho + 4 * i);
+    for (i = n; i-- > 0;) {
+        shoulder_ik(c, theta + 3 * i, rho + 4 * i);
     }
 }
 
@@ -333,8 +367,8 @@ void shoulder_ik_jacobian_batch(const shoulder_coefficients *c, size_t n, const 
                                 double *jac)
 {
     size_t i;
-    for (i = 0; i < n; ++i) {
-        shoulder_gen_ik_jacobian(c, theta + 3 * i, jac + 12 * i);
+    for (i = n; i-- > 0;) {
+        shoulder_ik_jacobian(c, theta + 3 * i, jac + 12 * i);
     }
 }
 
@@ -342,7 +376,7 @@ size_t shoulder_fk_jacobian_batch(const shoulder_coefficients *c, size_t n, cons
                                   double *jac, int *status)
 {
     size_t i, bad = 0;
-    for (i = 0; i < n; ++i) {
+    for (i = n; i-- > 0;) {
         const int s = shoulder_fk_jacobian(c, rho + 4 * i, jac + 12 * i);
         if (status) status[i] = s;
         if (s != SHOULDER_OK) ++bad;

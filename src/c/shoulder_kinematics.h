@@ -23,6 +23,19 @@
  * zero or negative leg lengths never yield a finite pose.  Pointers must be non-NULL unless
  * documented "or NULL"; c must point to positive finite coefficients.
  *
+ * Invalid arguments: sigma, factor or half_range not finite and > 0 (a NaN half_range would
+ * switch the workspace check off), or excluded_leg outside 0..3, give
+ * SHOULDER_INVALID_ARGUMENT (-1, first in shoulder_status) with every output NaN; a batch
+ * then gives SHOULDER_INVALID_ARGUMENT to every sample (status[i], outputs NaN) and returns
+ * n (every sample is non-OK).
+ *
+ * Aliasing (each function says which of its outputs may be the same pointer as an input):
+ * "in place" means the output pointer equals the input pointer exactly (e.g. theta == theta0,
+ * or a rho buffer of 4 doubles reused for theta); every input of a sample is read before
+ * any of that sample's outputs is written, and the batches run in the order that keeps an
+ * exact alias correct.  Any other overlap (an output starting inside an input, two outputs
+ * overlapping each other, status over a double buffer) is undefined.
+ *
  * Build: cc -std=c99 -O2 -ffp-contract=off -Isrc/c -Igenerated -c src/c/shoulder_kinematics.c
  *        generated/shoulder_gen.c; link with -lm.
  */
@@ -37,16 +50,20 @@
 extern "C" {
 #endif
 
-/* Inverse kinematics, eq 8: leg lengths rho[4] (m) of the pose theta[3] (rad). */
+/* Inverse kinematics, eq 8: leg lengths rho[4] (m) of the pose theta[3] (rad).
+ * In place: rho may be theta (a buffer of 4 doubles holding theta in its first 3). */
 void shoulder_ik(const shoulder_coefficients *c, const double theta[3], double rho[4]);
 
-/* Leg Jacobian d rho / d theta at theta[3]: jac[12], 4x3 row-major (m/rad). */
+/* Leg Jacobian d rho / d theta at theta[3]: jac[12], 4x3 row-major (m/rad).
+ * In place: jac may be theta. */
 void shoulder_ik_jacobian(const shoulder_coefficients *c, const double theta[3], double jac[12]);
 
 /* Closed-form forward kinematics with the default checks (sigma SHOULDER_DEFAULT_SIGMA,
  * factor SHOULDER_DEFAULT_FACTOR, workspace SHOULDER_DEFAULT_HALF_RANGE).
  * Returns a shoulder_status; theta[3] (rad) is NaN unless SHOULDER_OK.  residual (or NULL)
- * receives the RMS of rho - ik(theta) over the legs (m), NaN for non-finite/non-positive input. */
+ * receives the RMS of rho - ik(theta) over the legs (m), NaN for non-finite/non-positive input.
+ * Never SHOULDER_INVALID_ARGUMENT (the defaults are valid).
+ * In place: theta may be rho; residual must not overlap rho or theta. */
 int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double theta[3],
                 double *residual);
 
@@ -57,25 +74,35 @@ int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double thet
  *   SHOULDER_SINGULAR         circle_margin < 2 * factor * sigma (two poses fit the noise);
  *   SHOULDER_INCONSISTENT     |redundancy| > factor * sigma (legs disagree; a faulty sensor);
  *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
- * sigma: leg noise level (m, > 0); factor (> 0); half_range (rad, > 0).
- * residual, redundancy (m, each or NULL): as computed, NaN for non-finite/non-positive input. */
+ * Before these: SHOULDER_INVALID_ARGUMENT unless sigma (leg noise level, m), factor and
+ * half_range (rad) are each finite and > 0.
+ * residual, redundancy (m, each or NULL): as computed, NaN for non-finite/non-positive input
+ * and for an invalid argument.
+ * In place: theta may be rho; residual and redundancy must not overlap rho, theta or each
+ * other. */
 int shoulder_fk_ex(const shoulder_coefficients *c, const double rho[4], double sigma,
                    double factor, double half_range, double theta[3], double *residual,
                    double *redundancy);
 
 /* Jacobian d theta / d rho of the closed-form map (same branch rule): jac[12], 3x4 row-major
  * (rad/m).  Returns SHOULDER_NON_FINITE / SHOULDER_NON_POSITIVE for bad input and
- * SHOULDER_UNREACHABLE where the map is undefined (a non-finite entry); jac is NaN then. */
+ * SHOULDER_UNREACHABLE where the map is undefined (a non-finite entry); jac is NaN then.
+ * In place: jac may be rho. */
 int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jac[12]);
 
 /* shoulder_fk over n samples: rho n x 4, theta n x 3, residual n (or NULL), status n (or NULL).
- * Returns the number of samples whose status is not SHOULDER_OK. */
+ * Returns the number of samples whose status is not SHOULDER_OK.
+ * In place: theta may be rho (samples run first to last; theta's row i ends before rho's
+ * unread row i + 1); residual and status must not overlap rho, theta or each other. */
 size_t shoulder_fk_batch(const shoulder_coefficients *c, size_t n, const double *rho,
                          double *theta, double *residual, int *status);
 
 /* shoulder_fk_ex over n samples; residual, redundancy (n), raw_theta (n x 3: the closed form's
  * angles before the checks, NaN for non-finite/non-positive input; for studies of failure,
- * never for control) and status (n) may each be NULL.  Returns the count of non-OK samples. */
+ * never for control) and status (n) may each be NULL.  Returns the count of non-OK samples;
+ * an invalid sigma, factor or half_range makes every status SHOULDER_INVALID_ARGUMENT
+ * (outputs NaN) and returns n.
+ * In place: theta (or else raw_theta) may be rho, as for shoulder_fk_batch; no other overlap. */
 size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const double *rho,
                             double sigma, double factor, double half_range, double *theta,
                             double *residual, double *redundancy, double *raw_theta,
@@ -100,28 +127,39 @@ size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const doub
  *   SHOULDER_NOT_CONVERGED    the RMS of the three leg residuals > factor * sigma;
  *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
  * theta[3] is NaN unless SHOULDER_OK.  Returns SHOULDER_INVALID_ARGUMENT (theta NaN) for
- * excluded_leg outside 0..3.  The defaults: SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE. */
+ * excluded_leg outside 0..3.  The defaults: SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE.
+ * In place: theta may be theta0 (the natural warm start: shoulder_fk_three(c, rho, k, t, t)
+ * reads t as theta0 before writing it) or rho. */
 int shoulder_fk_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                       const double theta0[3], double theta[3]);
 
 /* shoulder_fk_three with explicit sigma (m), factor and half_range (rad); residual (m, or
  * NULL) gets the RMS of the three used leg residuals, redundancy (m, or NULL) the 4-leg
  * redundancy residual of the pose (informational); both NaN for non-finite/non-positive
- * input (or an invalid excluded_leg), set otherwise. */
+ * input (or an invalid argument), set otherwise.  SHOULDER_INVALID_ARGUMENT also unless
+ * sigma, factor and half_range are each finite and > 0.
+ * In place: theta may be theta0 or rho; residual and redundancy must not overlap the others. */
 int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy);
 
-/* Batch loops (n samples, layouts as above; status n, each or NULL where noted). */
+/* Batch loops (n samples, layouts as above; status n, each or NULL where noted).
+ * shoulder_ik_batch: in place, rho may be theta (a buffer of 4 n doubles holding theta in
+ * its first 3 n; samples run last to first so that rho's row i covers only read rows). */
 void shoulder_ik_batch(const shoulder_coefficients *c, size_t n, const double *theta,
                        double *rho);
+/* In place: jac (12 n) may be theta (samples run last to first). */
 void shoulder_ik_jacobian_batch(const shoulder_coefficients *c, size_t n, const double *theta,
                                 double *jac);
-/* status may be NULL; returns the count of non-OK samples. */
+/* status may be NULL; returns the count of non-OK samples.
+ * In place: jac (12 n) may be rho (samples run last to first); status must not overlap. */
 size_t shoulder_fk_jacobian_batch(const shoulder_coefficients *c, size_t n, const double *rho,
                                   double *jac, int *status);
 /* theta0 n x 3 (one start per sample); residual, redundancy (n) and status (n) may each be
- * NULL; returns the count of non-OK samples. */
+ * NULL; returns the count of non-OK samples; an invalid excluded_leg, sigma, factor or
+ * half_range makes every status SHOULDER_INVALID_ARGUMENT (outputs NaN) and returns n.
+ * In place: theta may be theta0 (warm starts overwritten by the poses) or rho; residual,
+ * redundancy and status must not overlap the others. */
 size_t shoulder_fk_three_batch_ex(const shoulder_coefficients *c, size_t n, const double *rho,
                                   int excluded_leg, const double *theta0, double sigma,
                                   double factor, double half_range, double *theta,

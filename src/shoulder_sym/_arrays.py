@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from .errors import InputError
@@ -31,11 +33,21 @@ def as_float_array(x, name: str, last: int, unit: str, *, finite: bool) -> np.nd
     return arr
 
 
+def is_real_number(x) -> bool:
+    """True for a real, non-boolean number (int, float, numpy scalar or 0-d array); False for
+    bools (``True`` is not 1.0 here), strings, complex and anything else."""
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        x = x[()]
+    return isinstance(x, (numbers.Real, np.integer, np.floating)) \
+        and not isinstance(x, (bool, np.bool_))
+
+
 def as_positive_scalar(x, name: str, unit: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a positive number ({unit}); got {x!r}") from None
+    """``x`` as a float, finite and > 0, else InputError naming ``name``."""
+    if not is_real_number(x):
+        raise InputError(f"{name} must be a positive number ({unit}), not "
+                         f"{type(x).__name__}; got {x!r}")
+    v = float(x)
     if not np.isfinite(v) or v <= 0:
         raise InputError(f"{name} must be finite and > 0 ({unit}); got {x!r}")
     return v

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._arrays import as_positive_scalar
 from .errors import BackendError, InputError
 
 try:
@@ -113,8 +114,17 @@ class FKThree(NamedTuple):
     bad: int
 
 
+def _checks(sigma, factor, half_range) -> tuple[float, float, float]:
+    """sigma (m), factor, half_range (rad) as floats, each finite and > 0, else InputError
+    (the C API would give every sample SHOULDER_INVALID_ARGUMENT)."""
+    return (as_positive_scalar(sigma, "sigma", "m"), as_positive_scalar(factor, "factor", "1"),
+            as_positive_scalar(half_range, "half_range", "rad"))
+
+
 def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
-    """Closed-form FK with the checks of ``Shoulder.fk(method="closed")``, in C."""
+    """Closed-form FK with the checks of ``Shoulder.fk(method="closed")``, in C.
+    InputError unless sigma, factor, half_range are finite and > 0."""
+    sigma, factor, half_range = _checks(sigma, factor, half_range)
     lib = _lib()
     rho = np.asarray(rho)
     shape = rho.shape[:-1]
@@ -123,8 +133,7 @@ def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
     theta, raw = np.empty((n, 3)), np.empty((n, 3))
     residual, redundancy = np.empty(n), np.empty(n)
     status = np.empty(n, dtype=np.intc)
-    bad = lib.fk(c, r, float(sigma), float(factor), float(half_range), theta, residual,
-                 redundancy, raw, status)
+    bad = lib.fk(c, r, sigma, factor, half_range, theta, residual, redundancy, raw, status)
     return FK(theta.reshape(shape + (3,)), residual.reshape(shape), redundancy.reshape(shape),
               raw.reshape(shape + (3,)), status.astype(np.int64).reshape(shape), bad)
 
@@ -132,7 +141,9 @@ def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
 def fk_scalar(c: tuple, rho, sigma: float, factor: float, half_range: float) -> tuple:
     """One sample, no arrays out: rho (4 numbers or a float64 (4,) array, m) ->
     (theta_x, theta_y, theta_z, residual, redundancy, status) as Python floats and int.
-    The fast scalar path: one C call, no validation beyond the C status checks."""
+    The fast scalar path: one C call, no validation beyond the C status checks (status
+    ``schema.INVALID_ARGUMENT`` = -1, theta NaN, if sigma, factor or half_range is not
+    finite and > 0)."""
     return _lib().fk1(c, rho, sigma, factor, half_range)
 
 
@@ -159,6 +170,7 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
     if isinstance(excluded, (bool, np.bool_)) or not isinstance(excluded, (int, np.integer)) \
             or not 0 <= int(excluded) <= 3:
         raise InputError(f"excluded must be a leg index 0..3 (int); got {excluded!r}")
+    sigma, factor, half_range = _checks(sigma, factor, half_range)
     lib = _lib()
     rho = np.asarray(rho)
     shape = rho.shape[:-1]
@@ -168,7 +180,7 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
     theta = np.empty((n, 3))
     residual, redundancy = np.empty(n), np.empty(n)
     status = np.empty(n, dtype=np.intc)
-    bad = lib.fk_three(c, r, int(excluded), t0, float(sigma), float(factor), float(half_range),
-                       theta, residual, redundancy, status)
+    bad = lib.fk_three(c, r, int(excluded), t0, sigma, factor, half_range, theta, residual,
+                       redundancy, status)
     return FKThree(theta.reshape(shape + (3,)), residual.reshape(shape),
                    redundancy.reshape(shape), status.astype(np.int64).reshape(shape), bad)

@@ -8,7 +8,10 @@
  * error <= 1e-12 rad; |theta_i| <= pi/3 with half_range pi/3: OK or SINGULAR), the two
  * Jacobians invert each other, the batch equals the scalar calls, and the status of NaN,
  * infinite, zero, negative, unreachable, inconsistent and out-of-workspace inputs, with
- * theta NaN whenever the status is not OK; three-leg FK round trips from close starts.
+ * theta NaN whenever the status is not OK; three-leg FK round trips from close starts;
+ * every in-place use the header documents (output pointer == input pointer) against separate
+ * buffers, bit for bit; SHOULDER_INVALID_ARGUMENT for bad sigma, factor, half_range and
+ * excluded_leg, scalar and batch.
  */
 #include <math.h>
 #include <stdio.h>
@@ -233,14 +236,177 @@ static void test_three_legs(void)
     }
 }
 
+/* Bit for bit equal, NaN equal to NaN. */
+static int same(const double *a, const double *b, int n)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        if (!((isnan(a[k]) && isnan(b[k])) || a[k] == b[k])) return 0;
+    }
+    return 1;
+}
+
+/* Every in-place use the header documents gives what separate buffers give. */
+static void test_aliasing(void)
+{
+    enum { NA = 37 };
+    static double theta[3 * NA], rho[4 * NA], ref[12 * NA], buf[12 * NA], t0[3 * NA];
+    static double out[3 * NA];
+    double res[NA], red[NA], res2[NA], red2[NA];
+    int st[NA], st2[NA], i, k, s, s2, n_ok = 0;
+    size_t bad, bad2;
+    unsigned long long seed = 2024u;
+    for (i = 0; i < 3 * NA; ++i) theta[i] = uniform(&seed, -0.45, 0.45);
+    shoulder_ik_batch(&PAPER, NA, theta, rho);
+    rho[4 * 3 + 1] = NAN; /* a bad sample among them */
+    for (i = 0; i < NA; ++i) {
+        double one[12], b[12], r1, r2;
+        for (k = 0; k < 3; ++k) b[k] = theta[3 * i + k];
+        shoulder_ik(&PAPER, theta + 3 * i, one);
+        shoulder_ik(&PAPER, b, b);
+        check(same(one, b, 4), "shoulder_ik(c, buf, buf) in place");
+        for (k = 0; k < 3; ++k) b[k] = theta[3 * i + k];
+        shoulder_ik_jacobian(&PAPER, theta + 3 * i, one);
+        shoulder_ik_jacobian(&PAPER, b, b);
+        check(same(one, b, 12), "shoulder_ik_jacobian(c, buf, buf) in place");
+        for (k = 0; k < 4; ++k) b[k] = rho[4 * i + k];
+        s = shoulder_fk(&PAPER, rho + 4 * i, one, &r1);
+        s2 = shoulder_fk(&PAPER, b, b, &r2);
+        check(s == s2 && same(one, b, 3) && same(&r1, &r2, 1), "shoulder_fk(c, buf, buf) in place");
+        for (k = 0; k < 4; ++k) b[k] = rho[4 * i + k];
+        s = shoulder_fk_ex(&PAPER, rho + 4 * i, 1e-5, 6.0, PI_6, one, &r1, res);
+        s2 = shoulder_fk_ex(&PAPER, b, 1e-5, 6.0, PI_6, b, &r2, res2);
+        check(s == s2 && same(one, b, 3) && same(res, res2, 1), "shoulder_fk_ex in place");
+        for (k = 0; k < 4; ++k) b[k] = rho[4 * i + k];
+        s = shoulder_fk_jacobian(&PAPER, rho + 4 * i, one);
+        s2 = shoulder_fk_jacobian(&PAPER, b, b);
+        check(s == s2 && same(one, b, 12), "shoulder_fk_jacobian(c, buf, buf) in place");
+        /* three legs: theta == theta0 (warm start in place) and theta == rho */
+        for (k = 0; k < 3; ++k) b[k] = theta[3 * i + k] + 0.01;
+        s = shoulder_fk_three(&PAPER, rho + 4 * i, i % 4, b, one);
+        s2 = shoulder_fk_three(&PAPER, rho + 4 * i, i % 4, b, b);
+        check(s == s2 && same(one, b, 3), "shoulder_fk_three(c, rho, k, t, t) in place");
+        n_ok += s == SHOULDER_OK;
+        for (k = 0; k < 3; ++k) t0[k] = theta[3 * i + k] + 0.01;
+        for (k = 0; k < 4; ++k) b[k] = rho[4 * i + k];
+        s = shoulder_fk_three_ex(&PAPER, rho + 4 * i, i % 4, t0, 1e-5, 6.0, PI_6, one, &r1,
+                                 res);
+        s2 = shoulder_fk_three_ex(&PAPER, b, i % 4, t0, 1e-5, 6.0, PI_6, b, &r2, res2);
+        check(s == s2 && same(one, b, 3) && same(&r1, &r2, 1), "shoulder_fk_three_ex theta == rho");
+    }
+    /* not a comparison of NaN with NaN: most of these solves succeed */
+    check(n_ok >= NA / 2, "three legs in place: most from a close start are OK");
+    /* batches */
+    shoulder_ik_batch(&PAPER, NA, theta, ref);
+    for (i = 0; i < 3 * NA; ++i) buf[i] = theta[i];
+    shoulder_ik_batch(&PAPER, NA, buf, buf);
+    check(same(ref, buf, 4 * NA), "shoulder_ik_batch(c, n, buf, buf) in place");
+    shoulder_ik_jacobian_batch(&PAPER, NA, theta, ref);
+    for (i = 0; i < 3 * NA; ++i) buf[i] = theta[i];
+    shoulder_ik_jacobian_batch(&PAPER, NA, buf, buf);
+    check(same(ref, buf, 12 * NA), "shoulder_ik_jacobian_batch(c, n, buf, buf) in place");
+    bad = shoulder_fk_jacobian_batch(&PAPER, NA, rho, ref, st);
+    for (i = 0; i < 4 * NA; ++i) buf[i] = rho[i];
+    bad2 = shoulder_fk_jacobian_batch(&PAPER, NA, buf, buf, st2);
+    check(bad == bad2 && bad == 1 && same(ref, buf, 12 * NA),
+          "shoulder_fk_jacobian_batch(c, n, buf, buf, st) in place");
+    bad = shoulder_fk_batch(&PAPER, NA, rho, ref, res, st);
+    for (i = 0; i < 4 * NA; ++i) buf[i] = rho[i];
+    bad2 = shoulder_fk_batch(&PAPER, NA, buf, buf, res2, st2);
+    check(bad == bad2 && bad == 1 && same(ref, buf, 3 * NA) && same(res, res2, NA),
+          "shoulder_fk_batch(c, n, buf, buf, ...) in place");
+    for (i = 0; i < 4 * NA; ++i) buf[i] = rho[i];
+    bad2 = shoulder_fk_batch_ex(&PAPER, NA, buf, 1e-5, 6.0, PI_6, out, res2, red2, buf, st2);
+    bad = shoulder_fk_batch_ex(&PAPER, NA, rho, 1e-5, 6.0, PI_6, ref, res, red, ref + 3 * NA,
+                               st);
+    check(bad == bad2 && same(ref + 3 * NA, buf, 3 * NA) && same(ref, out, 3 * NA)
+          && same(red, red2, NA), "shoulder_fk_batch_ex raw_theta == rho in place");
+    for (i = 0; i < 3 * NA; ++i) t0[i] = theta[i] + 0.01;
+    bad = shoulder_fk_three_batch_ex(&PAPER, NA, rho, 1, t0, 1e-5, 6.0, PI_6, ref, res, red, st);
+    for (i = 0; i < 3 * NA; ++i) buf[i] = t0[i];
+    bad2 = shoulder_fk_three_batch_ex(&PAPER, NA, rho, 1, buf, 1e-5, 6.0, PI_6, buf, res2, red2,
+                                      st2);
+    check(bad == bad2 && bad < NA / 2 && same(ref, buf, 3 * NA) && same(res, res2, NA),
+          "shoulder_fk_three_batch_ex theta == theta0 in place");
+}
+
+/* sigma, factor, half_range not finite > 0 and excluded_leg outside 0..3:
+ * SHOULDER_INVALID_ARGUMENT, every output NaN; batches: every sample, return n. */
+static void test_invalid_arguments(void)
+{
+    enum { NI = 5 };
+    const double home[3] = {0.0, 0.0, 0.0};
+    const double bad_values[5] = {NAN, INFINITY, -INFINITY, 0.0, -1e-5};
+    double rho[4], theta[3], raw[3 * NI], res, red, rhos[4 * NI], thetas[3 * NI], ress[NI];
+    double reds[NI], t0[3 * NI];
+    int k, j, i, st[NI];
+    size_t bad;
+    shoulder_ik(&PAPER, home, rho);
+    for (i = 0; i < NI; ++i) {
+        for (k = 0; k < 4; ++k) rhos[4 * i + k] = rho[k];
+        for (k = 0; k < 3; ++k) t0[3 * i + k] = 0.0;
+    }
+    check(shoulder_fk_ex(&PAPER, rho, 1e-5, 6.0, PI_6, theta, &res, &red) == SHOULDER_OK,
+          "valid arguments: OK");
+    for (j = 0; j < 5; ++j) {
+        for (k = 0; k < 3; ++k) { /* which of sigma, factor, half_range is bad */
+            const double sg = k == 0 ? bad_values[j] : 1e-5;
+            const double fa = k == 1 ? bad_values[j] : 6.0;
+            const double hr = k == 2 ? bad_values[j] : PI_6;
+            char msg[160];
+            int s = shoulder_fk_ex(&PAPER, rho, sg, fa, hr, theta, &res, &red);
+            snprintf(msg, sizeof msg, "fk_ex argument %d = %g: INVALID_ARGUMENT, outputs NaN", k,
+                     bad_values[j]);
+            check(s == SHOULDER_INVALID_ARGUMENT && all_nan(theta, 3) && isnan(res) && isnan(red),
+                  msg);
+            s = shoulder_fk_three_ex(&PAPER, rho, 0, home, sg, fa, hr, theta, &res, &red);
+            snprintf(msg, sizeof msg, "fk_three_ex argument %d = %g: INVALID_ARGUMENT", k,
+                     bad_values[j]);
+            check(s == SHOULDER_INVALID_ARGUMENT && all_nan(theta, 3) && isnan(res) && isnan(red),
+                  msg);
+            bad = shoulder_fk_batch_ex(&PAPER, NI, rhos, sg, fa, hr, thetas, ress, reds, raw, st);
+            snprintf(msg, sizeof msg, "fk_batch_ex argument %d = %g: every sample", k,
+                     bad_values[j]);
+            check(bad == NI && all_nan(thetas, 3 * NI) && all_nan(raw, 3 * NI)
+                  && all_nan(ress, NI) && all_nan(reds, NI), msg);
+            for (i = 0; i < NI; ++i) check(st[i] == SHOULDER_INVALID_ARGUMENT, msg);
+            bad = shoulder_fk_three_batch_ex(&PAPER, NI, rhos, 2, t0, sg, fa, hr, thetas, ress,
+                                             reds, st);
+            check(bad == NI && all_nan(thetas, 3 * NI) && all_nan(ress, NI), msg);
+            for (i = 0; i < NI; ++i) check(st[i] == SHOULDER_INVALID_ARGUMENT, msg);
+        }
+    }
+    /* a NaN half_range used to switch the workspace check off: now it is refused */
+    {
+        const double far[3] = {0.9, 0.0, 0.0};
+        double r[4];
+        shoulder_ik(&PAPER, far, r);
+        check(shoulder_fk_ex(&PAPER, r, 1e-5, 6.0, NAN, theta, NULL, NULL)
+              == SHOULDER_INVALID_ARGUMENT, "half_range NaN is not 'no workspace check'");
+    }
+    bad = shoulder_fk_three_batch_ex(&PAPER, NI, rhos, 4, t0, 1e-5, 6.0, PI_6, thetas, ress, reds,
+                                     st);
+    check(bad == NI && all_nan(thetas, 3 * NI), "fk_three_batch_ex excluded_leg 4: every sample");
+    for (i = 0; i < NI; ++i) check(st[i] == SHOULDER_INVALID_ARGUMENT, "excluded_leg 4 status");
+    check(shoulder_fk_three_batch_ex(&PAPER, 0, rhos, 4, t0, 1e-5, 6.0, PI_6, thetas, NULL, NULL,
+                                     NULL) == 0, "empty batch with a bad argument: 0");
+}
+
 int main(void)
 {
     check(SHOULDER_OK == 0 && SHOULDER_NON_FINITE == 1 && SHOULDER_WRONG_BRANCH == 8,
           "status codes match shoulder_sym.Status");
+    check(SHOULDER_INVALID_ARGUMENT == -1, "SHOULDER_INVALID_ARGUMENT is -1, in the enum");
+    {
+        shoulder_status st = SHOULDER_INVALID_ARGUMENT; /* a member of the enum type */
+        check(st < SHOULDER_OK, "INVALID_ARGUMENT comes first");
+    }
     test_round_trip();
     test_batch();
     test_bad_input();
     test_three_legs();
+    test_aliasing();
+    test_invalid_arguments();
     if (failures) {
         printf("test_shoulder: %d FAILED\n", failures);
         return 1;

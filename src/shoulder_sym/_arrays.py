@@ -10,7 +10,13 @@ from .errors import InputError
 
 
 def as_float_array(x, name: str, last: int, unit: str, *, finite: bool) -> np.ndarray:
-    """``x`` as a float64 array shaped (..., last); raise InputError naming the problem."""
+    """``x`` as a float64 array shaped (..., last); raise InputError naming the problem.
+
+    Masked arrays are refused (their mask would be lost silently): fill them first, e.g.
+    ``rho.filled(np.nan)``, so a masked leg comes back NON_FINITE."""
+    if isinstance(x, np.ma.MaskedArray):
+        raise InputError(f"{name} is a numpy masked array; the mask would be ignored: pass "
+                         f"{name}.filled(np.nan) (masked values then count as non-finite)")
     try:
         arr = np.asarray(x)
     except Exception as exc:  # ragged lists and the like

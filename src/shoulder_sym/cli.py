@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, workspace
 from .errors import InputError, ShoulderError
 from .geometry import Coefficients, Geometry, geometry_from_coefficients
 from .shoulder import DEFAULT_SIGMA, METHODS, Shoulder
 from .status import Status
 
 PROG = "shoulder-sym"
-#: A workspace scan larger than this many poses is refused (memory: ~200 bytes a pose).
-MAX_SCAN_POSES = 2_000_000
+#: A workspace scan larger than this many poses is refused (the library's bound).
+MAX_SCAN_POSES = workspace.MAX_SCAN_POSES
 #: A study of more samples than this is refused.
 MAX_STUDY_SAMPLES = 100_000
 
@@ -427,11 +427,11 @@ def cmd_coefficients(args, out: _Output) -> int:
 
 def cmd_workspace(args, out: _Output) -> int:
     coef, geom, source = _model(args)
-    n_axis = 2 * int(math.floor(args.half_range / args.step + 1e-9)) + 1
-    if n_axis**3 > MAX_SCAN_POSES:
+    poses = workspace.grid_size(args.half_range, args.step)
+    if poses > MAX_SCAN_POSES:
         raise UsageError(f"--half-range {args.half_range:g} with --step {args.step:g} gives "
-                         f"{n_axis**3} poses; expected at most {MAX_SCAN_POSES} (larger step)")
-    print(f"scanning {n_axis**3} poses ...", file=sys.stderr)
+                         f"{poses} poses; expected at most {MAX_SCAN_POSES} (larger step)")
+    print(f"scanning {poses} poses ...", file=sys.stderr)
     w = Shoulder(coef).workspace_scan(math.radians(args.half_range), math.radians(args.step))
 
     def pose(p) -> str:

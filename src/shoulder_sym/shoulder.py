@@ -149,6 +149,14 @@ class Shoulder:
         backend: "numpy" or "c" (generated C99, the same statuses; method="closed" with
             refine=False only; raw_theta is NaN there for non-finite/non-positive input).
 
+        theta0: (..., 3) rad, broadcast to rho's leading shape; validated (numeric, finite,
+            that shape) for every method and backend, also where it is unused
+            (method="closed", refine, backend="c").
+        Every bad argument raises InputError naming it: bools are not numbers here
+        (sigma=True), legs must be integers (1.9 and "012" are refused), masked arrays are
+        refused (pass ``rho.filled(np.nan)``: masked legs then come back NON_FINITE).  An
+        empty batch (0, 4) gives empty results.
+
         The options are validated into a :class:`strategies.FKOptions`, and the method's
         strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).
         """
@@ -168,5 +176,7 @@ class Shoulder:
         ``rcond_threshold`` is singular, the textbook check), the minimum |det M| of the
         closed form's 2x2 (below ``det_threshold`` it uses its circle branch or is close to),
         and the maximum closed-form round-trip error (above ``error_threshold`` rad flagged).
+        InputError for a non-positive or non-finite argument and for a grid of more than
+        :data:`workspace.MAX_SCAN_POSES` poses (every pose is held at once, ~350 B each).
         """
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)

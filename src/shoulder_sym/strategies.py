@@ -12,13 +12,14 @@ Strategies: :func:`closed` (exact closed form), :func:`quasi_closed` (the paper'
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from . import cbackend, forward
-from ._arrays import as_float_array, as_positive_scalar
+from ._arrays import as_float_array, as_positive_scalar, is_real_number
 from .errors import FKError, InputError
 from .generated import schema
 from .status import Status
@@ -62,14 +63,12 @@ class FKOptions:
             raise InputError("backend='c' supports method='closed' with refine=False and no "
                              f"legs only; got method={method!r}, refine={refine!r}, "
                              f"legs={legs!r}")
+        for name, value in (("refine", refine), ("track", track)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise InputError(f"{name} must be True or False; got {value!r}")
         excluded = None
         if legs is not None:
-            try:
-                chosen = sorted(int(k) for k in legs)
-            except (TypeError, ValueError):
-                raise InputError(f"legs must be three leg indices in 0..3; got {legs!r}") from None
-            if len(chosen) != 3 or len(set(chosen)) != 3 or not set(chosen) <= {0, 1, 2, 3}:
-                raise InputError(f"legs must be three distinct leg indices in 0..3; got {legs!r}")
+            chosen = _leg_indices(legs)
             if method != "closed" or refine:
                 raise InputError("legs=... runs its own Newton solve; leave method and refine "
                                  f"at their defaults (got method={method!r}, refine={refine})")
@@ -80,6 +79,39 @@ class FKOptions:
                    sigma=as_positive_scalar(sigma, "sigma", "m"),
                    factor=as_positive_scalar(factor, "factor", "1"), track=bool(track),
                    excluded=excluded, errors=errors, backend=backend)
+
+
+def _leg_indices(legs) -> list[int]:
+    """``legs`` as three distinct sorted ints in 0..3; InputError for anything else (floats
+    such as 1.9, bools, strings such as "012" are refused, never truncated)."""
+    if isinstance(legs, (str, bytes)) or not hasattr(legs, "__iter__"):
+        raise InputError(f"legs must be a sequence of three leg indices (int) in 0..3; "
+                         f"got {legs!r}")
+    items = list(legs)
+    if not all(isinstance(k, (int, np.integer)) and not isinstance(k, (bool, np.bool_))
+               for k in items):
+        raise InputError(f"legs must hold integers (leg indices 0..3, not floats or bools); "
+                         f"got {legs!r}")
+    chosen = sorted(int(k) for k in items)
+    if len(chosen) != 3 or len(set(chosen)) != 3 or not set(chosen) <= {0, 1, 2, 3}:
+        raise InputError(f"legs must be three distinct leg indices in 0..3; got {legs!r}")
+    return chosen
+
+
+def start_poses(theta0, shape: tuple) -> np.ndarray:
+    """``theta0`` validated (numeric, finite, (..., 3) rad, broadcast to ``shape`` + (3,)) as
+    (n, 3); home (a zero-stride view, no memory per sample) if None.  Validated for every
+    method and backend, also where it is not used (method="closed", backend="c")."""
+    n = math.prod(shape)
+    if theta0 is None:
+        return np.broadcast_to(np.zeros(3), (n, 3))
+    t = as_float_array(theta0, "theta0", 3, "rad", finite=True)
+    try:
+        t = np.broadcast_to(t, shape + (3,))
+    except ValueError:
+        raise InputError(f"theta0 must broadcast to rho's leading shape plus (3,), i.e. "
+                         f"{shape + (3,)} (rad); got shape {t.shape}") from None
+    return t.reshape(n, 3)
 
 
 class Estimate(NamedTuple):
@@ -210,15 +242,14 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
     shape = r.shape[:-1]
     flat = r.reshape(-1, 4)
     n = flat.shape[0]
-    if opts.backend == "c":
+    t0 = start_poses(theta0, shape)
+    if n == 0:  # an empty batch: empty results for every method and backend
+        parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
+                 np.empty((0, 3)))
+    elif opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)
         parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta)
     else:
-        if theta0 is None:
-            t0 = np.zeros((n, 3))
-        else:
-            t0 = np.broadcast_to(as_float_array(theta0, "theta0", 3, "rad", finite=True),
-                                 shape + (3,)).reshape(-1, 3)
         step = n if (opts.track or n <= FK_CHUNK) else FK_CHUNK
         if step == n:
             parts = _chunk(c, flat, t0, opts, half_range)

@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import forward
+from ._arrays import as_positive_scalar
+from .errors import InputError
+
+#: A scan of more poses than this is refused: it holds every pose at once, about 350 bytes
+#: a pose (tracemalloc peak at 68,921 and 531,441 poses), so 2e6 poses take about 0.7 GB.
+MAX_SCAN_POSES = 2_000_000
+
+
+def grid_size(half_range: float, step: float) -> int:
+    """Poses on the grid: (2 floor(half_range / step) + 1)^3 (rad, rad; both checked > 0)."""
+    return (2 * int(math.floor(half_range / step + 1e-9)) + 1) ** 3
 
 
 @dataclass(frozen=True)
@@ -34,6 +46,18 @@ class WorkspaceScan:
 
 
 def scan(shoulder, half_range, step, rcond_threshold, det_threshold, error_threshold):
+    """:meth:`Shoulder.workspace_scan`; InputError for a non-positive or non-finite
+    half_range, step or threshold, and for a grid of more than MAX_SCAN_POSES poses."""
+    half_range = as_positive_scalar(half_range, "half_range", "rad")
+    step = as_positive_scalar(step, "step", "rad")
+    for name, value in (("rcond_threshold", rcond_threshold), ("det_threshold", det_threshold),
+                        ("error_threshold", error_threshold)):
+        as_positive_scalar(value, name, "1")
+    poses = grid_size(half_range, step)
+    if poses > MAX_SCAN_POSES:
+        raise InputError(f"workspace_scan: half_range {half_range:g} rad with step {step:g} rad "
+                         f"gives {poses:.3g} poses (about {poses * 350 / 1e9:.3g} GB); at most "
+                         f"{MAX_SCAN_POSES} poses (~0.7 GB): use a larger step")
     n = int(np.floor(half_range / step + 1e-9))
     axis = np.arange(-n, n + 1) * step
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import cbackend, forward
-from ._arrays import as_float_array, as_positive_scalar, is_real_number
+from ._arrays import as_float_array, as_positive_scalar
 from .errors import FKError, InputError
 from .generated import schema
 from .status import Status

@@ -77,6 +77,31 @@ def closed(c: tuple, rho: np.ndarray) -> gen.FkClosed:
     return gen.FkClosed(*(v.reshape(lead + v.shape[1:]) for v in out))
 
 
+def _chunked(kernel, c: tuple, x: np.ndarray, tail: tuple) -> np.ndarray:
+    """``kernel(*c, *columns)`` over the rows of ``x`` (..., k), CLOSED_CHUNK rows at a
+    time, into one preallocated (..., *tail) output: the kernel's temporaries then cost
+    CLOSED_CHUNK rows, not the whole batch."""
+    lead = x.shape[:-1]
+    flat = x.reshape(-1, x.shape[-1])
+    n = flat.shape[0]
+    out = np.empty((n,) + tail)
+    with np.errstate(all="ignore"):
+        for s in range(0, n, CLOSED_CHUNK):
+            e = min(s + CLOSED_CHUNK, n)
+            out[s:e] = kernel(*c, *np.ascontiguousarray(flat[s:e].T))
+    return out.reshape(lead + tail)
+
+
+def fk_jacobian(c: tuple, rho: np.ndarray) -> np.ndarray:
+    """d theta / d rho of the closed form (generated ``fk_jacobian``), (..., 3, 4) in rad/m
+    for ``rho`` (..., 4) in m, chunk by chunk (over a whole batch at once the kernel's
+    temporaries took ~1 kB a sample)."""
+    if rho.ndim == 1:
+        with np.errstate(all="ignore"):
+            return gen.fk_jacobian(*c, *rho)
+    return _chunked(gen.fk_jacobian, c, rho, (3, 4))
+
+
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
     """(RMS residual (m), redundancy residual (m), rho - ik(theta) per leg (..., 4) in m)
     of a pose against the legs (generated ``leg_check``)."""
@@ -85,10 +110,17 @@ def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):
 
 
 def ik(c: tuple, theta: np.ndarray) -> np.ndarray:
+    """Leg lengths (..., 4) in m of theta (..., 3) in rad (generated ``ik``, eq 8); batches
+    above CLOSED_CHUNK samples chunk by chunk (bounded memory)."""
+    if theta.ndim > 1 and theta.size > 3 * CLOSED_CHUNK:
+        return _chunked(gen.ik, c, theta, (4,))
     return gen.ik(*c, theta[..., 0], theta[..., 1], theta[..., 2])
 
 
 def ik_jacobian(c: tuple, theta: np.ndarray) -> np.ndarray:
+    """d rho / d theta (..., 4, 3) in m/rad (generated ``ik_jacobian``), chunked like ik."""
+    if theta.ndim > 1 and theta.size > 3 * CLOSED_CHUNK:
+        return _chunked(gen.ik_jacobian, c, theta, (4, 3))
     return gen.ik_jacobian(*c, theta[..., 0], theta[..., 1], theta[..., 2])
 
 

@@ -10,7 +10,6 @@ import numpy as np
 from . import cbackend, forward, strategies
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
-from .generated import kinematics as gen
 from .generated import schema
 from .geometry import Coefficients, Geometry
 from .status import Status
@@ -117,8 +116,7 @@ class Shoulder:
         r = as_float_array(rho, "rho", 4, "m", finite=True)
         if _use_c(backend):
             return cbackend.fk_jacobian(self._c, r)[0]
-        with np.errstate(all="ignore"):
-            return gen.fk_jacobian(*self._c, *np.moveaxis(r, -1, 0))
+        return forward.fk_jacobian(self._c, r)
 
     def crlb(self, theta, sigma: float) -> np.ndarray:
         """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg

@@ -1,0 +1,49 @@
+"""Bounded memory (issue 11, item 8): every batch path runs chunk by chunk, so its peak
+memory above the inputs grows by at most 150 B a sample (its outputs) whatever the batch.
+
+Measured with tracemalloc at two batch sizes, both above the chunk size: the growth of the
+peak per added sample is what an unchunked path would show (refine ~765 B, three legs
+~663 B, fk_jacobian ~1.1 kB before they were chunked); the fixed per-chunk cost cancels.
+The figures at 10^6 samples: ``python -m shoulder_sym.memory``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shoulder_sym import Shoulder, cbackend, memory, strategies
+
+CHUNK = strategies.FK_CHUNK
+
+
+@pytest.fixture(scope="module")
+def data():
+    s = Shoulder.paper()
+    rng = np.random.default_rng(11)
+    n = 4 * CHUNK
+    theta = rng.uniform(-0.5, 0.5, (n, 3))
+    rho = s.ik(theta) + rng.normal(0.0, 1e-5, (n, 4))
+    return s, rho, theta + 0.01
+
+
+# (path, small n, large n): both above one chunk, so the per-chunk temporaries cancel
+ONE, FEW = CHUNK + 1, 4 * CHUNK
+SIZES = {name: (ONE, FEW) for name in memory.paths(None, None, None, True)}
+SIZES["fk three legs (legs=(0, 1, 2))"] = (ONE, 3 * CHUNK)  # the slowest path
+
+
+@pytest.mark.parametrize("name", list(SIZES))
+def test_peak_memory_grows_at_most_150_bytes_a_sample(data, name):
+    s, rho, theta0 = data
+    if "(C)" in name and not cbackend.available():
+        pytest.skip("C backend not built")
+    small, large = SIZES[name]
+    peaks = []
+    for n in (small, large):
+        fn = memory.paths(s, rho[:n], theta0[:n], "(C)" in name)[name]
+        peaks.append(memory.peak_bytes(fn)[0])
+    growth = (peaks[1] - peaks[0]) / (large - small)
+    assert growth <= memory.TARGET_BYTES_PER_SAMPLE, f"{name}: {growth:.0f} B/sample"
+    # and the fixed part stays that of a few chunks (~1 kB a sample of one chunk at most)
+    assert peaks[0] - growth * small <= 2 * 1100 * CHUNK, name

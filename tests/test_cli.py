@@ -77,12 +77,19 @@ def test_fk_round_trip(capsys, tmp_path):
     assert code == 0 and "5.72957795" in out  # 0.1 rad in degrees
 
 
-def test_fk_quasi_closed_status_matches_exit(capsys, tmp_path):
+def test_fk_quasi_closed_exit_codes(capsys, tmp_path):
+    """From a close start it solves (exit 0); from home the pose (0.3, 0.2, 0.1) rad stops
+    at a local minimum of eq 16 (raw about (-0.12, 0.22, 0.03) rad): NOT_CONVERGED, exit 1."""
     rho = Shoulder.paper().ik(THETA)
-    code, d, _, _ = run_json(capsys, tmp_path, "fk", *rho, "--method", "quasi-closed",
-                             "--theta0", *THETA)
-    assert code == (0 if d["ok"] else 1)
-    np.testing.assert_allclose(d["raw_theta_rad"], THETA, rtol=0, atol=1e-8)
+    code, d, _, err = run_json(capsys, tmp_path, "fk", *rho, "--method", "quasi-closed",
+                               "--theta0", *(t + 0.01 for t in THETA))
+    assert code == 0 and d["ok"] is True and d["status_name"] == "OK", err
+    np.testing.assert_allclose(d["theta_rad"], THETA, rtol=0, atol=1e-9)
+    rho = Shoulder.paper().ik([0.3, 0.2, 0.1])
+    code, d, _, err = run_json(capsys, tmp_path, "fk", *rho, "--method", "quasi-closed")
+    assert code == 1 and d["ok"] is False and d["status_name"] == "NOT_CONVERGED"
+    assert d["theta_rad"] == [None, None, None] and "NOT_CONVERGED" in err
+    assert abs(d["raw_theta_rad"][0] - 0.3) > 0.1
 
 
 def test_fk_not_ok_exits_1(capsys, tmp_path):

@@ -76,16 +76,47 @@ def test_eq16_conics_vanish_at_the_true_rotation(rng):
             assert abs(float(expr.subs(sub).evalf(30))) < 1e-25
 
 
-def test_determinant_is_basis_free():
-    verify_determinant()
+def _rotation(tx, ty, tz):
+    """S = Rz(tz) Ry(ty) Rx(tx) in numpy, independent of the derivation."""
+    cx, sx, cy, sy, cz, sz = np.cos(tx), np.sin(tx), np.cos(ty), np.sin(ty), np.cos(tz), np.sin(tz)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def test_determinant_is_basis_free(rng):
+    """The closed form's basis-free det M (the hand formula eq14_determinant, as a function
+    of the legs through eq 12) against det M built numerically from the rotation itself:
+    rows r2 = c e1 + s e2, r3 = c e2 - s e1 in an orthonormal basis (e1, e2 = r1 x e1) of the
+    plane orthogonal to the first row r1, turned by a random angle; eq 14's two rows
+    s22 - beta s33 and s23 - gamma s32 are linear in (c, s) and their 2x2 determinant must
+    not depend on that angle.  Seeded poses in +-0.5 rad, relative agreement 1e-12."""
+    verify_determinant()  # symbolic, in derive_closed_form's own basis
+    from shoulder_sym import Shoulder
+
     cf = derive_closed_form()
-    # paper coefficients at the home pose: det = (1 - beta gamma) + gamma - beta
-    beta, gamma = -0.0169 / 0.0026, -0.0092 / 0.0048
-    val = (1 - beta * gamma) + gamma - beta
     pv = reduction.coefficient_values_paper()
-    expr = cf.det_invariant.subs(pv).subs({r: sp.sqrt(sp.Rational(1, 1)) for r in model.rho})
-    # with all four legs equal, s12 = s13 = 0 so s11 = 1: det M reduces to the home value
-    assert abs(float(expr) - val) < 1e-12
+    lin = reduction.derive_linear_solution()
+    beta, gamma = float(lin.beta.subs(pv)), float(lin.gamma.subs(pv))
+    det_of_legs = sp.lambdify(model.rho, cf.det_invariant.subs(pv), "math")
+    shoulder = Shoulder.paper()
+    for th in rng.uniform(-0.5, 0.5, (20, 3)):
+        S = _rotation(*th)
+        r1 = S[0]
+        u = rng.normal(size=3)
+        e1 = u - u.dot(r1) * r1
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(r1, e1)
+
+        def rows(c, s, e1=e1, e2=e2):
+            r2, r3 = c * e1 + s * e2, c * e2 - s * e1
+            return np.array([r2[1] - beta * r3[2], r2[2] - gamma * r3[1]])
+
+        M = np.column_stack([rows(1.0, 0.0), rows(0.0, 1.0)])
+        numeric = np.linalg.det(M)
+        formula = det_of_legs(*shoulder.ik(th))
+        assert abs(formula - numeric) <= 1e-12 * max(1.0, abs(numeric)), (th, formula, numeric)
 
 
 # Hash-seed determinism: `make regenerate` writes generated/ under PYTHONHASHSEED=0 and

@@ -116,9 +116,10 @@ def test_quasi_closed_tracks_a_trajectory_from_the_true_start(paper):
 
 
 def test_quasi_closed_depends_on_the_initial_guess(paper):
-    """Documented failure of the paper's method: a poor initial guess converges to another
-    solution of eq 16; the status flags it, raw_theta keeps it (measured: from home the
-    pose (0.3, 0.2, 0.1) rad comes back as about (-0.12, 0.22, 0.03), legs off by 1.1 cm)."""
+    """Documented failure of the paper's method: from a poor initial guess SLSQP stops at a
+    constrained local minimum of eq 16 (not a solution); the status says NOT_CONVERGED,
+    raw_theta keeps it (measured: from home the pose (0.3, 0.2, 0.1) rad comes back as
+    about (-0.12, 0.22, 0.03), legs off by 1.1 cm)."""
     th = np.array([0.3, 0.2, 0.1])
     rho = paper.ik(th)
     good = paper.fk(rho, method="quasi-closed", theta0=th + 0.01)
@@ -126,6 +127,7 @@ def test_quasi_closed_depends_on_the_initial_guess(paper):
     bad = paper.fk(rho, method="quasi-closed", theta0=[0.0, 0.0, 0.0], errors="status")
     assert np.max(np.abs(bad.raw_theta - th)) > 0.1  # the wrong solution
     assert not bad.ok and np.all(np.isnan(bad.theta))  # ... is never reported as ok
+    assert bad.status == Status.NOT_CONVERGED  # a solver failure, not a faulty sensor
 
 
 def test_fk_jacobian_is_a_left_inverse_and_matches_differences(paper, rng):

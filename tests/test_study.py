@@ -64,11 +64,19 @@ def test_closed_row_machine_precision(small):
     assert by["closed"].max_abs_redundancy <= 1e-15
 
 
-def test_quasi_closed_finite(small):
+def test_quasi_closed_rows_flag_exactly_the_wrong_estimates(small):
+    """Noise-free legs, 11 samples 1 s apart: the quasi-closed method's OK estimates are
+    right to 1e-9 rad (measured 2e-13), every wrong one (|PE| > 0.1 rad; tracking loses the
+    fast stretch, restarts from home stop at local minima of eq 16) is NOT_CONVERGED, never
+    INCONSISTENT (the legs are consistent) and never OK; measured 3 and 4 of 11."""
     for key in ("quasi-closed-track", "quasi-closed-home"):
         m = next(r for r in small.methods if r.spec.key == key)
-        assert np.all(np.isfinite(m.theta))
-        assert all(math.isfinite(v) for row in m.metrics.values() for v in row.values())
+        err = np.max(np.abs(m.theta - m.desired), axis=-1)
+        ok = m.status == Status.OK
+        assert np.max(err[ok]) <= 1e-9, key
+        assert np.all(m.status[~ok] == Status.NOT_CONVERGED), key
+        assert np.all(err[~ok] > 0.1), key
+        assert 1 <= np.sum(~ok) <= 6, key
 
 
 def test_noise_is_seeded_and_scaled():

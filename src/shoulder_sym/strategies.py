@@ -188,7 +188,13 @@ def _statuses(c: tuple, rho: np.ndarray, est: Estimate, status: np.ndarray, opts
     if residual is None:
         residual, redundancy, _ = forward.leg_check(c, rho, est.theta)
     if opts.excluded is None:
-        flag(~(np.abs(redundancy) <= opts.factor * opts.sigma), Status.INCONSISTENT)
+        disagree = ~(np.abs(redundancy) <= opts.factor * opts.sigma)
+        if est.explained_check and disagree.any():
+            # An iterative solver's answer that fails the check while some pose explains
+            # the legs missed that pose (e.g. quasi-closed from home stopping at a
+            # constrained local minimum of eq 16): NOT_CONVERGED, not a faulty sensor.
+            flag(disagree & legs_explained(c, rho, disagree, opts), Status.NOT_CONVERGED)
+        flag(disagree, Status.INCONSISTENT)
     else:
         flag(~(residual <= opts.factor * opts.sigma), Status.NOT_CONVERGED)
     if est.explained_check:
@@ -198,6 +204,20 @@ def _statuses(c: tuple, rho: np.ndarray, est: Estimate, status: np.ndarray, opts
     flag(forward.rows_any(np.abs(est.theta) > half_range + schema.WORKSPACE_TOL),
          Status.OUT_OF_WORKSPACE)
     return residual, redundancy
+
+
+def legs_explained(c: tuple, rho: np.ndarray, where: np.ndarray, opts: FKOptions) -> np.ndarray:
+    """(n) bool, True where a pose explains the legs within the noise, judged by the exact
+    closed form (global, no start): a real rotation exists and its |redundancy| <=
+    factor * sigma.  Evaluated only at the samples ``where`` (False elsewhere).  INCONSISTENT
+    means that no pose does (the legs disagree: a faulty sensor), so an iterative solver
+    whose answer fails the leg check where this holds did not converge."""
+    out = np.zeros(rho.shape[0], dtype=bool)
+    idx = np.flatnonzero(where)
+    cf = forward.closed(c, rho[idx])
+    out[idx] = ((cf.reach > 0) & (cf.circle_disc >= 0) & forward.rows_all(np.isfinite(cf.theta))
+                & (np.abs(cf.redundancy) <= opts.factor * opts.sigma))
+    return out
 
 
 def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,

@@ -328,6 +328,11 @@ static void test_aliasing(void)
                                       st2);
     check(bad == bad2 && bad < NA / 2 && same(ref, buf, 3 * NA) && same(res, res2, NA),
           "shoulder_fk_three_batch_ex theta == theta0 in place");
+    for (i = 0; i < 4 * NA; ++i) buf[i] = rho[i];
+    bad2 = shoulder_fk_three_batch_ex(&PAPER, NA, buf, 1, t0, 1e-5, 6.0, PI_6, buf, res2, red2,
+                                      st2);
+    check(bad == bad2 && same(ref, buf, 3 * NA) && same(red, red2, NA),
+          "shoulder_fk_three_batch_ex theta == rho in place");
 }
 
 /* sigma, factor, half_range not finite > 0 and excluded_leg outside 0..3:

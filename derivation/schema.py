@@ -8,6 +8,7 @@ enum and ``SHOULDER_*`` macros (``generated/shoulder_gen.h``).  Nothing else def
 from __future__ import annotations
 
 import math
+import textwrap
 
 from .closed_form import CIRCLE_SWITCH
 
@@ -84,7 +85,10 @@ def python_module(template: str, header: str) -> str:
     return Template(template).substitute(header=header, members=members, reasons=reasons,
                                          actions=actions, constants=consts,
                                          invalid=INVALID_ARGUMENT,
-                                         invalid_reason=INVALID_ARGUMENT_STATUS[2])
+                                         invalid_reason=textwrap.fill(
+                                             INVALID_ARGUMENT_STATUS[2] + ".", width=88,
+                                             initial_indent="    ",
+                                             subsequent_indent="    "))
 
 
 def c_declarations() -> str:

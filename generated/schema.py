@@ -15,10 +15,11 @@ class Status(IntEnum):
     When several apply, the first in this order is reported. ``reason`` says what the
     code means, ``action`` what to do about it.
 
-    The C API has one more code, ``SHOULDER_INVALID_ARGUMENT`` (= ``INVALID_ARGUMENT``,
-    -1: an argument is invalid: sigma, factor or half_range not finite and > 0, or excluded_leg not in 0..3; a batch gives it to every sample); it is not a member here because Python raises
-    :class:`shoulder_sym.errors.InputError` naming the bad argument instead, so no
-    ``FKResult`` ever holds it.
+    The C API has one more code, ``SHOULDER_INVALID_ARGUMENT`` (``INVALID_ARGUMENT`` =
+    -1). It is not a member here: Python raises :class:`shoulder_sym.errors.InputError`
+    naming the bad argument instead, so no ``FKResult`` ever holds it. Its meaning in C:
+    an argument is invalid: sigma, factor or half_range not finite and > 0, or
+    excluded_leg not in 0..3; a batch gives it to every sample.
     """
 
     OK = 0  #: ok

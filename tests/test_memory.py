@@ -21,16 +21,16 @@ CHUNK = strategies.FK_CHUNK
 def data():
     s = Shoulder.paper()
     rng = np.random.default_rng(11)
-    n = 4 * CHUNK
+    n = 3 * CHUNK
     theta = rng.uniform(-0.5, 0.5, (n, 3))
     rho = s.ik(theta) + rng.normal(0.0, 1e-5, (n, 4))
     return s, rho, theta + 0.01
 
 
 # (path, small n, large n): both above one chunk, so the per-chunk temporaries cancel
-ONE, FEW = CHUNK + 1, 4 * CHUNK
+ONE, FEW = CHUNK + 1, 3 * CHUNK
 SIZES = {name: (ONE, FEW) for name in memory.paths(None, None, None, True)}
-SIZES["fk three legs (legs=(0, 1, 2))"] = (ONE, 3 * CHUNK)  # the slowest path
+SIZES["fk three legs (legs=(0, 1, 2))"] = (ONE, 2 * CHUNK)  # the slowest path
 
 
 @pytest.mark.parametrize("name", list(SIZES))

@@ -112,7 +112,8 @@ def test_ambiguous_poses_are_singular_never_ok():
     found = 0
     c = s.coefficient_tuple
     idx = np.flatnonzero(amb)[:40]
-    alts = forward.gen.fk_alternatives(*c, *rho[idx].T)
+    with np.errstate(invalid="ignore"):  # a row that misses the circle: NaN alternative
+        alts = forward.gen.fk_alternatives(*c, *rho[idx].T)
     for j, i in enumerate(idx):
         fits = []
         for start in (res.raw_theta[i], alts[j, 0], alts[j, 1]):
@@ -159,7 +160,7 @@ def test_ambiguity_check_catches_the_known_ambiguous_samples(backend, monkeypatc
     assert np.all(res.status == Status.SINGULAR)
     if backend == "numpy":  # without the check these come back OK and wrong
         monkeypatch.setattr(strategies, "_ambiguous",
-                            lambda c, b, opts: np.zeros(len(b.status), dtype=bool))
+                            lambda c, b, opts: (np.zeros(len(b.status), dtype=bool),) * 2)
         res = s.fk(rho)
         assert np.sum(res.ok & (_z(s, res.theta, th) > 10)) >= 6
 

@@ -10,7 +10,6 @@ import numpy as np
 from . import cbackend, forward, strategies
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
-from .generated import kinematics as gen
 from .generated import schema
 from .geometry import Coefficients, Geometry, check_conditioning
 from .status import Status
@@ -128,8 +127,7 @@ class Shoulder:
         r = as_float_array(rho, "rho", 4, "m", finite=True)
         if _use_c(backend):
             return cbackend.fk_jacobian(self._c, r)[0]
-        with np.errstate(all="ignore"):
-            return gen.fk_jacobian(*self._c, *np.moveaxis(r, -1, 0))
+        return forward.fk_jacobian(self._c, r)
 
     def crlb(self, theta, sigma: float) -> np.ndarray:
         """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg
@@ -160,6 +158,14 @@ class Shoulder:
         backend: "numpy" or "c" (generated C99, the same statuses; method="closed" with
             refine=False only; raw_theta is NaN there for non-finite/non-positive input).
 
+        theta0: (..., 3) rad, broadcast to rho's leading shape; validated (numeric, finite,
+            that shape) for every method and backend, also where it is unused
+            (method="closed", refine, backend="c").
+        Every bad argument raises InputError naming it: bools are not numbers here
+        (sigma=True), legs must be integers (1.9 and "012" are refused), masked arrays are
+        refused (pass ``rho.filled(np.nan)``: masked legs then come back NON_FINITE).  An
+        empty batch (0, 4) gives empty results.
+
         The options are validated into a :class:`strategies.FKOptions`, and the method's
         strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).
         """
@@ -179,5 +185,7 @@ class Shoulder:
         ``rcond_threshold`` is singular, the textbook check), the minimum |det M| of the
         closed form's 2x2 (below ``det_threshold`` it uses its circle branch or is close to),
         and the maximum closed-form round-trip error (above ``error_threshold`` rad flagged).
+        InputError for a non-positive or non-finite argument and for a grid of more than
+        :data:`workspace.MAX_SCAN_POSES` poses (every pose is held at once, ~350 B each).
         """
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)

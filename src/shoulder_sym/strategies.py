@@ -12,6 +12,7 @@ Strategies: :func:`closed` (exact closed form), :func:`quasi_closed` (the paper'
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -63,14 +64,12 @@ class FKOptions:
             raise InputError("backend='c' supports method='closed' with refine=False and no "
                              f"legs only; got method={method!r}, refine={refine!r}, "
                              f"legs={legs!r}")
+        for name, value in (("refine", refine), ("track", track)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise InputError(f"{name} must be True or False; got {value!r}")
         excluded = None
         if legs is not None:
-            try:
-                chosen = sorted(int(k) for k in legs)
-            except (TypeError, ValueError):
-                raise InputError(f"legs must be three leg indices in 0..3; got {legs!r}") from None
-            if len(chosen) != 3 or len(set(chosen)) != 3 or not set(chosen) <= {0, 1, 2, 3}:
-                raise InputError(f"legs must be three distinct leg indices in 0..3; got {legs!r}")
+            chosen = _leg_indices(legs)
             if method != "closed" or refine:
                 raise InputError("legs=... runs its own Newton solve; leave method and refine "
                                  f"at their defaults (got method={method!r}, refine={refine})")
@@ -81,6 +80,39 @@ class FKOptions:
                    sigma=as_positive_scalar(sigma, "sigma", "m"),
                    factor=as_positive_scalar(factor, "factor", "1"), track=bool(track),
                    excluded=excluded, errors=errors, backend=backend)
+
+
+def _leg_indices(legs) -> list[int]:
+    """``legs`` as three distinct sorted ints in 0..3; InputError for anything else (floats
+    such as 1.9, bools, strings such as "012" are refused, never truncated)."""
+    if isinstance(legs, (str, bytes)) or not hasattr(legs, "__iter__"):
+        raise InputError(f"legs must be a sequence of three leg indices (int) in 0..3; "
+                         f"got {legs!r}")
+    items = list(legs)
+    if not all(isinstance(k, (int, np.integer)) and not isinstance(k, (bool, np.bool_))
+               for k in items):
+        raise InputError(f"legs must hold integers (leg indices 0..3, not floats or bools); "
+                         f"got {legs!r}")
+    chosen = sorted(int(k) for k in items)
+    if len(chosen) != 3 or len(set(chosen)) != 3 or not set(chosen) <= {0, 1, 2, 3}:
+        raise InputError(f"legs must be three distinct leg indices in 0..3; got {legs!r}")
+    return chosen
+
+
+def start_poses(theta0, shape: tuple) -> np.ndarray:
+    """``theta0`` validated (numeric, finite, (..., 3) rad, broadcast to ``shape`` + (3,)) as
+    (n, 3); home (a zero-stride view, no memory per sample) if None.  Validated for every
+    method and backend, also where it is not used (method="closed", backend="c")."""
+    n = math.prod(shape)
+    if theta0 is None:
+        return np.broadcast_to(np.zeros(3), (n, 3))
+    t = as_float_array(theta0, "theta0", 3, "rad", finite=True)
+    try:
+        t = np.broadcast_to(t, shape + (3,))
+    except ValueError:
+        raise InputError(f"theta0 must broadcast to rho's leading shape plus (3,), i.e. "
+                         f"{shape + (3,)} (rad); got shape {t.shape}") from None
+    return t.reshape(n, 3)
 
 
 class Estimate(NamedTuple):
@@ -254,23 +286,34 @@ def _accept(c: tuple, b: Batch, opts: FKOptions) -> None:
 
     1. The explained part of the leg residual must be within ACCEPT_FACTOR sigma (the
        answer is then within that many noise units of the maximum-likelihood pose): the
-       closed form is polished by Gauss-Newton where it is not, the iterative methods are
-       NOT_CONVERGED.
-    2. Ambiguity: where a second, distinct pose passes the same test, SINGULAR.
+       closed form is polished by Gauss-Newton where it is not; an iterative method is
+       NOT_CONVERGED there, or INCONSISTENT where even the maximum-likelihood pose leaves
+       |redundancy| > factor sigma (no pose explains the legs).
+    2. Ambiguity: where a second, distinct pose passes the same test about as well,
+       SINGULAR; where it passes clearly better, the closed form takes it and an
+       iterative method is NOT_CONVERGED (it missed the pose).
     3. Consistency: |n . r| <= factor sigma, else INCONSISTENT.
     """
     status, far = b.status, b.far
-    if opts.method == "closed" and not opts.refine:
-        idx = np.flatnonzero(far & (status == Status.OK))
-        if idx.size:
-            got = _polish(c, b.rho[idx], b.theta[idx])
+    idx = np.flatnonzero(far & (status == Status.OK))
+    if idx.size:
+        got = _polish(c, b.rho[idx], b.theta[idx])
+        if opts.method == "closed" and not opts.refine:
             b.theta[idx], b.residual[idx] = got.theta, got.residual
             b.redundancy[idx], b.null[idx] = got.redundancy, got.null
             with np.errstate(invalid="ignore"):
                 far[idx] = ~got.converged | ~(_explained(got.residual, got.redundancy)
                                               <= schema.ACCEPT_FACTOR * opts.sigma)
+        else:
+            # an iterative answer off the maximum-likelihood pose: it did not converge,
+            # unless even that pose leaves the legs inconsistent (a faulty sensor)
+            bad = np.zeros_like(far)
+            bad[idx] = got.converged & ~(np.abs(got.redundancy) <= opts.factor * opts.sigma)
+            _flag(status, bad, Status.INCONSISTENT)
     _flag(status, far, Status.NOT_CONVERGED)
-    _flag(status, _ambiguous(c, b, opts), Status.SINGULAR)
+    singular, missed = _ambiguous(c, b, opts)
+    _flag(status, singular, Status.SINGULAR)
+    _flag(status, missed, Status.NOT_CONVERGED)
     _flag(status, ~(np.abs(b.redundancy) <= opts.factor * opts.sigma), Status.INCONSISTENT)
 
 
@@ -285,10 +328,14 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
     (converged, |redundancy| <= factor sigma, explained part within ACCEPT_FACTOR sigma);
     it counts when it is more than DISTINCT_FACTOR noise units from the answer.  Of the
     accepted poses (the answer too, if its redundancy passes) the one with the smallest
-    |redundancy| wins and replaces the answer (in place on ``b``); another distinct one
-    within (AMBIGUITY_FACTOR sigma)^2 of its squared redundancy makes the sample SINGULAR."""
+    |redundancy| wins; another distinct one within (AMBIGUITY_FACTOR sigma)^2 of its
+    squared redundancy makes the sample SINGULAR.  Where a candidate wins, the closed form
+    takes it as its answer (in place on ``b``); an iterative method missed it (e.g.
+    quasi-closed stopping at a local minimum of eq 16): NOT_CONVERGED, never INCONSISTENT
+    (which means that no pose explains the legs).  Returns (singular, missed) masks."""
     n = b.status.shape[0]
     out = np.zeros(n, dtype=bool)
+    missed = np.zeros(n, dtype=bool)
     ok = b.status == Status.OK
     rows, starts = [], []
     idx = np.flatnonzero(ok & (b.screen[:, 0] | b.screen[:, 1]))
@@ -304,13 +351,13 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
         rows.append(idx)
         starts.append(b.closed_theta[idx])
     if not rows:
-        return out
+        return out, missed
     at = np.concatenate(rows)
     start = np.concatenate(starts)
     keep = forward.rows_all(np.isfinite(start))
     at, start = at[keep], start[keep]
     if at.size == 0:
-        return out
+        return out, missed
     got = _polish(c, b.rho[at], start)
     sig = opts.sigma
     with np.errstate(invalid="ignore"):
@@ -331,11 +378,13 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
         if any(k == 0 or best == 0 or _cramer_rao_distance(c, thetas[best], thetas[k], sig)
                > schema.DISTINCT_FACTOR for k in near):
             out[i] = True
-        elif best != 0:  # a clearly better pose than the answer: it is the answer
+        elif best != 0 and b.closed_theta is not None:
+            missed[i] = True
+        elif best != 0:  # the closed form: a clearly better pose is the answer
             j = sel[best - 1]
             b.theta[i], b.residual[i] = got.theta[j], got.residual[j]
             b.redundancy[i], b.null[i] = got.redundancy[j], got.null[j]
-    return out
+    return out, missed
 
 
 def _out_of_workspace(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> np.ndarray:
@@ -390,16 +439,15 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
     shape = r.shape[:-1]
     flat = r.reshape(-1, 4)
     n = flat.shape[0]
-    if opts.backend == "c":
+    t0 = start_poses(theta0, shape)
+    if n == 0:  # an empty batch: empty results for every method and backend
+        parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
+                 np.empty((0, 3)), np.empty((0, 4)))
+    elif opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)
         parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta,
                  out.detectable)
     else:
-        if theta0 is None:
-            t0 = np.zeros((n, 3))
-        else:
-            t0 = np.broadcast_to(as_float_array(theta0, "theta0", 3, "rad", finite=True),
-                                 shape + (3,)).reshape(-1, 3)
         step = n if (opts.track or n <= FK_CHUNK) else FK_CHUNK
         if step == n:
             batch = Batch(*_chunk(c, flat, t0, opts))

@@ -26,6 +26,7 @@ from .model import (
     squared_leg_lengths,
 )
 from .reduction import derive_eq8, derive_linear_solution
+from .statics import statics_specs
 
 COEFF_IN = ("coefficients", COEFFICIENT_SYMBOLS, "eq 8 coefficients A, B, C, D, E, F, G (m^2)")
 GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
@@ -248,4 +249,5 @@ def specs() -> list[FunctionSpec]:
             "Angles from the quasi-closed method's (s32, s33).",
             c=False,
         ),
+        *statics_specs(),
     ]

@@ -76,7 +76,7 @@ THREE_PATH_POINTS = 9
 # three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
 THREE_MAX_JUMP = 0.1
 
-__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta']
+__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'euler_rate_map', 'angular_jacobian', 'null_direction']
 
 # The names of each function's outputs, in the order it returns them.
 OUTPUTS = {
@@ -91,6 +91,9 @@ OUTPUTS = {
     'quasi_closed_terms': ('terms',),
     'eq16_residuals': ('residuals', 'jacobian',),
     'quasi_closed_theta': ('theta',),
+    'euler_rate_map': ('rate_map',),
+    'angular_jacobian': ('jacobian',),
+    'null_direction': ('direction',),
 }
 
 
@@ -5323,3 +5326,474 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     del _t0
     del x14, x15
     return theta
+
+
+def euler_rate_map(theta_x, theta_y, theta_z):
+    """Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rate_map (..., 3, 3): E with omega = E theta_dot, omega the angular velocity in the base frame (rad/s per rad/s), row i = omega_x, y, z, column j = theta_x, y, z
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_y)
+    x1 = numpy.cos(theta_z)
+    x2 = numpy.sin(theta_z)
+    rate_map = numpy.empty(_shape + (3, 3))
+    _t0 = x0 * x1
+    rate_map[..., 0, 0] = _t0
+    del _t0
+    _t0 = -x2
+    rate_map[..., 0, 1] = _t0
+    del _t0
+    rate_map[..., 0, 2] = 0.0
+    _t0 = x0 * x2
+    rate_map[..., 1, 0] = _t0
+    del _t0
+    del x0, x2
+    rate_map[..., 1, 1] = x1
+    del x1
+    rate_map[..., 1, 2] = 0.0
+    _t0 = numpy.sin(theta_y)
+    _t1 = -_t0
+    rate_map[..., 2, 0] = _t1
+    del _t0, _t1
+    rate_map[..., 2, 1] = 0.0
+    rate_map[..., 2, 2] = 1.0
+    return rate_map
+
+
+def angular_jacobian(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
+    """Leg Jacobian with respect to the base-frame angular velocity (eq 8 with dS = [omega]x S); d rho / d theta = J E.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 3): d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_x)
+    x1 = numpy.cos(theta_z)
+    x2 = x0 * x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.sin(theta_z)
+    x6 = x4 * x5
+    x7 = x3 * x6
+    x7 += x2
+    x8 = F * x7
+    x9 = numpy.cos(theta_y)
+    x10 = x0 * x9
+    x11 = E * x10
+    x12 = x1 * x4
+    del x1
+    x13 = x0 * x3
+    x13 *= x5
+    x13 -= x12
+    x14 = x4 * x9
+    del x4, x9
+    x15 = D * x14
+    _t1 = G * x13
+    x15 -= _t1
+    del _t1
+    x16 = x11 + x15
+    x16 -= x8
+    x17 = x12 * x3
+    _t1 = x0 * x5
+    x17 -= _t1
+    del _t1
+    del x0, x12, x5
+    x18 = B * x17
+    x19 = -x18
+    x20 = E * x13
+    x21 = x2 * x3
+    x21 += x6
+    del x2, x3, x6
+    x22 = C * x21
+    x23 = F * x14
+    x24 = x20 + x23
+    x24 -= x22
+    x25 = D * x7
+    x26 = G * x10
+    x27 = (-A) + x25
+    x27 += x26
+    _t0 = -x19
+    _t0 -= x24
+    _t0 -= x27
+    _t1 = numpy.sqrt(_t0)
+    x28 = (1.0 / 2.0) / _t1
+    del _t0, _t1
+    x29 = F * x17
+    x30 = G * x21
+    x31 = B * x14
+    del x14
+    x32 = C * x10
+    del x10
+    x33 = x31 + x32
+    x34 = D * x17
+    del x17
+    x35 = E * x21
+    x36 = B * x7
+    del x7
+    x37 = C * x13
+    del x13
+    x38 = x36 + x37
+    x39 = x20 + x22
+    x39 += x23
+    del x20, x22, x23
+    _t0 = -x18
+    _t0 -= x27
+    _t0 -= x39
+    _t1 = numpy.sqrt(_t0)
+    x40 = (1.0 / 2.0) / _t1
+    del _t0, _t1
+    del x27
+    x41 = -x29
+    x42 = (-G) * x21
+    del x21
+    x43 = -x34
+    x44 = -x35
+    x45 = x15 + x8
+    x45 -= x11
+    del x11, x15, x8
+    x46 = A - x25
+    x46 -= x26
+    del x25, x26
+    _t0 = x18 + x24
+    _t0 += x46
+    _t1 = numpy.sqrt(_t0)
+    x47 = (1.0 / 2.0) / _t1
+    del _t0, _t1
+    del x18, x24
+    x48 = x31 - x32
+    del x31, x32
+    x49 = x36 - x37
+    del x36, x37
+    _t0 = x19 + x39
+    _t0 += x46
+    _t1 = numpy.sqrt(_t0)
+    x50 = (1.0 / 2.0) / _t1
+    del _t0, _t1
+    del x19, x39, x46
+    jacobian = numpy.empty(_shape + (4, 3))
+    _t0 = x16 * x28
+    jacobian[..., 0, 0] = _t0
+    del _t0
+    _t0 = x29 + x30
+    _t0 += x33
+    _t0 *= x28
+    jacobian[..., 0, 1] = _t0
+    del _t0
+    _t0 = -x34
+    _t0 -= x35
+    _t0 -= x38
+    _t0 *= x28
+    jacobian[..., 0, 2] = _t0
+    del _t0
+    del x28
+    _t0 = x16 * x40
+    jacobian[..., 1, 0] = _t0
+    del _t0
+    del x16
+    _t0 = -x33
+    _t0 -= x41
+    _t0 -= x42
+    _t0 *= x40
+    jacobian[..., 1, 1] = _t0
+    del _t0
+    del x33
+    _t0 = x38 + x43
+    _t0 += x44
+    _t0 *= x40
+    jacobian[..., 1, 2] = _t0
+    del _t0
+    del x38, x40
+    _t0 = x45 * x47
+    jacobian[..., 2, 0] = _t0
+    del _t0
+    _t0 = x30 + x41
+    _t0 += x48
+    _t0 *= x47
+    jacobian[..., 2, 1] = _t0
+    del _t0
+    del x30, x41
+    _t0 = -x34
+    _t0 -= x44
+    _t0 -= x49
+    _t0 *= x47
+    jacobian[..., 2, 2] = _t0
+    del _t0
+    del x34, x44, x47
+    _t0 = x45 * x50
+    jacobian[..., 3, 0] = _t0
+    del _t0
+    del x45
+    _t0 = -x29
+    _t0 -= x42
+    _t0 -= x48
+    _t0 *= x50
+    jacobian[..., 3, 1] = _t0
+    del _t0
+    del x29, x42, x48
+    _t0 = x35 + x43
+    _t0 += x49
+    _t0 *= x50
+    jacobian[..., 3, 2] = _t0
+    del _t0
+    del x35, x43, x49, x50
+    return jacobian
+
+
+def null_direction(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
+    """Unit left-null vector of the angular leg Jacobian (the preload direction).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        direction (..., 4): unit internal-force direction n (dimensionless), J_omega^T n = 0, (1, 1, 1, 1)/2 at home, continuous over the workspace
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_x)
+    x1 = numpy.sin(theta_z)
+    x2 = x0 * x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = numpy.cos(theta_z)
+    x6 = x4 * x5
+    x7 = x3 * x6
+    x7 += x2
+    x8 = C * x7
+    x9 = -x8
+    x10 = x0 * x5
+    del x5
+    x11 = x1 * x3
+    x11 *= x4
+    x11 -= x10
+    x12 = E * x11
+    x13 = x10 * x3
+    _t1 = x1 * x4
+    x13 -= _t1
+    del _t1
+    del x1, x10
+    x14 = B * x13
+    x15 = numpy.cos(theta_y)
+    x16 = F * x15
+    x17 = x0 * x16
+    x18 = x12 + x17
+    x18 -= x14
+    x19 = x2 * x3
+    x19 += x6
+    del x2, x3, x6
+    x20 = D * x19
+    x21 = G * x15
+    x22 = x21 * x4
+    x23 = (-A) + x20
+    x23 += x22
+    x24 = -x18
+    x24 -= x23
+    x24 -= x9
+    x25 = x19 * x19
+    x26 = x11 * x11
+    x26 *= C
+    x27 = 4.0 * B
+    x28 = x0 * x21
+    x28 *= x27
+    del x21
+    x29 = -x26
+    x29 *= x28
+    x30 = C * x27
+    x31 = x30 * x11
+    x32 = x15 * x15
+    x33 = D * x32
+    x34 = x0 * x0
+    x34 *= x33
+    x35 = x31 * x34
+    x36 = x4 * x4
+    x36 *= E
+    x37 = x30 * x32
+    x38 = x19 * x36
+    x38 *= x37
+    x39 = x0 * x4
+    x40 = x37 * x39
+    del x37
+    x41 = -x20
+    x41 *= x40
+    x42 = x19 * x31
+    del x31
+    x43 = x17 * x42
+    x44 = x22 * x42
+    del x42
+    x45 = x29 + x35
+    x45 += x38
+    x45 += x41
+    x45 += x43
+    x45 += x44
+    _t1 = x0 * x11
+    _t1 *= x32
+    _t1 *= x4
+    _t1 *= 4.0 * B * C * E
+    x45 -= _t1
+    _t2 = x15 * x25
+    _t2 *= x4
+    _t2 *= 4.0 * B * C * F
+    x45 -= _t2
+    del _t1, _t2
+    del x0, x15, x32
+    x46 = F * G
+    x47 = 4.0 * x46
+    x48 = x13 * x26
+    x48 *= x47
+    del x26
+    x49 = 4.0 * x33
+    del x33
+    x50 = C * x13
+    x51 = x36 * x49
+    x51 *= x50
+    del x36
+    x52 = x11 * x19
+    x52 *= x47
+    x53 = x52 * x8
+    x54 = x11 * x17
+    x54 *= x50
+    x54 *= 4.0 * D
+    del x11, x50
+    x55 = x39 * x49
+    x55 *= E
+    del x39, x49
+    x56 = x55 * x8
+    x57 = x16 * x4
+    x57 *= C
+    del x16, x4
+    x58 = 4.0 * x13
+    x58 *= x20
+    x58 *= x57
+    del x13
+    x59 = x48 + x56
+    x59 += x58
+    x59 -= x51
+    x59 -= x53
+    x59 -= x54
+    x60 = x27 * x25
+    del x25
+    x61 = x60 * x7
+    x61 *= x46
+    x62 = (E * x27) * x7
+    x63 = x34 * x62
+    del x34
+    x64 = x14 * x52
+    del x52
+    x65 = x19 * x22
+    x65 *= x62
+    del x19, x62
+    x66 = x14 * x55
+    del x55
+    x67 = x12 * x28
+    x67 *= x7
+    del x28, x7
+    x68 = x61 + x66
+    x68 += x67
+    x68 -= x63
+    x68 -= x64
+    x68 -= x65
+    x69 = -x45
+    x69 -= x59
+    x69 -= x68
+    x70 = A - x20
+    x70 -= x22
+    del x20, x22
+    x71 = x18 + x70
+    x71 += x8
+    del x18
+    x72 = x63 + x64
+    x72 += x65
+    x72 -= x61
+    x72 -= x66
+    x72 -= x67
+    del x61, x63, x64, x65, x66, x67
+    x73 = x12 * x40
+    x73 += x29
+    x73 += x35
+    x73 += x41
+    x73 += x44
+    _t1 = x57 * x60
+    x73 += _t1
+    x73 -= x38
+    x73 -= x43
+    del _t1
+    del x29, x35, x38, x40, x41, x43, x44, x57, x60
+    x74 = x59 + x72
+    x74 += x73
+    del x59
+    x75 = x12 + x14
+    x75 += x17
+    del x12, x14, x17
+    x76 = x70 + x75
+    x76 += x9
+    del x70, x9
+    x77 = x51 + x53
+    x77 += x54
+    x77 -= x48
+    x77 -= x56
+    x77 -= x58
+    del x48, x51, x53, x54, x56, x58
+    x78 = x68 + x73
+    x78 += x77
+    del x68, x73
+    x79 = -x23
+    x79 -= x75
+    x79 -= x8
+    del x23, x75, x8
+    x80 = -x45
+    x80 -= x72
+    x80 -= x77
+    del x45, x72, x77
+    _t0 = 4.0 * x24
+    _t1 = x69 * x69
+    _t0 *= _t1
+    _t2 = 4.0 * x71
+    _t3 = x74 * x74
+    _t2 *= _t3
+    _t0 += _t2
+    _t4 = 4.0 * x76
+    _t5 = x78 * x78
+    _t4 *= _t5
+    _t0 += _t4
+    _t6 = 4.0 * x79
+    _t7 = x80 * x80
+    _t6 *= _t7
+    _t0 += _t6
+    _t8 = numpy.sqrt(_t0)
+    x81 = 2.0 / _t8
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    direction = numpy.empty(_shape + (4,))
+    _t0 = numpy.sqrt(x24)
+    _t0 *= x69
+    _t0 *= x81
+    direction[..., 0] = _t0
+    del _t0
+    del x24, x69
+    _t0 = numpy.sqrt(x79)
+    _t0 *= x80
+    _t0 *= x81
+    direction[..., 1] = _t0
+    del _t0
+    del x79, x80
+    _t0 = numpy.sqrt(x76)
+    _t0 *= x78
+    _t0 *= x81
+    direction[..., 2] = _t0
+    del _t0
+    del x76, x78
+    _t0 = numpy.sqrt(x71)
+    _t0 *= x74
+    _t0 *= x81
+    direction[..., 3] = _t0
+    del _t0
+    del x71, x74, x81
+    return direction

@@ -1616,6 +1616,215 @@ void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4
     }
 }
 
+/* Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rate_map [3x3, row-major]: E with omega = E theta_dot, omega the angular velocity in the base frame (rad/s per rad/s), row i = omega_x, y, z, column j = theta_x, y, z
+ */
+void shoulder_gen_euler_rate_map(const double theta[3], double rate_map[9])
+{
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = cos(theta_y);
+    const double x1 = cos(theta_z);
+    const double x2 = sin(theta_z);
+    rate_map[0] = x0*x1;
+    rate_map[1] = -x2;
+    rate_map[2] = 0.0;
+    rate_map[3] = x0*x2;
+    rate_map[4] = x1;
+    rate_map[5] = 0.0;
+    rate_map[6] = -sin(theta_y);
+    rate_map[7] = 0.0;
+    rate_map[8] = 1.0;
+}
+
+/* Leg Jacobian with respect to the base-frame angular velocity (eq 8 with dS = [omega]x S); d rho / d theta = J E.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+ */
+void shoulder_gen_angular_jacobian(const shoulder_coefficients *c, const double theta[3], double jacobian[12])
+{
+    const double A = c->A;
+    const double B = c->B;
+    const double C = c->C;
+    const double D = c->D;
+    const double E = c->E;
+    const double F = c->F;
+    const double G = c->G;
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = cos(theta_x);
+    const double x1 = cos(theta_z);
+    const double x2 = x0*x1;
+    const double x3 = sin(theta_y);
+    const double x4 = sin(theta_x);
+    const double x5 = sin(theta_z);
+    const double x6 = x4*x5;
+    const double x7 = x2 + x3*x6;
+    const double x8 = (F)*x7;
+    const double x9 = cos(theta_y);
+    const double x10 = x0*x9;
+    const double x11 = (E)*x10;
+    const double x12 = x1*x4;
+    const double x13 = x0*x3*x5 - x12;
+    const double x14 = x4*x9;
+    const double x15 = (D)*x14 - (G)*x13;
+    const double x16 = x11 + x15 - x8;
+    const double x17 = x12*x3 - x0*x5;
+    const double x18 = (B)*x17;
+    const double x19 = -x18;
+    const double x20 = (E)*x13;
+    const double x21 = x2*x3 + x6;
+    const double x22 = (C)*x21;
+    const double x23 = (F)*x14;
+    const double x24 = x20 + x23 - x22;
+    const double x25 = (D)*x7;
+    const double x26 = (G)*x10;
+    const double x27 = (-A) + x25 + x26;
+    const double x28 = ((1.0/2.0))/sqrt(-x19 - x24 - x27);
+    const double x29 = (F)*x17;
+    const double x30 = (G)*x21;
+    const double x31 = (B)*x14;
+    const double x32 = (C)*x10;
+    const double x33 = x31 + x32;
+    const double x34 = (D)*x17;
+    const double x35 = (E)*x21;
+    const double x36 = (B)*x7;
+    const double x37 = (C)*x13;
+    const double x38 = x36 + x37;
+    const double x39 = x20 + x22 + x23;
+    const double x40 = ((1.0/2.0))/sqrt(-x18 - x27 - x39);
+    const double x41 = -x29;
+    const double x42 = (-G)*x21;
+    const double x43 = -x34;
+    const double x44 = -x35;
+    const double x45 = x15 + x8 - x11;
+    const double x46 = (A) - x25 - x26;
+    const double x47 = ((1.0/2.0))/sqrt(x18 + x24 + x46);
+    const double x48 = x31 - x32;
+    const double x49 = x36 - x37;
+    const double x50 = ((1.0/2.0))/sqrt(x19 + x39 + x46);
+    jacobian[0] = x16*x28;
+    jacobian[1] = x28*(x29 + x30 + x33);
+    jacobian[2] = x28*(-x34 - x35 - x38);
+    jacobian[3] = x16*x40;
+    jacobian[4] = x40*(-x33 - x41 - x42);
+    jacobian[5] = x40*(x38 + x43 + x44);
+    jacobian[6] = x45*x47;
+    jacobian[7] = x47*(x30 + x41 + x48);
+    jacobian[8] = x47*(-x34 - x44 - x49);
+    jacobian[9] = x45*x50;
+    jacobian[10] = x50*(-x29 - x42 - x48);
+    jacobian[11] = x50*(x35 + x43 + x49);
+}
+
+/* Unit left-null vector of the angular leg Jacobian (the preload direction).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, (1, 1, 1, 1)/2 at home, continuous over the workspace
+ */
+void shoulder_gen_null_direction(const shoulder_coefficients *c, const double theta[3], double direction[4])
+{
+    const double A = c->A;
+    const double B = c->B;
+    const double C = c->C;
+    const double D = c->D;
+    const double E = c->E;
+    const double F = c->F;
+    const double G = c->G;
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = sin(theta_x);
+    const double x1 = sin(theta_z);
+    const double x2 = x0*x1;
+    const double x3 = sin(theta_y);
+    const double x4 = cos(theta_x);
+    const double x5 = cos(theta_z);
+    const double x6 = x4*x5;
+    const double x7 = x2 + x3*x6;
+    const double x8 = (C)*x7;
+    const double x9 = -x8;
+    const double x10 = x0*x5;
+    const double x11 = x1*x3*x4 - x10;
+    const double x12 = (E)*x11;
+    const double x13 = x10*x3 - x1*x4;
+    const double x14 = (B)*x13;
+    const double x15 = cos(theta_y);
+    const double x16 = (F)*x15;
+    const double x17 = x0*x16;
+    const double x18 = x12 + x17 - x14;
+    const double x19 = x2*x3 + x6;
+    const double x20 = (D)*x19;
+    const double x21 = (G)*x15;
+    const double x22 = x21*x4;
+    const double x23 = (-A) + x20 + x22;
+    const double x24 = -x18 - x23 - x9;
+    const double x25 = (x19*x19);
+    const double x26 = (C)*(x11*x11);
+    const double x27 = 4.0*B;
+    const double x28 = (x27)*(x0*x21);
+    const double x29 = -x26*x28;
+    const double x30 = C*x27;
+    const double x31 = (x30)*x11;
+    const double x32 = (x15*x15);
+    const double x33 = (D)*x32;
+    const double x34 = (x0*x0)*x33;
+    const double x35 = x31*x34;
+    const double x36 = (E)*(x4*x4);
+    const double x37 = (x30)*x32;
+    const double x38 = x19*x36*x37;
+    const double x39 = x0*x4;
+    const double x40 = x37*x39;
+    const double x41 = -x20*x40;
+    const double x42 = x19*x31;
+    const double x43 = x17*x42;
+    const double x44 = x22*x42;
+    const double x45 = x29 + x35 + x38 + x41 + x43 + x44 - (4.0*B*C*E)*(x0*x11*x32*x4) - (4.0*B*C*F)*(x15*x25*x4);
+    const double x46 = F*G;
+    const double x47 = 4.0*x46;
+    const double x48 = (x47)*(x13*x26);
+    const double x49 = 4.0*x33;
+    const double x50 = (C)*x13;
+    const double x51 = x36*x49*x50;
+    const double x52 = (x47)*(x11*x19);
+    const double x53 = x52*x8;
+    const double x54 = (4.0*D)*(x11*x17*x50);
+    const double x55 = (E)*(x39*x49);
+    const double x56 = x55*x8;
+    const double x57 = (C)*(x16*x4);
+    const double x58 = 4.0*x13*x20*x57;
+    const double x59 = x48 + x56 + x58 - x51 - x53 - x54;
+    const double x60 = (x27)*x25;
+    const double x61 = (x46)*(x60*x7);
+    const double x62 = (E*x27)*x7;
+    const double x63 = x34*x62;
+    const double x64 = x14*x52;
+    const double x65 = x19*x22*x62;
+    const double x66 = x14*x55;
+    const double x67 = x12*x28*x7;
+    const double x68 = x61 + x66 + x67 - x63 - x64 - x65;
+    const double x69 = -x45 - x59 - x68;
+    const double x70 = (A) - x20 - x22;
+    const double x71 = x18 + x70 + x8;
+    const double x72 = x63 + x64 + x65 - x61 - x66 - x67;
+    const double x73 = x12*x40 + x29 + x35 + x41 + x44 + x57*x60 - x38 - x43;
+    const double x74 = x59 + x72 + x73;
+    const double x75 = x12 + x14 + x17;
+    const double x76 = x70 + x75 + x9;
+    const double x77 = x51 + x53 + x54 - x48 - x56 - x58;
+    const double x78 = x68 + x73 + x77;
+    const double x79 = -x23 - x75 - x8;
+    const double x80 = -x45 - x72 - x77;
+    const double x81 = 2.0/sqrt(4.0*x24*(x69*x69) + 4.0*x71*(x74*x74) + 4.0*x76*(x78*x78) + 4.0*x79*(x80*x80));
+    direction[0] = sqrt(x24)*x69*x81;
+    direction[1] = sqrt(x79)*x80*x81;
+    direction[2] = sqrt(x76)*x78*x81;
+    direction[3] = sqrt(x71)*x74*x81;
+}
+
 /* ---- API (fixed text in derivation/c_emit.py) ---- */
 
 /* The first status of the input checks (NaN/inf before non-positive), or SHOULDER_OK. */

@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "954b624a3bd7afb2c203f77bef8a6acd8899bddb53404557ad74bccc388849ec"
+#define SHOULDER_SOURCE_SHA256 "2eb18d31a1b42d88beb2a6eab0344578df9f123b0a085399bcd55aeb4865ce35"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)
@@ -237,6 +237,26 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rate_map [3x3, row-major]: E with omega = E theta_dot, omega the angular velocity in the base frame (rad/s per rad/s), row i = omega_x, y, z, column j = theta_x, y, z
+ */
+void shoulder_gen_euler_rate_map(const double theta[3], double rate_map[9]);
+
+/* Leg Jacobian with respect to the base-frame angular velocity (eq 8 with dS = [omega]x S); d rho / d theta = J E.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+ */
+void shoulder_gen_angular_jacobian(const shoulder_coefficients *c, const double theta[3], double jacobian[12]);
+
+/* Unit left-null vector of the angular leg Jacobian (the preload direction).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, (1, 1, 1, 1)/2 at home, continuous over the workspace
+ */
+void shoulder_gen_null_direction(const shoulder_coefficients *c, const double theta[3], double direction[4]);
 
 #ifdef __cplusplus
 }

@@ -102,7 +102,15 @@ def statics_specs() -> list[FunctionSpec]:
     """The generated statics kernels (numpy and C), appended to ``functions.specs()``."""
     from .functions import COEFF_IN, THETA_IN
 
+    S = rotation()
     return [
+        FunctionSpec(
+            "rotation_matrix", (THETA_IN,),
+            (Output("rotation", tuple(S), (3, 3),
+                    "S = Rz(theta_z) Ry(theta_y) Rx(theta_x), row-major: moving-frame "
+                    "vectors to the base frame"),),
+            "The rotation S of eqs 4-5 (for loads given in the moving frame).",
+        ),
         FunctionSpec(
             "euler_rate_map", (THETA_IN,),
             (Output("rate_map", tuple(euler_rate_map()), (3, 3),

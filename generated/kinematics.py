@@ -76,7 +76,7 @@ THREE_PATH_POINTS = 9
 # three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
 THREE_MAX_JUMP = 0.1
 
-__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'euler_rate_map', 'angular_jacobian', 'null_direction']
+__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'rotation_matrix', 'euler_rate_map', 'angular_jacobian', 'null_direction']
 
 # The names of each function's outputs, in the order it returns them.
 OUTPUTS = {
@@ -91,6 +91,7 @@ OUTPUTS = {
     'quasi_closed_terms': ('terms',),
     'eq16_residuals': ('residuals', 'jacobian',),
     'quasi_closed_theta': ('theta',),
+    'rotation_matrix': ('rotation',),
     'euler_rate_map': ('rate_map',),
     'angular_jacobian': ('jacobian',),
     'null_direction': ('direction',),
@@ -5326,6 +5327,68 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     del _t0
     del x14, x15
     return theta
+
+
+def rotation_matrix(theta_x, theta_y, theta_z):
+    """The rotation S of eqs 4-5 (for loads given in the moving frame).
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rotation (..., 3, 3): S = Rz(theta_z) Ry(theta_y) Rx(theta_x), row-major: moving-frame vectors to the base frame
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_y)
+    x1 = numpy.cos(theta_z)
+    x2 = numpy.sin(theta_z)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.sin(theta_y)
+    x5 = numpy.sin(theta_x)
+    x6 = x1 * x5
+    x7 = x2 * x5
+    x8 = x1 * x3
+    rotation = numpy.empty(_shape + (3, 3))
+    _t0 = x0 * x1
+    rotation[..., 0, 0] = _t0
+    del _t0
+    del x1
+    _t0 = x4 * x6
+    _t1 = x2 * x3
+    _t0 -= _t1
+    rotation[..., 0, 1] = _t0
+    del _t0, _t1
+    _t0 = x4 * x8
+    _t0 += x7
+    rotation[..., 0, 2] = _t0
+    del _t0
+    _t0 = x0 * x2
+    rotation[..., 1, 0] = _t0
+    del _t0
+    _t0 = x4 * x7
+    _t0 += x8
+    rotation[..., 1, 1] = _t0
+    del _t0
+    del x7, x8
+    _t0 = x2 * x3
+    _t0 *= x4
+    _t0 -= x6
+    rotation[..., 1, 2] = _t0
+    del _t0
+    del x2, x6
+    _t0 = -x4
+    rotation[..., 2, 0] = _t0
+    del _t0
+    del x4
+    _t0 = x0 * x5
+    rotation[..., 2, 1] = _t0
+    del _t0
+    del x5
+    _t0 = x0 * x3
+    rotation[..., 2, 2] = _t0
+    del _t0
+    del x0, x3
+    return rotation
 
 
 def euler_rate_map(theta_x, theta_y, theta_z):

@@ -1616,6 +1616,35 @@ void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4
     }
 }
 
+/* The rotation S of eqs 4-5 (for loads given in the moving frame).
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rotation [3x3, row-major]: S = Rz(theta_z) Ry(theta_y) Rx(theta_x), row-major: moving-frame vectors to the base frame
+ */
+void shoulder_gen_rotation_matrix(const double theta[3], double rotation[9])
+{
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = cos(theta_y);
+    const double x1 = cos(theta_z);
+    const double x2 = sin(theta_z);
+    const double x3 = cos(theta_x);
+    const double x4 = sin(theta_y);
+    const double x5 = sin(theta_x);
+    const double x6 = x1*x5;
+    const double x7 = x2*x5;
+    const double x8 = x1*x3;
+    rotation[0] = x0*x1;
+    rotation[1] = x4*x6 - x2*x3;
+    rotation[2] = x4*x8 + x7;
+    rotation[3] = x0*x2;
+    rotation[4] = x4*x7 + x8;
+    rotation[5] = x2*x3*x4 - x6;
+    rotation[6] = -x4;
+    rotation[7] = x0*x5;
+    rotation[8] = x0*x3;
+}
+
 /* Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
  *   out rate_map [3x3, row-major]: E with omega = E theta_dot, omega the angular velocity in the base frame (rad/s per rad/s), row i = omega_x, y, z, column j = theta_x, y, z

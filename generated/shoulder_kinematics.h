@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "2eb18d31a1b42d88beb2a6eab0344578df9f123b0a085399bcd55aeb4865ce35"
+#define SHOULDER_SOURCE_SHA256 "e15c9931889b95d7669957db5b0d02372f3c42a8f9bc95b9b8e5142c20163897"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)
@@ -237,6 +237,12 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* The rotation S of eqs 4-5 (for loads given in the moving frame).
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rotation [3x3, row-major]: S = Rz(theta_z) Ry(theta_y) Rx(theta_x), row-major: moving-frame vectors to the base frame
+ */
+void shoulder_gen_rotation_matrix(const double theta[3], double rotation[9]);
 
 /* Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx

@@ -198,9 +198,27 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--half-range", type=_positive, default=60.0, metavar="DEG",
                    help="scan |theta_i| <= DEG")
     s.add_argument("--step", type=_positive, default=3.0, metavar="DEG", help="grid step")
+    _workspace_map_options(s)
     _model_options(s)
     _json_option(s)
     return p
+
+
+def _workspace_map_options(p: argparse.ArgumentParser) -> None:
+    """``workspace --map ...``: 2-D statics maps on a slice (shoulder_sym.maps)."""
+    from .maps import DEFAULT_LEG_STIFFNESS, DEFAULT_LIMITS, KINDS
+
+    g = p.add_argument_group("statics maps (instead of the scan)")
+    g.add_argument("--map", choices=KINDS, metavar="KIND",
+                   help=f"map one of {', '.join(KINDS)} over a 2-D slice, four legs against "
+                        "the worst three (see shoulder_sym.maps)")
+    g.add_argument("--slice", default="theta_z=0", metavar="ANGLE=DEG",
+                   help="the fixed angle of the map, e.g. theta_z=0 or theta_x=10")
+    g.add_argument("--plot", metavar="FILE", help="write the map as PNG (needs matplotlib)")
+    g.add_argument("--limits", nargs=2, type=_finite, default=list(DEFAULT_LIMITS),
+                   metavar=("FMIN", "FMAX"), help="leg force limits (N) for --map capacity")
+    g.add_argument("--leg-stiffness", type=_positive, default=DEFAULT_LEG_STIFFNESS,
+                   metavar="K", help="leg stiffness (N/m) for --map stiffness")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -426,6 +444,8 @@ def cmd_coefficients(args, out: _Output) -> int:
 
 
 def cmd_workspace(args, out: _Output) -> int:
+    if args.map is not None:
+        return cmd_workspace_map(args, out)
     coef, geom, source = _model(args)
     n_axis = 2 * int(math.floor(args.half_range / args.step + 1e-9)) + 1
     if n_axis**3 > MAX_SCAN_POSES:
@@ -459,6 +479,65 @@ def cmd_workspace(args, out: _Output) -> int:
         "thresholds": {"rcond": t["rcond"], "det": t["det"], "error_rad": t["error"]},
         "flagged_counts": {k: len(v) for k, v in w.flagged.items()},
         "flagged_poses_deg": {k: np.degrees(v) for k, v in w.flagged.items()},
+    })
+    return 0
+
+
+def _parse_slice(text: str) -> tuple[int, float]:
+    """'theta_z=0' -> (2, 0.0 rad); UsageError otherwise."""
+    from .maps import ANGLE_NAMES
+
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if name in ("x", "y", "z"):
+        name = "theta_" + name
+    try:
+        deg = float(value)
+    except ValueError:
+        deg = math.nan
+    if not sep or name not in ANGLE_NAMES or not math.isfinite(deg):
+        raise UsageError(f"--slice must be ANGLE=DEG with ANGLE one of {', '.join(ANGLE_NAMES)}"
+                         f" and a finite DEG; got {text!r}")
+    return ANGLE_NAMES.index(name), math.radians(deg)
+
+
+def cmd_workspace_map(args, out: _Output) -> int:
+    from . import plots
+    from .maps import ANGLE_NAMES, compute_map, plot_map
+
+    coef, geom, source = _model(args)
+    axis, value = _parse_slice(args.slice)
+    n_axis = 2 * int(math.floor(args.half_range / args.step + 1e-9)) + 1
+    if n_axis**2 > MAX_SCAN_POSES:
+        raise UsageError(f"--half-range {args.half_range:g} with --step {args.step:g} gives "
+                         f"{n_axis**2} poses; expected at most {MAX_SCAN_POSES} (larger step)")
+    if args.plot and not plots.available():
+        raise UsageError(f"--plot needs matplotlib: {plots.INSTALL_HINT}")
+    m = compute_map(Shoulder(coef), args.map, axis, value, math.radians(args.half_range),
+                    math.radians(args.step), limits=tuple(args.limits),
+                    leg_stiffness=args.leg_stiffness)
+    summary = m.summary()
+    free = ", ".join(ANGLE_NAMES[k] for k in m.free_axes)
+    unit = "dimensionless" if m.unit == "1" else m.unit
+    out.print(f"map {args.map}: {m.label} ({unit}); slice {ANGLE_NAMES[axis]} = "
+              f"{math.degrees(value):g} deg, {free} in +-{args.half_range:g} deg, step "
+              f"{args.step:g} deg: {m.four.size} poses")
+    for key, stats in summary.items():
+        who, region = key.rsplit("_", 1) if not key.endswith("paper_box") else \
+            (key[:-len("_paper_box")], "paper_box")
+        where = "inside +-30 deg" if region == "paper_box" else "whole slice"
+        out.print(f"  {who.replace('_', ' '):11s} {where:15s} min {stats['min']:.4g}  "
+                  f"median {stats['median']:.4g}  max {stats['max']:.4g}")
+    if args.plot:
+        plot_map(m, args.plot)
+        out.print(f"wrote {args.plot}")
+    out.write_json("workspace-map", {
+        "model": _model_dict(coef, geom, source), "kind": args.map, "label": m.label,
+        "unit": m.unit, "slice": {"angle": ANGLE_NAMES[axis], "deg": math.degrees(value)},
+        "axes": [ANGLE_NAMES[k] for k in m.free_axes], "half_range_deg": args.half_range,
+        "step_deg": args.step, "grid_deg": np.degrees(m.first), "params": m.params,
+        "summary": summary, "four_legs": m.four,
+        "worst_three": None if m.three is None else m.three,
     })
     return 0
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cbackend, forward
+from . import cbackend, forward, statics
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import FKError, InputError
 from .generated import kinematics as gen
@@ -276,6 +276,40 @@ class Shoulder:
         from .workspace import scan
 
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
+
+    # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
+    def angular_jacobian(self, theta) -> np.ndarray:
+        """d rho / d omega (..., 4, 3) in m/rad, omega the base-frame angular velocity;
+        the legs' torque is J^T f. d rho / d theta = angular_jacobian @ euler_rate_map."""
+        return statics.angular_jacobian(self._c, theta)
+
+    def euler_rate_map(self, theta) -> np.ndarray:
+        """E (..., 3, 3) with omega = E theta_dot (omega in the base frame)."""
+        return statics.euler_rate_map(theta)
+
+    def angular_velocity(self, theta, rho_dot) -> tuple[np.ndarray, np.ndarray]:
+        """(omega (..., 3) rad/s, redundancy n . rho_dot (...) m/s) from leg rates (m/s)."""
+        return statics.angular_velocity(self._c, theta, rho_dot)
+
+    def null_direction(self, theta) -> np.ndarray:
+        """Unit internal-force direction n (..., 4): J^T n = 0, (1, 1, 1, 1)/2 at home."""
+        return statics.null_direction(self._c, theta)
+
+    def leg_forces(self, theta, torque, *, preload=None, limits=None) -> statics.LegForces:
+        """Leg forces (N, + = push) for ``torque`` (..., 3) N m about the centre, base frame:
+        min-norm plus ``preload`` * n, or with ``limits=(f_min, f_max)`` the preload with
+        the largest margin; see :func:`statics.leg_forces`."""
+        return statics.leg_forces(self._c, theta, torque, preload=preload, limits=limits)
+
+    def torque_capacity(self, theta, limits) -> statics.TorqueCapacity:
+        """Largest torque norm (N m) available in every direction (and per axis, and for
+        each three-leg subset) with forces inside ``limits``; see
+        :func:`statics.torque_capacity`."""
+        return statics.torque_capacity(self._c, theta, limits)
+
+    def stiffness(self, theta, leg_stiffness) -> np.ndarray:
+        """K = J^T diag(k) J (..., 3, 3) in N m/rad for leg stiffness k (N/m)."""
+        return statics.stiffness(self._c, theta, leg_stiffness)
 
 
 def _fk_in_chunks(shoulder: Shoulder, flat: np.ndarray, shape: tuple, errors: str,

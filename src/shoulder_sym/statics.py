@@ -333,14 +333,16 @@ def _radius(centre, gens, normals) -> np.ndarray:
 
 
 def _reach(centre, gens, normals, d) -> np.ndarray:
-    """Largest t >= 0 with t d inside the zonotope (d (..., 3), unit): min over facets
-    facing d of h(u) / (u . d)."""
+    """Largest t >= 0 with the segment [0, t d] inside the zonotope (d (..., 3), unit): min
+    over facets facing d of h(u) / (u . d); 0 where tau = 0 itself is not reachable."""
     h = _support(normals, centre[..., None, :], [g[..., None, :] for g in gens])
     ud = np.sum(normals * d[..., None, :], -1)
-    valid = np.any(normals != 0, axis=-1) & (ud > 0)
+    some = np.any(normals != 0, axis=-1)
+    valid = some & (ud > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(valid, h / ud, np.inf)
-    return np.maximum(t.min(axis=-1), 0.0)
+    origin_in = np.all(np.where(some, h, 0.0) >= 0, axis=-1)
+    return np.where(origin_in, np.maximum(t.min(axis=-1), 0.0), 0.0)
 
 
 @dataclass(frozen=True)
@@ -389,7 +391,8 @@ def torque_capacity(c: tuple, theta, limits) -> TorqueCapacity:
 
 
 def torque_reach(c: tuple, theta, direction, limits, legs=(0, 1, 2, 3)) -> np.ndarray:
-    """Largest t (N m) with t * direction/|direction| reachable inside ``limits`` (...)."""
+    """Largest t (N m) such that every torque s * direction/|direction|, 0 <= s <= t, is
+    reachable by the legs ``legs`` (the others at 0 N) inside ``limits``; (...)."""
     lo, hi = check_limits(limits)
     d = as_float_array(direction, "direction", 3, "1", finite=True)
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)

@@ -383,16 +383,17 @@ def test_bad_inputs_are_named(paper, call, match):
 
 
 def test_singular_pose_is_flagged_not_solved(paper):
-    """theta_y = 90 deg is far outside the workspace; wherever J loses rank the forces are
-    NaN with status SINGULAR, never a wrong answer."""
-    th = np.array([[0.0, 0.0, 0.0], [0.3, math.pi / 2, 0.2]])
-    J = paper.angular_jacobian(th)
-    sv = np.linalg.svd(J, compute_uv=False)
-    out = paper.leg_forces(th, [1.0, 2.0, 3.0])
-    singular = sv[:, -1] / sv[:, 0] < statics.SINGULAR_RCOND
-    assert np.array_equal(out.status == ForceStatus.SINGULAR, singular)
-    assert np.all(np.isnan(out.forces[singular]))
-    assert out.status[0] == ForceStatus.OK
+    """J loses rank on surfaces far outside the workspace, e.g. near this pose (found by
+    minimising sigma_min / sigma_max from a random search); there the forces are NaN with
+    status SINGULAR, never a wrong answer. (theta_y = 90 deg is only an Euler-angle
+    singularity: J, in omega, stays regular there.)"""
+    th = np.array([[0.0, 0.0, 0.0], [1.7894223320912346, 0.27608032495899026, math.pi / 2],
+                   [0.3, math.pi / 2, 0.2]])
+    sv = np.linalg.svd(paper.angular_jacobian(th), compute_uv=False)
+    assert sv[1, -1] / sv[1, 0] < statics.SINGULAR_RCOND and sv[2, -1] / sv[2, 0] > 0.01
+    out = paper.leg_forces(th, [1.0, 2.0, 3.0], limits=(-400, 400))
+    assert out.status.tolist() == [ForceStatus.OK, ForceStatus.SINGULAR, ForceStatus.OK]
+    assert np.all(np.isnan(out.forces[1])) and np.all(np.isfinite(out.forces[[0, 2]]))
 
 
 # ----------------------------------------------------------------------------- C and SymPy

@@ -24,7 +24,6 @@ from .model import S_ENTRIES, S_INDEX, THETA, A, rotation
 from .reduction import derive_eq8
 
 
-
 def _placeholders() -> sp.Matrix:
     return sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"_S{i + 1}{j + 1}"))
 

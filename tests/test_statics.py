@@ -325,8 +325,8 @@ def test_capacity_against_a_direction_sweep_and_linprog(paper, rng, which):
         for e in range(4):  # three legs: leg e's force held at 0
             lo3, hi3 = lo.copy(), hi.copy()
             lo3[e] = hi3[e] = 0.0
-            sweep3 = _sweep_min(lambda V, e=e: h4(V, np.delete(J, e, 0), np.delete(lo, e),
-                                                  np.delete(hi, e)), U)
+            sweep3 = _sweep_min(lambda V, e=e, J=J: h4(V, np.delete(J, e, 0), np.delete(lo, e),
+                                                       np.delete(hi, e)), U)
             assert sweep3 >= cap.three_legs[e] - 1e-12
             assert sweep3 <= cap.three_legs[e] * 1.001 + 1e-9
             d = rng.normal(0, 1, 3)

@@ -382,10 +382,9 @@ def torque_capacity(c: tuple, theta, limits) -> TorqueCapacity:
     J = angular_jacobian(c, theta)
     centre, gens, normals = _zonotope(J, lo, hi, range(4))
     radius = _radius(centre, gens, normals)
-    axes = np.eye(3)
-    per_axis = np.stack([np.minimum(_reach(centre, gens, normals, np.broadcast_to(e, centre.shape)),
-                                    _reach(centre, gens, normals, np.broadcast_to(-e, centre.shape)))
-                         for e in axes], axis=-1)
+    ends = [_reach(centre, gens, normals, np.broadcast_to(sign * e, centre.shape))
+            for e in np.eye(3) for sign in (1, -1)]
+    per_axis = np.stack([np.minimum(ends[2 * k], ends[2 * k + 1]) for k in range(3)], axis=-1)
     three = np.stack([_radius(*_zonotope(J, lo, hi, legs)) for legs in _SUBSETS3], axis=-1)
     return TorqueCapacity(radius=radius, per_axis=per_axis, three_legs=three)
 

@@ -119,7 +119,7 @@ def main(argv=None) -> int:
         v = w[key]
         print(f"  {label:12s} {v['min']:.3g} / {v['q05']:.3g} / {v['median']:.3g}")
     print(f"  four legs / worst three: median x{w['ratio_four_over_worst_three_median']:.3g}; "
-          f"four legs / best three: min x{w['ratio_four_over_best_three_min']:.3g}, median "
+          f"four legs / best three: min x{w['ratio_four_over_best_three_min']:.4f}, median "
           f"x{w['ratio_four_over_best_three_median']:.3g}")
     print(f"  push-only preload possible (every n_i > 0) at {100 * w['push_only_share']:.1f} % "
           "of the poses")

@@ -55,6 +55,7 @@ def workspace_summary(s: Shoulder, limit: float, n: int = 20_000, seed: int = 0)
     th = rng.uniform(-s.half_range, s.half_range, (n, 3))
     cap = s.torque_capacity(th, (-limit, limit))
     worst, best = cap.worst_three, cap.best_three
+    sv = np.linalg.svd(s.angular_jacobian(th), compute_uv=False)
     q = [0.0, 0.05, 0.5]
     return {
         "n_poses": n, "seed": seed,
@@ -68,6 +69,7 @@ def workspace_summary(s: Shoulder, limit: float, n: int = 20_000, seed: int = 0)
         "ratio_four_over_best_three_min": float(np.min(cap.radius / best)),
         "ratio_four_over_best_three_median": float(np.median(cap.radius / best)),
         "push_only_share": float(np.mean(np.all(s.null_direction(th) > 0, axis=-1))),
+        "max_cond_angular_jacobian": float(np.max(np.divide(*sv[:, [0, -1]].T))),
     }
 
 
@@ -122,7 +124,7 @@ def main(argv=None) -> int:
           f"four legs / best three: min x{w['ratio_four_over_best_three_min']:.4f}, median "
           f"x{w['ratio_four_over_best_three_median']:.3g}")
     print(f"  push-only preload possible (every n_i > 0) at {100 * w['push_only_share']:.1f} % "
-          "of the poses")
+          f"of the poses; max cond J (four legs) {w['max_cond_angular_jacobian']:.3g}")
     if args.json:
         from .cli import _clean
 

@@ -184,6 +184,21 @@ def test_forces_produce_the_torque_through_the_leg_lines(other_geometry, rng):
     assert np.max(np.abs(np.sum(out.forces * out.direction, -1) - p)) < 1e-11
 
 
+def test_gravity_torque_holds_the_arm(rng):
+    """The legs' torque cancels the weight's moment -(S a d) x m g about the centre."""
+    for th in _poses(rng, 5):
+        a = rng.normal(0, 1, 3)
+        r = _rot(th) @ (a / np.linalg.norm(a)) * 0.3
+        tau = statics.gravity_torque(th, 2.0, 0.3, axis=a)
+        assert np.max(np.abs(tau + np.cross(r, [0, 0, -2.0 * statics.GRAVITY]))) < 1e-14
+    batch = statics.gravity_torque(_poses(rng, 4).reshape(2, 2, 3), 2.0, 0.3)
+    assert batch.shape == (2, 2, 3) and np.all(batch[..., 2] == 0)
+    with pytest.raises(InputError, match="mass"):
+        statics.gravity_torque([0, 0, 0], -1.0, 0.3)
+    with pytest.raises(InputError, match="axis"):
+        statics.gravity_torque([0, 0, 0], 1.0, 0.3, axis=(0, 0, 0))
+
+
 def test_virtual_work(paper, rng):
     """f . rho_dot = tau . omega on random motions exp([w t]x) S (rates by differences)."""
     for th in _poses(rng, 20):

@@ -26,7 +26,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from ._arrays import as_float_array
+from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
 from .generated import kinematics as gen
 
@@ -150,6 +150,9 @@ def gravity_torque(theta, mass: float, distance: float, axis=(1.0, 0.0, 0.0),
     ``distance`` (m) from the centre along the body axis ``axis`` (moving frame), gravity
     along -z of the base frame: tau = -(S a d) x (0, 0, -m g)."""
     th = _theta(theta)
+    mass = as_positive_scalar(mass, "mass", "kg")
+    distance = as_positive_scalar(distance, "distance", "m")
+    gravity = as_positive_scalar(gravity, "gravity", "m/s^2")
     a = np.asarray(axis, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a != 0):
         raise InputError(f"axis must be a finite non-zero (3,) vector; got {axis!r}")

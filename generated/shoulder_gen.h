@@ -86,7 +86,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "da3e2f3cc5f5f4933d8470f97c102c199869fc2dba8fd940cdaa76eff8215493"
+#define SHOULDER_SOURCE_SHA256 "c665b08cb20a03b282857f8ff4dd5f0f63b9744fb1f05171187ba69f0a8fca48"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -164,6 +164,32 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* The rotation S of eqs 4-5 (for loads given in the moving frame).
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rotation [3x3, row-major]: S = Rz(theta_z) Ry(theta_y) Rx(theta_x), row-major: moving-frame vectors to the base frame
+ */
+void shoulder_gen_rotation_matrix(const double theta[3], double rotation[9]);
+
+/* Euler-rate map of S = Rz Ry Rx (eqs 4-5): dS/dt S^T = [E theta_dot]x.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rate_map [3x3, row-major]: E with omega = E theta_dot, omega the angular velocity in the base frame (rad/s per rad/s), row i = omega_x, y, z, column j = theta_x, y, z
+ */
+void shoulder_gen_euler_rate_map(const double theta[3], double rate_map[9]);
+
+/* Leg Jacobian with respect to the base-frame angular velocity (eq 8 with dS = [omega]x S); d rho / d theta = J E.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+ */
+void shoulder_gen_angular_jacobian(const shoulder_coefficients *c, const double theta[3], double jacobian[12]);
+
+/* Unit left-null vector of the angular leg Jacobian (the preload direction).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, (1, 1, 1, 1)/2 at home, continuous over the workspace
+ */
+void shoulder_gen_null_direction(const shoulder_coefficients *c, const double theta[3], double direction[4]);
 
 #ifdef __cplusplus
 }

@@ -89,13 +89,12 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
         paths = [("closed", {}), ("closed, refine=True", {"refine": True})]
         if cbackend.available():
             paths.append(("closed, backend='c'", {"backend": "c"}))
-        paths += [("quasi-closed (tracking)", {"method": "quasi-closed", "track": True}),
+        paths += [("quasi-closed from the true pose", {"method": "quasi-closed"}),
                   ("least-squares from home", {"method": "least-squares"})]
         for label, kw in paths:
             m = n if kw.get("method") is None else n_slow
-            res = s.fk(rho[:m], sigma=sigma, **kw)
-            if kw.get("track"):  # tracking needs a path: start at the first true pose
-                res = s.fk(rho[:m], sigma=sigma, theta0=theta[:1], **kw)
+            start = theta[:m] if kw.get("method") == "quasi-closed" else None
+            res = s.fk(rho[:m], sigma=sigma, theta0=start, **kw)
             z = np.max(np.abs(res.theta - theta[:m]) / sd[:m], axis=-1)
             ok = res.ok
             row = {"half_range_deg": round(math.degrees(half)), "path": label, "n": m,

@@ -38,6 +38,7 @@ _INPUTS = {
     "geometry": ("const double geometry[5]", "geometry", lambda s, k: f"geometry[{k}]"),
     "theta": ("const double theta[3]", "theta", lambda s, k: f"theta[{k}]"),
     "rho": ("const double rho[4]", "rho", lambda s, k: f"rho[{k}]"),
+    "legmodel": ("const double model[28]", "model", lambda s, k: f"model[{k}]"),
 }
 
 

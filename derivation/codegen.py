@@ -207,7 +207,7 @@ def _size(shape) -> int:
 
 
 #: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.
-CONSTANT_GROUPS = ("coefficients", "geometry")
+CONSTANT_GROUPS = ("coefficients", "geometry", "legmodel")
 
 
 def _constant_symbols(spec: FunctionSpec, replacements) -> set:

@@ -13,6 +13,7 @@ import sympy as sp
 
 from .closed_form import CIRCLE_SWITCH, derive_closed_form
 from .codegen import FunctionSpec, Output
+from .legmodel import legmodel_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
     GEOMETRY_SYMBOLS,
@@ -248,4 +249,5 @@ def specs() -> list[FunctionSpec]:
             "Angles from the quasi-closed method's (s32, s33).",
             c=False,
         ),
+        *legmodel_specs(),  # issue 13: the general leg model (derivation/legmodel.py)
     ]

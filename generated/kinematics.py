@@ -76,7 +76,7 @@ THREE_PATH_POINTS = 9
 # three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
 THREE_MAX_JUMP = 0.1
 
-__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta']
+__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'legmodel_ik', 'legmodel_ik_jacobian', 'legmodel_parameter_jacobian', 'legmodel_squared_form', 'legmodel_leg_check']
 
 # The names of each function's outputs, in the order it returns them.
 OUTPUTS = {
@@ -91,6 +91,11 @@ OUTPUTS = {
     'quasi_closed_terms': ('terms',),
     'eq16_residuals': ('residuals', 'jacobian',),
     'quasi_closed_theta': ('theta',),
+    'legmodel_ik': ('rho',),
+    'legmodel_ik_jacobian': ('jacobian',),
+    'legmodel_parameter_jacobian': ('jacobian',),
+    'legmodel_squared_form': ('constant', 'linear',),
+    'legmodel_leg_check': ('residual', 'redundancy', 'leg_residuals',),
 }
 
 
@@ -5323,3 +5328,1707 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     del _t0
     del x14, x15
     return theta
+
+
+def legmodel_ik(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Inverse kinematics of the general leg model (no symmetry assumed).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rho (..., 4): leg lengths rho_i = |S p_i - a_i| + o_i (m)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = p1x * x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1 * x6
+    x8 = x3 * x4
+    x9 = x0 * x8
+    x9 += x7
+    x10 = x1 * x4
+    x11 = x0 * x10
+    _t1 = x3 * x6
+    x11 -= _t1
+    del _t1
+    x12 = x0 * x7
+    x12 += x8
+    del x7, x8
+    x13 = x0 * x3
+    x13 *= x6
+    x13 -= x10
+    del x10
+    x14 = p2x * x2
+    x15 = p3x * x2
+    x16 = p4x * x2
+    rho = numpy.empty(_shape + (4,))
+    _t0 = p1y * x11
+    _t0 += -a1x
+    _t1 = p1z * x9
+    _t0 += _t1
+    _t2 = x4 * x5
+    _t0 += _t2
+    _t3 = p1y * x11
+    _t3 += -a1x
+    _t4 = p1z * x9
+    _t3 += _t4
+    _t5 = x4 * x5
+    _t3 += _t5
+    _t0 *= _t3
+    _t6 = p1y * x12
+    _t6 += -a1y
+    _t7 = p1z * x13
+    _t6 += _t7
+    _t8 = x5 * x6
+    _t6 += _t8
+    _t9 = p1y * x12
+    _t9 += -a1y
+    _t10 = p1z * x13
+    _t9 += _t10
+    _t11 = x5 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    _t0 += _t6
+    _t12 = x1 * x2
+    _t12 *= p1y
+    _t12 += -a1z
+    _t13 = x2 * x3
+    _t13 *= p1z
+    _t12 += _t13
+    _t14 = p1x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p1y
+    _t15 += -a1z
+    _t16 = x2 * x3
+    _t16 *= p1z
+    _t15 += _t16
+    _t17 = p1x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    _t0 += _t12
+    _t18 = numpy.sqrt(_t0)
+    _t18 += o1
+    rho[..., 0] = _t18
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18
+    del x5
+    _t0 = p2y * x11
+    _t0 += -a2x
+    _t1 = p2z * x9
+    _t0 += _t1
+    _t2 = x14 * x4
+    _t0 += _t2
+    _t3 = p2y * x11
+    _t3 += -a2x
+    _t4 = p2z * x9
+    _t3 += _t4
+    _t5 = x14 * x4
+    _t3 += _t5
+    _t0 *= _t3
+    _t6 = p2y * x12
+    _t6 += -a2y
+    _t7 = p2z * x13
+    _t6 += _t7
+    _t8 = x14 * x6
+    _t6 += _t8
+    _t9 = p2y * x12
+    _t9 += -a2y
+    _t10 = p2z * x13
+    _t9 += _t10
+    _t11 = x14 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    _t0 += _t6
+    _t12 = x1 * x2
+    _t12 *= p2y
+    _t12 += -a2z
+    _t13 = x2 * x3
+    _t13 *= p2z
+    _t12 += _t13
+    _t14 = p2x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p2y
+    _t15 += -a2z
+    _t16 = x2 * x3
+    _t16 *= p2z
+    _t15 += _t16
+    _t17 = p2x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    _t0 += _t12
+    _t18 = numpy.sqrt(_t0)
+    _t18 += o2
+    rho[..., 1] = _t18
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18
+    del x14
+    _t0 = p3y * x11
+    _t0 += -a3x
+    _t1 = p3z * x9
+    _t0 += _t1
+    _t2 = x15 * x4
+    _t0 += _t2
+    _t3 = p3y * x11
+    _t3 += -a3x
+    _t4 = p3z * x9
+    _t3 += _t4
+    _t5 = x15 * x4
+    _t3 += _t5
+    _t0 *= _t3
+    _t6 = p3y * x12
+    _t6 += -a3y
+    _t7 = p3z * x13
+    _t6 += _t7
+    _t8 = x15 * x6
+    _t6 += _t8
+    _t9 = p3y * x12
+    _t9 += -a3y
+    _t10 = p3z * x13
+    _t9 += _t10
+    _t11 = x15 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    _t0 += _t6
+    _t12 = x1 * x2
+    _t12 *= p3y
+    _t12 += -a3z
+    _t13 = x2 * x3
+    _t13 *= p3z
+    _t12 += _t13
+    _t14 = p3x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p3y
+    _t15 += -a3z
+    _t16 = x2 * x3
+    _t16 *= p3z
+    _t15 += _t16
+    _t17 = p3x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    _t0 += _t12
+    _t18 = numpy.sqrt(_t0)
+    _t18 += o3
+    rho[..., 2] = _t18
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18
+    del x15
+    _t0 = p4y * x11
+    _t0 += -a4x
+    _t1 = p4z * x9
+    _t0 += _t1
+    _t2 = x16 * x4
+    _t0 += _t2
+    _t3 = p4y * x11
+    _t3 += -a4x
+    _t4 = p4z * x9
+    _t3 += _t4
+    _t5 = x16 * x4
+    _t3 += _t5
+    _t0 *= _t3
+    _t6 = p4y * x12
+    _t6 += -a4y
+    _t7 = p4z * x13
+    _t6 += _t7
+    _t8 = x16 * x6
+    _t6 += _t8
+    _t9 = p4y * x12
+    _t9 += -a4y
+    _t10 = p4z * x13
+    _t9 += _t10
+    _t11 = x16 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    _t0 += _t6
+    _t12 = x1 * x2
+    _t12 *= p4y
+    _t12 += -a4z
+    _t13 = x2 * x3
+    _t13 *= p4z
+    _t12 += _t13
+    _t14 = p4x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p4y
+    _t15 += -a4z
+    _t16 = x2 * x3
+    _t16 *= p4z
+    _t15 += _t16
+    _t17 = p4x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    _t0 += _t12
+    _t18 = numpy.sqrt(_t0)
+    _t18 += o4
+    rho[..., 3] = _t18
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17, _t18
+    del x0, x1, x11, x12, x13, x16, x2, x3, x4, x6, x9
+    return rho
+
+
+def legmodel_ik_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Leg Jacobian d rho / d theta of the general leg model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 3): d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = p1x * x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = x2 * x3
+    x5 *= p1y
+    x5 += -a1z
+    _t1 = x3 * x4
+    _t1 *= p1z
+    x5 += _t1
+    x5 -= x1
+    del _t1
+    x6 = numpy.cos(theta_z)
+    x7 = p1x * x3
+    x8 = x6 * x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2 * x9
+    x11 = x4 * x6
+    x12 = x0 * x11
+    x12 += x10
+    x13 = p1z * x12
+    x14 = x4 * x9
+    x15 = x2 * x6
+    x16 = x0 * x15
+    x16 -= x14
+    x17 = p1y * x16
+    x18 = (-a1x) + x13
+    x18 += x17
+    x18 += x8
+    x19 = x7 * x9
+    x20 = x0 * x10
+    x20 += x11
+    _t0 = x0 * x4
+    _t0 *= x9
+    x21 = x15 - _t0
+    del _t0
+    x22 = -x21
+    x23 = p1y * x20
+    x23 += -a1y
+    _t1 = p1z * x22
+    x23 += _t1
+    x23 += x19
+    del _t1
+    _t0 = x18 * x18
+    _t1 = x23 * x23
+    _t0 += _t1
+    _t2 = x5 * x5
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x24 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x25 = x3 * x4
+    x26 = 2.0 * p1y
+    x27 = x2 * x3
+    x28 = 2.0 * p1z
+    x29 = (1.0 / 2.0) * x5
+    del x5
+    x30 = -x16
+    x31 = (1.0 / 2.0) * x18
+    del x18
+    x32 = -x20
+    x33 = (1.0 / 2.0) * x23
+    del x23
+    x34 = x0 * x2
+    x35 = x0 * x4
+    x36 = 2.0 * x1
+    del x1
+    x37 = x26 * x3
+    x38 = x28 * x3
+    x39 = p2x * x0
+    x40 = x2 * x3
+    x40 *= p2y
+    x40 += -a2z
+    _t1 = x3 * x4
+    _t1 *= p2z
+    x40 += _t1
+    x40 -= x39
+    del _t1
+    x41 = p2x * x3
+    x42 = x41 * x6
+    x43 = p2z * x12
+    x44 = p2y * x16
+    x45 = (-a2x) + x42
+    x45 += x43
+    x45 += x44
+    x46 = x41 * x9
+    x47 = p2y * x20
+    x47 += -a2y
+    _t1 = p2z * x22
+    x47 += _t1
+    x47 += x46
+    del _t1
+    _t0 = x40 * x40
+    _t1 = x45 * x45
+    _t0 += _t1
+    _t2 = x47 * x47
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x48 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x49 = 2.0 * p2y
+    x50 = 2.0 * p2z
+    x51 = (1.0 / 2.0) * x40
+    del x40
+    x52 = (1.0 / 2.0) * x45
+    del x45
+    x53 = (1.0 / 2.0) * x47
+    del x47
+    x54 = 2.0 * x39
+    del x39
+    x55 = x49 * x3
+    x56 = x50 * x3
+    x57 = p3x * x0
+    x58 = x2 * x3
+    x58 *= p3y
+    x58 += -a3z
+    _t1 = x3 * x4
+    _t1 *= p3z
+    x58 += _t1
+    x58 -= x57
+    del _t1
+    x59 = p3x * x3
+    x60 = x59 * x6
+    x61 = p3z * x12
+    x62 = p3y * x16
+    x63 = (-a3x) + x60
+    x63 += x61
+    x63 += x62
+    x64 = x59 * x9
+    x65 = p3y * x20
+    x65 += -a3y
+    _t1 = p3z * x22
+    x65 += _t1
+    x65 += x64
+    del _t1
+    _t0 = x58 * x58
+    _t1 = x63 * x63
+    _t0 += _t1
+    _t2 = x65 * x65
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x66 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x67 = 2.0 * p3y
+    x68 = 2.0 * p3z
+    x69 = (1.0 / 2.0) * x58
+    del x58
+    x70 = (1.0 / 2.0) * x63
+    del x63
+    x71 = (1.0 / 2.0) * x65
+    del x65
+    x72 = 2.0 * x57
+    del x57
+    x73 = x67 * x3
+    x74 = x68 * x3
+    x75 = p4x * x0
+    del x0
+    x76 = x2 * x3
+    x76 *= p4y
+    x76 += -a4z
+    _t1 = x3 * x4
+    _t1 *= p4z
+    x76 += _t1
+    x76 -= x75
+    del _t1
+    del x2, x4
+    x77 = p4x * x3
+    x78 = x6 * x77
+    x79 = p4z * x12
+    x80 = p4y * x16
+    del x16
+    x81 = (-a4x) + x78
+    x81 += x79
+    x81 += x80
+    x82 = x77 * x9
+    x83 = p4y * x20
+    x83 += -a4y
+    _t1 = p4z * x22
+    x83 += _t1
+    x83 += x82
+    del _t1
+    del x20
+    _t0 = x76 * x76
+    _t1 = x81 * x81
+    _t0 += _t1
+    _t2 = x83 * x83
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x84 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x85 = 2.0 * p4y
+    x86 = 2.0 * p4z
+    x87 = (1.0 / 2.0) * x76
+    del x76
+    x88 = (1.0 / 2.0) * x81
+    del x81
+    x89 = (1.0 / 2.0) * x83
+    del x83
+    x90 = 2.0 * x75
+    del x75
+    x91 = x85 * x3
+    x92 = x86 * x3
+    del x3
+    jacobian = numpy.empty(_shape + (4, 3))
+    _t0 = x26 * x25
+    _t1 = x28 * x27
+    _t0 -= _t1
+    _t0 *= x29
+    _t2 = x26 * x12
+    _t3 = x28 * x30
+    _t2 += _t3
+    _t2 *= x31
+    _t0 += _t2
+    _t4 = x26 * x22
+    _t5 = x28 * x32
+    _t4 += _t5
+    _t4 *= x33
+    _t0 += _t4
+    _t0 *= x24
+    jacobian[..., 0, 0] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    _t0 = (-x26) * x34
+    _t1 = x28 * x35
+    _t0 -= _t1
+    _t2 = 2.0 * x7
+    _t0 -= _t2
+    _t0 *= x29
+    _t3 = x11 * x38
+    _t4 = x15 * x37
+    _t3 += _t4
+    _t5 = x36 * x6
+    _t3 -= _t5
+    _t3 *= x31
+    _t0 += _t3
+    _t6 = x10 * x37
+    _t7 = x14 * x38
+    _t6 += _t7
+    _t8 = x36 * x9
+    _t6 -= _t8
+    _t6 *= x33
+    _t0 += _t6
+    _t0 *= x24
+    jacobian[..., 0, 1] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    del x29, x36, x37, x38, x7
+    _t0 = x28 * x21
+    _t1 = x26 * x32
+    _t0 += _t1
+    _t2 = 2.0 * x19
+    _t0 -= _t2
+    _t0 *= x31
+    _t3 = 2.0 * x13
+    _t4 = 2.0 * x17
+    _t3 += _t4
+    _t5 = 2.0 * x8
+    _t3 += _t5
+    _t3 *= x33
+    _t0 += _t3
+    _t0 *= x24
+    jacobian[..., 0, 2] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    del x13, x17, x19, x24, x31, x33, x8
+    _t0 = x49 * x25
+    _t1 = x50 * x27
+    _t0 -= _t1
+    _t0 *= x51
+    _t2 = x49 * x12
+    _t3 = x50 * x30
+    _t2 += _t3
+    _t2 *= x52
+    _t0 += _t2
+    _t4 = x49 * x22
+    _t5 = x50 * x32
+    _t4 += _t5
+    _t4 *= x53
+    _t0 += _t4
+    _t0 *= x48
+    jacobian[..., 1, 0] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    _t0 = (-x49) * x34
+    _t1 = x50 * x35
+    _t0 -= _t1
+    _t2 = 2.0 * x41
+    _t0 -= _t2
+    _t0 *= x51
+    _t3 = x11 * x56
+    _t4 = x15 * x55
+    _t3 += _t4
+    _t5 = x54 * x6
+    _t3 -= _t5
+    _t3 *= x52
+    _t0 += _t3
+    _t6 = x10 * x55
+    _t7 = x14 * x56
+    _t6 += _t7
+    _t8 = x54 * x9
+    _t6 -= _t8
+    _t6 *= x53
+    _t0 += _t6
+    _t0 *= x48
+    jacobian[..., 1, 1] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    del x41, x51, x54, x55, x56
+    _t0 = x50 * x21
+    _t1 = x49 * x32
+    _t0 += _t1
+    _t2 = 2.0 * x46
+    _t0 -= _t2
+    _t0 *= x52
+    _t3 = 2.0 * x42
+    _t4 = 2.0 * x43
+    _t3 += _t4
+    _t5 = 2.0 * x44
+    _t3 += _t5
+    _t3 *= x53
+    _t0 += _t3
+    _t0 *= x48
+    jacobian[..., 1, 2] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    del x42, x43, x44, x46, x48, x52, x53
+    _t0 = x67 * x25
+    _t1 = x68 * x27
+    _t0 -= _t1
+    _t0 *= x69
+    _t2 = x67 * x12
+    _t3 = x68 * x30
+    _t2 += _t3
+    _t2 *= x70
+    _t0 += _t2
+    _t4 = x67 * x22
+    _t5 = x68 * x32
+    _t4 += _t5
+    _t4 *= x71
+    _t0 += _t4
+    _t0 *= x66
+    jacobian[..., 2, 0] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    _t0 = (-x67) * x34
+    _t1 = x68 * x35
+    _t0 -= _t1
+    _t2 = 2.0 * x59
+    _t0 -= _t2
+    _t0 *= x69
+    _t3 = x11 * x74
+    _t4 = x15 * x73
+    _t3 += _t4
+    _t5 = x6 * x72
+    _t3 -= _t5
+    _t3 *= x70
+    _t0 += _t3
+    _t6 = x10 * x73
+    _t7 = x14 * x74
+    _t6 += _t7
+    _t8 = x72 * x9
+    _t6 -= _t8
+    _t6 *= x71
+    _t0 += _t6
+    _t0 *= x66
+    jacobian[..., 2, 1] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    del x59, x69, x72, x73, x74
+    _t0 = x68 * x21
+    _t1 = x67 * x32
+    _t0 += _t1
+    _t2 = 2.0 * x64
+    _t0 -= _t2
+    _t0 *= x70
+    _t3 = 2.0 * x60
+    _t4 = 2.0 * x61
+    _t3 += _t4
+    _t5 = 2.0 * x62
+    _t3 += _t5
+    _t3 *= x71
+    _t0 += _t3
+    _t0 *= x66
+    jacobian[..., 2, 2] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    del x60, x61, x62, x64, x66, x70, x71
+    _t0 = x85 * x25
+    _t1 = x86 * x27
+    _t0 -= _t1
+    _t0 *= x87
+    _t2 = x85 * x12
+    _t3 = x86 * x30
+    _t2 += _t3
+    _t2 *= x88
+    _t0 += _t2
+    _t4 = x85 * x22
+    _t5 = x86 * x32
+    _t4 += _t5
+    _t4 *= x89
+    _t0 += _t4
+    _t0 *= x84
+    jacobian[..., 3, 0] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    del x12, x22, x25, x27, x30
+    _t0 = (-x85) * x34
+    _t1 = x86 * x35
+    _t0 -= _t1
+    _t2 = 2.0 * x77
+    _t0 -= _t2
+    _t0 *= x87
+    _t3 = x11 * x92
+    _t4 = x15 * x91
+    _t3 += _t4
+    _t5 = x6 * x90
+    _t3 -= _t5
+    _t3 *= x88
+    _t0 += _t3
+    _t6 = x10 * x91
+    _t7 = x14 * x92
+    _t6 += _t7
+    _t8 = x9 * x90
+    _t6 -= _t8
+    _t6 *= x89
+    _t0 += _t6
+    _t0 *= x84
+    jacobian[..., 3, 1] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    del x10, x11, x14, x15, x34, x35, x6, x77, x87, x9, x90, x91, x92
+    _t0 = x86 * x21
+    _t1 = x85 * x32
+    _t0 += _t1
+    _t2 = 2.0 * x82
+    _t0 -= _t2
+    _t0 *= x88
+    _t3 = 2.0 * x78
+    _t4 = 2.0 * x79
+    _t3 += _t4
+    _t5 = 2.0 * x80
+    _t3 += _t5
+    _t3 *= x89
+    _t0 += _t3
+    _t0 *= x84
+    jacobian[..., 3, 2] = _t0
+    del _t0, _t1, _t2, _t3, _t4, _t5
+    del x21, x32, x78, x79, x80, x82, x84, x88, x89
+    return jacobian
+
+
+def legmodel_parameter_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Identification Jacobian: d rho / d (the 28 model parameters).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 28): d rho_i / d parameter_j (1), columns base.ravel(), platform.ravel(), offset
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    theta_x, theta_y, theta_z = _inputs(_shape, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_z)
+    x1 = numpy.cos(theta_y)
+    x2 = p1x * x1
+    x3 = numpy.sin(theta_x)
+    x4 = numpy.sin(theta_z)
+    x5 = x3 * x4
+    x6 = numpy.sin(theta_y)
+    x7 = numpy.cos(theta_x)
+    x8 = x0 * x7
+    x9 = x6 * x8
+    x10 = x5 + x9
+    x11 = x4 * x7
+    x12 = x0 * x3
+    x13 = x12 * x6
+    x14 = x13 - x11
+    x15 = p1y * x14
+    x15 += -a1x
+    _t1 = p1z * x10
+    x15 += _t1
+    _t2 = x0 * x2
+    x15 += _t2
+    del _t1, _t2
+    x16 = p1x * x6
+    x16 += a1z
+    _t1 = x1 * x3
+    _t1 *= p1y
+    x16 -= _t1
+    _t2 = x1 * x7
+    _t2 *= p1z
+    x16 -= _t2
+    del _t1, _t2
+    x17 = -x16
+    x18 = x5 * x6
+    x19 = x18 + x8
+    x20 = x4 * x6
+    x20 *= x7
+    x20 -= x12
+    x21 = p1y * x19
+    x21 += -a1y
+    _t1 = p1z * x20
+    x21 += _t1
+    _t2 = x2 * x4
+    x21 += _t2
+    del _t1, _t2
+    del x2
+    _t0 = x15 * x15
+    _t1 = x17 * x17
+    _t0 += _t1
+    _t2 = x21 * x21
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x22 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x23 = x0 * x1
+    del x0
+    x24 = x1 * x4
+    x25 = x1 * x3
+    x26 = 2.0 * x18
+    _t1 = 2.0 * x8
+    x26 += _t1
+    del _t1
+    del x18, x8
+    x27 = (1.0 / 2.0) * x21
+    x28 = 2.0 * x13
+    _t1 = 2.0 * x11
+    x28 -= _t1
+    del _t1
+    del x11, x13
+    x29 = (1.0 / 2.0) * x15
+    x30 = x1 * x7
+    x31 = 2.0 * x5
+    _t1 = 2.0 * x9
+    x31 += _t1
+    del _t1
+    del x5, x9
+    x32 = 2.0 * x4
+    x32 *= x6
+    x32 *= x7
+    _t1 = 2.0 * x12
+    x32 -= _t1
+    del _t1
+    del x12, x4
+    x33 = p2x * x23
+    x33 += -a2x
+    _t1 = p2y * x14
+    x33 += _t1
+    _t2 = p2z * x10
+    x33 += _t2
+    del _t1, _t2
+    x34 = p2x * x6
+    x34 += a2z
+    _t1 = x1 * x3
+    _t1 *= p2y
+    x34 -= _t1
+    _t2 = x1 * x7
+    _t2 *= p2z
+    x34 -= _t2
+    del _t1, _t2
+    x35 = -x34
+    x36 = p2x * x24
+    x36 += -a2y
+    _t1 = p2y * x19
+    x36 += _t1
+    _t2 = p2z * x20
+    x36 += _t2
+    del _t1, _t2
+    _t0 = x33 * x33
+    _t1 = x35 * x35
+    _t0 += _t1
+    _t2 = x36 * x36
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x37 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x38 = (1.0 / 2.0) * x36
+    x39 = (1.0 / 2.0) * x33
+    x40 = p3x * x23
+    x40 += -a3x
+    _t1 = p3y * x14
+    x40 += _t1
+    _t2 = p3z * x10
+    x40 += _t2
+    del _t1, _t2
+    x41 = p3x * x6
+    x41 += a3z
+    _t1 = x1 * x3
+    _t1 *= p3y
+    x41 -= _t1
+    _t2 = x1 * x7
+    _t2 *= p3z
+    x41 -= _t2
+    del _t1, _t2
+    x42 = -x41
+    x43 = p3x * x24
+    x43 += -a3y
+    _t1 = p3y * x19
+    x43 += _t1
+    _t2 = p3z * x20
+    x43 += _t2
+    del _t1, _t2
+    _t0 = x40 * x40
+    _t1 = x42 * x42
+    _t0 += _t1
+    _t2 = x43 * x43
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x44 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x45 = (1.0 / 2.0) * x43
+    x46 = (1.0 / 2.0) * x40
+    x47 = p4x * x23
+    x47 += -a4x
+    _t1 = p4y * x14
+    x47 += _t1
+    _t2 = p4z * x10
+    x47 += _t2
+    del _t1, _t2
+    del x10, x14
+    x48 = p4x * x6
+    x48 += a4z
+    _t1 = x1 * x3
+    _t1 *= p4y
+    x48 -= _t1
+    _t2 = x1 * x7
+    _t2 *= p4z
+    x48 -= _t2
+    del _t1, _t2
+    del x1, x3, x7
+    x49 = -x48
+    x50 = p4x * x24
+    x50 += -a4y
+    _t1 = p4y * x19
+    x50 += _t1
+    _t2 = p4z * x20
+    x50 += _t2
+    del _t1, _t2
+    del x19, x20
+    _t0 = x47 * x47
+    _t1 = x49 * x49
+    _t0 += _t1
+    _t2 = x50 * x50
+    _t0 += _t2
+    _t3 = numpy.sqrt(_t0)
+    x51 = 1.0 / _t3
+    del _t0, _t1, _t2, _t3
+    x52 = (1.0 / 2.0) * x50
+    x53 = (1.0 / 2.0) * x47
+    jacobian = numpy.empty(_shape + (4, 28))
+    _t0 = -x15
+    _t0 *= x22
+    jacobian[..., 0, 0] = _t0
+    del _t0
+    _t0 = -x21
+    _t0 *= x22
+    jacobian[..., 0, 1] = _t0
+    del _t0
+    _t0 = x16 * x22
+    jacobian[..., 0, 2] = _t0
+    del _t0
+    del x16
+    jacobian[..., 0, 3] = 0.0
+    jacobian[..., 0, 4] = 0.0
+    jacobian[..., 0, 5] = 0.0
+    jacobian[..., 0, 6] = 0.0
+    jacobian[..., 0, 7] = 0.0
+    jacobian[..., 0, 8] = 0.0
+    jacobian[..., 0, 9] = 0.0
+    jacobian[..., 0, 10] = 0.0
+    jacobian[..., 0, 11] = 0.0
+    _t0 = x15 * x23
+    _t1 = x21 * x24
+    _t0 += _t1
+    _t2 = x17 * x6
+    _t0 -= _t2
+    _t0 *= x22
+    jacobian[..., 0, 12] = _t0
+    del _t0, _t1, _t2
+    del x15, x21
+    _t0 = x17 * x25
+    _t1 = x26 * x27
+    _t0 += _t1
+    _t2 = x28 * x29
+    _t0 += _t2
+    _t0 *= x22
+    jacobian[..., 0, 13] = _t0
+    del _t0, _t1, _t2
+    _t0 = x17 * x30
+    _t1 = x27 * x32
+    _t0 += _t1
+    _t2 = x29 * x31
+    _t0 += _t2
+    _t0 *= x22
+    jacobian[..., 0, 14] = _t0
+    del _t0, _t1, _t2
+    del x17, x22, x27, x29
+    jacobian[..., 0, 15] = 0.0
+    jacobian[..., 0, 16] = 0.0
+    jacobian[..., 0, 17] = 0.0
+    jacobian[..., 0, 18] = 0.0
+    jacobian[..., 0, 19] = 0.0
+    jacobian[..., 0, 20] = 0.0
+    jacobian[..., 0, 21] = 0.0
+    jacobian[..., 0, 22] = 0.0
+    jacobian[..., 0, 23] = 0.0
+    jacobian[..., 0, 24] = 1.0
+    jacobian[..., 0, 25] = 0.0
+    jacobian[..., 0, 26] = 0.0
+    jacobian[..., 0, 27] = 0.0
+    jacobian[..., 1, 0] = 0.0
+    jacobian[..., 1, 1] = 0.0
+    jacobian[..., 1, 2] = 0.0
+    _t0 = -x33
+    _t0 *= x37
+    jacobian[..., 1, 3] = _t0
+    del _t0
+    _t0 = -x36
+    _t0 *= x37
+    jacobian[..., 1, 4] = _t0
+    del _t0
+    _t0 = x34 * x37
+    jacobian[..., 1, 5] = _t0
+    del _t0
+    del x34
+    jacobian[..., 1, 6] = 0.0
+    jacobian[..., 1, 7] = 0.0
+    jacobian[..., 1, 8] = 0.0
+    jacobian[..., 1, 9] = 0.0
+    jacobian[..., 1, 10] = 0.0
+    jacobian[..., 1, 11] = 0.0
+    jacobian[..., 1, 12] = 0.0
+    jacobian[..., 1, 13] = 0.0
+    jacobian[..., 1, 14] = 0.0
+    _t0 = x23 * x33
+    _t1 = x24 * x36
+    _t0 += _t1
+    _t2 = x35 * x6
+    _t0 -= _t2
+    _t0 *= x37
+    jacobian[..., 1, 15] = _t0
+    del _t0, _t1, _t2
+    del x33, x36
+    _t0 = x25 * x35
+    _t1 = x26 * x38
+    _t0 += _t1
+    _t2 = x28 * x39
+    _t0 += _t2
+    _t0 *= x37
+    jacobian[..., 1, 16] = _t0
+    del _t0, _t1, _t2
+    _t0 = x30 * x35
+    _t1 = x31 * x39
+    _t0 += _t1
+    _t2 = x32 * x38
+    _t0 += _t2
+    _t0 *= x37
+    jacobian[..., 1, 17] = _t0
+    del _t0, _t1, _t2
+    del x35, x37, x38, x39
+    jacobian[..., 1, 18] = 0.0
+    jacobian[..., 1, 19] = 0.0
+    jacobian[..., 1, 20] = 0.0
+    jacobian[..., 1, 21] = 0.0
+    jacobian[..., 1, 22] = 0.0
+    jacobian[..., 1, 23] = 0.0
+    jacobian[..., 1, 24] = 0.0
+    jacobian[..., 1, 25] = 1.0
+    jacobian[..., 1, 26] = 0.0
+    jacobian[..., 1, 27] = 0.0
+    jacobian[..., 2, 0] = 0.0
+    jacobian[..., 2, 1] = 0.0
+    jacobian[..., 2, 2] = 0.0
+    jacobian[..., 2, 3] = 0.0
+    jacobian[..., 2, 4] = 0.0
+    jacobian[..., 2, 5] = 0.0
+    _t0 = -x40
+    _t0 *= x44
+    jacobian[..., 2, 6] = _t0
+    del _t0
+    _t0 = -x43
+    _t0 *= x44
+    jacobian[..., 2, 7] = _t0
+    del _t0
+    _t0 = x41 * x44
+    jacobian[..., 2, 8] = _t0
+    del _t0
+    del x41
+    jacobian[..., 2, 9] = 0.0
+    jacobian[..., 2, 10] = 0.0
+    jacobian[..., 2, 11] = 0.0
+    jacobian[..., 2, 12] = 0.0
+    jacobian[..., 2, 13] = 0.0
+    jacobian[..., 2, 14] = 0.0
+    jacobian[..., 2, 15] = 0.0
+    jacobian[..., 2, 16] = 0.0
+    jacobian[..., 2, 17] = 0.0
+    _t0 = x23 * x40
+    _t1 = x24 * x43
+    _t0 += _t1
+    _t2 = x42 * x6
+    _t0 -= _t2
+    _t0 *= x44
+    jacobian[..., 2, 18] = _t0
+    del _t0, _t1, _t2
+    del x40, x43
+    _t0 = x25 * x42
+    _t1 = x26 * x45
+    _t0 += _t1
+    _t2 = x28 * x46
+    _t0 += _t2
+    _t0 *= x44
+    jacobian[..., 2, 19] = _t0
+    del _t0, _t1, _t2
+    _t0 = x30 * x42
+    _t1 = x31 * x46
+    _t0 += _t1
+    _t2 = x32 * x45
+    _t0 += _t2
+    _t0 *= x44
+    jacobian[..., 2, 20] = _t0
+    del _t0, _t1, _t2
+    del x42, x44, x45, x46
+    jacobian[..., 2, 21] = 0.0
+    jacobian[..., 2, 22] = 0.0
+    jacobian[..., 2, 23] = 0.0
+    jacobian[..., 2, 24] = 0.0
+    jacobian[..., 2, 25] = 0.0
+    jacobian[..., 2, 26] = 1.0
+    jacobian[..., 2, 27] = 0.0
+    jacobian[..., 3, 0] = 0.0
+    jacobian[..., 3, 1] = 0.0
+    jacobian[..., 3, 2] = 0.0
+    jacobian[..., 3, 3] = 0.0
+    jacobian[..., 3, 4] = 0.0
+    jacobian[..., 3, 5] = 0.0
+    jacobian[..., 3, 6] = 0.0
+    jacobian[..., 3, 7] = 0.0
+    jacobian[..., 3, 8] = 0.0
+    _t0 = -x47
+    _t0 *= x51
+    jacobian[..., 3, 9] = _t0
+    del _t0
+    _t0 = -x50
+    _t0 *= x51
+    jacobian[..., 3, 10] = _t0
+    del _t0
+    _t0 = x48 * x51
+    jacobian[..., 3, 11] = _t0
+    del _t0
+    del x48
+    jacobian[..., 3, 12] = 0.0
+    jacobian[..., 3, 13] = 0.0
+    jacobian[..., 3, 14] = 0.0
+    jacobian[..., 3, 15] = 0.0
+    jacobian[..., 3, 16] = 0.0
+    jacobian[..., 3, 17] = 0.0
+    jacobian[..., 3, 18] = 0.0
+    jacobian[..., 3, 19] = 0.0
+    jacobian[..., 3, 20] = 0.0
+    _t0 = x23 * x47
+    _t1 = x24 * x50
+    _t0 += _t1
+    _t2 = x49 * x6
+    _t0 -= _t2
+    _t0 *= x51
+    jacobian[..., 3, 21] = _t0
+    del _t0, _t1, _t2
+    del x23, x24, x47, x50, x6
+    _t0 = x25 * x49
+    _t1 = x26 * x52
+    _t0 += _t1
+    _t2 = x28 * x53
+    _t0 += _t2
+    _t0 *= x51
+    jacobian[..., 3, 22] = _t0
+    del _t0, _t1, _t2
+    del x25, x26, x28
+    _t0 = x30 * x49
+    _t1 = x31 * x53
+    _t0 += _t1
+    _t2 = x32 * x52
+    _t0 += _t2
+    _t0 *= x51
+    jacobian[..., 3, 23] = _t0
+    del _t0, _t1, _t2
+    del x30, x31, x32, x49, x51, x52, x53
+    jacobian[..., 3, 24] = 0.0
+    jacobian[..., 3, 25] = 0.0
+    jacobian[..., 3, 26] = 0.0
+    jacobian[..., 3, 27] = 1.0
+    return jacobian
+
+
+def legmodel_squared_form(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """(rho_i - o_i)^2 = constant_i + sum_jk linear_i,jk s_jk, the general eq 8.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constant (..., 4): |p_i|^2 + |a_i|^2 (m^2)
+        linear (..., 4, 9): coefficient of s_jk (m^2), columns s11, s12, ..., s33 (row-major): -2 a_ij p_ik
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = 2.0 * a1x
+    x1 = 2.0 * a1y
+    x2 = 2.0 * a1z
+    x3 = 2.0 * a2x
+    x4 = 2.0 * a2y
+    x5 = 2.0 * a2z
+    x6 = 2.0 * a3x
+    x7 = 2.0 * a3y
+    x8 = 2.0 * a3z
+    x9 = 2.0 * a4x
+    x10 = 2.0 * a4y
+    x11 = 2.0 * a4z
+    constant = numpy.empty(_shape + (4,))
+    constant[..., 0] = a1x * a1x + a1y * a1y + a1z * a1z + p1x * p1x + p1y * p1y + p1z * p1z
+    constant[..., 1] = a2x * a2x + a2y * a2y + a2z * a2z + p2x * p2x + p2y * p2y + p2z * p2z
+    constant[..., 2] = a3x * a3x + a3y * a3y + a3z * a3z + p3x * p3x + p3y * p3y + p3z * p3z
+    constant[..., 3] = a4x * a4x + a4y * a4y + a4z * a4z + p4x * p4x + p4y * p4y + p4z * p4z
+    linear = numpy.empty(_shape + (4, 9))
+    linear[..., 0, 0] = -p1x * x0
+    linear[..., 0, 1] = -p1y * x0
+    linear[..., 0, 2] = -p1z * x0
+    linear[..., 0, 3] = -p1x * x1
+    linear[..., 0, 4] = -p1y * x1
+    linear[..., 0, 5] = -p1z * x1
+    linear[..., 0, 6] = -p1x * x2
+    linear[..., 0, 7] = -p1y * x2
+    linear[..., 0, 8] = -p1z * x2
+    linear[..., 1, 0] = -p2x * x3
+    linear[..., 1, 1] = -p2y * x3
+    linear[..., 1, 2] = -p2z * x3
+    linear[..., 1, 3] = -p2x * x4
+    linear[..., 1, 4] = -p2y * x4
+    linear[..., 1, 5] = -p2z * x4
+    linear[..., 1, 6] = -p2x * x5
+    linear[..., 1, 7] = -p2y * x5
+    linear[..., 1, 8] = -p2z * x5
+    linear[..., 2, 0] = -p3x * x6
+    linear[..., 2, 1] = -p3y * x6
+    linear[..., 2, 2] = -p3z * x6
+    linear[..., 2, 3] = -p3x * x7
+    linear[..., 2, 4] = -p3y * x7
+    linear[..., 2, 5] = -p3z * x7
+    linear[..., 2, 6] = -p3x * x8
+    linear[..., 2, 7] = -p3y * x8
+    linear[..., 2, 8] = -p3z * x8
+    linear[..., 3, 0] = -p4x * x9
+    linear[..., 3, 1] = -p4y * x9
+    linear[..., 3, 2] = -p4z * x9
+    linear[..., 3, 3] = -p4x * x10
+    linear[..., 3, 4] = -p4y * x10
+    linear[..., 3, 5] = -p4z * x10
+    linear[..., 3, 6] = -p4x * x11
+    linear[..., 3, 7] = -p4y * x11
+    linear[..., 3, 8] = -p4z * x11
+    return constant, linear
+
+
+def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """How well a pose explains the legs under the general model: residuals and their redundancy component.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        residual (...): RMS over the legs of rho - ik(theta) (m)
+        redundancy (...): n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
+        leg_residuals (..., 4): rho - ik(theta) per leg (m)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z = _inputs(_shape, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = p1x * x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1 * x6
+    x8 = x3 * x4
+    x9 = x0 * x8
+    x9 += x7
+    x10 = x1 * x4
+    x11 = x0 * x10
+    _t1 = x3 * x6
+    x11 -= _t1
+    del _t1
+    x12 = x0 * x7
+    x12 += x8
+    del x7, x8
+    x13 = x0 * x3
+    x13 *= x6
+    x13 -= x10
+    del x10
+    x14 = p1y * x11
+    x14 += -a1x
+    _t1 = p1z * x9
+    x14 += _t1
+    _t2 = x4 * x5
+    x14 += _t2
+    _t3 = p1y * x11
+    _t3 += -a1x
+    _t4 = p1z * x9
+    _t3 += _t4
+    _t5 = x4 * x5
+    _t3 += _t5
+    x14 *= _t3
+    _t6 = p1y * x12
+    _t6 += -a1y
+    _t7 = p1z * x13
+    _t6 += _t7
+    _t8 = x5 * x6
+    _t6 += _t8
+    _t9 = p1y * x12
+    _t9 += -a1y
+    _t10 = p1z * x13
+    _t9 += _t10
+    _t11 = x5 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    x14 += _t6
+    _t12 = x1 * x2
+    _t12 *= p1y
+    _t12 += -a1z
+    _t13 = x2 * x3
+    _t13 *= p1z
+    _t12 += _t13
+    _t14 = p1x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p1y
+    _t15 += -a1z
+    _t16 = x2 * x3
+    _t16 *= p1z
+    _t15 += _t16
+    _t17 = p1x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    x14 += _t12
+    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17
+    del x5
+    x15 = numpy.sqrt(x14)
+    x16 = (-o1) + rho_1
+    x16 -= x15
+    x17 = p2x * x2
+    x18 = p2y * x11
+    x18 += -a2x
+    _t1 = p2z * x9
+    x18 += _t1
+    _t2 = x17 * x4
+    x18 += _t2
+    _t3 = p2y * x11
+    _t3 += -a2x
+    _t4 = p2z * x9
+    _t3 += _t4
+    _t5 = x17 * x4
+    _t3 += _t5
+    x18 *= _t3
+    _t6 = p2y * x12
+    _t6 += -a2y
+    _t7 = p2z * x13
+    _t6 += _t7
+    _t8 = x17 * x6
+    _t6 += _t8
+    _t9 = p2y * x12
+    _t9 += -a2y
+    _t10 = p2z * x13
+    _t9 += _t10
+    _t11 = x17 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    x18 += _t6
+    _t12 = x1 * x2
+    _t12 *= p2y
+    _t12 += -a2z
+    _t13 = x2 * x3
+    _t13 *= p2z
+    _t12 += _t13
+    _t14 = p2x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p2y
+    _t15 += -a2z
+    _t16 = x2 * x3
+    _t16 *= p2z
+    _t15 += _t16
+    _t17 = p2x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    x18 += _t12
+    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17
+    del x17
+    x19 = numpy.sqrt(x18)
+    x20 = (-o2) + rho_2
+    x20 -= x19
+    x21 = p3x * x2
+    x22 = p3y * x11
+    x22 += -a3x
+    _t1 = p3z * x9
+    x22 += _t1
+    _t2 = x21 * x4
+    x22 += _t2
+    _t3 = p3y * x11
+    _t3 += -a3x
+    _t4 = p3z * x9
+    _t3 += _t4
+    _t5 = x21 * x4
+    _t3 += _t5
+    x22 *= _t3
+    _t6 = p3y * x12
+    _t6 += -a3y
+    _t7 = p3z * x13
+    _t6 += _t7
+    _t8 = x21 * x6
+    _t6 += _t8
+    _t9 = p3y * x12
+    _t9 += -a3y
+    _t10 = p3z * x13
+    _t9 += _t10
+    _t11 = x21 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    x22 += _t6
+    _t12 = x1 * x2
+    _t12 *= p3y
+    _t12 += -a3z
+    _t13 = x2 * x3
+    _t13 *= p3z
+    _t12 += _t13
+    _t14 = p3x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p3y
+    _t15 += -a3z
+    _t16 = x2 * x3
+    _t16 *= p3z
+    _t15 += _t16
+    _t17 = p3x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    x22 += _t12
+    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17
+    del x21
+    x23 = numpy.sqrt(x22)
+    x24 = (-o3) + rho_3
+    x24 -= x23
+    x25 = p4x * x2
+    x26 = p4y * x11
+    x26 += -a4x
+    _t1 = p4z * x9
+    x26 += _t1
+    _t2 = x25 * x4
+    x26 += _t2
+    _t3 = p4y * x11
+    _t3 += -a4x
+    _t4 = p4z * x9
+    _t3 += _t4
+    _t5 = x25 * x4
+    _t3 += _t5
+    x26 *= _t3
+    _t6 = p4y * x12
+    _t6 += -a4y
+    _t7 = p4z * x13
+    _t6 += _t7
+    _t8 = x25 * x6
+    _t6 += _t8
+    _t9 = p4y * x12
+    _t9 += -a4y
+    _t10 = p4z * x13
+    _t9 += _t10
+    _t11 = x25 * x6
+    _t9 += _t11
+    _t6 *= _t9
+    x26 += _t6
+    _t12 = x1 * x2
+    _t12 *= p4y
+    _t12 += -a4z
+    _t13 = x2 * x3
+    _t13 *= p4z
+    _t12 += _t13
+    _t14 = p4x * x0
+    _t12 -= _t14
+    _t15 = x1 * x2
+    _t15 *= p4y
+    _t15 += -a4z
+    _t16 = x2 * x3
+    _t16 *= p4z
+    _t15 += _t16
+    _t17 = p4x * x0
+    _t15 -= _t17
+    _t12 *= _t15
+    x26 += _t12
+    del _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8, _t9, _t10, _t11, _t12, _t13, _t14, _t15, _t16, _t17
+    del x25
+    x27 = numpy.sqrt(x26)
+    x28 = (-o4) + rho_4
+    x28 -= x27
+    x29 = x2 * x4
+    del x4
+    x30 = x2 * x6
+    del x6
+    x31 = a2x * x29
+    _t1 = a2y * x30
+    x31 += _t1
+    _t2 = a2z * x0
+    x31 -= _t2
+    del _t1, _t2
+    x32 = x2 * x3
+    del x3
+    x33 = a2x * x9
+    _t1 = a2y * x13
+    x33 += _t1
+    _t2 = a2z * x32
+    x33 += _t2
+    del _t1, _t2
+    x34 = p2z * x31
+    _t1 = p2x * x33
+    x34 -= _t1
+    del _t1
+    x35 = a4x * x9
+    _t1 = a4y * x13
+    x35 += _t1
+    _t2 = a4z * x32
+    x35 += _t2
+    del _t1, _t2
+    x36 = x1 * x2
+    del x1, x2
+    x37 = a4x * x11
+    _t1 = a4y * x12
+    x37 += _t1
+    _t2 = a4z * x36
+    x37 += _t2
+    del _t1, _t2
+    x38 = p4y * x35
+    _t1 = p4z * x37
+    x38 -= _t1
+    del _t1
+    x39 = a3x * x29
+    _t1 = a3y * x30
+    x39 += _t1
+    _t2 = a3z * x0
+    x39 -= _t2
+    del _t1, _t2
+    x40 = a3x * x11
+    _t1 = a3y * x12
+    x40 += _t1
+    _t2 = a3z * x36
+    x40 += _t2
+    del _t1, _t2
+    x41 = p3x * x40
+    _t1 = p3y * x39
+    x41 -= _t1
+    del _t1
+    x42 = x38 * x41
+    x43 = a2x * x11
+    _t1 = a2y * x12
+    x43 += _t1
+    _t2 = a2z * x36
+    x43 += _t2
+    del _t1, _t2
+    x44 = p2x * x43
+    _t1 = p2y * x31
+    x44 -= _t1
+    del _t1
+    del x31
+    x45 = a4x * x29
+    _t1 = a4y * x30
+    x45 += _t1
+    _t2 = a4z * x0
+    x45 -= _t2
+    del _t1, _t2
+    x46 = p4z * x45
+    _t1 = p4x * x35
+    x46 -= _t1
+    del _t1
+    del x35
+    x47 = a3x * x9
+    _t1 = a3y * x13
+    x47 += _t1
+    _t2 = a3z * x32
+    x47 += _t2
+    del _t1, _t2
+    x48 = p3y * x47
+    _t1 = p3z * x40
+    x48 -= _t1
+    del _t1
+    del x40
+    x49 = x46 * x48
+    x50 = p2y * x33
+    _t1 = p2z * x43
+    x50 -= _t1
+    del _t1
+    del x33, x43
+    x51 = p4x * x37
+    _t1 = p4y * x45
+    x51 -= _t1
+    del _t1
+    del x37, x45
+    x52 = p3z * x39
+    _t1 = p3x * x47
+    x52 -= _t1
+    del _t1
+    del x39, x47
+    x53 = x51 * x52
+    x54 = x34 * x42
+    _t1 = x44 * x49
+    x54 += _t1
+    _t2 = x50 * x53
+    x54 += _t2
+    _t3 = x34 * x48
+    _t3 *= x51
+    x54 -= _t3
+    _t4 = x38 * x44
+    _t4 *= x52
+    x54 -= _t4
+    _t5 = x41 * x46
+    _t5 *= x50
+    x54 -= _t5
+    del _t1, _t2, _t3, _t4, _t5
+    x55 = a1x * x29
+    _t1 = a1y * x30
+    x55 += _t1
+    _t2 = a1z * x0
+    x55 -= _t2
+    del _t1, _t2
+    del x0, x29, x30
+    x56 = a1x * x9
+    _t1 = a1y * x13
+    x56 += _t1
+    _t2 = a1z * x32
+    x56 += _t2
+    del _t1, _t2
+    del x13, x32, x9
+    x57 = p1z * x55
+    _t1 = p1x * x56
+    x57 -= _t1
+    del _t1
+    x58 = a1x * x11
+    _t1 = a1y * x12
+    x58 += _t1
+    _t2 = a1z * x36
+    x58 += _t2
+    del _t1, _t2
+    del x11, x12, x36
+    x59 = p1x * x58
+    _t1 = p1y * x55
+    x59 -= _t1
+    del _t1
+    del x55
+    x60 = p1y * x56
+    _t1 = p1z * x58
+    x60 -= _t1
+    del _t1
+    del x56, x58
+    x61 = x38 * x52
+    x61 *= x59
+    _t1 = x41 * x46
+    _t1 *= x60
+    x61 += _t1
+    _t2 = x48 * x51
+    _t2 *= x57
+    x61 += _t2
+    _t3 = x42 * x57
+    x61 -= _t3
+    _t4 = x49 * x59
+    x61 -= _t4
+    _t5 = x53 * x60
+    x61 -= _t5
+    del _t1, _t2, _t3, _t4, _t5
+    del x42, x49, x53
+    x62 = x44 * x57
+    x63 = x50 * x59
+    x64 = x34 * x60
+    x65 = x38 * x62
+    _t1 = x46 * x63
+    x65 += _t1
+    _t2 = x51 * x64
+    x65 += _t2
+    _t3 = x34 * x38
+    _t3 *= x59
+    x65 -= _t3
+    _t4 = x44 * x46
+    _t4 *= x60
+    x65 -= _t4
+    _t5 = x50 * x51
+    _t5 *= x57
+    x65 -= _t5
+    del _t1, _t2, _t3, _t4, _t5
+    del x38, x46, x51
+    x66 = x34 * x48
+    x66 *= x59
+    _t1 = x41 * x50
+    _t1 *= x57
+    x66 += _t1
+    _t2 = x44 * x52
+    _t2 *= x60
+    x66 += _t2
+    _t3 = x41 * x64
+    x66 -= _t3
+    _t4 = x48 * x62
+    x66 -= _t4
+    _t5 = x52 * x63
+    x66 -= _t5
+    del _t1, _t2, _t3, _t4, _t5
+    del x34, x41, x44, x48, x50, x52, x57, x59, x60, x62, x63, x64
+    _t0 = x16 * x16
+    _t0 *= 1.0 / 4.0
+    _t1 = x20 * x20
+    _t1 *= 1.0 / 4.0
+    _t0 += _t1
+    _t2 = x24 * x24
+    _t2 *= 1.0 / 4.0
+    _t0 += _t2
+    _t3 = x28 * x28
+    _t3 *= 1.0 / 4.0
+    _t0 += _t3
+    _t4 = numpy.sqrt(_t0)
+    residual = _full(_shape, _t4)
+    del _t0, _t1, _t2, _t3, _t4
+    _t0 = x15 * x16
+    _t0 *= x54
+    _t1 = x19 * x20
+    _t1 *= x61
+    _t0 += _t1
+    _t2 = x23 * x24
+    _t2 *= x65
+    _t0 += _t2
+    _t3 = x27 * x28
+    _t3 *= x66
+    _t0 += _t3
+    _t4 = x54 * x54
+    _t4 *= x14
+    _t5 = x61 * x61
+    _t5 *= x18
+    _t4 += _t5
+    _t6 = x65 * x65
+    _t6 *= x22
+    _t4 += _t6
+    _t7 = x66 * x66
+    _t7 *= x26
+    _t4 += _t7
+    _t8 = numpy.sqrt(_t4)
+    _t0 /= _t8
+    redundancy = _full(_shape, _t0)
+    del _t0, _t1, _t2, _t3, _t4, _t5, _t6, _t7, _t8
+    del x14, x15, x18, x19, x22, x23, x26, x27, x54, x61, x65, x66
+    leg_residuals = numpy.empty(_shape + (4,))
+    leg_residuals[..., 0] = x16
+    del x16
+    leg_residuals[..., 1] = x20
+    del x20
+    leg_residuals[..., 2] = x24
+    del x24
+    leg_residuals[..., 3] = x28
+    del x28
+    return residual, redundancy, leg_residuals

@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "954b624a3bd7afb2c203f77bef8a6acd8899bddb53404557ad74bccc388849ec"
+#define SHOULDER_SOURCE_SHA256 "82a264463d117401e5736553fb559520cd89763025f3f967c79bb2136b842cef"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)
@@ -237,6 +237,44 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* Inverse kinematics of the general leg model (no symmetry assumed).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho [4, row-major]: leg lengths rho_i = |S p_i - a_i| + o_i (m)
+ */
+void shoulder_gen_legmodel_ik(const double model[28], const double theta[3], double rho[4]);
+
+/* Leg Jacobian d rho / d theta of the general leg model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z
+ */
+void shoulder_gen_legmodel_ik_jacobian(const double model[28], const double theta[3], double jacobian[12]);
+
+/* Identification Jacobian: d rho / d (the 28 model parameters).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x28, row-major]: d rho_i / d parameter_j (1), columns base.ravel(), platform.ravel(), offset
+ */
+void shoulder_gen_legmodel_parameter_jacobian(const double model[28], const double theta[3], double jacobian[112]);
+
+/* (rho_i - o_i)^2 = constant_i + sum_jk linear_i,jk s_jk, the general eq 8.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constant [4, row-major]: |p_i|^2 + |a_i|^2 (m^2)
+ *   out linear [4x9, row-major]: coefficient of s_jk (m^2), columns s11, s12, ..., s33 (row-major): -2 a_ij p_ik
+ */
+void shoulder_gen_legmodel_squared_form(const double model[28], double constant[4], double linear[36]);
+
+/* How well a pose explains the legs under the general model: residuals and their redundancy component.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out residual: RMS over the legs of rho - ik(theta) (m)
+ *   out redundancy: n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
+ *   out leg_residuals [4, row-major]: rho - ik(theta) per leg (m)
+ */
+void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4]);
 
 #ifdef __cplusplus
 }

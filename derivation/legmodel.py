@@ -22,8 +22,10 @@ import sympy as sp
 from .codegen import FunctionSpec, Output
 from .model import (
     COEFFICIENT_SYMBOLS,
+    GEOMETRY_SYMBOLS,
     LEG_END,
     S_ENTRIES,
+    S_INDEX,
     THETA,
     fixed_points,
     generic_rotation,
@@ -51,6 +53,8 @@ MODEL_IN = ("legmodel", PARAMETERS,
             "general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), "
             "offsets o_1..o_4; in C one array model[28] in this order")
 THETA_IN = ("theta", THETA, "ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx")
+GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
+           "geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3")
 RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m) as the sensors read them")
 
 
@@ -113,7 +117,8 @@ def verify_legmodel_reduction() -> None:
     2. With the symmetric substitution, the general IK squared equals eqs 1-7's
        |P - A_i|^2 identically in S, and the squared form equals the reduced eq 8 (derived
        per-leg signs, A-G from the geometry) identically in the nine entries of S: the
-       s11, s21, s31 terms vanish and every other coefficient matches.
+       s11, s21, s31 terms vanish and every other coefficient matches; the
+       nearest-coefficients fit returns eq 8's A-G exactly.
     """
     Sg = generic_rotation()
     eye = sp.eye(3)
@@ -139,8 +144,30 @@ def verify_legmodel_reduction() -> None:
         gap = sp.expand(sp.expand(q.subs(sym)) - sp.expand(red))
         if sp.simplify(gap) != 0:
             raise AssertionError(f"leg {i + 1}: symmetric squared form is not eq 8: {gap}")
-    if set(eq8.geometry_coefficients) != set(COEFFICIENT_SYMBOLS):
-        raise AssertionError("eq 8 coefficients incomplete")
+    for sym_k, fit in zip(COEFFICIENT_SYMBOLS, nearest_coefficients(), strict=True):
+        if sp.simplify(fit.subs(sym) - eq8.geometry_coefficients[sym_k]) != 0:
+            raise AssertionError(f"nearest-symmetric fit of {sym_k} is not exact on eq 8")
+
+
+def nearest_coefficients() -> tuple:
+    """A-G of the symmetric model nearest to a general one, by least squares on the squared
+    form: minimise sum_i (c_i - A)^2 + sum_ij (L_ij - T_ij K_j)^2 over the constant c_i and
+    the coefficients L_ij of the six entries s_j of eq 8 (T the derived sign table).  The
+    s11, s21, s31 coefficients (zero in the symmetric model) and the offsets (the caller
+    subtracts them from rho) do not enter.  Solution: A = mean_i c_i, K_j = mean_i T_ij L_ij.
+    """
+    const, lin = squared_form_coefficients()
+    eq8 = derive_eq8()
+    col = [3 * r + c for r, c in S_INDEX]
+    A_fit = sum(const) / 4
+    K_fit = [sum(eq8.signs[i][j] * lin[i][col[j]] for i in range(4)) / 4 for j in range(6)]
+    return (A_fit, *K_fit)
+
+
+def symmetric_parameters() -> tuple:
+    """The 28 parameters of the paper's symmetric model, in the geometry (eqs 1-2)."""
+    sub = symmetric_substitution()
+    return tuple(sp.sympify(sub[s]) for s in PARAMETERS)
 
 
 @cache
@@ -166,7 +193,8 @@ def leg_check_expressions() -> tuple:
     n is the unit left-null vector of the general leg Jacobian taken with respect to body
     rates w (dS = S [w]x): d rho_i / dw = -(p_i x S^T a_i)^T / |d_i|, whose left null space
     is that of d rho / d theta away from theta_y = +-pi/2.  With k_i = p_i x S^T a_i and m
-    the signed 3x3 cofactors of K = (k_1..k_4), n is proportional to diag(|d_i|) m.
+    the signed 3x3 cofactors of K = (k_1..k_4), n is proportional to -diag(|d_i|) m (the
+    sign of the symmetric model's leg_check, so both report the same redundancy).
     Under i.i.d. leg noise sigma, n . r is N(0, sigma^2) to first order.
     """
     S = rotation()
@@ -179,7 +207,8 @@ def leg_check_expressions() -> tuple:
          for i in range(4)]
     fill = {K[i, j]: k[i][j] for i in range(4) for j in range(3)}
     m = [mi.xreplace(fill) for mi in m]
-    n = [ln * mi for ln, mi in zip(lengths, m, strict=True)]
+    # sign: d rho^2/dw = -2 K in the symmetric case, so this n equals leg_check's there
+    n = [-ln * mi for ln, mi in zip(lengths, m, strict=True)]
     norm = sp.sqrt(sum(v**2 for v in n))
     resid = [r - (ln + o) for r, ln, o in zip(rho, lengths, OFFSET, strict=True)]
     redundancy = sum(ni * ri for ni, ri in zip(n, resid, strict=True)) / norm
@@ -193,6 +222,20 @@ def legmodel_specs() -> list[FunctionSpec]:
     const, lin = squared_form_coefficients()
     resid, rms, redundancy = leg_check_expressions()
     return [
+        FunctionSpec(
+            "legmodel_from_geometry", (GEOM_IN,),
+            (Output("model", symmetric_parameters(), (28,),
+                    "a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)"),),
+            "The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.",
+        ),
+        FunctionSpec(
+            "legmodel_nearest_coefficients", (MODEL_IN,),
+            (Output("coefficients", nearest_coefficients(), (7,),
+                    "A-G (m^2) of the nearest symmetric model (least squares on the "
+                    "squared form)"),),
+            "Eq 8 coefficients nearest to a general model: the seed of its forward "
+            "kinematics.",
+        ),
         FunctionSpec(
             "legmodel_ik", (MODEL_IN, THETA_IN),
             (Output("rho", ik_expressions(), (4,), "leg lengths rho_i = |S p_i - a_i| + o_i (m)"),),

@@ -76,7 +76,7 @@ THREE_PATH_POINTS = 9
 # three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
 THREE_MAX_JUMP = 0.1
 
-__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'legmodel_ik', 'legmodel_ik_jacobian', 'legmodel_parameter_jacobian', 'legmodel_squared_form', 'legmodel_leg_check']
+__all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'legmodel_from_geometry', 'legmodel_nearest_coefficients', 'legmodel_ik', 'legmodel_ik_jacobian', 'legmodel_parameter_jacobian', 'legmodel_squared_form', 'legmodel_leg_check']
 
 # The names of each function's outputs, in the order it returns them.
 OUTPUTS = {
@@ -91,6 +91,8 @@ OUTPUTS = {
     'quasi_closed_terms': ('terms',),
     'eq16_residuals': ('residuals', 'jacobian',),
     'quasi_closed_theta': ('theta',),
+    'legmodel_from_geometry': ('model',),
+    'legmodel_nearest_coefficients': ('coefficients',),
     'legmodel_ik': ('rho',),
     'legmodel_ik_jacobian': ('jacobian',),
     'legmodel_parameter_jacobian': ('jacobian',),
@@ -5330,6 +5332,83 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     return theta
 
 
+def legmodel_from_geometry(l_b, l_p, l_d, l_k, alpha):
+    """The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.
+
+    Arguments, in this order:
+        l_b, l_p, l_d, l_k, alpha: geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3
+    Returns:
+        model (..., 28): a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)
+    """
+    _shape = _broadcast_shape(l_b, l_p, l_d, l_k, alpha)
+    x0 = l_b * numpy.sin(alpha)
+    x1 = l_b * numpy.cos(alpha)
+    x2 = -x1
+    x3 = -l_p
+    x4 = -x0
+    x5 = -l_d
+    x6 = -l_k
+    model = numpy.empty(_shape + (28,))
+    model[..., 0] = x0
+    model[..., 1] = x2
+    model[..., 2] = x3
+    model[..., 3] = x4
+    model[..., 4] = x2
+    model[..., 5] = x3
+    model[..., 6] = x4
+    model[..., 7] = x1
+    model[..., 8] = x3
+    model[..., 9] = x0
+    model[..., 10] = x1
+    model[..., 11] = x3
+    model[..., 12] = 0.0
+    model[..., 13] = x5
+    model[..., 14] = x6
+    model[..., 15] = 0.0
+    model[..., 16] = x5
+    model[..., 17] = x6
+    model[..., 18] = 0.0
+    model[..., 19] = l_d
+    model[..., 20] = x6
+    model[..., 21] = 0.0
+    model[..., 22] = l_d
+    model[..., 23] = x6
+    model[..., 24] = 0.0
+    model[..., 25] = 0.0
+    model[..., 26] = 0.0
+    model[..., 27] = 0.0
+    return model
+
+
+def legmodel_nearest_coefficients(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """Eq 8 coefficients nearest to a general model: the seed of its forward kinematics.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        coefficients (..., 7): A-G (m^2) of the nearest symmetric model (least squares on the squared form)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = 1.0 / 2.0 * a1x
+    x1 = 1.0 / 2.0 * a1y
+    x2 = 1.0 / 2.0 * a2y
+    x3 = 1.0 / 2.0 * a3y
+    x4 = 1.0 / 2.0 * a4y
+    x5 = 1.0 / 2.0 * a1z
+    x6 = 1.0 / 2.0 * a2z
+    x7 = 1.0 / 2.0 * a3z
+    x8 = 1.0 / 2.0 * a4z
+    coefficients = numpy.empty(_shape + (7,))
+    coefficients[..., 0] = 1.0 / 4.0 * (a1x * a1x) + 1.0 / 4.0 * (a1y * a1y) + 1.0 / 4.0 * (a1z * a1z) + 1.0 / 4.0 * (a2x * a2x) + 1.0 / 4.0 * (a2y * a2y) + 1.0 / 4.0 * (a2z * a2z) + 1.0 / 4.0 * (a3x * a3x) + 1.0 / 4.0 * (a3y * a3y) + 1.0 / 4.0 * (a3z * a3z) + 1.0 / 4.0 * (a4x * a4x) + 1.0 / 4.0 * (a4y * a4y) + 1.0 / 4.0 * (a4z * a4z) + 1.0 / 4.0 * (p1x * p1x) + 1.0 / 4.0 * (p1y * p1y) + 1.0 / 4.0 * (p1z * p1z) + 1.0 / 4.0 * (p2x * p2x) + 1.0 / 4.0 * (p2y * p2y) + 1.0 / 4.0 * (p2z * p2z) + 1.0 / 4.0 * (p3x * p3x) + 1.0 / 4.0 * (p3y * p3y) + 1.0 / 4.0 * (p3z * p3z) + 1.0 / 4.0 * (p4x * p4x) + 1.0 / 4.0 * (p4y * p4y) + 1.0 / 4.0 * (p4z * p4z)
+    coefficients[..., 1] = 1.0 / 2.0 * a2x * p2y - 1.0 / 2.0 * a3x * p3y + 1.0 / 2.0 * a4x * p4y - p1y * x0
+    coefficients[..., 2] = 1.0 / 2.0 * a2x * p2z + 1.0 / 2.0 * a3x * p3z - 1.0 / 2.0 * a4x * p4z - p1z * x0
+    coefficients[..., 3] = p1y * x1 + p2y * x2 + p3y * x3 + p4y * x4
+    coefficients[..., 4] = p1z * x1 + p2z * x2 - p3z * x3 - p4z * x4
+    coefficients[..., 5] = p1y * x5 + p2y * x6 - p3y * x7 - p4y * x8
+    coefficients[..., 6] = p1z * x5 + p2z * x6 + p3z * x7 + p4z * x8
+    return coefficients
+
+
 def legmodel_ik(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
     """Inverse kinematics of the general leg model (no symmetry assumed).
 
@@ -6995,17 +7074,18 @@ def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4
     _t4 = numpy.sqrt(_t0)
     residual = _full(_shape, _t4)
     del _t0, _t1, _t2, _t3, _t4
-    _t0 = x15 * x16
+    _t0 = -x15
+    _t0 *= x16
     _t0 *= x54
     _t1 = x19 * x20
     _t1 *= x61
-    _t0 += _t1
+    _t0 -= _t1
     _t2 = x23 * x24
     _t2 *= x65
-    _t0 += _t2
+    _t0 -= _t2
     _t3 = x27 * x28
     _t3 *= x66
-    _t0 += _t3
+    _t0 -= _t3
     _t4 = x54 * x54
     _t4 *= x14
     _t5 = x61 * x61

@@ -1616,6 +1616,102 @@ void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4
     }
 }
 
+/* The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.
+ *   in  geometry: l_b, l_p, l_d, l_k, alpha: geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3
+ *   out model [28, row-major]: a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)
+ */
+void shoulder_gen_legmodel_from_geometry(const double geometry[5], double model[28])
+{
+    const double l_b = geometry[0];
+    const double l_p = geometry[1];
+    const double l_d = geometry[2];
+    const double l_k = geometry[3];
+    const double alpha = geometry[4];
+    const double x0 = l_b*sin(alpha);
+    const double x1 = l_b*cos(alpha);
+    const double x2 = -x1;
+    const double x3 = -l_p;
+    const double x4 = -x0;
+    const double x5 = -l_d;
+    const double x6 = -l_k;
+    model[0] = x0;
+    model[1] = x2;
+    model[2] = x3;
+    model[3] = x4;
+    model[4] = x2;
+    model[5] = x3;
+    model[6] = x4;
+    model[7] = x1;
+    model[8] = x3;
+    model[9] = x0;
+    model[10] = x1;
+    model[11] = x3;
+    model[12] = 0.0;
+    model[13] = x5;
+    model[14] = x6;
+    model[15] = 0.0;
+    model[16] = x5;
+    model[17] = x6;
+    model[18] = 0.0;
+    model[19] = l_d;
+    model[20] = x6;
+    model[21] = 0.0;
+    model[22] = l_d;
+    model[23] = x6;
+    model[24] = 0.0;
+    model[25] = 0.0;
+    model[26] = 0.0;
+    model[27] = 0.0;
+}
+
+/* Eq 8 coefficients nearest to a general model: the seed of its forward kinematics.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out coefficients [7, row-major]: A-G (m^2) of the nearest symmetric model (least squares on the squared form)
+ */
+void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double coefficients[7])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double x0 = ((1.0/2.0))*a1x;
+    const double x1 = ((1.0/2.0))*a1y;
+    const double x2 = ((1.0/2.0))*a2y;
+    const double x3 = ((1.0/2.0))*a3y;
+    const double x4 = ((1.0/2.0))*a4y;
+    const double x5 = ((1.0/2.0))*a1z;
+    const double x6 = ((1.0/2.0))*a2z;
+    const double x7 = ((1.0/2.0))*a3z;
+    const double x8 = ((1.0/2.0))*a4z;
+    coefficients[0] = ((1.0/4.0))*(a1x*a1x) + ((1.0/4.0))*(a1y*a1y) + ((1.0/4.0))*(a1z*a1z) + ((1.0/4.0))*(a2x*a2x) + ((1.0/4.0))*(a2y*a2y) + ((1.0/4.0))*(a2z*a2z) + ((1.0/4.0))*(a3x*a3x) + ((1.0/4.0))*(a3y*a3y) + ((1.0/4.0))*(a3z*a3z) + ((1.0/4.0))*(a4x*a4x) + ((1.0/4.0))*(a4y*a4y) + ((1.0/4.0))*(a4z*a4z) + ((1.0/4.0))*(p1x*p1x) + ((1.0/4.0))*(p1y*p1y) + ((1.0/4.0))*(p1z*p1z) + ((1.0/4.0))*(p2x*p2x) + ((1.0/4.0))*(p2y*p2y) + ((1.0/4.0))*(p2z*p2z) + ((1.0/4.0))*(p3x*p3x) + ((1.0/4.0))*(p3y*p3y) + ((1.0/4.0))*(p3z*p3z) + ((1.0/4.0))*(p4x*p4x) + ((1.0/4.0))*(p4y*p4y) + ((1.0/4.0))*(p4z*p4z);
+    coefficients[1] = ((1.0/2.0))*a2x*p2y - (1.0/2.0)*a3x*p3y + ((1.0/2.0))*a4x*p4y - p1y*x0;
+    coefficients[2] = ((1.0/2.0))*a2x*p2z + ((1.0/2.0))*a3x*p3z - (1.0/2.0)*a4x*p4z - p1z*x0;
+    coefficients[3] = p1y*x1 + p2y*x2 + p3y*x3 + p4y*x4;
+    coefficients[4] = p1z*x1 + p2z*x2 - p3z*x3 - p4z*x4;
+    coefficients[5] = p1y*x5 + p2y*x6 - p3y*x7 - p4y*x8;
+    coefficients[6] = p1z*x5 + p2z*x6 + p3z*x7 + p4z*x8;
+}
+
 /* Inverse kinematics of the general leg model (no symmetry assumed).
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
@@ -2218,7 +2314,7 @@ void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4]
     const double x65 = x38*x62 + x46*x63 + x51*x64 - x34*x38*x59 - x44*x46*x60 - x50*x51*x57;
     const double x66 = x34*x48*x59 + x41*x50*x57 + x44*x52*x60 - x41*x64 - x48*x62 - x52*x63;
     *residual = sqrt(((1.0/4.0))*(x16*x16) + ((1.0/4.0))*(x20*x20) + ((1.0/4.0))*(x24*x24) + ((1.0/4.0))*(x28*x28));
-    *redundancy = (x15*x16*x54 + x19*x20*x61 + x23*x24*x65 + x27*x28*x66)/sqrt(x14*(x54*x54) + x18*(x61*x61) + x22*(x65*x65) + x26*(x66*x66));
+    *redundancy = (-x15*x16*x54 - x19*x20*x61 - x23*x24*x65 - x27*x28*x66)/sqrt(x14*(x54*x54) + x18*(x61*x61) + x22*(x65*x65) + x26*(x66*x66));
     leg_residuals[0] = x16;
     leg_residuals[1] = x20;
     leg_residuals[2] = x24;

@@ -74,7 +74,7 @@ typedef enum {
 } shoulder_status;
 
 /* SHA-256 of shoulder_kinematics.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "82a264463d117401e5736553fb559520cd89763025f3f967c79bb2136b842cef"
+#define SHOULDER_SOURCE_SHA256 "53cb2f19e0e48c51eccab130ade4c37992536a094372a9aeae39ac162b3e5d79"
 
 /* Returned by shoulder_fk_three for excluded_leg outside 0..3 (no status). */
 #define SHOULDER_INVALID_ARGUMENT (-1)
@@ -237,6 +237,18 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.
+ *   in  geometry: l_b, l_p, l_d, l_k, alpha: geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3
+ *   out model [28, row-major]: a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)
+ */
+void shoulder_gen_legmodel_from_geometry(const double geometry[5], double model[28]);
+
+/* Eq 8 coefficients nearest to a general model: the seed of its forward kinematics.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out coefficients [7, row-major]: A-G (m^2) of the nearest symmetric model (least squares on the squared form)
+ */
+void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double coefficients[7]);
 
 /* Inverse kinematics of the general leg model (no symmetry assumed).
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order

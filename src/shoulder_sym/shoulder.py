@@ -277,6 +277,13 @@ class Shoulder:
 
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
 
+    @classmethod
+    def from_legs(cls, model, half_range: float = math.pi / 6):
+        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder."""
+        from .legshoulder import LegShoulder
+
+        return LegShoulder(model, half_range=half_range)
+
 
 def _fk_in_chunks(shoulder: Shoulder, flat: np.ndarray, shape: tuple, errors: str,
                   **kw) -> FKResult:

@@ -1,0 +1,234 @@
+"""The shoulder on a general leg model (:class:`LegShoulder`, ``Shoulder.from_legs``).
+
+No closed form is known for the general model (eq 8 loses its structure: the squared
+form involves all nine entries of S).  FK therefore seeds from the exact closed form of
+the nearest symmetric model (A-G fitted by least squares to the model's squared form,
+:meth:`LegModel.nearest_coefficients`, applied to rho - o) and runs Gauss-Newton on the
+four general leg residuals to convergence: the maximum-likelihood pose under i.i.d.
+Gaussian leg noise.  Every formula comes from the generated ``legmodel_*`` functions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import forward
+from ._arrays import as_float_array, as_positive_scalar
+from .errors import BackendError, InputError
+from .generated import kinematics as gen
+from .legmodel import LegModel
+from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult, \
+    _raise_first
+from .status import Status
+
+#: Gauss-Newton stops when every angle moved less than this (rad).
+STEP_TOL = 1e-13
+MAX_ITER = 30
+#: J^T J with reciprocal condition number below this at the solution is SINGULAR
+#: (the workspace scan's textbook threshold).
+RCOND_MIN = 1e-8
+METHODS = ("gauss-newton",)
+
+
+def _check_backend(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
+    if backend == "c":
+        raise BackendError("backend='c' is not implemented for the general leg model "
+                           "(Shoulder.from_legs); use backend='numpy'")
+
+
+class LegShoulder:
+    """Kinematics of a shoulder described by a general :class:`LegModel`.
+
+    The same methods as :class:`Shoulder` (ik, jacobian, fk_jacobian, crlb, fk with
+    statuses and :class:`FKResult`); ``half_range`` (rad) declares the workspace
+    |theta_i| <= half_range for OUT_OF_WORKSPACE.  backend: "numpy" only (C: BackendError).
+    """
+
+    def __init__(self, model: LegModel, half_range: float = math.pi / 6):
+        if not isinstance(model, LegModel):
+            raise InputError(f"model must be a LegModel; got {type(model).__name__}")
+        self.model = model
+        self.half_range = as_positive_scalar(half_range, "half_range", "rad")
+        self._m = tuple(model.parameters.tolist())
+        self._offset = model.offset.copy()
+        self.seed_coefficients = model.nearest_coefficients()
+        self._c = self.seed_coefficients.as_tuple()
+
+    def __repr__(self) -> str:
+        return f"Shoulder.from_legs({self.model!r}, half_range={self.half_range!r})"
+
+    # -- inverse kinematics and Jacobians -------------------------------------------------
+    def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
+        """Leg lengths (..., 4) in m, rho_i = |S p_i - a_i| + o_i, from theta (..., 3) rad."""
+        _check_backend(backend)
+        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        return _stack(gen.legmodel_ik(*self._m, *np.moveaxis(th, -1, 0)), th.shape[:-1], (4,))
+
+    def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
+        """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
+        _check_backend(backend)
+        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        return _stack(gen.legmodel_ik_jacobian(*self._m, *np.moveaxis(th, -1, 0)),
+                      th.shape[:-1], (4, 3))
+
+    def parameter_jacobian(self, theta) -> np.ndarray:
+        """d rho / d (28 parameters), shape (..., 4, 28) (m/m), columns in
+        :data:`PARAMETER_NAMES` order: the identification Jacobian."""
+        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        return _stack(gen.legmodel_parameter_jacobian(*self._m, *np.moveaxis(th, -1, 0)),
+                      th.shape[:-1], (4, 28))
+
+    def crlb(self, theta, sigma: float) -> np.ndarray:
+        """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg
+        noise of standard deviation ``sigma`` (m)."""
+        s = as_positive_scalar(sigma, "sigma", "m")
+        J = self.jacobian(theta)
+        return s * s * np.linalg.inv(np.swapaxes(J, -1, -2) @ J)
+
+    def fk_jacobian(self, rho, *, backend: str = "numpy") -> np.ndarray:
+        """d theta / d rho of the FK map (the least-squares pose), shape (..., 3, 4) rad/m:
+        pinv(J) = (J^T J)^-1 J^T at the solution, exact where the legs are consistent
+        (a curvature term of the order of the residual is neglected elsewhere).  NaN where
+        fk finds no pose (statuses other than OK, INCONSISTENT, OUT_OF_WORKSPACE)."""
+        _check_backend(backend)
+        res = self.fk(rho, errors="status")
+        usable = np.isin(res.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
+        th = np.where(usable[..., None], res.raw_theta, 0.0)
+        J = self.jacobian(th)
+        Jt = np.swapaxes(J, -1, -2)
+        out = np.linalg.solve(Jt @ J, Jt)
+        return np.where(usable[..., None, None], out, np.nan)
+
+    # -- forward kinematics ----------------------------------------------------------------
+    def fk(self, rho, method: str = "gauss-newton", *, theta0=None,
+           sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR,
+           errors: str | None = None, backend: str = "numpy") -> FKResult:
+        """Forward kinematics on the general model: rho (..., 4) in m -> :class:`FKResult`.
+
+        method: "gauss-newton" (the only one: seed, then Gauss-Newton on the four legs).
+        theta0: start Gauss-Newton from these angles (rad) instead of the seed.
+        Statuses, first applicable in this order:
+          NON_FINITE / NON_POSITIVE: a leg reading is NaN/inf, or rho_i - o_i <= 0;
+          UNREACHABLE: the nearest symmetric model has no real pose for rho - o and
+            Gauss-Newton from home explains no pose either;
+          SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma,
+            the rule of Shoulder.fk) or J^T J has rcond < RCOND_MIN at the solution;
+          INCONSISTENT: |n . r| > factor sigma, n the unit left-null vector of the
+            general leg Jacobian, r = rho - ik(theta);
+          NOT_CONVERGED: no step below STEP_TOL within MAX_ITER, or the explained part of
+            the residual sqrt(|r|^2 - (n . r)^2) exceeds 2 factor sigma;
+          OUT_OF_WORKSPACE: |theta_i| > half_range.
+        errors: "status" or "raise" (FKError on the first bad sample); default "raise"
+            for one (4,) sample, "status" for a batch.
+        """
+        if method not in METHODS:
+            raise InputError(f"method must be one of {METHODS} for a general leg model; "
+                             f"got {method!r}")
+        _check_backend(backend)
+        sigma = as_positive_scalar(sigma, "sigma", "m")
+        factor = as_positive_scalar(factor, "factor", "1")
+        r = as_float_array(rho, "rho", 4, "m", finite=False)
+        if errors is None:
+            errors = "raise" if r.ndim == 1 else "status"
+        if errors not in ("raise", "status"):
+            raise InputError(f"errors must be 'raise' or 'status'; got {errors!r}")
+        shape = r.shape[:-1]
+        flat = r.reshape(-1, 4)
+        n = flat.shape[0]
+        status = np.zeros(n, dtype=np.int64)
+        finite = forward.rows_all(np.isfinite(flat))
+        good = finite & forward.rows_all(flat - self._offset > 0)
+        status[~finite] = Status.NON_FINITE
+        status[finite & ~good] = Status.NON_POSITIVE
+        work = np.where(good[:, None], flat, self.ik(np.zeros(3)))
+
+        def flag(mask, code):
+            if mask.any():
+                status[(status == Status.OK) & mask] = code
+
+        if theta0 is None:
+            out = forward.closed(self._c, work - self._offset)
+            seed = out["theta"]
+            seed_bad = ~((out["reach"] > 0) & (out["circle_disc"] >= 0)
+                         & forward.rows_all(np.isfinite(seed)))
+            seed = np.where(seed_bad[:, None], 0.0, seed)
+            ambiguous = out["circle_margin"] < 2 * factor * sigma
+        else:
+            seed = np.array(np.broadcast_to(
+                as_float_array(theta0, "theta0", 3, "rad", finite=True), shape + (3,)
+            ).reshape(-1, 3))
+            seed_bad = ambiguous = np.zeros(n, dtype=bool)
+        theta, conv, rcond = gauss_newton(self._m, work, seed)
+        with np.errstate(all="ignore"):
+            residual, redundancy, _ = gen.legmodel_leg_check(
+                *self._m, *work.T, *theta.T)
+            residual = np.asarray(residual, dtype=np.float64).reshape(n)
+            redundancy = np.asarray(redundancy, dtype=np.float64).reshape(n)
+            explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
+        explains = conv & (explained <= 2 * factor * sigma)
+        flag(seed_bad & ~explains, Status.UNREACHABLE)
+        flag(ambiguous | ~(rcond >= RCOND_MIN), Status.SINGULAR)
+        flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
+        flag(~explains, Status.NOT_CONVERGED)
+        flag(forward.rows_any(~(np.abs(theta) <= self.half_range + WORKSPACE_TOL)),
+             Status.OUT_OF_WORKSPACE)
+        raw = theta.copy()
+        ok = status == Status.OK
+        if not ok.all():
+            theta = np.where(ok[:, None], theta, np.nan)
+            residual = np.where(good, residual, np.nan)
+            redundancy = np.where(good, redundancy, np.nan)
+            if errors == "raise":
+                _raise_first(status, shape, flat)
+        return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw)
+
+
+def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,
+                 tol: float = STEP_TOL):
+    """Gauss-Newton on rho (n, 4) - legmodel_ik(theta) from theta (n, 3) (rad).
+
+    Returns (theta, converged, rcond of J^T J at the result); each sample stops once
+    its step is below ``tol`` (rad) in every angle, so converged samples stop costing.
+    """
+    theta = np.array(theta, dtype=np.float64)
+    n = theta.shape[0]
+    conv = np.zeros(n, dtype=bool)
+    active = np.arange(n)
+    with np.errstate(all="ignore"):
+        for _ in range(max_iter):
+            th = theta[active]
+            args = (*m, th[:, 0], th[:, 1], th[:, 2])
+            resid = rho[active] - gen.legmodel_ik(*args)
+            J = np.asarray(gen.legmodel_ik_jacobian(*args))
+            JtJ = np.einsum("nki,nkj->nij", J, J)
+            Jtr = np.einsum("nki,nk->ni", J, resid)
+            fin = np.isfinite(JtJ).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1)
+            JtJ[~fin] = np.eye(3)
+            Jtr[~fin] = 0.0
+            scale = np.trace(JtJ, axis1=1, axis2=2) / 3
+            solvable = fin & (np.linalg.det(JtJ) > 1e-15 * scale**3)
+            step = np.full_like(Jtr, np.nan)
+            step[solvable] = np.linalg.solve(JtJ[solvable], Jtr[solvable][..., None])[..., 0]
+            theta[active] = th + np.where(solvable[:, None], step, 0.0)
+            done = solvable & (np.abs(step) <= tol).all(axis=1)
+            failed = ~solvable | ~np.isfinite(theta[active]).all(axis=1)
+            conv[active[done]] = True
+            active = active[~done & ~failed]
+            if active.size == 0:
+                break
+        J = np.asarray(gen.legmodel_ik_jacobian(*m, theta[:, 0], theta[:, 1], theta[:, 2]))
+        JtJ = np.einsum("nki,nkj->nij", J, J)
+        fin = np.isfinite(JtJ).all(axis=(1, 2))
+        JtJ[~fin] = 0.0
+        ev = np.linalg.eigvalsh(JtJ)
+        rcond = np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
+    return theta, conv, rcond
+
+
+def _stack(out, lead: tuple, trail: tuple) -> np.ndarray:
+    """A generated function's (..., trail) result as a float64 array of that shape."""
+    return np.asarray(out, dtype=np.float64).reshape(lead + trail)

@@ -1,0 +1,217 @@
+"""The general leg model: generated code vs SymPy, symmetric case vs Shoulder, FK on
+perturbed models, statuses, Jacobians, LegModel validation and JSON."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shoulder_sym import BackendError, FKError, GeometryError, InputError, Shoulder, Status
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.legmodel import PARAMETER_NAMES, LegModel, perturbed
+from shoulder_sym.legshoulder import LegShoulder
+
+from .conftest import HALF, poses
+
+SIGMA = 1e-5
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return LegModel.paper()
+
+
+def rotation(t):
+    """S = Rz Ry Rx (the test's own, independent of the generated code)."""
+    cx, sx, cy, sy, cz, sz = (f(a) for a in t for f in (np.cos, np.sin))
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def test_ik_matches_sympy_oracle_and_direct_formula(nominal):
+    import sympy as sp
+
+    from derivation import legmodel as dl
+    from derivation.model import THETA
+
+    rng = np.random.default_rng(3)
+    model = perturbed(nominal, rng, 2e-3, 1e-3)
+    exprs = dl.ik_expressions()
+    for t in poses(rng, 3):
+        sub = dict(zip(dl.PARAMETERS, model.parameters.tolist(), strict=True))
+        sub.update(zip(THETA, t.tolist(), strict=True))
+        oracle = np.array([float(sp.N(e.subs(sub), 30)) for e in exprs])
+        got = Shoulder.from_legs(model).ik(t)
+        direct = np.linalg.norm(rotation(t) @ model.platform.T - model.base.T, axis=0) \
+            + model.offset
+        assert np.max(np.abs(got - oracle)) <= 1e-15
+        assert np.max(np.abs(got - direct)) <= 1e-15
+
+
+def test_squared_form_is_linear_in_S(nominal):
+    rng = np.random.default_rng(4)
+    model = perturbed(nominal, rng, 2e-3, 1e-3)
+    const, lin = gen.legmodel_squared_form(*model.parameters.tolist())
+    sh = Shoulder.from_legs(model)
+    for t in poses(rng, 20):
+        q = (sh.ik(t) - model.offset) ** 2
+        assert np.max(np.abs(const + lin @ rotation(t).ravel() - q)) <= 1e-16
+
+
+def test_symmetric_model_is_the_paper_model(paper_geometry, other_geometry, rng):
+    for geom in (paper_geometry, other_geometry):
+        sym = Shoulder.from_geometry(geom)
+        gen_ = Shoulder.from_legs(LegModel.from_geometry(geom))
+        for got, want in zip(gen_.seed_coefficients.as_tuple(), geom.coefficients().as_tuple(),
+                             strict=True):
+            assert got == pytest.approx(want, rel=1e-14)
+        th = poses(rng, 2000)
+        assert np.max(np.abs(gen_.ik(th) - sym.ik(th))) <= 1e-15
+        assert np.max(np.abs(gen_.jacobian(th) - sym.jacobian(th))) <= 1e-14
+        rho = sym.ik(th)
+        a, b = sym.fk(rho), gen_.fk(rho)
+        assert np.array_equal(a.status, b.status) and b.ok.all()
+        assert np.max(np.abs(a.theta - b.theta)) <= 1e-14
+        # noisy legs: both give the maximum-likelihood pose, the same redundancy residual
+        noisy = rho + rng.normal(0, SIGMA, rho.shape)
+        a, b = sym.fk(noisy, refine=True), gen_.fk(noisy)
+        assert np.array_equal(a.status, b.status)
+        assert np.nanmax(np.abs(a.raw_theta - b.raw_theta)) <= 1e-14
+        assert np.max(np.abs(a.redundancy - b.redundancy)) <= 1e-14
+        assert np.max(np.abs(a.residual - b.residual)) <= 1e-14
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fk_exact_on_perturbed_models(nominal, seed):
+    """Attachment errors N(0, (2 mm)^2), offsets N(0, (1 mm)^2): FK error <= 1e-12 rad."""
+    rng = np.random.default_rng(100 + seed)
+    sh = Shoulder.from_legs(perturbed(nominal, rng, 2e-3, 1e-3))
+    th = poses(rng, 3000)
+    res = sh.fk(sh.ik(th))
+    assert res.ok.all()
+    assert np.max(np.abs(res.theta - th)) <= 1e-12
+    assert np.max(np.abs(res.redundancy)) <= 1e-15
+
+
+def test_redundancy_is_unit_normal_noise(nominal):
+    """n . r with n the unit left-null vector: N(0, sigma^2) under leg noise sigma."""
+    rng = np.random.default_rng(5)
+    sh = Shoulder.from_legs(perturbed(nominal, rng, 1e-3, 5e-4))
+    th = poses(rng, 4000)
+    res = sh.fk(sh.ik(th) + rng.normal(0, SIGMA, (4000, 4)))
+    assert res.ok.mean() > 0.999
+    assert np.std(res.redundancy) == pytest.approx(SIGMA, rel=0.05)
+    J = sh.jacobian(res.raw_theta[:5])
+    rho = sh.ik(res.raw_theta[:5])
+    # the residual left at the solution is orthogonal to the Jacobian's columns
+    noisy = rho + rng.normal(0, SIGMA, rho.shape)
+    sol = sh.fk(noisy)
+    r = noisy - sh.ik(sol.raw_theta)
+    assert np.max(np.abs(np.einsum("nki,nk->ni", sh.jacobian(sol.raw_theta), r))) <= 1e-17
+    assert J.shape == (5, 4, 3)
+
+
+def test_jacobians_against_finite_differences(nominal):
+    rng = np.random.default_rng(6)
+    model = perturbed(nominal, rng, 2e-3, 1e-3)
+    sh = Shoulder.from_legs(model)
+    t = poses(rng, 1)[0]
+    h = 1e-6
+    fd = np.stack([(sh.ik(t + h * e) - sh.ik(t - h * e)) / (2 * h) for e in np.eye(3)], -1)
+    assert np.max(np.abs(sh.jacobian(t) - fd)) <= 1e-9
+    x = model.parameters
+    fdp = np.stack([(LegShoulder(LegModel.from_parameters(x + h * e)).ik(t)
+                     - LegShoulder(LegModel.from_parameters(x - h * e)).ik(t)) / (2 * h)
+                    for e in np.eye(28)], -1)
+    assert np.max(np.abs(sh.parameter_jacobian(t) - fdp)) <= 1e-8
+    rho = sh.ik(t)
+    Jfk = sh.fk_jacobian(rho)
+    assert np.max(np.abs(Jfk @ sh.jacobian(t) - np.eye(3))) <= 1e-12
+    fdk = np.stack([(sh.fk(rho + 1e-7 * e).raw_theta - sh.fk(rho - 1e-7 * e).raw_theta)
+                    / 2e-7 for e in np.eye(4)], -1)
+    assert np.max(np.abs(Jfk - fdk)) <= 1e-6
+    crlb = sh.crlb(t, SIGMA)
+    assert np.allclose(crlb, SIGMA**2 * Jfk @ Jfk.T, rtol=1e-10, atol=0)
+
+
+def test_statuses(nominal):
+    rng = np.random.default_rng(7)
+    sh = Shoulder.from_legs(perturbed(nominal, rng, 1e-3, 5e-4))
+    th = np.array([[0.1, -0.2, 0.3]] * 6 + [[0.0, 0.0, math.radians(35)]])
+    rho = sh.ik(th)
+    rho[1, 2] = np.nan
+    rho[2, 0] = -0.1
+    rho[3, 3] += 100 * SIGMA  # a faulty sensor
+    rho[4] *= 3.0  # no orientation is that long
+    rho[5, 1] = sh.model.offset[1]  # zero geometric length
+    res = sh.fk(rho)
+    assert res.status.tolist() == [Status.OK, Status.NON_FINITE, Status.NON_POSITIVE,
+                                   Status.INCONSISTENT, Status.UNREACHABLE,
+                                   Status.NON_POSITIVE, Status.OUT_OF_WORKSPACE]
+    assert np.isnan(res.theta[1:]).all() and np.max(np.abs(res.theta[0] - th[0])) <= 1e-12
+    with pytest.raises(FKError, match="INCONSISTENT"):
+        sh.fk(rho[3])
+    with pytest.raises(BackendError, match="not implemented"):
+        sh.fk(rho, backend="c")
+    with pytest.raises(InputError, match="gauss-newton"):
+        sh.fk(rho, method="closed")
+    with pytest.raises(InputError, match="backend"):
+        sh.ik(th, backend="fortran")
+    wide = Shoulder.from_legs(sh.model, half_range=math.radians(40))
+    assert wide.fk(rho[6]).ok
+
+
+def test_theta0_start_and_shapes(nominal):
+    rng = np.random.default_rng(8)
+    sh = Shoulder.from_legs(perturbed(nominal, rng, 1e-3, 5e-4))
+    th = poses(rng, 12).reshape(3, 4, 3)
+    res = sh.fk(sh.ik(th), theta0=th + 0.01)
+    assert res.theta.shape == (3, 4, 3) and res.status.shape == (3, 4)
+    assert np.max(np.abs(res.theta - th)) <= 1e-12
+
+
+def test_legmodel_validation_and_json(nominal, tmp_path):
+    rng = np.random.default_rng(9)
+    model = perturbed(nominal, rng, 1e-3, 5e-4)
+    again = LegModel.from_json(model.to_json())
+    assert again == model and np.array_equal(again.parameters, model.parameters)
+    assert len(PARAMETER_NAMES) == 28 and PARAMETER_NAMES[24] == "o1"
+    base, plat = model.base.copy(), model.platform.copy()
+    with pytest.raises(GeometryError, match="shape"):
+        LegModel(base[:3], plat)
+    bad = base.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(GeometryError, match="finite"):
+        LegModel(bad, plat)
+    bad = plat.copy()
+    bad[0] = 0.0
+    with pytest.raises(GeometryError, match="rotation centre"):
+        LegModel(base, bad)
+    with pytest.raises(GeometryError, match="cannot determine"):
+        LegModel(np.tile(base[0], (4, 1)), np.tile(plat[0], (4, 1)))
+    with pytest.raises(GeometryError, match="offset"):
+        LegModel(base, plat, [0, 0, 1.0, 0])
+    with pytest.raises(GeometryError, match="real"):
+        LegModel(base.astype(complex), plat)
+    with pytest.raises(GeometryError, match="schema"):
+        LegModel.from_json('{"base": []}')
+    with pytest.raises(GeometryError, match="parsed"):
+        LegModel.from_json("not json")
+    with pytest.raises(AttributeError):
+        model.base = base
+    with pytest.raises(ValueError):
+        model.base[0, 0] = 1.0
+    with pytest.raises(InputError, match="LegModel"):
+        Shoulder.from_legs("paper")
+
+
+def test_from_geometry_points(paper_geometry):
+    g = paper_geometry
+    m = LegModel.from_geometry(g)
+    sa, ca = math.sin(g.alpha), math.cos(g.alpha)
+    assert np.allclose(m.base[3], [g.lb * sa, g.lb * ca, -g.lp], rtol=0, atol=1e-16)
+    assert np.allclose(m.platform[0], [0, -g.ld, -g.lk], rtol=0, atol=1e-16)
+    assert np.array_equal(m.platform[0], m.platform[1]) and not m.offset.any()
+    assert HALF == pytest.approx(math.pi / 6)

@@ -65,6 +65,9 @@ def test_self_calibrate_up_to_gauge(nominal):
     _, rho = cal.simulate(true, 150, rng, SIGMA)
     c = self_calibrate(rho, nominal, SIGMA)
     assert c.rank == 22 and c.poses.shape == (150, 3) and c.gauge
+    # the gauge convention: frames rotated onto the nominal ones (Kabsch gives identity)
+    for pts, nom_pts in ((c.model.base, nominal.base), (c.model.platform, nominal.platform)):
+        assert np.max(np.abs(cal._kabsch(pts, nom_pts) - np.eye(3))) <= 1e-12
     truth = cal._fix_gauge(true.parameters, nominal.parameters)  # the truth in the gauge
     q, k = param_chi2(c.model.parameters, truth, c.covariance)
     assert k == 22 and chi2_dist.ppf(1e-3, 22) < q < chi2_dist.ppf(1 - 1e-3, 22)

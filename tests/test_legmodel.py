@@ -138,14 +138,15 @@ def test_jacobians_against_finite_differences(nominal):
 
 def test_statuses(nominal):
     rng = np.random.default_rng(7)
-    sh = Shoulder.from_legs(perturbed(nominal, rng, 1e-3, 5e-4))
+    m = perturbed(nominal, rng, 1e-3, 5e-4)
+    sh = Shoulder.from_legs(LegModel(m.base, m.platform, [0.0, 2e-3, 0.0, 0.0]))
     th = np.array([[0.1, -0.2, 0.3]] * 6 + [[0.0, 0.0, math.radians(35)]])
     rho = sh.ik(th)
     rho[1, 2] = np.nan
     rho[2, 0] = -0.1
     rho[3, 3] += 100 * SIGMA  # a faulty sensor
     rho[4] *= 3.0  # no orientation is that long
-    rho[5, 1] = sh.model.offset[1]  # zero geometric length
+    rho[5, 1] = 1e-3  # positive, but below the 2 mm offset: negative geometric length
     res = sh.fk(rho)
     assert res.status.tolist() == [Status.OK, Status.NON_FINITE, Status.NON_POSITIVE,
                                    Status.INCONSISTENT, Status.UNREACHABLE,
@@ -215,3 +216,21 @@ def test_from_geometry_points(paper_geometry):
     assert np.allclose(m.platform[0], [0, -g.ld, -g.lk], rtol=0, atol=1e-16)
     assert np.array_equal(m.platform[0], m.platform[1]) and not m.offset.any()
     assert HALF == pytest.approx(math.pi / 6)
+
+
+def test_symbolic_reduction_proof_and_that_it_can_fail(monkeypatch):
+    """The generator's proof that the symmetric case is eq 8; a wrong leg map breaks it."""
+    from derivation import legmodel as dl
+
+    dl.verify_legmodel_reduction()
+    right = dl.symmetric_substitution()
+
+    def swapped():  # legs 3 and 4 attached to P1 instead of P2
+        sub = dict(right)
+        for i in (2, 3):
+            sub[dl.PLATFORM[i][1]] = -sub[dl.PLATFORM[i][1]]
+        return sub
+
+    monkeypatch.setattr(dl, "symmetric_substitution", swapped)
+    with pytest.raises(AssertionError, match="leg 3"):
+        dl.verify_legmodel_reduction()

@@ -220,8 +220,6 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
             break
     J = _pjac(x, th).reshape(-1, N_PARAMETERS)
     cov, rank, svr, weak, wstd = _information(J.T @ J, np.eye(N_PARAMETERS), sigma)
-    if rank < N_PARAMETERS:
-        raise CalibrationError(f"degenerate pose set: rank {rank} < 28 at the solution")
     dof = res.size - N_PARAMETERS
     chi2 = float(cost / sigma**2)
     rms_after = float(np.sqrt(np.mean(res**2)))

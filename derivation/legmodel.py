@@ -128,7 +128,15 @@ def verify_legmodel_reduction() -> None:
         if gap != 0:
             raise AssertionError(f"leg {i + 1}: squared form differs from |S p - a|^2")
     S = rotation()
-    ortho = (S.T * S - eye).applyfunc(lambda e: sp.simplify(sp.expand_trig(e)))
+    pythagoras = {sp.sin(t) ** 2: 1 - sp.cos(t) ** 2 for t in THETA}
+
+    def reduce_trig(e):  # sin^2 = 1 - cos^2 until nothing changes: a polynomial identity
+        e, prev = sp.expand(e), None
+        while e != prev:
+            e, prev = sp.expand(e.subs(pythagoras)), e
+        return e
+
+    ortho = (S.T * S - eye).applyfunc(reduce_trig)
     if ortho != sp.zeros(3, 3):
         raise AssertionError("S(theta) is not orthonormal")
     sym = symmetric_substitution()

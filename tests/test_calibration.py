@@ -163,3 +163,50 @@ def test_bad_inputs_are_named(nominal):
         calibrate(theta, rho + rng.normal(0, 10 * SIGMA, rho.shape), nominal, SIGMA)
     with pytest.raises(InputError, match="sigma"):
         calibrate(theta, rho, nominal, -1.0)
+
+
+def test_cli_calibrate_round_trip(nominal, tmp_path, capsys):
+    import json
+
+    from shoulder_sym import cli
+
+    true, rng = robot(nominal, 6)
+    theta, rho = cal.simulate(true, 60, rng, SIGMA)
+    full, legs = tmp_path / "m.csv", tmp_path / "legs.csv"
+    full.write_text("theta_x,theta_y,theta_z,rho_1,rho_2,rho_3,rho_4\n" + "\n".join(
+        ",".join(repr(float(v)) for v in (*t, *r)) for t, r in zip(theta, rho, strict=True)))
+    legs.write_text("\n".join(",".join(repr(float(v)) for v in r) for r in rho))
+    out_model, out_json = tmp_path / "model.json", tmp_path / "c.json"
+    assert cli.main(["calibrate", str(full), "--out", str(out_model),
+                     "--json", str(out_json)]) == 0
+    text = capsys.readouterr().out
+    assert "rank 28 of 28" in text and "a1x" in text
+    model = LegModel.from_json(out_model.read_text())
+    direct = calibrate(theta, rho, nominal, SIGMA).model
+    assert np.max(np.abs(model.parameters - direct.parameters)) == 0.0
+    data = json.loads(out_json.read_text())
+    assert data["schema"] == "shoulder-sym/calibrate/1" and data["rank"] == 28
+    assert len(data["covariance_m2"]) == 28
+    # legs only, from the calibrated model as the nominal
+    assert cli.main(["calibrate", str(legs), "--nominal", str(out_model)]) == 0
+    assert "rank 22 of 28" in capsys.readouterr().out
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1,2,3\n4,5,6\n")
+    assert cli.main(["calibrate", str(bad)]) == 2
+    assert "7 columns" in capsys.readouterr().err
+    assert cli.main(["calibrate", str(full), "--nominal", str(bad)]) == 2
+    assert "--nominal" in capsys.readouterr().err
+    few = tmp_path / "few.csv"
+    few.write_text("\n".join(full.read_text().splitlines()[:6]))
+    assert cli.main(["calibrate", str(few)]) == 2
+    assert "too few poses" in capsys.readouterr().err
+
+
+def test_study_smoke():
+    from shoulder_sym import calibration_study as cs
+
+    res = cs.run(trials=1, poses=(10, 30), self_poses=(50,), test_poses=100)
+    assert res.nominal_rad > 30 * res.calibrate_rad[30] > 0
+    assert res.calibrate_rad[30] > 0.8 * res.crlb_rad
+    assert set(res.maps) == {"nominal"} and res.maps["nominal"].shape == (41, 41)
+    assert "poses needed" in cs.format_report(res)

@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from shoulder_sym.generated import kinematics as gen
 
 from shoulder_sym import BackendError, FKError, GeometryError, InputError, Shoulder, Status
-from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.legmodel import PARAMETER_NAMES, LegModel, perturbed
 from shoulder_sym.legshoulder import LegShoulder
 

@@ -203,7 +203,8 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
     rms_before = float(np.sqrt(np.mean(res**2)))
     cost = res @ res
     it = 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
+        it += 1
         J = _pjac(x, th).reshape(-1, N_PARAMETERS)
         step = np.linalg.lstsq(J, res, rcond=None)[0]
         t = 1.0
@@ -323,7 +324,7 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
                 break
             t *= 0.5
         small = (np.max(np.abs(t * dx)) <= 1e-12 and np.max(np.abs(t * dth)) <= 1e-12) \
-            or cost - cn <= 1e-14 * cost
+            or cost - cn <= 1e-10 * cost
         x, th, res, cost = xn, thn, rn, cn
         if progress is not None:
             progress(it, math.sqrt(cost / res.size))

@@ -200,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--step", type=_positive, default=3.0, metavar="DEG", help="grid step")
     _model_options(s)
     _json_option(s)
+    from .calibration_cli import add_parsers  # issue 13: calibrate, calibration-study
+    add_parsers(sub, fmt)
     return p
 
 
@@ -463,8 +465,21 @@ def cmd_workspace(args, out: _Output) -> int:
     return 0
 
 
+def cmd_calibrate(args, out: _Output) -> int:
+    from .calibration_cli import run_calibrate
+
+    return run_calibrate(args, out)
+
+
+def cmd_calibration_study(args, out: _Output) -> int:
+    from .calibration_cli import run_study
+
+    return run_study(args, out, _Progress)
+
+
 COMMANDS = {"ik": cmd_ik, "fk": cmd_fk, "study": cmd_study, "coefficients": cmd_coefficients,
-            "workspace": cmd_workspace}
+            "workspace": cmd_workspace, "calibrate": cmd_calibrate,
+            "calibration-study": cmd_calibration_study}
 
 
 def main(argv=None) -> int:

@@ -19,8 +19,7 @@ from ._arrays import as_float_array, as_positive_scalar
 from .errors import BackendError, InputError
 from .generated import kinematics as gen
 from .legmodel import LegModel
-from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult, \
-    _raise_first
+from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult, _raise_first
 from .status import Status
 
 #: Gauss-Newton stops when every angle moved less than this (rad).

@@ -30,9 +30,10 @@ setup(
     ext_modules=[
         Extension(
             "shoulder_sym._ckin",
-            sources=["src/shoulder_sym/_ckin.c", "generated/shoulder_kinematics.c"],
-            include_dirs=["generated"],
-            depends=["generated/shoulder_kinematics.h"],
+            sources=["src/shoulder_sym/_ckin.c", "generated/shoulder_kinematics.c",
+                     "src/c/legmodel.c"],
+            include_dirs=["generated", "src/c"],
+            depends=["generated/shoulder_kinematics.h", "src/c/legmodel.h"],
             optional=True,
         )
     ],

@@ -41,6 +41,11 @@ CONSTANTS = {
                              "the branch is checked"),
     "THREE_MAX_JUMP": (0.1, "three-leg FK: a solution further than this (rad) from theta0 is "
                             "WRONG_BRANCH"),
+    # General leg model FK (shoulder_sym.legshoulder and src/c/legmodel.c), issue 13.
+    "LEGMODEL_MAX_ITER": (30, "general-model FK: at most this many Gauss-Newton steps"),
+    "LEGMODEL_STEP_TOL": (1e-13, "general-model FK: converged when every angle moved less (rad)"),
+    "LEGMODEL_RCOND_MIN": (1e-8, "general-model FK: J^T J with a smaller reciprocal condition "
+                                 "number at the solution is SINGULAR"),
 }
 
 

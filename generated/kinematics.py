@@ -75,6 +75,12 @@ THREE_SHARE_MIN = 0.05
 THREE_PATH_POINTS = 9
 # three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
 THREE_MAX_JUMP = 0.1
+# general-model FK: at most this many Gauss-Newton steps
+LEGMODEL_MAX_ITER = 30
+# general-model FK: converged when every angle moved less (rad)
+LEGMODEL_STEP_TOL = 1e-13
+# general-model FK: J^T J with a smaller reciprocal condition number at the solution is SINGULAR
+LEGMODEL_RCOND_MIN = 1e-08
 
 __all__ = ['coefficients', 'coefficients_jacobian', 'ik', 'ik_geometry', 'ik_jacobian', 'fk_closed', 'leg_check', 'fk_jacobian', 'quasi_closed_terms', 'eq16_residuals', 'quasi_closed_theta', 'legmodel_from_geometry', 'legmodel_nearest_coefficients', 'legmodel_ik', 'legmodel_ik_jacobian', 'legmodel_parameter_jacobian', 'legmodel_squared_form', 'legmodel_leg_check']
 

@@ -55,6 +55,12 @@ extern "C" {
 #define SHOULDER_THREE_PATH_POINTS 9
 /* three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH */
 #define SHOULDER_THREE_MAX_JUMP 0.1
+/* general-model FK: at most this many Gauss-Newton steps */
+#define SHOULDER_LEGMODEL_MAX_ITER 30
+/* general-model FK: converged when every angle moved less (rad) */
+#define SHOULDER_LEGMODEL_STEP_TOL 1e-13
+/* general-model FK: J^T J with a smaller reciprocal condition number at the solution is SINGULAR */
+#define SHOULDER_LEGMODEL_RCOND_MIN 1e-08
 
 /* Eq 8 coefficients (m^2); the kinematics depends on these only. */
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;

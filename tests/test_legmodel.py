@@ -154,8 +154,6 @@ def test_statuses(nominal):
     assert np.isnan(res.theta[1:]).all() and np.max(np.abs(res.theta[0] - th[0])) <= 1e-12
     with pytest.raises(FKError, match="INCONSISTENT"):
         sh.fk(rho[3])
-    with pytest.raises(BackendError, match="not implemented"):
-        sh.fk(rho, backend="c")
     with pytest.raises(InputError, match="gauss-newton"):
         sh.fk(rho, method="closed")
     with pytest.raises(InputError, match="backend"):
@@ -234,3 +232,40 @@ def test_symbolic_reduction_proof_and_that_it_can_fail(monkeypatch):
     monkeypatch.setattr(dl, "symmetric_substitution", swapped)
     with pytest.raises(AssertionError, match="leg 3"):
         dl.verify_legmodel_reduction()
+
+
+def test_c_backend_matches_numpy(nominal, monkeypatch):
+    """src/c/legmodel.c through _ckin: the same statuses, angles within 1e-14 rad."""
+    from shoulder_sym import cbackend
+
+    if not cbackend.available():
+        pytest.skip("C backend not built")
+    rng = np.random.default_rng(10)
+    sh = Shoulder.from_legs(perturbed(nominal, rng, 2e-3, 1e-3))
+    th = poses(rng, 3000, half=0.6)
+    assert np.array_equal(sh.ik(th, backend="c"), sh.ik(th))
+    assert np.array_equal(sh.jacobian(th, backend="c"), sh.jacobian(th))
+    rho = sh.ik(th) + rng.normal(0, SIGMA, (3000, 4))
+    rho[:5] = [np.nan, 0.1, 0.1, 0.1], [-1, 0.1, 0.1, 0.1], rho[5] * 3, rho[6] + [0, 0, 1e-3, 0], \
+        rho[7]
+    for theta0 in (None, th + 1e-3):
+        a, b = sh.fk(rho, theta0=theta0), sh.fk(rho, theta0=theta0, backend="c")
+        assert np.array_equal(a.status, b.status)
+        assert {int(s) for s in a.status} >= {Status.OK, Status.NON_FINITE, Status.NON_POSITIVE,
+                                              Status.INCONSISTENT, Status.OUT_OF_WORKSPACE}
+        assert np.nanmax(np.abs(a.theta - b.theta)) <= 1e-14
+        assert np.array_equal(np.isnan(a.theta), np.isnan(b.theta))
+        # where a pose was found (diverged iterates of unreachable legs are not compared)
+        usable = np.isin(a.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
+        assert np.max(np.abs(a.raw_theta[usable] - b.raw_theta[usable])) <= 1e-14
+        assert np.max(np.abs(a.redundancy[usable] - b.redundancy[usable])) <= 1e-16
+    exact = sh.ik(th)
+    assert np.max(np.abs(sh.fk(exact, backend="c").theta[np.abs(th).max(1) < HALF] -
+                         th[np.abs(th).max(1) < HALF])) <= 1e-12
+    assert np.allclose(sh.fk_jacobian(exact[:10], backend="c"), sh.fk_jacobian(exact[:10]),
+                       rtol=0, atol=1e-12)
+    with pytest.raises(FKError, match="INCONSISTENT"):
+        sh.fk(rho[3], backend="c")
+    monkeypatch.setattr(cbackend, "_ckin", None)
+    with pytest.raises(BackendError, match="not built"):
+        sh.fk(rho, backend="c")

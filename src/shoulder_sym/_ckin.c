@@ -343,6 +343,11 @@ fail: /* on success all six buffers are held */
     return result;
 }
 
+/* General leg model (issue 13): defined at the end of this file, over src/c/legmodel.c. */
+static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args);
+static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args);
+static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
+
 static PyMethodDef ckin_methods[] = {
     {"fk1", (PyCFunction)(void (*)(void))ckin_fk1, METH_FASTCALL,
      "fk1(coefficients, rho, sigma, factor, half_range) -> "
@@ -359,6 +364,12 @@ static PyMethodDef ckin_methods[] = {
     {"fk_three", ckin_fk_three, METH_VARARGS,
      "fk_three(coefficients, rho, excluded_leg, theta0, sigma, factor, half_range, theta_out, "
      "residual_out, redundancy_out, status_out) -> number of non-OK samples"},
+    {"legmodel_fk", ckin_legmodel_fk, METH_VARARGS,
+     "legmodel_fk(model, rho, theta0_or_None, sigma, factor, half_range, theta, raw_theta, "
+     "residual, redundancy, status) -> number of non-OK samples"},
+    {"legmodel_ik", ckin_legmodel_ik, METH_VARARGS, "legmodel_ik(model, theta, rho_out)"},
+    {"legmodel_ik_jacobian", ckin_legmodel_ik_jacobian, METH_VARARGS,
+     "legmodel_ik_jacobian(model, theta, jac_out)"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -385,4 +396,128 @@ PyMODINIT_FUNC PyInit__ckin(void)
         return NULL;
     }
     return m;
+}
+
+/* ---- General leg model (issue 13), over src/c/legmodel.c ---------------------------------
+ * The model is passed as a tuple of 28 floats (m): a_1..a_4, p_1..p_4, o_1..o_4. */
+#include "legmodel.h"
+
+static int parse_legmodel(PyObject *obj, shoulder_legmodel *m)
+{
+    double v[28];
+    Py_ssize_t k;
+    if (!PyTuple_Check(obj) || PyTuple_GET_SIZE(obj) != 28) {
+        PyErr_SetString(PyExc_TypeError, "model must be a tuple of 28 floats (m)");
+        return -1;
+    }
+    for (k = 0; k < 28; ++k) {
+        v[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(obj, k));
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    shoulder_legmodel_init(m, v);
+    return 0;
+}
+
+/* legmodel_ik(model, theta (n x 3), rho (n x 4)) and legmodel_ik_jacobian(..., jac n x 12). */
+static PyObject *legmodel_ik_common(PyObject *args, int jacobian)
+{
+    shoulder_legmodel m;
+    PyObject *mo, *in, *out;
+    Py_buffer vin, vout;
+    Py_ssize_t n = 0, i;
+    const Py_ssize_t width = jacobian ? 12 : 4;
+    if (!PyArg_ParseTuple(args, "OOO", &mo, &in, &out) || parse_legmodel(mo, &m) < 0) {
+        return NULL;
+    }
+    if (get_buffer(in, &vin, 0, 'd', -3, &n, "theta") < 0) {
+        return NULL;
+    }
+    if (get_buffer(out, &vout, 1, 'd', n * width, NULL, jacobian ? "jac" : "rho") < 0) {
+        PyBuffer_Release(&vin);
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (i = 0; i < n; ++i) {
+        const double *th = (const double *)vin.buf + 3 * i;
+        double *o = (double *)vout.buf + width * i;
+        if (jacobian) {
+            shoulder_legmodel_ik_jacobian(&m, th, o);
+        } else {
+            shoulder_legmodel_ik(&m, th, o);
+        }
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&vin);
+    PyBuffer_Release(&vout);
+    Py_RETURN_NONE;
+}
+
+static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return legmodel_ik_common(args, 0);
+}
+
+static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return legmodel_ik_common(args, 1);
+}
+
+/* legmodel_fk(model, rho (n x 4), theta0 (n x 3) or None, sigma, factor, half_range,
+ *             theta (n x 3), raw_theta (n x 3), residual (n), redundancy (n), status (n, int))
+ *   -> number of samples whose status is not OK. */
+static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args)
+{
+    shoulder_legmodel m;
+    PyObject *mo, *t0, *o[6], *result = NULL;
+    Py_buffer v[6], v0;
+    double sigma, factor, half_range;
+    Py_ssize_t n = 0;
+    size_t bad;
+    int k, held = 0, have0 = 0;
+    static const char *const names[6] = {"rho", "theta", "raw_theta", "residual",
+                                         "redundancy", "status"};
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOdddOOOOO", &mo, &o[0], &t0, &sigma, &factor, &half_range,
+                          &o[1], &o[2], &o[3], &o[4], &o[5])
+        || parse_legmodel(mo, &m) < 0) {
+        return NULL;
+    }
+    if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
+        return NULL;
+    }
+    held = 1;
+    {
+        const Py_ssize_t sizes[6] = {0, 3 * n, 3 * n, n, n, n};
+        for (k = 1; k < 6; ++k) {
+            if (get_buffer(o[k], &v[k], 1, k == 5 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
+                goto fail;
+            }
+            held = k + 1;
+        }
+    }
+    if (t0 != Py_None) {
+        if (get_buffer(t0, &v0, 0, 'd', 3 * n, NULL, "theta0") < 0) {
+            goto fail;
+        }
+        have0 = 1;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_legmodel_fk_batch(&m, (size_t)n, (const double *)v[0].buf,
+                                     have0 ? (const double *)v0.buf : NULL, sigma, factor,
+                                     half_range, (double *)v[1].buf, (double *)v[2].buf,
+                                     (double *)v[3].buf, (double *)v[4].buf, (int *)v[5].buf);
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromSize_t(bad);
+    if (have0) {
+        PyBuffer_Release(&v0);
+    }
+fail:
+    for (k = 0; k < held; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return result;
 }

@@ -14,29 +14,36 @@ import math
 
 import numpy as np
 
-from . import forward
+from . import cbackend, forward
 from ._arrays import as_float_array, as_positive_scalar
-from .errors import BackendError, InputError
+from .errors import InputError
 from .generated import kinematics as gen
 from .legmodel import LegModel
 from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult, _raise_first
 from .status import Status
 
 #: Gauss-Newton stops when every angle moved less than this (rad).
-STEP_TOL = 1e-13
-MAX_ITER = 30
+STEP_TOL = gen.LEGMODEL_STEP_TOL
+MAX_ITER = gen.LEGMODEL_MAX_ITER
 #: J^T J with reciprocal condition number below this at the solution is SINGULAR
-#: (the workspace scan's textbook threshold).
-RCOND_MIN = 1e-8
+#: (the workspace scan's textbook threshold).  All three shared with the C (generate.py).
+RCOND_MIN = gen.LEGMODEL_RCOND_MIN
 METHODS = ("gauss-newton",)
 
 
-def _check_backend(backend: str) -> None:
+def _use_c(backend: str) -> bool:
+    """True for the C backend (src/c/legmodel.c in shoulder_sym._ckin); InputError for an
+    unknown backend, BackendError if the extension is not built or is stale."""
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
     if backend == "c":
-        raise BackendError("backend='c' is not implemented for the general leg model "
-                           "(Shoulder.from_legs); use backend='numpy'")
+        cbackend._lib()
+        return True
+    return False
+
+
+def _rows(x, last: int) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1, last)
 
 
 class LegShoulder:
@@ -44,7 +51,8 @@ class LegShoulder:
 
     The same methods as :class:`Shoulder` (ik, jacobian, fk_jacobian, crlb, fk with
     statuses and :class:`FKResult`); ``half_range`` (rad) declares the workspace
-    |theta_i| <= half_range for OUT_OF_WORKSPACE.  backend: "numpy" only (C: BackendError).
+    |theta_i| <= half_range for OUT_OF_WORKSPACE.  backend: "numpy" (generated numpy) or
+    "c" (the generated C kernels and src/c/legmodel.c through shoulder_sym._ckin).
     """
 
     def __init__(self, model: LegModel, half_range: float = math.pi / 6):
@@ -63,14 +71,24 @@ class LegShoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m, rho_i = |S p_i - a_i| + o_i, from theta (..., 3) rad."""
-        _check_backend(backend)
+        use_c = _use_c(backend)
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        if use_c:
+            flat = _rows(th, 3)
+            out = np.empty((flat.shape[0], 4))
+            cbackend._lib().legmodel_ik(self._m, flat, out)
+            return out.reshape(th.shape[:-1] + (4,))
         return _stack(gen.legmodel_ik(*self._m, *np.moveaxis(th, -1, 0)), th.shape[:-1], (4,))
 
     def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
-        _check_backend(backend)
+        use_c = _use_c(backend)
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        if use_c:
+            flat = _rows(th, 3)
+            out = np.empty((flat.shape[0], 12))
+            cbackend._lib().legmodel_ik_jacobian(self._m, flat, out)
+            return out.reshape(th.shape[:-1] + (4, 3))
         return _stack(gen.legmodel_ik_jacobian(*self._m, *np.moveaxis(th, -1, 0)),
                       th.shape[:-1], (4, 3))
 
@@ -93,11 +111,10 @@ class LegShoulder:
         pinv(J) = (J^T J)^-1 J^T at the solution, exact where the legs are consistent
         (a curvature term of the order of the residual is neglected elsewhere).  NaN where
         fk finds no pose (statuses other than OK, INCONSISTENT, OUT_OF_WORKSPACE)."""
-        _check_backend(backend)
-        res = self.fk(rho, errors="status")
+        res = self.fk(rho, errors="status", backend=backend)
         usable = np.isin(res.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
         th = np.where(usable[..., None], res.raw_theta, 0.0)
-        J = self.jacobian(th)
+        J = self.jacobian(th, backend=backend)
         Jt = np.swapaxes(J, -1, -2)
         out = np.linalg.solve(Jt @ J, Jt)
         return np.where(usable[..., None, None], out, np.nan)
@@ -116,10 +133,12 @@ class LegShoulder:
             Gauss-Newton from home explains no pose either;
           SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma,
             the rule of Shoulder.fk) or J^T J has rcond < RCOND_MIN at the solution;
+          NOT_CONVERGED: no step below STEP_TOL within MAX_ITER (checked before
+            INCONSISTENT, as Shoulder.fk does for its iterative methods);
           INCONSISTENT: |n . r| > factor sigma, n the unit left-null vector of the
             general leg Jacobian, r = rho - ik(theta);
-          NOT_CONVERGED: no step below STEP_TOL within MAX_ITER, or the explained part of
-            the residual sqrt(|r|^2 - (n . r)^2) exceeds 2 factor sigma;
+          NOT_CONVERGED: the explained part of the residual sqrt(|r|^2 - (n . r)^2)
+            exceeds 2 factor sigma;
           OUT_OF_WORKSPACE: |theta_i| > half_range.
         errors: "status" or "raise" (FKError on the first bad sample); default "raise"
             for one (4,) sample, "status" for a batch.
@@ -127,7 +146,7 @@ class LegShoulder:
         if method not in METHODS:
             raise InputError(f"method must be one of {METHODS} for a general leg model; "
                              f"got {method!r}")
-        _check_backend(backend)
+        use_c = _use_c(backend)
         sigma = as_positive_scalar(sigma, "sigma", "m")
         factor = as_positive_scalar(factor, "factor", "1")
         r = as_float_array(rho, "rho", 4, "m", finite=False)
@@ -138,6 +157,8 @@ class LegShoulder:
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
         n = flat.shape[0]
+        if use_c:
+            return self._fk_c(flat, shape, theta0, sigma, factor, errors, method)
         status = np.zeros(n, dtype=np.int64)
         finite = forward.rows_all(np.isfinite(flat))
         good = finite & forward.rows_all(flat - self._offset > 0)
@@ -163,14 +184,15 @@ class LegShoulder:
             seed_bad = ambiguous = np.zeros(n, dtype=bool)
         theta, conv, rcond = gauss_newton(self._m, work, seed)
         with np.errstate(all="ignore"):
-            residual, redundancy, _ = gen.legmodel_leg_check(
-                *self._m, *work.T, *theta.T)
+            cols = (*work[0].tolist(), *theta[0].tolist()) if n == 1 else (*work.T, *theta.T)
+            residual, redundancy, _ = gen.legmodel_leg_check(*self._m, *cols)
             residual = np.asarray(residual, dtype=np.float64).reshape(n)
             redundancy = np.asarray(redundancy, dtype=np.float64).reshape(n)
             explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
         explains = conv & (explained <= 2 * factor * sigma)
         flag(seed_bad & ~explains, Status.UNREACHABLE)
         flag(ambiguous | ~(rcond >= RCOND_MIN), Status.SINGULAR)
+        flag(~conv, Status.NOT_CONVERGED)  # before INCONSISTENT, as in Shoulder.fk
         flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
         flag(~explains, Status.NOT_CONVERGED)
         flag(forward.rows_any(~(np.abs(theta) <= self.half_range + WORKSPACE_TOL)),
@@ -183,6 +205,25 @@ class LegShoulder:
             redundancy = np.where(good, redundancy, np.nan)
             if errors == "raise":
                 _raise_first(status, shape, flat)
+        return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw)
+
+    def _fk_c(self, flat, shape, theta0, sigma, factor, errors, method) -> FKResult:
+        """fk through src/c/legmodel.c (the same rules; raw_theta NaN for NON_FINITE and
+        NON_POSITIVE input)."""
+        n = flat.shape[0]
+        rho = np.ascontiguousarray(flat, dtype=np.float64)
+        t0 = None
+        if theta0 is not None:
+            t0 = _rows(np.broadcast_to(as_float_array(theta0, "theta0", 3, "rad", finite=True),
+                                       shape + (3,)), 3)
+        theta, raw = np.empty((n, 3)), np.empty((n, 3))
+        residual, redundancy = np.empty(n), np.empty(n)
+        status = np.empty(n, dtype=np.intc)
+        bad = cbackend._lib().legmodel_fk(self._m, rho, t0, sigma, factor, self.half_range,
+                                          theta, raw, residual, redundancy, status)
+        status = status.astype(np.int64)
+        if bad and errors == "raise":
+            _raise_first(status, shape, flat)
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw)
 
 
@@ -200,9 +241,11 @@ def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = M
     with np.errstate(all="ignore"):
         for _ in range(max_iter):
             th = theta[active]
-            args = (*m, th[:, 0], th[:, 1], th[:, 2])
-            resid = rho[active] - gen.legmodel_ik(*args)
-            J = np.asarray(gen.legmodel_ik_jacobian(*args))
+            k = active.size
+            # one sample: Python floats (scalar arithmetic, ~10x faster than 1-element arrays)
+            args = (*m, *(th[0].tolist() if k == 1 else (th[:, 0], th[:, 1], th[:, 2])))
+            resid = rho[active] - np.reshape(gen.legmodel_ik(*args), (k, 4))
+            J = np.reshape(gen.legmodel_ik_jacobian(*args), (k, 4, 3))
             JtJ = np.einsum("nki,nkj->nij", J, J)
             Jtr = np.einsum("nki,nk->ni", J, resid)
             fin = np.isfinite(JtJ).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1)
@@ -219,7 +262,8 @@ def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = M
             active = active[~done & ~failed]
             if active.size == 0:
                 break
-        J = np.asarray(gen.legmodel_ik_jacobian(*m, theta[:, 0], theta[:, 1], theta[:, 2]))
+        last = theta[0].tolist() if n == 1 else (theta[:, 0], theta[:, 1], theta[:, 2])
+        J = np.reshape(gen.legmodel_ik_jacobian(*m, *last), (n, 4, 3))
         JtJ = np.einsum("nki,nkj->nij", J, J)
         fin = np.isfinite(JtJ).all(axis=(1, 2))
         JtJ[~fin] = 0.0

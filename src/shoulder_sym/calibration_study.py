@@ -20,7 +20,7 @@ from .legmodel import LegModel, perturbed
 from .legshoulder import LegShoulder
 
 DEFAULT_POSES = (10, 15, 20, 30, 50, 100, 200, 300)
-DEFAULT_SELF_POSES = (50, 75, 100, 200, 300, 500, 1000)
+DEFAULT_SELF_POSES = (50, 100, 200, 300, 500, 1000, 2000, 5000)
 #: "Accurate" when the FK error is within this factor of the true robot's CRLB.
 NEAR_BOUND = 1.1
 
@@ -38,6 +38,8 @@ class StudyResult:
     calibrate_rad: dict = field(default_factory=dict)  # n -> median RMS FK error
     designed_rad: dict = field(default_factory=dict)
     self_rad: dict = field(default_factory=dict)
+    identifiability: dict = field(default_factory=dict)  # n -> see identifiability()
+    design: dict = field(default_factory=dict)  # label -> weakest sv, predicted FK error
     maps: dict = field(default_factory=dict)  # name -> (41, 41) |error| (rad) at theta_z = 0
     map_axis_rad: np.ndarray | None = None
 
@@ -57,11 +59,33 @@ class StudyResult:
             "calibrate_rms_rad": {str(k): v for k, v in self.calibrate_rad.items()},
             "designed_rms_rad": {str(k): v for k, v in self.designed_rad.items()},
             "self_calibrate_rms_rad": {str(k): v for k, v in self.self_rad.items()},
+            "identifiability": {str(k): v for k, v in self.identifiability.items()},
+            "design_at_30_poses": self.design,
             "poses_needed_within_10pct_of_crlb": {
                 "calibrate": self.poses_needed(self.calibrate_rad),
                 "designed": self.poses_needed(self.designed_rad),
                 "self_calibrate": self.poses_needed(self.self_rad)},
         }
+
+
+def identifiability(model: LegModel, theta: np.ndarray) -> dict:
+    """Ranks and weakest relative singular values at poses theta (n, 3) of model:
+    measured poses (the 4n x 28 identification Jacobian) and legs only (the 4n x (28 + 3n)
+    joint Jacobian over parameters in m and poses in rad)."""
+    x = model.parameters
+    Jp, Jt = cal._pjac(x, theta), cal._tjac(x, theta)
+    n = theta.shape[0]
+    s = np.linalg.svd(Jp.reshape(-1, 28), compute_uv=False)
+    J = np.zeros((4 * n, 28 + 3 * n))
+    for k in range(n):
+        J[4 * k:4 * k + 4, :28] = Jp[k]
+        J[4 * k:4 * k + 4, 28 + 3 * k:31 + 3 * k] = Jt[k]
+    sj = np.linalg.svd(J, compute_uv=False)
+    rj = int(np.sum(sj > 1e-10 * sj[0]))
+    return {"measured_rank": int(np.sum(s > 1e-10 * s[0])),
+            "measured_weakest": float(s[-1] / s[0]),
+            "joint_columns": 28 + 3 * n, "joint_rank_deficiency": 28 + 3 * n - rj,
+            "joint_weakest": float(sj[rj - 1] / sj[0])}
 
 
 def _rms(x) -> float:
@@ -112,6 +136,10 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
                                      - th))
                 if label == "calibrate" and n == 100:
                     keep["calibrate"] = c.model
+                if n == 30:  # conditioning and predicted (parameter-induced) FK error
+                    pred = cal.predicted_fk_error(c.model, c.covariance, th)
+                    res.design.setdefault(label, []).append(
+                        (float(c.singular_values[-1]), _rms(pred)))
                 done += 1
                 if progress:
                     progress(f"trial {trial + 1}: {label} n = {n}", done, total)
@@ -125,6 +153,9 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
             done += 1
             if progress:
                 progress(f"trial {trial + 1}: self-calibrate n = {n}", done, total)
+        if trial == 0:
+            for n in (30, 100, 300):
+                res.identifiability[n] = identifiability(true, cal.simulate(true, n, rng)[0])
         if trial == 0:  # error maps of the first robot, noiseless legs: systematic part
             r0 = truth.ik(grid)
             g0 = gauged.fk(r0).raw_theta
@@ -138,6 +169,9 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
                     LegShoulder(keep["self"], half_range=wide).fk(r0).raw_theta - g0, axis=1)
             res.maps = {k: v.reshape(41, 41) for k, v in res.maps.items()}
             res.map_axis_rad = axis
+    res.design = {k: {"weakest_singular_value": float(np.median([a for a, _ in v])),
+                      "predicted_fk_error_rad": float(np.median([b for _, b in v]))}
+                  for k, v in res.design.items()}
     res.crlb_rad = float(np.median(crlb))
     res.nominal_rad = float(np.median(nom_err))
     res.calibrate_rad = {n: float(np.median(v)) for n, v in cal_err.items()}
@@ -171,6 +205,19 @@ def format_report(res: StudyResult) -> str:
             n = right[k]
             b = f"   | {n:7d}      {res.self_rad[n]:.3e}"
         lines.append(a + b)
+    for n, d in sorted(res.identifiability.items()):
+        lines.append(f"identifiability at {n} random poses (robot 1): measured poses rank "
+                     f"{d['measured_rank']}/28, weakest singular value "
+                     f"{d['measured_weakest']:.2e} of the largest; legs only: rank deficiency "
+                     f"{d['joint_rank_deficiency']} of {d['joint_columns']}, weakest "
+                     f"{d['joint_weakest']:.2e}")
+    if res.design:
+        lines.append("30 poses, random / designed (median over robots): weakest singular value "
+                     + " / ".join(f"{res.design[k]['weakest_singular_value']:.2e}"
+                                  for k in ("calibrate", "designed") if k in res.design)
+                     + ", parameter-induced FK error (rad) "
+                     + " / ".join(f"{res.design[k]['predicted_fk_error_rad']:.2e}"
+                                  for k in ("calibrate", "designed") if k in res.design))
     need = res.as_dict()["poses_needed_within_10pct_of_crlb"]
     lines.append(f"poses needed for FK error within {NEAR_BOUND:g} x CRLB: calibrate "
                  f"{need['calibrate']}, designed {need['designed']}, self-calibrate "

@@ -85,7 +85,7 @@ def main(argv=None) -> int:
             lines.append(f"| Shoulder.from_legs(model).fk | {size} | {be} | {t * 1e6:.3g} us |")
         if size == 100_000:
             c = Shoulder.from_geometry(geom)
-            t = _median_time(lambda: c.fk(rho), repeats) / size
+            t = _median_time(lambda c=c: c.fk(rho), repeats) / size
             out["speed"]["closed_numpy_100000"] = t
             lines.append(f"| Shoulder.from_geometry(g).fk (closed form, symmetric) | {size} | "
                          f"numpy | {t * 1e6:.3g} us |")

@@ -205,7 +205,10 @@ def test_cli_calibrate_round_trip(nominal, tmp_path, capsys):
 def test_study_smoke():
     from shoulder_sym import calibration_study as cs
 
-    res = cs.run(trials=1, poses=(10, 30), self_poses=(50,), test_poses=100)
+    res = cs.run(trials=1, poses=(10, 30), self_poses=(50,), test_poses=100,
+                 identifiability_poses=(30,))
+    assert res.identifiability[30]["joint_rank_deficiency"] == 6
+    assert res.identifiability[30]["measured_rank"] == 28
     assert res.nominal_rad > 30 * res.calibrate_rad[30] > 0
     assert res.calibrate_rad[30] > 0.8 * res.crlb_rad
     assert set(res.maps) == {"nominal"} and res.maps["nominal"].shape == (41, 41)

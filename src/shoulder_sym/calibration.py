@@ -190,9 +190,9 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
     sigma = as_positive_scalar(sigma, "sigma", "m")
     nom = _nominal(nominal)
     x0 = nom.parameters
-    J = _pjac(x0, th).reshape(-1, N_PARAMETERS)
-    sv = np.linalg.svd(J, compute_uv=False)
-    rank0 = int(np.sum(sv > RANK_RTOL * sv[0]))
+    J = _pjac(x0, th)
+    lam = np.linalg.eigvalsh(np.einsum("nki,nkj->ij", J, J))[::-1]
+    rank0 = int(np.sum(np.sqrt(np.clip(lam, 0.0, None) / lam[0]) > RANK_RTOL))
     if rank0 < N_PARAMETERS:
         raise CalibrationError(f"degenerate pose set: the identification Jacobian over these "
                                f"{th.shape[0]} poses has rank {rank0} < 28 (too few distinct "
@@ -205,8 +205,11 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
     it = 0
     while it < max_iter:
         it += 1
-        J = _pjac(x, th).reshape(-1, N_PARAMETERS)
-        step = np.linalg.lstsq(J, res, rcond=None)[0]
+        # normal equations (28 x 28, cond ~ 4e4): einsum and a small solve, no threaded
+        # BLAS call on the tall 4n x 28 matrix (which costs 100x on a loaded 2-core host)
+        J = _pjac(x, th)
+        step = np.linalg.solve(np.einsum("nki,nkj->ij", J, J),
+                               np.einsum("nki,nk->i", J, res.reshape(-1, 4)))
         t = 1.0
         while True:
             xn = x + t * step
@@ -219,8 +222,9 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
         x, res, cost = xn, rn, cn
         if small:
             break
-    J = _pjac(x, th).reshape(-1, N_PARAMETERS)
-    cov, rank, svr, weak, wstd = _information(J.T @ J, np.eye(N_PARAMETERS), sigma)
+    J = _pjac(x, th)
+    cov, rank, svr, weak, wstd = _information(np.einsum("nki,nkj->ij", J, J),
+                                              np.eye(N_PARAMETERS), sigma)
     dof = res.size - N_PARAMETERS
     chi2 = float(cost / sigma**2)
     rms_after = float(np.sqrt(np.mean(res**2)))

@@ -192,7 +192,8 @@ def run_study(args, out, progress_cls) -> int:
 
     kw = {}
     if args.quick:
-        kw = {"poses": (10, 30, 100), "self_poses": (50, 200), "test_poses": 300}
+        kw = {"poses": (10, 30, 100), "self_poses": (50, 200), "test_poses": 300,
+              "identifiability_poses": (30,)}
     prog = progress_cls()
     try:
         res = cs.run(seed=args.seed, trials=args.trials, sigma=args.sigma, attach=args.attach,

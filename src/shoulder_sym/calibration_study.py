@@ -94,7 +94,8 @@ def _rms(x) -> float:
 
 def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-3,
         offset: float = 5e-4, poses=DEFAULT_POSES, self_poses=DEFAULT_SELF_POSES,
-        test_poses: int = 2000, progress=None) -> StudyResult:
+        test_poses: int = 2000, identifiability_poses=(30, 100, 300),
+        progress=None) -> StudyResult:
     """The study; ``progress(label, done, total)`` is called after each step."""
     nominal = LegModel.paper()
     rng = np.random.default_rng(seed)
@@ -154,7 +155,7 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
             if progress:
                 progress(f"trial {trial + 1}: self-calibrate n = {n}", done, total)
         if trial == 0:
-            for n in (30, 100, 300):
+            for n in identifiability_poses:
                 res.identifiability[n] = identifiability(true, cal.simulate(true, n, rng)[0])
         if trial == 0:  # error maps of the first robot, noiseless legs: systematic part
             r0 = truth.ik(grid)

@@ -142,6 +142,10 @@ def test_bad_inputs_are_named(nominal):
         calibrate(theta, bad, nominal, SIGMA)
     with pytest.raises(InputError, match="row 7"):
         self_calibrate(bad, nominal, SIGMA)
+    faulty = rho.copy()
+    faulty[11] *= 3.0  # no orientation has these legs
+    with pytest.raises(CalibrationError, match="row 11, UNREACHABLE"):
+        self_calibrate(faulty, nominal, SIGMA)
     with pytest.raises(InputError, match="same number of rows"):
         calibrate(theta, rho[:-1], nominal, SIGMA)
     same = np.repeat(theta[:1], 20, axis=0)

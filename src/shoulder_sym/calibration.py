@@ -29,6 +29,7 @@ from .geometry import Geometry
 from .legmodel import N_PARAMETERS, PARAMETER_NAMES, LegModel
 from .legshoulder import LegShoulder, gauss_newton
 from .shoulder import DEFAULT_SIGMA
+from .status import Status
 
 #: Fewest pose / leg pairs :func:`calibrate` accepts (4 n equations for 28 unknowns).
 MIN_POSES = 10
@@ -304,11 +305,14 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     x0 = nom.parameters
     start = LegShoulder(nom, half_range=math.pi).fk(r, errors="status")
     th = start.raw_theta.copy()
-    bad = ~np.isfinite(th).all(axis=1)
+    # a wrong nominal leaves the legs INCONSISTENT, but each must still have a pose
+    found = np.isin(start.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
+    bad = ~found | ~np.isfinite(th).all(axis=1)
     if bad.any():
+        k = int(np.flatnonzero(bad)[0])
         raise CalibrationError(f"{int(bad.sum())} leg readings have no pose under the nominal "
-                               f"model (first: row {int(np.flatnonzero(bad)[0])}); the nominal "
-                               "is wrong or those readings are faulty")
+                               f"model (first: row {k}, {Status(int(start.status[k])).name}); "
+                               "the nominal is wrong or those readings are faulty")
     rms_before = float(np.sqrt(np.mean(start.residual**2)))
     x = x0.copy()
     res = r - _ik(x, th)

@@ -32,9 +32,10 @@ setup(
         Extension(
             "shoulder_sym._ckin",
             sources=["src/shoulder_sym/_ckin.c", "src/c/shoulder_kinematics.c",
-                     "generated/shoulder_gen.c"],
+                     "src/c/legmodel.c", "generated/shoulder_gen.c"],
             include_dirs=["src/c", "generated"],
-            depends=["src/c/shoulder_kinematics.h", "generated/shoulder_gen.h"],
+            depends=["src/c/shoulder_kinematics.h", "src/c/legmodel.h",
+                     "generated/shoulder_gen.h"],
             optional=True,
         )
     ],

@@ -214,7 +214,7 @@ def cse_function(spec: FunctionSpec) -> CseResult:
 
 
 #: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.
-CONSTANT_GROUPS = ("coefficients", "geometry")
+CONSTANT_GROUPS = ("coefficients", "geometry", "legmodel")
 
 
 def constant_symbols(spec: FunctionSpec, replacements) -> set:

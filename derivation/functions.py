@@ -13,6 +13,7 @@ import sympy as sp
 
 from .closed_form import CIRCLE_SWITCH, alternatives, derive_closed_form, theta_from_rows
 from .codegen import FunctionSpec, Output
+from .legmodel import legmodel_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
     GEOMETRY_SYMBOLS,
@@ -274,4 +275,5 @@ def specs() -> list[FunctionSpec]:
             c=False,
         ),
         *statics_specs(),
+        *legmodel_specs(),  # issue 13: the general leg model (derivation/legmodel.py)
     ]

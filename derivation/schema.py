@@ -73,6 +73,11 @@ CONSTANTS = {
                             "many steps"),
     "REFINE_STEP_TOL": (1e-13, "Gauss-Newton on the four legs: converged when every angle "
                                "moved less (rad)"),
+    "LEGMODEL_MAX_ITER": (30, "general-model FK: at most this many Gauss-Newton steps"),
+    "LEGMODEL_STEP_TOL": (1e-13, "general-model FK: converged when every angle moved less "
+                                 "(rad)"),
+    "LEGMODEL_RCOND_MIN": (1e-8, "general-model FK: J^T J with a smaller reciprocal condition "
+                                 "number at the solution is SINGULAR"),
     "DISTINCT_FACTOR": (6.0, "two accepted poses are distinct solutions (SINGULAR) when their "
                              "Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR"),
     "THREE_MAX_ITER": (30, "three-leg FK: at most this many Newton steps"),

@@ -25,6 +25,8 @@ __all__ = [
     'Eq16Residuals',
     'FkClosed',
     'LegCheck',
+    'LegmodelLegCheck',
+    'LegmodelSquaredForm',
     'angular_jacobian',
     'coefficients',
     'coefficients_jacobian',
@@ -37,6 +39,13 @@ __all__ = [
     'ik_geometry',
     'ik_jacobian',
     'leg_check',
+    'legmodel_from_geometry',
+    'legmodel_ik',
+    'legmodel_ik_jacobian',
+    'legmodel_leg_check',
+    'legmodel_nearest_coefficients',
+    'legmodel_parameter_jacobian',
+    'legmodel_squared_form',
     'null_direction',
     'quasi_closed_terms',
     'quasi_closed_theta',
@@ -74,6 +83,22 @@ class Eq16Residuals(NamedTuple):
 
     residuals: numpy.ndarray  #: (..., 3) eq 16 first and second conic (eqs 9, 10) and eq 11, all = 0 at a solution
     jacobian: numpy.ndarray  #: (..., 3, 2) d residuals / d (s32, s33)
+
+
+class LegmodelSquaredForm(NamedTuple):
+    """Outputs of :func:`legmodel_squared_form`, in order."""
+
+    constant: numpy.ndarray  #: (..., 4) |p_i|^2 + |a_i|^2 (m^2)
+    linear: numpy.ndarray  #: (..., 4, 9) coefficient of s_jk (m^2), columns s11, s12, ..., s33 (row-major): -2 a_ij p_ik
+
+
+class LegmodelLegCheck(NamedTuple):
+    """Outputs of :func:`legmodel_leg_check`, in order."""
+
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(theta) (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
+    leg_residuals: numpy.ndarray  #: (..., 4) rho - ik(theta) per leg (m)
+    null: numpy.ndarray  #: (..., 4) the unit left-null vector n of the leg Jacobian
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -3133,3 +3158,677 @@ def null_direction(A, B, C, D, E, F, G, theta_x, theta_y, theta_z):
     direction[..., 3] = numpy.sqrt(x71)*x74*x81
     del x71, x74, x81
     return direction
+
+
+def legmodel_from_geometry(l_b, l_p, l_d, l_k, alpha):
+    """The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.
+
+    Arguments, in this order:
+        l_b, l_p, l_d, l_k, alpha: geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3
+    Returns:
+        model (..., 28): a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)
+    """
+    _shape = _broadcast_shape(l_b, l_p, l_d, l_k, alpha)
+    x0 = l_b*numpy.sin(alpha)
+    x1 = l_b*numpy.cos(alpha)
+    x2 = -x1
+    x3 = -l_p
+    x4 = -x0
+    x5 = -l_d
+    x6 = -l_k
+    model = numpy.empty(_shape + (28,))
+    model[..., 0] = x0
+    model[..., 1] = x2
+    model[..., 2] = x3
+    model[..., 3] = x4
+    model[..., 4] = x2
+    model[..., 5] = x3
+    model[..., 6] = x4
+    model[..., 7] = x1
+    model[..., 8] = x3
+    model[..., 9] = x0
+    model[..., 10] = x1
+    model[..., 11] = x3
+    model[..., 12] = 0.0
+    model[..., 13] = x5
+    model[..., 14] = x6
+    model[..., 15] = 0.0
+    model[..., 16] = x5
+    model[..., 17] = x6
+    model[..., 18] = 0.0
+    model[..., 19] = l_d
+    model[..., 20] = x6
+    model[..., 21] = 0.0
+    model[..., 22] = l_d
+    model[..., 23] = x6
+    model[..., 24] = 0.0
+    model[..., 25] = 0.0
+    model[..., 26] = 0.0
+    model[..., 27] = 0.0
+    return model
+
+
+def legmodel_nearest_coefficients(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """Eq 8 coefficients nearest to a general model: the seed of its forward kinematics.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        coefficients (..., 7): A-G (m^2) of the nearest symmetric model (least squares on the squared form)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = ((1.0/2.0))*a1x
+    x1 = ((1.0/2.0))*a1y
+    x2 = ((1.0/2.0))*a2y
+    x3 = ((1.0/2.0))*a3y
+    x4 = ((1.0/2.0))*a4y
+    x5 = ((1.0/2.0))*a1z
+    x6 = ((1.0/2.0))*a2z
+    x7 = ((1.0/2.0))*a3z
+    x8 = ((1.0/2.0))*a4z
+    coefficients = numpy.empty(_shape + (7,))
+    coefficients[..., 0] = ((1.0/4.0))*(a1x*a1x) + ((1.0/4.0))*(a1y*a1y) + ((1.0/4.0))*(a1z*a1z) + ((1.0/4.0))*(a2x*a2x) + ((1.0/4.0))*(a2y*a2y) + ((1.0/4.0))*(a2z*a2z) + ((1.0/4.0))*(a3x*a3x) + ((1.0/4.0))*(a3y*a3y) + ((1.0/4.0))*(a3z*a3z) + ((1.0/4.0))*(a4x*a4x) + ((1.0/4.0))*(a4y*a4y) + ((1.0/4.0))*(a4z*a4z) + ((1.0/4.0))*(p1x*p1x) + ((1.0/4.0))*(p1y*p1y) + ((1.0/4.0))*(p1z*p1z) + ((1.0/4.0))*(p2x*p2x) + ((1.0/4.0))*(p2y*p2y) + ((1.0/4.0))*(p2z*p2z) + ((1.0/4.0))*(p3x*p3x) + ((1.0/4.0))*(p3y*p3y) + ((1.0/4.0))*(p3z*p3z) + ((1.0/4.0))*(p4x*p4x) + ((1.0/4.0))*(p4y*p4y) + ((1.0/4.0))*(p4z*p4z)
+    coefficients[..., 1] = ((1.0/2.0))*a2x*p2y - (1.0/2.0)*a3x*p3y + ((1.0/2.0))*a4x*p4y - p1y*x0
+    coefficients[..., 2] = ((1.0/2.0))*a2x*p2z + ((1.0/2.0))*a3x*p3z - (1.0/2.0)*a4x*p4z - p1z*x0
+    coefficients[..., 3] = p1y*x1 + p2y*x2 + p3y*x3 + p4y*x4
+    coefficients[..., 4] = p1z*x1 + p2z*x2 - p3z*x3 - p4z*x4
+    coefficients[..., 5] = p1y*x5 + p2y*x6 - p3y*x7 - p4y*x8
+    coefficients[..., 6] = p1z*x5 + p2z*x6 + p3z*x7 + p4z*x8
+    return coefficients
+
+
+def legmodel_ik(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Inverse kinematics of the general leg model (no symmetry assumed).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rho (..., 4): leg lengths rho_i = |S p_i - a_i| + o_i (m)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = (p1x)*x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1*x6
+    x8 = x3*x4
+    x9 = x0*x8 + x7
+    x10 = x1*x4
+    x11 = x0*x10 - x3*x6
+    x12 = x0*x7 + x8
+    del x7, x8
+    x13 = x0*x3*x6 - x10
+    del x10
+    x14 = (p2x)*x2
+    x15 = (p3x)*x2
+    x16 = (p4x)*x2
+    rho = numpy.empty(_shape + (4,))
+    rho[..., 0] = (o1) + numpy.sqrt((((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)*((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)) + (((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)*((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)) + (((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0)*((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0)))
+    del x5
+    rho[..., 1] = (o2) + numpy.sqrt((((-a2x) + (p2y)*x11 + (p2z)*x9 + x14*x4)*((-a2x) + (p2y)*x11 + (p2z)*x9 + x14*x4)) + (((-a2y) + (p2y)*x12 + (p2z)*x13 + x14*x6)*((-a2y) + (p2y)*x12 + (p2z)*x13 + x14*x6)) + (((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0)*((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0)))
+    del x14
+    rho[..., 2] = (o3) + numpy.sqrt((((-a3x) + (p3y)*x11 + (p3z)*x9 + x15*x4)*((-a3x) + (p3y)*x11 + (p3z)*x9 + x15*x4)) + (((-a3y) + (p3y)*x12 + (p3z)*x13 + x15*x6)*((-a3y) + (p3y)*x12 + (p3z)*x13 + x15*x6)) + (((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0)*((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0)))
+    del x15
+    rho[..., 3] = (o4) + numpy.sqrt((((-a4x) + (p4y)*x11 + (p4z)*x9 + x16*x4)*((-a4x) + (p4y)*x11 + (p4z)*x9 + x16*x4)) + (((-a4y) + (p4y)*x12 + (p4z)*x13 + x16*x6)*((-a4y) + (p4y)*x12 + (p4z)*x13 + x16*x6)) + (((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0)*((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0)))
+    del x0, x1, x11, x12, x13, x16, x2, x3, x4, x6, x9
+    return rho
+
+
+def legmodel_ik_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Leg Jacobian d rho / d theta of the general leg model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 3): d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = (p1x)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = (-a1z) + (p1y)*(x2*x3) + (p1z)*(x3*x4) - x1
+    x6 = numpy.cos(theta_z)
+    x7 = (p1x)*x3
+    x8 = x6*x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2*x9
+    x11 = x4*x6
+    x12 = x0*x11 + x10
+    x13 = (p1z)*x12
+    x14 = x4*x9
+    x15 = x2*x6
+    x16 = x0*x15 - x14
+    x17 = (p1y)*x16
+    x18 = (-a1x) + x13 + x17 + x8
+    x19 = x7*x9
+    x20 = x0*x10 + x11
+    x21 = x15 - x0*x4*x9
+    x22 = -x21
+    x23 = (-a1y) + (p1y)*x20 + (p1z)*x22 + x19
+    x24 = (1.0/numpy.sqrt((x18*x18) + (x23*x23) + (x5*x5)))
+    x25 = x3*x4
+    x26 = 2.0*p1y
+    x27 = x2*x3
+    x28 = 2.0*p1z
+    x29 = ((1.0/2.0))*x5
+    del x5
+    x30 = -x16
+    x31 = ((1.0/2.0))*x18
+    del x18
+    x32 = -x20
+    x33 = ((1.0/2.0))*x23
+    del x23
+    x34 = x0*x2
+    x35 = x0*x4
+    x36 = 2.0*x1
+    del x1
+    x37 = (x26)*x3
+    x38 = (x28)*x3
+    x39 = (p2x)*x0
+    x40 = (-a2z) + (p2y)*(x2*x3) + (p2z)*(x3*x4) - x39
+    x41 = (p2x)*x3
+    x42 = x41*x6
+    x43 = (p2z)*x12
+    x44 = (p2y)*x16
+    x45 = (-a2x) + x42 + x43 + x44
+    x46 = x41*x9
+    x47 = (-a2y) + (p2y)*x20 + (p2z)*x22 + x46
+    x48 = (1.0/numpy.sqrt((x40*x40) + (x45*x45) + (x47*x47)))
+    x49 = 2.0*p2y
+    x50 = 2.0*p2z
+    x51 = ((1.0/2.0))*x40
+    del x40
+    x52 = ((1.0/2.0))*x45
+    del x45
+    x53 = ((1.0/2.0))*x47
+    del x47
+    x54 = 2.0*x39
+    del x39
+    x55 = (x49)*x3
+    x56 = (x50)*x3
+    x57 = (p3x)*x0
+    x58 = (-a3z) + (p3y)*(x2*x3) + (p3z)*(x3*x4) - x57
+    x59 = (p3x)*x3
+    x60 = x59*x6
+    x61 = (p3z)*x12
+    x62 = (p3y)*x16
+    x63 = (-a3x) + x60 + x61 + x62
+    x64 = x59*x9
+    x65 = (-a3y) + (p3y)*x20 + (p3z)*x22 + x64
+    x66 = (1.0/numpy.sqrt((x58*x58) + (x63*x63) + (x65*x65)))
+    x67 = 2.0*p3y
+    x68 = 2.0*p3z
+    x69 = ((1.0/2.0))*x58
+    del x58
+    x70 = ((1.0/2.0))*x63
+    del x63
+    x71 = ((1.0/2.0))*x65
+    del x65
+    x72 = 2.0*x57
+    del x57
+    x73 = (x67)*x3
+    x74 = (x68)*x3
+    x75 = (p4x)*x0
+    del x0
+    x76 = (-a4z) + (p4y)*(x2*x3) + (p4z)*(x3*x4) - x75
+    del x2, x4
+    x77 = (p4x)*x3
+    x78 = x6*x77
+    x79 = (p4z)*x12
+    x80 = (p4y)*x16
+    del x16
+    x81 = (-a4x) + x78 + x79 + x80
+    x82 = x77*x9
+    x83 = (-a4y) + (p4y)*x20 + (p4z)*x22 + x82
+    del x20
+    x84 = (1.0/numpy.sqrt((x76*x76) + (x81*x81) + (x83*x83)))
+    x85 = 2.0*p4y
+    x86 = 2.0*p4z
+    x87 = ((1.0/2.0))*x76
+    del x76
+    x88 = ((1.0/2.0))*x81
+    del x81
+    x89 = ((1.0/2.0))*x83
+    del x83
+    x90 = 2.0*x75
+    del x75
+    x91 = (x85)*x3
+    x92 = (x86)*x3
+    del x3
+    jacobian = numpy.empty(_shape + (4, 3,))
+    jacobian[..., 0, 0] = x24*(x29*((x26)*x25 - (x28)*x27) + x31*((x26)*x12 + (x28)*x30) + x33*((x26)*x22 + (x28)*x32))
+    jacobian[..., 0, 1] = x24*(x29*(-(x26)*x34 - (x28)*x35 - 2.0*x7) + x31*(x11*x38 + x15*x37 - x36*x6) + x33*(x10*x37 + x14*x38 - x36*x9))
+    del x29, x36, x37, x38, x7
+    jacobian[..., 0, 2] = x24*(x31*((x28)*x21 + (x26)*x32 - 2.0*x19) + x33*(2.0*x13 + 2.0*x17 + 2.0*x8))
+    del x13, x17, x19, x24, x31, x33, x8
+    jacobian[..., 1, 0] = x48*(x51*((x49)*x25 - (x50)*x27) + x52*((x49)*x12 + (x50)*x30) + x53*((x49)*x22 + (x50)*x32))
+    jacobian[..., 1, 1] = x48*(x51*(-(x49)*x34 - (x50)*x35 - 2.0*x41) + x52*(x11*x56 + x15*x55 - x54*x6) + x53*(x10*x55 + x14*x56 - x54*x9))
+    del x41, x51, x54, x55, x56
+    jacobian[..., 1, 2] = x48*(x52*((x50)*x21 + (x49)*x32 - 2.0*x46) + x53*(2.0*x42 + 2.0*x43 + 2.0*x44))
+    del x42, x43, x44, x46, x48, x52, x53
+    jacobian[..., 2, 0] = x66*(x69*((x67)*x25 - (x68)*x27) + x70*((x67)*x12 + (x68)*x30) + x71*((x67)*x22 + (x68)*x32))
+    jacobian[..., 2, 1] = x66*(x69*(-(x67)*x34 - (x68)*x35 - 2.0*x59) + x70*(x11*x74 + x15*x73 - x6*x72) + x71*(x10*x73 + x14*x74 - x72*x9))
+    del x59, x69, x72, x73, x74
+    jacobian[..., 2, 2] = x66*(x70*((x68)*x21 + (x67)*x32 - 2.0*x64) + x71*(2.0*x60 + 2.0*x61 + 2.0*x62))
+    del x60, x61, x62, x64, x66, x70, x71
+    jacobian[..., 3, 0] = x84*(x87*((x85)*x25 - (x86)*x27) + x88*((x85)*x12 + (x86)*x30) + x89*((x85)*x22 + (x86)*x32))
+    del x12, x22, x25, x27, x30
+    jacobian[..., 3, 1] = x84*(x87*(-(x85)*x34 - (x86)*x35 - 2.0*x77) + x88*(x11*x92 + x15*x91 - x6*x90) + x89*(x10*x91 + x14*x92 - x9*x90))
+    del x10, x11, x14, x15, x34, x35, x6, x77, x87, x9, x90, x91, x92
+    jacobian[..., 3, 2] = x84*(x88*((x86)*x21 + (x85)*x32 - 2.0*x82) + x89*(2.0*x78 + 2.0*x79 + 2.0*x80))
+    del x21, x32, x78, x79, x80, x82, x84, x88, x89
+    return jacobian
+
+
+def legmodel_parameter_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Identification Jacobian: d rho / d (the 28 model parameters).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 28): d rho_i / d parameter_j (1), columns base.ravel(), platform.ravel(), offset
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_z)
+    x1 = numpy.cos(theta_y)
+    x2 = (p1x)*x1
+    x3 = numpy.sin(theta_x)
+    x4 = numpy.sin(theta_z)
+    x5 = x3*x4
+    x6 = numpy.sin(theta_y)
+    x7 = numpy.cos(theta_x)
+    x8 = x0*x7
+    x9 = x6*x8
+    x10 = x5 + x9
+    x11 = x4*x7
+    x12 = x0*x3
+    x13 = x12*x6
+    x14 = x13 - x11
+    x15 = (-a1x) + (p1y)*x14 + (p1z)*x10 + x0*x2
+    x16 = (a1z) + (p1x)*x6 - (p1y)*(x1*x3) - (p1z)*(x1*x7)
+    x17 = -x16
+    x18 = x5*x6
+    x19 = x18 + x8
+    x20 = x4*x6*x7 - x12
+    x21 = (-a1y) + (p1y)*x19 + (p1z)*x20 + x2*x4
+    del x2
+    x22 = (1.0/numpy.sqrt((x15*x15) + (x17*x17) + (x21*x21)))
+    x23 = x0*x1
+    del x0
+    x24 = x1*x4
+    x25 = x1*x3
+    x26 = 2.0*x18 + 2.0*x8
+    del x18, x8
+    x27 = ((1.0/2.0))*x21
+    x28 = 2.0*x13 - 2.0*x11
+    del x11, x13
+    x29 = ((1.0/2.0))*x15
+    x30 = x1*x7
+    x31 = 2.0*x5 + 2.0*x9
+    del x5, x9
+    x32 = 2.0*x4*x6*x7 - 2.0*x12
+    del x12, x4
+    x33 = (-a2x) + (p2x)*x23 + (p2y)*x14 + (p2z)*x10
+    x34 = (a2z) + (p2x)*x6 - (p2y)*(x1*x3) - (p2z)*(x1*x7)
+    x35 = -x34
+    x36 = (-a2y) + (p2x)*x24 + (p2y)*x19 + (p2z)*x20
+    x37 = (1.0/numpy.sqrt((x33*x33) + (x35*x35) + (x36*x36)))
+    x38 = ((1.0/2.0))*x36
+    x39 = ((1.0/2.0))*x33
+    x40 = (-a3x) + (p3x)*x23 + (p3y)*x14 + (p3z)*x10
+    x41 = (a3z) + (p3x)*x6 - (p3y)*(x1*x3) - (p3z)*(x1*x7)
+    x42 = -x41
+    x43 = (-a3y) + (p3x)*x24 + (p3y)*x19 + (p3z)*x20
+    x44 = (1.0/numpy.sqrt((x40*x40) + (x42*x42) + (x43*x43)))
+    x45 = ((1.0/2.0))*x43
+    x46 = ((1.0/2.0))*x40
+    x47 = (-a4x) + (p4x)*x23 + (p4y)*x14 + (p4z)*x10
+    del x10, x14
+    x48 = (a4z) + (p4x)*x6 - (p4y)*(x1*x3) - (p4z)*(x1*x7)
+    del x1, x3, x7
+    x49 = -x48
+    x50 = (-a4y) + (p4x)*x24 + (p4y)*x19 + (p4z)*x20
+    del x19, x20
+    x51 = (1.0/numpy.sqrt((x47*x47) + (x49*x49) + (x50*x50)))
+    x52 = ((1.0/2.0))*x50
+    x53 = ((1.0/2.0))*x47
+    jacobian = numpy.empty(_shape + (4, 28,))
+    jacobian[..., 0, 0] = -x15*x22
+    jacobian[..., 0, 1] = -x21*x22
+    jacobian[..., 0, 2] = x16*x22
+    del x16
+    jacobian[..., 0, 3] = 0.0
+    jacobian[..., 0, 4] = 0.0
+    jacobian[..., 0, 5] = 0.0
+    jacobian[..., 0, 6] = 0.0
+    jacobian[..., 0, 7] = 0.0
+    jacobian[..., 0, 8] = 0.0
+    jacobian[..., 0, 9] = 0.0
+    jacobian[..., 0, 10] = 0.0
+    jacobian[..., 0, 11] = 0.0
+    jacobian[..., 0, 12] = x22*(x15*x23 + x21*x24 - x17*x6)
+    del x15, x21
+    jacobian[..., 0, 13] = x22*(x17*x25 + x26*x27 + x28*x29)
+    jacobian[..., 0, 14] = x22*(x17*x30 + x27*x32 + x29*x31)
+    del x17, x22, x27, x29
+    jacobian[..., 0, 15] = 0.0
+    jacobian[..., 0, 16] = 0.0
+    jacobian[..., 0, 17] = 0.0
+    jacobian[..., 0, 18] = 0.0
+    jacobian[..., 0, 19] = 0.0
+    jacobian[..., 0, 20] = 0.0
+    jacobian[..., 0, 21] = 0.0
+    jacobian[..., 0, 22] = 0.0
+    jacobian[..., 0, 23] = 0.0
+    jacobian[..., 0, 24] = 1.0
+    jacobian[..., 0, 25] = 0.0
+    jacobian[..., 0, 26] = 0.0
+    jacobian[..., 0, 27] = 0.0
+    jacobian[..., 1, 0] = 0.0
+    jacobian[..., 1, 1] = 0.0
+    jacobian[..., 1, 2] = 0.0
+    jacobian[..., 1, 3] = -x33*x37
+    jacobian[..., 1, 4] = -x36*x37
+    jacobian[..., 1, 5] = x34*x37
+    del x34
+    jacobian[..., 1, 6] = 0.0
+    jacobian[..., 1, 7] = 0.0
+    jacobian[..., 1, 8] = 0.0
+    jacobian[..., 1, 9] = 0.0
+    jacobian[..., 1, 10] = 0.0
+    jacobian[..., 1, 11] = 0.0
+    jacobian[..., 1, 12] = 0.0
+    jacobian[..., 1, 13] = 0.0
+    jacobian[..., 1, 14] = 0.0
+    jacobian[..., 1, 15] = x37*(x23*x33 + x24*x36 - x35*x6)
+    del x33, x36
+    jacobian[..., 1, 16] = x37*(x25*x35 + x26*x38 + x28*x39)
+    jacobian[..., 1, 17] = x37*(x30*x35 + x31*x39 + x32*x38)
+    del x35, x37, x38, x39
+    jacobian[..., 1, 18] = 0.0
+    jacobian[..., 1, 19] = 0.0
+    jacobian[..., 1, 20] = 0.0
+    jacobian[..., 1, 21] = 0.0
+    jacobian[..., 1, 22] = 0.0
+    jacobian[..., 1, 23] = 0.0
+    jacobian[..., 1, 24] = 0.0
+    jacobian[..., 1, 25] = 1.0
+    jacobian[..., 1, 26] = 0.0
+    jacobian[..., 1, 27] = 0.0
+    jacobian[..., 2, 0] = 0.0
+    jacobian[..., 2, 1] = 0.0
+    jacobian[..., 2, 2] = 0.0
+    jacobian[..., 2, 3] = 0.0
+    jacobian[..., 2, 4] = 0.0
+    jacobian[..., 2, 5] = 0.0
+    jacobian[..., 2, 6] = -x40*x44
+    jacobian[..., 2, 7] = -x43*x44
+    jacobian[..., 2, 8] = x41*x44
+    del x41
+    jacobian[..., 2, 9] = 0.0
+    jacobian[..., 2, 10] = 0.0
+    jacobian[..., 2, 11] = 0.0
+    jacobian[..., 2, 12] = 0.0
+    jacobian[..., 2, 13] = 0.0
+    jacobian[..., 2, 14] = 0.0
+    jacobian[..., 2, 15] = 0.0
+    jacobian[..., 2, 16] = 0.0
+    jacobian[..., 2, 17] = 0.0
+    jacobian[..., 2, 18] = x44*(x23*x40 + x24*x43 - x42*x6)
+    del x40, x43
+    jacobian[..., 2, 19] = x44*(x25*x42 + x26*x45 + x28*x46)
+    jacobian[..., 2, 20] = x44*(x30*x42 + x31*x46 + x32*x45)
+    del x42, x44, x45, x46
+    jacobian[..., 2, 21] = 0.0
+    jacobian[..., 2, 22] = 0.0
+    jacobian[..., 2, 23] = 0.0
+    jacobian[..., 2, 24] = 0.0
+    jacobian[..., 2, 25] = 0.0
+    jacobian[..., 2, 26] = 1.0
+    jacobian[..., 2, 27] = 0.0
+    jacobian[..., 3, 0] = 0.0
+    jacobian[..., 3, 1] = 0.0
+    jacobian[..., 3, 2] = 0.0
+    jacobian[..., 3, 3] = 0.0
+    jacobian[..., 3, 4] = 0.0
+    jacobian[..., 3, 5] = 0.0
+    jacobian[..., 3, 6] = 0.0
+    jacobian[..., 3, 7] = 0.0
+    jacobian[..., 3, 8] = 0.0
+    jacobian[..., 3, 9] = -x47*x51
+    jacobian[..., 3, 10] = -x50*x51
+    jacobian[..., 3, 11] = x48*x51
+    del x48
+    jacobian[..., 3, 12] = 0.0
+    jacobian[..., 3, 13] = 0.0
+    jacobian[..., 3, 14] = 0.0
+    jacobian[..., 3, 15] = 0.0
+    jacobian[..., 3, 16] = 0.0
+    jacobian[..., 3, 17] = 0.0
+    jacobian[..., 3, 18] = 0.0
+    jacobian[..., 3, 19] = 0.0
+    jacobian[..., 3, 20] = 0.0
+    jacobian[..., 3, 21] = x51*(x23*x47 + x24*x50 - x49*x6)
+    del x23, x24, x47, x50, x6
+    jacobian[..., 3, 22] = x51*(x25*x49 + x26*x52 + x28*x53)
+    del x25, x26, x28
+    jacobian[..., 3, 23] = x51*(x30*x49 + x31*x53 + x32*x52)
+    del x30, x31, x32, x49, x51, x52, x53
+    jacobian[..., 3, 24] = 0.0
+    jacobian[..., 3, 25] = 0.0
+    jacobian[..., 3, 26] = 0.0
+    jacobian[..., 3, 27] = 1.0
+    return jacobian
+
+
+def legmodel_squared_form(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """(rho_i - o_i)^2 = constant_i + sum_jk linear_i,jk s_jk, the general eq 8.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constant (..., 4): |p_i|^2 + |a_i|^2 (m^2)
+        linear (..., 4, 9): coefficient of s_jk (m^2), columns s11, s12, ..., s33 (row-major): -2 a_ij p_ik
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = 2.0*a1x
+    x1 = 2.0*a1y
+    x2 = 2.0*a1z
+    x3 = 2.0*a2x
+    x4 = 2.0*a2y
+    x5 = 2.0*a2z
+    x6 = 2.0*a3x
+    x7 = 2.0*a3y
+    x8 = 2.0*a3z
+    x9 = 2.0*a4x
+    x10 = 2.0*a4y
+    x11 = 2.0*a4z
+    constant = numpy.empty(_shape + (4,))
+    constant[..., 0] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z)
+    constant[..., 1] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z)
+    constant[..., 2] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z)
+    constant[..., 3] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z)
+    linear = numpy.empty(_shape + (4, 9,))
+    linear[..., 0, 0] = -p1x*x0
+    linear[..., 0, 1] = -p1y*x0
+    linear[..., 0, 2] = -p1z*x0
+    linear[..., 0, 3] = -p1x*x1
+    linear[..., 0, 4] = -p1y*x1
+    linear[..., 0, 5] = -p1z*x1
+    linear[..., 0, 6] = -p1x*x2
+    linear[..., 0, 7] = -p1y*x2
+    linear[..., 0, 8] = -p1z*x2
+    linear[..., 1, 0] = -p2x*x3
+    linear[..., 1, 1] = -p2y*x3
+    linear[..., 1, 2] = -p2z*x3
+    linear[..., 1, 3] = -p2x*x4
+    linear[..., 1, 4] = -p2y*x4
+    linear[..., 1, 5] = -p2z*x4
+    linear[..., 1, 6] = -p2x*x5
+    linear[..., 1, 7] = -p2y*x5
+    linear[..., 1, 8] = -p2z*x5
+    linear[..., 2, 0] = -p3x*x6
+    linear[..., 2, 1] = -p3y*x6
+    linear[..., 2, 2] = -p3z*x6
+    linear[..., 2, 3] = -p3x*x7
+    linear[..., 2, 4] = -p3y*x7
+    linear[..., 2, 5] = -p3z*x7
+    linear[..., 2, 6] = -p3x*x8
+    linear[..., 2, 7] = -p3y*x8
+    linear[..., 2, 8] = -p3z*x8
+    linear[..., 3, 0] = -p4x*x9
+    linear[..., 3, 1] = -p4y*x9
+    linear[..., 3, 2] = -p4z*x9
+    linear[..., 3, 3] = -p4x*x10
+    linear[..., 3, 4] = -p4y*x10
+    linear[..., 3, 5] = -p4z*x10
+    linear[..., 3, 6] = -p4x*x11
+    linear[..., 3, 7] = -p4y*x11
+    linear[..., 3, 8] = -p4z*x11
+    return LegmodelSquaredForm(constant, linear)
+
+
+def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """How well a pose explains the legs under the general model: residuals and their redundancy component.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        residual (...): RMS over the legs of rho - ik(theta) (m)
+        redundancy (...): n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
+        leg_residuals (..., 4): rho - ik(theta) per leg (m)
+        null (..., 4): the unit left-null vector n of the leg Jacobian
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = (p1x)*x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1*x6
+    x8 = x3*x4
+    x9 = x0*x8 + x7
+    x10 = x1*x4
+    x11 = x0*x10 - x3*x6
+    x12 = x0*x7 + x8
+    del x7, x8
+    x13 = x0*x3*x6 - x10
+    del x10
+    x14 = (((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)*((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)) + (((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)*((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)) + (((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0)*((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0))
+    del x5
+    x15 = numpy.sqrt(x14)
+    x16 = (-o1) + rho_1 - x15
+    x17 = (p2x)*x2
+    x18 = (((-a2x) + (p2y)*x11 + (p2z)*x9 + x17*x4)*((-a2x) + (p2y)*x11 + (p2z)*x9 + x17*x4)) + (((-a2y) + (p2y)*x12 + (p2z)*x13 + x17*x6)*((-a2y) + (p2y)*x12 + (p2z)*x13 + x17*x6)) + (((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0)*((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0))
+    del x17
+    x19 = numpy.sqrt(x18)
+    x20 = (-o2) + rho_2 - x19
+    x21 = (p3x)*x2
+    x22 = (((-a3x) + (p3y)*x11 + (p3z)*x9 + x21*x4)*((-a3x) + (p3y)*x11 + (p3z)*x9 + x21*x4)) + (((-a3y) + (p3y)*x12 + (p3z)*x13 + x21*x6)*((-a3y) + (p3y)*x12 + (p3z)*x13 + x21*x6)) + (((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0)*((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0))
+    del x21
+    x23 = numpy.sqrt(x22)
+    x24 = (-o3) + rho_3 - x23
+    x25 = (p4x)*x2
+    x26 = (((-a4x) + (p4y)*x11 + (p4z)*x9 + x25*x4)*((-a4x) + (p4y)*x11 + (p4z)*x9 + x25*x4)) + (((-a4y) + (p4y)*x12 + (p4z)*x13 + x25*x6)*((-a4y) + (p4y)*x12 + (p4z)*x13 + x25*x6)) + (((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0)*((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0))
+    del x25
+    x27 = numpy.sqrt(x26)
+    x28 = (-o4) + rho_4 - x27
+    x29 = x2*x4
+    del x4
+    x30 = x2*x6
+    del x6
+    x31 = (a2x)*x29 + (a2y)*x30 - (a2z)*x0
+    x32 = x2*x3
+    del x3
+    x33 = (a2x)*x9 + (a2y)*x13 + (a2z)*x32
+    x34 = (p2z)*x31 - (p2x)*x33
+    x35 = (a4x)*x9 + (a4y)*x13 + (a4z)*x32
+    x36 = x1*x2
+    del x1, x2
+    x37 = (a4x)*x11 + (a4y)*x12 + (a4z)*x36
+    x38 = (p4y)*x35 - (p4z)*x37
+    x39 = (a3x)*x29 + (a3y)*x30 - (a3z)*x0
+    x40 = (a3x)*x11 + (a3y)*x12 + (a3z)*x36
+    x41 = (p3x)*x40 - (p3y)*x39
+    x42 = x38*x41
+    x43 = (a2x)*x11 + (a2y)*x12 + (a2z)*x36
+    x44 = (p2x)*x43 - (p2y)*x31
+    del x31
+    x45 = (a4x)*x29 + (a4y)*x30 - (a4z)*x0
+    x46 = (p4z)*x45 - (p4x)*x35
+    del x35
+    x47 = (a3x)*x9 + (a3y)*x13 + (a3z)*x32
+    x48 = (p3y)*x47 - (p3z)*x40
+    del x40
+    x49 = x46*x48
+    x50 = (p2y)*x33 - (p2z)*x43
+    del x33, x43
+    x51 = (p4x)*x37 - (p4y)*x45
+    del x37, x45
+    x52 = (p3z)*x39 - (p3x)*x47
+    del x39, x47
+    x53 = x51*x52
+    x54 = x34*x42 + x44*x49 + x50*x53 - x34*x48*x51 - x38*x44*x52 - x41*x46*x50
+    x55 = (a1x)*x29 + (a1y)*x30 - (a1z)*x0
+    del x0, x29, x30
+    x56 = (a1x)*x9 + (a1y)*x13 + (a1z)*x32
+    del x13, x32, x9
+    x57 = (p1z)*x55 - (p1x)*x56
+    x58 = (a1x)*x11 + (a1y)*x12 + (a1z)*x36
+    del x11, x12, x36
+    x59 = (p1x)*x58 - (p1y)*x55
+    del x55
+    x60 = (p1y)*x56 - (p1z)*x58
+    del x56, x58
+    x61 = x38*x52*x59 + x41*x46*x60 + x48*x51*x57 - x42*x57 - x49*x59 - x53*x60
+    del x42, x49, x53
+    x62 = x44*x57
+    x63 = x50*x59
+    x64 = x34*x60
+    x65 = x38*x62 + x46*x63 + x51*x64 - x34*x38*x59 - x44*x46*x60 - x50*x51*x57
+    del x38, x46, x51
+    x66 = x34*x48*x59 + x41*x50*x57 + x44*x52*x60 - x41*x64 - x48*x62 - x52*x63
+    del x34, x41, x44, x48, x50, x52, x57, x59, x60, x62, x63, x64
+    x67 = (1.0/numpy.sqrt(x14*(x54*x54) + x18*(x61*x61) + x22*(x65*x65) + x26*(x66*x66)))
+    del x14, x18, x22, x26
+    x68 = x15*x54
+    del x15, x54
+    x69 = x19*x61
+    del x19, x61
+    x70 = x23*x65
+    del x23, x65
+    x71 = x27*x66
+    del x27, x66
+    residual = _full(_shape, numpy.sqrt(((1.0/4.0))*(x16*x16) + ((1.0/4.0))*(x20*x20) + ((1.0/4.0))*(x24*x24) + ((1.0/4.0))*(x28*x28)))
+    redundancy = _full(_shape, x67*(-x16*x68 - x20*x69 - x24*x70 - x28*x71))
+    leg_residuals = numpy.empty(_shape + (4,))
+    leg_residuals[..., 0] = x16
+    del x16
+    leg_residuals[..., 1] = x20
+    del x20
+    leg_residuals[..., 2] = x24
+    del x24
+    leg_residuals[..., 3] = x28
+    del x28
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = -x67*x68
+    del x68
+    null[..., 1] = -x67*x69
+    del x69
+    null[..., 2] = -x67*x70
+    del x70
+    null[..., 3] = -x67*x71
+    del x67, x71
+    return LegmodelLegCheck(residual, redundancy, leg_residuals, null)

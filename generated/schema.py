@@ -103,6 +103,15 @@ REFINE_MAX_ITER = 20
 #: Gauss-Newton on the four legs: converged when every angle moved less (rad)
 REFINE_STEP_TOL = 1e-13
 
+#: general-model FK: at most this many Gauss-Newton steps
+LEGMODEL_MAX_ITER = 30
+
+#: general-model FK: converged when every angle moved less (rad)
+LEGMODEL_STEP_TOL = 1e-13
+
+#: general-model FK: J^T J with a smaller reciprocal condition number at the solution is SINGULAR
+LEGMODEL_RCOND_MIN = 1e-08
+
 #: two accepted poses are distinct solutions (SINGULAR) when their Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR
 DISTINCT_FACTOR = 6.0
 

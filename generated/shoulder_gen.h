@@ -47,6 +47,15 @@ extern "C" {
 /* Gauss-Newton on the four legs: converged when every angle moved less (rad) */
 #define SHOULDER_REFINE_STEP_TOL 1e-13
 
+/* general-model FK: at most this many Gauss-Newton steps */
+#define SHOULDER_LEGMODEL_MAX_ITER 30
+
+/* general-model FK: converged when every angle moved less (rad) */
+#define SHOULDER_LEGMODEL_STEP_TOL 1e-13
+
+/* general-model FK: J^T J with a smaller reciprocal condition number at the solution is SINGULAR */
+#define SHOULDER_LEGMODEL_RCOND_MIN 1e-08
+
 /* two accepted poses are distinct solutions (SINGULAR) when their Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR */
 #define SHOULDER_DISTINCT_FACTOR 6.0
 
@@ -86,7 +95,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "c665b08cb20a03b282857f8ff4dd5f0f63b9744fb1f05171187ba69f0a8fca48"
+#define SHOULDER_SOURCE_SHA256 "d0f1e0adf2c8775b5da00ad1cc9004deaaaf40e0e79f41d4674de5032a237d29"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -190,6 +199,57 @@ void shoulder_gen_angular_jacobian(const shoulder_coefficients *c, const double 
  *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, (1, 1, 1, 1)/2 at home, continuous over the workspace
  */
 void shoulder_gen_null_direction(const shoulder_coefficients *c, const double theta[3], double direction[4]);
+
+/* The paper's symmetric model (eqs 1-2) as the 28 general-model parameters.
+ *   in  geometry: l_b, l_p, l_d, l_k, alpha: geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3
+ *   out model [28, row-major]: a_i = A_i - l_p e_z, p_1 = p_2 = P_1, p_3 = p_4 = P_2, o = 0 (m)
+ */
+void shoulder_gen_legmodel_from_geometry(const double geometry[5], double model[28]);
+
+/* Eq 8 coefficients nearest to a general model: the seed of its forward kinematics.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out coefficients [7, row-major]: A-G (m^2) of the nearest symmetric model (least squares on the squared form)
+ */
+void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double coefficients[7]);
+
+/* Inverse kinematics of the general leg model (no symmetry assumed).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho [4, row-major]: leg lengths rho_i = |S p_i - a_i| + o_i (m)
+ */
+void shoulder_gen_legmodel_ik(const double model[28], const double theta[3], double rho[4]);
+
+/* Leg Jacobian d rho / d theta of the general leg model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d theta_j (m/rad), row i = leg, column j = theta_x, y, z
+ */
+void shoulder_gen_legmodel_ik_jacobian(const double model[28], const double theta[3], double jacobian[12]);
+
+/* Identification Jacobian: d rho / d (the 28 model parameters).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x28, row-major]: d rho_i / d parameter_j (1), columns base.ravel(), platform.ravel(), offset
+ */
+void shoulder_gen_legmodel_parameter_jacobian(const double model[28], const double theta[3], double jacobian[112]);
+
+/* (rho_i - o_i)^2 = constant_i + sum_jk linear_i,jk s_jk, the general eq 8.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constant [4, row-major]: |p_i|^2 + |a_i|^2 (m^2)
+ *   out linear [4x9, row-major]: coefficient of s_jk (m^2), columns s11, s12, ..., s33 (row-major): -2 a_ij p_ik
+ */
+void shoulder_gen_legmodel_squared_form(const double model[28], double constant[4], double linear[36]);
+
+/* How well a pose explains the legs under the general model: residuals and their redundancy component.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out residual: RMS over the legs of rho - ik(theta) (m)
+ *   out redundancy: n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
+ *   out leg_residuals [4, row-major]: rho - ik(theta) per leg (m)
+ *   out null [4, row-major]: the unit left-null vector n of the leg Jacobian
+ */
+void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4], double null[4]);
 
 #ifdef __cplusplus
 }

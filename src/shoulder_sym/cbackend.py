@@ -55,6 +55,13 @@ def _lib():
     return _ckin
 
 
+def library():
+    """The compiled extension module (``shoulder_sym._ckin``), checked to be current;
+    BackendError if it is not built or stale.  For modules with kernels of their own in it
+    (the general leg model)."""
+    return _lib()
+
+
 def available() -> bool:
     """True if the C backend is built and current."""
     try:

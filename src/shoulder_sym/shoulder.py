@@ -190,6 +190,13 @@ class Shoulder:
         """
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
 
+    @classmethod
+    def from_legs(cls, model, half_range: float = math.pi / 6):
+        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder."""
+        from .legshoulder import LegShoulder
+
+        return LegShoulder(model, half_range=half_range)
+
     # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:
         """d rho / d omega (..., 4, 3) in m/rad, omega the base-frame angular velocity;

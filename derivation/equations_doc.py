@@ -86,6 +86,24 @@ def _closed_form_section(cf) -> list[str]:
         "$|\\theta| \\le \\pi/6$ the Cramer branch is always used "
         "(`shoulder-sym workspace` prints the minimum $|\\det M|$).",
         "",
+        "### Acceptance and the second candidate",
+        "",
+        "Under leg noise the closed form is exact for the combinations of eqs 12 and 14 but "
+        "not the maximum-likelihood pose. With $r = \\rho - \\rho(\\hat\\theta)$ and "
+        "$n$ as above, $|r - (n \\cdot r)\\,n| = |J(\\hat\\theta - \\theta^*)|$ to "
+        "first order: the Cramer-Rao (Mahalanobis) distance, times $\\sigma$, to the "
+        "maximum-likelihood pose $\\theta^*$. An answer is accepted within "
+        "`ACCEPT_FACTOR` $\\sigma$ of it; elsewhere the closed form is polished by "
+        "Gauss-Newton.",
+        "",
+        "Eq 12 fixes $r_1$, so another pose can explain the legs only through another "
+        "$x$ on the unit circle that satisfies both rows of $Mx = b$ within the noise, "
+        "i.e. near the second intersection of one row's line with $|x| = 1$ "
+        "(`closed_form.alternatives`). For each row the generated `fk_closed` returns the "
+        "other row's residual there in metres of leg length (`alt_margin`); "
+        "`fk_alternatives` returns the two poses, which the runtime polishes and tests "
+        "like the answer (the ambiguity rule is in `derivation/schema.py`).",
+        "",
     ]
 
 

@@ -98,7 +98,8 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
             z = np.max(np.abs(res.theta - theta[:m]) / sd[:m], axis=-1)
             ok = res.ok
             row = {"half_range_deg": round(math.degrees(half)), "path": label, "n": m,
-                   "ok": float(np.mean(ok)), "ok_but_wrong": int(np.sum(ok & (z > 10))),
+                   "ok": float(np.mean(ok)), "not_ok": int(np.sum(~ok)),
+                   "ok_but_wrong": int(np.sum(ok & (z > 10))),
                    "singular": int(np.sum(res.status == Status.SINGULAR))}
             if label == "closed":
                 zr = np.max(np.abs(res.raw_theta - theta[:m]) / sd[:m], axis=-1)
@@ -124,11 +125,11 @@ def main(argv=None) -> int:
     if args.trust:
         rows = trust_table(n=int(args.trust_n), sigma=args.sigma)
         print(f"sigma = {args.sigma:g} m; wrong = OK and |error| > 10 sqrt(CRLB)")
-        print("| workspace | path | samples | OK | OK but wrong | SINGULAR |")
+        print("| workspace | path | samples | not OK | of which SINGULAR | OK but wrong |")
         print("|---|---|---:|---:|---:|---:|")
         for r in rows:
-            print(f"| ±{r['half_range_deg']}° | {r['path']} | {r['n']:,} | {r['ok']:.5f} | "
-                  f"{r['ok_but_wrong']} | {r['singular']} |")
+            print(f"| ±{r['half_range_deg']}° | {r['path']} | {r['n']:,} | {r['not_ok']:,} | "
+                  f"{r['singular']:,} | {r['ok_but_wrong']} |")
         for r in rows:
             if "raw_wrong" in r:
                 print(f"±{r['half_range_deg']}°: the closed form's own answer is wrong on "

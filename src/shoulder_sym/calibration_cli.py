@@ -22,9 +22,9 @@ from .shoulder import DEFAULT_SIGMA
 
 def add_parsers(sub, fmt) -> None:
     """Add the two subcommands to the ``shoulder-sym`` subparsers ``sub``."""
-    from .cli import _int_at_least, _json_option, _positive
+    from .cli import int_at_least, json_option, positive_float
 
-    positive, seed, json_option = _positive, _int_at_least(0), _json_option
+    positive, seed, json_option = positive_float, int_at_least(0), json_option
     s = sub.add_parser(
         "calibrate", formatter_class=fmt, help="calibrate the leg model from measurements",
         description="Identify the 28-parameter leg model (attachment points, sensor offsets) "
@@ -53,7 +53,7 @@ def add_parsers(sub, fmt) -> None:
                     "calibration from n measured poses (random and designed) and after "
                     "self-calibration from n leg readings, against the CRLB.")
     s.add_argument("--seed", type=seed, default=0, help="random seed")
-    s.add_argument("--trials", type=_int_at_least(1), default=3, help="simulated robots")
+    s.add_argument("--trials", type=int_at_least(1), default=3, help="simulated robots")
     s.add_argument("--sigma", type=positive, default=DEFAULT_SIGMA, help="leg noise (m)")
     s.add_argument("--attach", type=positive, default=1e-3,
                    help="attachment error std (m)")

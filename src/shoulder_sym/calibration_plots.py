@@ -12,23 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-DPI = 100
+from .plots import DPI, new_figure
+
 FLOOR = 1e-9  # |error| below this is drawn at it on the log colour scale
-
-
-def _figure(w: float, h: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def plot_maps(axis_rad: np.ndarray, maps: dict, path, title: str) -> Path:
     from matplotlib.colors import LogNorm
 
-    fig = _figure(4.2 * len(maps) + 0.8, 4.0)
+    fig = new_figure(4.2 * len(maps) + 0.8, 4.0)
     deg = np.degrees(axis_rad)
     lo = max(FLOOR, min(float(np.nanmin(m)) for m in maps.values()))
     hi = max(float(np.nanmax(m)) for m in maps.values())
@@ -52,7 +44,7 @@ def plot_study(res, outdir) -> list[Path]:
     outdir = Path(outdir)
     files = [plot_maps(res.map_axis_rad, res.maps, outdir / "calibration_maps.png",
                        r"systematic FK error at $\theta_z = 0$ (noiseless legs), robot 1")]
-    fig = _figure(6.4, 4.2)
+    fig = new_figure(6.4, 4.2)
     ax = fig.subplots()
     for label, data, mark in (("calibrate (random poses)", res.calibrate_rad, "o-"),
                               ("calibrate (designed poses)", res.designed_rad, "s--"),

@@ -45,7 +45,7 @@ def _finite(text: str) -> float:
     return v
 
 
-def _positive(text: str) -> float:
+def positive_float(text: str) -> float:
     v = _finite(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
@@ -59,7 +59,7 @@ def _non_negative(text: str) -> float:
     return v
 
 
-def _int_at_least(minimum: int):
+def int_at_least(minimum: int):
     """argparse type: an integer >= ``minimum``."""
 
     def parse(text: str) -> int:
@@ -74,8 +74,8 @@ def _int_at_least(minimum: int):
     return parse
 
 
-_count = _int_at_least(2)
-_seed = _int_at_least(0)
+_count = int_at_least(2)
+_seed = int_at_least(0)
 
 
 # --------------------------------------------------------------------------- parser
@@ -108,7 +108,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="eq 8 coefficients A-G in m^2")
 
 
-def _json_option(p: argparse.ArgumentParser) -> None:
+def json_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="FILE",
                    help="also write the result as JSON to FILE ('-': stdout only, the text "
                         "report then goes to stderr); schema in docs/cli.md")
@@ -135,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"theta_{name[-1].lower()} (rad, or degrees with --deg)")
     s.add_argument("--deg", action="store_true", help="angles are in degrees")
     _model_options(s)
-    _json_option(s)
+    json_option(s)
 
     s = sub.add_parser("fk", formatter_class=fmt, help="forward kinematics: legs -> angles",
                        description="Orientation of four leg lengths; exits 1 with a message on "
@@ -145,16 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--method", choices=METHODS, default="closed", help="FK method")
     s.add_argument("--refine", action="store_true",
                    help="polish with Gauss-Newton on the four legs (maximum likelihood)")
-    s.add_argument("--sigma", type=_positive, default=DEFAULT_SIGMA,
+    s.add_argument("--sigma", type=positive_float, default=DEFAULT_SIGMA,
                    help="leg noise level (m); |redundancy| > 6 sigma flags INCONSISTENT")
     s.add_argument("--theta0", nargs=3, type=_finite, metavar=("THX", "THY", "THZ"),
                    help="initial guess of the iterative methods (default home 0 0 0); "
                         "degrees with --deg")
-    s.add_argument("--workspace", type=_positive, default=30.0, metavar="DEG",
+    s.add_argument("--workspace", type=positive_float, default=30.0, metavar="DEG",
                    help="declared workspace |theta_i| <= DEG; poses outside are flagged")
     s.add_argument("--deg", action="store_true", help="print (and read --theta0) in degrees")
     _model_options(s)
-    _json_option(s)
+    json_option(s)
 
     s = sub.add_parser(
         "study", formatter_class=fmt, help="the paper's simulation study (section 5)",
@@ -165,14 +165,14 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="M", help=f"methods to run (default all): {', '.join(STUDY_METHODS)}")
     s.add_argument("--trajectory", choices=list(TRAJECTORIES), default="via",
                    help="via: the default via-point trajectory; cubic: one paper-style cubic")
-    s.add_argument("--period", type=_positive, metavar="S",
+    s.add_argument("--period", type=positive_float, metavar="S",
                    help="sample period (s); default 201 samples (0.05 s via, 0.025 s cubic), "
                         "as the paper's about 200")
     s.add_argument("--noise", type=_non_negative, default=0.0, metavar="SIGMA",
                    help="i.i.d. Gaussian leg noise sigma (m) for Table 1")
     s.add_argument("--seed", type=_seed, default=0, metavar="N", help="noise seed")
     s.add_argument("--no-sweep", action="store_true", help="skip the noise sweep")
-    s.add_argument("--sweep-sigmas", nargs="+", type=_positive, metavar="S",
+    s.add_argument("--sweep-sigmas", nargs="+", type=positive_float, metavar="S",
                    default=list(DEFAULT_SWEEP_SIGMAS), help="noise levels of the sweep (m)")
     s.add_argument("--sweep-slow-samples", type=_count, default=DEFAULT_SWEEP_SLOW_SAMPLES,
                    metavar="N",
@@ -180,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR",
                    help="write the figures (PNG) into DIR (needs matplotlib)")
     _model_options(s)
-    _json_option(s)
+    json_option(s)
 
     s = sub.add_parser(
         "coefficients", formatter_class=fmt, help="eq 8 coefficients A-G of a geometry",
@@ -189,18 +189,18 @@ def build_parser() -> argparse.ArgumentParser:
     _model_options(s)
     s.add_argument("--starts", type=_count, default=64, metavar="N",
                    help="random starts of the geometry identification")
-    _json_option(s)
+    json_option(s)
 
     s = sub.add_parser(
         "workspace", formatter_class=fmt, help="scan the workspace's conditioning",
         description="Grid scan of |theta_i| <= half range: conditioning of the legs and of "
                     "the closed form, and its round-trip error.")
-    s.add_argument("--half-range", type=_positive, default=60.0, metavar="DEG",
+    s.add_argument("--half-range", type=positive_float, default=60.0, metavar="DEG",
                    help="scan |theta_i| <= DEG")
-    s.add_argument("--step", type=_positive, default=3.0, metavar="DEG", help="grid step")
+    s.add_argument("--step", type=positive_float, default=3.0, metavar="DEG", help="grid step")
     _workspace_map_options(s)
     _model_options(s)
-    _json_option(s)
+    json_option(s)
     from .calibration_cli import add_parsers  # issue 13: calibrate, calibration-study
     add_parsers(sub, fmt)
     return p
@@ -219,7 +219,7 @@ def _workspace_map_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--plot", metavar="FILE", help="write the map as PNG (needs matplotlib)")
     g.add_argument("--limits", nargs=2, type=_finite, default=list(DEFAULT_LIMITS),
                    metavar=("FMIN", "FMAX"), help="leg force limits (N) for --map capacity")
-    g.add_argument("--leg-stiffness", type=_positive, default=DEFAULT_LEG_STIFFNESS,
+    g.add_argument("--leg-stiffness", type=positive_float, default=DEFAULT_LEG_STIFFNESS,
                    metavar="K", help="leg stiffness (N/m) for --map stiffness")
 
 
@@ -251,14 +251,14 @@ def _model_dict(coef: Coefficients, geom: Geometry | None, source: str) -> dict:
             "geometry": None if geom is None else _geometry_dict(geom)}
 
 
-def _clean(x):
+def json_ready(x):
     """JSON-safe: numpy to Python, NaN and infinities to None."""
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
+        return {str(k): json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [json_ready(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return json_ready(x.tolist())
     if isinstance(x, (np.bool_, bool)):
         return bool(x)
     if isinstance(x, (np.integer, int)):
@@ -281,7 +281,7 @@ class _Output:
     def write_json(self, schema: str, payload: dict) -> None:
         if self.json_target is None:
             return
-        data = _clean({"schema": f"{PROG}/{schema}/1", "version": __version__, **payload})
+        data = json_ready({"schema": f"{PROG}/{schema}/1", "version": __version__, **payload})
         text = json.dumps(data, indent=2, allow_nan=False) + "\n"
         if self.json_target == "-":
             sys.stdout.write(text)

@@ -129,7 +129,7 @@ def plot_map(m: WorkspaceMap, path) -> None:
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.patches import Rectangle
 
-    from .plots import DPI, _figure
+    from .plots import DPI, new_figure
 
     panels = [("four legs", m.four)] + ([] if m.three is None else
                                         [("worst of the four three-leg subsets", m.three)])
@@ -138,7 +138,7 @@ def plot_map(m: WorkspaceMap, path) -> None:
         norm = LogNorm(vmin=max(float(finite.min()), 1.0), vmax=float(finite.max()))
     else:
         norm = Normalize(vmin=0.0, vmax=float(finite.max()))
-    fig = _figure(5.2 * len(panels) + 1.2, 4.8)
+    fig = new_figure(5.2 * len(panels) + 1.2, 4.8)
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True, squeeze=False)[0])
     x, y = np.degrees(m.first), np.degrees(m.second)
     d = PAPER_HALF_RANGE * 180 / math.pi

@@ -33,7 +33,7 @@ def available() -> bool:
     return True
 
 
-def _figure(w: float, h: float):
+def new_figure(w: float, h: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -56,7 +56,7 @@ def _save(fig, path: Path) -> Path:
 
 def plot_trajectory(result: StudyResult, path: Path) -> Path:
     t, th = result.trajectory.t, result.trajectory.theta
-    fig = _figure(10, 6.5)
+    fig = new_figure(10, 6.5)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for i, a in enumerate(ANGLES):
         ax1.plot(t, th[:, i], lw=2, label=_ANGLE_LABEL[a])
@@ -88,7 +88,7 @@ def plot_trajectory(result: StudyResult, path: Path) -> Path:
 def plot_tracking(result: StudyResult, path: Path) -> Path:
     t, th = result.trajectory.t, result.trajectory.theta
     n = len(result.methods)
-    fig = _figure(3.3 * n + 0.8, 8)
+    fig = new_figure(3.3 * n + 0.8, 8)
     axes = np.atleast_2d(fig.subplots(3, n, sharex=True, squeeze=False))
     colors = _colors(result)
     for j, m in enumerate(result.methods):
@@ -119,7 +119,7 @@ def plot_tracking(result: StudyResult, path: Path) -> Path:
 
 def plot_errors(result: StudyResult, path: Path) -> Path:
     t, th = result.trajectory.t, result.trajectory.theta
-    fig = _figure(10, 8)
+    fig = new_figure(10, 8)
     axes = fig.subplots(3, 1, sharex=True)
     colors = _colors(result)
     for i, a in enumerate(ANGLES):
@@ -143,7 +143,7 @@ def plot_errors(result: StudyResult, path: Path) -> Path:
 
 def plot_sweep(result: StudyResult, path: Path) -> Path:
     sw = result.sweep
-    fig = _figure(13, 5.2)
+    fig = new_figure(13, 5.2)
     axes = fig.subplots(1, 3, sharey=True)
     colors = _colors(result)
     labels = {m.spec.key: m.spec.label for m in result.methods}

@@ -126,10 +126,10 @@ def main(argv=None) -> int:
     print(f"  push-only preload possible (every n_i > 0) at {100 * w['push_only_share']:.1f} % "
           f"of the poses; max cond J (four legs) {w['max_cond_angular_jacobian']:.3g}")
     if args.json:
-        from .cli import _clean
+        from .cli import json_ready
 
         with open(args.json, "w") as fh:
-            json.dump(_clean({"schema": "shoulder-sym/statics-example/1", "poses": rows,
+            json.dump(json_ready({"schema": "shoulder-sym/statics-example/1", "poses": rows,
                               "workspace": summary}), fh, indent=2)
     return 0
 

@@ -45,6 +45,9 @@ class FunctionSpec:
     outputs: tuple  # tuple of Output
     doc: str
     c: bool = True  # also emit a C99 function
+    # (placeholder, expression) pairs the outputs are written in, each in the inputs and
+    # earlier placeholders (derivation.three_legs.Chain); printed as temporaries
+    definitions: tuple = ()
 
     @property
     def input_symbols(self):
@@ -194,9 +197,39 @@ class CCodePrinter(_GroupConstantsMixin, _PowMixin, C99CodePrinter):
 
 
 def cse_function(spec: FunctionSpec) -> CseResult:
+    """One ``sympy.cse`` over all outputs (and the spec's placeholder definitions, if any:
+    then the temporaries are the CSE's and the placeholders, in dependency order)."""
     flat = [e for out in spec.outputs for e in out.exprs]
-    repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("x"), order="canonical")
-    return CseResult(spec=spec, replacements=list(repl), outputs=list(reduced))
+    defs = list(spec.definitions)
+    exprs = [e for _, e in defs] + flat
+    repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), order="canonical")
+    if not defs:
+        return CseResult(spec=spec, replacements=list(repl), outputs=list(reduced))
+    n = len(defs)
+    items = list(repl) + [(sym, r) for (sym, _), r in zip(defs, reduced[:n], strict=True)]
+    return CseResult(spec=spec, replacements=_dependency_order(items), outputs=list(reduced[n:]))
+
+
+def _dependency_order(items) -> list:
+    """(symbol, expr) pairs ordered so each comes after the temporaries it uses: passes over
+    ``items`` taking every one whose temporaries are defined (deterministic)."""
+    defined = {sym for sym, _ in items}
+    deps = [sp.sympify(e).free_symbols & defined for _, e in items]
+    done: set = set()
+    out = []
+    pending = list(range(len(items)))
+    while pending:
+        rest = []
+        for i in pending:
+            if deps[i] <= done:
+                out.append(items[i])
+                done.add(items[i][0])
+            else:
+                rest.append(i)
+        if len(rest) == len(pending):
+            raise ValueError("cyclic placeholder definitions")
+        pending = rest
+    return out
 
 
 #: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.

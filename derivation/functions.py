@@ -151,6 +151,49 @@ def geometry_leg_lengths() -> tuple:
     return tuple(sp.sqrt(q) for q in squared_leg_lengths(rotation()))
 
 
+def three_leg_specs() -> list[FunctionSpec]:
+    """Per excluded leg k (0-based): its four closed-form candidates and the Newton step."""
+    from .three_legs import candidates, step_outputs
+
+    out = []
+    for k in range(4):
+        cand, step = candidates(k), step_outputs(k)
+        legs = ", ".join(str(i + 1) for i in range(4) if i != k)
+        out += [
+            FunctionSpec(
+                f"fk_three_candidates_{k}", (COEFF_IN, RHO_IN),
+                (Output("atan2", tuple(e for th in cand["atan2"] for pair in th for e in pair),
+                        (4, 6), "the four candidate poses, row j = candidate j as the atan2 "
+                        "arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], "
+                        "row[1]) etc. (the runtime calls the C library's atan2 in numpy and C "
+                        "alike, so both polish the same seeds)"),
+                 Output("disc", tuple(e for d in cand["disc"] for e in d), (4, 2),
+                        "their discriminants (first point, second point) / (1 + kappa^2): "
+                        "candidate j is real iff both are >= 0 (else its row is the real part "
+                        "of a complex pair)")),
+                f"Every three-leg solution from legs {legs} (leg {k + 1} unused), in closed "
+                "form: the pair's point on a line and a sphere, the other on a circle and "
+                "one more plane (derivation/three_legs.py; exact for structured "
+                "coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).",
+                definitions=tuple(cand["definitions"]),
+            ),
+            FunctionSpec(
+                f"fk_three_step_{k}", (COEFF_IN, RHO_IN, THETA_IN),
+                (Output("step", step["step"], (3,),
+                        "Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)"),
+                 Output("residual", step["residual"], (3,),
+                        f"rho - ik(theta) of legs {legs} (m)"),
+                 Output("spread", step["spread"], (3,),
+                        "sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao "
+                        "standard deviation of each angle from these three legs")),
+                f"One Newton step on legs {legs} (leg {k + 1} unused) and the three-leg "
+                "Cramer-Rao spread at theta.",
+                definitions=tuple(step["definitions"]),
+            ),
+        ]
+    return out
+
+
 def specs() -> list[FunctionSpec]:
     geo = derive_eq8().geometry_coefficients
     coeffs = tuple(geo[s] for s in COEFFICIENT_SYMBOLS)
@@ -248,4 +291,5 @@ def specs() -> list[FunctionSpec]:
             "Angles from the quasi-closed method's (s32, s33).",
             c=False,
         ),
+        *three_leg_specs(),
     ]

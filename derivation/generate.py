@@ -20,6 +20,7 @@ from .codegen import HEADER_LINES, cse_function, numpy_module
 from .equations_doc import equations_markdown
 from .functions import specs
 from .reduction import verify_eq8_identity, verify_paper_forms
+from .three_legs import verify_candidates
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -33,6 +34,7 @@ def build() -> dict[str, str]:
     verify_eq8_identity()
     verify_paper_forms()
     verify_determinant()
+    verify_candidates()
     results = [cse_function(s) for s in specs()]
     files = {
         "__init__.py": '"""Generated code (numpy, C99), schema and EQUATIONS.md; see '

@@ -31,7 +31,7 @@ STATUSES = (
     ("OUT_OF_WORKSPACE", 7, "the pose is outside the declared workspace",
      "the pose is not clipped: widen half_range if the motion is legitimate"),
     ("WRONG_BRANCH", 8,
-     "the iterative solve reached a pose on another branch than theta0",
+     "three legs: no solution within THREE_THETA0_TOL (plus noise) of theta0",
      "give theta0 as the setpoint or the previous pose"),
 )
 
@@ -46,14 +46,17 @@ CONSTANTS = {
                             "residual is N(0, sigma^2), so 6 gives a 2e-9 false-alarm rate"),
     "DEFAULT_HALF_RANGE": (math.pi / 6, "default workspace |theta_i| <= pi/6 (rad), the paper's"),
     "WORKSPACE_TOL": (1e-9, "tolerance (rad) on the workspace bound (boundary poses pass)"),
-    "THREE_MAX_ITER": (30, "three-leg FK: at most this many Newton steps"),
-    "THREE_STEP_TOL": (1e-13, "three-leg FK: converged when every angle moved less (rad)"),
-    "THREE_SHARE_MIN": (0.05, "three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which "
-                              "the three-leg set is singular"),
-    "THREE_PATH_POINTS": (9, "three-leg FK: points (ends included) on theta0 -> theta where "
-                             "the branch is checked"),
-    "THREE_MAX_JUMP": (0.1, "three-leg FK: a solution further than this (rad) from theta0 is "
-                            "WRONG_BRANCH"),
+    "THREE_MAX_ITER": (12, "three-leg FK: at most this many Newton steps polishing each "
+                           "closed-form candidate on the three legs"),
+    "THREE_MAX_STEP": (0.5, "three-leg FK: a Newton step larger than this (rad, any angle) "
+                            "abandons the seed (no root near it)"),
+    "THREE_STEP_TOL": (1e-13, "three-leg FK: a candidate has converged when every angle "
+                              "moved less (rad)"),
+    "THREE_THETA0_TOL": (0.05, "three-leg FK: the caller's bound on |theta0_i - theta_i| "
+                               "(rad); a candidate is plausible within it plus factor * sigma "
+                               "* spread_i, OK needs exactly one plausible candidate"),
+    "THREE_SAME_TOL": (1e-9, "three-leg FK: a complex-seeded candidate closer than this (rad, "
+                             "every angle) to another one is the same pose"),
 }
 
 

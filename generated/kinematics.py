@@ -24,12 +24,28 @@ from shoulder_sym._kernel_support import select as _select
 __all__ = [
     'Eq16Residuals',
     'FkClosed',
+    'FkThreeCandidates0',
+    'FkThreeCandidates1',
+    'FkThreeCandidates2',
+    'FkThreeCandidates3',
+    'FkThreeStep0',
+    'FkThreeStep1',
+    'FkThreeStep2',
+    'FkThreeStep3',
     'LegCheck',
     'coefficients',
     'coefficients_jacobian',
     'eq16_residuals',
     'fk_closed',
     'fk_jacobian',
+    'fk_three_candidates_0',
+    'fk_three_candidates_1',
+    'fk_three_candidates_2',
+    'fk_three_candidates_3',
+    'fk_three_step_0',
+    'fk_three_step_1',
+    'fk_three_step_2',
+    'fk_three_step_3',
     'ik',
     'ik_geometry',
     'ik_jacobian',
@@ -66,6 +82,66 @@ class Eq16Residuals(NamedTuple):
 
     residuals: numpy.ndarray  #: (..., 3) eq 16 first and second conic (eqs 9, 10) and eq 11, all = 0 at a solution
     jacobian: numpy.ndarray  #: (..., 3, 2) d residuals / d (s32, s33)
+
+
+class FkThreeCandidates0(NamedTuple):
+    """Outputs of :func:`fk_three_candidates_0`, in order."""
+
+    atan2: numpy.ndarray  #: (..., 4, 6) the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+    disc: numpy.ndarray  #: (..., 4, 2) their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+
+
+class FkThreeStep0(NamedTuple):
+    """Outputs of :func:`fk_three_step_0`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 2, 3, 4 (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class FkThreeCandidates1(NamedTuple):
+    """Outputs of :func:`fk_three_candidates_1`, in order."""
+
+    atan2: numpy.ndarray  #: (..., 4, 6) the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+    disc: numpy.ndarray  #: (..., 4, 2) their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+
+
+class FkThreeStep1(NamedTuple):
+    """Outputs of :func:`fk_three_step_1`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 1, 3, 4 (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class FkThreeCandidates2(NamedTuple):
+    """Outputs of :func:`fk_three_candidates_2`, in order."""
+
+    atan2: numpy.ndarray  #: (..., 4, 6) the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+    disc: numpy.ndarray  #: (..., 4, 2) their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+
+
+class FkThreeStep2(NamedTuple):
+    """Outputs of :func:`fk_three_step_2`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 1, 2, 4 (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class FkThreeCandidates3(NamedTuple):
+    """Outputs of :func:`fk_three_candidates_3`, in order."""
+
+    atan2: numpy.ndarray  #: (..., 4, 6) the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+    disc: numpy.ndarray  #: (..., 4, 2) their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+
+
+class FkThreeStep3(NamedTuple):
+    """Outputs of :func:`fk_three_step_3`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 1, 2, 3 (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -2306,3 +2382,1775 @@ def quasi_closed_theta(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, s32, s33
     theta[..., 2] = numpy.arctan2(x14, x15)
     del x14, x15
     return theta
+
+
+def fk_three_candidates_0(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+    Returns:
+        atan2 (..., 4, 6): the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+        disc (..., 4, 2): their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = C + E + G
+    x1 = B + D + F
+    x2 = x0/x1
+    x3 = (1.0/(((x0*x0)/(x1*x1) + 1.0)))
+    x8 = (-A) + (rho_4*rho_4)
+    x9 = (-A) + (rho_3*rho_3)
+    x20 = (-A) + (rho_2*rho_2)
+    p0 = x2
+    p1 = x3*(B + C*x2)
+    p2 = x3*(D + E*x2)
+    p3 = x3*(F + G*x2)
+    p13 = 0.0
+    x4 = (p1*p1)
+    x5 = (p2*p2) + (p3*p3)
+    x6 = x4 + x5
+    x10 = 2.0*p1
+    x11 = (p0*p0)
+    x12 = -x11 - 1.0
+    x21 = 1.0 - x11
+    x25 = ((1.0/2.0))/p0
+    x41 = (1.0/((x11 + 1.0)))
+    p4 = x6
+    p5 = -x4 + x5
+    p6 = x6
+    p7 = p4*p6 - (p5*p5)
+    p14 = -p3*x10
+    p15 = -p2*x10
+    p23 = x6
+    p49 = x6
+    p75 = x6
+    p101 = x6
+    x7 = (1.0/(p7))
+    p8 = (x7)*((p6)*x9 - (p5)*x8)
+    p9 = (x7)*((p4)*x8 - (p5)*x9)
+    del x8, x9
+    p10 = (p1)*p8 - (p1)*p9
+    p11 = -(p2)*p8 - (p2)*p9
+    p12 = (p3)*p8 + (p3)*p9
+    del p8, p9
+    p16 = (-x12) - (p10*p10) - (p11*p11) - (p12*p12)
+    p17 = (numpy.sqrt(x7))*numpy.sqrt(numpy.maximum(0.0, p16))
+    x13 = (p13)*p17
+    x14 = p10 + x13
+    x15 = (p14)*p17
+    x16 = p11 + x15
+    x17 = (p15)*p17
+    del p17
+    x18 = p12 + x17
+    x30 = p10 - x13
+    del p10, x13
+    x31 = p11 - x15
+    del p11, x15
+    x32 = p12 - x17
+    del p12, x17
+    x42 = (x41)*p16
+    del p16
+    p18 = x14
+    p19 = x16
+    p20 = x18
+    p21 = (p18*p18) + (p19*p19) + (p20*p20)
+    p22 = -(p1)*p18 - (p2)*p19 - (p3)*p20
+    p24 = (p23)*p21 - (p22*p22)
+    p30 = (p2)*p20 - (p3)*p19
+    p31 = (p3)*p18 - (p1)*p20
+    p32 = (p1)*p19 - (p2)*p18
+    p44 = x14
+    del x14
+    p45 = x16
+    del x16
+    p46 = x18
+    del x18
+    p47 = (p44*p44) + (p45*p45) + (p46*p46)
+    p48 = -(p1)*p44 - (p2)*p45 - (p3)*p46
+    p50 = (p49)*p47 - (p48*p48)
+    p56 = (p2)*p46 - (p3)*p45
+    p57 = (p3)*p44 - (p1)*p46
+    p58 = (p1)*p45 - (p2)*p44
+    p70 = x30
+    p71 = x31
+    p72 = x32
+    p73 = (p70*p70) + (p71*p71) + (p72*p72)
+    p74 = -(p1)*p70 - (p2)*p71 - (p3)*p72
+    p76 = (p75)*p73 - (p74*p74)
+    p82 = (p2)*p72 - (p3)*p71
+    p83 = (p3)*p70 - (p1)*p72
+    p84 = (p1)*p71 - (p2)*p70
+    p96 = x30
+    del x30
+    p97 = x31
+    del x31
+    p98 = x32
+    del x32
+    p99 = (p96*p96) + (p97*p97) + (p98*p98)
+    p100 = -(p1)*p96 - (p2)*p97 - (p3)*p98
+    p102 = (p101)*p99 - (p100*p100)
+    p108 = (p2)*p98 - (p3)*p97
+    p109 = (p3)*p96 - (p1)*p98
+    p110 = (p1)*p97 - (p2)*p96
+    x19 = (1.0/(p24))
+    del p24
+    x26 = (1.0/(p50))
+    del p50
+    x33 = (1.0/(p76))
+    del p76
+    x37 = (1.0/(p102))
+    del p102
+    p25 = x19*((p23*x21) - p22*x20)
+    p26 = x19*(p21*x20 - (x21)*p22)
+    del p21, p22
+    p27 = p18*p25 - (p1)*p26
+    p28 = p19*p25 - (p2)*p26
+    p29 = p20*p25 - (p3)*p26
+    del p25, p26
+    p33 = (-x12) - (p27*p27) - (p28*p28) - (p29*p29)
+    p34 = numpy.sqrt(x19)*numpy.sqrt(numpy.maximum(0.0, p33))
+    del x19
+    p51 = x26*((p49*x21) - p48*x20)
+    p52 = x26*(p47*x20 - (x21)*p48)
+    del p47, p48
+    p53 = p44*p51 - (p1)*p52
+    p54 = p45*p51 - (p2)*p52
+    p55 = p46*p51 - (p3)*p52
+    del p51, p52
+    p59 = (-x12) - (p53*p53) - (p54*p54) - (p55*p55)
+    p60 = numpy.sqrt(x26)*numpy.sqrt(numpy.maximum(0.0, p59))
+    del x26
+    p77 = x33*((p75*x21) - p74*x20)
+    p78 = x33*(p73*x20 - (x21)*p74)
+    del p73, p74
+    p79 = p70*p77 - (p1)*p78
+    p80 = p71*p77 - (p2)*p78
+    p81 = p72*p77 - (p3)*p78
+    del p77, p78
+    p85 = (-x12) - (p79*p79) - (p80*p80) - (p81*p81)
+    p86 = numpy.sqrt(x33)*numpy.sqrt(numpy.maximum(0.0, p85))
+    del x33
+    p103 = x37*((p101*x21) - p100*x20)
+    p104 = x37*(p99*x20 - (x21)*p100)
+    del p100, p99, x20
+    p105 = p103*p96 - (p1)*p104
+    p106 = p103*p97 - (p2)*p104
+    p107 = p103*p98 - (p3)*p104
+    del p103, p104
+    p111 = (-x12) - (p105*p105) - (p106*p106) - (p107*p107)
+    p112 = numpy.sqrt(x37)*numpy.sqrt(numpy.maximum(0.0, p111))
+    del x37
+    x22 = p30*p34
+    del p30
+    x23 = p31*p34
+    del p31
+    x24 = p32*p34
+    del p32, p34
+    x27 = p56*p60
+    del p56
+    x28 = p57*p60
+    del p57
+    x29 = p58*p60
+    del p58, p60
+    x34 = p82*p86
+    del p82
+    x35 = p83*p86
+    del p83
+    x36 = p84*p86
+    del p84, p86
+    x38 = p108*p112
+    del p108
+    x39 = p109*p112
+    del p109
+    x40 = p110*p112
+    del p110, p112
+    p35 = ((1.0/2.0))*p18 + ((1.0/2.0))*p27 + ((1.0/2.0))*x22
+    p36 = ((1.0/2.0))*p19 + ((1.0/2.0))*p28 + ((1.0/2.0))*x23
+    p37 = ((1.0/2.0))*p20 + ((1.0/2.0))*p29 + ((1.0/2.0))*x24
+    p38 = (x25)*(p27 + x22 - p18)
+    del p18, p27, x22
+    p39 = (x25)*(p28 + x23 - p19)
+    del p19, p28, x23
+    p40 = (x25)*(p29 + x24 - p20)
+    del p20, p29, x24
+    p41 = p36*p40 - p37*p39
+    p42 = p37*p38 - p35*p40
+    p43 = p35*p39 - p36*p38
+    del p35, p36, p38, p39
+    p61 = ((1.0/2.0))*p44 + ((1.0/2.0))*p53 - ((1.0/2.0))*x27
+    p62 = ((1.0/2.0))*p45 + ((1.0/2.0))*p54 - ((1.0/2.0))*x28
+    p63 = ((1.0/2.0))*p46 + ((1.0/2.0))*p55 - ((1.0/2.0))*x29
+    p64 = (x25)*(p53 - p44 - x27)
+    del p44, p53, x27
+    p65 = (x25)*(p54 - p45 - x28)
+    del p45, p54, x28
+    p66 = (x25)*(p55 - p46 - x29)
+    del p46, p55, x29
+    p67 = p62*p66 - p63*p65
+    p68 = p63*p64 - p61*p66
+    p69 = p61*p65 - p62*p64
+    del p61, p62, p64, p65
+    p87 = ((1.0/2.0))*p70 + ((1.0/2.0))*p79 + ((1.0/2.0))*x34
+    p88 = ((1.0/2.0))*p71 + ((1.0/2.0))*p80 + ((1.0/2.0))*x35
+    p89 = ((1.0/2.0))*p72 + ((1.0/2.0))*p81 + ((1.0/2.0))*x36
+    p90 = (x25)*(p79 + x34 - p70)
+    del p70, p79, x34
+    p91 = (x25)*(p80 + x35 - p71)
+    del p71, p80, x35
+    p92 = (x25)*(p81 + x36 - p72)
+    del p72, p81, x36
+    p93 = p88*p92 - p89*p91
+    p94 = p89*p90 - p87*p92
+    p95 = p87*p91 - p88*p90
+    del p87, p88, p90, p91
+    p113 = ((1.0/2.0))*p105 + ((1.0/2.0))*p96 - ((1.0/2.0))*x38
+    p114 = ((1.0/2.0))*p106 + ((1.0/2.0))*p97 - ((1.0/2.0))*x39
+    p115 = ((1.0/2.0))*p107 + ((1.0/2.0))*p98 - ((1.0/2.0))*x40
+    p116 = (x25)*(p105 - p96 - x38)
+    del p105, p96, x38
+    p117 = (x25)*(p106 - p97 - x39)
+    del p106, p97, x39
+    p118 = (x25)*(p107 - p98 - x40)
+    del p107, p98, x40
+    p119 = p114*p118 - p115*p117
+    p120 = p115*p116 - p113*p118
+    p121 = p113*p117 - p114*p116
+    del p113, p114, p116, p117
+    atan2 = numpy.empty(_shape + (4, 6,))
+    atan2[..., 0, 0] = p37
+    del p37
+    atan2[..., 0, 1] = p40
+    del p40
+    atan2[..., 0, 2] = -p43
+    del p43
+    atan2[..., 0, 3] = numpy.sqrt((p41*p41) + (p42*p42))
+    atan2[..., 0, 4] = p42
+    del p42
+    atan2[..., 0, 5] = p41
+    del p41
+    atan2[..., 1, 0] = p63
+    del p63
+    atan2[..., 1, 1] = p66
+    del p66
+    atan2[..., 1, 2] = -p69
+    del p69
+    atan2[..., 1, 3] = numpy.sqrt((p67*p67) + (p68*p68))
+    atan2[..., 1, 4] = p68
+    del p68
+    atan2[..., 1, 5] = p67
+    del p67
+    atan2[..., 2, 0] = p89
+    del p89
+    atan2[..., 2, 1] = p92
+    del p92
+    atan2[..., 2, 2] = -p95
+    del p95
+    atan2[..., 2, 3] = numpy.sqrt((p93*p93) + (p94*p94))
+    atan2[..., 2, 4] = p94
+    del p94
+    atan2[..., 2, 5] = p93
+    del p93
+    atan2[..., 3, 0] = p115
+    del p115
+    atan2[..., 3, 1] = p118
+    del p118
+    atan2[..., 3, 2] = -p121
+    del p121
+    atan2[..., 3, 3] = numpy.sqrt((p119*p119) + (p120*p120))
+    atan2[..., 3, 4] = p120
+    del p120
+    atan2[..., 3, 5] = p119
+    del p119
+    disc = numpy.empty(_shape + (4, 2,))
+    disc[..., 0, 0] = x42
+    disc[..., 0, 1] = (x41)*p33
+    del p33
+    disc[..., 1, 0] = x42
+    disc[..., 1, 1] = (x41)*p59
+    del p59
+    disc[..., 2, 0] = x42
+    disc[..., 2, 1] = (x41)*p85
+    del p85
+    disc[..., 3, 0] = x42
+    del x42
+    disc[..., 3, 1] = (x41)*p111
+    del p111
+    return FkThreeCandidates0(atan2, disc)
+
+
+def fk_three_step_0(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 2, 3, 4 (leg 1 unused) and the three-leg Cramer-Rao spread at theta.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 2, 3, 4 (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_z)
+    x1 = numpy.cos(theta_x)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.cos(theta_z)
+    x6 = x4*x5
+    x7 = x3*x6 - x2
+    x8 = (-C)*x7
+    x9 = x6 - x0*x1*x3
+    x10 = -x9
+    x11 = (D)*x10
+    x12 = numpy.cos(theta_y)
+    x13 = x0*x4
+    del x0
+    x14 = x1*x5
+    del x5
+    x15 = x13 + x14*x3
+    x16 = (B)*x15
+    x17 = x13*x3 + x14
+    x18 = -x17
+    x19 = (E)*x18
+    x20 = x1*x12
+    x21 = (F)*x20
+    x22 = x16 + x19 + x21
+    x23 = (C)*x15
+    x24 = (D)*x17
+    del x17
+    x25 = (G)*x20
+    del x20
+    x26 = (B)*x7
+    x27 = (E)*x10
+    del x10
+    x28 = x12*x4
+    x29 = (F)*x28
+    x30 = x26 + x27 + x29
+    x31 = numpy.sqrt((A) - x23 - x24 - x25 - x30)
+    x32 = ((1.0/2.0))/x31
+    x33 = (C)*(x12*x14)
+    del x14
+    x34 = (F)*(x3*x4)
+    x35 = (B)*(x12*x6)
+    del x6
+    x36 = (E)*(x12*x2)
+    del x2
+    x37 = x35 + x36 - x34
+    x38 = (D)*(x12*x13)
+    del x13
+    x39 = x38 - (G)*(x1*x3)
+    x40 = (C)*x9
+    del x9
+    x41 = (D)*x7
+    del x7
+    x42 = (B)*x18
+    del x18
+    x43 = (E)*x15
+    del x15
+    x44 = x42 + x43
+    x45 = (G)*x28 - x11
+    del x28
+    x46 = (A) - x24 - x25
+    del x24, x25
+    x47 = numpy.sqrt(x30 + x46 - x23)
+    del x30
+    x48 = ((1.0/2.0))/x47
+    x49 = -x33
+    x50 = -x40
+    x51 = numpy.sqrt(x23 + x27 + x29 + x46 - x26)
+    del x23, x26, x27, x29, x46
+    x52 = ((1.0/2.0))/x51
+    p0 = x32*((G)*(x12*x4) - x11 - x22 - x8)
+    del x11, x12, x4
+    p1 = x32*(-x33 - x37 - x39)
+    del x33
+    p2 = x32*(-x40 - x41 - x44)
+    del x32, x40
+    p3 = x48*(x22 + x45 - x8)
+    del x22
+    p4 = x48*((G)*(x1*x3) + x37 + x49 - x38)
+    del x1, x3, x37, x38
+    p5 = x48*(x44 + x50 - x41)
+    del x44, x48
+    p6 = x52*(x19 + x21 + x45 + x8 - x16)
+    del x16, x19, x21, x45, x8
+    p7 = x52*(x36 - x34 - x35 - x39 - x49)
+    del x34, x35, x36, x39, x49
+    p8 = x52*(x43 - x41 - x42 - x50)
+    del x41, x42, x43, x50, x52
+    p9 = rho_2 - x31
+    del x31
+    p10 = rho_3 - x47
+    del x47
+    p11 = rho_4 - x51
+    del x51
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x53 = (1.0/(p21))
+    x54 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x53*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x53*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x53*(p10*p19 + p11*p20 + p18*p9)
+    del x53
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x54*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x54*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x54*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x54
+    return FkThreeStep0(step, residual, spread)
+
+
+def fk_three_candidates_1(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """Every three-leg solution from legs 1, 3, 4 (leg 2 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+    Returns:
+        atan2 (..., 4, 6): the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+        disc (..., 4, 2): their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = C + E + G
+    x1 = B + D + F
+    x2 = x0/x1
+    x3 = (1.0/(((x0*x0)/(x1*x1) + 1.0)))
+    x8 = (-A) + (rho_4*rho_4)
+    x9 = (-A) + (rho_3*rho_3)
+    x20 = (-A) + (rho_1*rho_1)
+    p0 = x2
+    p1 = x3*(B + C*x2)
+    p2 = x3*(D + E*x2)
+    p3 = x3*(F + G*x2)
+    p13 = 0.0
+    x4 = (p1*p1)
+    x5 = (p2*p2) + (p3*p3)
+    x6 = x4 + x5
+    x10 = 2.0*p1
+    x11 = (p0*p0)
+    x12 = -x11 - 1.0
+    x21 = 1.0 - x11
+    x25 = ((1.0/2.0))/p0
+    x41 = (1.0/((x11 + 1.0)))
+    p4 = x6
+    p5 = -x4 + x5
+    p6 = x6
+    p7 = p4*p6 - (p5*p5)
+    p14 = -p3*x10
+    p15 = -p2*x10
+    p23 = x6
+    p49 = x6
+    p75 = x6
+    p101 = x6
+    x7 = (1.0/(p7))
+    p8 = (x7)*((p6)*x9 - (p5)*x8)
+    p9 = (x7)*((p4)*x8 - (p5)*x9)
+    del x8, x9
+    p10 = (p1)*p8 - (p1)*p9
+    p11 = -(p2)*p8 - (p2)*p9
+    p12 = (p3)*p8 + (p3)*p9
+    del p8, p9
+    p16 = (-x12) - (p10*p10) - (p11*p11) - (p12*p12)
+    p17 = (numpy.sqrt(x7))*numpy.sqrt(numpy.maximum(0.0, p16))
+    x13 = (p13)*p17
+    x14 = p10 + x13
+    x15 = (p14)*p17
+    x16 = p11 + x15
+    x17 = (p15)*p17
+    del p17
+    x18 = p12 + x17
+    x30 = p10 - x13
+    del p10, x13
+    x31 = p11 - x15
+    del p11, x15
+    x32 = p12 - x17
+    del p12, x17
+    x42 = (x41)*p16
+    del p16
+    p18 = x14
+    p19 = x16
+    p20 = x18
+    p21 = (p18*p18) + (p19*p19) + (p20*p20)
+    p22 = (p1)*p18 - (p2)*p19 - (p3)*p20
+    p24 = (p23)*p21 - (p22*p22)
+    p30 = (p2)*p20 - (p3)*p19
+    p31 = (p1)*p20 + (p3)*p18
+    p32 = -(p1)*p19 - (p2)*p18
+    p44 = x14
+    del x14
+    p45 = x16
+    del x16
+    p46 = x18
+    del x18
+    p47 = (p44*p44) + (p45*p45) + (p46*p46)
+    p48 = (p1)*p44 - (p2)*p45 - (p3)*p46
+    p50 = (p49)*p47 - (p48*p48)
+    p56 = (p2)*p46 - (p3)*p45
+    p57 = (p1)*p46 + (p3)*p44
+    p58 = -(p1)*p45 - (p2)*p44
+    p70 = x30
+    p71 = x31
+    p72 = x32
+    p73 = (p70*p70) + (p71*p71) + (p72*p72)
+    p74 = (p1)*p70 - (p2)*p71 - (p3)*p72
+    p76 = (p75)*p73 - (p74*p74)
+    p82 = (p2)*p72 - (p3)*p71
+    p83 = (p1)*p72 + (p3)*p70
+    p84 = -(p1)*p71 - (p2)*p70
+    p96 = x30
+    del x30
+    p97 = x31
+    del x31
+    p98 = x32
+    del x32
+    p99 = (p96*p96) + (p97*p97) + (p98*p98)
+    p100 = (p1)*p96 - (p2)*p97 - (p3)*p98
+    p102 = (p101)*p99 - (p100*p100)
+    p108 = (p2)*p98 - (p3)*p97
+    p109 = (p1)*p98 + (p3)*p96
+    p110 = -(p1)*p97 - (p2)*p96
+    x19 = (1.0/(p24))
+    del p24
+    x26 = (1.0/(p50))
+    del p50
+    x33 = (1.0/(p76))
+    del p76
+    x37 = (1.0/(p102))
+    del p102
+    p25 = x19*((p23*x21) - p22*x20)
+    p26 = x19*(p21*x20 - (x21)*p22)
+    del p21, p22
+    p27 = (p1)*p26 + p18*p25
+    p28 = p19*p25 - (p2)*p26
+    p29 = p20*p25 - (p3)*p26
+    del p25, p26
+    p33 = (-x12) - (p27*p27) - (p28*p28) - (p29*p29)
+    p34 = numpy.sqrt(x19)*numpy.sqrt(numpy.maximum(0.0, p33))
+    del x19
+    p51 = x26*((p49*x21) - p48*x20)
+    p52 = x26*(p47*x20 - (x21)*p48)
+    del p47, p48
+    p53 = (p1)*p52 + p44*p51
+    p54 = p45*p51 - (p2)*p52
+    p55 = p46*p51 - (p3)*p52
+    del p51, p52
+    p59 = (-x12) - (p53*p53) - (p54*p54) - (p55*p55)
+    p60 = numpy.sqrt(x26)*numpy.sqrt(numpy.maximum(0.0, p59))
+    del x26
+    p77 = x33*((p75*x21) - p74*x20)
+    p78 = x33*(p73*x20 - (x21)*p74)
+    del p73, p74
+    p79 = (p1)*p78 + p70*p77
+    p80 = p71*p77 - (p2)*p78
+    p81 = p72*p77 - (p3)*p78
+    del p77, p78
+    p85 = (-x12) - (p79*p79) - (p80*p80) - (p81*p81)
+    p86 = numpy.sqrt(x33)*numpy.sqrt(numpy.maximum(0.0, p85))
+    del x33
+    p103 = x37*((p101*x21) - p100*x20)
+    p104 = x37*(p99*x20 - (x21)*p100)
+    del p100, p99, x20
+    p105 = (p1)*p104 + p103*p96
+    p106 = p103*p97 - (p2)*p104
+    p107 = p103*p98 - (p3)*p104
+    del p103, p104
+    p111 = (-x12) - (p105*p105) - (p106*p106) - (p107*p107)
+    p112 = numpy.sqrt(x37)*numpy.sqrt(numpy.maximum(0.0, p111))
+    del x37
+    x22 = p30*p34
+    del p30
+    x23 = p31*p34
+    del p31
+    x24 = p32*p34
+    del p32, p34
+    x27 = p56*p60
+    del p56
+    x28 = p57*p60
+    del p57
+    x29 = p58*p60
+    del p58, p60
+    x34 = p82*p86
+    del p82
+    x35 = p83*p86
+    del p83
+    x36 = p84*p86
+    del p84, p86
+    x38 = p108*p112
+    del p108
+    x39 = p109*p112
+    del p109
+    x40 = p110*p112
+    del p110, p112
+    p35 = ((1.0/2.0))*p18 + ((1.0/2.0))*p27 + ((1.0/2.0))*x22
+    p36 = ((1.0/2.0))*p19 + ((1.0/2.0))*p28 + ((1.0/2.0))*x23
+    p37 = ((1.0/2.0))*p20 + ((1.0/2.0))*p29 + ((1.0/2.0))*x24
+    p38 = (x25)*(p27 + x22 - p18)
+    del p18, p27, x22
+    p39 = (x25)*(p28 + x23 - p19)
+    del p19, p28, x23
+    p40 = (x25)*(p29 + x24 - p20)
+    del p20, p29, x24
+    p41 = p36*p40 - p37*p39
+    p42 = p37*p38 - p35*p40
+    p43 = p35*p39 - p36*p38
+    del p35, p36, p38, p39
+    p61 = ((1.0/2.0))*p44 + ((1.0/2.0))*p53 - ((1.0/2.0))*x27
+    p62 = ((1.0/2.0))*p45 + ((1.0/2.0))*p54 - ((1.0/2.0))*x28
+    p63 = ((1.0/2.0))*p46 + ((1.0/2.0))*p55 - ((1.0/2.0))*x29
+    p64 = (x25)*(p53 - p44 - x27)
+    del p44, p53, x27
+    p65 = (x25)*(p54 - p45 - x28)
+    del p45, p54, x28
+    p66 = (x25)*(p55 - p46 - x29)
+    del p46, p55, x29
+    p67 = p62*p66 - p63*p65
+    p68 = p63*p64 - p61*p66
+    p69 = p61*p65 - p62*p64
+    del p61, p62, p64, p65
+    p87 = ((1.0/2.0))*p70 + ((1.0/2.0))*p79 + ((1.0/2.0))*x34
+    p88 = ((1.0/2.0))*p71 + ((1.0/2.0))*p80 + ((1.0/2.0))*x35
+    p89 = ((1.0/2.0))*p72 + ((1.0/2.0))*p81 + ((1.0/2.0))*x36
+    p90 = (x25)*(p79 + x34 - p70)
+    del p70, p79, x34
+    p91 = (x25)*(p80 + x35 - p71)
+    del p71, p80, x35
+    p92 = (x25)*(p81 + x36 - p72)
+    del p72, p81, x36
+    p93 = p88*p92 - p89*p91
+    p94 = p89*p90 - p87*p92
+    p95 = p87*p91 - p88*p90
+    del p87, p88, p90, p91
+    p113 = ((1.0/2.0))*p105 + ((1.0/2.0))*p96 - ((1.0/2.0))*x38
+    p114 = ((1.0/2.0))*p106 + ((1.0/2.0))*p97 - ((1.0/2.0))*x39
+    p115 = ((1.0/2.0))*p107 + ((1.0/2.0))*p98 - ((1.0/2.0))*x40
+    p116 = (x25)*(p105 - p96 - x38)
+    del p105, p96, x38
+    p117 = (x25)*(p106 - p97 - x39)
+    del p106, p97, x39
+    p118 = (x25)*(p107 - p98 - x40)
+    del p107, p98, x40
+    p119 = p114*p118 - p115*p117
+    p120 = p115*p116 - p113*p118
+    p121 = p113*p117 - p114*p116
+    del p113, p114, p116, p117
+    atan2 = numpy.empty(_shape + (4, 6,))
+    atan2[..., 0, 0] = p37
+    del p37
+    atan2[..., 0, 1] = p40
+    del p40
+    atan2[..., 0, 2] = -p43
+    del p43
+    atan2[..., 0, 3] = numpy.sqrt((p41*p41) + (p42*p42))
+    atan2[..., 0, 4] = p42
+    del p42
+    atan2[..., 0, 5] = p41
+    del p41
+    atan2[..., 1, 0] = p63
+    del p63
+    atan2[..., 1, 1] = p66
+    del p66
+    atan2[..., 1, 2] = -p69
+    del p69
+    atan2[..., 1, 3] = numpy.sqrt((p67*p67) + (p68*p68))
+    atan2[..., 1, 4] = p68
+    del p68
+    atan2[..., 1, 5] = p67
+    del p67
+    atan2[..., 2, 0] = p89
+    del p89
+    atan2[..., 2, 1] = p92
+    del p92
+    atan2[..., 2, 2] = -p95
+    del p95
+    atan2[..., 2, 3] = numpy.sqrt((p93*p93) + (p94*p94))
+    atan2[..., 2, 4] = p94
+    del p94
+    atan2[..., 2, 5] = p93
+    del p93
+    atan2[..., 3, 0] = p115
+    del p115
+    atan2[..., 3, 1] = p118
+    del p118
+    atan2[..., 3, 2] = -p121
+    del p121
+    atan2[..., 3, 3] = numpy.sqrt((p119*p119) + (p120*p120))
+    atan2[..., 3, 4] = p120
+    del p120
+    atan2[..., 3, 5] = p119
+    del p119
+    disc = numpy.empty(_shape + (4, 2,))
+    disc[..., 0, 0] = x42
+    disc[..., 0, 1] = (x41)*p33
+    del p33
+    disc[..., 1, 0] = x42
+    disc[..., 1, 1] = (x41)*p59
+    del p59
+    disc[..., 2, 0] = x42
+    disc[..., 2, 1] = (x41)*p85
+    del p85
+    disc[..., 3, 0] = x42
+    del x42
+    disc[..., 3, 1] = (x41)*p111
+    del p111
+    return FkThreeCandidates1(atan2, disc)
+
+
+def fk_three_step_1(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 1, 3, 4 (leg 2 unused) and the three-leg Cramer-Rao spread at theta.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 1, 3, 4 (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_z)
+    x1 = numpy.cos(theta_x)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.cos(theta_z)
+    x6 = x4*x5
+    x7 = x3*x6 - x2
+    x8 = (-C)*x7
+    x9 = x1*x5
+    del x5
+    x10 = x0*x4
+    x11 = x10*x3 + x9
+    x12 = -x11
+    x13 = (E)*x12
+    x14 = numpy.cos(theta_y)
+    x15 = x1*x14
+    x16 = (F)*x15
+    x17 = x10 + x3*x9
+    x18 = (B)*x17
+    x19 = x6 - x0*x1*x3
+    del x0
+    x20 = -x19
+    x21 = (-D)*x20
+    x22 = x14*x4
+    x23 = (G)*x22
+    x24 = x18 + x21 + x23
+    x25 = (D)*x11
+    del x11
+    x26 = (B)*x7
+    x27 = -x26
+    x28 = (G)*x15
+    del x15
+    x29 = (E)*x20
+    del x20
+    x30 = (C)*x17
+    x31 = (F)*x22
+    del x22
+    x32 = x29 + x31 - x30
+    x33 = numpy.sqrt((A) - x25 - x27 - x28 - x32)
+    x34 = ((1.0/2.0))/x33
+    x35 = (C)*(x14*x9)
+    del x9
+    x36 = (B)*(x14*x6)
+    del x6
+    x37 = (D)*(x10*x14)
+    del x10
+    x38 = (G)*(x1*x3) + x36 - x37
+    x39 = (F)*(x3*x4)
+    del x4
+    x40 = (E)*(x14*x2)
+    del x14, x2
+    x41 = x39 - x40
+    x42 = (C)*x19
+    del x19
+    x43 = (E)*x17
+    del x17
+    x44 = -x43
+    x45 = (B)*x12
+    del x12
+    x46 = (D)*x7
+    del x7
+    x47 = x45 - x46
+    x48 = x13 + x16
+    x49 = (A) - x25 - x28
+    del x25, x28
+    x50 = numpy.sqrt(x26 + x32 + x49)
+    del x26, x32
+    x51 = ((1.0/2.0))/x50
+    x52 = -x35
+    x53 = -x42
+    x54 = numpy.sqrt(x27 + x29 + x30 + x31 + x49)
+    del x27, x29, x30, x31, x49
+    x55 = ((1.0/2.0))/x54
+    p0 = x34*(x24 + x8 - x13 - x16)
+    del x13, x16
+    p1 = x34*(x35 + x38 + x41)
+    del x35
+    p2 = x34*(x42 + x44 + x47)
+    del x34, x42
+    p3 = x51*(x24 + x48 - x8)
+    del x24
+    p4 = x51*(x38 + x40 + x52 - x39)
+    del x38, x39, x40
+    p5 = x51*(x43 + x47 + x53)
+    del x43, x47, x51
+    p6 = x55*(x21 + x23 + x48 + x8 - x18)
+    del x18, x21, x23, x48, x8
+    p7 = x55*((G)*(x1*x3) - x36 - x37 - x41 - x52)
+    del x1, x3, x36, x37, x41, x52
+    p8 = x55*(-x44 - x45 - x46 - x53)
+    del x44, x45, x46, x53, x55
+    p9 = rho_1 - x33
+    del x33
+    p10 = rho_3 - x50
+    del x50
+    p11 = rho_4 - x54
+    del x54
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x56 = (1.0/(p21))
+    x57 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x56*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x56*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x56*(p10*p19 + p11*p20 + p18*p9)
+    del x56
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x57*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x57*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x57*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x57
+    return FkThreeStep1(step, residual, spread)
+
+
+def fk_three_candidates_2(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """Every three-leg solution from legs 1, 2, 4 (leg 3 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+    Returns:
+        atan2 (..., 4, 6): the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+        disc (..., 4, 2): their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = C + E + G
+    x1 = B + D + F
+    x2 = x0/x1
+    x3 = (1.0/(((x0*x0)/(x1*x1) + 1.0)))
+    x8 = (-A) + (rho_2*rho_2)
+    x9 = (-A) + (rho_1*rho_1)
+    x20 = (-A) + (rho_4*rho_4)
+    p0 = x2
+    p1 = x3*(B + C*x2)
+    p2 = x3*(D + E*x2)
+    p3 = x3*(F + G*x2)
+    p13 = 0.0
+    x4 = (p1*p1)
+    x5 = (p2*p2) + (p3*p3)
+    x6 = x4 + x5
+    x10 = 2.0*p1
+    x11 = (p0*p0)
+    x12 = -x11 - 1.0
+    x21 = 1.0 - x11
+    x25 = ((1.0/2.0))/p0
+    x41 = (1.0/((x11 + 1.0)))
+    p4 = x6
+    p5 = -x4 + x5
+    p6 = x6
+    p7 = p4*p6 - (p5*p5)
+    p14 = p3*x10
+    p15 = -p2*x10
+    p23 = x6
+    p49 = x6
+    p75 = x6
+    p101 = x6
+    x7 = (1.0/(p7))
+    p8 = (x7)*((p6)*x9 - (p5)*x8)
+    p9 = (x7)*((p4)*x8 - (p5)*x9)
+    del x8, x9
+    p10 = (p1)*p8 - (p1)*p9
+    p11 = -(p2)*p8 - (p2)*p9
+    p12 = -(p3)*p8 - (p3)*p9
+    del p8, p9
+    p16 = (-x12) - (p10*p10) - (p11*p11) - (p12*p12)
+    p17 = (numpy.sqrt(x7))*numpy.sqrt(numpy.maximum(0.0, p16))
+    x13 = (p13)*p17
+    x14 = p10 + x13
+    x15 = (p14)*p17
+    x16 = p11 + x15
+    x17 = (p15)*p17
+    del p17
+    x18 = p12 + x17
+    x30 = p10 - x13
+    del p10, x13
+    x31 = p11 - x15
+    del p11, x15
+    x32 = p12 - x17
+    del p12, x17
+    x42 = (x41)*p16
+    del p16
+    p18 = x14
+    p19 = x16
+    p20 = x18
+    p21 = (p18*p18) + (p19*p19) + (p20*p20)
+    p22 = (p3)*p20 - (p1)*p18 - (p2)*p19
+    p24 = (p23)*p21 - (p22*p22)
+    p30 = (p3)*p19 + (p2)*p20
+    p31 = -(p1)*p20 - (p3)*p18
+    p32 = (p1)*p19 - (p2)*p18
+    p44 = x14
+    del x14
+    p45 = x16
+    del x16
+    p46 = x18
+    del x18
+    p47 = (p44*p44) + (p45*p45) + (p46*p46)
+    p48 = (p3)*p46 - (p1)*p44 - (p2)*p45
+    p50 = (p49)*p47 - (p48*p48)
+    p56 = (p2)*p46 + (p3)*p45
+    p57 = -(p1)*p46 - (p3)*p44
+    p58 = (p1)*p45 - (p2)*p44
+    p70 = x30
+    p71 = x31
+    p72 = x32
+    p73 = (p70*p70) + (p71*p71) + (p72*p72)
+    p74 = (p3)*p72 - (p1)*p70 - (p2)*p71
+    p76 = (p75)*p73 - (p74*p74)
+    p82 = (p2)*p72 + (p3)*p71
+    p83 = -(p1)*p72 - (p3)*p70
+    p84 = (p1)*p71 - (p2)*p70
+    p96 = x30
+    del x30
+    p97 = x31
+    del x31
+    p98 = x32
+    del x32
+    p99 = (p96*p96) + (p97*p97) + (p98*p98)
+    p100 = (p3)*p98 - (p1)*p96 - (p2)*p97
+    p102 = (p101)*p99 - (p100*p100)
+    p108 = (p2)*p98 + (p3)*p97
+    p109 = -(p1)*p98 - (p3)*p96
+    p110 = (p1)*p97 - (p2)*p96
+    x19 = (1.0/(p24))
+    del p24
+    x26 = (1.0/(p50))
+    del p50
+    x33 = (1.0/(p76))
+    del p76
+    x37 = (1.0/(p102))
+    del p102
+    p25 = x19*((p23*x21) - p22*x20)
+    p26 = x19*(p21*x20 - (x21)*p22)
+    del p21, p22
+    p27 = p18*p25 - (p1)*p26
+    p28 = p19*p25 - (p2)*p26
+    p29 = p20*p25 + (p3)*p26
+    del p25, p26
+    p33 = (-x12) - (p27*p27) - (p28*p28) - (p29*p29)
+    p34 = numpy.sqrt(x19)*numpy.sqrt(numpy.maximum(0.0, p33))
+    del x19
+    p51 = x26*((p49*x21) - p48*x20)
+    p52 = x26*(p47*x20 - (x21)*p48)
+    del p47, p48
+    p53 = p44*p51 - (p1)*p52
+    p54 = p45*p51 - (p2)*p52
+    p55 = (p3)*p52 + p46*p51
+    del p51, p52
+    p59 = (-x12) - (p53*p53) - (p54*p54) - (p55*p55)
+    p60 = numpy.sqrt(x26)*numpy.sqrt(numpy.maximum(0.0, p59))
+    del x26
+    p77 = x33*((p75*x21) - p74*x20)
+    p78 = x33*(p73*x20 - (x21)*p74)
+    del p73, p74
+    p79 = p70*p77 - (p1)*p78
+    p80 = p71*p77 - (p2)*p78
+    p81 = (p3)*p78 + p72*p77
+    del p77, p78
+    p85 = (-x12) - (p79*p79) - (p80*p80) - (p81*p81)
+    p86 = numpy.sqrt(x33)*numpy.sqrt(numpy.maximum(0.0, p85))
+    del x33
+    p103 = x37*((p101*x21) - p100*x20)
+    p104 = x37*(p99*x20 - (x21)*p100)
+    del p100, p99, x20
+    p105 = p103*p96 - (p1)*p104
+    p106 = p103*p97 - (p2)*p104
+    p107 = p103*p98 + (p3)*p104
+    del p103, p104
+    p111 = (-x12) - (p105*p105) - (p106*p106) - (p107*p107)
+    p112 = numpy.sqrt(x37)*numpy.sqrt(numpy.maximum(0.0, p111))
+    del x37
+    x22 = p30*p34
+    del p30
+    x23 = p31*p34
+    del p31
+    x24 = p32*p34
+    del p32, p34
+    x27 = p56*p60
+    del p56
+    x28 = p57*p60
+    del p57
+    x29 = p58*p60
+    del p58, p60
+    x34 = p82*p86
+    del p82
+    x35 = p83*p86
+    del p83
+    x36 = p84*p86
+    del p84, p86
+    x38 = p108*p112
+    del p108
+    x39 = p109*p112
+    del p109
+    x40 = p110*p112
+    del p110, p112
+    p35 = ((1.0/2.0))*p18 + ((1.0/2.0))*p27 + ((1.0/2.0))*x22
+    p36 = ((1.0/2.0))*p19 + ((1.0/2.0))*p28 + ((1.0/2.0))*x23
+    p37 = ((1.0/2.0))*p20 + ((1.0/2.0))*p29 + ((1.0/2.0))*x24
+    p38 = (x25)*(p18 - p27 - x22)
+    del p18, p27, x22
+    p39 = (x25)*(p19 - p28 - x23)
+    del p19, p28, x23
+    p40 = (x25)*(p20 - p29 - x24)
+    del p20, p29, x24
+    p41 = p36*p40 - p37*p39
+    p42 = p37*p38 - p35*p40
+    p43 = p35*p39 - p36*p38
+    del p35, p36, p38, p39
+    p61 = ((1.0/2.0))*p44 + ((1.0/2.0))*p53 - ((1.0/2.0))*x27
+    p62 = ((1.0/2.0))*p45 + ((1.0/2.0))*p54 - ((1.0/2.0))*x28
+    p63 = ((1.0/2.0))*p46 + ((1.0/2.0))*p55 - ((1.0/2.0))*x29
+    p64 = (x25)*(p44 + x27 - p53)
+    del p44, p53, x27
+    p65 = (x25)*(p45 + x28 - p54)
+    del p45, p54, x28
+    p66 = (x25)*(p46 + x29 - p55)
+    del p46, p55, x29
+    p67 = p62*p66 - p63*p65
+    p68 = p63*p64 - p61*p66
+    p69 = p61*p65 - p62*p64
+    del p61, p62, p64, p65
+    p87 = ((1.0/2.0))*p70 + ((1.0/2.0))*p79 + ((1.0/2.0))*x34
+    p88 = ((1.0/2.0))*p71 + ((1.0/2.0))*p80 + ((1.0/2.0))*x35
+    p89 = ((1.0/2.0))*p72 + ((1.0/2.0))*p81 + ((1.0/2.0))*x36
+    p90 = (x25)*(p70 - p79 - x34)
+    del p70, p79, x34
+    p91 = (x25)*(p71 - p80 - x35)
+    del p71, p80, x35
+    p92 = (x25)*(p72 - p81 - x36)
+    del p72, p81, x36
+    p93 = p88*p92 - p89*p91
+    p94 = p89*p90 - p87*p92
+    p95 = p87*p91 - p88*p90
+    del p87, p88, p90, p91
+    p113 = ((1.0/2.0))*p105 + ((1.0/2.0))*p96 - ((1.0/2.0))*x38
+    p114 = ((1.0/2.0))*p106 + ((1.0/2.0))*p97 - ((1.0/2.0))*x39
+    p115 = ((1.0/2.0))*p107 + ((1.0/2.0))*p98 - ((1.0/2.0))*x40
+    p116 = (x25)*(p96 + x38 - p105)
+    del p105, p96, x38
+    p117 = (x25)*(p97 + x39 - p106)
+    del p106, p97, x39
+    p118 = (x25)*(p98 + x40 - p107)
+    del p107, p98, x40
+    p119 = p114*p118 - p115*p117
+    p120 = p115*p116 - p113*p118
+    p121 = p113*p117 - p114*p116
+    del p113, p114, p116, p117
+    atan2 = numpy.empty(_shape + (4, 6,))
+    atan2[..., 0, 0] = p37
+    del p37
+    atan2[..., 0, 1] = p40
+    del p40
+    atan2[..., 0, 2] = -p43
+    del p43
+    atan2[..., 0, 3] = numpy.sqrt((p41*p41) + (p42*p42))
+    atan2[..., 0, 4] = p42
+    del p42
+    atan2[..., 0, 5] = p41
+    del p41
+    atan2[..., 1, 0] = p63
+    del p63
+    atan2[..., 1, 1] = p66
+    del p66
+    atan2[..., 1, 2] = -p69
+    del p69
+    atan2[..., 1, 3] = numpy.sqrt((p67*p67) + (p68*p68))
+    atan2[..., 1, 4] = p68
+    del p68
+    atan2[..., 1, 5] = p67
+    del p67
+    atan2[..., 2, 0] = p89
+    del p89
+    atan2[..., 2, 1] = p92
+    del p92
+    atan2[..., 2, 2] = -p95
+    del p95
+    atan2[..., 2, 3] = numpy.sqrt((p93*p93) + (p94*p94))
+    atan2[..., 2, 4] = p94
+    del p94
+    atan2[..., 2, 5] = p93
+    del p93
+    atan2[..., 3, 0] = p115
+    del p115
+    atan2[..., 3, 1] = p118
+    del p118
+    atan2[..., 3, 2] = -p121
+    del p121
+    atan2[..., 3, 3] = numpy.sqrt((p119*p119) + (p120*p120))
+    atan2[..., 3, 4] = p120
+    del p120
+    atan2[..., 3, 5] = p119
+    del p119
+    disc = numpy.empty(_shape + (4, 2,))
+    disc[..., 0, 0] = x42
+    disc[..., 0, 1] = (x41)*p33
+    del p33
+    disc[..., 1, 0] = x42
+    disc[..., 1, 1] = (x41)*p59
+    del p59
+    disc[..., 2, 0] = x42
+    disc[..., 2, 1] = (x41)*p85
+    del p85
+    disc[..., 3, 0] = x42
+    del x42
+    disc[..., 3, 1] = (x41)*p111
+    del p111
+    return FkThreeCandidates2(atan2, disc)
+
+
+def fk_three_step_2(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 1, 2, 4 (leg 3 unused) and the three-leg Cramer-Rao spread at theta.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 1, 2, 4 (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_x)
+    x1 = numpy.cos(theta_z)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.sin(theta_z)
+    x6 = x4*x5
+    x7 = x2 + x3*x6
+    x8 = -x7
+    x9 = (E)*x8
+    x10 = numpy.cos(theta_y)
+    x11 = x0*x10
+    x12 = (F)*x11
+    x13 = x2*x3 + x6
+    x14 = (B)*x13
+    x15 = x0*x5
+    x16 = x1*x4
+    del x1
+    x17 = x16*x3 - x15
+    x18 = (-C)*x17
+    x19 = x14 + x18
+    x20 = x16 - x0*x3*x5
+    del x5
+    x21 = -x20
+    x22 = (D)*x21
+    x23 = x10*x4
+    x24 = (G)*x23 - x22
+    x25 = (C)*x13
+    x26 = (E)*x21
+    del x21
+    x27 = (B)*x17
+    x28 = (F)*x23
+    del x23
+    x29 = x26 + x28 - x27
+    x30 = (D)*x7
+    del x7
+    x31 = (G)*x11
+    del x11
+    x32 = (-A) + x30 + x31
+    x33 = numpy.sqrt(x25 - x29 - x32)
+    x34 = ((1.0/2.0))/x33
+    x35 = (D)*(x10*x6)
+    del x6
+    x36 = (B)*(x10*x16)
+    del x16
+    x37 = (C)*(x10*x2)
+    del x2
+    x38 = x36 + x37
+    x39 = (F)*(x3*x4)
+    x40 = (E)*(x10*x15)
+    del x15
+    x41 = x39 - x40
+    x42 = (D)*x17
+    del x17
+    x43 = (E)*x13
+    del x13
+    x44 = -x43
+    x45 = (B)*x8
+    del x8
+    x46 = (C)*x20
+    del x20
+    x47 = x45 + x46
+    x48 = x12 + x9
+    x49 = numpy.sqrt(-x25 - x26 - x27 - x28 - x32)
+    del x26, x27, x28, x32
+    x50 = ((1.0/2.0))/x49
+    x51 = x35 - (G)*(x0*x3)
+    x52 = numpy.sqrt((A) + x25 + x29 - x30 - x31)
+    del x25, x29, x30, x31
+    x53 = ((1.0/2.0))/x52
+    p0 = x34*(x19 + x24 - x12 - x9)
+    del x12, x9
+    p1 = x34*((G)*(x0*x3) + x38 + x41 - x35)
+    del x0, x3, x35
+    p2 = x34*(x44 + x47 - x42)
+    del x34
+    p3 = x50*((G)*(x10*x4) - x19 - x22 - x48)
+    del x10, x19, x22, x4
+    p4 = x50*(x39 - x38 - x40 - x51)
+    del x38, x39, x40
+    p5 = x50*(-x42 - x43 - x47)
+    del x43, x47, x50
+    p6 = x53*(x18 + x24 + x48 - x14)
+    del x14, x18, x24, x48
+    p7 = x53*(x37 - x36 - x41 - x51)
+    del x36, x37, x41, x51
+    p8 = x53*(x46 - x42 - x44 - x45)
+    del x42, x44, x45, x46, x53
+    p9 = rho_1 - x33
+    del x33
+    p10 = rho_2 - x49
+    del x49
+    p11 = rho_4 - x52
+    del x52
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x54 = (1.0/(p21))
+    x55 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x54*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x54*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x54*(p10*p19 + p11*p20 + p18*p9)
+    del x54
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x55*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x55*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x55*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x55
+    return FkThreeStep2(step, residual, spread)
+
+
+def fk_three_candidates_3(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """Every three-leg solution from legs 1, 2, 3 (leg 4 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+    Returns:
+        atan2 (..., 4, 6): the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+        disc (..., 4, 2): their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4)
+    x0 = C + E + G
+    x1 = B + D + F
+    x2 = x0/x1
+    x3 = (1.0/(((x0*x0)/(x1*x1) + 1.0)))
+    x8 = (-A) + (rho_2*rho_2)
+    x9 = (-A) + (rho_1*rho_1)
+    x20 = (-A) + (rho_3*rho_3)
+    p0 = x2
+    p1 = x3*(B + C*x2)
+    p2 = x3*(D + E*x2)
+    p3 = x3*(F + G*x2)
+    p13 = 0.0
+    x4 = (p1*p1)
+    x5 = (p2*p2) + (p3*p3)
+    x6 = x4 + x5
+    x10 = 2.0*p1
+    x11 = (p0*p0)
+    x12 = -x11 - 1.0
+    x21 = 1.0 - x11
+    x25 = ((1.0/2.0))/p0
+    x41 = (1.0/((x11 + 1.0)))
+    p4 = x6
+    p5 = -x4 + x5
+    p6 = x6
+    p7 = p4*p6 - (p5*p5)
+    p14 = p3*x10
+    p15 = -p2*x10
+    p23 = x6
+    p49 = x6
+    p75 = x6
+    p101 = x6
+    x7 = (1.0/(p7))
+    p8 = (x7)*((p6)*x9 - (p5)*x8)
+    p9 = (x7)*((p4)*x8 - (p5)*x9)
+    del x8, x9
+    p10 = (p1)*p8 - (p1)*p9
+    p11 = -(p2)*p8 - (p2)*p9
+    p12 = -(p3)*p8 - (p3)*p9
+    del p8, p9
+    p16 = (-x12) - (p10*p10) - (p11*p11) - (p12*p12)
+    p17 = (numpy.sqrt(x7))*numpy.sqrt(numpy.maximum(0.0, p16))
+    x13 = (p13)*p17
+    x14 = p10 + x13
+    x15 = (p14)*p17
+    x16 = p11 + x15
+    x17 = (p15)*p17
+    del p17
+    x18 = p12 + x17
+    x30 = p10 - x13
+    del p10, x13
+    x31 = p11 - x15
+    del p11, x15
+    x32 = p12 - x17
+    del p12, x17
+    x42 = (x41)*p16
+    del p16
+    p18 = x14
+    p19 = x16
+    p20 = x18
+    p21 = (p18*p18) + (p19*p19) + (p20*p20)
+    p22 = (p1)*p18 + (p3)*p20 - (p2)*p19
+    p24 = (p23)*p21 - (p22*p22)
+    p30 = (p3)*p19 + (p2)*p20
+    p31 = (p1)*p20 - (p3)*p18
+    p32 = -(p1)*p19 - (p2)*p18
+    p44 = x14
+    del x14
+    p45 = x16
+    del x16
+    p46 = x18
+    del x18
+    p47 = (p44*p44) + (p45*p45) + (p46*p46)
+    p48 = (p1)*p44 + (p3)*p46 - (p2)*p45
+    p50 = (p49)*p47 - (p48*p48)
+    p56 = (p2)*p46 + (p3)*p45
+    p57 = (p1)*p46 - (p3)*p44
+    p58 = -(p1)*p45 - (p2)*p44
+    p70 = x30
+    p71 = x31
+    p72 = x32
+    p73 = (p70*p70) + (p71*p71) + (p72*p72)
+    p74 = (p1)*p70 + (p3)*p72 - (p2)*p71
+    p76 = (p75)*p73 - (p74*p74)
+    p82 = (p2)*p72 + (p3)*p71
+    p83 = (p1)*p72 - (p3)*p70
+    p84 = -(p1)*p71 - (p2)*p70
+    p96 = x30
+    del x30
+    p97 = x31
+    del x31
+    p98 = x32
+    del x32
+    p99 = (p96*p96) + (p97*p97) + (p98*p98)
+    p100 = (p1)*p96 + (p3)*p98 - (p2)*p97
+    p102 = (p101)*p99 - (p100*p100)
+    p108 = (p2)*p98 + (p3)*p97
+    p109 = (p1)*p98 - (p3)*p96
+    p110 = -(p1)*p97 - (p2)*p96
+    x19 = (1.0/(p24))
+    del p24
+    x26 = (1.0/(p50))
+    del p50
+    x33 = (1.0/(p76))
+    del p76
+    x37 = (1.0/(p102))
+    del p102
+    p25 = x19*((p23*x21) - p22*x20)
+    p26 = x19*(p21*x20 - (x21)*p22)
+    del p21, p22
+    p27 = (p1)*p26 + p18*p25
+    p28 = p19*p25 - (p2)*p26
+    p29 = p20*p25 + (p3)*p26
+    del p25, p26
+    p33 = (-x12) - (p27*p27) - (p28*p28) - (p29*p29)
+    p34 = numpy.sqrt(x19)*numpy.sqrt(numpy.maximum(0.0, p33))
+    del x19
+    p51 = x26*((p49*x21) - p48*x20)
+    p52 = x26*(p47*x20 - (x21)*p48)
+    del p47, p48
+    p53 = (p1)*p52 + p44*p51
+    p54 = p45*p51 - (p2)*p52
+    p55 = (p3)*p52 + p46*p51
+    del p51, p52
+    p59 = (-x12) - (p53*p53) - (p54*p54) - (p55*p55)
+    p60 = numpy.sqrt(x26)*numpy.sqrt(numpy.maximum(0.0, p59))
+    del x26
+    p77 = x33*((p75*x21) - p74*x20)
+    p78 = x33*(p73*x20 - (x21)*p74)
+    del p73, p74
+    p79 = (p1)*p78 + p70*p77
+    p80 = p71*p77 - (p2)*p78
+    p81 = (p3)*p78 + p72*p77
+    del p77, p78
+    p85 = (-x12) - (p79*p79) - (p80*p80) - (p81*p81)
+    p86 = numpy.sqrt(x33)*numpy.sqrt(numpy.maximum(0.0, p85))
+    del x33
+    p103 = x37*((p101*x21) - p100*x20)
+    p104 = x37*(p99*x20 - (x21)*p100)
+    del p100, p99, x20
+    p105 = (p1)*p104 + p103*p96
+    p106 = p103*p97 - (p2)*p104
+    p107 = p103*p98 + (p3)*p104
+    del p103, p104
+    p111 = (-x12) - (p105*p105) - (p106*p106) - (p107*p107)
+    p112 = numpy.sqrt(x37)*numpy.sqrt(numpy.maximum(0.0, p111))
+    del x37
+    x22 = p30*p34
+    del p30
+    x23 = p31*p34
+    del p31
+    x24 = p32*p34
+    del p32, p34
+    x27 = p56*p60
+    del p56
+    x28 = p57*p60
+    del p57
+    x29 = p58*p60
+    del p58, p60
+    x34 = p82*p86
+    del p82
+    x35 = p83*p86
+    del p83
+    x36 = p84*p86
+    del p84, p86
+    x38 = p108*p112
+    del p108
+    x39 = p109*p112
+    del p109
+    x40 = p110*p112
+    del p110, p112
+    p35 = ((1.0/2.0))*p18 + ((1.0/2.0))*p27 + ((1.0/2.0))*x22
+    p36 = ((1.0/2.0))*p19 + ((1.0/2.0))*p28 + ((1.0/2.0))*x23
+    p37 = ((1.0/2.0))*p20 + ((1.0/2.0))*p29 + ((1.0/2.0))*x24
+    p38 = (x25)*(p18 - p27 - x22)
+    del p18, p27, x22
+    p39 = (x25)*(p19 - p28 - x23)
+    del p19, p28, x23
+    p40 = (x25)*(p20 - p29 - x24)
+    del p20, p29, x24
+    p41 = p36*p40 - p37*p39
+    p42 = p37*p38 - p35*p40
+    p43 = p35*p39 - p36*p38
+    del p35, p36, p38, p39
+    p61 = ((1.0/2.0))*p44 + ((1.0/2.0))*p53 - ((1.0/2.0))*x27
+    p62 = ((1.0/2.0))*p45 + ((1.0/2.0))*p54 - ((1.0/2.0))*x28
+    p63 = ((1.0/2.0))*p46 + ((1.0/2.0))*p55 - ((1.0/2.0))*x29
+    p64 = (x25)*(p44 + x27 - p53)
+    del p44, p53, x27
+    p65 = (x25)*(p45 + x28 - p54)
+    del p45, p54, x28
+    p66 = (x25)*(p46 + x29 - p55)
+    del p46, p55, x29
+    p67 = p62*p66 - p63*p65
+    p68 = p63*p64 - p61*p66
+    p69 = p61*p65 - p62*p64
+    del p61, p62, p64, p65
+    p87 = ((1.0/2.0))*p70 + ((1.0/2.0))*p79 + ((1.0/2.0))*x34
+    p88 = ((1.0/2.0))*p71 + ((1.0/2.0))*p80 + ((1.0/2.0))*x35
+    p89 = ((1.0/2.0))*p72 + ((1.0/2.0))*p81 + ((1.0/2.0))*x36
+    p90 = (x25)*(p70 - p79 - x34)
+    del p70, p79, x34
+    p91 = (x25)*(p71 - p80 - x35)
+    del p71, p80, x35
+    p92 = (x25)*(p72 - p81 - x36)
+    del p72, p81, x36
+    p93 = p88*p92 - p89*p91
+    p94 = p89*p90 - p87*p92
+    p95 = p87*p91 - p88*p90
+    del p87, p88, p90, p91
+    p113 = ((1.0/2.0))*p105 + ((1.0/2.0))*p96 - ((1.0/2.0))*x38
+    p114 = ((1.0/2.0))*p106 + ((1.0/2.0))*p97 - ((1.0/2.0))*x39
+    p115 = ((1.0/2.0))*p107 + ((1.0/2.0))*p98 - ((1.0/2.0))*x40
+    p116 = (x25)*(p96 + x38 - p105)
+    del p105, p96, x38
+    p117 = (x25)*(p97 + x39 - p106)
+    del p106, p97, x39
+    p118 = (x25)*(p98 + x40 - p107)
+    del p107, p98, x40
+    p119 = p114*p118 - p115*p117
+    p120 = p115*p116 - p113*p118
+    p121 = p113*p117 - p114*p116
+    del p113, p114, p116, p117
+    atan2 = numpy.empty(_shape + (4, 6,))
+    atan2[..., 0, 0] = p37
+    del p37
+    atan2[..., 0, 1] = p40
+    del p40
+    atan2[..., 0, 2] = -p43
+    del p43
+    atan2[..., 0, 3] = numpy.sqrt((p41*p41) + (p42*p42))
+    atan2[..., 0, 4] = p42
+    del p42
+    atan2[..., 0, 5] = p41
+    del p41
+    atan2[..., 1, 0] = p63
+    del p63
+    atan2[..., 1, 1] = p66
+    del p66
+    atan2[..., 1, 2] = -p69
+    del p69
+    atan2[..., 1, 3] = numpy.sqrt((p67*p67) + (p68*p68))
+    atan2[..., 1, 4] = p68
+    del p68
+    atan2[..., 1, 5] = p67
+    del p67
+    atan2[..., 2, 0] = p89
+    del p89
+    atan2[..., 2, 1] = p92
+    del p92
+    atan2[..., 2, 2] = -p95
+    del p95
+    atan2[..., 2, 3] = numpy.sqrt((p93*p93) + (p94*p94))
+    atan2[..., 2, 4] = p94
+    del p94
+    atan2[..., 2, 5] = p93
+    del p93
+    atan2[..., 3, 0] = p115
+    del p115
+    atan2[..., 3, 1] = p118
+    del p118
+    atan2[..., 3, 2] = -p121
+    del p121
+    atan2[..., 3, 3] = numpy.sqrt((p119*p119) + (p120*p120))
+    atan2[..., 3, 4] = p120
+    del p120
+    atan2[..., 3, 5] = p119
+    del p119
+    disc = numpy.empty(_shape + (4, 2,))
+    disc[..., 0, 0] = x42
+    disc[..., 0, 1] = (x41)*p33
+    del p33
+    disc[..., 1, 0] = x42
+    disc[..., 1, 1] = (x41)*p59
+    del p59
+    disc[..., 2, 0] = x42
+    disc[..., 2, 1] = (x41)*p85
+    del p85
+    disc[..., 3, 0] = x42
+    del x42
+    disc[..., 3, 1] = (x41)*p111
+    del p111
+    return FkThreeCandidates3(atan2, disc)
+
+
+def fk_three_step_3(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 1, 2, 3 (leg 4 unused) and the three-leg Cramer-Rao spread at theta.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 1, 2, 3 (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_x)
+    x1 = numpy.cos(theta_z)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.sin(theta_z)
+    x6 = x4*x5
+    x7 = x2 + x3*x6
+    x8 = -x7
+    x9 = (E)*x8
+    x10 = numpy.cos(theta_y)
+    x11 = x0*x10
+    x12 = (F)*x11
+    x13 = x2*x3 + x6
+    x14 = (B)*x13
+    x15 = x0*x5
+    x16 = x1*x4
+    del x1
+    x17 = x16*x3 - x15
+    x18 = (-C)*x17
+    x19 = x14 + x18
+    x20 = x16 - x0*x3*x5
+    del x5
+    x21 = -x20
+    x22 = (D)*x21
+    x23 = x10*x4
+    x24 = (G)*x23 - x22
+    x25 = (B)*x17
+    x26 = (E)*x21
+    del x21
+    x27 = (C)*x13
+    x28 = (F)*x23
+    del x23
+    x29 = x26 + x28 - x27
+    x30 = (D)*x7
+    del x7
+    x31 = (G)*x11
+    del x11
+    x32 = (-A) + x30 + x31
+    x33 = numpy.sqrt(x25 - x29 - x32)
+    x34 = ((1.0/2.0))/x33
+    x35 = (F)*(x3*x4)
+    x36 = (E)*(x10*x15)
+    del x15
+    x37 = (B)*(x10*x16)
+    del x16
+    x38 = (C)*(x10*x2)
+    del x2
+    x39 = x37 + x38
+    x40 = (D)*(x10*x6)
+    del x6
+    x41 = (G)*(x0*x3) - x40
+    x42 = (D)*x17
+    del x17
+    x43 = -x42
+    x44 = (E)*x13
+    del x13
+    x45 = (B)*x8
+    del x8
+    x46 = (C)*x20
+    del x20
+    x47 = x45 + x46
+    x48 = x12 + x9
+    x49 = numpy.sqrt(-x25 - x26 - x27 - x28 - x32)
+    del x26, x27, x28, x32
+    x50 = ((1.0/2.0))/x49
+    x51 = x36 - x35
+    x52 = numpy.sqrt((A) + x25 + x29 - x30 - x31)
+    del x25, x29, x30, x31
+    x53 = ((1.0/2.0))/x52
+    p0 = x34*(x19 + x24 - x12 - x9)
+    del x12, x9
+    p1 = x34*(x35 + x39 + x41 - x36)
+    del x35, x36
+    p2 = x34*(x43 + x47 - x44)
+    del x34
+    p3 = x50*((G)*(x10*x4) - x19 - x22 - x48)
+    del x10, x19, x22, x4
+    p4 = x50*((G)*(x0*x3) - x39 - x40 - x51)
+    del x0, x3, x39, x40
+    p5 = x50*(-x42 - x44 - x47)
+    del x42, x47, x50
+    p6 = x53*(x14 + x24 + x48 - x18)
+    del x14, x18, x24, x48
+    p7 = x53*(x37 + x41 + x51 - x38)
+    del x37, x38, x41, x51
+    p8 = x53*(x43 + x44 + x45 - x46)
+    del x43, x44, x45, x46, x53
+    p9 = rho_1 - x33
+    del x33
+    p10 = rho_2 - x49
+    del x49
+    p11 = rho_3 - x52
+    del x52
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x54 = (1.0/(p21))
+    x55 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x54*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x54*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x54*(p10*p19 + p11*p20 + p18*p9)
+    del x54
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x55*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x55*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x55*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x55
+    return FkThreeStep3(step, residual, spread)

@@ -24,7 +24,7 @@ class Status(IntEnum):
     INCONSISTENT = 5  #: the legs are inconsistent (redundancy residual above tolerance)
     NOT_CONVERGED = 6  #: the iterative solver did not converge
     OUT_OF_WORKSPACE = 7  #: the pose is outside the declared workspace
-    WRONG_BRANCH = 8  #: the iterative solve reached a pose on another branch than theta0
+    WRONG_BRANCH = 8  #: three legs: no solution within THREE_THETA0_TOL (plus noise) of theta0
 
     @property
     def reason(self) -> str:
@@ -45,7 +45,7 @@ REASONS = {
     5: 'the legs are inconsistent (redundancy residual above tolerance)',
     6: 'the iterative solver did not converge',
     7: 'the pose is outside the declared workspace',
-    8: 'the iterative solve reached a pose on another branch than theta0',
+    8: 'three legs: no solution within THREE_THETA0_TOL (plus noise) of theta0',
 }
 
 #: What to do about each code.
@@ -79,17 +79,17 @@ DEFAULT_HALF_RANGE = 0.5235987755982988
 #: tolerance (rad) on the workspace bound (boundary poses pass)
 WORKSPACE_TOL = 1e-09
 
-#: three-leg FK: at most this many Newton steps
-THREE_MAX_ITER = 30
+#: three-leg FK: at most this many Newton steps polishing each closed-form candidate on the three legs
+THREE_MAX_ITER = 12
 
-#: three-leg FK: converged when every angle moved less (rad)
+#: three-leg FK: a Newton step larger than this (rad, any angle) abandons the seed (no root near it)
+THREE_MAX_STEP = 0.5
+
+#: three-leg FK: a candidate has converged when every angle moved less (rad)
 THREE_STEP_TOL = 1e-13
 
-#: three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which the three-leg set is singular
-THREE_SHARE_MIN = 0.05
+#: three-leg FK: the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate
+THREE_THETA0_TOL = 0.05
 
-#: three-leg FK: points (ends included) on theta0 -> theta where the branch is checked
-THREE_PATH_POINTS = 9
-
-#: three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH
-THREE_MAX_JUMP = 0.1
+#: three-leg FK: a complex-seeded candidate closer than this (rad, every angle) to another one is the same pose
+THREE_SAME_TOL = 1e-09

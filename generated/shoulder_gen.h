@@ -29,20 +29,20 @@ extern "C" {
 /* tolerance (rad) on the workspace bound (boundary poses pass) */
 #define SHOULDER_WORKSPACE_TOL 1e-09
 
-/* three-leg FK: at most this many Newton steps */
-#define SHOULDER_THREE_MAX_ITER 30
+/* three-leg FK: at most this many Newton steps polishing each closed-form candidate on the three legs */
+#define SHOULDER_THREE_MAX_ITER 12
 
-/* three-leg FK: converged when every angle moved less (rad) */
+/* three-leg FK: a Newton step larger than this (rad, any angle) abandons the seed (no root near it) */
+#define SHOULDER_THREE_MAX_STEP 0.5
+
+/* three-leg FK: a candidate has converged when every angle moved less (rad) */
 #define SHOULDER_THREE_STEP_TOL 1e-13
 
-/* three-leg FK: |share| (det J3 / sqrt(det J^T J)) below which the three-leg set is singular */
-#define SHOULDER_THREE_SHARE_MIN 0.05
+/* three-leg FK: the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate */
+#define SHOULDER_THREE_THETA0_TOL 0.05
 
-/* three-leg FK: points (ends included) on theta0 -> theta where the branch is checked */
-#define SHOULDER_THREE_PATH_POINTS 9
-
-/* three-leg FK: a solution further than this (rad) from theta0 is WRONG_BRANCH */
-#define SHOULDER_THREE_MAX_JUMP 0.1
+/* three-leg FK: a complex-seeded candidate closer than this (rad, every angle) to another one is the same pose */
+#define SHOULDER_THREE_SAME_TOL 1e-09
 
 /* Per-sample status (shoulder_sym.Status): the same codes and meanings.
  * When several apply, the first in this order is reported. */
@@ -55,7 +55,7 @@ typedef enum {
     SHOULDER_INCONSISTENT = 5, /* the legs are inconsistent (redundancy residual above tolerance) */
     SHOULDER_NOT_CONVERGED = 6, /* the iterative solver did not converge */
     SHOULDER_OUT_OF_WORKSPACE = 7, /* the pose is outside the declared workspace */
-    SHOULDER_WRONG_BRANCH = 8 /* the iterative solve reached a pose on another branch than theta0 */
+    SHOULDER_WRONG_BRANCH = 8 /* three legs: no solution within THREE_THETA0_TOL (plus noise) of theta0 */
 } shoulder_status;
 
 /* Returned by the API for an invalid argument (no sample status). */
@@ -65,7 +65,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "d12b2ff05b886744606b560b4c7617eeaa6a7f45fdda31fe7f9b0d1f1bc4560a"
+#define SHOULDER_SOURCE_SHA256 "198fac6069ffc4ba9f0ec669c3316d8ce200345edd1a1afe1187bf3b70de0509"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -133,6 +133,78 @@ void shoulder_gen_leg_check(const shoulder_coefficients *c, const double rho[4],
  *   out jacobian [3x4, row-major]: d theta_i / d rho_j (rad/m), row i = theta_x, y, z, column j = leg
  */
 void shoulder_gen_fk_jacobian(const shoulder_coefficients *c, const double rho[4], double jacobian[12]);
+
+/* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   out atan2 [4x6, row-major]: the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+ *   out disc [4x2, row-major]: their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+ */
+void shoulder_gen_fk_three_candidates_0(const shoulder_coefficients *c, const double rho[4], double atan2[24], double disc[8]);
+
+/* One Newton step on legs 2, 3, 4 (leg 1 unused) and the three-leg Cramer-Rao spread at theta.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 2, 3, 4 (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_fk_three_step_0(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* Every three-leg solution from legs 1, 3, 4 (leg 2 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   out atan2 [4x6, row-major]: the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+ *   out disc [4x2, row-major]: their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+ */
+void shoulder_gen_fk_three_candidates_1(const shoulder_coefficients *c, const double rho[4], double atan2[24], double disc[8]);
+
+/* One Newton step on legs 1, 3, 4 (leg 2 unused) and the three-leg Cramer-Rao spread at theta.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 1, 3, 4 (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_fk_three_step_1(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* Every three-leg solution from legs 1, 2, 4 (leg 3 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   out atan2 [4x6, row-major]: the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+ *   out disc [4x2, row-major]: their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+ */
+void shoulder_gen_fk_three_candidates_2(const shoulder_coefficients *c, const double rho[4], double atan2[24], double disc[8]);
+
+/* One Newton step on legs 1, 2, 4 (leg 3 unused) and the three-leg Cramer-Rao spread at theta.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 1, 2, 4 (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_fk_three_step_2(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* Every three-leg solution from legs 1, 2, 3 (leg 4 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   out atan2 [4x6, row-major]: the four candidate poses, row j = candidate j as the atan2 arguments (y, x) of theta_x, theta_y, theta_z: theta_x = atan2(row[0], row[1]) etc. (the runtime calls the C library's atan2 in numpy and C alike, so both polish the same seeds)
+ *   out disc [4x2, row-major]: their discriminants (first point, second point) / (1 + kappa^2): candidate j is real iff both are >= 0 (else its row is the real part of a complex pair)
+ */
+void shoulder_gen_fk_three_candidates_3(const shoulder_coefficients *c, const double rho[4], double atan2[24], double disc[8]);
+
+/* One Newton step on legs 1, 2, 3 (leg 4 unused) and the three-leg Cramer-Rao spread at theta.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 1, 2, 3 (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
 
 #ifdef __cplusplus
 }

@@ -3,9 +3,8 @@
 Both print the same sympy.cse result with the same operation order and the C is built with
 -ffp-contract=off, so IK, both Jacobians, residual and redundancy are bit-identical; FK
 angles differ only by numpy's SIMD arctan2 (<= 1 ulp, relative <= 4.5e-16; bound 1e-15).
-Statuses are identical.  The three-leg Newton solve uses a different 3x3 solver than
-numpy's LAPACK, so its converged poses agree to 1e-12 rad and its failure statuses may
-differ between SINGULAR / NOT_CONVERGED / WRONG_BRANCH on chaotic non-converging starts.
+Statuses are identical.  The three-leg mode takes its seeds' angles with the C library's
+atan2 in both and then runs the same generated Newton steps, so it agrees bit for bit too.
 """
 
 from __future__ import annotations
@@ -208,20 +207,22 @@ def test_buffer_validation_in_the_extension():
         lib.ik(c[:6], th, np.empty((5, 4)))
 
 
-THREE_NAMES = ("THREE_MAX_ITER", "THREE_STEP_TOL", "THREE_SHARE_MIN", "THREE_PATH_POINTS",
-               "THREE_MAX_JUMP")
+THREE_NAMES = ("THREE_MAX_ITER", "THREE_MAX_STEP", "THREE_STEP_TOL", "THREE_THETA0_TOL",
+               "THREE_SAME_TOL")
 
 
-@pytest.mark.skipif(not hasattr(forward, "three_legs"), reason="forward.three_legs not yet")
-def test_fk_three_matches_numpy():
+@pytest.mark.parametrize("sigma", [0.0, 1e-5])
+def test_fk_three_matches_numpy(sigma):
+    """The same seeds (libm atan2 in both), the same generated Newton steps: statuses
+    identical, angles and residuals equal (measured: bit for bit; bound 1e-12 rad)."""
     for name in THREE_NAMES:  # the C header takes these from derivation/schema.py too
         assert getattr(forward, name) == getattr(schema, name), name
     s = Shoulder.paper()
     rng = np.random.default_rng(405)
     n = 20_000
     th = rng.uniform(-0.5, 0.5, (n, 3))
-    t0 = th + rng.uniform(-0.1, 0.1, (n, 3))
-    rho = s.ik(th) + rng.normal(0.0, 2e-6, (n, 4))
+    t0 = th + rng.uniform(-0.05, 0.05, (n, 3))
+    rho = s.ik(th) + rng.normal(0.0, sigma, (n, 4))
     rho[::997, 1] = np.nan
     rho[5::1009, 2] = -0.1
     for excluded in range(4):
@@ -229,17 +230,13 @@ def test_fk_three_matches_numpy():
         ref = s.fk(rho, legs=legs, theta0=t0, errors="status")
         out = cbackend.fk_three(s.coefficient_tuple, rho, excluded, t0, schema.DEFAULT_SIGMA,
                                 schema.DEFAULT_FACTOR, s.half_range)
+        assert np.array_equal(out.status, ref.status)
         ok = ref.status == Status.OK
-        assert np.array_equal(out.status == Status.OK, ok)
-        assert np.max(np.abs(out.theta[ok] - ref.theta[ok])) <= 1e-12  # measured 1.5e-14
+        assert np.mean(ok) > 0.8
+        assert np.max(np.abs(out.theta[ok] - ref.theta[ok])) <= 1e-12
         assert np.all(np.isnan(out.theta[~ok]))
-        differ = out.status != ref.status
-        assert np.mean(differ) <= 1e-3  # measured 0.04 %
-        chaotic = {Status.SINGULAR, Status.NOT_CONVERGED, Status.WRONG_BRANCH}
-        assert set(out.status[differ].tolist()) <= chaotic
-        assert set(ref.status[differ].tolist()) <= chaotic
         assert np.array_equal(np.isnan(out.residual), np.isnan(ref.residual))
-        both = ok & np.isfinite(ref.residual)
+        both = np.isfinite(ref.residual)
         assert np.max(np.abs(out.residual[both] - ref.residual[both])) <= 1e-14
 
 

@@ -83,7 +83,7 @@ def test_three_legs_over_the_workspace(rng, excluded):
     rho[:, excluded] += 0.01  # the excluded sensor is badly wrong; it must not matter
     res = PAPER.fk(rho, legs=legs, theta0=th + rng.normal(0, 0.003, th.shape))
     assert res.ok.mean() > 0.8
-    assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-9
+    assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-13
     # the flagged ones are the three-leg singular neighbourhood, not random failures
     assert set(np.unique(res.status[~res.ok])) <= {Status.SINGULAR, Status.WRONG_BRANCH,
                                                      Status.NOT_CONVERGED,
@@ -105,19 +105,220 @@ def test_three_legs_along_a_trajectory_warm_started(excluded):
     assert np.mean(np.array(statuses) == 0) > 0.5
 
 
-def test_three_legs_never_ok_on_another_branch(rng):
-    """Far-off initial guesses: whatever Newton reaches, an ok answer is the true pose or
-    at least a pose connected to theta0 without crossing the three-leg singular surface."""
-    th = poses(rng, 5000)
-    t0 = th + rng.normal(0, 0.05, th.shape)
-    res = PAPER.fk(PAPER.ik(th), legs=(0, 1, 2), theta0=t0)
+def _three_leg_set(n, sigma, seed):
+    """n poses in +-30 deg, theta0 off by uniform(-0.05, 0.05) rad per angle, legs with
+    N(0, sigma^2) noise (sigma = 0: exact)."""
+    rng = np.random.default_rng(seed)
+    th = poses(rng, n)
+    t0 = th + rng.uniform(-0.05, 0.05, th.shape)
+    rho = PAPER.ik(th)
+    if sigma:
+        rho = rho + rng.normal(0.0, sigma, rho.shape)
+    return th, t0, rho
+
+
+def _wrong_ok(res, th, excluded, sigma):
+    """Indices of OK samples whose error exceeds 10 sqrt(CRLB_ii) of the three legs at the
+    truth (exact data: 1e-9 rad)."""
+    from shoulder_sym.generated import kinematics as gen
+
+    err = np.abs(res.theta - th)
+    if sigma:
+        spread = getattr(gen, f"fk_three_step_{excluded}")(
+            *PAPER.coefficient_tuple, *PAPER.ik(th).T, *th.T).spread
+        bound = 10 * sigma * spread
+    else:
+        bound = np.full_like(err, 1e-9)
+    return np.flatnonzero(res.ok & np.any(err > bound, axis=-1))
+
+
+@pytest.mark.parametrize("sigma", [0.0, 1e-5])
+def test_three_legs_ok_answers_are_right(sigma):
+    """Issue 11 item 9: over 2e4 poses per excluded leg, theta0 off by up to 0.05 rad, no OK
+    answer is wrong (checks the ERRORS of the OK samples, not a proxy); measured: 0 of
+    8e4 for both, OK share 0.88 (`python -m shoulder_sym.faults --three-legs`)."""
+    th, t0, rho = _three_leg_set(20_000, sigma, seed=11)
+    for excluded in range(4):
+        legs = tuple(k for k in range(4) if k != excluded)
+        res = PAPER.fk(rho, legs=legs, theta0=t0, sigma=sigma or 1e-5)
+        assert _wrong_ok(res, th, excluded, sigma).size == 0
+        assert res.ok.mean() > 0.85  # measured 0.88
+        if not sigma:
+            assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-13  # round trip
+
+
+def test_three_leg_candidates_are_every_solution():
+    """Structured coefficients (a real geometry): the real closed-form candidates reproduce
+    the three legs to 1e-12 m, include the truth (1e-10 rad), and are every real solution
+    (Newton from 400 random rotations finds no other)."""
+    from shoulder_sym.generated import kinematics as gen
+
+    from shoulder_sym import Geometry, forward
+
+    s = Shoulder(Geometry(lb=0.0713, lp=0.126, ld=0.0365, lk=0.0672,
+                          alpha=math.radians(60)).coefficients())
+    c = s.coefficient_tuple
+    rng = np.random.default_rng(5)
+    th = rng.uniform(-0.5, 0.5, (6, 3))
+    rho = s.ik(th)
+    starts = np.column_stack([rng.uniform(-math.pi, math.pi, 400),
+                              rng.uniform(-1.5, 1.5, 400), rng.uniform(-math.pi, math.pi, 400)])
+    total = 0
+    for excluded in range(4):
+        keep = [k for k in range(4) if k != excluded]
+        args, disc = getattr(gen, f"fk_three_candidates_{excluded}")(*c, *rho.T)
+        theta = np.arctan2(args[..., 0::2], args[..., 1::2])  # (6, 4, 3)
+        real = np.all(disc >= 0, axis=-1)
+        for k in range(len(th)):
+            cands = theta[k][real[k]]
+            back = s.ik(cands)[:, keep]
+            assert np.max(np.abs(back - rho[k, keep])) <= 1e-12
+            # unpolished seeds: rounding grows with the conditioning (measured 1.6e-12)
+            assert np.min(np.max(np.abs(cands - th[k]), axis=-1)) <= 1e-10
+            # brute force: polish random rotations; every root found is a candidate
+            found = forward.three_leg_candidates(
+                c, np.repeat(rho[k:k + 1], 400, axis=0), excluded, starts).theta[:, 4]
+            ok = np.all(np.isfinite(found), axis=-1)
+            roots = found[ok]
+            with np.errstate(all="ignore"):
+                good = np.max(np.abs(s.ik(roots)[:, keep] - rho[k, keep]), axis=-1) <= 1e-12
+            S = _rotations(roots[good])
+            Sc = _rotations(cands)
+            dist = np.max(np.abs(S[:, None] - Sc[None]), axis=(-1, -2))
+            assert np.all(np.min(dist, axis=-1) <= 1e-9)
+            total += len(cands)
+    assert total > 2 * 4 * len(th)  # more than two real solutions on average
+
+
+def _rotations(theta):
+    """S = Rz Ry Rx, (n, 3, 3)."""
+    cx, cy, cz = (np.cos(theta[:, i]) for i in range(3))
+    sx, sy, sz = (np.sin(theta[:, i]) for i in range(3))
+    return np.stack([np.stack([cy * cz, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx], -1),
+                     np.stack([cy * sz, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx], -1),
+                     np.stack([-sy, cy * sx, cy * cx], -1)], -2)
+
+
+def _synthetic(theta, spread, real=None, converged=None):
+    """ThreeLegCandidates for one sample from candidate poses (m, 3) and spreads (m, 3)."""
     from shoulder_sym import forward
 
-    ok = res.ok
-    share0 = forward.three_leg_share(PAPER.coefficient_tuple, t0[ok], 3)
-    share1 = forward.three_leg_share(PAPER.coefficient_tuple, res.theta[ok], 3)
-    assert np.all(np.sign(share0) == np.sign(share1))
-    assert np.all(np.abs(share1) >= forward.THREE_SHARE_MIN)
+    theta = np.asarray(theta, float)[None]
+    m = theta.shape[1]
+    real = np.ones((1, m), bool) if real is None else np.asarray(real)[None]
+    conv = np.ones((1, m), bool) if converged is None else np.asarray(converged)[None]
+    spread = np.broadcast_to(np.asarray(spread, float), theta.shape).copy()
+    return forward.ThreeLegCandidates(theta, real, conv, real | conv, spread)
+
+
+FAR = [1.0, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("case, flag", [
+    # another candidate within theta0_tol of theta0: ambiguous
+    (([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], FAR], 10.0, [0.03, 0, 0]), "ambiguous"),
+    # the only plausible candidate: factor sigma spread = 6e-5 * 1000 = 0.06 > 0.05
+    (([[0.0, 0.0, 0.0], FAR, FAR], [[1000.0, 10, 10], [10, 10, 10], [10, 10, 10]],
+      [0.0, 0.0, 0.0]), "ill_conditioned"),
+    # a candidate within the two noise radii (0.03 + 0.03) of the chosen one, but further
+    # than theta0_tol + its radius from theta0 (theta0 on the other side)
+    (([[0.0, 0.0, 0.0], [0.055, 0.0, 0.0], FAR], [[500.0, 10, 10], [500.0, 10, 10],
+                                                  [10, 10, 10]], [-0.05, 0, 0]), "merging"),
+    # nothing within theta0_tol of theta0
+    (([[0.0, 0.0, 0.0], FAR, FAR], 10.0, [0.2, 0.0, 0.0]), "no_candidate"),
+])
+def test_three_leg_rule_flags(case, flag):
+    """Each branch check of the rule on synthetic candidates: it raises its flag, no other."""
+    from shoulder_sym import forward
+
+    theta, spread, t0 = case
+    sol = forward.select_candidate(_synthetic(theta, spread), np.array([t0], float), 1e-5, 6.0)
+    flags = {"ambiguous", "ill_conditioned", "merging", "no_candidate", "not_converged"}
+    assert getattr(sol, flag)[0]
+    for other in flags - {flag}:
+        assert not getattr(sol, other)[0], other
+    # and the same candidates with theta0 on the first one and no neighbours are OK
+    clean = forward.select_candidate(_synthetic([[0.0, 0.0, 0.0], FAR, FAR], 10.0),
+                                     np.zeros((1, 3)), 1e-5, 6.0)
+    assert not any(getattr(clean, f)[0] for f in flags)
+    assert np.array_equal(clean.theta[0], [0.0, 0.0, 0.0])
+
+
+def test_three_leg_rule_unconverged_real_seed_counts():
+    """A real closed-form seed whose polish did not converge is still a candidate (its root
+    is there, unresolved): alone it gives not_converged, beside another it is ambiguous;
+    a complex seed that did not converge is no candidate."""
+    from shoulder_sym import forward
+
+    t0 = np.zeros((1, 3))
+    alone = forward.select_candidate(
+        _synthetic([[0.0, 0.0, 0.0], FAR], 10.0, converged=[False, True]), t0, 1e-5, 6.0)
+    assert alone.not_converged[0] and not alone.ambiguous[0]
+    pair = forward.select_candidate(
+        _synthetic([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]], 10.0, converged=[True, False]),
+        t0, 1e-5, 6.0)
+    assert pair.ambiguous[0]
+    cand = forward.three_leg_candidates(PAPER.coefficient_tuple, PAPER.ik(np.zeros((1, 3))), 3,
+                                        np.zeros((1, 3)))
+    assert np.all(cand.counted <= (cand.converged | cand.real))
+
+
+def test_three_legs_find_the_other_branch_of_a_close_pair():
+    """Where another exact solution lies within 0.1 rad of the truth, theta0 half-way between
+    them is ambiguous: SINGULAR, never OK on either."""
+    from shoulder_sym import forward
+
+    rng = np.random.default_rng(8)
+    th = poses(rng, 20_000)
+    rho = PAPER.ik(th)
+    c = PAPER.coefficient_tuple
+    cand = forward.three_leg_candidates(c, rho, 3, th)
+    gap = np.max(np.abs(cand.theta - th[:, None]), axis=-1)
+    other = cand.counted & cand.converged & (gap > 1e-6) & (gap < 0.1)
+    k, j = np.nonzero(other)
+    _, first = np.unique(k, return_index=True)
+    k, j = k[first], j[first]
+    assert k.size > 20
+    mid = 0.5 * (th[k] + cand.theta[k, j])
+    res = PAPER.fk(rho[k], legs=(0, 1, 2), theta0=mid)
+    assert np.all(res.status == Status.SINGULAR)
+
+
+def test_three_legs_theta0_far_from_every_solution_is_wrong_branch(rng):
+    """theta0 further than THREE_THETA0_TOL (plus noise) from every solution: WRONG_BRANCH."""
+    from shoulder_sym import forward
+
+    th = poses(rng, 2000) * 0.5
+    rho = PAPER.ik(th)
+    t0 = th + 0.2
+    cand = forward.three_leg_candidates(PAPER.coefficient_tuple, rho, 3, t0)
+    near = np.any(cand.counted & np.all(np.abs(cand.theta - t0[:, None]) <= 0.1, axis=-1),
+                  axis=-1)
+    res = PAPER.fk(rho, legs=(0, 1, 2), theta0=t0)
+    assert not np.any(res.ok[~near])
+    # the rest: a candidate so ill-conditioned that its noise radius reaches theta0
+    assert np.mean(res.status[~near] == Status.WRONG_BRANCH) > 0.95
+    assert (~near).sum() > 1000
+
+
+def test_three_legs_ill_conditioned_is_singular(rng):
+    """Exact data, theta0 = truth: wherever the chosen pose's noise radius factor * sigma *
+    spread exceeds THREE_THETA0_TOL the sample is SINGULAR (three legs near singular)."""
+    from shoulder_sym.generated import kinematics as gen
+
+    from shoulder_sym import forward
+
+    th = poses(rng, 20_000)
+    rho = PAPER.ik(th)
+    spread = gen.fk_three_step_3(*PAPER.coefficient_tuple, *rho.T, *th.T).spread
+    ill = np.any(6.0 * 1e-5 * spread > forward.THREE_THETA0_TOL, axis=-1)
+    assert ill.sum() > 50
+    res = PAPER.fk(rho, legs=(0, 1, 2), theta0=th)
+    assert not np.any(res.ok[ill])
+    # SINGULAR, or WRONG_BRANCH where the polish stalls at rounding level (the root is
+    # nearly double) so no candidate is left
+    assert np.mean(res.status[ill] == Status.SINGULAR) > 0.95
+    assert res.ok[~ill].mean() > 0.9
 
 
 def test_three_legs_bad_arguments():

@@ -1,7 +1,7 @@
 /*
  * shoulder_kinematics.c: the public C99 API (hand-written): input checks, the status rules
- * of Shoulder.fk(method="closed"), the three-leg Newton solve and the batch loops, over the
- * generated kernels shoulder_gen_* (generated/shoulder_gen.c).
+ * of Shoulder.fk(method="closed"), the three-leg candidate selection and the batch loops,
+ * over the generated kernels shoulder_gen_* (generated/shoulder_gen.c).
  */
 #include "shoulder_kinematics.h"
 
@@ -142,116 +142,79 @@ size_t shoulder_fk_batch(const shoulder_coefficients *c, size_t n, const double 
                                 status);
 }
 
-/* The four 3x3 minors of the leg Jacobian at theta: dets[k] = det(J without row k). */
-static void three_leg_dets(const shoulder_coefficients *c, const double theta[3], double dets[4])
+/* The generated kernels of one excluded leg (0..3): closed-form candidates, Newton step. */
+typedef void (*candidates_fn)(const shoulder_coefficients *, const double *, double *,
+                              double *);
+typedef void (*step_fn)(const shoulder_coefficients *, const double *, const double *,
+                        double *, double *, double *);
+static const candidates_fn CANDIDATES[4] = {
+    shoulder_gen_fk_three_candidates_0, shoulder_gen_fk_three_candidates_1,
+    shoulder_gen_fk_three_candidates_2, shoulder_gen_fk_three_candidates_3};
+static const step_fn STEPS[4] = {shoulder_gen_fk_three_step_0, shoulder_gen_fk_three_step_1,
+                                 shoulder_gen_fk_three_step_2, shoulder_gen_fk_three_step_3};
+
+/* Seeds per sample: the four closed-form candidates and theta0 (forward.M). */
+#define THREE_SEEDS 5
+
+static int all_finite3(const double x[3])
 {
-    double jac[12];
-    int k;
-    shoulder_gen_ik_jacobian(c, theta, jac);
-    for (k = 0; k < 4; ++k) {
-        const double *a = jac + 3 * (k == 0 ? 1 : 0);
-        const double *b = jac + 3 * (k <= 1 ? 2 : 1);
-        const double *d = jac + 3 * (k <= 2 ? 3 : 2);
-        dets[k] = a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0])
-                  + a[2] * (b[0] * d[1] - b[1] * d[0]);
+    return isfinite(x[0]) && isfinite(x[1]) && isfinite(x[2]);
+}
+
+/* Polish th[3] by Newton on the three legs (at most SHOULDER_THREE_MAX_ITER steps, until
+ * every |step| < SHOULDER_THREE_STEP_TOL; a step above SHOULDER_THREE_MAX_STEP abandons
+ * the seed); spread[3] gets sqrt(diag (J3^T J3)^-1) at the
+ * final pose (at the last pose tried if not converged).  Returns 1 if converged; th is then
+ * the polished pose, else it is left at the seed (forward.three_leg_candidates). */
+static int polish(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
+                  double th[3], double spread[3])
+{
+    double x[3], step[3], res[3];
+    int it, i;
+    for (i = 0; i < 3; ++i) {
+        x[i] = th[i];
+        spread[i] = NAN;
     }
-}
-
-/* det J3 / sqrt(sum of the four dets^2): the signed share of the three legs without
- * excluded_leg in the 4-leg conditioning (forward.three_leg_share). */
-static double three_leg_share(const shoulder_coefficients *c, const double theta[3],
-                              int excluded_leg)
-{
-    double dets[4];
-    three_leg_dets(c, theta, dets);
-    return dets[excluded_leg]
-           / sqrt(dets[0] * dets[0] + dets[1] * dets[1] + dets[2] * dets[2] + dets[3] * dets[3]);
-}
-
-/* The sign as numpy.sign: -1, 0, 1, NaN for NaN (so a NaN never matches). */
-static double sign_of(double x)
-{
-    return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : (x == 0.0 ? 0.0 : x));
-}
-
-/* Solve m x = b (3x3, row-major) by Gaussian elimination with partial pivoting. */
-static void solve3(const double m_in[9], const double b_in[3], double x[3])
-{
-    double m[9], b[3];
-    int i, j, k;
-    for (i = 0; i < 9; ++i) m[i] = m_in[i];
-    for (i = 0; i < 3; ++i) b[i] = b_in[i];
-    for (k = 0; k < 3; ++k) {
-        int p = k;
-        for (i = k + 1; i < 3; ++i) {
-            if (fabs(m[3 * i + k]) > fabs(m[3 * p + k])) p = i;
-        }
-        if (p != k) {
-            double t;
-            for (j = 0; j < 3; ++j) {
-                t = m[3 * k + j];
-                m[3 * k + j] = m[3 * p + j];
-                m[3 * p + j] = t;
-            }
-            t = b[k];
-            b[k] = b[p];
-            b[p] = t;
-        }
-        for (i = k + 1; i < 3; ++i) {
-            const double f = m[3 * i + k] / m[3 * k + k];
-            for (j = k; j < 3; ++j) {
-                m[3 * i + j] -= f * m[3 * k + j];
-            }
-            b[i] -= f * b[k];
-        }
-    }
-    for (i = 2; i >= 0; --i) {
-        double s = b[i];
-        for (j = i + 1; j < 3; ++j) {
-            s -= m[3 * i + j] * x[j];
-        }
-        x[i] = s / m[3 * i + i];
-    }
-}
-
-/* Newton on the three legs without excluded_leg from theta0; returns 1 if converged. */
-static int three_leg_newton(const shoulder_coefficients *c, const double rho[4],
-                            int excluded_leg, const double theta0[3], double th[3])
-{
-    double jac[12], j3[9], rho_hat[4], r3[3], step[3];
-    int it, i, j, r;
-    for (i = 0; i < 3; ++i) th[i] = theta0[i];
+    if (!all_finite3(x)) return 0;
     for (it = 0; it < SHOULDER_THREE_MAX_ITER; ++it) {
         double big = 0.0;
-        shoulder_gen_ik(c, th, rho_hat);
-        shoulder_gen_ik_jacobian(c, th, jac);
-        for (i = 0, r = 0; i < 4; ++i) {
-            if (i == excluded_leg) continue;
-            r3[r] = rho[i] - rho_hat[i];
-            for (j = 0; j < 3; ++j) j3[3 * r + j] = jac[3 * i + j];
-            ++r;
-        }
-        solve3(j3, r3, step);
-        if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) {
-            return 0;
+        STEPS[excluded_leg](c, rho, x, step, res, spread);
+        for (i = 0; i < 3; ++i) {
+            if (!(fabs(step[i]) <= SHOULDER_THREE_MAX_STEP)) return 0; /* and finite */
         }
         for (i = 0; i < 3; ++i) {
-            th[i] += step[i];
-            big = fmax(big, fabs(step[i]));
+            x[i] += step[i];
+            big = fabs(step[i]) > big ? fabs(step[i]) : big;
         }
         if (big < SHOULDER_THREE_STEP_TOL) {
-            return isfinite(th[0]) && isfinite(th[1]) && isfinite(th[2]);
+            if (!all_finite3(x)) return 0;
+            STEPS[excluded_leg](c, rho, x, step, res, spread);
+            for (i = 0; i < 3; ++i) th[i] = x[i];
+            return 1;
         }
     }
     return 0;
+}
+
+static int within(const double a[3], const double b[3], const double tol[3], double extra)
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        if (!(fabs(a[i] - b[i]) <= tol[i] + extra)) return 0;
+    }
+    return 1;
 }
 
 int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy)
 {
-    double th[3], share0, share1, sq = 0.0, res4, red, legs[4];
-    int status, converged, singular, wrong = 0, i, k;
+    double t0[3], args[24], disc[8], th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
+    double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, res4, red, legs[4];
+    const double zero[3] = {0.0, 0.0, 0.0};
+    int real[THREE_SEEDS], conv[THREE_SEEDS], counted[THREE_SEEDS], plaus[THREE_SEEDS];
+    int status, i, j, k, count = 0, pick = -1, ill = 0, merging = 0;
+    for (i = 0; i < 3; ++i) t0[i] = theta0[i]; /* theta0 may alias theta */
     set_nan(theta, 3);
     if (residual) *residual = NAN;
     if (redundancy) *redundancy = NAN;
@@ -259,55 +222,93 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
         return SHOULDER_INVALID_ARGUMENT;
     }
     status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
-    if (status == SHOULDER_OK
-        && (!isfinite(theta0[0]) || !isfinite(theta0[1]) || !isfinite(theta0[2]))) {
+    if (status == SHOULDER_OK && !all_finite3(t0)) {
         status = SHOULDER_NON_FINITE;
     }
     if (status != SHOULDER_OK) {
         return status;
     }
-    converged = three_leg_newton(c, rho, excluded_leg, theta0, th);
-    share0 = three_leg_share(c, theta0, excluded_leg);
-    share1 = converged ? three_leg_share(c, th, excluded_leg) : share0;
-    singular = !(fabs(share0) >= SHOULDER_THREE_SHARE_MIN)
-               || !(fabs(share1) >= SHOULDER_THREE_SHARE_MIN);
-    for (i = 0; i < 3; ++i) {
-        if (!(fabs(th[i] - theta0[i]) <= SHOULDER_THREE_MAX_JUMP)) wrong = 1;
+    /* every solution: the closed-form candidates and theta0, each polished */
+    CANDIDATES[excluded_leg](c, rho, args, disc);
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        for (i = 0; i < 3; ++i) {
+            th[j][i] = j < 4 ? atan2(args[6 * j + 2 * i], args[6 * j + 2 * i + 1]) : t0[i];
+        }
+        real[j] = j < 4 && disc[2 * j] >= 0.0 && disc[2 * j + 1] >= 0.0;
+        conv[j] = polish(c, rho, excluded_leg, th[j], spread[j]);
+        counted[j] = all_finite3(th[j]) && (conv[j] || real[j]);
+        for (i = 0; i < 3; ++i) {
+            const double r = factor * sigma * spread[j][i];
+            radius[j][i] = isfinite(r) ? r : INFINITY;
+        }
     }
-    for (k = 1; k < SHOULDER_THREE_PATH_POINTS - 1; ++k) {
-        const double a = (double)k / (double)(SHOULDER_THREE_PATH_POINTS - 1);
-        double p[3], sh;
-        for (i = 0; i < 3; ++i) p[i] = theta0[i] + a * (th[i] - theta0[i]);
-        sh = three_leg_share(c, p, excluded_leg);
-        if (!(fabs(sh) >= SHOULDER_THREE_SHARE_MIN) || sign_of(sh) != sign_of(share0)) wrong = 1;
+    /* a complex-seeded candidate that reached a pose another one has is the same pose */
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        if (real[j]) continue;
+        for (k = 0; k < THREE_SEEDS; ++k) {
+            if (k != j && counted[k] && (real[k] || k < j)
+                && within(th[j], th[k], zero, SHOULDER_THREE_SAME_TOL)) {
+                counted[j] = 0;
+            }
+        }
     }
-    if (sign_of(share1) != sign_of(share0)) wrong = 1;
-    shoulder_gen_leg_check(c, rho, th, &res4, &red, legs);
+    /* plausible: within THREE_THETA0_TOL + factor * sigma * spread of theta0 */
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        dist[j] = INFINITY;
+        if (counted[j]) {
+            dist[j] = 0.0;
+            for (i = 0; i < 3; ++i) {
+                const double g = fabs(th[j][i] - t0[i]);
+                dist[j] = g > dist[j] ? g : dist[j];
+            }
+        }
+        plaus[j] = counted[j] && within(th[j], t0, radius[j], SHOULDER_THREE_THETA0_TOL);
+        count += plaus[j];
+    }
+    for (j = 0; j < THREE_SEEDS; ++j) { /* the nearest plausible, else the nearest converged */
+        if (count > 0 ? plaus[j] : conv[j]) {
+            if (pick < 0 || dist[j] < dist[pick]) pick = j;
+        }
+    }
+    if (pick < 0 || (count == 0 && !conv[pick])) {
+        for (i = 0; i < 3; ++i) best[i] = NAN;
+    } else {
+        for (i = 0; i < 3; ++i) best[i] = th[pick][i];
+    }
+    if (count > 0) {
+        for (i = 0; i < 3; ++i) {
+            if (!(radius[pick][i] <= SHOULDER_THREE_THETA0_TOL)) ill = 1;
+        }
+        for (j = 0; j < THREE_SEEDS; ++j) {
+            double both[3];
+            for (i = 0; i < 3; ++i) both[i] = radius[pick][i] + radius[j][i];
+            if (j != pick && counted[j] && within(th[j], best, both, 0.0)) merging = 1;
+        }
+    }
+    shoulder_gen_leg_check(c, rho, best, &res4, &red, legs);
     (void)res4;
     for (i = 0; i < 4; ++i) {
         if (i != excluded_leg) sq += legs[i] * legs[i];
     }
     if (residual) *residual = sqrt(sq / 3.0);
     if (redundancy) *redundancy = red;
-    if (!(fabs(share0) >= SHOULDER_THREE_SHARE_MIN)) {
+    if (count >= 2 || ill || merging) {
         status = SHOULDER_SINGULAR;
-    } else if (!converged) {
+    } else if (count == 1 && !conv[pick]) {
         status = SHOULDER_NOT_CONVERGED;
-    } else if (singular) {
-        status = SHOULDER_SINGULAR;
-    } else if (wrong) {
+    } else if (count == 0) {
         status = SHOULDER_WRONG_BRANCH;
     } else if (!(sqrt(sq / 3.0) <= factor * sigma)) {
         status = SHOULDER_NOT_CONVERGED;
     } else {
         for (i = 0; i < 3; ++i) {
-            if (fabs(th[i]) > half_range + SHOULDER_WORKSPACE_TOL) {
+            if (fabs(best[i]) > half_range + SHOULDER_WORKSPACE_TOL) {
                 status = SHOULDER_OUT_OF_WORKSPACE;
             }
         }
     }
     if (status == SHOULDER_OK) {
-        for (i = 0; i < 3; ++i) theta[i] = th[i];
+        for (i = 0; i < 3; ++i) theta[i] = best[i];
     }
     return status;
 }

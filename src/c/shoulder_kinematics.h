@@ -83,24 +83,31 @@ size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const doub
 
 /* Forward kinematics from the three legs other than excluded_leg (0..3; array index, leg
  * excluded_leg + 1) for when one sensor is known bad; the twin of Python's
- * Shoulder.fk(rho, legs=...) (forward.three_legs).  Newton on the three leg residuals from
- * theta0[3] (rad): theta <- theta + J3^-1 (rho3 - ik3(theta)), J3 the 4x3 ik Jacobian
- * without row excluded_leg, at most SHOULDER_THREE_MAX_ITER steps, converged when every
- * |step| < SHOULDER_THREE_STEP_TOL.  share(theta) = det J3 / sqrt(sum of the squared
- * determinants of the four three-leg sets) (= det J3 / sqrt(det J^T J), in [-1, 1]; three
- * legs alone are singular where it is 0, inside the workspace).  Returns, first that applies:
- *   SHOULDER_NON_FINITE       a rho (all four are checked, as in Python) or theta0 is not
- *                             finite; SHOULDER_NON_POSITIVE a rho is <= 0;
- *   SHOULDER_SINGULAR         |share(theta0)| < SHOULDER_THREE_SHARE_MIN;
- *   SHOULDER_NOT_CONVERGED    no convergence, or a non-finite step or pose;
- *   SHOULDER_SINGULAR         |share(theta)| < SHOULDER_THREE_SHARE_MIN at the solution;
- *   SHOULDER_WRONG_BRANCH     max |theta - theta0| > SHOULDER_THREE_MAX_JUMP, or on the
- *                             SHOULDER_THREE_PATH_POINTS points of the segment theta0 -> theta
- *                             |share| < SHOULDER_THREE_SHARE_MIN or its sign changes;
+ * Shoulder.fk(rho, legs=...) (forward.three_legs), same statuses, bit for bit.
+ * Every solution is enumerated: the four closed-form candidates (generated
+ * shoulder_gen_fk_three_candidates_k: the full pair's point on a line and a sphere, the
+ * other point on a circle and the remaining leg's plane; exact for coefficients with
+ * C/B = E/D = G/F, else seeds of the nearest such model) and theta0 as a fifth seed, each
+ * polished by at most SHOULDER_THREE_MAX_ITER Newton steps on the three legs
+ * (shoulder_gen_fk_three_step_k; |step| < SHOULDER_THREE_STEP_TOL converged, a step above
+ * SHOULDER_THREE_MAX_STEP abandons the seed).  theta0 (rad) must be within
+ * SHOULDER_THREE_THETA0_TOL of the true pose in every angle (the setpoint or the previous
+ * pose); a candidate is plausible if every |theta_i - theta0_i| <= SHOULDER_THREE_THETA0_TOL
+ * + factor * sigma * spread_i (sigma * spread_i its Cramer-Rao standard deviation from the
+ * three legs).  Returns, first that applies:
+ *   SHOULDER_NON_FINITE       a used rho or theta0 is not finite (the excluded rho is not
+ *                             read); SHOULDER_NON_POSITIVE a used rho is <= 0;
+ *   SHOULDER_SINGULAR         two or more plausible candidates (theta0 cannot tell them
+ *                             apart), or factor * sigma * spread_i > SHOULDER_THREE_THETA0_TOL
+ *                             at the chosen one (three legs near singular for this noise),
+ *                             or another candidate within the sum of the two noise radii;
+ *   SHOULDER_NOT_CONVERGED    the one plausible candidate's polish did not converge;
+ *   SHOULDER_WRONG_BRANCH     no candidate is plausible (theta0 too far from every solution);
  *   SHOULDER_NOT_CONVERGED    the RMS of the three leg residuals > factor * sigma;
  *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
- * theta[3] is NaN unless SHOULDER_OK.  Returns SHOULDER_INVALID_ARGUMENT (theta NaN) for
- * excluded_leg outside 0..3.  The defaults: SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE. */
+ * theta[3] is NaN unless SHOULDER_OK; theta may be the theta0 array (in-place warm start).
+ * Returns SHOULDER_INVALID_ARGUMENT (theta NaN) for excluded_leg outside 0..3.  The
+ * defaults: SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE. */
 int shoulder_fk_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                       const double theta0[3], double theta[3]);
 

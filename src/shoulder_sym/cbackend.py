@@ -150,8 +150,9 @@ def fk_jacobian(c: tuple, rho) -> tuple[np.ndarray, np.ndarray]:
 
 def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
              half_range: float) -> FKThree:
-    """FK from the three legs other than ``excluded`` (0..3), Newton from ``theta0``: the C
-    twin of ``Shoulder.fk(rho, legs=...)`` (:func:`forward.three_legs`, same statuses).
+    """FK from the three legs other than ``excluded`` (0..3): every solution enumerated, the
+    one nearest ``theta0``; the C twin of ``Shoulder.fk(rho, legs=...)``
+    (:func:`forward.three_legs`, same statuses and poses, bit for bit).
 
     rho (..., 4) m (the three used legs must be finite and > 0; the excluded one is not
     checked, as in Python), theta0 broadcast to (..., 3) rad.

@@ -1,6 +1,7 @@
 """Fault detection from the fourth leg: detection and false-alarm rates against bias / sigma.
 
-Run ``python -m shoulder_sym.faults`` for the table quoted in the README.
+Run ``python -m shoulder_sym.faults`` for the table quoted in the README, and
+``python -m shoulder_sym.faults --three-legs -n 100000`` for the degraded mode's figures.
 """
 
 from __future__ import annotations
@@ -67,6 +68,80 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
             "max_cond_four_legs": float(np.max(sv4[:, 0] / sv4[:, -1]))}
 
 
+def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: float = 0.05,
+                          sigma: float = 0.0, factor: float = DEFAULT_FACTOR, seed: int = 0,
+                          backend: str = "numpy") -> list[dict]:
+    """Degraded mode over poses uniform in the workspace, per excluded leg: the share of OK
+    answers and the OK-but-wrong count.
+
+    theta0 = truth + uniform(-theta0_error, theta0_error) per angle; leg noise N(0, sigma^2)
+    on the three used legs (sigma = 0: exact data).  OK-but-wrong: status OK and some
+    |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the three legs at the truth (exact data:
+    > 1e-9 rad).  ``backend``: "numpy" (Shoulder.fk) or "c" (cbackend.fk_three).
+    """
+    from . import cbackend
+    from .generated import kinematics as gen
+
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    c = shoulder.coefficient_tuple
+    theta = rng.uniform(-h, h, (n, 3))
+    theta0 = theta + rng.uniform(-theta0_error, theta0_error, (n, 3))
+    clean = shoulder.ik(theta)
+    noise = rng.normal(0.0, sigma, clean.shape) if sigma > 0 else np.zeros_like(clean)
+    check_sigma = sigma if sigma > 0 else 1e-5
+    rows = []
+    for k in range(4):
+        rho = clean + noise
+        legs = tuple(i for i in range(4) if i != k)
+        if backend == "c":
+            out = cbackend.fk_three(c, rho, k, theta0, check_sigma, factor, h)
+            est, status = out.theta, out.status
+        else:
+            res = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor)
+            est, status = res.theta, res.status
+        ok = status == Status.OK
+        err = np.abs(est - theta)
+        if sigma > 0:
+            spread = getattr(gen, f"fk_three_step_{k}")(*c, *clean.T, *theta.T).spread
+            bound = 10.0 * sigma * spread
+        else:
+            bound = np.full_like(err, 1e-9)
+        wrong = ok & np.any(err > bound, axis=-1)
+        rows.append({"excluded_leg": k + 1, "ok": float(np.mean(ok)),
+                     "ok_but_wrong": int(np.sum(wrong)),
+                     "max_error_ok": float(np.max(err[ok])) if ok.any() else float("nan"),
+                     "max_z_ok": (float(np.max(err[ok] / (bound[ok] / 10.0))) if ok.any()
+                                  else float("nan"))})
+    return rows
+
+
+def _three_leg_table(args) -> int:
+    s = Shoulder.paper()
+    out = {}
+    print(f"three legs: {args.n} poses per excluded leg in |theta| <= "
+          f"{math.degrees(s.half_range):.0f} deg, theta0 = truth + uniform(+-"
+          f"{args.theta0_error:g}) rad, factor {args.factor:g}, backend {args.backend}; "
+          "OK-but-wrong: OK and an error > 10 sqrt(CRLB_ii) of the three legs (exact: 1e-9)")
+    print("| legs | sigma | OK share | OK-but-wrong | max error of OK (rad) | max z of OK |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for sigma in (0.0, args.sigma):
+        rows = three_leg_reliability(s, args.n, args.theta0_error, sigma, args.factor,
+                                     args.seed, args.backend)
+        out[str(sigma)] = rows
+        for r in rows:
+            legs = "".join(str(k) for k in range(1, 5) if k != r["excluded_leg"])
+            z = "-" if sigma == 0 else f"{r['max_z_ok']:.2f}"
+            print(f"| {legs} | {sigma:g} | {r['ok']:.4f} | {r['ok_but_wrong']} | "
+                  f"{r['max_error_ok']:.2g} | {z} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"schema": "shoulder-sym/three-legs/1", "n": args.n,
+                       "theta0_error": args.theta0_error, "factor": args.factor,
+                       "backend": args.backend, "rows": out}, fh, indent=2)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
     ap.add_argument("--sigma", type=float, default=1e-5, help="leg noise (m)")
@@ -74,7 +149,15 @@ def main(argv=None) -> int:
     ap.add_argument("-n", type=int, default=20_000, help="samples per ratio")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write the rows as JSON to this file")
+    ap.add_argument("--three-legs", action="store_true",
+                    help="instead: the degraded mode's OK share and OK-but-wrong counts "
+                         "(n poses per excluded leg, theta0 off by up to --theta0-error)")
+    ap.add_argument("--theta0-error", type=float, default=0.05,
+                    help="three legs: max |theta0_i - theta_i| (rad), uniform")
+    ap.add_argument("--backend", choices=("numpy", "c"), default="numpy")
     args = ap.parse_args(argv)
+    if args.three_legs:
+        return _three_leg_table(args)
     ratios = [0, 2, 4, 6, 8, 10, 15, 20, 30, 50]
     rows = detection_curve(Shoulder.paper(), ratios, args.sigma, args.factor, args.n, args.seed)
     print(f"sigma = {args.sigma:g} m, threshold |redundancy| > {args.factor:g} sigma, "

@@ -12,6 +12,7 @@ Each takes the coefficient tuple ``c = (A..G)`` and float64 arrays; ``rho`` is (
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -187,13 +188,13 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
     return theta, converged
 
 
-# Three-leg Newton settings (iteration cap, step tolerance in rad, singular share, path
-# points, max jump in rad) live in the derivation so the C twin uses the same values.
+# Three-leg settings (polish steps, step tolerance, theta0 tolerance, same-pose tolerance)
+# live in the derivation so the C twin uses the same values.
 THREE_MAX_ITER = schema.THREE_MAX_ITER
 THREE_STEP_TOL = schema.THREE_STEP_TOL
-THREE_SHARE_MIN = schema.THREE_SHARE_MIN
-THREE_PATH_POINTS = schema.THREE_PATH_POINTS
-THREE_MAX_JUMP = schema.THREE_MAX_JUMP
+THREE_MAX_STEP = schema.THREE_MAX_STEP
+THREE_THETA0_TOL = schema.THREE_THETA0_TOL
+THREE_SAME_TOL = schema.THREE_SAME_TOL
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
@@ -201,67 +202,165 @@ def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
 
     By Cauchy-Binet the denominator is sqrt(det(J^T J)) of all four legs, so this is the
     share of the three legs without ``excluded`` in the 4-leg conditioning (up to sign the
-    ``excluded`` component of the unit left-null vector). 0 on the three-leg singular
-    surface; its sign tells the three-leg solution branches apart.
+    ``excluded`` component of the unit left-null vector); 0 where those three are singular.
     """
     J = ik_jacobian(c, theta)
     dets = np.stack([np.linalg.det(np.delete(J, k, axis=-2)) for k in range(4)], axis=-1)
     return dets[..., excluded] / np.sqrt(np.sum(dets**2, axis=-1))
 
 
-class ThreeLegs(NamedTuple):
-    """Result of :func:`three_legs`, per sample: theta (n, 3) rad and four masks (n)."""
+#: atan2 of the C library (numpy's SIMD arctan2 differs by an ulp): the seeds, and so every
+#: Newton iterate, are then bit-identical in numpy and C (the step kernel uses only +-*/,
+#: sqrt, sin and cos, which agree).
+_libm_atan2 = np.frompyfunc(math.atan2, 2, 1)
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return _libm_atan2(y, x).astype(np.float64)
+
+
+#: Seeds per sample: the four closed-form candidates and theta0.
+M = 5
+
+
+class ThreeLegCandidates(NamedTuple):
+    """Every three-leg solution of a batch, per sample and seed (n, M, ...), M = 5.
+
+    theta (n, M, 3) rad: the polished pose, or the seed where the polish did not converge;
+    real (n, M): a closed-form seed with both discriminants >= 0; converged (n, M); counted
+    (n, M): a distinct candidate (converged, or a real seed; a complex or theta0 seed that
+    reached a pose already found is not);
+    spread (n, 4, 3) rad/m: sqrt(diag (J3^T J3)^-1) at theta."""
 
     theta: np.ndarray
+    real: np.ndarray
     converged: np.ndarray
-    singular_start: np.ndarray
-    singular_end: np.ndarray
-    wrong_branch: np.ndarray
+    counted: np.ndarray
+    spread: np.ndarray
 
 
-def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray) -> ThreeLegs:
-    """FK from the three legs other than ``excluded`` (0-based), Newton from ``theta0``.
+def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int,
+                         theta0: np.ndarray) -> ThreeLegCandidates:
+    """All solutions of the three legs other than ``excluded`` (0-based): the four closed-form
+    candidates (generated ``fk_three_candidates_k``) and ``theta0`` as a fifth seed, each
+    polished by at most THREE_MAX_ITER Newton steps on the three legs (generated
+    ``fk_three_step_k``) until every angle moves less than THREE_STEP_TOL; a step larger than
+    THREE_MAX_STEP in some angle abandons the seed.  ``rho`` (n, 4) m,
+    ``theta0`` (n, 3) rad.
 
-    Returns a :class:`ThreeLegs` (theta, converged, singular_start, singular_end,
-    wrong_branch) per sample.
-    Three legs alone are singular on surfaces inside the workspace (:func:`three_leg_share`
-    = 0) and their solutions split into branches there. ``singular_start`` /
-    ``singular_end``: |share| < THREE_SHARE_MIN at theta0 / at the solution.
-    ``wrong_branch``: on the segment theta0 -> theta the share changes sign or comes near 0
-    (THREE_PATH_POINTS checks), or the solution is more than THREE_MAX_JUMP from theta0;
-    such a pose may be a solution of another branch and is never
-    reported as ok. The answer is the solution connected to theta0, which must be close to
-    the truth and on its branch: the controller's setpoint or the previous sample's pose,
-    not a pose from before a stretch of flagged samples (the truth may have crossed the
-    singular surface meanwhile, and three legs cannot tell the two sides apart).
-    """
-    keep = [k for k in range(4) if k != excluded]
-    theta0 = np.asarray(theta0, dtype=np.float64)
-    theta = theta0.copy()
-    n = theta.shape[0]
-    converged = np.zeros(n, dtype=bool)
-    active = np.ones(n, dtype=bool)
+    The closed form is exact for structured coefficients (C/B = E/D = G/F); for others (the
+    paper's printed values) its seeds come from the nearest structured model, and near a
+    three-leg singularity a real pair of the true model can be a complex pair of that model:
+    the theta0 seed then finds the pair when theta0 is near it, or is left unconverged at
+    theta0 (and counts as a plausible candidate there)."""
+    cand = getattr(gen, f"fk_three_candidates_{excluded}")
+    step_fn = getattr(gen, f"fk_three_step_{excluded}")
+    n = rho.shape[0]
+    cols = [np.ascontiguousarray(rho[:, i]) for i in range(4)]
     with np.errstate(all="ignore"):
+        args, disc = cand(*c, *cols)
+        args = np.asarray(args).reshape(n, 4, 3, 2)
+        seeds = np.concatenate([_atan2(args[..., 0], args[..., 1]), theta0[:, None, :]],
+                               axis=1)
+        real = np.zeros((n, M), dtype=bool)
+        real[:, :4] = rows_all(np.asarray(disc).reshape(n, 4, 2) >= 0)
+        theta = seeds.reshape(-1, 3).copy()
+        r4 = np.repeat(rho, M, axis=0)
+        converged = np.zeros(M * n, dtype=bool)
+        spread = np.full((M * n, 3), np.nan)
+        active = np.flatnonzero(rows_all(np.isfinite(theta)))
         for _ in range(THREE_MAX_ITER):
-            idx = np.flatnonzero(active & ~converged)
-            if idx.size == 0:
+            if active.size == 0:
                 break
-            th = theta[idx]
-            r = rho[idx][:, keep] - ik(c, th)[:, keep]
-            J3 = ik_jacobian(c, th)[:, keep, :]
-            step = np.linalg.solve(J3, r[..., None])[..., 0]
-            ok = np.all(np.isfinite(step), axis=-1)
-            theta[idx[ok]] = th[ok] + step[ok]
-            active[idx[~ok]] = False
-            converged[idx[ok]] = np.max(np.abs(step[ok]), axis=-1) < THREE_STEP_TOL
-        converged &= np.all(np.isfinite(theta), axis=-1)
-        share0 = three_leg_share(c, theta0, excluded)
-        share1 = three_leg_share(c, np.where(converged[:, None], theta, theta0), excluded)
-        singular_start = ~(np.abs(share0) >= THREE_SHARE_MIN)
-        singular_end = ~(np.abs(share1) >= THREE_SHARE_MIN)
-        wrong = ~(np.max(np.abs(theta - theta0), axis=-1) <= THREE_MAX_JUMP)
-        for a in np.linspace(0.0, 1.0, THREE_PATH_POINTS)[1:-1]:
-            sh = three_leg_share(c, theta0 + a * (theta - theta0), excluded)
-            wrong |= ~(np.abs(sh) >= THREE_SHARE_MIN) | (np.sign(sh) != np.sign(share0))
-        wrong |= np.sign(share1) != np.sign(share0)
-    return ThreeLegs(theta, converged, singular_start, singular_end, wrong)
+            th, rr = theta[active], r4[active]
+            out = step_fn(*c, *rr.T, *th.T)
+            step = out.step
+            spread[active] = out.spread
+            finite = rows_all(np.abs(step) <= THREE_MAX_STEP)  # and finite
+            moved = active[finite]
+            theta[moved] = th[finite] + step[finite]
+            done = finite & (np.max(np.abs(step), axis=-1) < THREE_STEP_TOL)
+            converged[active[done]] = True
+            active = active[finite & ~done]
+        # the spread at the final pose of the converged ones
+        conv = np.flatnonzero(converged)
+        if conv.size:
+            spread[conv] = step_fn(*c, *r4[conv].T, *theta[conv].T).spread
+        converged &= rows_all(np.isfinite(theta))
+    theta = np.where(converged[:, None], theta, seeds.reshape(-1, 3)).reshape(n, M, 3)
+    converged = converged.reshape(n, M)
+    spread = spread.reshape(n, M, 3)
+    # a candidate: a converged pose, or a real closed-form seed that did not converge (kept at
+    # the seed: its root is there but unresolved); a complex or theta0 seed that did not
+    # converge carries no pose
+    counted = rows_all(np.isfinite(theta)) & (converged | real)
+    for j in range(M):  # a complex seed that reached a pose another candidate has: the same
+        for i in range(M):
+            if i == j:
+                continue
+            earlier = real[:, i] | (i < j)
+            same = rows_all(np.abs(theta[:, j] - theta[:, i]) <= THREE_SAME_TOL)
+            counted[:, j] &= ~(~real[:, j] & earlier & counted[:, i] & same)
+    return ThreeLegCandidates(theta, real, converged, counted, spread)
+
+
+class ThreeLegs(NamedTuple):
+    """Result of :func:`three_legs`, per sample: theta (n, 3) rad (the nearest candidate to
+    theta0), the flags (n) and the number of plausible candidates (n)."""
+
+    theta: np.ndarray
+    ambiguous: np.ndarray
+    ill_conditioned: np.ndarray
+    merging: np.ndarray
+    not_converged: np.ndarray
+    no_candidate: np.ndarray
+    plausible: np.ndarray
+
+
+def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sigma: float,
+               factor: float, theta0_tol: float = THREE_THETA0_TOL) -> ThreeLegs:
+    """FK from the three legs other than ``excluded`` (0-based): enumerate every solution
+    (:func:`three_leg_candidates`), return the one nearest ``theta0`` (max-abs distance).
+
+    A candidate is plausible if every |theta_i - theta0_i| <= theta0_tol + factor * sigma *
+    spread_i (spread_i * sigma its Cramer-Rao standard deviation from three legs): the truth
+    is, when theta0 is within theta0_tol of it in every angle.  Flags, per sample:
+    ``no_candidate`` (none plausible: theta0 is not that close to any solution),
+    ``ambiguous`` (two or more plausible: theta0 cannot tell them apart),
+    ``not_converged`` (the one plausible candidate is a seed whose polish did not converge),
+    ``ill_conditioned`` (factor * sigma * spread_i > theta0_tol for some angle: the noise alone
+    moves the pose more than theta0 is known; three legs near singular),
+    ``merging`` (another candidate within the sum of the two noise radii factor * sigma *
+    spread in every angle: the two candidates are not separable at this noise).
+    """
+    cand = three_leg_candidates(c, rho, excluded, theta0)
+    return select_candidate(cand, theta0, sigma, factor, theta0_tol)
+
+
+def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
+                     factor: float, theta0_tol: float = THREE_THETA0_TOL) -> ThreeLegs:
+    """The rule of :func:`three_legs` on enumerated candidates (n, M, ...)."""
+    n = theta0.shape[0]
+    m = cand.theta.shape[1]
+    radius = factor * sigma * cand.spread
+    radius = np.where(np.isfinite(radius), radius, np.inf)
+    gap = np.abs(cand.theta - theta0[:, None, :])
+    plausible = cand.counted & rows_all(gap <= theta0_tol + radius)
+    dist = np.where(cand.counted, np.max(gap, axis=-1), np.inf)
+    near_pl = np.argmin(np.where(plausible, dist, np.inf), axis=-1)
+    near_any = np.argmin(np.where(cand.converged, dist, np.inf), axis=-1)
+    count = plausible.sum(axis=-1)
+    pick = np.where(count > 0, near_pl, near_any)
+    rows = np.arange(n)
+    theta = cand.theta[rows, pick]
+    has = (count > 0) | cand.converged[rows, pick]
+    theta = np.where(has[:, None], theta, np.nan)
+    r_pick = radius[rows, pick]
+    ill = ~rows_all(r_pick <= theta0_tol)
+    merging = np.zeros(n, dtype=bool)
+    for j in range(m):
+        other = cand.counted[:, j] & (pick != j)
+        close = rows_all(np.abs(cand.theta[:, j] - theta) <= r_pick + radius[:, j])
+        merging |= other & close
+    return ThreeLegs(theta, count >= 2, ill & (count > 0), merging & (count > 0),
+                     (count == 1) & ~cand.converged[rows, pick], count == 0, count)

@@ -139,10 +139,12 @@ class Shoulder:
         refine: polish with Gauss-Newton on the four legs (maximum likelihood).
         sigma: leg noise level (m); |redundancy| > factor * sigma flags INCONSISTENT.
         legs: three distinct leg indices (0-based), e.g. (0, 1, 2) when leg 4's sensor is
-            known bad: degraded mode, Newton on those legs from ``theta0`` (default home;
-            warm-start from the previous pose), see :func:`forward.three_legs` for the
-            SINGULAR / WRONG_BRANCH rules. ``residual`` is then the RMS over those three
-            legs and ``redundancy`` the (informational) 4-leg value; no INCONSISTENT check.
+            known bad: degraded mode, every solution of those legs enumerated and the one
+            nearest ``theta0`` returned (default home; give the setpoint or the previous
+            pose, within THREE_THETA0_TOL = 0.05 rad of the truth in every angle), see
+            :func:`forward.three_legs` for the SINGULAR / WRONG_BRANCH rules.
+            ``residual`` is then the RMS over those three legs and ``redundancy`` the
+            (informational) 4-leg value; no INCONSISTENT check.
         errors: "status" (per-sample status, never raises for a bad sample) or "raise"
             (FKError naming the first bad sample); default "raise" for a single (4,) input,
             "status" for a batch.

@@ -8,7 +8,8 @@
  * error <= 1e-12 rad; |theta_i| <= pi/3 with half_range pi/3: OK or SINGULAR), the two
  * Jacobians invert each other, the batch equals the scalar calls, and the status of NaN,
  * infinite, zero, negative, unreachable, inconsistent and out-of-workspace inputs, with
- * theta NaN whenever the status is not OK; three-leg FK round trips from close starts.
+ * theta NaN whenever the status is not OK; three-leg FK: no OK answer on another branch for
+ * theta0 within SHOULDER_THREE_THETA0_TOL, in-place warm start, WRONG_BRANCH for a far theta0.
  */
 #include <math.h>
 #include <stdio.h>
@@ -183,20 +184,25 @@ static void test_bad_input(void)
           "theta_x = 0.6 rad is OK with half_range pi/3");
 }
 
+/* Three legs: every solution enumerated, the one nearest theta0 returned.  Poses in
+ * |theta_i| <= pi/6, theta0 off by up to SHOULDER_THREE_THETA0_TOL (0.05 rad) per angle, exact
+ * legs: no OK answer is wrong (error > 1e-9 rad; measured max 4e-14), at least 85 % OK
+ * (measured 88 %), the rest SINGULAR / NOT_CONVERGED / WRONG_BRANCH with theta NaN. */
 static void test_three_legs(void)
 {
     unsigned long long seed = 7u;
-    int i, leg, k, bad = 0, n = 0;
+    int i, leg, k, bad = 0, n = 0, wrong = 0, far_wrong_branch = 0, far_ok = 0;
     double worst = 0.0;
     for (leg = 0; leg < 4; ++leg) {
-        for (i = 0; i < 2000; ++i) {
-            double theta[3], theta0[3], rho[4], out[3];
+        for (i = 0; i < 2500; ++i) {
+            double theta[3], theta0[3], rho[4], out[3], err = 0.0;
             int s;
             for (k = 0; k < 3; ++k) {
-                theta[k] = uniform(&seed, -0.45, 0.45);
-                theta0[k] = theta[k] + uniform(&seed, -0.02, 0.02);
+                theta[k] = uniform(&seed, -PI_6, PI_6);
+                theta0[k] = theta[k] + uniform(&seed, -0.05, 0.05);
             }
             shoulder_ik(&PAPER, theta, rho);
+            rho[leg] = -1.0; /* the excluded (dead) sensor is not read */
             s = shoulder_fk_three(&PAPER, rho, leg, theta0, out);
             ++n;
             if (s != SHOULDER_OK) {
@@ -204,26 +210,48 @@ static void test_three_legs(void)
                 check(all_nan(out, 3), "three legs: theta NaN unless OK");
                 check(s == SHOULDER_SINGULAR || s == SHOULDER_WRONG_BRANCH
                       || s == SHOULDER_NOT_CONVERGED,
-                      "three legs from a close start: OK, SINGULAR, NOT_CONVERGED or "
-                      "WRONG_BRANCH");
-                continue;
+                      "three legs, theta0 within the tolerance: OK, SINGULAR, NOT_CONVERGED "
+                      "or WRONG_BRANCH");
+            } else {
+                for (k = 0; k < 3; ++k) err = fmax(err, fabs(out[k] - theta[k]));
+                if (err > 1e-9) ++wrong;
+                worst = fmax(worst, err);
             }
-            for (k = 0; k < 3; ++k) worst = fmax(worst, fabs(out[k] - theta[k]));
+            /* in place: theta0 and theta the same array (the natural warm start) */
+            {
+                double t[3];
+                int s2;
+                for (k = 0; k < 3; ++k) t[k] = theta0[k];
+                s2 = shoulder_fk_three(&PAPER, rho, leg, t, t);
+                check(s2 == s, "three legs in place: the same status");
+                for (k = 0; k < 3 && s == SHOULDER_OK; ++k) {
+                    check(t[k] == out[k], "three legs in place: the same pose");
+                }
+            }
+            /* theta0 0.2 rad off in every angle: no solution that close, as a rule */
+            for (k = 0; k < 3; ++k) theta0[k] = theta[k] + 0.2;
+            s = shoulder_fk_three(&PAPER, rho, leg, theta0, out);
+            far_wrong_branch += s == SHOULDER_WRONG_BRANCH;
+            far_ok += s == SHOULDER_OK;
         }
     }
-    printf("three legs: %d solves, %d flagged, max error %.3g rad\n", n, bad, worst);
-    check(worst <= 1e-12, "three-leg round trip error <= 1e-12 rad");
-    /* Three legs alone are singular on surfaces inside the workspace: ~14% of these
-     * poses are within the SHOULDER_THREE_SHARE_MIN band and flagged SINGULAR. */
-    check(bad < n / 5, "fewer than 20% of close-start three-leg solves flagged");
+    printf("three legs: %d solves, %d flagged, %d OK but wrong, max error %.3g rad; theta0 "
+           "0.2 rad off: %d WRONG_BRANCH, %d OK\n", n, bad, wrong, worst, far_wrong_branch,
+           far_ok);
+    check(wrong == 0, "three legs: no OK answer on another solution branch");
+    check(worst <= 1e-13, "three-leg round trip error <= 1e-13 rad");
+    check(bad < (15 * n) / 100, "fewer than 15% of three-leg solves flagged");
+    check(far_wrong_branch > (9 * n) / 10, "theta0 0.2 rad off: > 90% WRONG_BRANCH");
     {
         const double home[3] = {0.0, 0.0, 0.0};
-        double rho[4], out[3];
+        double rho[4], out[3], nan_start[3] = {0.0, NAN, 0.0};
         shoulder_ik(&PAPER, home, rho);
         check(shoulder_fk_three(&PAPER, rho, 4, home, out) == SHOULDER_INVALID_ARGUMENT
               && all_nan(out, 3), "three legs: excluded_leg 4 is an invalid argument");
         check(shoulder_fk_three(&PAPER, rho, -1, home, out) == SHOULDER_INVALID_ARGUMENT,
               "three legs: excluded_leg -1 is an invalid argument");
+        check(shoulder_fk_three(&PAPER, rho, 0, nan_start, out) == SHOULDER_NON_FINITE
+              && all_nan(out, 3), "three legs: NaN theta0");
         rho[1] = -1.0;
         check(shoulder_fk_three(&PAPER, rho, 0, home, out) == SHOULDER_NON_POSITIVE
               && all_nan(out, 3), "three legs: negative used leg");

@@ -351,3 +351,40 @@ def test_three_leg_conditioning_shows_why_the_fourth_leg_matters():
     assert cond["max_cond_four_legs"] < 3
     assert cond["max_cond_three_legs"] > 1e4
     assert 0 < cond["share_q05"] < cond["share_q25"] < cond["share_median"] < 1
+
+
+def test_three_leg_flags_map_to_their_statuses(monkeypatch):
+    """Shoulder.fk(legs=...) turns each flag of forward.three_legs into its status:
+    ambiguous, ill-conditioned, merging -> SINGULAR, not_converged -> NOT_CONVERGED,
+    no_candidate -> WRONG_BRANCH; none -> OK."""
+    from shoulder_sym import forward
+
+    th = np.zeros((6, 3))
+    rho = PAPER.ik(th)
+    eye = np.vstack([np.eye(5, dtype=bool), np.zeros((1, 5), bool)])
+
+    def fake(c, r, excluded, theta0, sigma, factor):
+        return forward.ThreeLegs(th.copy(), *eye.T, np.ones(6, int))
+
+    monkeypatch.setattr(forward, "three_legs", fake)
+    res = PAPER.fk(rho, legs=(0, 1, 2), theta0=th)
+    assert res.status.tolist() == [Status.SINGULAR, Status.SINGULAR, Status.SINGULAR,
+                                   Status.NOT_CONVERGED, Status.WRONG_BRANCH, Status.OK]
+
+
+def test_three_leg_candidates_include_the_truth_near_theta0():
+    """With the paper's (unstructured) A-G the closed-form seeds come from the nearest
+    structured model and miss some near-singular solutions; the theta0 seed finds them:
+    with theta0 = truth every sample whose theta0 polish converges has the truth among its
+    candidates (exact legs, 2e4 poses)."""
+    from shoulder_sym import forward
+
+    th = poses(np.random.default_rng(12), 20_000)
+    rho = PAPER.ik(th)
+    cand = forward.three_leg_candidates(PAPER.coefficient_tuple, rho, 3, th)
+    hit = cand.counted & cand.converged & np.all(np.abs(cand.theta - th[:, None]) <= 1e-9,
+                                                 axis=-1)
+    assert np.all(np.any(hit, axis=-1) | ~cand.converged[:, 4])
+    assert np.mean(cand.converged[:, 4]) > 0.99
+    missed_by_closed_form = ~np.any(hit[:, :4], axis=-1)
+    assert 0 < missed_by_closed_form.sum() < 0.03 * len(th)  # measured 1.3 %

@@ -46,6 +46,7 @@ def equations_markdown() -> str:
     out.append(f"$${_tex(lin.orthogonality)} = 0$$")
     out += _closed_form_section(cf)
     out += _conic_section(lin)
+    out += _three_leg_section()
     return "\n".join(out) + "\n"
 
 
@@ -125,5 +126,36 @@ def _conic_section(lin) -> list[str]:
         "settle on either mirror. Eq 11 is what separates the mirrors, and it is only a "
         "constraint in the paper's optimisation. The closed form above does not use eq 16 "
         "at all, so it does not inherit this.",
+        "",
+    ]
+
+
+def _three_leg_section() -> list[str]:
+    from .three_legs import structured_coefficients
+
+    kappa, k = structured_coefficients()
+    return [
+        "## Three legs: every solution in closed form (derivation/three_legs.py)", "",
+        "With $x, y$ columns 2 and 3 of $S$, eq 8 is one plane per leg in "
+        "$U_r = K_{r2} x_r + K_{r3} y_r$ (legs 1, 2: the point $P_1$) or "
+        "$V_r = K_{r2} x_r - K_{r3} y_r$ (legs 3, 4: $P_2$), $(K_{r2}, K_{r3}) = (B, C), "
+        "(D, E), (F, G)$:",
+        "",
+        "$$\\rho_1^2 = A + U_1 - U_2 - U_3,\\ \\rho_2^2 = A - U_1 - U_2 - U_3,\\ "
+        "\\rho_3^2 = A + V_1 - V_2 + V_3,\\ \\rho_4^2 = A - V_1 - V_2 + V_3.$$",
+        "",
+        "When $K_{r3} = \\kappa K_{r2}$ in every row (a real geometry, $\\kappa = l_k/l_d$), "
+        "$u = x + \\kappa y$, $v = x - \\kappa y$ ($U_r = k_r u_r$, $V_r = k_r v_r$) satisfy "
+        "$|u|^2 = |v|^2 = 1 + \\kappa^2$ and $u \\cdot v = 1 - \\kappa^2$. The full pair's "
+        "point is on two planes and a sphere (a line meets a sphere: two candidates), the "
+        "other on the plane $u \\cdot v = 1 - \\kappa^2$, its leg's plane and its sphere "
+        "(two more); $x = (u + v)/2$, $y = (u - v)/(2\\kappa)$. For other A-G the runtime "
+        "uses the nearest such model,",
+        "",
+        f"$$\\kappa = {_tex(kappa)},\\qquad k_1 = {_tex(k[0])},$$",
+        "",
+        "($k_2$, $k_3$ alike with $(D, E)$, $(F, G)$), and polishes each candidate by Newton "
+        "on the three legs: with unstructured coefficients the three legs have up to eight "
+        "complex solutions and their eliminant is an irreducible octic.",
         "",
     ]

@@ -240,3 +240,20 @@ def verify_candidates(digits: int = 40) -> None:
                 if not found:
                     raise AssertionError(f"three legs without {excluded + 1}: the true pose "
                                          "is not a candidate")
+
+
+def eliminant(K, h1: sp.Rational, h2: sp.Rational, h3: sp.Rational) -> sp.Poly:
+    """The univariate eliminant of legs 1, 2, 3 for rational row coefficients
+    K = ((B, C), (D, E), (F, G)) and plane right-hand sides h_i = rho_i^2 - A: a lex
+    Groebner basis of the orthonormality of x, y in (U = t-line of legs 1, 2, V = plane of
+    leg 3), its last polynomial in t.  Degree 2 (P1's two candidates) for structured K,
+    an irreducible octic for general K (tests/test_derivation.py)."""
+    t, v1, v2 = sp.symbols("t v1 v2")
+    # legs 1, 2: U1 = (h1 - h2) / 2, U2 + U3 = -(h1 + h2) / 2; leg 3: V1 - V2 + V3 = h3
+    u = ((h1 - h2) / 2, -(h1 + h2) / 4 + t, -(h1 + h2) / 4 - t)
+    v = (v1, v2, h3 - v1 + v2)
+    x = [(u[r] + v[r]) / (2 * K[r][0]) for r in range(3)]
+    y = [(u[r] - v[r]) / (2 * K[r][1]) for r in range(3)]
+    eqs = [sp.expand(_dot(x, x) - 1), sp.expand(_dot(y, y) - 1), sp.expand(_dot(x, y))]
+    basis = sp.groebner(eqs, v1, v2, t, order="lex")
+    return sp.Poly(basis.exprs[-1], t)

@@ -123,3 +123,34 @@ def test_numeric_oracle_paths_agree(rng):
                **dict(zip(model.THETA, map(sp.Float, t), strict=True))}
         exact = np.array([float(e.evalf(30, subs=sub)) for e in exprs])
         np.testing.assert_allclose(gen.ik(*c, *t), exact, rtol=1e-14, atol=0)
+
+
+def test_three_leg_eliminant_is_quadratic_only_for_structured_coefficients():
+    """Why the three-leg closed form needs C/B = E/D = G/F: then P1 has two candidates (a
+    quadratic), for general A-G the eliminant is an irreducible octic (no closed form)."""
+    from derivation.three_legs import eliminant
+
+    R = sp.Rational
+    h = (R(-1, 10), R(-3, 10), R(1, 5))
+    structured = ((R(9, 2), R(17, 2)), (R(3), R(17, 3)), (R(5), R(85, 9)))
+    general = ((R(9, 2), R(17, 2)), (R(3), R(5)), (R(7), R(10)))
+    assert eliminant(structured, *h).degree() == 2
+    octic = eliminant(general, *h)
+    assert octic.degree() == 8
+    assert len(octic.factor_list()[1]) == 1 and octic.factor_list()[1][0][1] == 1
+
+
+def test_three_leg_candidate_oracle_can_fail(monkeypatch):
+    """verify_candidates (run by the generator) passes on the derivation and fails when a
+    leg's plane has a wrong sign."""
+    from derivation import three_legs
+
+    three_legs.verify_candidates(digits=30)
+    monkeypatch.setitem(three_legs.LEG_PLANES, 3, (1, (-1, 1, 1)))
+    three_legs.candidates.cache_clear()
+    try:
+        with pytest.raises(AssertionError, match="three legs without"):
+            three_legs.verify_candidates(digits=30)
+    finally:
+        monkeypatch.undo()
+        three_legs.candidates.cache_clear()

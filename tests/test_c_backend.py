@@ -211,16 +211,16 @@ THREE_NAMES = ("THREE_MAX_ITER", "THREE_MAX_STEP", "THREE_STEP_TOL", "THREE_THET
                "THREE_SAME_TOL")
 
 
-@pytest.mark.parametrize("sigma", [0.0, 1e-5])
-def test_fk_three_matches_numpy(sigma):
+@pytest.mark.parametrize("sigma, half", [(0.0, 0.5), (1e-5, 0.5), (0.0, PI3)])
+def test_fk_three_matches_numpy(sigma, half):
     """The same seeds (libm atan2 in both), the same generated Newton steps: statuses
     identical, angles and residuals equal (measured: bit for bit; bound 1e-12 rad)."""
     for name in THREE_NAMES:  # the C header takes these from derivation/schema.py too
         assert getattr(forward, name) == getattr(schema, name), name
-    s = Shoulder.paper()
+    s = Shoulder.paper(half_range=max(half, math.pi / 6))
     rng = np.random.default_rng(405)
     n = 20_000
-    th = rng.uniform(-0.5, 0.5, (n, 3))
+    th = rng.uniform(-half, half, (n, 3))
     t0 = th + rng.uniform(-0.05, 0.05, (n, 3))
     rho = s.ik(th) + rng.normal(0.0, sigma, (n, 4))
     rho[::997, 1] = np.nan

@@ -216,16 +216,19 @@ FAR = [1.0, 1.0, 1.0]
 
 @pytest.mark.parametrize("case, flag", [
     # another candidate within theta0_tol of theta0: ambiguous
-    (([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], FAR], 10.0, [0.03, 0, 0]), "ambiguous"),
+    (([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], FAR, FAR], 10.0, [0.03, 0, 0]), "ambiguous"),
     # the only plausible candidate: factor sigma spread = 6e-5 * 1000 = 0.06 > 0.05
-    (([[0.0, 0.0, 0.0], FAR, FAR], [[1000.0, 10, 10], [10, 10, 10], [10, 10, 10]],
-      [0.0, 0.0, 0.0]), "ill_conditioned"),
+    (([[0.0, 0.0, 0.0], FAR, FAR, FAR], [[1000.0, 10, 10], [10, 10, 10], [10, 10, 10],
+                                         [10, 10, 10]], [0.0, 0.0, 0.0]), "ill_conditioned"),
     # a candidate within the two noise radii (0.03 + 0.03) of the chosen one, but further
     # than theta0_tol + its radius from theta0 (theta0 on the other side)
-    (([[0.0, 0.0, 0.0], [0.055, 0.0, 0.0], FAR], [[500.0, 10, 10], [500.0, 10, 10],
-                                                  [10, 10, 10]], [-0.05, 0, 0]), "merging"),
+    (([[0.0, 0.0, 0.0], [0.055, 0.0, 0.0], FAR, FAR],
+      [[500.0, 10, 10], [500.0, 10, 10], [10, 10, 10], [10, 10, 10]], [-0.05, 0, 0]),
+     "merging"),
     # nothing within theta0_tol of theta0
-    (([[0.0, 0.0, 0.0], FAR, FAR], 10.0, [0.2, 0.0, 0.0]), "no_candidate"),
+    (([[0.0, 0.0, 0.0], FAR, FAR, FAR], 10.0, [0.2, 0.0, 0.0]), "no_candidate"),
+    # an odd number of solutions: one (perhaps the truth) was missed
+    (([[0.0, 0.0, 0.0], FAR, FAR], 10.0, [0.0, 0.0, 0.0]), "incomplete"),
 ])
 def test_three_leg_rule_flags(case, flag):
     """Each branch check of the rule on synthetic candidates: it raises its flag, no other."""
@@ -233,15 +236,34 @@ def test_three_leg_rule_flags(case, flag):
 
     theta, spread, t0 = case
     sol = forward.select_candidate(_synthetic(theta, spread), np.array([t0], float), 1e-5, 6.0)
-    flags = {"ambiguous", "ill_conditioned", "merging", "no_candidate", "not_converged"}
+    flags = {"ambiguous", "ill_conditioned", "merging", "no_candidate", "not_converged",
+             "incomplete"}
     assert getattr(sol, flag)[0]
     for other in flags - {flag}:
         assert not getattr(sol, other)[0], other
     # and the same candidates with theta0 on the first one and no neighbours are OK
-    clean = forward.select_candidate(_synthetic([[0.0, 0.0, 0.0], FAR, FAR], 10.0),
+    clean = forward.select_candidate(_synthetic([[0.0, 0.0, 0.0], FAR, FAR, FAR], 10.0),
                                      np.zeros((1, 3)), 1e-5, 6.0)
     assert not any(getattr(clean, f)[0] for f in flags)
     assert np.array_equal(clean.theta[0], [0.0, 0.0, 0.0])
+
+
+def test_three_leg_rule_unresolved_complex_seed_near_theta0():
+    """A complex closed-form seed that did not polish, within THREE_THETA0_TOL of theta0,
+    may hide a real pair of the true model there: incomplete (SINGULAR), even though the
+    candidates found are even in number and only one is plausible."""
+    from shoulder_sym import forward
+
+    theta = [[0.0, 0.0, 0.0], FAR, [0.01, 0.0, 0.0], FAR, FAR]
+    real = [True, True, False, True, False]
+    conv = [True, True, False, True, True]
+    sol = forward.select_candidate(_synthetic(theta, 10.0, real, conv), np.zeros((1, 3)),
+                                   1e-5, 6.0)
+    assert sol.incomplete[0] and not sol.ambiguous[0]
+    theta[2] = [0.2, 0.0, 0.0]  # the same seed far from theta0: no flag
+    sol = forward.select_candidate(_synthetic(theta, 10.0, real, conv), np.zeros((1, 3)),
+                                   1e-5, 6.0)
+    assert not sol.incomplete[0]
 
 
 def test_three_leg_rule_unconverged_real_seed_counts():
@@ -355,21 +377,22 @@ def test_three_leg_conditioning_shows_why_the_fourth_leg_matters():
 
 def test_three_leg_flags_map_to_their_statuses(monkeypatch):
     """Shoulder.fk(legs=...) turns each flag of forward.three_legs into its status:
-    ambiguous, ill-conditioned, merging -> SINGULAR, not_converged -> NOT_CONVERGED,
-    no_candidate -> WRONG_BRANCH; none -> OK."""
+    ambiguous, ill-conditioned, merging, incomplete -> SINGULAR, not_converged ->
+    NOT_CONVERGED, no_candidate -> WRONG_BRANCH; none -> OK."""
     from shoulder_sym import forward
 
-    th = np.zeros((6, 3))
+    th = np.zeros((7, 3))
     rho = PAPER.ik(th)
-    eye = np.vstack([np.eye(5, dtype=bool), np.zeros((1, 5), bool)])
+    eye = np.vstack([np.eye(6, dtype=bool), np.zeros((1, 6), bool)])
 
     def fake(c, r, excluded, theta0, sigma, factor):
-        return forward.ThreeLegs(th.copy(), *eye.T, np.ones(6, int))
+        return forward.ThreeLegs(th.copy(), *eye.T, np.ones(7, int))
 
     monkeypatch.setattr(forward, "three_legs", fake)
     res = PAPER.fk(rho, legs=(0, 1, 2), theta0=th)
     assert res.status.tolist() == [Status.SINGULAR, Status.SINGULAR, Status.SINGULAR,
-                                   Status.NOT_CONVERGED, Status.WRONG_BRANCH, Status.OK]
+                                   Status.NOT_CONVERGED, Status.WRONG_BRANCH,
+                                   Status.SINGULAR, Status.OK]
 
 
 def test_three_leg_candidates_include_the_truth_near_theta0():

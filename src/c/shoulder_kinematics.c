@@ -213,7 +213,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
     double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, res4, red, legs[4];
     const double zero[3] = {0.0, 0.0, 0.0};
     int real[THREE_SEEDS], conv[THREE_SEEDS], counted[THREE_SEEDS], plaus[THREE_SEEDS];
-    int status, i, j, k, count = 0, pick = -1, ill = 0, merging = 0;
+    int status, i, j, k, count = 0, pick = -1, ill = 0, merging = 0, found = 0, unresolved = 0;
     for (i = 0; i < 3; ++i) t0[i] = theta0[i]; /* theta0 may alias theta */
     set_nan(theta, 3);
     if (residual) *residual = NAN;
@@ -264,6 +264,12 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
         }
         plaus[j] = counted[j] && within(th[j], t0, radius[j], SHOULDER_THREE_THETA0_TOL);
         count += plaus[j];
+        found += counted[j];
+        /* a complex seed whose polish failed near theta0: a pair that may be real there */
+        if (j < 4 && !real[j] && !conv[j]
+            && within(th[j], t0, zero, SHOULDER_THREE_THETA0_TOL)) {
+            unresolved = 1;
+        }
     }
     for (j = 0; j < THREE_SEEDS; ++j) { /* the nearest plausible, else the nearest converged */
         if (count > 0 ? plaus[j] : conv[j]) {
@@ -292,7 +298,9 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
     }
     if (residual) *residual = sqrt(sq / 3.0);
     if (redundancy) *redundancy = red;
-    if (count >= 2 || ill || merging) {
+    /* real solutions are even in number (eight complex, conjugate pairs): an odd count means
+     * one was missed, perhaps the truth */
+    if (count >= 2 || ill || merging || (count > 0 && (found % 2 == 1 || unresolved))) {
         status = SHOULDER_SINGULAR;
     } else if (count == 1 && !conv[pick]) {
         status = SHOULDER_NOT_CONVERGED;

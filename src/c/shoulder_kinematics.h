@@ -100,7 +100,11 @@ size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const doub
  *   SHOULDER_SINGULAR         two or more plausible candidates (theta0 cannot tell them
  *                             apart), or factor * sigma * spread_i > SHOULDER_THREE_THETA0_TOL
  *                             at the chosen one (three legs near singular for this noise),
- *                             or another candidate within the sum of the two noise radii;
+ *                             or another candidate within the sum of the two noise radii,
+ *                             or an odd number of candidates (real solutions are even in
+ *                             number: one was missed), or a complex seed whose polish failed
+ *                             within SHOULDER_THREE_THETA0_TOL of theta0 (a near-singular
+ *                             pair there that may be real);
  *   SHOULDER_NOT_CONVERGED    the one plausible candidate's polish did not converge;
  *   SHOULDER_WRONG_BRANCH     no candidate is plausible (theta0 too far from every solution);
  *   SHOULDER_NOT_CONVERGED    the RMS of the three leg residuals > factor * sigma;

@@ -117,7 +117,7 @@ def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: fl
 
 
 def _three_leg_table(args) -> int:
-    s = Shoulder.paper()
+    s = Shoulder.paper(half_range=math.radians(args.half_range))
     out = {}
     print(f"three legs: {args.n} poses per excluded leg in |theta| <= "
           f"{math.degrees(s.half_range):.0f} deg, theta0 = truth + uniform(+-"
@@ -155,6 +155,8 @@ def main(argv=None) -> int:
     ap.add_argument("--theta0-error", type=float, default=0.05,
                     help="three legs: max |theta0_i - theta_i| (rad), uniform")
     ap.add_argument("--backend", choices=("numpy", "c"), default="numpy")
+    ap.add_argument("--half-range", type=float, default=30.0,
+                    help="three legs: workspace half range (deg) the poses are drawn from")
     args = ap.parse_args(argv)
     if args.three_legs:
         return _three_leg_table(args)

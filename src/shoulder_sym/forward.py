@@ -314,6 +314,7 @@ class ThreeLegs(NamedTuple):
     merging: np.ndarray
     not_converged: np.ndarray
     no_candidate: np.ndarray
+    incomplete: np.ndarray
     plausible: np.ndarray
 
 
@@ -331,7 +332,10 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sig
     ``ill_conditioned`` (factor * sigma * spread_i > theta0_tol for some angle: the noise alone
     moves the pose more than theta0 is known; three legs near singular),
     ``merging`` (another candidate within the sum of the two noise radii factor * sigma *
-    spread in every angle: the two candidates are not separable at this noise).
+    spread in every angle: the two candidates are not separable at this noise),
+    ``incomplete`` (an odd number of candidates: real solutions come in an even number, so
+    one was missed, which may be the truth; or a complex closed-form seed whose polish failed
+    lies within theta0_tol of theta0: a near-singular pair there that may be real).
     """
     cand = three_leg_candidates(c, rho, excluded, theta0)
     return select_candidate(cand, theta0, sigma, factor, theta0_tol)
@@ -362,5 +366,14 @@ def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
         other = cand.counted[:, j] & (pick != j)
         close = rows_all(np.abs(cand.theta[:, j] - theta) <= r_pick + radius[:, j])
         merging |= other & close
+    # the real solutions are even in number (eight complex ones, in conjugate pairs): an odd
+    # number of candidates means one is missing, perhaps the truth
+    odd = (cand.counted.sum(axis=-1) % 2) == 1
+    # a complex closed-form seed whose polish failed within theta0_tol of theta0: a pair of
+    # the structured model there that may be a real pair of the true one
+    unresolved = ~cand.real & ~cand.converged & rows_all(gap <= theta0_tol)
+    unresolved[:, 4:] = False
+    odd |= rows_any(unresolved)
     return ThreeLegs(theta, count >= 2, ill & (count > 0), merging & (count > 0),
-                     (count == 1) & ~cand.converged[rows, pick], count == 0, count)
+                     (count == 1) & ~cand.converged[rows, pick], count == 0, odd & (count > 0),
+                     count)

@@ -123,7 +123,8 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions
 def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
     """Degraded mode: every solution of the three legs other than ``opts.excluded``, the one
     nearest ``theta0`` (:func:`forward.three_legs` for the rule): SINGULAR where another
-    candidate is as plausible or the three legs are too ill-conditioned for the noise,
+    candidate is as plausible, the three legs are too ill-conditioned for the noise, or an
+    odd number of solutions was found (one is missing),
     NOT_CONVERGED where the plausible candidate's polish did not converge, WRONG_BRANCH where
     no candidate is within THREE_THETA0_TOL (plus noise) of theta0.  The residual is the RMS
     over the three legs, the redundancy the (informational) four-leg value."""
@@ -131,7 +132,8 @@ def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -
     _, redundancy, legs_res = forward.leg_check(c, rho, sol.theta)
     residual = np.sqrt(np.mean(np.delete(legs_res, opts.excluded, axis=-1) ** 2, axis=-1))
     flags = ((sol.ambiguous, Status.SINGULAR), (sol.ill_conditioned, Status.SINGULAR),
-             (sol.merging, Status.SINGULAR), (sol.not_converged, Status.NOT_CONVERGED),
+             (sol.merging, Status.SINGULAR), (sol.incomplete, Status.SINGULAR),
+             (sol.not_converged, Status.NOT_CONVERGED),
              (sol.no_candidate, Status.WRONG_BRANCH))
     return Estimate(sol.theta, residual, redundancy, flags, False)
 

@@ -249,12 +249,12 @@ def test_three_leg_rule_flags(case, flag):
 
 
 def test_three_leg_rule_unresolved_complex_seed_near_theta0():
-    """A complex closed-form seed that did not polish, within THREE_THETA0_TOL of theta0,
+    """A complex closed-form seed that did not polish, within 2 THREE_THETA0_TOL of theta0,
     may hide a real pair of the true model there: incomplete (SINGULAR), even though the
     candidates found are even in number and only one is plausible."""
     from shoulder_sym import forward
 
-    theta = [[0.0, 0.0, 0.0], FAR, [0.01, 0.0, 0.0], FAR, FAR]
+    theta = [[0.0, 0.0, 0.0], FAR, [0.09, 0.0, 0.0], FAR, FAR]
     real = [True, True, False, True, False]
     conv = [True, True, False, True, True]
     sol = forward.select_candidate(_synthetic(theta, 10.0, real, conv), np.zeros((1, 3)),
@@ -264,6 +264,18 @@ def test_three_leg_rule_unresolved_complex_seed_near_theta0():
     sol = forward.select_candidate(_synthetic(theta, 10.0, real, conv), np.zeros((1, 3)),
                                    1e-5, 6.0)
     assert not sol.incomplete[0]
+
+
+def test_three_leg_rule_chosen_from_a_complex_seed_is_incomplete():
+    """The one plausible solution was reached only from a complex seed (or theta0): the
+    closed form does not resolve it and its partner may be missing: incomplete."""
+    from shoulder_sym import forward
+
+    theta = [[0.0, 0.0, 0.0], FAR, FAR, FAR]
+    for real, flagged in (([False, True, True, True], True), ([True, True, True, True], False)):
+        sol = forward.select_candidate(_synthetic(theta, 10.0, real, [True] * 4),
+                                       np.zeros((1, 3)), 1e-5, 6.0)
+        assert sol.incomplete[0] == flagged
 
 
 def test_three_leg_rule_unconverged_real_seed_counts():

@@ -267,7 +267,7 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
         found += counted[j];
         /* a complex seed whose polish failed near theta0: a pair that may be real there */
         if (j < 4 && !real[j] && !conv[j]
-            && within(th[j], t0, zero, SHOULDER_THREE_THETA0_TOL)) {
+            && within(th[j], t0, zero, 2.0 * SHOULDER_THREE_THETA0_TOL)) {
             unresolved = 1;
         }
     }
@@ -300,7 +300,10 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
     if (redundancy) *redundancy = red;
     /* real solutions are even in number (eight complex, conjugate pairs): an odd count means
      * one was missed, perhaps the truth */
-    if (count >= 2 || ill || merging || (count > 0 && (found % 2 == 1 || unresolved))) {
+    /* ... or the chosen one was reached only from a complex seed or theta0 (not resolved by
+     * the closed form: its partner may be missing) */
+    if (count >= 2 || ill || merging
+        || (count > 0 && (found % 2 == 1 || unresolved || !real[pick]))) {
         status = SHOULDER_SINGULAR;
     } else if (count == 1 && !conv[pick]) {
         status = SHOULDER_NOT_CONVERGED;

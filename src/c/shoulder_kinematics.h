@@ -103,8 +103,10 @@ size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const doub
  *                             or another candidate within the sum of the two noise radii,
  *                             or an odd number of candidates (real solutions are even in
  *                             number: one was missed), or a complex seed whose polish failed
- *                             within SHOULDER_THREE_THETA0_TOL of theta0 (a near-singular
- *                             pair there that may be real);
+ *                             within 2 * SHOULDER_THREE_THETA0_TOL of theta0 (a near-singular
+ *                             pair there that may be real), or the chosen candidate was
+ *                             reached only from a complex seed or theta0 (its partner may
+ *                             be missing);
  *   SHOULDER_NOT_CONVERGED    the one plausible candidate's polish did not converge;
  *   SHOULDER_WRONG_BRANCH     no candidate is plausible (theta0 too far from every solution);
  *   SHOULDER_NOT_CONVERGED    the RMS of the three leg residuals > factor * sigma;

@@ -335,7 +335,9 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sig
     spread in every angle: the two candidates are not separable at this noise),
     ``incomplete`` (an odd number of candidates: real solutions come in an even number, so
     one was missed, which may be the truth; or a complex closed-form seed whose polish failed
-    lies within theta0_tol of theta0: a near-singular pair there that may be real).
+    lies within 2 theta0_tol of theta0: a near-singular pair there that may be real; or the
+    chosen candidate was reached only from a complex seed or theta0, not from a real
+    closed-form candidate: its partner may be missing).
     """
     cand = three_leg_candidates(c, rho, excluded, theta0)
     return select_candidate(cand, theta0, sigma, factor, theta0_tol)
@@ -369,11 +371,15 @@ def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
     # the real solutions are even in number (eight complex ones, in conjugate pairs): an odd
     # number of candidates means one is missing, perhaps the truth
     odd = (cand.counted.sum(axis=-1) % 2) == 1
-    # a complex closed-form seed whose polish failed within theta0_tol of theta0: a pair of
-    # the structured model there that may be a real pair of the true one
-    unresolved = ~cand.real & ~cand.converged & rows_all(gap <= theta0_tol)
+    # a complex closed-form seed whose polish failed within 2 theta0_tol of theta0: a pair of
+    # the structured model there that may be a real pair of the true one (the seed locates
+    # such a pair only to about 0.1 rad)
+    unresolved = ~cand.real & ~cand.converged & rows_all(gap <= 2.0 * theta0_tol)
     unresolved[:, 4:] = False
     odd |= rows_any(unresolved)
+    # the chosen one reached only from a complex seed or theta0: the closed form does not
+    # resolve it, its partner (near-singular solutions come in pairs) may be missing
+    odd |= ~cand.real[rows, pick]
     return ThreeLegs(theta, count >= 2, ill & (count > 0), merging & (count > 0),
                      (count == 1) & ~cand.converged[rows, pick], count == 0, odd & (count > 0),
                      count)

@@ -133,8 +133,8 @@ void shoulder_ik_jacobian_batch(const shoulder_coefficients *c, size_t n, const 
 /* status may be NULL; returns the count of non-OK samples. */
 size_t shoulder_fk_jacobian_batch(const shoulder_coefficients *c, size_t n, const double *rho,
                                   double *jac, int *status);
-/* theta0 n x 3 (one start per sample); residual, redundancy (n) and status (n) may each be
- * NULL; returns the count of non-OK samples. */
+/* theta0 n x 3 (one start per sample; theta may be the theta0 buffer: in place); residual,
+ * redundancy (n) and status (n) may each be NULL; returns the count of non-OK samples. */
 size_t shoulder_fk_three_batch_ex(const shoulder_coefficients *c, size_t n, const double *rho,
                                   int excluded_leg, const double *theta0, double sigma,
                                   double factor, double half_range, double *theta,

@@ -6,6 +6,8 @@
 * :func:`least_squares` - generic SciPy ``least_squares`` on the four leg residuals.
 * :func:`refine` - Gauss-Newton on the four leg residuals (maximum likelihood under
   i.i.d. Gaussian leg noise), with the generated Jacobian.
+* :func:`three_legs` - degraded mode: every solution of three legs (closed-form candidates,
+  generated, polished by Newton), the one nearest theta0 under a stated rule.
 
 Each takes the coefficient tuple ``c = (A..G)`` and float64 arrays; ``rho`` is (n, 4).
 """

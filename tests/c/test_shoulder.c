@@ -242,6 +242,29 @@ static void test_three_legs(void)
     check(worst <= 1e-13, "three-leg round trip error <= 1e-13 rad");
     check(bad < (15 * n) / 100, "fewer than 15% of three-leg solves flagged");
     check(far_wrong_branch > (9 * n) / 10, "theta0 0.2 rad off: > 90% WRONG_BRANCH");
+    {   /* the batch in place (theta0 and theta one buffer) equals the separate buffers */
+        double rho[4 * 50], t0[3 * 50], buf[3 * 50], out[3 * 50];
+        int st1[50], st2[50], same = 1;
+        for (i = 0; i < 50; ++i) {
+            double th[3];
+            for (k = 0; k < 3; ++k) {
+                th[k] = uniform(&seed, -PI_6, PI_6);
+                t0[3 * i + k] = buf[3 * i + k] = th[k] + uniform(&seed, -0.05, 0.05);
+            }
+            shoulder_ik(&PAPER, th, rho + 4 * i);
+        }
+        shoulder_fk_three_batch_ex(&PAPER, 50, rho, 3, t0, SHOULDER_DEFAULT_SIGMA,
+                                   SHOULDER_DEFAULT_FACTOR, PI_6, out, NULL, NULL, st1);
+        shoulder_fk_three_batch_ex(&PAPER, 50, rho, 3, buf, SHOULDER_DEFAULT_SIGMA,
+                                   SHOULDER_DEFAULT_FACTOR, PI_6, buf, NULL, NULL, st2);
+        for (i = 0; i < 50; ++i) {
+            if (st1[i] != st2[i]) same = 0;
+            for (k = 0; k < 3 && st1[i] == SHOULDER_OK; ++k) {
+                if (out[3 * i + k] != buf[3 * i + k]) same = 0;
+            }
+        }
+        check(same, "three-leg batch in place: the same statuses and poses");
+    }
     {
         const double home[3] = {0.0, 0.0, 0.0};
         double rho[4], out[3], nan_start[3] = {0.0, NAN, 0.0};

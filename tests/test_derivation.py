@@ -141,11 +141,10 @@ def test_three_leg_eliminant_is_quadratic_only_for_structured_coefficients():
 
 
 def test_three_leg_candidate_oracle_can_fail(monkeypatch):
-    """verify_candidates (run by the generator) passes on the derivation and fails when a
-    leg's plane has a wrong sign."""
+    """verify_candidates (run by the generator, so `make check-generated` shows it passes)
+    fails when a leg's plane has a wrong sign."""
     from derivation import three_legs
 
-    three_legs.verify_candidates(digits=30)
     monkeypatch.setitem(three_legs.LEG_PLANES, 3, (1, (-1, 1, 1)))
     three_legs.candidates.cache_clear()
     try:

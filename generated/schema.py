@@ -94,6 +94,9 @@ ACCEPT_FACTOR = 4.0
 #: ambiguity screen: an alternative of the closed form whose other-row residual is below ALT_SCREEN * sigma (m of leg length) is polished and tested as a second solution
 ALT_SCREEN = 60.0
 
+#: ambiguity screen: the mirror (-theta_x, -theta_y, theta_z) of an answer whose legs are within MIRROR_SCREEN * sigma of the readings is polished and tested as a second solution (the near-symmetric pair of assembly modes beyond +-30 deg)
+MIRROR_SCREEN = 300.0
+
 #: of the accepted poses the one with the smallest |redundancy| is the answer; another, distinct one whose squared redundancy is within (AMBIGUITY_FACTOR sigma)^2 of it makes the sample SINGULAR (its posterior odds exceed exp(-12.5) = 4e-6)
 AMBIGUITY_FACTOR = 5.0
 

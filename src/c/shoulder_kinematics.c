@@ -225,8 +225,8 @@ static int choose(const shoulder_coefficients *c, double sigma, double factor, d
                   double *res, double *red, double null[4], const polished *cand, int n)
 {
     const double limit = (SHOULDER_AMBIGUITY_FACTOR * sigma) * (SHOULDER_AMBIGUITY_FACTOR * sigma);
-    double r2[3];
-    int in_pool[3], best = -1, k, j;
+    double r2[4];
+    int in_pool[4], best = -1, k, j;
     r2[0] = (*red) * (*red);
     in_pool[0] = fabs(*red) <= factor * sigma;
     for (k = 0; k < n; ++k) {
@@ -252,6 +252,54 @@ static int choose(const shoulder_coefficients *c, double sigma, double factor, d
         *red = p->redundancy;
     }
     return SHOULDER_OK;
+}
+
+/* Step 2 of the acceptance (strategies._ambiguous): the closed form's alternatives screened
+ * by alt_margin and the mirror (-theta_x, -theta_y, theta_z) of the answer screened by its
+ * legs, polished; choose() decides.  A new answer (swap) gets one more round (its own
+ * mirror) while rounds > 0. */
+static int candidates(const shoulder_coefficients *c, const double rho[4], double sigma,
+                      double factor, const double alt_margin[2], double th[3], double *res,
+                      double *red, double null[4], int rounds)
+{
+    double seeds[9], mirror_legs[4], gap = 0.0, before[3];
+    polished cand[3];
+    int n_seeds = 0, n_cand = 0, k, status = SHOULDER_OK;
+    if (alt_margin[0] < SHOULDER_ALT_SCREEN * sigma || alt_margin[1] < SHOULDER_ALT_SCREEN * sigma) {
+        double alt[6];
+        shoulder_gen_fk_alternatives(c, rho, alt);
+        for (k = 0; k < 2; ++k) {
+            if (alt_margin[k] < SHOULDER_ALT_SCREEN * sigma && isfinite(alt[3 * k])
+                && isfinite(alt[3 * k + 1]) && isfinite(alt[3 * k + 2])) {
+                copy_in(seeds + 3 * n_seeds++, alt + 3 * k, 3);
+            }
+        }
+    }
+    seeds[3 * n_seeds] = -th[0];
+    seeds[3 * n_seeds + 1] = -th[1];
+    seeds[3 * n_seeds + 2] = th[2];
+    shoulder_gen_ik(c, seeds + 3 * n_seeds, mirror_legs);
+    for (k = 0; k < 4; ++k) gap += (rho[k] - mirror_legs[k]) * (rho[k] - mirror_legs[k]);
+    if (sqrt(gap) < SHOULDER_MIRROR_SCREEN * sigma) ++n_seeds;
+    for (k = 0; k < n_seeds; ++k) {
+        polish(c, rho, seeds + 3 * k, &cand[n_cand]);
+        if (accepted(&cand[n_cand], sigma, factor)
+            && cramer_rao_distance(c, th, cand[n_cand].theta, sigma) > SHOULDER_DISTINCT_FACTOR) {
+            ++n_cand;
+        }
+    }
+    if (n_cand == 0) return SHOULDER_OK;
+    copy_in(before, th, 3);
+    status = choose(c, sigma, factor, th, res, red, null, cand, n_cand);
+    if (status == SHOULDER_OK && rounds > 0
+        && (th[0] != before[0] || th[1] != before[1] || th[2] != before[2])) {
+        double r2 = *res, d2 = *red, t2[3], n2[4];
+        copy_in(t2, th, 3);
+        copy_in(n2, null, 4);
+        status = candidates(c, rho, sigma, factor, alt_margin, t2, &r2, &d2, n2, 0);
+        if (status != SHOULDER_OK) return status; /* the second round only flags */
+    }
+    return status;
 }
 
 /* Shoulder.fk(method="closed", refine=False), check for check (strategies.py).  rho is
@@ -294,33 +342,17 @@ static int fk_core(const shoulder_coefficients *c, const double rho_in[4], doubl
         for (k = 0; k < 4; ++k) null[k] = p.null[k];
         res = p.residual;
         red = p.redundancy;
-        if (!p.converged || !(explained(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma)) {
+        /* off the ML pose with consistent legs: not converged; with inconsistent legs the
+         * candidates below decide (another pose may explain them), else INCONSISTENT */
+        if ((!p.converged || !(explained(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma))
+            && fabs(red) <= factor * sigma) {
             status = SHOULDER_NOT_CONVERGED;
         }
     }
     /* 2. ambiguity: a second, distinct pose near an alternative of the closed form
      *    (strategies._ambiguous, the same rule) */
-    if (status == SHOULDER_OK && (alt_margin[0] < SHOULDER_ALT_SCREEN * sigma
-                                  || alt_margin[1] < SHOULDER_ALT_SCREEN * sigma)) {
-        double alt[6];
-        polished cand[2];
-        int n_cand = 0;
-        shoulder_gen_fk_alternatives(c, rho, alt);
-        for (k = 0; k < 2; ++k) {
-            if (!(alt_margin[k] < SHOULDER_ALT_SCREEN * sigma) || !isfinite(alt[3 * k])
-                || !isfinite(alt[3 * k + 1]) || !isfinite(alt[3 * k + 2])) {
-                continue;
-            }
-            polish(c, rho, alt + 3 * k, &cand[n_cand]);
-            if (accepted(&cand[n_cand], sigma, factor)
-                && cramer_rao_distance(c, th, cand[n_cand].theta, sigma)
-                       > SHOULDER_DISTINCT_FACTOR) {
-                ++n_cand;
-            }
-        }
-        if (n_cand > 0) {
-            status = choose(c, sigma, factor, th, &res, &red, null, cand, n_cand);
-        }
+    if (status == SHOULDER_OK) {
+        status = candidates(c, rho, sigma, factor, alt_margin, th, &res, &red, null, 1);
     }
     /* 3. consistency, 4. the workspace beyond the noise */
     if (status == SHOULDER_OK && !(fabs(red) <= factor * sigma)) {

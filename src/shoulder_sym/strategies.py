@@ -292,45 +292,52 @@ def _accept(c: tuple, b: Batch, opts: FKOptions) -> None:
 
     1. The explained part of the leg residual must be within ACCEPT_FACTOR sigma (the
        answer is then within that many noise units of the maximum-likelihood pose): the
-       closed form is polished by Gauss-Newton where it is not; an iterative method is
-       NOT_CONVERGED there, or INCONSISTENT where even the maximum-likelihood pose leaves
-       |redundancy| > factor sigma (no pose explains the legs).
-    2. Ambiguity: where a second, distinct pose passes the same test about as well,
+       closed form is polished by Gauss-Newton where it is not; where it still is not
+       (or for an iterative method) NOT_CONVERGED, unless the legs are inconsistent there
+       (|redundancy| > factor sigma): then step 2 decides.
+    2. Candidates: where a second, distinct pose passes the same test about as well,
        SINGULAR; where it passes clearly better, the closed form takes it and an
-       iterative method is NOT_CONVERGED (it missed the pose).
+       iterative method is NOT_CONVERGED (it missed the pose); where no pose passes and
+       the legs are inconsistent, INCONSISTENT.
     3. Consistency: |n . r| <= factor sigma, else INCONSISTENT.
     """
     status, far = b.status, b.far
     idx = np.flatnonzero(far & (status == Status.OK))
-    if idx.size:
+    if idx.size and opts.method == "closed" and not opts.refine:
         got = _polish(c, b.rho[idx], b.theta[idx])
-        if opts.method == "closed" and not opts.refine:
-            b.theta[idx], b.residual[idx] = got.theta, got.residual
-            b.redundancy[idx], b.null[idx] = got.redundancy, got.null
-            with np.errstate(invalid="ignore"):
-                far[idx] = ~got.converged | ~(_explained(got.residual, got.redundancy)
-                                              <= schema.ACCEPT_FACTOR * opts.sigma)
-        else:
-            # an iterative answer off the maximum-likelihood pose: it did not converge,
-            # unless even that pose leaves the legs inconsistent (a faulty sensor)
-            bad = np.zeros_like(far)
-            bad[idx] = got.converged & ~(np.abs(got.redundancy) <= opts.factor * opts.sigma)
-            _flag(status, bad, Status.INCONSISTENT)
-    _flag(status, far, Status.NOT_CONVERGED)
-    singular, missed = _ambiguous(c, b, opts)
+        b.theta[idx], b.residual[idx] = got.theta, got.residual
+        b.redundancy[idx], b.null[idx] = got.redundancy, got.null
+        with np.errstate(invalid="ignore"):
+            far[idx] = ~got.converged | ~(_explained(got.residual, got.redundancy)
+                                          <= schema.ACCEPT_FACTOR * opts.sigma)
+    # Off the maximum-likelihood pose although the legs may be consistent: the solver did
+    # not get there. Where they are not (|redundancy| > factor sigma) the candidates below
+    # decide: another pose may explain them (then it is the answer, or the iterative
+    # method missed it), else INCONSISTENT.
+    with np.errstate(invalid="ignore"):
+        _flag(status, far & (np.abs(b.redundancy) <= opts.factor * opts.sigma),
+              Status.NOT_CONVERGED)
+    singular, missed, swapped = _ambiguous(c, b, opts)
+    if swapped.any():  # a new answer has its own mirror: one more round for those
+        singular |= _ambiguous(c, b, opts, only=swapped, swap=False)[0]
     _flag(status, singular, Status.SINGULAR)
     _flag(status, missed, Status.NOT_CONVERGED)
+    _flag(status, far & ~(np.abs(b.redundancy) <= opts.factor * opts.sigma),
+          Status.INCONSISTENT)
     _flag(status, ~(np.abs(b.redundancy) <= opts.factor * opts.sigma), Status.INCONSISTENT)
 
 
-def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
+def _ambiguous(c: tuple, b: Batch, opts: FKOptions, only=None, swap: bool = True) -> tuple:
     """Where a second, distinct pose explains the legs about as well (n) -> SINGULAR.
 
     Candidates, for the samples still OK: the closed form's two alternatives (each row of
     eq 14 meets the unit circle twice; another pose can fit the legs only near the second
     point of a row, see derivation.closed_form.alternatives) where the other row's
-    residual there is below ALT_SCREEN sigma, and for the iterative methods the closed
-    form's own answer.  Each is polished by Gauss-Newton and accepted like an answer
+    residual there is below ALT_SCREEN sigma; the mirror (-theta_x, -theta_y, theta_z) of
+    the answer where its legs are within MIRROR_SCREEN sigma of the readings (beyond +-30
+    deg the polish of a poor closed-form answer can land on the mirror of the truth); and
+    for the iterative methods the closed form's own answer.  Each is polished by
+    Gauss-Newton and accepted like an answer
     (converged, |redundancy| <= factor sigma, explained part within ACCEPT_FACTOR sigma);
     it counts when it is more than DISTINCT_FACTOR noise units from the answer.  Of the
     accepted poses (the answer too, if its redundancy passes) the one with the smallest
@@ -338,11 +345,16 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
     squared redundancy makes the sample SINGULAR.  Where a candidate wins, the closed form
     takes it as its answer (in place on ``b``); an iterative method missed it (e.g.
     quasi-closed stopping at a local minimum of eq 16): NOT_CONVERGED, never INCONSISTENT
-    (which means that no pose explains the legs).  Returns (singular, missed) masks."""
+    (which means that no pose explains the legs).  ``only``: restrict to these samples;
+    ``swap=False``: flag only (the second round, for answers that a swap replaced).
+    Returns (singular, missed, swapped) masks."""
     n = b.status.shape[0]
     out = np.zeros(n, dtype=bool)
     missed = np.zeros(n, dtype=bool)
+    swapped = np.zeros(n, dtype=bool)
     ok = b.status == Status.OK
+    if only is not None:
+        ok &= only
     rows, starts = [], []
     idx = np.flatnonzero(ok & (b.screen[:, 0] | b.screen[:, 1]))
     if idx.size:
@@ -352,18 +364,25 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
             sel = b.screen[idx, k]
             rows.append(idx[sel])
             starts.append(alt[sel, k])
+    idx = np.flatnonzero(ok)
+    if idx.size:  # the mirror pair of assembly modes: (-theta_x, -theta_y, theta_z)
+        mirror = b.theta[idx] * np.array([-1.0, -1.0, 1.0])
+        with np.errstate(invalid="ignore"):
+            gap = np.sqrt(np.sum((b.rho[idx] - forward.ik(c, mirror)) ** 2, axis=-1))
+        near = gap < schema.MIRROR_SCREEN * opts.sigma
+        rows.append(idx[near])
+        starts.append(mirror[near])
     if b.closed_theta is not None:
-        idx = np.flatnonzero(ok)
         rows.append(idx)
         starts.append(b.closed_theta[idx])
     if not rows:
-        return out, missed
+        return out, missed, swapped
     at = np.concatenate(rows)
     start = np.concatenate(starts)
     keep = forward.rows_all(np.isfinite(start))
     at, start = at[keep], start[keep]
     if at.size == 0:
-        return out, missed
+        return out, missed, swapped
     got = _polish(c, b.rho[at], start)
     sig = opts.sigma
     with np.errstate(invalid="ignore"):
@@ -386,11 +405,12 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions) -> np.ndarray:
             out[i] = True
         elif best != 0 and b.closed_theta is not None:
             missed[i] = True
-        elif best != 0:  # the closed form: a clearly better pose is the answer
+        elif best != 0 and swap:  # the closed form: a clearly better pose is the answer
             j = sel[best - 1]
             b.theta[i], b.residual[i] = got.theta[j], got.residual[j]
             b.redundancy[i], b.null[i] = got.redundancy[j], got.null[j]
-    return out, missed
+            swapped[i] = True
+    return out, missed, swapped
 
 
 def _out_of_workspace(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> np.ndarray:

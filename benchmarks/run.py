@@ -225,7 +225,7 @@ def run_all(quick: bool) -> Bench:
 
     def raw_check(res):
         theta = np.array([r[:3] for r in res])
-        status = np.array([r[5] for r in res])
+        status = np.array([r[12] for r in res])
         err, ok = _fk_error(theta, status, truth1)
         return err, "rad vs true pose", ok
 

@@ -225,6 +225,7 @@ def specs() -> list[FunctionSpec]:
             ),
             "Exact closed-form forward kinematics from all four legs "
             "(EQUATIONS.md, 'Closed form').",
+            scalar=True,  # fk_closed_scalar: Shoulder.fk's single-sample numpy path
         ),
         FunctionSpec(
             "fk_alternatives", (COEFF_IN, RHO_IN),

@@ -11,6 +11,7 @@ P1, legs 3 and 4 at P2; coefficients A-G in m^2.
 """
 # ruff: noqa
 
+import math
 from typing import NamedTuple
 
 import numpy
@@ -18,6 +19,7 @@ import numpy
 from shoulder_sym._kernel_support import broadcast_shape as _broadcast_shape
 from shoulder_sym._kernel_support import fill as _fill
 from shoulder_sym._kernel_support import full as _full
+from shoulder_sym._kernel_support import nan_sqrt as _nan_sqrt
 from shoulder_sym._kernel_support import scalar as _scalar
 from shoulder_sym._kernel_support import select as _select
 
@@ -34,6 +36,7 @@ __all__ = [
     'euler_rate_map',
     'fk_alternatives',
     'fk_closed',
+    'fk_closed_scalar',
     'fk_jacobian',
     'ik',
     'ik_geometry',
@@ -3832,3 +3835,210 @@ def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4
     null[..., 3] = -x67*x71
     del x67, x71
     return LegmodelLegCheck(residual, redundancy, leg_residuals, null)
+
+
+def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
+    """fk_closed on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    theta, det, residual, redundancy, branch, reach, sin_angle, circle_disc, circle_margin, null, alt_margin, common;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array,
+    and last whether the common branch applies (else call fk_closed); raises ZeroDivisionError where numpy would divide by zero.
+    """
+    x0 = (rho_3*rho_3)
+    x1 = (rho_4*rho_4)
+    x2 = -x1
+    x3 = (rho_1*rho_1)
+    x4 = (rho_2*rho_2)
+    x5 = x3 - x4
+    x6 = x0 + x2 + x5
+    x7 = ((1.0/(B*B)))*(x6*x6)
+    x8 = ((1.0/16.0))*x7
+    x9 = (1.0) - x8
+    x10 = (math.sqrt(x9) if x9 >= 0.0 else math.nan)
+    x11 = (1.0/(D))
+    x12 = x3 + x4
+    x13 = (4.0*A) - x0 - x1 - x12
+    x14 = (x11)*x13
+    x15 = (1.0/(x10))
+    x16 = (1.0/(C))
+    x17 = -x0
+    x18 = x1 + x17 + x5
+    x19 = (x16)*x18
+    x20 = x15*x19
+    x21 = ((1.0/64.0))*x20
+    x22 = (1.0/(B))
+    x23 = (x22)*x6
+    x24 = x21*x23
+    x25 = x14*x24
+    x26 = ((1.0/(C*C)))*(x18*x18)
+    x27 = ((1.0/16.0))*x26
+    x28 = (1.0) - x27 - x8
+    x29 = (math.sqrt(x28) if x28 >= 0.0 else math.nan)
+    x30 = x10*x29
+    x31 = x15*x29
+    x32 = x30 + x31*x8
+    x33 = G*x11
+    x34 = x10 + (x33)*x32
+    x35 = (1.0/(E))
+    x36 = -x12 - x17 - x2
+    x37 = (x35)*x36
+    x38 = ((1.0/4.0))*x37
+    x39 = x25 + x34*x38
+    x40 = ((1.0/256.0))*x26*x7/x9
+    x41 = (x33)*x40
+    x42 = (F)*x10
+    x43 = x32 - (x35)*x42
+    x44 = x34*x43
+    x45 = x41 + x44
+    x46 = (1.0/(x45*x45))
+    x47 = x24*x37
+    x48 = ((1.0/4.0))*x14
+    x49 = x43*x48 - (x33)*x47
+    x50 = 1.0/(x45*_nan_sqrt((x39*x39)*x46 + x46*(x49*x49)))
+    x51 = x39*x50
+    x52 = ((1.0/16.0))*x20
+    x53 = x23*x52
+    x54 = x49*x50
+    x55 = x40 + (x43*x43)
+    x56 = (math.sqrt(x55) if x55 >= 0.0 else math.nan)
+    x57 = (1.0/(D*D))
+    x58 = ((G*G)*x57)*x40
+    x59 = (x34*x34)
+    x60 = x58 + x59
+    x61 = (math.sqrt(x60) if x60 >= 0.0 else math.nan)
+    x62 = (abs(x45)/(abs(x56)*abs(x61)) >= 0.25)
+    x63 = (1.0/(x60))
+    x64 = (x57)*x63
+    x65 = (G)*(x13*x24*x64)
+    x66 = (1.0/(x61))
+    x68 = x34*x63
+    x71 = (1.0) - ((1.0/16.0))*(x13*x13)*x64
+    x72 = (math.sqrt(x71) if x71 >= 0.0 else math.nan)
+    x73 = x34*x66
+    x74 = x72*x73
+    x76 = (1.0/(x55))
+    x77 = x38*x43*x76
+    x78 = (1.0/(x56))
+    x80 = -x43
+    x81 = x78*x80
+    x82 = x47*x76
+    x85 = (1.0/(E*E))
+    x86 = (1.0) - (((1.0/16.0))*x85)*((x36*x36)*x76)
+    x87 = (math.sqrt(x86) if x86 >= 0.0 else math.nan)
+    x88 = x53*x78
+    x89 = x87*x88
+    x92 = x48*x68
+    x93 = (x33)*x53
+    x94 = x66*x93
+    x95 = x72*x94
+    x96 = x81*x87
+    x98 = ((1.0/4.0))*x31
+    x99 = x23*x98
+    x100 = -((1.0/4.0))*x10*x19 - x21*x7
+    x101 = x100*x51 - x54*x99
+    x102 = x9 - x27
+    x104 = ((1.0/2.0))*x4
+    x105 = ((1.0/2.0))*x3
+    x106 = x54
+    x107 = x51
+    x108 = x107*x32 - x106*x53
+    x109 = (E)*x108
+    x110 = x107*x42
+    x111 = x106*x32 + x107*x53
+    x112 = (G)*x111
+    x113 = x10*x106
+    x114 = (-A) + (D)*x113 + x112
+    x115 = x109 + x114 - x110
+    x116 = x105 - x104 - x115
+    x117 = (math.sqrt(x116) if x116 >= 0.0 else math.nan)
+    x118 = rho_1 - x117
+    x119 = x104 - x105 - x115
+    x120 = (math.sqrt(x119) if x119 >= 0.0 else math.nan)
+    x121 = rho_2 - x120
+    x122 = ((1.0/2.0))*x1
+    x123 = ((1.0/2.0))*x0
+    x124 = x110 + x114 - x109
+    x125 = x123 - x122 - x124
+    x126 = (math.sqrt(x125) if x125 >= 0.0 else math.nan)
+    x127 = rho_3 - x126
+    x128 = x122 - x123 - x124
+    x129 = (math.sqrt(x128) if x128 >= 0.0 else math.nan)
+    x130 = rho_4 - x129
+    x131 = x100*x106 + x107*x99
+    x132 = (x131*x131)
+    x133 = (C)*x6
+    x134 = (G)*x133
+    x135 = (F*x22)*(x132*x134)
+    x136 = x100*x107 - x106*x99
+    x137 = (x136*x136)
+    x138 = (E)*x133
+    x139 = (D*x22)*(x137*x138)
+    x140 = -x139
+    x141 = x136*x29
+    x142 = 4.0*C
+    x143 = D*x142
+    x144 = F*x143
+    x145 = (x144)*(x111*x141)
+    x146 = -x145
+    x147 = x131*x29
+    x148 = (x144)*(x108*x147)
+    x149 = (E)*x106
+    x150 = x136*x30
+    x151 = (x143)*(x149*x150)
+    x152 = (G)*x107
+    x153 = x131*x30
+    x154 = (F*x142)*(x152*x153)
+    x155 = B*D
+    x156 = (x155)*x141
+    x157 = x156*x18
+    x158 = x134*x147
+    x159 = (x142)*x28
+    x160 = (x155)*(x108*x159)
+    x161 = (B)*x159
+    x162 = x10*x152*x161
+    x163 = B*F
+    x164 = (G*x163)*(x132*x19)
+    x165 = (E*x155)*(x137*x19)
+    x166 = (x163)*x147
+    x167 = 4.0*x112*x166
+    x168 = 4.0*x109*x156
+    x169 = 4.0*B
+    x170 = (G*x169)*(x149*x153)
+    x171 = (E*x169)*(x150*x152)
+    x172 = x164 + x168 + x170 + x171 - x165 - x167
+    x173 = x166*x18
+    x174 = (E)*(x113*x161)
+    x175 = (x163)*(x111*x159) + x138*x141 - x173 - x174
+    x176 = x172 + x175
+    x177 = x135 + x140 + x146 + x148 + x151 + x154 + x157 + x176 - x158 - x160 - x162
+    x178 = -x157
+    x179 = x135 + x140 + x146 + x148 + x151 + x154 + x158 + x160 + x162 + x178
+    x180 = (4.0*B*C*F)*(x111*x28) + (C*E)*(x136*x29*x6) - x172 - x173 - x174 - x179
+    x181 = x165 + x167 + x175 + x179 - x164 - x168 - x170 - x171
+    x182 = x139 + x145 + x158 + x160 + x162 + x176 + x178 - x135 - x148 - x151 - x154
+    x183 = (1.0/_nan_sqrt(4.0*x116*(x180*x180) + 4.0*x119*(x177*x177) + 4.0*x125*(x182*x182) + 4.0*x128*(x181*x181)))
+    x184 = 2.0*x117*x180
+    x185 = 2.0*x120*x177
+    x186 = 2.0*x126*x182
+    x187 = 2.0*x129*x181
+    x188 = ((1.0/4.0))*x85
+    x189 = (1.0/_nan_sqrt((x188)*x0 + (x188)*x1 + (x188)*x3 + (x188)*x4))
+    x190 = ((1.0/4.0))*x57
+    x191 = (1.0/_nan_sqrt((x190)*x0 + (x190)*x1 + (x190)*x3 + (x190)*x4))
+    x192 = -x65
+    x201 = -x77
+    x203 = ((1.0) if (x73*(x192 + x51) - x94*(x54 - x92) > 0.0) else (-1.0))
+    x208 = ((1.0) if (x81*(x54 + x82) - x88*(x201 + x51) > 0.0) else (-1.0))
+    return (numpy.arctan2((-x10*x51, -x100*x54 - x51*x99, x101), (x32*x54 + x51*x53, _nan_sqrt((x101*x101) + x102), x29)),
+            x45,
+            _nan_sqrt(((1.0/4.0))*(x118*x118) + ((1.0/4.0))*(x121*x121) + ((1.0/4.0))*(x127*x127) + ((1.0/4.0))*(x130*x130)),
+            x183*(x118*x184 + x121*x185 + x127*x186 + x130*x187),
+            0.0,
+            x28,
+            x45*x66*x78,
+            1.0,
+            1.0,
+            (x183*x184, x183*x185, x183*x186, x183*x187),
+            (x189*abs(x38 + x43*(x192 + x203*x74) + x53*(x203*x95 + x92)), x191*abs(x34*(x208*x96 + x82) + x48 - x93*(x208*x89 + x77))),
+            bool(x62))

@@ -171,11 +171,20 @@ def test_scalar_fk_raises_like_numpy():
         s.fk(bad)
     assert str(c_err.value) == str(np_err.value)
     assert c_err.value.status == Status.NON_FINITE
-    tx, ty, tz, residual, redundancy, status = cbackend.fk_scalar(
-        s.coefficient_tuple, rho, schema.DEFAULT_SIGMA, schema.DEFAULT_FACTOR, s.half_range)
-    assert status == 0 and (tx, ty, tz) == tuple(res.theta)
+    out = cbackend.fk_scalar(s.coefficient_tuple, rho, schema.DEFAULT_SIGMA,
+                             schema.DEFAULT_FACTOR, s.half_range)
+    assert len(out) == 13 and out[12] == 0  # the 12 fields of shoulder_fk_result, status
+    assert out[0:3] == tuple(res.theta) and out[3:6] == tuple(res.raw_theta)
+    assert out[6:8] == (res.residual, res.redundancy) and out[8:12] == tuple(res.detectable)
     c = s.coefficient_tuple
-    assert cbackend.fk_scalar(c, bad, 1e-5, 6.0, s.half_range)[5] == Status.NON_FINITE
+    assert cbackend.fk_scalar(c, bad, 1e-5, 6.0, s.half_range)[12] == Status.NON_FINITE
+    buf = np.zeros(12)
+    assert cbackend.fk_into(c, rho, 1e-5, 6.0, s.half_range, buf) == 0
+    assert tuple(buf) == out[:12]
+    with pytest.raises(ValueError, match="12"):
+        cbackend.fk_into(c, rho, 1e-5, 6.0, s.half_range, np.zeros(11))
+    with pytest.raises(TypeError):
+        cbackend.fk_into(c, rho, 1e-5, 6.0, s.half_range, np.zeros(12, dtype=np.float32))
 
 
 def test_backend_argument_errors():
@@ -302,7 +311,7 @@ def test_invalid_check_arguments(bad):
                         args["half_range"], theta, res, red, st) == 3
     assert st.tolist() == [schema.INVALID_ARGUMENT] * 3 and np.isnan(theta).all()
     out = cbackend.fk_scalar(c, rho[1], args["sigma"], args["factor"], args["half_range"])
-    assert out[5] == schema.INVALID_ARGUMENT and all(math.isnan(v) for v in out[:5])
+    assert out[12] == schema.INVALID_ARGUMENT and all(math.isnan(v) for v in out[:12])
 
 
 def test_fk_three_warm_start_in_place_through_the_binding():

@@ -123,31 +123,72 @@ static int read_rho(PyObject *obj, double rho[4])
     }
 }
 
+/* The arguments of fk1 / fk1_into: coefficients, rho (4 numbers or a C-contiguous float64
+ * buffer of 4, m), sigma, factor, half_range (floats). */
+static int parse_fk1(PyObject *const *args, shoulder_coefficients *c, double rho[4],
+                     double v[3])
+{
+    Py_ssize_t k;
+    if (parse_coefficients(args[0], c) < 0 || read_rho(args[1], rho) < 0) {
+        return -1;
+    }
+    for (k = 0; k < 3; ++k) {
+        v[k] = PyFloat_AsDouble(args[k + 2]);
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* fk1(coefficients, rho, sigma, factor, half_range)
- *   -> (theta_x, theta_y, theta_z, residual, redundancy, status): one sample, no arrays.
- * rho: 4 numbers or a C-contiguous float64 buffer of 4 (m). */
+ *   -> (theta_x, theta_y, theta_z, raw_x, raw_y, raw_z, residual, redundancy,
+ *       detectable_1..4, status): one sample through shoulder_fk_full, no arrays (the 12
+ *       fields of shoulder_fk_result in order, then the status). */
 static PyObject *ckin_fk1(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     shoulder_coefficients c;
-    double rho[4], v[3], theta[3], residual, redundancy;
-    Py_ssize_t k;
+    shoulder_fk_result r;
+    double rho[4], v[3];
     int status;
     (void)self;
     if (nargs != 5) {
         PyErr_SetString(PyExc_TypeError, "fk1(coefficients, rho, sigma, factor, half_range)");
         return NULL;
     }
-    if (parse_coefficients(args[0], &c) < 0 || read_rho(args[1], rho) < 0) {
+    if (parse_fk1(args, &c, rho, v) < 0) {
         return NULL;
     }
-    for (k = 0; k < 3; ++k) {
-        v[k] = PyFloat_AsDouble(args[k + 2]);
-        if (v[k] == -1.0 && PyErr_Occurred()) {
-            return NULL;
-        }
+    status = shoulder_fk_full(&c, rho, v[0], v[1], v[2], &r);
+    return Py_BuildValue("(ddddddddddddi)", r.theta[0], r.theta[1], r.theta[2], r.raw_theta[0],
+                         r.raw_theta[1], r.raw_theta[2], r.residual, r.redundancy,
+                         r.detectable[0], r.detectable[1], r.detectable[2], r.detectable[3],
+                         status);
+}
+
+/* fk1_into(coefficients, rho, sigma, factor, half_range, out) -> status: one sample through
+ * shoulder_fk_full, its 12 result doubles written to `out` (a writable C-contiguous float64
+ * buffer of 12: the fields of shoulder_fk_result in order).  Shoulder.fk's single-sample
+ * fast path: one allocation (out) and no Python floats. */
+static PyObject *ckin_fk1_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    shoulder_coefficients c;
+    double rho[4], v[3];
+    Py_buffer view;
+    int status;
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError,
+                        "fk1_into(coefficients, rho, sigma, factor, half_range, out)");
+        return NULL;
     }
-    status = shoulder_fk_ex(&c, rho, v[0], v[1], v[2], theta, &residual, &redundancy);
-    return Py_BuildValue("(dddddi)", theta[0], theta[1], theta[2], residual, redundancy, status);
+    if (parse_fk1(args, &c, rho, v) < 0
+        || get_buffer(args[5], &view, 1, 'd', FK_RESULT_DOUBLES, NULL, "out") < 0) {
+        return NULL;
+    }
+    status = shoulder_fk_full(&c, rho, v[0], v[1], v[2], (shoulder_fk_result *)view.buf);
+    PyBuffer_Release(&view);
+    return PyLong_FromLong(status);
 }
 
 /* ik1(coefficients, theta_x, theta_y, theta_z) -> (rho_1, rho_2, rho_3, rho_4). */
@@ -352,14 +393,16 @@ static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
 
 static PyMethodDef ckin_methods[] = {
     {"fk1", (PyCFunction)(void (*)(void))ckin_fk1, METH_FASTCALL,
-     "fk1(coefficients, rho, sigma, factor, half_range) -> "
-     "(theta_x, theta_y, theta_z, residual, redundancy, status)"},
+     "fk1(coefficients, rho, sigma, factor, half_range) -> (theta_x, theta_y, theta_z, raw_x, "
+     "raw_y, raw_z, residual, redundancy, detectable_1, ..., detectable_4, status)"},
+    {"fk1_into", (PyCFunction)(void (*)(void))ckin_fk1_into, METH_FASTCALL,
+     "fk1_into(coefficients, rho, sigma, factor, half_range, out (12 float64)) -> status"},
     {"ik1", (PyCFunction)(void (*)(void))ckin_ik1, METH_FASTCALL,
      "ik1(coefficients, theta_x, theta_y, theta_z) -> (rho_1, rho_2, rho_3, rho_4)"},
     {"ik", ckin_ik, METH_VARARGS, "ik(coefficients, theta, rho_out)"},
     {"ik_jacobian", ckin_ik_jacobian, METH_VARARGS, "ik_jacobian(coefficients, theta, jac_out)"},
     {"fk", ckin_fk, METH_VARARGS,
-     "fk(coefficients, rho, sigma, factor, half_range, theta, residual, redundancy, raw_theta, "
+     "fk(coefficients, rho, sigma, factor, half_range, out (n x 12: shoulder_fk_result), "
      "status) -> number of non-OK samples"},
     {"fk_jacobian", ckin_fk_jacobian, METH_VARARGS,
      "fk_jacobian(coefficients, rho, jac_out, status_out) -> number of non-OK samples"},

@@ -5,6 +5,8 @@ Hand-written, imported by the generated code; nothing here computes kinematics.
 
 from __future__ import annotations
 
+import math
+
 import numpy
 
 
@@ -41,3 +43,9 @@ def fill(out, mask: numpy.ndarray, values) -> None:
         values = (values,)
     for o, v in zip(out, values, strict=False):  # the "if" branch returns one more
         o[mask] = v
+
+
+def nan_sqrt(x: float) -> float:
+    """``math.sqrt`` for the scalar kernels, NaN for a negative argument as ``numpy.sqrt``
+    (``math.sqrt`` raises)."""
+    return math.sqrt(x) if x >= 0.0 else math.nan

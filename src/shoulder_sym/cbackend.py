@@ -149,11 +149,21 @@ def fk(c: tuple, rho, sigma: float, factor: float, half_range: float) -> FK:
 
 def fk_scalar(c: tuple, rho, sigma: float, factor: float, half_range: float) -> tuple:
     """One sample, no arrays out: rho (4 numbers or a float64 (4,) array, m) ->
-    (theta_x, theta_y, theta_z, residual, redundancy, status) as Python floats and int.
-    The fast scalar path: one C call, no validation beyond the C status checks (status
-    ``schema.INVALID_ARGUMENT`` = -1, theta NaN, if sigma, factor or half_range is not
-    finite and > 0)."""
+    (theta_x, theta_y, theta_z, raw_x, raw_y, raw_z, residual, redundancy, detectable_1..4,
+    status): the 12 fields of ``shoulder_fk_result`` (rad, rad, m, m, m) as Python floats,
+    then the status int.  One C call (``shoulder_fk_full``), no validation beyond the C
+    status checks (status ``schema.INVALID_ARGUMENT`` = -1, every field NaN, if sigma,
+    factor or half_range is not finite and > 0)."""
     return _lib().fk1(c, rho, sigma, factor, half_range)
+
+
+def fk_into(c: tuple, rho, sigma: float, factor: float, half_range: float,
+            out: np.ndarray) -> int:
+    """One sample into ``out``, a C-contiguous float64 (12,) array (the fields of
+    ``shoulder_fk_result``: theta, raw_theta rad, residual, redundancy m, detectable m);
+    returns the status.  rho as for :func:`fk_scalar`; no validation beyond the C status
+    checks (the single-sample fast path of ``Shoulder.fk``)."""
+    return _lib().fk1_into(c, rho, sigma, factor, half_range, out)
 
 
 def fk_jacobian(c: tuple, rho) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cbackend, forward, statics, strategies
+from . import cbackend, forward, single, statics, strategies
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
 from .generated import schema
@@ -57,6 +57,18 @@ class FKResult:
     @property
     def ok(self) -> np.ndarray:
         return self.status == Status.OK
+
+    @classmethod
+    def _direct(cls, theta, residual, redundancy, status, raw_theta, detectable,
+                method: str) -> FKResult:
+        """The same frozen result, built with one ``__dict__`` update instead of the
+        generated ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the
+        single-sample fast path (:mod:`shoulder_sym.single`)."""
+        r = object.__new__(cls)
+        r.__dict__.update(theta=theta, residual=residual, redundancy=redundancy,
+                          status=status, raw_theta=raw_theta, detectable=detectable,
+                          method=method)
+        return r
 
     @classmethod
     def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
@@ -167,8 +179,20 @@ class Shoulder:
         empty batch (0, 4) gives empty results.
 
         The options are validated into a :class:`strategies.FKOptions`, and the method's
-        strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).
+        strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).  One plain
+        sample (a float64 (4,) array or four floats) with the closed form's options takes
+        :func:`single.fk_one` first: the same answer, without the batch pipeline.
         """
+        if (theta0 is None and method == "closed" and refine is False and track is False
+                and legs is None and (errors is None or errors == "raise"
+                                      or errors == "status")
+                and single.plain_positive(sigma) and single.plain_positive(factor)):
+            sample = single.plain_sample(rho)
+            if sample is not None:
+                parts = single.fk_one(self._c, self.half_range, sample, sigma, factor,
+                                      errors, backend)
+                if parts is not None:
+                    return FKResult._direct(*parts, method="closed")
         opts = strategies.FKOptions.parse(method, refine=refine, sigma=sigma, factor=factor,
                                           track=track, legs=legs, errors=errors,
                                           backend=backend)

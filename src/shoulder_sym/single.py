@@ -1,0 +1,113 @@
+"""The single-sample fast path of :meth:`Shoulder.fk` (one (4,) float64 sample, default
+method and options).
+
+A call on one sample used to spend ~100 us (numpy) / ~10 us (C) in validation, array
+building and the batch pipeline of :mod:`strategies`.  :func:`fk_one` takes the sample as
+it is when that is cheap to check (a C-contiguous float64 (4,) ndarray, or a list/tuple of
+four Python floats) and the options are the closed form's (no theta0, refine, track or
+legs; sigma and factor plain positive floats), and returns the result's parts:
+
+* C backend: one call of ``shoulder_fk_full`` (every check of the batch path, in C) into
+  one (12,) array whose views are the result's fields.
+* numpy backend: the generated scalar kernel ``fk_closed_scalar`` (the closed form's common
+  branch on Python floats, the same operations as the numpy kernel; its angles by one
+  ``numpy.arctan2`` call, so the results are the batch path's bit for bit) and the status
+  rules of :mod:`strategies` in scalar form.  Wherever a sample needs more than the first
+  pass (a non-OK status, a polish, an ambiguity screen, a workspace margin, the rare
+  branch, a NaN temporary) it returns None and :func:`strategies.run` does the work, so
+  the answer is the general path's in every case.
+
+Returns None when the shortcut does not apply; the caller then takes the general path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import cbackend, strategies
+from .generated import kinematics as gen
+from .generated import schema
+from .status import Status
+
+_F64 = np.dtype(np.float64)
+_OK = int(Status.OK)
+#: Counts the calls answered here (tests check that the shortcut is taken).
+calls = {"c": 0, "numpy": 0}
+
+
+def plain_sample(rho):
+    """``rho`` itself if it is one sample the kernels read as it is (a C-contiguous float64
+    (4,) ndarray, not a subclass, or a list/tuple of four Python floats), else None."""
+    t = type(rho)
+    if t is np.ndarray:
+        if rho.dtype is _F64 and rho.shape == (4,) and rho.flags.c_contiguous:
+            return rho
+        return None
+    if (t is list or t is tuple) and len(rho) == 4:
+        a, b, c, d = rho
+        if type(a) is float and type(b) is float and type(c) is float and type(d) is float:
+            return rho
+    return None
+
+
+def plain_positive(x) -> bool:
+    """True for a Python float that is finite and > 0 (sigma, factor)."""
+    return type(x) is float and 0.0 < x < math.inf
+
+
+def fk_one(c: tuple, half_range: float, rho, sigma: float, factor: float, errors,
+           backend: str):
+    """(theta, residual, redundancy, status, raw_theta, detectable) of one plain sample
+    (see :func:`plain_sample`), shaped as :func:`strategies.run` shapes a (4,) input, or
+    None where the general path must answer.  ``errors`` None or "raise": FKError naming
+    the sample when it is not OK (the general path's message)."""
+    if backend == "c":
+        out = np.empty(12)  # the fields of shoulder_fk_result, in order
+        st = cbackend.fk_into(c, rho, sigma, factor, half_range, out)
+        calls["c"] += 1
+        parts = (out[0:3], out[6, ...], out[7, ...], np.array(st, dtype=np.int64),
+                 out[3:6], out[8:12])
+        if st != _OK and errors != "status":
+            strategies.raise_first(parts[3].reshape(1), (),
+                                   np.array(rho, dtype=np.float64).reshape(1, 4))
+        return parts
+    if backend == "numpy":
+        return _numpy_ok(c, half_range, rho, sigma, factor)
+    return None
+
+
+def _numpy_ok(c, half_range, rho, sigma, factor):
+    """The numpy answer where the sample passes every check in the first pass (OK, no
+    second pass needed), else None."""
+    r1, r2, r3, r4 = rho.tolist() if type(rho) is np.ndarray else rho
+    # the input checks: a non-finite or non-positive leg is not OK (the general path)
+    if not (0.0 < r1 < math.inf and 0.0 < r2 < math.inf and 0.0 < r3 < math.inf
+            and 0.0 < r4 < math.inf):
+        return None
+    try:
+        (theta, _det, residual, redundancy, _branch, reach, _sin, disc, margin,
+         (n1, n2, n3, n4), (alt1, alt2), common) = gen.fk_closed_scalar(*c, r1, r2, r3, r4)
+    except (ValueError, ZeroDivisionError, OverflowError):  # a NaN or inf temporary
+        return None
+    if not common:  # the rare (circle) branch
+        return None
+    tx, ty, tz = theta.tolist()
+    lim = half_range + schema.WORKSPACE_TOL
+    fs = factor * sigma
+    explained = 4 * residual * residual - redundancy * redundancy
+    explained = math.sqrt(explained) if explained > 0.0 else 0.0
+    # strategies' rules in their order, each passed (UNREACHABLE, SINGULAR; no polish,
+    # no ambiguity screen; INCONSISTENT; inside the plain workspace bound), else None
+    if not (reach > 0 and disc >= 0 and math.isfinite(tx) and math.isfinite(ty)
+            and math.isfinite(tz) and not margin < 2 * fs
+            and explained <= schema.ACCEPT_FACTOR * sigma
+            and not alt1 < schema.ALT_SCREEN * sigma and not alt2 < schema.ALT_SCREEN * sigma
+            and abs(redundancy) <= fs
+            and abs(tx) <= lim and abs(ty) <= lim and abs(tz) <= lim
+            and n1 != 0.0 and n2 != 0.0 and n3 != 0.0 and n4 != 0.0):
+        return None
+    calls["numpy"] += 1
+    return (theta, np.array(residual), np.array(redundancy), np.array(_OK, dtype=np.int64),
+            theta.copy(), np.array((fs / abs(n1), fs / abs(n2), fs / abs(n3), fs / abs(n4))))

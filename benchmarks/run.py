@@ -47,11 +47,16 @@ THREADS = 2
 #: fsolve tracks the default trajectory (sampled every 10 ms) every TRAJ_STEP-th sample.
 TRAJ_STEP = 3
 
-#: Targets of issue 6 (seconds per unit, or a speed-up factor).
-NUMPY_BATCH_MAX = 150e-9
-C_BATCH_MAX = 60e-9
-SCALAR_C_MAX = 2e-6
-SPEEDUP_MIN = 1e4
+#: Targets of issue 12 (seconds per unit, or a speed-up factor).
+NUMPY_BATCH_MAX = 100e-9
+C_BATCH_MAX = 60e-9  # the portable scalar build (the vector-libm build: 20 ns, not built)
+C_VECTOR_MAX = 20e-9
+C_OVER_NUMPY_MIN = 4.0
+SCALAR_C_MAX = 3e-6
+SCALAR_NUMPY_MAX = 10e-6
+SPEEDUP_MIN = 3e4  # C batch per sample vs scipy least_squares per solve
+REFINE_MAX = 3.0  # refine=True over the plain closed form, numpy, same n
+THREADS_MIN = 1.8  # two threads over one on the same halves
 
 
 # -- measuring ----------------------------------------------------------------------------
@@ -178,24 +183,29 @@ def run_all(quick: bool) -> Bench:
 
             b.add(f"fk_closed_{backend}_{n}", "FK", "closed form, batch", backend, n, "sample",
                   fn, check, repeats=5 if n >= 1_000_000 else 7, memory=True)
+    # the same halves through a pool of THREADS threads and of one (the C batch loop runs
+    # with the GIL released; numpy's ~300 short ufunc calls per chunk hand it back and forth)
     parts = np.array_split(rho_all, THREADS)
-    with ThreadPoolExecutor(THREADS) as pool:
-        for backend in ("numpy", "c"):
-            def fn(backend=backend):
-                if backend == "c":
-                    _need_c()
-                    return list(pool.map(lambda p: s.fk(p, backend="c"), parts))
-                return list(pool.map(s.fk, parts))
 
-            def check(res):
-                theta = np.concatenate([r.theta for r in res])
-                status = np.concatenate([r.status for r in res])
-                err, ok = _fk_error(theta, status, theta_all)
-                return err, "rad vs true pose", ok
+    def threads_check(res):
+        theta = np.concatenate([r.theta for r in res])
+        status = np.concatenate([r.status for r in res])
+        err, ok = _fk_error(theta, status, theta_all)
+        return err, "rad vs true pose", ok
 
-            b.add(f"fk_closed_{backend}_{THREADS}threads_{n_max}", "FK",
-                  f"closed form, batch, {THREADS} threads over chunks", backend, n_max,
-                  "sample", fn, check, repeats=5)
+    for backend in ("numpy", "c"):
+        for workers in (1, THREADS):
+            with ThreadPoolExecutor(workers) as pool:
+                def fn(backend=backend, pool=pool):
+                    if backend == "c":
+                        _need_c()
+                        return list(pool.map(lambda p: s.fk(p, backend="c"), parts))
+                    return list(pool.map(s.fk, parts))
+
+                label = "1 thread" if workers == 1 else f"{workers} threads"
+                b.add(f"fk_closed_{backend}_{workers}threads_{n_max}", "FK",
+                      f"closed form, batch, {label} over {THREADS} halves", backend, n_max,
+                      "sample", fn, threads_check, repeats=5)
 
     print("single-sample calls", file=sys.stderr)
     rows1 = [np.array(r) for r in rho_all[:n_scalar]]
@@ -262,6 +272,28 @@ def run_all(quick: bool) -> Bench:
           len(traj), "solve", lambda: fsolve_three_legs(c, rho_traj, traj[0] * 0.0),
           fsolve_check, repeats=3)
 
+    print("three legs (degraded mode)", file=sys.stderr)
+    n3 = n_refine
+    rho, truth = rho_all[:n3], theta_all[:n3]
+    # warm starts 0.01 rad off the truth (the tracking use; from home most poses are
+    # rightly WRONG_BRANCH: Newton may jump to another of the up to four solutions)
+    start = truth + np.random.default_rng(SEED + 3).uniform(-0.01, 0.01, truth.shape)
+    b.add("fk_three_legs_numpy", "FK",
+          f"three legs {legs} (Newton from 0.01 rad off), batch", "numpy", n3, "sample",
+          lambda: s.fk(rho, legs=THREE_LEGS, theta0=start),
+          lambda res, truth=truth: _fk_check_pair(res, truth), repeats=5, memory=True)
+    excluded = ({0, 1, 2, 3} - set(THREE_LEGS)).pop()
+
+    def three_c():
+        _need_c()
+        return cbackend.fk_three(c, rho, excluded, start, DEFAULT_SIGMA, DEFAULT_FACTOR,
+                                 s.half_range)
+
+    b.add("fk_three_legs_c", "FK",
+          f"three legs {legs} (Newton from 0.01 rad off), cbackend.fk_three", "c", n3,
+          "sample", three_c, lambda res, truth=truth: _fk_check_pair(res, truth), repeats=5,
+          memory=True)
+
     print("IK and Jacobians", file=sys.stderr)
     th, rho = theta_all[:n_mid], rho_all[:n_mid]
     ref = {"ik": s.ik(th), "jacobian": s.jacobian(th)}
@@ -305,6 +337,7 @@ def _fk_check_pair(res, truth):
 
 # -- targets, machine, output -------------------------------------------------------------
 def targets(b: Bench) -> list[dict]:
+    """The targets of issue 12, each tied to the row it judges ("row"; shown beside it)."""
     big = max(r["n"] for r in b.rows if r["key"].startswith("fk_closed_numpy_"))
     out = []
 
@@ -312,26 +345,43 @@ def targets(b: Bench) -> list[dict]:
         out.append({"target": name, "row": key, "limit": limit, "value": value,
                     "pass": None if value is None else bool(ok), "detail": detail})
 
-    r = b.get(f"fk_closed_numpy_{big}")
-    add(f"numpy batch <= 150 ns/sample at n={big}", r and r["key"], NUMPY_BATCH_MAX,
-        r and r["median_s"], r and r["median_s"] <= NUMPY_BATCH_MAX,
-        r and f"median {_fmt_time(r['median_s'])}/sample")
+    def per_sample(name, key, limit, missing="C backend not available"):
+        r = b.get(key)
+        v = r and r["median_s"]
+        add(name, key, limit, v, v is not None and v <= limit,
+            f"median {_fmt_time(v)}" if r else missing)
+
+    def ratio(name, key, num, den, limit, at_least=True):
+        a, d = b.get(num), b.get(den)
+        v = a["median_s"] / d["median_s"] if (a and d) else None
+        ok = v is not None and (v >= limit if at_least else v <= limit)
+        add(name, key, limit, v, ok, f"x{v:,.2f}" if v is not None else "row not available")
+
+    per_sample(f"numpy Shoulder.fk <= 100 ns/sample at n={big}", f"fk_closed_numpy_{big}",
+               NUMPY_BATCH_MAX)
+    per_sample(f"C batch <= 60 ns/sample at n={big} (portable scalar build)",
+               f"fk_closed_c_{big}", C_BATCH_MAX)
     r = b.get(f"fk_closed_c_{big}")
-    add(f"C batch <= 60 ns/sample at n={big}", r and r["key"], C_BATCH_MAX,
-        r and r["median_s"], r and r["median_s"] <= C_BATCH_MAX,
-        r and f"median {_fmt_time(r['median_s'])}/sample" or "C backend not available")
-    cands = [x for x in (b.get("fk_scalar_c_raw"), b.get("fk_scalar_c")) if x]
-    r = min(cands, key=lambda x: x["median_s"]) if cands else None
-    add("scalar C-backed call <= 2 us", r and r["key"], SCALAR_C_MAX, r and r["median_s"],
-        r and r["median_s"] <= SCALAR_C_MAX,
-        r and f"{r['path']}: median {_fmt_time(r['median_s'])}" or "C backend not available")
-    lsq = b.get("fk_least_squares")
-    for backend in ("numpy", "c"):
-        r = b.get(f"fk_closed_{backend}_{big}")
-        value = lsq["median_s"] / r["median_s"] if (r and lsq) else None
-        add(f"closed form ({backend} batch) >= 1e4x faster per solve than least_squares",
-            r and r["key"], SPEEDUP_MIN, value, value is not None and value >= SPEEDUP_MIN,
-            value is not None and f"x{value:,.0f}" or "C backend not available")
+    add(f"C batch <= 20 ns/sample at n={big} with the vector libm", f"fk_closed_c_{big}",
+        C_VECTOR_MAX, None if r is None else r["median_s"], False,
+        "no vector-libm build exists yet (not done); this row is the portable build")
+    out[-1]["pass"] = False if r is not None else None
+    ratio(f"C backend >= 4x faster than numpy at n={big}, same run", f"fk_closed_c_{big}",
+          f"fk_closed_numpy_{big}", f"fk_closed_c_{big}", C_OVER_NUMPY_MIN)
+    ratio(f"C batch on {THREADS} threads >= 1.8x one thread (same halves)",
+          f"fk_closed_c_{THREADS}threads_{big}", f"fk_closed_c_1threads_{big}",
+          f"fk_closed_c_{THREADS}threads_{big}", THREADS_MIN)
+    per_sample("single-sample Shoulder.fk(rho, backend='c') <= 3 us", "fk_scalar_c",
+               SCALAR_C_MAX)
+    per_sample("single-sample Shoulder.fk(rho) (numpy) <= 10 us", "fk_scalar_numpy",
+               SCALAR_NUMPY_MAX)
+    refine = b.get("fk_closed_refine_numpy")
+    plain = refine and b.get(f"fk_closed_numpy_{refine['n']}")
+    ratio("refine=True <= 3x the plain closed form (numpy, same n)", "fk_closed_refine_numpy",
+          "fk_closed_refine_numpy", plain["key"] if plain else "-", REFINE_MAX,
+          at_least=False)
+    ratio(f"C batch (n={big}) >= 3e4x faster per sample than least_squares per solve",
+          "fk_least_squares", "fk_least_squares", f"fk_closed_c_{big}", SPEEDUP_MIN)
     return out
 
 
@@ -409,6 +459,24 @@ def _fmt_bytes(x) -> str:
 
 
 GROUPS = {"FK": "Forward kinematics", "IK": "Inverse kinematics and Jacobians"}
+#: Rows with no numeric target in issue 12: the peer each is compared with (its median over
+#: the peer's), so every row has its floor or peer beside it.
+PEERS = {
+    "fk_quasi_closed": ("fk_closed_c_1000000", "per solve over the C closed form per sample"),
+    "fk_quasi_closed_track": ("fk_closed_c_1000000",
+                              "per solve over the C closed form per sample"),
+    "fk_fsolve_three_legs": ("fk_three_legs_c", "over the C three-leg Newton"),
+    "fk_three_legs_numpy": ("fk_three_legs_c", "over C"),
+    "fk_scalar_c_raw": ("fk_scalar_c", "over Shoulder.fk(rho, backend='c')"),
+    "ik_numpy": ("ik_c", "over C"), "jacobian_numpy": ("jacobian_c", "over C"),
+    "fk_jacobian_numpy": ("fk_jacobian_c", "over C"),
+    "ik_c": ("fk_closed_c_100000", "over the C closed-form FK (same n)"),
+    "jacobian_c": ("ik_c", "over C IK"),
+    "fk_jacobian_c": ("fk_closed_c_100000", "over the C closed-form FK (same n)"),
+    "fk_closed_numpy_1threads_1000000": ("fk_closed_numpy_1000000", "over one plain call"),
+    "fk_closed_numpy_2threads_1000000": ("fk_closed_numpy_1threads_1000000",
+                                          "over 1 thread, same halves"),
+}
 
 
 def ratios(b: Bench) -> dict:
@@ -445,18 +513,30 @@ def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) 
              "error over the OK samples. Memory: tracemalloc peak of one call (bytes per "
              "sample in brackets). Inputs: poses uniform in |theta_i| <= pi/6 (seed "
              f"{SEED}) and their exact leg lengths.", ""]
+    verdicts = {True: "PASS", False: "MISS", None: "N/A"}
+
+    def beside(r):
+        cells = [f"{verdicts[t['pass']]}: {t['target']} ({t['detail']})" for t in tg
+                 if t["row"] == r["key"]]
+        peer = PEERS.get(r["key"])
+        if peer:
+            other = b.get(peer[0])
+            if other:
+                cells.append(f"{peer[1]}: x{r['median_s'] / other['median_s']:,.2f}")
+        return "; ".join(cells) or "-"
+
     for g, title in GROUPS.items():
         rows = [r for r in b.rows if r["group"] == g]
         if not rows:
             continue
         lines += [f"## {title}", "",
                   "| path | backend | n | per | median | [min - max] | max error | ok "
-                  "| peak memory | ratio |",
-                  "|---|---|---:|---|---:|---:|---|---:|---:|---:|"]
+                  "| peak memory | ratio | issue-12 target or peer |",
+                  "|---|---|---:|---|---:|---:|---|---:|---:|---:|---|"]
         for r in rows:
             head = f"| {r['path']} | {r['backend']} | {r['n']:,} | {r['per']} |"
             if not r.get("available"):
-                lines.append(f"{head} {r['note']} | | | | | |")
+                lines.append(f"{head} {r['note']} | | | | | | |")
                 continue
             if "error" not in r:
                 err = "-"
@@ -469,12 +549,11 @@ def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) 
             ok = f"{r['ok']:,}" if "ok" in r else "-"
             lines.append(f"{head} {_fmt_time(r['median_s'])} | [{_fmt_time(r['min_s'])} - "
                          f"{_fmt_time(r['max_s'])}] | {err} | {ok} | {mem} | "
-                         f"x{r['ratio']:,.1f} |")
+                         f"x{r['ratio']:,.1f} | {beside(r)} |")
         lines.append("")
-    lines += ["## Targets", ""]
+    lines += ["## Targets (issue 12)", ""]
     for t in tg:
-        verdict = {True: "PASS", False: "MISS", None: "N/A"}[t["pass"]]
-        lines.append(f"- {verdict}: {t['target']} ({t['detail']})")
+        lines.append(f"- {verdicts[t['pass']]}: {t['target']} ({t['detail']})")
     return "\n".join(lines) + "\n"
 
 

@@ -61,13 +61,13 @@ class FKResult:
     @classmethod
     def _direct(cls, theta, residual, redundancy, status, raw_theta, detectable,
                 method: str) -> FKResult:
-        """The same frozen result, built with one ``__dict__`` update instead of the
-        generated ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the
-        single-sample fast path (:mod:`shoulder_sym.single`)."""
+        """The same frozen result, its ``__dict__`` set at once instead of the generated
+        ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the single-sample
+        fast path (:mod:`shoulder_sym.single`)."""
         r = object.__new__(cls)
-        r.__dict__.update(theta=theta, residual=residual, redundancy=redundancy,
-                          status=status, raw_theta=raw_theta, detectable=detectable,
-                          method=method)
+        object.__setattr__(r, "__dict__", {
+            "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
+            "raw_theta": raw_theta, "detectable": detectable, "method": method})
         return r
 
     @classmethod
@@ -186,7 +186,8 @@ class Shoulder:
         if (theta0 is None and method == "closed" and refine is False and track is False
                 and legs is None and (errors is None or errors == "raise"
                                       or errors == "status")
-                and single.plain_positive(sigma) and single.plain_positive(factor)):
+                and (sigma is DEFAULT_SIGMA or single.plain_positive(sigma))
+                and (factor is DEFAULT_FACTOR or single.plain_positive(factor))):
             sample = single.plain_sample(rho)
             if sample is not None:
                 parts = single.fk_one(self._c, self.half_range, sample, sigma, factor,

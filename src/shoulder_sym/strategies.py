@@ -281,6 +281,41 @@ def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> t
             None if est.closed is not None else cf.theta)
 
 
+#: The per-sample fields of :class:`Batch` after ``rho`` and their trailing shape and
+#: dtype, as :func:`_chunk` returns them (closed_theta: only for the iterative methods).
+BATCH_LAYOUT = ((3,), np.float64), ((3,), np.float64), ((), np.float64), ((), np.float64), \
+    ((4,), np.float64), ((), np.int64), ((), np.bool_), ((), np.bool_), ((2,), np.bool_), \
+    ((3,), np.float64)
+
+
+def _first_pass(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
+                step: int) -> Batch:
+    """:func:`_chunk` over ``flat`` ``step`` rows at a time, each chunk's fields written
+    into arrays of the whole batch (BATCH_LAYOUT, allocated before the first chunk so that
+    the peak memory is the batch plus one chunk's work; no pieces kept and concatenated).
+    The leg lengths stay the caller's rows (read only) unless a chunk replaced invalid
+    ones."""
+    n = flat.shape[0]
+    out = [flat] + [np.empty((n,) + shape, dtype=dtype) for shape, dtype in BATCH_LAYOUT]
+    if opts.excluded is not None or opts.method == "closed":
+        out[-1] = None  # closed_theta: the closed form is the answer itself (or three legs)
+    for s in range(0, n, step):
+        rows = flat[s:s + step]
+        part = _chunk(c, rows, theta0[s:s + step], opts)
+        if part[0] is not rows:  # invalid rows were replaced by 1.0
+            if out[0] is flat:
+                out[0] = flat.copy()
+            out[0][s:s + step] = part[0]
+        for k in range(1, len(part)):
+            if (part[k] is None) != (out[k] is None) or (
+                    part[k] is not None and part[k].dtype != out[k].dtype):  # never cast
+                raise TypeError(f"Batch field {Batch._fields[k]} is not as BATCH_LAYOUT")
+            if part[k] is not None:
+                out[k][s:s + step] = part[k]
+        del part  # not held while the next chunk runs
+    return Batch(*out)
+
+
 def _accept(c: tuple, b: Batch, opts: FKOptions) -> None:
     """Second pass, four legs, on the samples that need it (in place on ``b``'s arrays).
 
@@ -415,15 +450,21 @@ def _finish(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> tuple:
     else:
         _flag(status, ~(b.residual <= opts.factor * opts.sigma), Status.NOT_CONVERGED)
     _flag(status, _out_of_workspace(c, b, opts, half_range), Status.OUT_OF_WORKSPACE)
+    # in place on the batch's own arrays (the strategies' fresh outputs, never the
+    # caller's; null is not returned): no per-sample copies
     ok = status == Status.OK
+    detectable = np.abs(b.null, out=b.null)  # factor sigma / |n_k|, NaN unless OK
     with np.errstate(divide="ignore"):
-        detectable = np.where(ok[:, None], opts.factor * opts.sigma / np.abs(b.null), np.nan)
+        np.divide(opts.factor * opts.sigma, detectable, out=detectable)
     theta, residual, redundancy = b.theta, b.residual, b.redundancy
     if not ok.all():
-        theta = np.where(ok[:, None], theta, np.nan)
+        bad = ~ok
+        detectable[bad] = np.nan
+        theta[bad] = np.nan
         if not b.valid.all():
-            residual = np.where(b.valid, residual, np.nan)
-            redundancy = np.where(b.valid, redundancy, np.nan)
+            invalid = ~b.valid
+            residual[invalid] = np.nan
+            redundancy[invalid] = np.nan
     return theta, residual, redundancy, status, b.raw_theta, detectable
 
 
@@ -452,10 +493,7 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
         if step == n:
             batch = Batch(*_chunk(c, flat, t0, opts))
         else:
-            pieces = [_chunk(c, flat[s:s + step], t0[s:s + step], opts)
-                      for s in range(0, n, step)]
-            batch = Batch(*(None if p[0] is None else np.concatenate(p)
-                            for p in zip(*pieces, strict=True)))
+            batch = _first_pass(c, flat, t0, opts, step)
         parts = _finish(c, batch, opts, half_range)
     if errors == "raise":
         status = parts[3]

@@ -544,6 +544,18 @@ def ratios(b: Bench) -> dict:
     return fastest
 
 
+def _load_note(info: dict) -> str:
+    """Whether other jobs shared the machine (the 1-minute load average before the run)."""
+    load, cpus = info.get("loadavg_before"), info.get("usable_cpus") or 1
+    if not load:
+        return "load unknown"
+    if load[0] >= 0.5 * cpus:
+        return (f"SHARED machine: a load of {load[0]} on {cpus} CPUs before the run (other "
+                "jobs running): timings are slower and noisier than on an idle machine, and "
+                "the two-thread rows cannot get two idle cores")
+    return f"quiet machine: load {load[0]} on {cpus} CPUs before the run"
+
+
 def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) -> str:
     quick = " (QUICK: a smoke test, the figures mean nothing)" if b.quick else ""
     env = f"; env {info['env']}" if info["env"] else "; no OPENBLAS_/OMP_/MKL_ variables set"
@@ -557,7 +569,8 @@ def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) 
              f"- C backend: {info['c_backend']}; git {info['git']}; load average (1, 5, 15 min) "
              f"before the run {info.get('loadavg_before', '?')}",
              f"- yardstick: one numpy multiply of two 8192-double arrays takes "
-             f"{_fmt_time(info['yardstick_s'])} (median; before the run)", "",
+             f"{_fmt_time(info['yardstick_s'])} (median; before the run)",
+             f"- {_load_note(info)}", "",
              "Time per sample (batches), per solve (iterative solvers) or per call (single "
              "samples): median and [min - max] over the repeats after one warm-up call. "
              "Ratio: median over the fastest median of the same table. Error: max abs "

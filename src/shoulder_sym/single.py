@@ -33,6 +33,10 @@ from .status import Status
 
 _F64 = np.dtype(np.float64)
 _OK = int(Status.OK)
+#: 0-d int64 status arrays to copy (cheaper than np.array(st, dtype=np.int64)); the C
+#: API's codes, including INVALID_ARGUMENT (-1)
+_STATUS = {code: np.array(code, dtype=np.int64)
+           for code in [schema.INVALID_ARGUMENT, *(int(v) for v in Status)]}
 #: Counts the calls answered here (tests check that the shortcut is taken).
 calls = {"c": 0, "numpy": 0}
 
@@ -65,10 +69,11 @@ def fk_one(c: tuple, half_range: float, rho, sigma: float, factor: float, errors
     the sample when it is not OK (the general path's message)."""
     if backend == "c":
         out = np.empty(12)  # the fields of shoulder_fk_result, in order
-        st = cbackend.fk_into(c, rho, sigma, factor, half_range, out)
+        st = cbackend.fk_into(c, rho, sigma, factor, half_range, out)  # BackendError if
+        # the extension is not built or stale, checked on every call as in cbackend
         calls["c"] += 1
-        parts = (out[0:3], out[6, ...], out[7, ...], np.array(st, dtype=np.int64),
-                 out[3:6], out[8:12])
+        parts = (out[0:3], out[6, ...], out[7, ...], _STATUS[st].copy(), out[3:6],
+                 out[8:12])
         if st != _OK and errors != "status":
             strategies.raise_first(parts[3].reshape(1), (),
                                    np.array(rho, dtype=np.float64).reshape(1, 4))
@@ -109,5 +114,5 @@ def _numpy_ok(c, half_range, rho, sigma, factor):
             and n1 != 0.0 and n2 != 0.0 and n3 != 0.0 and n4 != 0.0):
         return None
     calls["numpy"] += 1
-    return (theta, np.array(residual), np.array(redundancy), np.array(_OK, dtype=np.int64),
+    return (theta, np.array(residual), np.array(redundancy), _STATUS[_OK].copy(),
             theta.copy(), np.array((fs / abs(n1), fs / abs(n2), fs / abs(n3), fs / abs(n4))))

@@ -134,7 +134,8 @@ class Bench:
     def add_per_call(self, key, group, path, backend, calls, check=None, repeats=3):
         """Time each call of ``calls`` (zero-argument callables) on its own, ``repeats``
         times after a warm-up pass: median (and min, max) over every single call, so a
-        typical call is not averaged with the rare ones that take a slower path."""
+        typical call is not averaged with the rare ones that take a slower path.  Each time
+        includes one ``time.perf_counter`` call and the lambda (~0.1 us)."""
         row = {"key": key, "group": group, "path": path, "backend": backend,
                "n": len(calls), "per": "call", "repeats": 1 if self.quick else repeats}
         print(f"  {path} [{backend}] n={len(calls)} ...", end="", flush=True, file=sys.stderr)
@@ -266,13 +267,14 @@ def run_all(quick: bool) -> Bench:
                    "single-sample Shoulder.fk call, median of single calls", "numpy",
                    [lambda r=r: s.fk(r) for r in rows1], scalar_check)
 
-    def scalar_c_each(r):
-        _need_c()
-        return s.fk(r, backend="c")
+    def no_c():
+        raise _Unavailable("C backend not available")
 
+    # availability checked once here, not inside the timed calls
     b.add_per_call("fk_scalar_c_each", "FK",
                    "single-sample Shoulder.fk call, median of single calls", "c",
-                   [lambda r=r: scalar_c_each(r) for r in rows1], scalar_check)
+                   [lambda r=r: s.fk(r, backend="c") for r in rows1] if _c_ready()
+                   else [no_c], scalar_check)
     lists1 = [tuple(float(v) for v in r) for r in rho_all[:n_scalar]]
 
     def scalar_raw():

@@ -9,13 +9,14 @@ legs; sigma and factor plain positive floats), and returns the result's parts:
 
 * C backend: one call of ``shoulder_fk_full`` (every check of the batch path, in C) into
   one (12,) array whose views are the result's fields.
-* numpy backend: the generated scalar kernel ``fk_closed_scalar`` (the closed form's common
-  branch on Python floats, the same operations as the numpy kernel; its angles by one
-  ``numpy.arctan2`` call, so the results are the batch path's bit for bit) and the status
-  rules of :mod:`strategies` in scalar form.  Wherever a sample needs more than the first
-  pass (a non-OK status, a polish, an ambiguity screen, a workspace margin, the rare
-  branch, a NaN temporary) it returns None and :func:`strategies.run` does the work, so
-  the answer is the general path's in every case.
+* numpy backend: the generated scalar kernel ``fk_closed_scalar`` (the closed form of
+  eq 14, Cramer branch, on Python floats: the same operations as the numpy kernel, its
+  angles by one ``numpy.arctan2`` call, so the results are the batch path's bit for bit)
+  and the status rules of :mod:`strategies` in scalar form.  Wherever a sample needs more
+  than the first pass (a non-OK status, a polish, an ambiguity screen, a workspace margin,
+  the circle branch, a division by zero in the kernel) it returns None and
+  :func:`strategies.run` does the work, so the answer is the general path's in every
+  case.
 
 Returns None when the shortcut does not apply; the caller then takes the general path.
 """

@@ -160,7 +160,7 @@ def test_ambiguity_check_catches_the_known_ambiguous_samples(backend, monkeypatc
     assert np.all(res.status == Status.SINGULAR)
     if backend == "numpy":  # without the check these come back OK and wrong
         monkeypatch.setattr(strategies, "_ambiguous",
-                            lambda c, b, opts: (np.zeros(len(b.status), dtype=bool),) * 2)
+                            lambda c, b, opts, **kw: (np.zeros(len(b.status), dtype=bool),) * 3)
         res = s.fk(rho)
         assert np.sum(res.ok & (_z(s, res.theta, th) > 10)) >= 6
 

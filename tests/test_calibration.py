@@ -11,6 +11,7 @@ from shoulder_sym import Geometry, InputError, Shoulder
 from shoulder_sym import calibration as cal
 from shoulder_sym.calibration import CalibrationError, calibrate, design_poses, self_calibrate
 from shoulder_sym.legmodel import LegModel, perturbed
+from shoulder_sym.legshoulder import LegShoulder
 
 SIGMA = 1e-5
 
@@ -76,15 +77,15 @@ def test_self_calibrate_up_to_gauge(nominal):
     # FK of the (gauge-fixed) true model on fresh legs
     th, r = cal.simulate(true, 1000, rng, 0.0)
     wide = math.pi / 2
-    gauged = Shoulder.from_legs(LegModel.from_parameters(truth), half_range=wide).fk(r).theta
-    after = Shoulder.from_legs(c.model, half_range=wide).fk(r).theta
-    before = Shoulder.from_legs(nominal, half_range=wide).fk(r, errors="status").raw_theta
+    gauged = LegShoulder(LegModel.from_parameters(truth), half_range=wide).fk(r).theta
+    after = LegShoulder(c.model, half_range=wide).fk(r).theta
+    before = LegShoulder(nominal, half_range=wide).fk(r, errors="status").raw_theta
     e_after = math.sqrt(np.mean((after - gauged) ** 2))
     assert e_after < math.sqrt(np.mean((before - gauged) ** 2)) / 20
     pred = cal.predicted_fk_error(c.model, c.covariance, th)
     assert 0.3 < e_after / math.sqrt(np.mean(pred**2)) < 3
     # the calibrated model explains the fresh legs as well as the truth does
-    res = Shoulder.from_legs(c.model, half_range=wide).fk(r)
+    res = LegShoulder(c.model, half_range=wide).fk(r)
     assert np.max(np.abs(res.redundancy)) < 3 * SIGMA
 
 

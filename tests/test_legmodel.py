@@ -158,7 +158,7 @@ def test_statuses(nominal):
         sh.fk(rho, method="closed")
     with pytest.raises(InputError, match="backend"):
         sh.ik(th, backend="fortran")
-    wide = Shoulder.from_legs(sh.model, half_range=math.radians(40))
+    wide = LegShoulder(sh.model, half_range=math.radians(40))
     assert wide.fk(rho[6]).ok
 
 
@@ -269,3 +269,12 @@ def test_c_backend_matches_numpy(nominal, monkeypatch):
     monkeypatch.setattr(cbackend, "_ckin", None)
     with pytest.raises(BackendError, match="not built"):
         sh.fk(rho, backend="c")
+
+
+def test_from_legs_refuses_an_unverified_workspace():
+    """Beyond pi/6 the general model's FK has no ambiguity check (OK answers up to 1.8 rad
+    wrong were found at pi/3): Shoulder.from_legs refuses it, naming half_range."""
+    from shoulder_sym import InputError
+
+    with pytest.raises(InputError, match="half_range"):
+        Shoulder.from_legs(LegModel.paper(), half_range=math.pi / 3)

@@ -245,12 +245,24 @@ def test_coefficients_beyond_any_geometry_are_rejected(kw):
         Coefficients(**values)
 
 
+def test_coefficients_the_float64_legs_cannot_resolve_are_rejected():
+    base = dict(zip("ABCDEFG", Coefficients.paper().as_tuple(), strict=True))
+    with pytest.raises(GeometryError, match="resolve the pose"):
+        Coefficients(**(base | {"A": 1e300}))
+    Coefficients(**(base | {"A": 1.0}))  # resolution 4.8e-14 rad: fine
+
+
 def test_ill_conditioned_models_are_rejected_with_the_measure():
-    tiny = Coefficients(A=0.0268, B=1e-300, C=1e-300, D=0.0026, E=0.0048, F=0.0092, G=0.0169)
-    with pytest.raises(GeometryError, match="condition number"):
-        Shoulder(tiny)
-    with pytest.raises(GeometryError, match="condition number"):
+    with pytest.raises(GeometryError, match="resolve the pose"):
+        Coefficients(A=0.0268, B=1e-300, C=1e-300, D=0.0026, E=0.0048, F=0.0092, G=0.0169)
+    with pytest.raises(GeometryError, match="resolve the pose"):
         Shoulder.from_geometry(Geometry(lb=0.09, lp=0.07, ld=0.05, lk=0.03, alpha=1e-12))
+    # resolvable coefficients whose legs still cannot tell poses apart: the conditioning
+    flat = Coefficients(A=0.0268, B=1e-7, C=1e-7, D=0.0026, E=0.0048, F=0.0092, G=0.0169)
+    with pytest.raises(GeometryError, match="condition number"):
+        Shoulder(flat)
+    with pytest.raises(GeometryError, match="condition number"):
+        Shoulder.from_geometry(Geometry(lb=0.09, lp=0.07, ld=0.05, lk=0.03, alpha=1e-4))
     assert Shoulder.paper().condition < 3
     with pytest.raises(InputError, match="half_range"):
         Shoulder.paper(half_range=1.2)

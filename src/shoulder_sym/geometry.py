@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import astuple, dataclass, fields
 
 import numpy as np
@@ -17,6 +18,11 @@ def _check_positive(name: str, values: dict) -> None:
             raise GeometryError(f"{name}.{key} must be a real number; got {type(v).__name__}")
         if not math.isfinite(v) or v <= 0:
             raise GeometryError(f"{name}.{key} must be finite and > 0; got {v!r}")
+
+
+#: Largest angle resolution (rad) that float64 leg lengths of a Coefficients set may have,
+#: eps * A / min(B..G) (the paper's: 2.3e-15).
+MAX_RESOLUTION = 1e-10
 
 
 @dataclass(frozen=True)
@@ -43,6 +49,14 @@ class Coefficients:
             if not value <= self.A:
                 raise GeometryError(f"Coefficients: {name} = {value!r} exceeds A = {self.A!r}; "
                                     "no geometry has these coefficients (2xy <= x^2 + y^2)")
+        # rho^2 = A + (terms in B..G): in float64 a pose changes the legs only if those
+        # terms are not lost beside A. eps * A / min(B..G) bounds the angle resolution.
+        resolution = sys.float_info.epsilon * self.A / min(self.B, self.C, self.D, self.E,
+                                                           self.F, self.G)
+        if not resolution <= MAX_RESOLUTION:
+            raise GeometryError(f"Coefficients: eps * A / min(B..G) = {resolution:.3g} rad, "
+                                f"above {MAX_RESOLUTION:g} rad: in float64 the legs cannot "
+                                "resolve the pose (A too large against B..G)")
 
     @classmethod
     def paper(cls) -> Coefficients:

@@ -219,10 +219,18 @@ class Shoulder:
 
     @classmethod
     def from_legs(cls, model, half_range: float = math.pi / 6):
-        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder."""
+        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder;
+        half_range <= pi/6 (InputError beyond: not verified there).  ``LegShoulder``
+        itself takes any half_range, for studies."""
         from .legshoulder import LegShoulder
 
-        return LegShoulder(model, half_range=half_range)
+        h = as_positive_scalar(half_range, "half_range", "rad")
+        if h > schema.DEFAULT_HALF_RANGE:
+            raise InputError(f"half_range must be <= {schema.DEFAULT_HALF_RANGE!r} rad (pi/6) "
+                             "for a general leg model: the range over which its FK is "
+                             "verified (beyond it the seeded Gauss-Newton has no ambiguity "
+                             f"check); got {half_range!r}")
+        return LegShoulder(model, half_range=h)
 
     # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:

@@ -67,6 +67,9 @@ class FKOptions:
         for name, value in (("refine", refine), ("track", track)):
             if not isinstance(value, (bool, np.bool_)):
                 raise InputError(f"{name} must be True or False; got {value!r}")
+        if track and method != "quasi-closed":
+            raise InputError("track=True warm-starts the quasi-closed method only; got "
+                             f"method={method!r}")
         excluded = None
         if legs is not None:
             chosen = _leg_indices(legs)

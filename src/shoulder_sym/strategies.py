@@ -403,12 +403,14 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions, only=None, swap: bool = True
             rows.append(idx[sel])
             starts.append(alt[sel, k])
     idx = np.flatnonzero(ok)
-    if idx.size:  # the mirror pair of assembly modes: (-theta_x, -theta_y, theta_z)
-        mirror = b.theta[idx] * np.array([-1.0, -1.0, 1.0])
+    flip = np.array([-1.0, -1.0, 1.0])
+    for s in range(0, idx.size, FK_CHUNK):  # the mirror pair of assembly modes, by chunks
+        part = idx[s:s + FK_CHUNK]
+        mirror = b.theta[part] * flip  # (-theta_x, -theta_y, theta_z)
         with np.errstate(invalid="ignore"):
-            gap = np.sqrt(np.sum((b.rho[idx] - forward.ik(c, mirror)) ** 2, axis=-1))
+            gap = np.sqrt(np.sum((b.rho[part] - forward.ik(c, mirror)) ** 2, axis=-1))
         near = gap < schema.MIRROR_SCREEN * opts.sigma
-        rows.append(idx[near])
+        rows.append(part[near])
         starts.append(mirror[near])
     if b.closed_theta is not None:
         rows.append(idx)

@@ -278,3 +278,12 @@ def test_from_legs_refuses_an_unverified_workspace():
 
     with pytest.raises(InputError, match="half_range"):
         Shoulder.from_legs(LegModel.paper(), half_range=math.pi / 3)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+@pytest.mark.parametrize("bad", [np.zeros((0, 3)), np.zeros((1, 1, 1, 1, 3))])
+def test_theta0_that_does_not_broadcast_is_an_input_error(nominal, backend, bad):
+    sh = Shoulder.from_legs(nominal)
+    rho = sh.ik(np.array([0.1, -0.05, 0.2]))
+    with pytest.raises(InputError, match="theta0"):
+        sh.fk(rho, theta0=bad, backend=backend)

@@ -22,7 +22,7 @@ from .generated import schema
 from .legmodel import LegModel
 from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult
 from .status import Status
-from .strategies import raise_first
+from .strategies import raise_first, start_poses
 
 #: Gauss-Newton stops when every angle moved less than this (rad).
 STEP_TOL = schema.LEGMODEL_STEP_TOL
@@ -159,6 +159,8 @@ class LegShoulder:
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
         n = flat.shape[0]
+        if theta0 is not None:  # numeric, finite, broadcast to shape + (3,): (n, 3) rad
+            theta0 = start_poses(theta0, shape)
         if use_c:
             return self._fk_c(flat, shape, theta0, sigma, factor, errors, method)
         status = np.zeros(n, dtype=np.int64)
@@ -180,9 +182,7 @@ class LegShoulder:
             seed = np.where(seed_bad[:, None], 0.0, seed)
             ambiguous = out.circle_margin < 2 * factor * sigma
         else:
-            seed = np.array(np.broadcast_to(
-                as_float_array(theta0, "theta0", 3, "rad", finite=True), shape + (3,)
-            ).reshape(-1, 3))
+            seed = np.array(theta0)
             seed_bad = ambiguous = np.zeros(n, dtype=bool)
         theta, conv, rcond = gauss_newton(self._m, work, seed)
         with np.errstate(all="ignore"):
@@ -218,10 +218,7 @@ class LegShoulder:
         NON_POSITIVE input)."""
         n = flat.shape[0]
         rho = np.ascontiguousarray(flat, dtype=np.float64)
-        t0 = None
-        if theta0 is not None:
-            t0 = _rows(np.broadcast_to(as_float_array(theta0, "theta0", 3, "rad", finite=True),
-                                       shape + (3,)), 3)
+        t0 = None if theta0 is None else _rows(theta0, 3)  # validated by fk (start_poses)
         theta, raw = np.empty((n, 3)), np.empty((n, 3))
         residual, redundancy = np.empty(n), np.empty(n)
         status = np.empty(n, dtype=np.intc)

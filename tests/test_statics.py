@@ -267,6 +267,18 @@ def test_preload_is_vectorised_and_a_given_preload_is_checked(paper, rng):
     assert not np.any(outside.feasible)
 
 
+@pytest.mark.parametrize("bad", ["x", True, np.bool_(False), [1.0, "a"], np.nan, [0.0, np.inf],
+                                 1 + 2j, None])
+def test_a_bad_preload_is_an_input_error(paper, bad):
+    th, tau = np.array([0.1, 0.0, -0.2]), np.array([1.0, 2.0, 3.0])
+    if bad is None:  # the default: no preload
+        assert paper.leg_forces(th, tau, preload=bad).preload == 0.0
+        return
+    with pytest.raises(InputError, match="preload"):
+        paper.leg_forces(th, tau, preload=bad)
+    assert paper.leg_forces(th, tau, preload=np.int64(3)).preload == 3.0
+
+
 # ----------------------------------------------------------------------------- capacity
 
 

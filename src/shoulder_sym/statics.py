@@ -64,6 +64,26 @@ def _leading(*pairs) -> tuple:
         raise InputError(f"leading shapes do not broadcast: {desc}") from None
 
 
+def _preload(x) -> np.ndarray:
+    """``preload`` (N): a real number or an array of them broadcastable to the leading
+    shape, finite; bools (True is not 1 N) and strings are refused with InputError."""
+    if isinstance(x, np.ma.MaskedArray):
+        raise InputError("preload is a numpy masked array; the mask would be ignored")
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"preload must be a number or an array of numbers (N); "
+                         f"could not convert: {exc}") from None
+    if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.integer)
+                                     or np.issubdtype(arr.dtype, np.floating)):
+        raise InputError(f"preload must be a real number or an array of them (N), not "
+                         f"{type(x).__name__} of dtype {arr.dtype}; got {x!r}")
+    arr = arr.astype(np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"preload must be finite (N); got {x!r}")
+    return arr if arr.ndim else np.float64(arr)
+
+
 def _per_leg(x, name: str, unit: str) -> np.ndarray:
     """A scalar or a (4,) array of finite numbers, as (4,) float64."""
     if np.ndim(x) == 0:
@@ -263,9 +283,7 @@ def leg_forces(c: tuple, theta, torque, *, preload=None, limits=None) -> LegForc
     tau = as_float_array(torque, "torque", 3, "N m", finite=True)
     pre = None
     if preload is not None:
-        pre = np.asarray(preload, dtype=float) if np.ndim(preload) else np.float64(preload)
-        if not np.all(np.isfinite(pre)):
-            raise InputError(f"preload must be finite (N); got {preload!r}")
+        pre = _preload(preload)
     pairs = [("theta", th, 1), ("torque", tau, 1)] + ([] if pre is None or pre.ndim == 0
                                                      else [("preload", pre, 0)])
     shape = _leading(*pairs)

@@ -218,3 +218,31 @@ def test_study_smoke():
     assert res.calibrate_rad[30] > 0.8 * res.crlb_rad
     assert set(res.maps) == {"nominal"} and res.maps["nominal"].shape == (41, 41)
     assert "poses needed" in cs.format_report(res)
+
+
+def test_degenerate_data_and_bad_design_arguments_are_named(nominal):
+    true, rng = robot(nominal, 5)
+    theta, rho = cal.simulate(true, 100, rng)
+    # theta in degrees: the fit diverges to a singular system (was a raw LinAlgError)
+    with pytest.raises(CalibrationError, match="degenerate pose set.*rad"):
+        calibrate(np.degrees(theta), rho, nominal)
+    # 60 identical readings: one pose, not the 22 combinations (was a rank-1 Calibration)
+    with pytest.raises(CalibrationError, match="1 distinct rows"):
+        self_calibrate(np.repeat(rho[:1], 60, axis=0), nominal, strict=False)
+    # 60 distinct readings along one axis (theta_z only): rank 11 (was returned silently)
+    tz = np.linspace(-0.4, 0.4, 60)
+    line = np.stack([0 * tz, 0 * tz, tz], axis=1)
+    rho_line = cal._ik(true.parameters, line) + rng.normal(0, SIGMA, (60, 4))
+    with pytest.raises(CalibrationError, match="rank 11 < 22"):
+        self_calibrate(rho_line, nominal, SIGMA, strict=False)
+    with pytest.raises(InputError, match="points must be"):
+        cal.pose_grid(points=10000)
+    for bad in (True, 1, 2.0):
+        with pytest.raises(InputError, match="points must be"):
+            cal.pose_grid(points=bad)
+    for bad in (-1, 0.0, np.inf, True, "x"):
+        with pytest.raises(InputError, match="half_range"):
+            cal.pose_grid(half_range=bad)
+    with pytest.raises(InputError, match="n must be"):
+        design_poses(nominal, True)
+    assert cal.pose_grid(points=cal.MAX_GRID_POINTS).shape == (cal.MAX_GRID_POINTS**3, 3)

@@ -35,6 +35,14 @@ from .status import Status
 MIN_POSES = 10
 #: Fewest leg readings :func:`self_calibrate` accepts (n - 22 degrees of freedom).
 MIN_POSES_SELF = 50
+#: Combinations :func:`self_calibrate` identifies (28 parameters less the 6 gauge ones).
+SELF_RANK = N_PARAMETERS - 6
+#: Fewest *distinct* leg readings :func:`self_calibrate` accepts: each pose adds 4
+#: equations and 3 unknowns, so 22 combinations need more than 22 distinct poses.
+MIN_DISTINCT_SELF = SELF_RANK + 1
+#: Largest ``points`` :func:`pose_grid` accepts (41^3 = 68921 candidate poses; the 4 x 28
+#: identification Jacobians of design_poses then take 62 MB).
+MAX_GRID_POINTS = 41
 #: A direction whose singular value is below this fraction of the largest is "weak".
 WEAK_RELATIVE = 0.05
 #: Singular values below this fraction of the largest count as zero (rank).
@@ -209,8 +217,18 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
         # normal equations (28 x 28, cond ~ 4e4): einsum and a small solve, no threaded
         # BLAS call on the tall 4n x 28 matrix (which costs 100x on a loaded 2-core host)
         J = _pjac(x, th)
-        step = np.linalg.solve(np.einsum("nki,nkj->ij", J, J),
-                               np.einsum("nki,nk->i", J, res.reshape(-1, 4)))
+        try:
+            step = np.linalg.solve(np.einsum("nki,nkj->ij", J, J),
+                                   np.einsum("nki,nk->i", J, res.reshape(-1, 4)))
+        except np.linalg.LinAlgError:
+            step = np.full(N_PARAMETERS, np.nan)
+        if not np.all(np.isfinite(step)):
+            raise CalibrationError(
+                f"degenerate pose set / data: the Gauss-Newton normal equations became "
+                f"singular at iteration {it} (the fit diverged); check that theta is in rad "
+                f"(max |theta| = {np.max(np.abs(th)):.3g}; degrees? use np.radians), that "
+                "theta and rho rows belong together, and that the poses are spread over the "
+                "workspace (see design_poses)")
         t = 1.0
         while True:
             xn = x + t * step
@@ -296,10 +314,18 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     are removed from every step and finally fixed by GAUGE_CONVENTION; ``rank`` reports
     the 22 identifiable combinations and ``covariance`` is in that gauge.
     ``progress(iteration, rms)`` is called after each iteration (for long runs).
-    Raises CalibrationError where no initial pose exists under the nominal, and (strict)
+    Raises CalibrationError for degenerate readings (fewer than MIN_DISTINCT_SELF = 23
+    distinct rows, or an identification rank below SELF_RANK = 22 at the solution), where
+    no initial pose exists under the nominal, and (strict)
     for a fit that does not explain the data or a wrong nominal, as :func:`calibrate`.
     """
     r = _rows(rho, "rho", 4, "m", MIN_POSES_SELF)
+    distinct = np.unique(r, axis=0).shape[0]
+    if distinct < MIN_DISTINCT_SELF:
+        raise CalibrationError(f"degenerate readings: only {distinct} distinct rows of rho "
+                               f"among {r.shape[0]}; self-calibration needs at least "
+                               f"{MIN_DISTINCT_SELF} distinct poses to identify the "
+                               f"{SELF_RANK} combinations (MIN_DISTINCT_SELF)")
     sigma = as_positive_scalar(sigma, "sigma", "m")
     nom = _nominal(nominal)
     x0 = nom.parameters
@@ -319,9 +345,14 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     cost = float(np.sum(res**2))
     it = 0
     for it in range(1, max_iter + 1):
-        H, g, Uinv, W, bt = _reduced_system(x, th, res)
-        N = _null(gauge_directions(x))
-        dx = N @ np.linalg.solve(N.T @ H @ N, N.T @ g)
+        try:
+            H, g, Uinv, W, bt = _reduced_system(x, th, res)
+            N = _null(gauge_directions(x))
+            dx = N @ np.linalg.solve(N.T @ H @ N, N.T @ g)
+        except np.linalg.LinAlgError:
+            raise CalibrationError(f"degenerate readings: the Gauss-Newton system became "
+                                   f"singular at iteration {it}; take readings spread over "
+                                   "the workspace") from None
         dth = np.einsum("nij,nj->ni", Uinv, bt - np.einsum("nji,j->ni", W, dx))
         t = 1.0
         while True:
@@ -348,6 +379,11 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     cov, rank, svr, weak, wstd = _information(H, Z, sigma)
     full = np.linalg.eigvalsh(0.5 * (H + H.T))[::-1]
     rank = int(np.sum(np.sqrt(np.clip(full, 0, None) / full[0]) > RANK_RTOL))
+    if rank < SELF_RANK:
+        raise CalibrationError(f"degenerate readings: the identification matrix over these "
+                               f"{r.shape[0]} readings has rank {rank} < {SELF_RANK} (the "
+                               "poses do not span enough of the workspace); take readings "
+                               "spread over the workspace")
     dof = res.size - 3 * r.shape[0] - rank
     chi2 = cost / sigma**2
     rms_after = float(np.sqrt(np.mean(res**2)))
@@ -375,9 +411,19 @@ def simulate(model: LegModel, n: int, rng: np.random.Generator, sigma: float = D
 
 
 def pose_grid(half_range: float = math.pi / 6, points: int = 7) -> np.ndarray:
-    """Candidate poses: a points^3 grid over |theta_i| <= half_range (rad)."""
+    """Candidate poses: a points^3 grid over |theta_i| <= half_range (rad), half_range
+    finite and > 0, points an integer in 2..MAX_GRID_POINTS."""
+    half_range = as_positive_scalar(half_range, "half_range", "rad")
+    if not _is_count(points) or not 2 <= points <= MAX_GRID_POINTS:
+        raise InputError(f"points must be an integer in 2..{MAX_GRID_POINTS} (MAX_GRID_POINTS; "
+                         f"points^3 poses); got {points!r}")
     g = np.linspace(-half_range, half_range, points)
     return np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _is_count(n) -> bool:
+    """An int or numpy integer, not a bool (True is not a count)."""
+    return isinstance(n, (int, np.integer)) and not isinstance(n, (bool, np.bool_))
 
 
 def design_poses(nominal, n: int, candidates=None, half_range: float = math.pi / 6) -> np.ndarray:
@@ -388,7 +434,7 @@ def design_poses(nominal, n: int, candidates=None, half_range: float = math.pi /
     nom = _nominal(nominal)
     cand = pose_grid(half_range) if candidates is None else as_float_array(
         candidates, "candidates", 3, "rad", finite=True).reshape(-1, 3)
-    if not isinstance(n, (int, np.integer)) or n < 1 or n > cand.shape[0]:
+    if not _is_count(n) or n < 1 or n > cand.shape[0]:
         raise InputError(f"n must be an integer in 1..{cand.shape[0]} (the candidates); "
                          f"got {n!r}")
     J = _pjac(nom.parameters, cand)  # (m, 4, 28)

@@ -206,6 +206,35 @@ def test_legmodel_validation_and_json(nominal, tmp_path):
         Shoulder.from_legs("paper")
 
 
+def test_bad_parameters_perturbation_and_json_values_are_named(nominal):
+    with pytest.raises(GeometryError, match="parameters must be real"):
+        LegModel.from_parameters("x" * 28)
+    with pytest.raises(GeometryError, match="parameters must be real"):
+        LegModel.from_parameters(["x"] * 28)
+    with pytest.raises(GeometryError, match=r"parameters must have shape \(28,\)"):
+        LegModel.from_parameters(nominal.parameters[:27])
+    rng = np.random.default_rng(10)
+    for kw in ({"attach": -1}, {"offset": -1e-3}, {"attach": np.nan}, {"offset": True},
+               {"attach": "1e-3"}):
+        with pytest.raises(InputError, match=next(iter(kw))):
+            perturbed(nominal, rng, **kw)
+    with pytest.raises(InputError, match="rng"):
+        perturbed(nominal, 3)
+    assert perturbed(nominal, rng, 0, 0) == nominal
+    import json
+
+    data = json.loads(nominal.to_json())
+    for key, value in (("base", [[True, 0.0, 0.1]] + data["base"][1:]),
+                       ("platform", [data["platform"][0][:2] + [False]] + data["platform"][1:]),
+                       ("offset", [True, 0, 0, 0]), ("offset", None), ("base", None)):
+        bad = dict(data, **{key: value})
+        with pytest.raises(GeometryError, match=f"JSON {key} (holds a boolean|is null)"):
+            LegModel.from_json(json.dumps(bad))
+    del data["offset"]
+    with pytest.raises(GeometryError, match="lacks"):
+        LegModel.from_json(json.dumps(data))
+
+
 def test_from_geometry_points(paper_geometry):
     g = paper_geometry
     m = LegModel.from_geometry(g)

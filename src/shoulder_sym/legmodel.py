@@ -15,6 +15,7 @@ from functools import cache
 
 import numpy as np
 
+from ._arrays import is_real_number
 from .errors import GeometryError, InputError
 from .generated import kinematics as gen
 from .geometry import Coefficients, Geometry
@@ -87,9 +88,7 @@ class LegModel:
     @classmethod
     def from_parameters(cls, parameters) -> LegModel:
         """From the 28-vector (m) in the order base.ravel(), platform.ravel(), offset."""
-        x = np.asarray(parameters, dtype=np.float64)
-        if x.shape != (N_PARAMETERS,):
-            raise GeometryError(f"LegModel parameters must have shape (28,); got {x.shape}")
+        x = _array(parameters, "parameters", (N_PARAMETERS,))
         return cls(x[:12].reshape(4, 3), x[12:24].reshape(4, 3), x[24:])
 
     @classmethod
@@ -137,7 +136,9 @@ class LegModel:
 
     @classmethod
     def from_json(cls, text: str) -> LegModel:
-        """Load :meth:`to_json` output; GeometryError naming what is wrong."""
+        """Load :meth:`to_json` output; GeometryError naming what is wrong.  Every key
+        (base, platform, offset) is required; ``null`` and JSON booleans are refused
+        (``true`` is not 1.0 m, ``"offset": null`` is not zero offsets)."""
         try:
             data = json.loads(text)
         except (TypeError, ValueError) as exc:
@@ -150,7 +151,22 @@ class LegModel:
         missing = [k for k in ("base", "platform", "offset") if k not in data]
         if missing:
             raise GeometryError(f"LegModel JSON lacks {missing}")
+        for k in ("base", "platform", "offset"):
+            if data[k] is None:
+                raise GeometryError(f"LegModel JSON {k} is null; give the numbers (m)"
+                                    + (", e.g. [0, 0, 0, 0] for no offsets" if k == "offset"
+                                       else ""))
+            if _has_bool(data[k]):
+                raise GeometryError(f"LegModel JSON {k} holds a boolean; it must hold "
+                                    "numbers (m)")
         return cls(data["base"], data["platform"], data["offset"])
+
+
+def _has_bool(value) -> bool:
+    """True if a parsed JSON value holds a bool at any depth."""
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, list) and any(_has_bool(v) for v in value)
 
 
 @cache
@@ -167,6 +183,12 @@ def perturbed(model: LegModel, rng: np.random.Generator, attach: float = 1e-3,
     every offset by N(0, offset^2) (m)."""
     if not isinstance(model, LegModel):
         raise InputError(f"model must be a LegModel; got {type(model).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+    for name, v in (("attach", attach), ("offset", offset)):
+        if not is_real_number(v) or not np.isfinite(float(v)) or float(v) < 0:
+            raise InputError(f"{name} must be a finite standard deviation >= 0 (m); "
+                             f"got {v!r}")
     x = model.parameters.copy()
     x[:24] += rng.normal(0.0, attach, 24)
     x[24:] += rng.normal(0.0, offset, 4)

@@ -220,3 +220,19 @@ def test_python_m_subprocess():
     r = subprocess.run([sys.executable, "-m", "shoulder_sym", "fk", "1", "2"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "error" in r.stderr
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--plot", "/nonexistent/dir/x.png"], "does not exist"),
+    (["--plot", "{tmp}/x.txt"], ".png"),
+    (["--slice", "theta_z=1000"], "scanned range"),
+    (["--slice", "theta_x=-61"], "scanned range"),
+])
+def test_workspace_map_bad_plot_path_and_slice_exit_2(capsys, tmp_path, extra, needle):
+    pytest.importorskip("matplotlib")
+    extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
+    argv = ["workspace", "--map", "cond", "--slice", "theta_z=0", "--step", "20", *extra]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())

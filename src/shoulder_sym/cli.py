@@ -513,8 +513,19 @@ def cmd_workspace_map(args, out: _Output) -> int:
     if n_axis**2 > MAX_SCAN_POSES:
         raise UsageError(f"--half-range {args.half_range:g} with --step {args.step:g} gives "
                          f"{n_axis**2} poses; expected at most {MAX_SCAN_POSES} (larger step)")
-    if args.plot and not plots.available():
-        raise UsageError(f"--plot needs matplotlib: {plots.INSTALL_HINT}")
+    if abs(math.degrees(value)) > args.half_range:
+        raise UsageError(f"--slice {args.slice}: the value must lie in the scanned range "
+                         f"+-{args.half_range:g} deg (--half-range)")
+    if args.plot:
+        if not plots.available():
+            raise UsageError(f"--plot needs matplotlib: {plots.INSTALL_HINT}")
+        target = Path(args.plot)
+        if target.suffix.lower() != ".png":
+            raise UsageError(f"--plot {args.plot}: the map is written as PNG; give a file name "
+                             "ending in .png")
+        if not target.parent.is_dir():
+            raise UsageError(f"--plot {args.plot}: directory {str(target.parent)!r} does not "
+                             "exist")
     m = compute_map(Shoulder(coef), args.map, axis, value, math.radians(args.half_range),
                     math.radians(args.step), limits=tuple(args.limits),
                     leg_stiffness=args.leg_stiffness)
@@ -531,7 +542,10 @@ def cmd_workspace_map(args, out: _Output) -> int:
         out.print(f"  {who.replace('_', ' '):11s} {where:15s} min {stats['min']:.4g}  "
                   f"median {stats['median']:.4g}  max {stats['max']:.4g}")
     if args.plot:
-        plot_map(m, args.plot)
+        try:
+            plot_map(m, args.plot)
+        except OSError as exc:
+            raise UsageError(f"--plot: cannot write {args.plot}: {exc}") from None
         out.print(f"wrote {args.plot}")
     out.write_json("workspace-map", {
         "model": _model_dict(coef, geom, source), "kind": args.map, "label": m.label,

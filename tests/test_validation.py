@@ -145,3 +145,23 @@ def test_workspace_scan_at_the_bound_is_counted_not_allocated(s):
     assert workspace.grid_size(63.0, 1.0) == 127**3 > workspace.MAX_SCAN_POSES
     with pytest.raises(InputError, match="2048383 poses|2.05e\\+06 poses"):
         s.workspace_scan(half_range=63.0, step=1.0)
+
+
+def test_fk_jacobian_nan_rows_match_c(s):
+    """Legs <= 0 (or a map undefined there) give an all-NaN row in numpy as in C (numpy
+    used to return finite numbers, zeros for rho = 0)."""
+    rng = np.random.default_rng(21)
+    rho = s.ik(rng.uniform(-0.4, 0.4, (7, 3)))
+    rho[1, 2] = 0.0
+    rho[2, 0] *= -1
+    rho[3] *= 3.0  # unreachable
+    rho[5] = 0.0
+    rho[6, 3] = -0.0
+    a, c = s.fk_jacobian(rho), s.fk_jacobian(rho, backend="c")
+    bad = np.array([False, True, True, True, False, True, True])
+    for J in (a, c):
+        assert np.array_equal(np.isnan(J).all(axis=(1, 2)), bad)
+        assert np.array_equal(np.isnan(J).any(axis=(1, 2)), bad)
+    assert np.max(np.abs(a[~bad] - c[~bad])) <= 1e-12 * np.max(np.abs(c[~bad]))
+    for k in range(7):  # the single-sample path
+        assert np.array_equal(np.isnan(s.fk_jacobian(rho[k])), np.isnan(c[k]))

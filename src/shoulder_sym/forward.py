@@ -99,11 +99,16 @@ def _chunked(kernel, c: tuple, x: np.ndarray, tail: tuple) -> np.ndarray:
 def fk_jacobian(c: tuple, rho: np.ndarray) -> np.ndarray:
     """d theta / d rho of the closed form (generated ``fk_jacobian``), (..., 3, 4) in rad/m
     for ``rho`` (..., 4) in m, chunk by chunk (over a whole batch at once the kernel's
-    temporaries took ~1 kB a sample)."""
+    temporaries took ~1 kB a sample).  A row whose legs are not all finite and > 0, or
+    whose Jacobian is not all finite (the map is undefined there), is all NaN, as in C."""
     if rho.ndim == 1:
         with np.errstate(all="ignore"):
-            return gen.fk_jacobian(*c, *rho)
-    return _chunked(gen.fk_jacobian, c, rho, (3, 4))
+            J = np.asarray(gen.fk_jacobian(*c, *rho), dtype=np.float64)
+    else:
+        J = _chunked(gen.fk_jacobian, c, rho, (3, 4))
+    usable = rows_all(rho > 0) & rows_all(np.isfinite(rho)) \
+        & rows_all(np.isfinite(J).reshape(J.shape[:-2] + (12,)))
+    return np.where(usable[..., None, None], J, np.nan)
 
 
 def leg_check(c: tuple, rho: np.ndarray, theta: np.ndarray):

@@ -135,7 +135,7 @@ class Shoulder:
 
     def fk_jacobian(self, rho, *, backend: str = "numpy") -> np.ndarray:
         """d theta / d rho of the closed-form map, shape (..., 3, 4) in rad/m.
-        backend="c" also gives NaN where rho <= 0 or the map is undefined."""
+        A row is all NaN where some rho_i <= 0 or the map is undefined (both backends)."""
         r = as_float_array(rho, "rho", 4, "m", finite=True)
         if _use_c(backend):
             return cbackend.fk_jacobian(self._c, r)[0]

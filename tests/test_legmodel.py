@@ -316,3 +316,33 @@ def test_theta0_that_does_not_broadcast_is_an_input_error(nominal, backend, bad)
     rho = sh.ik(np.array([0.1, -0.05, 0.2]))
     with pytest.raises(InputError, match="theta0"):
         sh.fk(rho, theta0=bad, backend=backend)
+
+
+def test_c_legmodel_fk_refuses_invalid_sigma_factor_half_range(nominal):
+    """The C API gives SHOULDER_INVALID_ARGUMENT and NaN outputs for sigma, factor or
+    half_range not finite and > 0 (half_range = inf used to pass 1.2 rad as OK, sigma = inf
+    gave SINGULAR), as shoulder_fk_ex does."""
+    from shoulder_sym import cbackend
+    from shoulder_sym.generated import schema
+
+    lib = cbackend.library()
+    sh = Shoulder.from_legs(nominal)
+    rho = np.ascontiguousarray(sh.ik(np.array([[0.1, -0.2, 0.3], [1.2, 0.0, 0.0]])))
+    good = (SIGMA, 3.0, HALF)
+
+    def call(sigma, factor, half_range):
+        out = [np.full((2, 3), 7.0), np.full((2, 3), 7.0), np.full(2, 7.0), np.full(2, 7.0)]
+        status = np.zeros(2, dtype=np.intc)
+        bad = lib.legmodel_fk(tuple(nominal.parameters.tolist()), rho, None, sigma, factor,
+                              half_range, *out, status)
+        return bad, status, out
+
+    bad, status, _ = call(*good)
+    assert bad == 1 and status.tolist() == [Status.OK, Status.OUT_OF_WORKSPACE]
+    for k in range(3):
+        for v in (np.inf, -np.inf, np.nan, 0.0, -1.0):
+            args = list(good)
+            args[k] = v
+            bad, status, out = call(*args)
+            assert bad == 2 and np.all(status == schema.INVALID_ARGUMENT), (k, v)
+            assert all(np.all(np.isnan(o)) for o in out), (k, v)

@@ -7,7 +7,7 @@
 void shoulder_legmodel_init(shoulder_legmodel *m, const double parameters[28])
 {
     double c[7];
-    memcpy(m->model, parameters, sizeof m->model);
+    memmove(m->model, parameters, sizeof m->model); /* parameters may be m->model */
     shoulder_gen_legmodel_nearest_coefficients(m->model, c);
     m->seed.A = c[0];
     m->seed.B = c[1];
@@ -20,13 +20,23 @@ void shoulder_legmodel_init(shoulder_legmodel *m, const double parameters[28])
 
 void shoulder_legmodel_ik(const shoulder_legmodel *m, const double theta[3], double rho[4])
 {
-    shoulder_gen_legmodel_ik(m->model, theta, rho);
+    const double th[3] = {theta[0], theta[1], theta[2]}; /* rho may overlap theta */
+    shoulder_gen_legmodel_ik(m->model, th, rho);
 }
 
 void shoulder_legmodel_ik_jacobian(const shoulder_legmodel *m, const double theta[3],
                                    double jac[12])
 {
-    shoulder_gen_legmodel_ik_jacobian(m->model, theta, jac);
+    const double th[3] = {theta[0], theta[1], theta[2]}; /* jac may overlap theta */
+    shoulder_gen_legmodel_ik_jacobian(m->model, th, jac);
+}
+
+/* 1 if sigma, factor and half_range are each finite and > 0 (else the call is
+ * SHOULDER_INVALID_ARGUMENT), the rule of valid_checks in shoulder_kinematics.c. */
+static int valid_checks(double sigma, double factor, double half_range)
+{
+    return sigma > 0.0 && isfinite(sigma) && factor > 0.0 && isfinite(factor)
+           && half_range > 0.0 && isfinite(half_range);
 }
 
 /* N = J^T J (3x3) and g = J^T r of the 4x3 Jacobian jac and residuals r. */
@@ -173,16 +183,26 @@ static int gauss_newton(const shoulder_legmodel *m, const double rho[4], double 
     return 0;
 }
 
-int shoulder_legmodel_fk(const shoulder_legmodel *m, const double rho[4], const double *theta0,
-                         double sigma, double factor, double half_range, double theta[3],
-                         double *raw, double *residual, double *redundancy)
+int shoulder_legmodel_fk(const shoulder_legmodel *m, const double rho_in[4],
+                         const double *theta0, double sigma, double factor, double half_range,
+                         double theta[3], double *raw, double *residual, double *redundancy)
 {
     const double *offset = m->model + 24;
-    double th[3], res, red, legres[4], null[4], jac[12], N[9], g[3];
+    double rho[4], t0[3], th[3], res, red, legres[4], null[4], jac[12], N[9], g[3];
     double zero[4] = {0.0, 0.0, 0.0, 0.0};
     int seed_bad = 0, ambiguous = 0, conv, explains, k;
     int status = SHOULDER_OK;
+    /* inputs copied first: the outputs may overlap rho_in and theta0 (in place) */
     for (k = 0; k < 4; ++k) {
+        rho[k] = rho_in[k];
+    }
+    for (k = 0; k < 3; ++k) {
+        t0[k] = theta0 ? theta0[k] : 0.0;
+    }
+    if (!valid_checks(sigma, factor, half_range)) {
+        status = SHOULDER_INVALID_ARGUMENT;
+    }
+    for (k = 0; status == SHOULDER_OK && k < 4; ++k) {
         if (!isfinite(rho[k])) {
             status = SHOULDER_NON_FINITE;
             break;
@@ -224,7 +244,7 @@ int shoulder_legmodel_fk(const shoulder_legmodel *m, const double rho[4], const 
         ambiguous = margin < 2.0 * factor * sigma;
     } else {
         for (k = 0; k < 3; ++k) {
-            th[k] = theta0[k];
+            th[k] = t0[k];
         }
     }
     conv = gauss_newton(m, rho, th);

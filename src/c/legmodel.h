@@ -26,15 +26,20 @@ typedef struct {
     shoulder_coefficients seed;
 } shoulder_legmodel;
 
-/* Copy the 28 parameters (m) and fit the seed coefficients. */
+/* Copy the 28 parameters (m) and fit the seed coefficients.  parameters may be m->model
+ * itself (copied with memmove). */
 void shoulder_legmodel_init(shoulder_legmodel *m, const double parameters[28]);
 
-/* Leg lengths rho[4] (m) and the leg Jacobian jac[12] (4x3 row-major, m/rad) at theta[3]. */
+/* Leg lengths rho[4] (m) and the leg Jacobian jac[12] (4x3 row-major, m/rad) at theta[3].
+ * theta is copied first: rho / jac may overlap it (in place allowed); they must not overlap
+ * *m. */
 void shoulder_legmodel_ik(const shoulder_legmodel *m, const double theta[3], double rho[4]);
 void shoulder_legmodel_ik_jacobian(const shoulder_legmodel *m, const double theta[3],
                                    double jac[12]);
 
 /* Forward kinematics, statuses in this order (the first that applies is returned):
+ *   SHOULDER_INVALID_ARGUMENT sigma, factor or half_range is not finite and > 0 (as
+ *                             shoulder_fk_ex; every output NaN);
  *   SHOULDER_NON_FINITE       a rho is NaN or infinite;
  *   SHOULDER_NON_POSITIVE     rho_i - o_i <= 0;
  *   SHOULDER_UNREACHABLE      the seed model has no real pose for rho - o and Gauss-Newton
@@ -46,16 +51,22 @@ void shoulder_legmodel_ik_jacobian(const shoulder_legmodel *m, const double thet
  *                             Python's Shoulder.fk does for its iterative methods);
  *   SHOULDER_INCONSISTENT     |redundancy| > factor * sigma;
  *   SHOULDER_NOT_CONVERGED    the explained residual sqrt(4 residual^2 - redundancy^2)
- *                             > 2 factor sigma;
+ *                             > SHOULDER_ACCEPT_FACTOR * sigma;
  *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
  * theta0 (rad) or NULL: start Gauss-Newton there instead of the seed.
  * theta[3] is NaN unless SHOULDER_OK; raw (or NULL) gets the angles before the checks (NaN
- * for non-finite/non-positive input); residual, redundancy (m, or NULL) as computed. */
+ * for invalid arguments and non-finite/non-positive input); residual, redundancy (m, or
+ * NULL) as computed (NaN in those cases).
+ * Aliasing: rho and theta0 are copied first, so theta, raw, residual and redundancy may
+ * overlap them (in place allowed); the outputs must not overlap each other or *m. */
 int shoulder_legmodel_fk(const shoulder_legmodel *m, const double rho[4], const double *theta0,
                          double sigma, double factor, double half_range, double theta[3],
                          double *raw, double *residual, double *redundancy);
 
-/* shoulder_legmodel_fk over n samples (theta0 n x 3 or NULL); returns the non-OK count. */
+/* shoulder_legmodel_fk over n samples (theta0 n x 3 or NULL); returns the non-OK count
+ * (invalid sigma, factor or half_range: every sample SHOULDER_INVALID_ARGUMENT).
+ * Aliasing: the output arrays (theta, raw, residual, redundancy, status) must not overlap
+ * rho, theta0, *m or each other (no in-place batch). */
 size_t shoulder_legmodel_fk_batch(const shoulder_legmodel *m, size_t n, const double *rho,
                                   const double *theta0, double sigma, double factor,
                                   double half_range, double *theta, double *raw,

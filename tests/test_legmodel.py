@@ -322,8 +322,9 @@ def test_c_legmodel_fk_refuses_invalid_sigma_factor_half_range(nominal):
     """The C API gives SHOULDER_INVALID_ARGUMENT and NaN outputs for sigma, factor or
     half_range not finite and > 0 (half_range = inf used to pass 1.2 rad as OK, sigma = inf
     gave SINGULAR), as shoulder_fk_ex does."""
-    from shoulder_sym import cbackend
     from shoulder_sym.generated import schema
+
+    from shoulder_sym import cbackend
 
     lib = cbackend.library()
     sh = Shoulder.from_legs(nominal)

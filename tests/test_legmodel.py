@@ -206,6 +206,35 @@ def test_legmodel_validation_and_json(nominal, tmp_path):
         Shoulder.from_legs("paper")
 
 
+def test_bad_parameters_perturbation_and_json_values_are_named(nominal):
+    with pytest.raises(GeometryError, match="parameters must be real"):
+        LegModel.from_parameters("x" * 28)
+    with pytest.raises(GeometryError, match="parameters must be real"):
+        LegModel.from_parameters(["x"] * 28)
+    with pytest.raises(GeometryError, match=r"parameters must have shape \(28,\)"):
+        LegModel.from_parameters(nominal.parameters[:27])
+    rng = np.random.default_rng(10)
+    for kw in ({"attach": -1}, {"offset": -1e-3}, {"attach": np.nan}, {"offset": True},
+               {"attach": "1e-3"}):
+        with pytest.raises(InputError, match=next(iter(kw))):
+            perturbed(nominal, rng, **kw)
+    with pytest.raises(InputError, match="rng"):
+        perturbed(nominal, 3)
+    assert perturbed(nominal, rng, 0, 0) == nominal
+    import json
+
+    data = json.loads(nominal.to_json())
+    for key, value in (("base", [[True, 0.0, 0.1]] + data["base"][1:]),
+                       ("platform", [data["platform"][0][:2] + [False]] + data["platform"][1:]),
+                       ("offset", [True, 0, 0, 0]), ("offset", None), ("base", None)):
+        bad = dict(data, **{key: value})
+        with pytest.raises(GeometryError, match=f"JSON {key} (holds a boolean|is null)"):
+            LegModel.from_json(json.dumps(bad))
+    del data["offset"]
+    with pytest.raises(GeometryError, match="lacks"):
+        LegModel.from_json(json.dumps(data))
+
+
 def test_from_geometry_points(paper_geometry):
     g = paper_geometry
     m = LegModel.from_geometry(g)
@@ -278,3 +307,43 @@ def test_from_legs_refuses_an_unverified_workspace():
 
     with pytest.raises(InputError, match="half_range"):
         Shoulder.from_legs(LegModel.paper(), half_range=math.pi / 3)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+@pytest.mark.parametrize("bad", [np.zeros((0, 3)), np.zeros((1, 1, 1, 1, 3))])
+def test_theta0_that_does_not_broadcast_is_an_input_error(nominal, backend, bad):
+    sh = Shoulder.from_legs(nominal)
+    rho = sh.ik(np.array([0.1, -0.05, 0.2]))
+    with pytest.raises(InputError, match="theta0"):
+        sh.fk(rho, theta0=bad, backend=backend)
+
+
+def test_c_legmodel_fk_refuses_invalid_sigma_factor_half_range(nominal):
+    """The C API gives SHOULDER_INVALID_ARGUMENT and NaN outputs for sigma, factor or
+    half_range not finite and > 0 (half_range = inf used to pass 1.2 rad as OK, sigma = inf
+    gave SINGULAR), as shoulder_fk_ex does."""
+    from shoulder_sym.generated import schema
+
+    from shoulder_sym import cbackend
+
+    lib = cbackend.library()
+    sh = Shoulder.from_legs(nominal)
+    rho = np.ascontiguousarray(sh.ik(np.array([[0.1, -0.2, 0.3], [1.2, 0.0, 0.0]])))
+    good = (SIGMA, 3.0, HALF)
+
+    def call(sigma, factor, half_range):
+        out = [np.full((2, 3), 7.0), np.full((2, 3), 7.0), np.full(2, 7.0), np.full(2, 7.0)]
+        status = np.zeros(2, dtype=np.intc)
+        bad = lib.legmodel_fk(tuple(nominal.parameters.tolist()), rho, None, sigma, factor,
+                              half_range, *out, status)
+        return bad, status, out
+
+    bad, status, _ = call(*good)
+    assert bad == 1 and status.tolist() == [Status.OK, Status.OUT_OF_WORKSPACE]
+    for k in range(3):
+        for v in (np.inf, -np.inf, np.nan, 0.0, -1.0):
+            args = list(good)
+            args[k] = v
+            bad, status, out = call(*args)
+            assert bad == 2 and np.all(status == schema.INVALID_ARGUMENT), (k, v)
+            assert all(np.all(np.isnan(o)) for o in out), (k, v)

@@ -68,21 +68,35 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
             "max_cond_four_legs": float(np.max(sv4[:, 0] / sv4[:, -1]))}
 
 
+#: Geometries of the --trust table: the paper's coefficients, and one unlike them.
+TRUST_GEOMETRIES = ("paper", "alpha45")
+
+
+def _trust_shoulder(geometry: str, half_range: float) -> Shoulder:
+    if geometry == "paper":
+        return Shoulder.paper(half_range=half_range)
+    from .geometry import Geometry
+
+    g = Geometry(lb=0.09, lp=0.07, ld=0.05, lk=0.03, alpha=math.radians(45))
+    return Shoulder.from_geometry(g, half_range=half_range)
+
+
 def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_SIGMA,
-                seed: int = 1) -> list[dict]:
+                seed: int = 1, geometry: str = "paper") -> list[dict]:
     """OK-but-wrong counts per FK path and workspace (the acceptance test's figures).
 
     Poses uniform in |theta_i| <= half_range for pi/6 and pi/3, i.i.d. N(0, sigma^2) noise
     on the four legs. "Wrong" = status OK and some |theta_hat_i - theta_i| more than
     10 sqrt(CRLB_ii) at the true pose. The closed form (numpy and C) and refine run on
     ``n`` samples, the per-sample SciPy methods on ``n_slow``. ``raw`` counts what the
-    closed form's own answer (``raw_theta``) would give without the checks.
+    closed form's own answer (``raw_theta``) would give without the checks. ``geometry``:
+    "paper" (its A-G) or "alpha45" (lb 0.09, lp 0.07, ld 0.05, lk 0.03 m, alpha 45 deg).
     """
     from . import cbackend
 
     rows = []
     for half in (math.pi / 6, math.pi / 3):
-        s = Shoulder.paper(half_range=half)
+        s = _trust_shoulder(geometry, half)
         rng = np.random.default_rng(seed)
         theta = rng.uniform(-half, half, (n, 3))
         rho = s.ik(theta) + rng.normal(0.0, sigma, (n, 4))
@@ -196,6 +210,8 @@ def main(argv=None) -> int:
                     help="instead: OK-but-wrong counts per FK path and workspace "
                          "(10^6 noisy samples; the README's Failure modes figures)")
     ap.add_argument("--trust-n", type=float, default=1e6, help="samples for --trust")
+    ap.add_argument("--geometry", choices=TRUST_GEOMETRIES, default="paper",
+                    help="--trust: the paper's A-G or another geometry (alpha 45 deg)")
     ap.add_argument("--three-legs", action="store_true",
                     help="instead: the degraded mode's OK share and OK-but-wrong counts "
                          "(n poses per excluded leg, theta0 off by up to --theta0-error)")
@@ -208,8 +224,10 @@ def main(argv=None) -> int:
     if args.three_legs:
         return _three_leg_table(args)
     if args.trust:
-        rows = trust_table(n=int(args.trust_n), sigma=args.sigma)
-        print(f"sigma = {args.sigma:g} m; wrong = OK and |error| > 10 sqrt(CRLB)")
+        rows = trust_table(n=int(args.trust_n), sigma=args.sigma, seed=args.seed + 1,
+                           geometry=args.geometry)
+        print(f"geometry {args.geometry}, sigma = {args.sigma:g} m; wrong = OK and |error| > "
+              "10 sqrt(CRLB)")
         print("| workspace | path | samples | not OK | of which SINGULAR | OK but wrong |")
         print("|---|---|---:|---:|---:|---:|")
         for r in rows:

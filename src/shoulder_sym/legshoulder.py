@@ -73,26 +73,24 @@ class LegShoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m, rho_i = |S p_i - a_i| + o_i, from theta (..., 3) rad."""
-        use_c = _use_c(backend)
-        th = as_float_array(theta, "theta", 3, "rad", finite=True)
-        if use_c:
-            flat = _rows(th, 3)
-            out = np.empty((flat.shape[0], 4))
-            cbackend.library().legmodel_ik(self._m, flat, out)
-            return out.reshape(th.shape[:-1] + (4,))
-        return _stack(gen.legmodel_ik(*self._m, *np.moveaxis(th, -1, 0)), th.shape[:-1], (4,))
+        return self._pose_map("legmodel_ik", theta, backend, (4,))
 
     def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
+        return self._pose_map("legmodel_ik_jacobian", theta, backend, (4, 3))
+
+    def _pose_map(self, name: str, theta, backend: str, trail: tuple) -> np.ndarray:
+        """The generated ``name`` (numpy kernel or the binding's function of that name) of
+        theta (..., 3) rad, shaped (...) + ``trail``."""
         use_c = _use_c(backend)
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
         if use_c:
             flat = _rows(th, 3)
-            out = np.empty((flat.shape[0], 12))
-            cbackend.library().legmodel_ik_jacobian(self._m, flat, out)
-            return out.reshape(th.shape[:-1] + (4, 3))
-        return _stack(gen.legmodel_ik_jacobian(*self._m, *np.moveaxis(th, -1, 0)),
-                      th.shape[:-1], (4, 3))
+            out = np.empty((flat.shape[0], math.prod(trail)))
+            getattr(cbackend.library(), name)(self._m, flat, out)
+            return out.reshape(th.shape[:-1] + trail)
+        return _stack(getattr(gen, name)(*self._m, *np.moveaxis(th, -1, 0)), th.shape[:-1],
+                      trail)
 
     def parameter_jacobian(self, theta) -> np.ndarray:
         """d rho / d (28 parameters), shape (..., 4, 28) (m/m), columns in

@@ -146,13 +146,19 @@ def _tjac(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return np.asarray(gen.legmodel_ik_jacobian(*x.tolist(), *theta.T))
 
 
+def _relative_sv(lam: np.ndarray) -> np.ndarray:
+    """Relative singular values sqrt(lam / lam[0]) of J from the eigenvalues lam of J^T J,
+    largest first (round-off negatives count as 0); rank = count above RANK_RTOL."""
+    return np.sqrt(np.clip(lam, 0.0, None) / lam[0])
+
+
 def _information(H: np.ndarray, Z: np.ndarray, sigma: float):
     """Covariance, rank, relative singular values, weak directions and their std from the
     information matrix H = J^T J (28 x 28) restricted to the columns of Z."""
     Hz = Z.T @ H @ Z
     lam, V = np.linalg.eigh(0.5 * (Hz + Hz.T))
     lam, V = lam[::-1], V[:, ::-1]
-    sv = np.sqrt(np.clip(lam, 0.0, None) / lam[0])
+    sv = _relative_sv(lam)
     rank = int(np.sum(sv > RANK_RTOL))
     with np.errstate(divide="ignore"):
         inv = np.where(sv > RANK_RTOL, 1.0 / np.where(lam > 0, lam, 1.0), 0.0)
@@ -201,7 +207,7 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
     x0 = nom.parameters
     J = _pjac(x0, th)
     lam = np.linalg.eigvalsh(np.einsum("nki,nkj->ij", J, J))[::-1]
-    rank0 = int(np.sum(np.sqrt(np.clip(lam, 0.0, None) / lam[0]) > RANK_RTOL))
+    rank0 = int(np.sum(_relative_sv(lam) > RANK_RTOL))
     if rank0 < N_PARAMETERS:
         raise CalibrationError(f"degenerate pose set: the identification Jacobian over these "
                                f"{th.shape[0]} poses has rank {rank0} < 28 (too few distinct "
@@ -376,9 +382,9 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     cost = float(np.sum(res**2))
     H, _, _, _, _ = _reduced_system(x, th, res)
     Z = _null(gauge_directions(x0))
-    cov, rank, svr, weak, wstd = _information(H, Z, sigma)
+    cov, _, svr, weak, wstd = _information(H, Z, sigma)  # rank: of the full H, below
     full = np.linalg.eigvalsh(0.5 * (H + H.T))[::-1]
-    rank = int(np.sum(np.sqrt(np.clip(full, 0, None) / full[0]) > RANK_RTOL))
+    rank = int(np.sum(_relative_sv(full) > RANK_RTOL))
     if rank < SELF_RANK:
         raise CalibrationError(f"degenerate readings: the identification matrix over these "
                                f"{r.shape[0]} readings has rank {rank} < {SELF_RANK} (the "

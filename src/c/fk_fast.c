@@ -102,15 +102,22 @@ static void rule_pass(size_t n, const double *restrict rho, double sigma, double
         const double *r = rho + 4 * i;
         const double res = b->residual[i], red = b->redundancy[i];
         double e = 4.0 * res * res - red * red; /* explained() of shoulder_kinematics.c */
-        int good;
+        double good = call_ok;
         e = sqrt(e > 0.0 ? e : 0.0);
-        /* bitwise &: no branch */
-        good = (r[0] > 0.0) & (r[0] <= DBL_MAX) & (r[1] > 0.0) & (r[1] <= DBL_MAX)
-               & (r[2] > 0.0) & (r[2] <= DBL_MAX) & (r[3] > 0.0) & (r[3] <= DBL_MAX)
-               & (fabs(b->sin_angle[i]) >= SHOULDER_CIRCLE_SWITCH) & (b->reach[i] > 0.0)
-               & (e <= accept) & !(b->alt[0][i] < alt_screen) & !(b->alt[1][i] < alt_screen)
-               & !(b->mirror[i] < mirror_screen2) & (fabs(red) <= fs);
-        b->ok[i] = call_ok * (double)good;
+        /* a chain of double selects, no branch and no int: GCC 12 vectorises it at baseline
+         * x86-64 too (not the int form: no vector type for the int of a double compare) */
+        good = r[0] > 0.0 && r[0] <= DBL_MAX ? good : 0.0;
+        good = r[1] > 0.0 && r[1] <= DBL_MAX ? good : 0.0;
+        good = r[2] > 0.0 && r[2] <= DBL_MAX ? good : 0.0;
+        good = r[3] > 0.0 && r[3] <= DBL_MAX ? good : 0.0;
+        good = fabs(b->sin_angle[i]) >= SHOULDER_CIRCLE_SWITCH ? good : 0.0;
+        good = b->reach[i] > 0.0 ? good : 0.0;
+        good = e <= accept ? good : 0.0;
+        good = b->alt[0][i] < alt_screen ? 0.0 : good;
+        good = b->alt[1][i] < alt_screen ? 0.0 : good;
+        good = b->mirror[i] < mirror_screen2 ? 0.0 : good;
+        good = fabs(red) <= fs ? good : 0.0;
+        b->ok[i] = good;
     }
 }
 
@@ -120,9 +127,11 @@ static void workspace_pass(size_t n, double bound, fast_block *restrict b)
 {
     size_t i;
     for (i = 0; i < n; ++i) {
-        const int in = (fabs(b->theta[0][i]) <= bound) & (fabs(b->theta[1][i]) <= bound)
-                       & (fabs(b->theta[2][i]) <= bound);
-        b->ok[i] *= (double)in;
+        double in = b->ok[i];
+        in = fabs(b->theta[0][i]) <= bound ? in : 0.0;
+        in = fabs(b->theta[1][i]) <= bound ? in : 0.0;
+        in = fabs(b->theta[2][i]) <= bound ? in : 0.0;
+        b->ok[i] = in;
     }
 }
 

@@ -12,10 +12,15 @@
  * every in-place use the header documents (output pointer == input pointer) against separate
  * buffers, bit for bit; SHOULDER_INVALID_ARGUMENT for bad sigma, factor, half_range and
  * excluded_leg, scalar and batch; three-leg FK: no OK answer on another branch for
- * theta0 within SHOULDER_THREE_THETA0_TOL, in-place warm start, WRONG_BRANCH for a far theta0.
+ * theta0 within SHOULDER_THREE_THETA0_TOL, in-place warm start, WRONG_BRANCH for a far theta0;
+ * a large batch of noisy legs (250 blocks of the batch loop, fk_fast.c) with bad, faulty and
+ * polished samples equals the scalar calls bit for bit, into 16-byte aligned results and
+ * into results that are not.
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 
 #include "shoulder_kinematics.h"
 
@@ -448,6 +453,63 @@ static void test_invalid_arguments(void)
                                      NULL) == 0, "empty batch with a bad argument: 0");
 }
 
+
+/* shoulder_fk_result as 12 doubles, NaN equal to NaN */
+static int same_result(const shoulder_fk_result *a, const shoulder_fk_result *b)
+{
+    const double *x = (const double *)a, *y = (const double *)b;
+    int k;
+    for (k = 0; k < 12; ++k) {
+        if (!((isnan(x[k]) && isnan(y[k])) || x[k] == y[k])) return 0;
+    }
+    return 1;
+}
+
+static void test_large_batch(void)
+{
+    enum { NS = 50000 };
+    double *theta = malloc(3 * NS * sizeof(double)), *rho = malloc(4 * NS * sizeof(double));
+    /* one spare result: raw + 8 bytes is 8 but not 16-byte aligned */
+    char *raw = malloc((NS + 1) * sizeof(shoulder_fk_result) + 16);
+    shoulder_fk_result *aligned = malloc(NS * sizeof(shoulder_fk_result)), *odd, one;
+    int *status = malloc(NS * sizeof(int)), *status2 = malloc(NS * sizeof(int));
+    int i, same = 1, slow = 0;
+    unsigned long long seed = 4242u;
+    size_t bad, bad2, want_bad = 0;
+    if (!theta || !rho || !raw || !aligned || !status || !status2) {
+        check(0, "streaming test: out of memory");
+        return;
+    }
+    odd = (shoulder_fk_result *)(raw + (16 - ((size_t)raw & 15)) + 8);
+    for (i = 0; i < 3 * NS; ++i) theta[i] = uniform(&seed, -PI_6, PI_6);
+    shoulder_ik_batch(&PAPER, NS, theta, rho);
+    for (i = 0; i < 4 * NS; ++i) rho[i] += uniform(&seed, -2e-5, 2e-5); /* noisy legs */
+    rho[4 * 7 + 1] = NAN;
+    rho[4 * 40001 + 3] = -0.2;
+    rho[4 * 30000] += 0.01; /* a 10 mm fault: INCONSISTENT */
+    bad = shoulder_fk_batch_full(&PAPER, NS, rho, SHOULDER_DEFAULT_SIGMA,
+                                 SHOULDER_DEFAULT_FACTOR, PI_6, aligned, status);
+    bad2 = shoulder_fk_batch_full(&PAPER, NS, rho, SHOULDER_DEFAULT_SIGMA,
+                                  SHOULDER_DEFAULT_FACTOR, PI_6, odd, status2);
+    for (i = 0; i < NS; ++i) {
+        const int s = shoulder_fk_full(&PAPER, rho + 4 * i, SHOULDER_DEFAULT_SIGMA,
+                                       SHOULDER_DEFAULT_FACTOR, PI_6, &one);
+        want_bad += s != SHOULDER_OK;
+        slow += s != SHOULDER_OK || memcmp(one.theta, one.raw_theta, sizeof one.theta) != 0;
+        same &= s == status[i] && s == status2[i] && same_result(&one, aligned + i)
+                && same_result(&one, odd + i);
+    }
+    check(same, "a large batch (aligned results and not) equals the scalar calls");
+    check(bad == want_bad && bad2 == want_bad, "large batch: the count of non-OK samples");
+    check(want_bad >= 3 && slow > 3, "large batch: the bad and polished samples are there");
+    free(theta);
+    free(rho);
+    free(raw);
+    free(aligned);
+    free(status);
+    free(status2);
+}
+
 int main(void)
 {
     check(SHOULDER_OK == 0 && SHOULDER_NON_FINITE == 1 && SHOULDER_WRONG_BRANCH == 8,
@@ -463,6 +525,7 @@ int main(void)
     test_three_legs();
     test_aliasing();
     test_invalid_arguments();
+    test_large_batch();
     if (failures) {
         printf("test_shoulder: %d FAILED\n", failures);
         return 1;

@@ -477,7 +477,7 @@ static void test_large_batch(void)
     unsigned long long seed = 4242u;
     size_t bad, bad2, want_bad = 0;
     if (!theta || !rho || !raw || !aligned || !status || !status2) {
-        check(0, "streaming test: out of memory");
+        check(0, "large batch test: out of memory");
         return;
     }
     odd = (shoulder_fk_result *)(raw + (16 - ((size_t)raw & 15)) + 8);

@@ -84,6 +84,11 @@ CONSTANTS = {
                                  "number at the solution is SINGULAR"),
     "DISTINCT_FACTOR": (6.0, "two accepted poses are distinct solutions (SINGULAR) when their "
                              "Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR"),
+    "NEAR_FACTOR": (1.0, "ambiguity candidates: the polish of a candidate stops, the candidate "
+                         "not distinct, once an iterate is within NEAR_FACTOR Cramer-Rao units "
+                         "of an answer within ACCEPT_FACTOR sigma of its maximum-likelihood "
+                         "pose; (DISTINCT_FACTOR - ACCEPT_FACTOR) / 2: the iterate is then "
+                         "nearer that pose than any distinct one"),
     "THREE_MAX_ITER": (12, "three-leg FK: at most this many Newton steps polishing each "
                            "closed-form candidate on the three legs"),
     "THREE_MAX_STEP": (0.5, "three-leg FK: a Newton step larger than this (rad, any angle) "

@@ -62,6 +62,9 @@ extern "C" {
 /* two accepted poses are distinct solutions (SINGULAR) when their Cramer-Rao (Mahalanobis) distance exceeds DISTINCT_FACTOR */
 #define SHOULDER_DISTINCT_FACTOR 6.0
 
+/* ambiguity candidates: the polish of a candidate stops, the candidate not distinct, once an iterate is within NEAR_FACTOR Cramer-Rao units of an answer within ACCEPT_FACTOR sigma of its maximum-likelihood pose; (DISTINCT_FACTOR - ACCEPT_FACTOR) / 2: the iterate is then nearer that pose than any distinct one */
+#define SHOULDER_NEAR_FACTOR 1.0
+
 /* three-leg FK: at most this many Newton steps polishing each closed-form candidate on the three legs */
 #define SHOULDER_THREE_MAX_ITER 12
 

@@ -78,17 +78,62 @@ static void normal_matrix(const double jac[12], double jtj[9])
     }
 }
 
+/* |J(theta) (other - theta)| / sigma, jac = J(theta) (ik_jacobian at theta). */
+static double cramer_rao_distance(const double jac[12], const double theta[3],
+                                  const double other[3], double sigma)
+{
+    double s = 0.0;
+    int i;
+    for (i = 0; i < 4; ++i) {
+        const double d = jac[3 * i] * (other[0] - theta[0]) + jac[3 * i + 1] * (other[1] - theta[1])
+                         + jac[3 * i + 2] * (other[2] - theta[2]);
+        s += d * d;
+    }
+    return sqrt(s) / sigma;
+}
+
+/* The answer an ambiguity candidate is polished against (candidates()): theta, within
+ * SHOULDER_ACCEPT_FACTOR sigma of its maximum-likelihood pose, and J = ik_jacobian there. */
+typedef struct {
+    const double *theta, *jac;
+    double sigma;
+} near_answer;
+
+/* gauss_newton's outcome when it stopped on an iterate near the answer (not converged). */
+#define POLISH_NEAR 2
+
 /* Gauss-Newton on rho - ik(theta) from th (updated in place), as forward.refine: at most
  * SHOULDER_REFINE_MAX_ITER steps (the generated gauss_newton_step: the normal equations in
  * closed form), converged when every |step| < SHOULDER_REFINE_STEP_TOL.
- * Returns 1 if converged; stops (0) at a non-finite step. */
-static int gauss_newton(const shoulder_coefficients *c, const double rho[4], double th[3])
+ * Returns 1 if converged; stops (0) at a non-finite step.
+ *
+ * near (NULL: none): before each step, an iterate x within SHOULDER_NEAR_FACTOR Cramer-Rao
+ * units of near->theta stops the polish (POLISH_NEAR; strategies._polish_candidates, the
+ * same rule and operations): the candidate is dropped as not distinct.  Why that cannot
+ * change an outcome, in the metric d(a, b) = |J (b - a)| / sigma of candidates() (J at the
+ * answer th): th is within ACCEPT_FACTOR = 4 units of its maximum-likelihood pose x_ml (its
+ * explained residual is that distance to first order), so d(x, x_ml) < NEAR + 4; any pose
+ * x2 that would count as a second solution is more than DISTINCT_FACTOR = 6 units from th,
+ * so d(x, x2) > 6 - NEAR.  NEAR_FACTOR = (DISTINCT_FACTOR - ACCEPT_FACTOR) / 2 = 1 makes x
+ * strictly nearer x_ml than any such x2: Gauss-Newton, quadratically convergent near a
+ * minimum with small residual, goes on to x_ml (<= 4 units from th: not distinct) or does
+ * not converge (not accepted), and the candidate is dropped by the full polish too.
+ * (Measured on 2.4e6 seeded samples, tests/test_near_stop.py's sets and more: a bound of
+ * 2 changes no status, 4 changes 2, where the iterate was 3.3 units from th and the full
+ * polish went on to a pose 6.2 units away.) */
+static int gauss_newton(const shoulder_coefficients *c, const double rho[4], double th[3],
+                        const near_answer *near)
 {
     double step[3];
     int it, i;
     if (!isfinite(th[0]) || !isfinite(th[1]) || !isfinite(th[2])) return 0;
     for (it = 0; it < SHOULDER_REFINE_MAX_ITER; ++it) {
         double big = 0.0;
+        if (near
+            && cramer_rao_distance(near->jac, near->theta, th, near->sigma)
+                   < SHOULDER_NEAR_FACTOR) {
+            return POLISH_NEAR;
+        }
         shoulder_gen_gauss_newton_step(c, rho, th, step);
         if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) return 0;
         for (i = 0; i < 3; ++i) {
@@ -136,17 +181,21 @@ static void canonical(double th[3])
     }
 }
 
-static void polish(const shoulder_coefficients *c, const double rho[4], const double start[3],
-                   polished *p)
+/* Polish start into p (with its leg check), or stop near the answer `near` (NULL: never):
+ * then 0, p holds no pose (see gauss_newton); else 1. */
+static int polish(const shoulder_coefficients *c, const double rho[4], const double start[3],
+                  const near_answer *near, polished *p)
 {
     int k;
     for (k = 0; k < 3; ++k) p->theta[k] = start[k];
-    p->converged = gauss_newton(c, rho, p->theta);
+    p->converged = gauss_newton(c, rho, p->theta, near);
+    if (p->converged == POLISH_NEAR) return 0;
     if (isfinite(p->theta[0]) && isfinite(p->theta[1]) && isfinite(p->theta[2])) {
         canonical(p->theta);
     }
     shoulder_gen_leg_check_jacobian(c, rho, p->theta, &p->residual, &p->redundancy, p->null,
                                     p->jac);
+    return 1;
 }
 
 /* A polished pose passes the acceptance test (strategies._ambiguous "passes"). */
@@ -154,20 +203,6 @@ static int accepted(const polished *p, double sigma, double factor)
 {
     return p->converged && fabs(p->redundancy) <= factor * sigma
            && explained(p->residual, p->redundancy) <= SHOULDER_ACCEPT_FACTOR * sigma;
-}
-
-/* |J(theta) (other - theta)| / sigma, jac = J(theta) (ik_jacobian at theta). */
-static double cramer_rao_distance(const double jac[12], const double theta[3],
-                                  const double other[3], double sigma)
-{
-    double s = 0.0;
-    int i;
-    for (i = 0; i < 4; ++i) {
-        const double d = jac[3 * i] * (other[0] - theta[0]) + jac[3 * i + 1] * (other[1] - theta[1])
-                         + jac[3 * i + 2] * (other[2] - theta[2]);
-        s += d * d;
-    }
-    return sqrt(s) / sigma;
 }
 
 /* Beyond the workspace by more than the noise: |theta_i| > half_range + WORKSPACE_TOL +
@@ -252,6 +287,8 @@ static int candidates(const shoulder_coefficients *c, const double rho[4], doubl
 {
     double seeds[9], mirror_legs[4], gap = 0.0, before[3];
     polished cand[3];
+    near_answer answer;
+    const near_answer *near = NULL;
     int n_seeds = 0, n_cand = 0, k, status = SHOULDER_OK;
     for (k = 0; k < 2; ++k) { /* only the rows that pass the screen (rarely both) */
         double alt[3];
@@ -271,8 +308,20 @@ static int candidates(const shoulder_coefficients *c, const double rho[4], doubl
     shoulder_gen_ik(c, seeds + 3 * n_seeds, mirror_legs);
     for (k = 0; k < 4; ++k) gap += (rho[k] - mirror_legs[k]) * (rho[k] - mirror_legs[k]);
     if (sqrt(gap) < SHOULDER_MIRROR_SCREEN * sigma) ++n_seeds;
+    /* an answer within ACCEPT_FACTOR sigma of its maximum likelihood: a candidate's polish
+     * stops once it is certainly converging onto that pose (gauss_newton) */
+    if (n_seeds > 0 && explained(*res, *red) <= SHOULDER_ACCEPT_FACTOR * sigma) {
+        if (!*have_jac) {
+            shoulder_gen_ik_jacobian(c, th, jac_th);
+            *have_jac = 1;
+        }
+        answer.theta = th;
+        answer.jac = jac_th;
+        answer.sigma = sigma;
+        near = &answer;
+    }
     for (k = 0; k < n_seeds; ++k) {
-        polish(c, rho, seeds + 3 * k, &cand[n_cand]);
+        if (!polish(c, rho, seeds + 3 * k, near, &cand[n_cand])) continue;
         if (!accepted(&cand[n_cand], sigma, factor)) continue;
         if (!*have_jac) {
             shoulder_gen_ik_jacobian(c, th, jac_th);
@@ -333,7 +382,7 @@ static int fk_core(const shoulder_coefficients *c, const double rho_in[4], doubl
     /* 1. within ACCEPT_FACTOR sigma of the maximum-likelihood pose, else polish */
     if (status == SHOULDER_OK && !(explained(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma)) {
         polished p;
-        polish(c, rho, th, &p);
+        polish(c, rho, th, NULL, &p);
         for (k = 0; k < 3; ++k) th[k] = p.theta[k];
         for (k = 0; k < 4; ++k) null[k] = p.null[k];
         for (k = 0; k < 12; ++k) jac[k] = p.jac[k];

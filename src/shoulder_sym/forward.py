@@ -146,11 +146,26 @@ def refine(c: tuple, rho: np.ndarray, theta: np.ndarray,
     """Gauss-Newton on rho - ik(theta) from ``theta`` (n, 3); returns (theta, converged).
     Each step is the generated ``gauss_newton_step`` (the normal equations in closed form,
     as the C polish)."""
+    theta, converged, _ = gauss_newton(c, rho, theta, max_iter)
+    return theta, converged
+
+
+def gauss_newton(c: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = REFINE_MAX_ITER,
+                 stop=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`refine`, with an optional early stop: ``stop(idx, theta)`` is called before
+    each step on the rows ``idx`` still iterating and returns a mask of those to stop
+    there (neither converged nor stepped further).  Returns (theta, converged, stopped)."""
     theta = np.array(theta, dtype=np.float64, copy=True)
     active = np.all(np.isfinite(theta), axis=-1)
     converged = np.zeros(theta.shape[:-1], dtype=bool)
+    stopped = np.zeros(theta.shape[:-1], dtype=bool)
     for _ in range(max_iter):
         idx = np.flatnonzero(active & ~converged)
+        if stop is not None and idx.size:
+            done = stop(idx, theta[idx])
+            stopped[idx[done]] = True
+            active[idx[done]] = False
+            idx = idx[~done]
         if idx.size == 0:
             break
         th = theta[idx]
@@ -161,7 +176,7 @@ def refine(c: tuple, rho: np.ndarray, theta: np.ndarray,
         theta[idx[ok]] = th[ok] + step[ok]
         active[idx[~ok]] = False
         converged[idx[ok]] = np.max(np.abs(step[ok]), axis=-1) < REFINE_STEP_TOL
-    return theta, converged
+    return theta, converged, stopped
 
 
 def _s_from_theta(theta: np.ndarray) -> tuple[float, float]:

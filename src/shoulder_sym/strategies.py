@@ -240,6 +240,11 @@ def _polish(c: tuple, rho: np.ndarray, theta: np.ndarray) -> Checked:
     """Gauss-Newton to the maximum-likelihood pose from ``theta``, with its leg check; the
     polished angles canonical (:func:`_canonical`)."""
     th, conv = forward.refine(c, rho, theta)
+    return _checked(c, rho, th, conv)
+
+
+def _checked(c: tuple, rho: np.ndarray, th: np.ndarray, conv: np.ndarray) -> Checked:
+    """Polished poses ``th`` (converged: ``conv``) made canonical, with their leg check."""
     finite = forward.rows_all(np.isfinite(th))  # as C: a non-finite pose is left as it is
     if finite.any():
         th[finite] = _canonical(th[finite])
@@ -247,12 +252,52 @@ def _polish(c: tuple, rho: np.ndarray, theta: np.ndarray) -> Checked:
     return Checked(th, lc.residual, lc.redundancy, lc.null, conv)
 
 
+#: Candidates stop their polish within NEAR_FACTOR Cramer-Rao units of the answer
+#: (:func:`_polish_candidates`); a module attribute so that a test can switch it off (0).
+NEAR_FACTOR = schema.NEAR_FACTOR
+
+
+def _polish_candidates(c: tuple, rho: np.ndarray, start: np.ndarray, answer: np.ndarray,
+                       jac: np.ndarray, near_ml: np.ndarray, sigma: float):
+    """:func:`_polish` of ambiguity candidates ``start`` against their samples' answers
+    ``answer`` (J there: ``jac``): where the answer is within ACCEPT_FACTOR sigma of its
+    maximum-likelihood pose (``near_ml``), a polish stops once an iterate is within
+    NEAR_FACTOR Cramer-Rao units of it: it would converge onto that pose, no distinct
+    solution (why: shoulder_kinematics.c, gauss_newton; the same rule and operations).
+    Returns (Checked, stopped); the rows of stopped candidates hold no pose (NaN)."""
+    def stop(idx, th):
+        return near_ml[idx] & (_cr_distance(jac[idx], answer[idx], th, sigma) < NEAR_FACTOR)
+
+    th, conv, stopped = forward.gauss_newton(c, rho, start, stop=stop)
+    n = th.shape[0]
+    got = Checked(np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan),
+                  np.full((n, 4), np.nan), np.zeros(n, dtype=bool))
+    keep = np.flatnonzero(~stopped)
+    if keep.size:
+        part = _checked(c, rho[keep], th[keep], conv[keep])
+        for dst, src in zip(got, part, strict=True):
+            dst[keep] = src
+    return got, stopped
+
+
+def _cr_distance(jac: np.ndarray, theta: np.ndarray, other: np.ndarray,
+                 sigma: float) -> np.ndarray:
+    """|J (other - theta)| / sigma with J = J(theta) (n, 4, 3) given: the operations of C's
+    cramer_rao_distance, in its order."""
+    dx = other - theta
+    s = np.zeros(theta.shape[0])
+    for i in range(4):
+        d = jac[:, i, 0] * dx[:, 0] + jac[:, i, 1] * dx[:, 1] + jac[:, i, 2] * dx[:, 2]
+        s += d * d
+    return np.sqrt(s) / sigma
+
+
 def _cramer_rao_distance(c: tuple, theta: np.ndarray, other: np.ndarray,
                          sigma: float) -> np.ndarray:
     """|J(theta) (other - theta)| / sigma: how many noise units apart two poses are."""
-    J = forward.ik_jacobian(c, theta)
-    d = (J @ (other - theta)[..., None])[..., 0]
-    return np.sqrt(np.sum(d * d, axis=-1)) / sigma
+    th = np.atleast_2d(theta)
+    return _cr_distance(forward.ik_jacobian(c, th), th, np.atleast_2d(other),
+                        sigma).reshape(np.shape(theta)[:-1])
 
 
 class Batch(NamedTuple):
@@ -449,13 +494,16 @@ def _ambiguous(c: tuple, b: Batch, opts: FKOptions, only=None, swap: bool = True
     at, start = at[keep], start[keep]
     if at.size == 0:
         return out, missed, swapped
-    got = _polish(c, b.rho[at], start)
     sig = opts.sigma
+    answer = b.theta[at]
+    jac = forward.ik_jacobian(c, answer)
     with np.errstate(invalid="ignore"):
-        passes = (got.converged & (np.abs(got.redundancy) <= opts.factor * sig)
+        near_ml = _explained(b.residual[at], b.redundancy[at]) <= schema.ACCEPT_FACTOR * sig
+    got, stopped = _polish_candidates(c, b.rho[at], start, answer, jac, near_ml, sig)
+    with np.errstate(invalid="ignore"):
+        passes = (~stopped & got.converged & (np.abs(got.redundancy) <= opts.factor * sig)
                   & (_explained(got.residual, got.redundancy) <= schema.ACCEPT_FACTOR * sig))
-        distinct = _cramer_rao_distance(c, b.theta[at], got.theta, sig) \
-            > schema.DISTINCT_FACTOR
+        distinct = _cr_distance(jac, answer, got.theta, sig) > schema.DISTINCT_FACTOR
     cand = np.flatnonzero(passes & distinct)
     limit = (schema.AMBIGUITY_FACTOR * sig) * (schema.AMBIGUITY_FACTOR * sig)  # inf, never
     # OverflowError (** on a Python float), however large sigma is

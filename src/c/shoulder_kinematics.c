@@ -138,7 +138,7 @@ static int gauss_newton(const shoulder_coefficients *c, const double rho[4], dou
         if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) return 0;
         for (i = 0; i < 3; ++i) {
             th[i] += step[i];
-            big = fmax(big, fabs(step[i]));
+            big = fabs(step[i]) > big ? fabs(step[i]) : big; /* finite: no fmax call */
         }
         if (big < SHOULDER_REFINE_STEP_TOL) return 1;
     }

@@ -463,7 +463,8 @@ def libfast(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp(f"fast_{request.param}")
     extra = ["-DSHOULDER_NO_VECTOR_LIBM"] if request.param == "portable" else []
     sources = {"fk_fast": (ROOT / "src/c/fk_fast.c",
-                           ["-Dshoulder_internal_fk_core=shim_counting_fk_core"]),
+                           ["-Dshoulder_internal_fk_core=shim_counting_fk_core",
+                            "-Dshoulder_internal_fk_checks=shim_counting_fk_checks"]),
                "kin": (ROOT / "src/c/shoulder_kinematics.c", []),
                "gen": (ROOT / "generated/shoulder_gen.c", []),
                "vlibm": (ROOT / "src/c/vector_libm.c", []),
@@ -484,7 +485,8 @@ def _shim_fk_fast(lib, rho: np.ndarray, k=K) -> np.ndarray:
 
 def _c_batch(lib, rho, sigma, factor=schema.DEFAULT_FACTOR, half_range=math.pi / 6):
     """shoulder_fk_batch_full on the ctypes build: (status, theta, residual, redundancy,
-    to_core): to_core (n) marks the samples the blocked loop sent to fk_core."""
+    to_core): to_core (n) marks the samples the blocked loop sent to the full rules, 1
+    through fk_core (fk_closed), 2 through fk_checks (the fast kernel's values), else 0."""
     rho = np.ascontiguousarray(rho, dtype=float)
     n = rho.shape[0]
     res = (_Result * n)()
@@ -500,7 +502,7 @@ def _c_batch(lib, rho, sigma, factor=schema.DEFAULT_FACTOR, half_range=math.pi /
         lib.shim_watch(None, ctypes.c_size_t(0), None)
     arr = np.frombuffer(res, dtype=np.float64).reshape(n, 12)
     return (np.array(status, dtype=np.int64), arr[:, 0:3].copy(), arr[:, 6].copy(),
-            arr[:, 7].copy(), flags.astype(bool))
+            arr[:, 7].copy(), flags.astype(np.int64))
 
 
 def test_c_kernel_bit_identical_to_numpy(libfast):
@@ -650,8 +652,16 @@ def test_fast_path_statuses_and_angles_are_the_general_paths(decided):
         for k, name in ((1, "residual"), (2, "redundancy")):
             x, y = getattr(got, name)[ok], general[k][ok]
             assert np.max(np.abs(x - y)) <= 5e-16, name  # measured 1.5e-16 m
-        # the rejected samples are the general path's answers, bit for bit
-        assert np.array_equal(got.theta[~sc.ok], general[0][~sc.ok], equal_nan=True)
+        # the rejected samples are the general path's answers: bit for bit where it starts
+        # from fk_closed, and from the fast pass's values (fast.Screened.first) on the
+        # Cramer branch: there as above, and the same statuses (first assert)
+        rest = np.setdiff1d(np.flatnonzero(~sc.ok), sc.first_index)
+        assert np.array_equal(got.theta[rest], general[0][rest], equal_nan=True)
+        first = sc.first_index
+        assert np.array_equal(np.isnan(got.theta[first]), np.isnan(general[0][first]))
+        fin = np.isfinite(general[0][first])
+        assert np.max(np.abs(got.theta[first][fin] - general[0][first][fin])) <= 1e-13
+        assert first.size > 0 and rest.size > 0
         # every status the constructed rows should produce is there
         seen = set(np.unique(got.status).tolist())
         assert {Status.OK, Status.NON_FINITE, Status.NON_POSITIVE, Status.INCONSISTENT,
@@ -692,7 +702,11 @@ def test_c_batch_loop_sends_exactly_the_screens_rejects_to_fk_core(libfast, deci
     for sh, sigma, rho, got, _, sc in decided:
         status, theta, residual, redundancy, to_core = _c_batch(libfast, rho, sigma,
                                                                 half_range=sh.half_range)
-        assert np.array_equal(to_core, ~sc.ok)
+        assert np.array_equal(to_core > 0, ~sc.ok)
+        # the checks start from the fast kernel's values for exactly the samples numpy
+        # starts from its fast pass's (fast.Screened.first_index), from fk_closed otherwise
+        assert np.array_equal(np.flatnonzero(to_core == 2), sc.first_index)
+        assert 0 < sc.first_index.size < np.sum(~sc.ok)
         assert np.array_equal(status, got.status)
         q = sc.ok
         assert np.all(np.abs(theta[q] - got.theta[q]) <= 4 * np.spacing(np.abs(got.theta[q])))

@@ -8,8 +8,9 @@
  *   1b. the status rules that need no angle, as one branch-free "certainly OK" flag;
  *   2. the atan2 calls only (shoulder_atan2_n: glibc's vector libm where available), then
  *      the workspace bound on the angles;
- *   3. the outputs of the flagged samples, and the full rules (fk_core: polish, candidates,
- *      every status) for the others.
+ *   3. the outputs of the flagged samples, and the full rules (polish, candidates, every
+ *      status) for the others: from the fast kernel's values where the Cramer branch
+ *      applies (shoulder_internal_fk_checks), else from fk_closed (fk_core).
  * A sample is answered in pass 3 only when fk_core would answer it the same way from the
  * same numbers: its input is valid, the Cramer branch applies, the answer is within
  * ACCEPT_FACTOR sigma of the maximum likelihood (no polish), neither alternative nor the
@@ -31,6 +32,7 @@
 typedef struct {
     double y[3][FAST_BLOCK], x[3][FAST_BLOCK], theta[3][FAST_BLOCK];
     double residual[FAST_BLOCK], redundancy[FAST_BLOCK], detectable[4][FAST_BLOCK];
+    double null[4][FAST_BLOCK]; /* for the full checks of the samples the rules reject */
     /* the kernel's check values, for the rule pass */
     double reach[FAST_BLOCK], sin_angle[FAST_BLOCK], alt[2][FAST_BLOCK], mirror[FAST_BLOCK];
     double ok[FAST_BLOCK]; /* 1.0: every rule passes (pass 1b: those that need no angle) */
@@ -73,6 +75,10 @@ static void arithmetic_pass(const double *restrict k_in, size_t n,
         b->x[2][i] = ax[2];
         b->residual[i] = res;
         b->redundancy[i] = red;
+        b->null[0][i] = nl[0];
+        b->null[1][i] = nl[1];
+        b->null[2][i] = nl[2];
+        b->null[3][i] = nl[3];
         b->detectable[0][i] = fs / fabs(nl[0]);
         b->detectable[1][i] = fs / fabs(nl[1]);
         b->detectable[2][i] = fs / fabs(nl[2]);
@@ -135,6 +141,13 @@ static void workspace_pass(size_t n, double bound, fast_block *restrict b)
     }
 }
 
+/* Each leg finite and > 0. */
+static int valid_legs(const double r[4])
+{
+    return r[0] > 0.0 && r[0] <= DBL_MAX && r[1] > 0.0 && r[1] <= DBL_MAX && r[2] > 0.0
+           && r[2] <= DBL_MAX && r[3] > 0.0 && r[3] <= DBL_MAX;
+}
+
 size_t shoulder_internal_fk_fast_batch(const shoulder_coefficients *c, size_t n, const double *rho,
                                        double sigma, double factor, double half_range,
                                        shoulder_fk_result *direct, int *direct_status,
@@ -170,6 +183,24 @@ size_t shoulder_internal_fk_fast_batch(const shoulder_coefficients *c, size_t n,
                 r->redundancy = b.redundancy[i];
                 for (j = 0; j < 4; ++j) r->detectable[j] = b.detectable[j][i];
                 st[i] = SHOULDER_OK;
+            } else if (fabs(b.sin_angle[i]) >= SHOULDER_CIRCLE_SWITCH && b.reach[i] > 0.0
+                       && valid_legs(rho + 4 * (start + i))) {
+                /* the Cramer branch: the checks from the fast kernel's values (fk_closed's
+                 * to rounding), not a second closed form (fast.screen's first_index) */
+                shoulder_internal_first_pass f;
+                f.theta[0] = b.theta[0][i];
+                f.theta[1] = b.theta[1][i];
+                f.theta[2] = b.theta[2][i];
+                f.residual = b.residual[i];
+                f.redundancy = b.redundancy[i];
+                for (j = 0; j < 4; ++j) f.null[j] = b.null[j][i];
+                f.reach = b.reach[i];
+                f.disc = f.margin = 1.0;
+                f.alt_margin[0] = b.alt[0][i];
+                f.alt_margin[1] = b.alt[1][i];
+                st[i] = shoulder_internal_fk_checks(c, rho + 4 * (start + i), sigma, factor,
+                                                    half_range, &f, r);
+                if (st[i] != SHOULDER_OK) ++bad;
             } else {
                 st[i] = shoulder_internal_fk_core(c, rho + 4 * (start + i), sigma, factor,
                                                   half_range, r);

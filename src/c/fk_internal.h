@@ -14,6 +14,20 @@
 int shoulder_internal_fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
                               double factor, double half_range, shoulder_fk_result *out);
 
+/* What the closed form gives the checks: fk_closed's outputs (theta rad, residual and
+ * redundancy m, the unit null vector, reach, the circle branch's disc and margin (1 on the
+ * Cramer branch), the alternatives' margins m). */
+typedef struct {
+    double theta[3], residual, redundancy, null[4], reach, disc, margin, alt_margin[2];
+} shoulder_internal_first_pass;
+
+/* shoulder_internal_fk_core from the closed form's outputs f instead of fk_closed (the batch
+ * loop passes its fast kernel's, Cramer branch: the same values to rounding): the same input
+ * checks, then every other check.  f may not overlap out. */
+int shoulder_internal_fk_checks(const shoulder_coefficients *c, const double rho[4],
+                                double sigma, double factor, double half_range,
+                                const shoulder_internal_first_pass *f, shoulder_fk_result *out);
+
 /* 1 if sigma, factor and half_range are each finite and > 0. */
 int shoulder_internal_valid_checks(double sigma, double factor, double half_range);
 

@@ -347,36 +347,22 @@ static int candidates(const shoulder_coefficients *c, const double rho[4], doubl
     return status;
 }
 
-/* Shoulder.fk(method="closed", refine=False), check for check (strategies.py).  rho is
- * copied before any output is written (out may overlap it). */
-static int fk_core(const shoulder_coefficients *c, const double rho_in[4], double sigma,
-                   double factor, double half_range, shoulder_fk_result *out)
+/* Shoulder.fk(method="closed", refine=False), check for check (strategies.py), from the
+ * closed form's outputs f (fk_closed's, or the fast kernel's on the Cramer branch) for the
+ * valid input rho (a copy: out may overlap the caller's). */
+static int fk_checks(const shoulder_coefficients *c, const double rho[4], double sigma,
+                     double factor, double half_range, const shoulder_internal_first_pass *f,
+                     shoulder_fk_result *out)
 {
-    double rho[4], th[3], det, res, red, branch, reach, sin_angle, disc, margin, null[4];
-    double alt_margin[2], jac[12];
-    int status, have_jac = 0;
+    double th[3], res = f->residual, red = f->redundancy, null[4], jac[12];
+    int status = SHOULDER_OK, have_jac = 0;
     int k;
-    copy_in(rho, rho_in, 4);
-    status = valid_checks(sigma, factor, half_range) ? check_legs(rho, -1)
-                                                       : SHOULDER_INVALID_ARGUMENT;
-    if (status != SHOULDER_OK) {
-        set_nan(out->theta, 3);
-        set_nan(out->raw_theta, 3);
-        set_nan(out->detectable, 4);
-        out->residual = NAN;
-        out->redundancy = NAN;
-        return status;
-    }
-    shoulder_gen_fk_closed(c, rho, th, &det, &res, &red, &branch, &reach, &sin_angle, &disc,
-                           &margin, null, alt_margin);
-    (void)det;
-    (void)branch;
-    (void)sin_angle;
-    for (k = 0; k < 3; ++k) out->raw_theta[k] = th[k];
-    if (!(reach > 0.0) || !(disc >= 0.0) || !isfinite(th[0]) || !isfinite(th[1])
+    for (k = 0; k < 3; ++k) out->raw_theta[k] = th[k] = f->theta[k];
+    for (k = 0; k < 4; ++k) null[k] = f->null[k];
+    if (!(f->reach > 0.0) || !(f->disc >= 0.0) || !isfinite(th[0]) || !isfinite(th[1])
         || !isfinite(th[2])) {
         status = SHOULDER_UNREACHABLE;
-    } else if (margin < 2.0 * factor * sigma) {
+    } else if (f->margin < 2.0 * factor * sigma) {
         status = SHOULDER_SINGULAR;
     }
     /* 1. within ACCEPT_FACTOR sigma of the maximum-likelihood pose, else polish */
@@ -399,7 +385,7 @@ static int fk_core(const shoulder_coefficients *c, const double rho_in[4], doubl
     /* 2. ambiguity: a second, distinct pose near an alternative of the closed form
      *    (strategies._ambiguous, the same rule) */
     if (status == SHOULDER_OK) {
-        status = candidates(c, rho, sigma, factor, alt_margin, th, &res, &red, null, jac,
+        status = candidates(c, rho, sigma, factor, f->alt_margin, th, &res, &red, null, jac,
                             &have_jac, 1);
     }
     /* 3. consistency, 4. the workspace beyond the noise */
@@ -418,10 +404,57 @@ static int fk_core(const shoulder_coefficients *c, const double rho_in[4], doubl
     return status;
 }
 
+/* The input checks of fk_core: the status (OK: go on), every output NaN otherwise. */
+static int fk_input(const double rho[4], double sigma, double factor, double half_range,
+                    shoulder_fk_result *out)
+{
+    const int status = valid_checks(sigma, factor, half_range) ? check_legs(rho, -1)
+                                                                 : SHOULDER_INVALID_ARGUMENT;
+    if (status != SHOULDER_OK) {
+        set_nan(out->theta, 3);
+        set_nan(out->raw_theta, 3);
+        set_nan(out->detectable, 4);
+        out->residual = NAN;
+        out->redundancy = NAN;
+    }
+    return status;
+}
+
+/* Every check from the closed form fk_closed.  rho is copied before any output is written
+ * (out may overlap it). */
+static int fk_core(const shoulder_coefficients *c, const double rho_in[4], double sigma,
+                   double factor, double half_range, shoulder_fk_result *out)
+{
+    double rho[4], det, branch, sin_angle;
+    shoulder_internal_first_pass f;
+    int status;
+    copy_in(rho, rho_in, 4);
+    status = fk_input(rho, sigma, factor, half_range, out);
+    if (status != SHOULDER_OK) return status;
+    shoulder_gen_fk_closed(c, rho, f.theta, &det, &f.residual, &f.redundancy, &branch,
+                           &f.reach, &sin_angle, &f.disc, &f.margin, f.null, f.alt_margin);
+    (void)det;
+    (void)branch;
+    (void)sin_angle;
+    return fk_checks(c, rho, sigma, factor, half_range, &f, out);
+}
+
 int shoulder_internal_fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
                               double factor, double half_range, shoulder_fk_result *out)
 {
     return fk_core(c, rho, sigma, factor, half_range, out);
+}
+
+int shoulder_internal_fk_checks(const shoulder_coefficients *c, const double rho_in[4],
+                                double sigma, double factor, double half_range,
+                                const shoulder_internal_first_pass *f, shoulder_fk_result *out)
+{
+    double rho[4];
+    int status;
+    copy_in(rho, rho_in, 4);
+    status = fk_input(rho, sigma, factor, half_range, out);
+    if (status != SHOULDER_OK) return status;
+    return fk_checks(c, rho, sigma, factor, half_range, f, out);
 }
 
 int shoulder_internal_valid_checks(double sigma, double factor, double half_range)

@@ -135,10 +135,12 @@ class Estimate(NamedTuple):
     flags: tuple
 
 
-def closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
-    """The exact closed form (generated ``fk_closed``); UNREACHABLE where no real rotation
-    exists, SINGULAR where the circle branch's two candidates fit the noise alike."""
-    out = forward.closed(c, rho)
+def closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions,
+           first=None) -> Estimate:
+    """The exact closed form (generated ``fk_closed``, or ``first``: its outputs from the fast
+    pass, :class:`fast.FirstPass`); UNREACHABLE where no real rotation exists, SINGULAR
+    where the circle branch's two candidates fit the noise alike."""
+    out = forward.closed(c, rho) if first is None else first
     theta = out.theta
     unreachable = ~((out.reach > 0) & (out.circle_disc >= 0)
                     & forward.rows_all(np.isfinite(theta)))
@@ -323,9 +325,11 @@ class Batch(NamedTuple):
     closed_theta: np.ndarray | None
 
 
-def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> tuple:
+def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
+           first=None) -> tuple:
     """First pass over rows ``flat`` (n, 4): input checks, the strategy, its flags and the
-    leg check; the fields of :class:`Batch` in order."""
+    leg check; the fields of :class:`Batch` in order.  ``first``: the closed form's outputs
+    for these rows (valid legs, method "closed"), not recomputed."""
     n = flat.shape[0]
     status = np.zeros(n, dtype=np.int64)
     # in degraded mode the excluded (known bad) sensor is not checked
@@ -341,6 +345,8 @@ def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> t
         work = np.where(good[:, None], flat, 1.0)
     if opts.excluded is not None:
         est = three_legs(c, work, theta0, opts)
+    elif first is not None:
+        est = closed(c, work, theta0, opts, first)
     else:
         est = STRATEGIES[opts.method](c, work, theta0, opts)
         if opts.refine:
@@ -371,7 +377,7 @@ BATCH_LAYOUT = ((3,), np.float64), ((3,), np.float64), ((), np.float64), ((), np
 
 
 def _first_pass(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
-                step: int) -> Batch:
+                step: int, first=None) -> Batch:
     """:func:`_chunk` over ``flat`` ``step`` rows at a time, each chunk's fields written
     into arrays of the whole batch (BATCH_LAYOUT, allocated before the first chunk so that
     the peak memory is the batch plus one chunk's work; no pieces kept and concatenated).
@@ -383,7 +389,8 @@ def _first_pass(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
         out[-1] = None  # closed_theta: the closed form is the answer itself (or three legs)
     for s in range(0, n, step):
         rows = flat[s:s + step]
-        part = _chunk(c, rows, theta0[s:s + step], opts)
+        part = _chunk(c, rows, theta0[s:s + step], opts,
+                      None if first is None else first.rows(s, s + step))
         if part[0] is not rows:  # invalid rows were replaced by 1.0
             if out[0] is flat:
                 out[0] = flat.copy()
@@ -606,31 +613,34 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
 
 
 def _general(c: tuple, half_range: float, flat: np.ndarray, t0: np.ndarray,
-             opts: FKOptions) -> tuple:
+             opts: FKOptions, first=None) -> tuple:
     """The first pass (chunked) and :func:`_finish` over rows ``flat``: the parts of
-    :func:`run`."""
+    :func:`run`.  ``first``: the closed form's outputs for these rows (see :func:`_chunk`)."""
     n = flat.shape[0]
     step = n if (opts.track or n <= FK_CHUNK) else FK_CHUNK
     if step == n:
-        batch = Batch(*_chunk(c, flat, t0, opts))
+        batch = Batch(*_chunk(c, flat, t0, opts, first))
     else:
-        batch = _first_pass(c, flat, t0, opts, step)
+        batch = _first_pass(c, flat, t0, opts, step, first)
     return _finish(c, batch, opts, half_range)
 
 
 def _fast_then_general(c: tuple, half_range: float, flat: np.ndarray, t0: np.ndarray,
                        opts: FKOptions) -> tuple:
     """The closed form: :func:`fast.screen` answers the samples that certainly pass every
-    check, :func:`_general` the others (the same answer, sample for sample)."""
+    check, :func:`_general` the others (the same answer, sample for sample), from the fast
+    pass's values where the Cramer branch applies (as the C batch loop)."""
     sc = fast.screen(c, flat, opts.sigma, opts.factor, half_range)
     n = flat.shape[0]
     status = np.zeros(n, dtype=np.int64)
     parts = (sc.theta, sc.residual, sc.redundancy, status, sc.theta.copy(), sc.detectable)
     bad = np.flatnonzero(~sc.ok)
-    if bad.size:  # the general path's parts, in the same order
-        for dst, src in zip(parts, _general(c, half_range, flat[bad], t0[bad], opts),
-                            strict=True):
-            dst[bad] = src
+    rest = np.setdiff1d(bad, sc.first_index, assume_unique=True)
+    for idx, first in ((sc.first_index, sc.first), (rest, None)):
+        if idx.size:  # the general path's parts, in the same order
+            for dst, src in zip(parts, _general(c, half_range, flat[idx], t0[idx], opts,
+                                                first), strict=True):
+                dst[idx] = src
     return parts
 
 

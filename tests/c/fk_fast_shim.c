@@ -6,10 +6,12 @@
  *   into one row of FK_FAST_WIDTH doubles (the fields of the numpy kernel's FkFast, in order
  *   and flattened: atan2_y 3, atan2_x 3, residual, redundancy, null 4, reach, sin_angle, alt_margin 2,
  *   mirror_bound).
- * shim_counting_fk_core: the test compiles src/c/fk_fast.c with
- *   -Dshoulder_internal_fk_core=shim_counting_fk_core, so every sample the blocked batch
- *   loop does not answer itself comes through here; shim_watch marks its row in a flag
- *   array (which samples the C fast rule sent to the full rules).
+ * shim_counting_fk_core, shim_counting_fk_checks: the test compiles src/c/fk_fast.c with
+ *   -Dshoulder_internal_fk_core=shim_counting_fk_core and
+ *   -Dshoulder_internal_fk_checks=shim_counting_fk_checks, so every sample the blocked batch
+ *   loop does not answer itself comes through one of them; shim_watch marks its row in a
+ *   flag array (which samples the C fast rule sent to the full rules): 1 through fk_core
+ *   (from fk_closed), 2 through fk_checks (from the fast kernel's values).
  */
 #include <stddef.h>
 
@@ -44,11 +46,28 @@ void shim_watch(const double *base, size_t n, unsigned char *flags)
     watch_flags = flags;
 }
 
+static void mark(const double rho[4], unsigned char how)
+{
+    if (watch_flags != NULL && rho >= watch_base && rho < watch_base + 4 * watch_n) {
+        watch_flags[(size_t)(rho - watch_base) / 4] = how;
+    }
+}
+
 int shim_counting_fk_core(const shoulder_coefficients *c, const double rho[4], double sigma,
                           double factor, double half_range, shoulder_fk_result *out)
 {
-    if (watch_flags != NULL && rho >= watch_base && rho < watch_base + 4 * watch_n) {
-        watch_flags[(size_t)(rho - watch_base) / 4] = 1;
-    }
+    mark(rho, 1);
     return shoulder_internal_fk_core(c, rho, sigma, factor, half_range, out);
+}
+
+int shim_counting_fk_checks(const shoulder_coefficients *c, const double rho[4], double sigma,
+                            double factor, double half_range,
+                            const shoulder_internal_first_pass *f, shoulder_fk_result *out);
+
+int shim_counting_fk_checks(const shoulder_coefficients *c, const double rho[4], double sigma,
+                            double factor, double half_range,
+                            const shoulder_internal_first_pass *f, shoulder_fk_result *out)
+{
+    mark(rho, 2);
+    return shoulder_internal_fk_checks(c, rho, sigma, factor, half_range, f, out);
 }

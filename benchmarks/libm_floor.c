@@ -8,6 +8,7 @@
 #include <stddef.h>
 #include <time.h>
 
+#include "shoulder_gen_inline.h"
 #include "vector_libm.h"
 
 static double now_ns(void)
@@ -63,6 +64,63 @@ double shoulder_bench_sincos_ns(size_t n, const double *t, double *s, double *c,
         }
         dt = (now_ns() - t0) / ((double)calls * (double)n);
         if (best < 0.0 || dt < best) best = dt;
+    }
+    return best;
+}
+
+/* Samples per block of the kernel floor: FAST_BLOCK of src/c/fk_fast.c. */
+#define KERNEL_BLOCK 200
+
+/* The arithmetic pass of the C FK batch loop alone: the generated inline kernel
+ * shoulder_gen_fk_fast over a block of n <= KERNEL_BLOCK samples of rho (n x 4), every
+ * output into arrays of the block, as fk_fast.c's arithmetic_pass (one clone per ISA). */
+SHOULDER_TARGET_CLONES
+static void kernel_pass(const double *restrict k_in, size_t n, const double *restrict rho,
+                        double (*restrict out)[KERNEL_BLOCK])
+{
+    double k[SHOULDER_GEN_FK_FAST_CONSTANTS_SIZE];
+    size_t i;
+    int j;
+    for (i = 0; i < SHOULDER_GEN_FK_FAST_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
+    for (i = 0; i < n; ++i) {
+        double r[4], ay[3], ax[3], res, red, nl[4], reach, sa, alt[2], mirror;
+        r[0] = rho[4 * i];
+        r[1] = rho[4 * i + 1];
+        r[2] = rho[4 * i + 2];
+        r[3] = rho[4 * i + 3];
+        shoulder_gen_fk_fast(k, r, ay, ax, &res, &red, nl, &reach, &sa, alt, &mirror);
+        for (j = 0; j < 3; ++j) {
+            out[j][i] = ay[j];
+            out[3 + j][i] = ax[j];
+        }
+        out[6][i] = res;
+        out[7][i] = red;
+        for (j = 0; j < 4; ++j) out[8 + j][i] = nl[j];
+        out[12][i] = reach;
+        out[13][i] = sa;
+        out[14][i] = alt[0];
+        out[15][i] = alt[1];
+        out[16][i] = mirror;
+    }
+}
+
+/* Best over `repeats` of the mean ns per sample of kernel_pass on one block (warm caches:
+ * the kernel's floor in the batch loop, without the atan2 pass, the rules and the writes
+ * of the results), `calls` passes per repeat; -1 if n > KERNEL_BLOCK.  k: the model
+ * constants (fk_fast_constants). */
+double shoulder_bench_fk_fast_ns(const double *k, size_t n, const double *rho, int calls,
+                                 int repeats)
+{
+    static double out[17][KERNEL_BLOCK];
+    double best = -1.0;
+    int r, c;
+    if (n > KERNEL_BLOCK) return -1.0;
+    for (r = 0; r < repeats; ++r) {
+        const double t0 = now_ns();
+        double t;
+        for (c = 0; c < calls; ++c) kernel_pass(k, n, rho, out);
+        t = (now_ns() - t0) / ((double)calls * (double)n);
+        if (best < 0.0 || t < best) best = t;
     }
     return best;
 }

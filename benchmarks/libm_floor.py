@@ -49,7 +49,8 @@ def build(tmp: Path) -> ctypes.CDLL:
     if cc is None:
         raise SystemExit("libm_floor needs a C compiler (cc or gcc)")
     out = tmp / "liblibm_floor.so"
-    subprocess.run([cc, *setup_flags(), "-shared", "-fPIC", f"-I{ROOT / 'src' / 'c'}", "-o",
+    subprocess.run([cc, *setup_flags(), "-shared", "-fPIC", f"-I{ROOT / 'src' / 'c'}",
+                    f"-I{ROOT / 'generated'}", "-o",
                     str(out), str(ROOT / "src" / "c" / "vector_libm.c"),
                     str(ROOT / "benchmarks" / "libm_floor.c"), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
@@ -59,6 +60,9 @@ def build(tmp: Path) -> ctypes.CDLL:
     lib.shoulder_atan2_n_isa.argtypes = [ctypes.c_char_p, ctypes.c_size_t, P_DOUBLE, P_DOUBLE,
                                          P_DOUBLE, ctypes.c_size_t]
     lib.shoulder_vector_libm_isa.restype = ctypes.c_char_p
+    lib.shoulder_bench_fk_fast_ns.restype = ctypes.c_double
+    lib.shoulder_bench_fk_fast_ns.argtypes = [P_DOUBLE, ctypes.c_size_t, P_DOUBLE, ctypes.c_int,
+                                              ctypes.c_int]
     lib.shoulder_bench_sincos_ns.restype = ctypes.c_double
     lib.shoulder_bench_sincos_ns.argtypes = [ctypes.c_size_t, P_DOUBLE, P_DOUBLE, P_DOUBLE,
                                              ctypes.c_int, ctypes.c_int]
@@ -82,6 +86,17 @@ def sincos_ns(lib: ctypes.CDLL, n: int, calls: int, repeats: int) -> list:
     t = np.random.default_rng(20261215).uniform(-math.pi / 3, math.pi / 3, n)
     s, c = np.empty(n), np.empty(n)
     return [lib.shoulder_bench_sincos_ns(n, ptr(t), ptr(s), ptr(c), calls, 1)
+            for _ in range(repeats)]
+
+
+def fk_fast_ns(lib: ctypes.CDLL, k: tuple, rho: np.ndarray, calls: int, repeats: int) -> list:
+    """ns per sample of each of ``repeats`` timings of the C batch loop's arithmetic pass
+    alone (the generated kernel fk_fast, the dispatched clone) on one block of ``rho``
+    (<= 200 samples, in cache), ``calls`` passes each; k: fk_fast_constants.  For
+    benchmarks/run.py."""
+    kk = np.ascontiguousarray(k, dtype=np.float64)
+    r = np.ascontiguousarray(rho, dtype=np.float64)
+    return [lib.shoulder_bench_fk_fast_ns(ptr(kk), r.shape[0], ptr(r), calls, 1)
             for _ in range(repeats)]
 
 

@@ -197,6 +197,48 @@ class Bench:
         self.rows.append(row)
         return row
 
+    def add_interleaved(self, specs, n, per, check=None, repeats=5):
+        """Time the callables of ``specs`` ((key, group, path, backend, fn) each) in turn,
+        repeat after repeat (A B, B A, A B, ...: a machine whose speed drifts during the run
+        slows both alike), after one warm-up call each; one row per spec as :meth:`add`
+        makes, and in each row after the first ``paired_ratio``: the median over the
+        repeats of the first spec's time over this spec's in the same repeat."""
+        reps = 1 if self.quick else repeats
+        print(f"  {specs[0][2]} and {len(specs) - 1} more, interleaved, n={n} ...", end="",
+              flush=True, file=sys.stderr)
+        outs = [spec[4]() for spec in specs]
+        times = [[] for _ in specs]
+        gc_was = gc.isenabled()
+        gc.disable()
+        try:
+            for r in range(reps):
+                order = range(len(specs)) if r % 2 == 0 else reversed(range(len(specs)))
+                for k in order:
+                    t0 = time.perf_counter()
+                    specs[k][4]()
+                    times[k].append(time.perf_counter() - t0)
+        finally:
+            if gc_was:
+                gc.enable()
+        rows = []
+        for k, (key, group, path, backend, _) in enumerate(specs):
+            per_unit = np.asarray(times[k]) / n
+            row = {"key": key, "group": group, "path": path, "backend": backend, "n": n,
+                   "per": per, "repeats": reps, "available": True,
+                   "median_s": float(np.median(per_unit)), "min_s": float(per_unit.min()),
+                   "max_s": float(per_unit.max())}
+            if k > 0:
+                row["paired_ratio"] = float(np.median(np.asarray(times[0]) /
+                                                      np.asarray(times[k])))
+            if check is not None:
+                err, what, n_ok = check(outs[k])
+                row.update(error=err, error_what=what, ok=n_ok)
+            self.rows.append(row)
+            rows.append(row)
+        print(" " + " / ".join(_fmt_time(r["median_s"]) for r in rows) + f" per {per}",
+              file=sys.stderr)
+        return rows
+
     def get(self, key):
         for r in self.rows:
             if r["key"] == key and r.get("available"):
@@ -321,18 +363,27 @@ def run_all(quick: bool, tmp: Path) -> Bench:
         return err, "rad vs true pose", ok
 
     for backend in ("numpy", "c"):
-        for workers in (1, THREADS):
-            with ThreadPoolExecutor(workers) as pool:
+        if backend == "c" and not _c_ready():
+            for workers in (1, THREADS):
+                b.rows.append({"key": f"fk_closed_c_{workers}threads_{n_max}", "group": "FK",
+                               "path": f"closed form, batch, {workers} thread(s)",
+                               "backend": "c", "n": n_max, "per": "sample",
+                               "available": False, "note": "C backend not available"})
+            continue
+        # one pool per size, both timed in turn (interleaved: the ratio of each pair)
+        with ThreadPoolExecutor(1) as one, ThreadPoolExecutor(THREADS) as many:
+            specs = []
+            for workers, pool in ((1, one), (THREADS, many)):
                 def fn(backend=backend, pool=pool):
                     if backend == "c":
-                        _need_c()
                         return list(pool.map(lambda p: s.fk(p, backend="c"), parts))
                     return list(pool.map(s.fk, parts))
 
                 label = "1 thread" if workers == 1 else f"{workers} threads"
-                b.add(f"fk_closed_{backend}_{workers}threads_{n_max}", "FK",
-                      f"closed form, batch, {label} over {THREADS} halves", backend, n_max,
-                      "sample", fn, threads_check, repeats=5)
+                specs.append((f"fk_closed_{backend}_{workers}threads_{n_max}", "FK",
+                              f"closed form, batch, {label} over {THREADS} halves", backend,
+                              fn))
+            b.add_interleaved(specs, n_max, "sample", threads_check, repeats=9)
 
     print("single-sample calls", file=sys.stderr)
     rows1 = [np.array(r) for r in rho_all[:n_scalar]]
@@ -529,6 +580,12 @@ def builds_and_floors(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all,
         ns = libm_floor.atan2_ns(floor, isa, FLOOR_BLOCK, calls, repeats) if floor else []
         b.add_measured(key, "FK", f"floor: 3 atan2 per sample, {what} ({per})", "c",
                        FLOOR_BLOCK * calls // 3, "sample", [3e-9 * v for v in ns], note)
+    # the arithmetic pass alone (in cache), the floor of the fast-pass samples' kernel
+    ns = (libm_floor.fk_fast_ns(floor, fast.constants(s.coefficient_tuple),
+                                rho_all[:FLOOR_BLOCK], calls, repeats) if floor else [])
+    b.add_measured("floor_fk_fast_kernel", "FK", "floor: the C loop's arithmetic pass alone "
+                   f"(generated fk_fast, dispatched clone, {per}, in cache)", "c",
+                   FLOOR_BLOCK * calls, "sample", [1e-9 * v for v in ns], note)
     m, chunk = 8192, np.random.default_rng(SEED + 7).uniform(-1, 1, (3, 8192))
     k = max(1, n // m)
 
@@ -642,9 +699,12 @@ def targets(b: Bench) -> list[dict]:
                C_PORTABLE_MAX, missing=(port or {}).get("note", "not built"))
     ratio(f"C backend >= 4x faster than numpy at n={big}, same run", f"fk_closed_c_{big}",
           f"fk_closed_numpy_{big}", f"fk_closed_c_{big}", C_OVER_NUMPY_MIN)
-    ratio(f"C batch on {THREADS} threads >= 1.8x one thread (same halves)",
-          f"fk_closed_c_{THREADS}threads_{big}", f"fk_closed_c_1threads_{big}",
-          f"fk_closed_c_{THREADS}threads_{big}", THREADS_MIN)
+    two = b.get(f"fk_closed_c_{THREADS}threads_{big}")
+    v = two and two.get("paired_ratio")
+    add(f"C batch on {THREADS} threads >= 1.8x one thread (same halves, timed in turn: "
+        "median of the paired ratios)", f"fk_closed_c_{THREADS}threads_{big}", THREADS_MIN,
+        v, v is not None and v >= THREADS_MIN,
+        f"x{v:,.2f}" if v is not None else "row not available")
     # a typical call (median of single calls); the mean rows include the ~1 % of samples
     # that need the second pass (polish, ambiguity screen) of the batch pipeline
     per_sample("single-sample Shoulder.fk(rho, backend='c') <= 3 us (median call)",
@@ -754,7 +814,8 @@ def peers(big: int) -> dict:
     vec, sca = "floor_atan2_vector", "floor_atan2_scalar"
     return {
         fk_c: [(vec, "over its floor, 3 vector-libm atan2", False),
-               (sca, "over 3 scalar atan2", False)],
+               (sca, "over 3 scalar atan2", False),
+               ("floor_fk_fast_kernel", "over the arithmetic pass alone", False)],
         fk_np: [("floor_atan2_numpy", "over its floor, 3 numpy.arctan2", False)],
         f"fk_closed_c_portable_{big}": [(sca, "over its floor, 3 scalar atan2", False),
                                         (fk_c, "over the extension (vector build)", False)],

@@ -347,7 +347,7 @@ def run_all(quick: bool, tmp: Path) -> Bench:
                 return err, "rad vs true pose", ok
 
             b.add(f"fk_closed_{backend}_{n}", "FK", "closed form, batch", backend, n, "sample",
-                  fn, check, repeats=5 if n >= 1_000_000 else 7, memory=True)
+                  fn, check, repeats=9, memory=True)
     rho_noisy = rho_all + np.random.default_rng(SEED + 5).normal(0.0, NOISE, rho_all.shape)
     libs = builds_and_floors(b, s, rho_all, rho_noisy, theta_all, tmp)
     noisy_and_split(b, s, rho_all, rho_noisy, theta_all, libs["portable"])
@@ -557,7 +557,7 @@ def builds_and_floors(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all,
             return err, "rad vs true pose", ok
 
         b.add(f"fk_closed_c_{name}_{n}", "FK", f"closed form, batch, {label}, via ctypes",
-              "c", n, "sample", fn, check, repeats=5)
+              "c", n, "sample", fn, check, repeats=9)
     lib = libs["portable"]
     if not isinstance(lib, tuple) and _c_ready():
         for inputs, rho in (("exact", rho_all), ("noisy", rho_noisy)):
@@ -625,12 +625,12 @@ def noisy_and_split(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all, portab
 
     noisy = f"noisy legs (sigma {NOISE * 1e6:g} um)"
     b.add(f"fk_closed_numpy_noisy_{n}", "FK", f"closed form, batch, {noisy}", "numpy", n,
-          "sample", lambda: s.fk(rho_noisy), check, repeats=5)
+          "sample", lambda: s.fk(rho_noisy), check, repeats=9)
     b.add(f"fk_closed_c_noisy_{n}", "FK", f"closed form, batch, {noisy}", "c", n, "sample",
-          c_noisy, check, repeats=5)
+          c_noisy, check, repeats=9)
     b.add(f"fk_closed_c_portable_noisy_{n}", "FK",
           f"closed form, batch, portable scalar build via ctypes, {noisy}", "c", n, "sample",
-          portable_noisy, check, repeats=5)
+          portable_noisy, check, repeats=9)
 
     if not _c_ready():
         return

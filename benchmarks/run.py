@@ -294,25 +294,31 @@ def build_fk_library(tmp: Path, portable: bool) -> ctypes.CDLL:
 
 def fk_ctypes(lib: ctypes.CDLL, c: tuple, rho: np.ndarray, half_range: float):
     """shoulder_fk_batch_full of ``lib`` on rho (n, 4) C-contiguous, default checks; outputs
-    allocated per call as cbackend.fk does.  theta (n, 3), status (n)."""
+    allocated per call as cbackend.fk does.  theta, raw_theta (n, 3), status (n)."""
     n = rho.shape[0]
     out = np.empty((n, 12))
     status = np.empty(n, dtype=np.intc)
     lib.shoulder_fk_batch_full((ctypes.c_double * 7)(*c), n, rho.ctypes.data_as(P_DOUBLE),
                                DEFAULT_SIGMA, DEFAULT_FACTOR, half_range,
                                out.ctypes.data_as(P_DOUBLE), status.ctypes.data_as(P_INT))
-    return SimpleNamespace(theta=out[:, 0:3], status=status)
+    return SimpleNamespace(theta=out[:, 0:3], raw_theta=out[:, 3:6], status=status)
 
 
 def compare_builds(a, b) -> dict:
-    """Statuses of two FK results equal?  Max ulp between their angles where both are OK."""
+    """Statuses of two FK results equal?  Max ulp between their angles where both are OK and
+    neither polished (theta = raw_theta: the closed form's own angles, which differ by
+    the builds' atan2 only); max rad where both are OK (a polished pose converges from
+    starts a few ulp apart to the same pose within ~1e-15 rad, which is many ulp of an
+    angle near 0)."""
     sa, sb = np.asarray(a.status), np.asarray(b.status)
     both = (sa == 0) & (sb == 0)
+    plain = both & np.all(np.asarray(a.theta) == np.asarray(a.raw_theta), axis=-1) \
+        & np.all(np.asarray(b.theta) == np.asarray(b.raw_theta), axis=-1)
     diff = int(np.count_nonzero(sa != sb))
-    ta, tb = np.asarray(a.theta)[both], np.asarray(b.theta)[both]
+    ta, tb = np.asarray(a.theta), np.asarray(b.theta)
     return {"statuses_equal": diff == 0, "status_differences": diff, "n": int(sa.size),
-            "max_ulp": libm_floor.ulp(ta, tb) if ta.size else 0,
-            "max_abs_rad": float(np.max(np.abs(ta - tb), initial=0.0))}
+            "max_ulp": libm_floor.ulp(ta[plain], tb[plain]) if plain.any() else 0,
+            "max_abs_rad": float(np.max(np.abs(ta[both] - tb[both]), initial=0.0))}
 
 
 # -- the paths ----------------------------------------------------------------------------
@@ -980,8 +986,8 @@ def builds_markdown(b: Bench) -> list[str]:
         same = ("statuses equal" if cmp["statuses_equal"] else
                 f"statuses DIFFER on {cmp['status_differences']:,}")
         lines.append(f"- {legs}, {cmp['n']:,} samples: {same}; max |theta| difference "
-                     f"{cmp['max_ulp']} ulp ({cmp['max_abs_rad']:.1e} rad) over the samples "
-                     "OK in both")
+                     f"{cmp['max_ulp']} ulp over the samples OK and unpolished in both, "
+                     f"{cmp['max_abs_rad']:.1e} rad over those OK in both")
     return lines + [""]
 
 

@@ -276,3 +276,41 @@ def test_c_full_struct_matches_numpy():
     assert np.array_equal(out.status, ref.status)
     np.testing.assert_array_equal(np.isnan(out.detectable), np.isnan(ref.detectable))
     assert np.max(np.abs(out.theta[ref.ok] - ref.theta[ref.ok])) <= 1e-12
+
+
+@pytest.mark.skipif(not cbackend.available(), reason="C extension not built")
+def test_trust_table_counts_and_c_numpy_status_agreement():
+    """The command behind the README's Failure modes figures (faults.trust_table) on a small
+    seeded set: every path and range, 0 OK-but-wrong, and the C row counts the samples whose
+    status is not numpy's: 0 on the paper's A-G (as the README's 10^5 runs)."""
+    from shoulder_sym.faults import trust_table
+
+    rows = trust_table(n=4000, n_slow=10, sigma=1e-4, seed=7)
+    assert {(r["half_range_deg"], r["path"]) for r in rows} >= {
+        (30, "closed"), (60, "closed"), (30, "closed, backend='c'"), (60, "closed, backend='c'")}
+    assert all(r["ok_but_wrong"] == 0 for r in rows)
+    c_rows = [r for r in rows if r["path"] == "closed, backend='c'"]
+    assert [r["status_vs_numpy"] for r in c_rows] == [0, 0]
+    assert any(r["not_ok"] > 0 for r in rows if r["half_range_deg"] == 60)  # not trivial
+
+
+@pytest.mark.skipif(not cbackend.available(), reason="C extension not built")
+def test_trust_table_sees_a_c_status_that_is_not_numpys(monkeypatch):
+    """status_vs_numpy counts real differences: one C status changed per call -> 1."""
+    import dataclasses
+
+    from shoulder_sym.faults import trust_table
+
+    fk = Shoulder.fk
+
+    def one_off(self, rho, *args, backend="numpy", **kw):
+        res = fk(self, rho, *args, backend=backend, **kw)
+        if backend != "c":
+            return res
+        status = res.status.copy()
+        status[3] = Status.SINGULAR if status[3] == Status.OK else Status.OK
+        return dataclasses.replace(res, status=status)
+
+    monkeypatch.setattr(Shoulder, "fk", one_off)
+    rows = trust_table(n=500, n_slow=2, sigma=1e-5, seed=3)
+    assert [r["status_vs_numpy"] for r in rows if "status_vs_numpy" in r] == [1, 1]

@@ -94,7 +94,8 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
     on the four legs. "Wrong" = status OK and some |theta_hat_i - theta_i| more than
     10 sqrt(CRLB_ii) at the true pose. The closed form (numpy and C) and refine run on
     ``n`` samples, the per-sample SciPy methods on ``n_slow``. ``raw`` counts what the
-    closed form's own answer (``raw_theta``) would give without the checks. ``geometry``:
+    closed form's own answer (``raw_theta``) would give without the checks;
+    ``status_vs_numpy`` (the C row) how many C statuses are not numpy's. ``geometry``:
     a key of TRUST_GEOMETRIES ("paper": its A-G).
     """
     from . import cbackend
@@ -111,16 +112,21 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
             paths.append(("closed, backend='c'", {"backend": "c"}))
         paths += [("quasi-closed from the true pose", {"method": "quasi-closed"}),
                   ("least-squares from home", {"method": "least-squares"})]
+        numpy_status = None
         for label, kw in paths:
             m = n if kw.get("method") is None else n_slow
             start = theta[:m] if kw.get("method") == "quasi-closed" else None
             res = s.fk(rho[:m], sigma=sigma, theta0=start, **kw)
+            if label == "closed":
+                numpy_status = res.status
             z = np.max(np.abs(res.theta - theta[:m]) / sd[:m], axis=-1)
             ok = res.ok
             row = {"half_range_deg": round(math.degrees(half)), "path": label, "n": m,
                    "ok": float(np.mean(ok)), "not_ok": int(np.sum(~ok)),
                    "ok_but_wrong": int(np.sum(ok & (z > 10))),
                    "singular": int(np.sum(res.status == Status.SINGULAR))}
+            if label == "closed, backend='c'":  # samples whose status is not numpy's
+                row["status_vs_numpy"] = int(np.sum(res.status != numpy_status))
             if label == "closed":
                 zr = np.max(np.abs(res.raw_theta - theta[:m]) / sd[:m], axis=-1)
                 row["raw_wrong"] = int(np.sum(np.isfinite(zr) & (zr > 10)))
@@ -242,6 +248,9 @@ def main(argv=None) -> int:
             if "raw_wrong" in r:
                 print(f"±{r['half_range_deg']}°: the closed form's own answer is wrong on "
                       f"{r['raw_wrong']} samples; {100 * r['polished']:.2f} % are polished")
+            if "status_vs_numpy" in r:
+                print(f"±{r['half_range_deg']}°: backend='c' and numpy statuses differ on "
+                      f"{r['status_vs_numpy']} of {r['n']:,} samples")
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump({"schema": "shoulder-sym/trust/1", "sigma": args.sigma,

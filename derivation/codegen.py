@@ -186,14 +186,16 @@ class NumpyCodePrinter(_GroupConstantsMixin, _PowMixin, NumPyPrinter):
 
 
 class ScalarCodePrinter(_GroupConstantsMixin, _PowMixin, PythonCodePrinter):
-    """Python-float twin of :class:`NumpyCodePrinter` (``math.sqrt``, plain comparisons,
-    Piecewise as conditional expressions): the same operations in the same order, so the
-    results are the numpy kernel's bit for bit (IEEE double either way; ``sqrt`` is
+    """Python-float twin of :class:`NumpyCodePrinter` (``math.sqrt`` as ``_sqrt``, plain
+    comparisons, Piecewise as conditional expressions): the same operations in the same
+    order, so the results are the numpy kernel's bit for bit (IEEE double; ``sqrt`` is
     correctly rounded in both, NaN for a negative argument in both).  ``atan2`` prints
     as ``numpy.arctan2``: numpy's own implementation differs from libm's ``math.atan2``
     in the last bit on some inputs (2 % of random arguments here)."""
 
-    _sqrt = "math.sqrt"
+    # the module's own names for math.sqrt and math.nan (one global lookup, not a global
+    # and an attribute: ~0.4 us less per fk_fast_scalar call)
+    _sqrt = "_sqrt"
 
     def __init__(self, constants=frozenset()):
         super().__init__({"fully_qualified_modules": True, "inline": True,
@@ -203,9 +205,9 @@ class ScalarCodePrinter(_GroupConstantsMixin, _PowMixin, PythonCodePrinter):
     def _root(self, b) -> str:
         # NaN for a negative argument, as numpy (math.sqrt raises): inline for a temporary
         if b.is_Symbol:
-            return f"(math.sqrt({b}) if {b} >= 0.0 else math.nan)"
+            return f"(_sqrt({b}) if {b} >= 0.0 else _nan)"
         # inline, the argument named once (an assignment expression): no call per root
-        return f"(math.sqrt(_r) if (_r := {self._print(b)}) >= 0.0 else math.nan)"
+        return f"(_sqrt(_r) if (_r := {self._print(b)}) >= 0.0 else _nan)"
 
     def _print_atan2(self, expr):  # noqa: N802
         return f"numpy.arctan2({self._print(expr.args[0])}, {self._print(expr.args[1])})"

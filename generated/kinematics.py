@@ -12,6 +12,8 @@ P1, legs 3 and 4 at P2; coefficients A-G in m^2.
 # ruff: noqa
 
 import math
+from math import nan as _nan
+from math import sqrt as _sqrt
 from typing import NamedTuple
 
 import numpy
@@ -6929,7 +6931,7 @@ def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x7 = ((1.0/(B*B)))*(x6*x6)
     x8 = ((1.0/16.0))*x7
     x9 = (1.0) - x8
-    x10 = (math.sqrt(x9) if x9 >= 0.0 else math.nan)
+    x10 = (_sqrt(x9) if x9 >= 0.0 else _nan)
     x11 = (1.0/(D))
     x12 = x3 + x4
     x13 = x0 + x1 + x12
@@ -6949,7 +6951,7 @@ def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x27 = ((1.0/(C*C)))*(x19*x19)
     x28 = ((1.0/16.0))*x27
     x29 = (1.0) - x28 - x8
-    x30 = (math.sqrt(x29) if x29 >= 0.0 else math.nan)
+    x30 = (_sqrt(x29) if x29 >= 0.0 else _nan)
     x31 = x10*x30
     x32 = x16*x30
     x33 = x31 + x32*x8
@@ -6970,17 +6972,17 @@ def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x48 = x25*x38
     x49 = ((1.0/4.0))*x15
     x50 = x44*x49 - (x34)*x48
-    x51 = 1.0/(x46*(math.sqrt(_r) if (_r := (x40*x40)*x47 + x47*(x50*x50)) >= 0.0 else math.nan))
+    x51 = 1.0/(x46*(_sqrt(_r) if (_r := (x40*x40)*x47 + x47*(x50*x50)) >= 0.0 else _nan))
     x52 = x40*x51
     x53 = ((1.0/16.0))*x21
     x54 = x24*x53
     x55 = x52*x54
     x56 = x50*x51
     x57 = x41 + (x44*x44)
-    x58 = (math.sqrt(x57) if x57 >= 0.0 else math.nan)
+    x58 = (_sqrt(x57) if x57 >= 0.0 else _nan)
     x59 = (1.0/(D*D))
     x60 = ((G*G)*x59)*x41 + (x35*x35)
-    x61 = (math.sqrt(x60) if x60 >= 0.0 else math.nan)
+    x61 = (_sqrt(x60) if x60 >= 0.0 else _nan)
     x62 = (abs(x46)/(abs(x58)*abs(x61)) >= 0.25)
     x63 = (1.0/(x60))
     x65 = (1.0/(x61))
@@ -7012,19 +7014,19 @@ def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x113 = (-A) + (D)*x112 + x111
     x114 = x108 + x113 - x109
     x115 = x104 - x103 - x114
-    x116 = (math.sqrt(x115) if x115 >= 0.0 else math.nan)
+    x116 = (_sqrt(x115) if x115 >= 0.0 else _nan)
     x117 = rho_1 - x116
     x118 = x103 - x104 - x114
-    x119 = (math.sqrt(x118) if x118 >= 0.0 else math.nan)
+    x119 = (_sqrt(x118) if x118 >= 0.0 else _nan)
     x120 = rho_2 - x119
     x121 = ((1.0/2.0))*x1
     x122 = ((1.0/2.0))*x0
     x123 = x109 + x113 - x108
     x124 = x122 - x121 - x123
-    x125 = (math.sqrt(x124) if x124 >= 0.0 else math.nan)
+    x125 = (_sqrt(x124) if x124 >= 0.0 else _nan)
     x126 = rho_3 - x125
     x127 = x121 - x122 - x123
-    x128 = (math.sqrt(x127) if x127 >= 0.0 else math.nan)
+    x128 = (_sqrt(x127) if x127 >= 0.0 else _nan)
     x129 = rho_4 - x128
     x130 = x105*x99 + x106*x98
     x131 = (x130*x130)
@@ -7078,25 +7080,25 @@ def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):
     x179 = (4.0*B*C*F)*(x110*x29) + (C*E)*(x135*x30*x6) - x171 - x172 - x173 - x178
     x180 = x164 + x166 + x174 + x178 - x163 - x167 - x169 - x170
     x181 = x138 + x144 + x157 + x159 + x161 + x175 + x177 - x134 - x147 - x150 - x153
-    x182 = (1.0/(math.sqrt(_r) if (_r := 4.0*x115*(x179*x179) + 4.0*x118*(x176*x176) + 4.0*x124*(x181*x181) + 4.0*x127*(x180*x180)) >= 0.0 else math.nan))
+    x182 = (1.0/(_sqrt(_r) if (_r := 4.0*x115*(x179*x179) + 4.0*x118*(x176*x176) + 4.0*x124*(x181*x181) + 4.0*x127*(x180*x180)) >= 0.0 else _nan))
     x183 = 2.0*x116*x179
     x184 = 2.0*x119*x176
     x185 = 2.0*x125*x181
     x186 = 2.0*x128*x180
-    x187 = (1.0/(math.sqrt(x13) if x13 >= 0.0 else math.nan))
-    x189 = (math.sqrt(_r) if (_r := x60 - x70) >= 0.0 else math.nan)
+    x187 = (1.0/(_sqrt(x13) if x13 >= 0.0 else _nan))
+    x189 = (_sqrt(_r) if (_r := x60 - x70) >= 0.0 else _nan)
     x190 = x189*x63*x92
     x191 = x189*x67
     x194 = (-(1.0/64.0)*G*x17*x23*x59)*(x14*x16*x19*x6*x63)
     x205 = ((1.0) if (x190*x56 - x191*x52 < 0.0) else (-1.0))
     x206 = 2.0*x187
-    x207 = x76*(math.sqrt(_r) if (_r := x57 - x85) >= 0.0 else math.nan)
+    x207 = x76*(_sqrt(_r) if (_r := x57 - x85) >= 0.0 else _nan)
     x208 = x207*x80
     x209 = x207*x54
     x212 = ((1.0) if (x207*x55 - x208*x56 < 0.0) else (-1.0))
-    return (numpy.arctan2((-x10*x52, -x52*x98 - x56*x99, x100), (x33*x56 + x55, (math.sqrt(_r) if (_r := (x100*x100) + x101) >= 0.0 else math.nan), x30)),
+    return (numpy.arctan2((-x10*x52, -x52*x98 - x56*x99, x100), (x33*x56 + x55, (_sqrt(_r) if (_r := (x100*x100) + x101) >= 0.0 else _nan), x30)),
             x46,
-            (math.sqrt(_r) if (_r := ((1.0/4.0))*(x117*x117) + ((1.0/4.0))*(x120*x120) + ((1.0/4.0))*(x126*x126) + ((1.0/4.0))*(x129*x129)) >= 0.0 else math.nan),
+            (_sqrt(_r) if (_r := ((1.0/4.0))*(x117*x117) + ((1.0/4.0))*(x120*x120) + ((1.0/4.0))*(x126*x126) + ((1.0/4.0))*(x129*x129)) >= 0.0 else _nan),
             x182*(x117*x183 + x120*x184 + x126*x185 + x129*x186),
             0.0,
             x29,
@@ -7141,7 +7143,7 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     x9 = S12*S13
     x30 = (k23)*S13
     x35 = (k27)*S13
-    S11 = (math.sqrt(x8) if x8 >= 0.0 else math.nan)
+    S11 = (_sqrt(x8) if x8 >= 0.0 else _nan)
     tau2 = -x7
     m00 = (k5)*S11 + tau2
     m01 = (k5)*x9
@@ -7152,11 +7154,11 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     u1 = eta*m00 - alpha*m10
     sg = (0.0 if det == 0 else math.copysign(1, det))
     usq = (u0*u0) + (u1*u1)
-    k = sg/(math.sqrt(_r) if (_r := tau2*usq) >= 0.0 else math.nan)
+    k = sg/(_sqrt(_r) if (_r := tau2*usq) >= 0.0 else _nan)
     inv_norm = det*k
     h02 = (k9)*S11
     h11 = (k11)*S11
-    ts = (1.0/(math.sqrt(_r) if (_r := sumq*tau2) >= 0.0 else math.nan))
+    ts = (1.0/(_sqrt(_r) if (_r := sumq*tau2) >= 0.0 else _nan))
     x10 = S11*u0
     x11 = k*tau2
     x12 = S11*u1
@@ -7165,7 +7167,7 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     x16 = x14*((-x13) - x5)
     x38 = (m00*m00) + (m01*m01)
     x39 = (m10*m10) + (m11*m11)
-    x40 = (math.sqrt(tau2) if tau2 >= 0.0 else math.nan)
+    x40 = (_sqrt(tau2) if tau2 >= 0.0 else _nan)
     x41 = eta*x40
     x42 = alpha*x40
     S21 = k*(-S12*x10 - S13*u1)
@@ -7178,10 +7180,10 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     dq2 = x15
     dq3 = x16
     dq4 = x16
-    rho_hat1 = (math.sqrt(_r) if (_r := -dq1 - x17) >= 0.0 else math.nan)
-    rho_hat2 = (math.sqrt(_r) if (_r := -dq2 - x1) >= 0.0 else math.nan)
-    rho_hat3 = (math.sqrt(_r) if (_r := -dq3 - x3) >= 0.0 else math.nan)
-    rho_hat4 = (math.sqrt(_r) if (_r := -dq4 - x0) >= 0.0 else math.nan)
+    rho_hat1 = (_sqrt(_r) if (_r := -dq1 - x17) >= 0.0 else _nan)
+    rho_hat2 = (_sqrt(_r) if (_r := -dq2 - x1) >= 0.0 else _nan)
+    rho_hat3 = (_sqrt(_r) if (_r := -dq3 - x3) >= 0.0 else _nan)
+    rho_hat4 = (_sqrt(_r) if (_r := -dq4 - x0) >= 0.0 else _nan)
     r1 = rho_1 - rho_hat1
     r2 = rho_2 - rho_hat2
     r3 = rho_3 - rho_hat3
@@ -7210,12 +7212,12 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     x37 = (k29)*S23 + (k30)*S32
     x43 = inv_norms*nn1
     x44 = x42*x43
-    x45 = x43*(math.sqrt(_r) if (_r := x38 - (alpha*alpha)*tau2) >= 0.0 else math.nan)
+    x45 = x43*(_sqrt(_r) if (_r := x38 - (alpha*alpha)*tau2) >= 0.0 else _nan)
     x46 = sg*x45
     x47 = x45*((1.0) if (m00*u1*x46 - m01*u0*x46 > 0.0) else (-1.0))
     x48 = inv_norms*nn0
     x49 = x41*x48
-    x50 = x48*(math.sqrt(_r) if (_r := x39 - (eta*eta)*tau2) >= 0.0 else math.nan)
+    x50 = x48*(_sqrt(_r) if (_r := x39 - (eta*eta)*tau2) >= 0.0 else _nan)
     x51 = sg*x50
     x52 = x50*((1.0) if (m10*u1*x51 - m11*u0*x51 > 0.0) else (-1.0))
     v0 = h10*x18 + h22*x19 - h10*h22*h31 - h20*x20
@@ -7239,13 +7241,13 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
     n2 = 2.0*rho_hat2*(x26 + x27 + x28)
     n3 = 2.0*rho_hat3*(-x22 - x28 - x29)
     n4 = 2.0*rho_hat4*(x23 + x27 + x29)
-    inv_n = (1.0/(math.sqrt(_r) if (_r := (n1*n1) + (n2*n2) + (n3*n3) + (n4*n4)) >= 0.0 else math.nan))
+    inv_n = (1.0/(_sqrt(_r) if (_r := (n1*n1) + (n2*n2) + (n3*n3) + (n4*n4)) >= 0.0 else _nan))
     return ((S32, -S31, S21),
-            (S33, (math.sqrt(_r) if (_r := (S11*S11) + (S21*S21)) >= 0.0 else math.nan), S11),
-            ((1.0/2.0))*(math.sqrt(_r) if (_r := (r1*r1) + (r2*r2) + (r3*r3) + (r4*r4)) >= 0.0 else math.nan),
+            (S33, (_sqrt(_r) if (_r := (S11*S11) + (S21*S21)) >= 0.0 else _nan), S11),
+            ((1.0/2.0))*(_sqrt(_r) if (_r := (r1*r1) + (r2*r2) + (r3*r3) + (r4*r4)) >= 0.0 else _nan),
             inv_n*(n1*r1 + n2*r2 + n3*r3 + n4*r4),
             (inv_n*n1, inv_n*n2, inv_n*n3, inv_n*n4),
             x8,
-            det*(math.sqrt(inv_norms) if inv_norms >= 0.0 else math.nan),
+            det*(_sqrt(inv_norms) if inv_norms >= 0.0 else _nan),
             ((k31)*(ts*abs(m11*(m00*x47 - m01*x44) + x41 - m10*(m00*x44 + m01*x47))), (k32)*(ts*abs(m01*(m10*x52 - m11*x49) + x42 - m00*(m10*x49 + m11*x52)))),
             (mirror_d1*mirror_d1)/(2.0*mirror_q1 + 2.0*q1) + (mirror_d2*mirror_d2)/(2.0*mirror_q2 + 2.0*q2) + (mirror_d3*mirror_d3)/(2.0*mirror_q3 + 2.0*q3) + (mirror_d4*mirror_d4)/(2.0*mirror_q4 + 2.0*q4))

@@ -454,15 +454,10 @@ static void test_invalid_arguments(void)
 }
 
 
-/* shoulder_fk_result as 12 doubles, NaN equal to NaN */
+/* shoulder_fk_result as its 12 doubles, NaN equal to NaN (same()) */
 static int same_result(const shoulder_fk_result *a, const shoulder_fk_result *b)
 {
-    const double *x = (const double *)a, *y = (const double *)b;
-    int k;
-    for (k = 0; k < 12; ++k) {
-        if (!((isnan(x[k]) && isnan(y[k])) || x[k] == y[k])) return 0;
-    }
-    return 1;
+    return same((const double *)a, (const double *)b, 12);
 }
 
 static void test_large_batch(void)

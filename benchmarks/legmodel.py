@@ -17,9 +17,10 @@ import time
 
 import numpy as np
 
-from shoulder_sym import Shoulder, cbackend
-from shoulder_sym.geometry import Coefficients, geometry_from_coefficients
-from shoulder_sym.legmodel import LegModel, perturbed
+from shoulder_sym import Shoulder
+from shoulder_sym.kinematics import cbackend
+from shoulder_sym.model.geometry import Coefficients, geometry_from_coefficients
+from shoulder_sym.model.legmodel import LegModel, perturbed
 
 SEED = 20261214
 

@@ -37,11 +37,13 @@ import numpy as np
 import scipy
 from baselines import THREE_LEGS, fsolve_three_legs
 
-from shoulder_sym import Shoulder, fast, trajectory
-from shoulder_sym.shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA
+from shoulder_sym import Shoulder
+from shoulder_sym.kinematics import fast
+from shoulder_sym.kinematics.shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA
+from shoulder_sym.study import trajectory
 
 try:
-    from shoulder_sym import cbackend
+    from shoulder_sym.kinematics import cbackend
 except ImportError:  # before the C backend landed
     cbackend = None
 

@@ -27,7 +27,8 @@ import time
 import numpy as np
 from shoulder_sym.generated import schema
 
-from shoulder_sym import Shoulder, cbackend, forward
+from shoulder_sym import Shoulder
+from shoulder_sym.kinematics import cbackend, forward
 
 SIGMA = 1e-5
 SEED = 12

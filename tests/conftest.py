@@ -1,4 +1,6 @@
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -6,6 +8,8 @@ import pytest
 from shoulder_sym import Coefficients, Geometry, Shoulder
 
 HALF = math.pi / 6
+#: The report scripts (memory, statics example) live in benchmarks/, outside the library.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 @pytest.fixture

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from shoulder_sym.generated import schema
 
-from shoulder_sym import BackendError, FKError, InputError, Shoulder, Status, cbackend, forward
+from shoulder_sym import BackendError, FKError, InputError, Shoulder, Status
+from shoulder_sym.kinematics import cbackend, forward
 
 N = 100_000
 PI3 = math.pi / 3

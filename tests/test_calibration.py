@@ -8,10 +8,10 @@ import pytest
 from scipy.stats import chi2 as chi2_dist
 
 from shoulder_sym import Geometry, InputError, Shoulder
-from shoulder_sym import calibration as cal
-from shoulder_sym.calibration import CalibrationError, calibrate, design_poses, self_calibrate
-from shoulder_sym.legmodel import LegModel, perturbed
-from shoulder_sym.legshoulder import LegShoulder
+from shoulder_sym.calibration import fit as cal
+from shoulder_sym.calibration.fit import CalibrationError, calibrate, design_poses, self_calibrate
+from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.model.legmodel import LegModel, perturbed
 
 SIGMA = 1e-5
 
@@ -173,7 +173,7 @@ def test_bad_inputs_are_named(nominal):
 def test_cli_calibrate_round_trip(nominal, tmp_path, capsys):
     import json
 
-    from shoulder_sym import cli
+    from shoulder_sym.cli import app as cli
 
     true, rng = robot(nominal, 6)
     theta, rho = cal.simulate(true, 60, rng, SIGMA)
@@ -208,7 +208,7 @@ def test_cli_calibrate_round_trip(nominal, tmp_path, capsys):
 
 
 def test_study_smoke():
-    from shoulder_sym import calibration_study as cs
+    from shoulder_sym.calibration import study as cs
 
     res = cs.run(trials=1, poses=(10, 30), self_poses=(50,), test_poses=100,
                  identifiability_poses=(30,))

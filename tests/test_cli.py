@@ -13,7 +13,8 @@ import sys
 import numpy as np
 import pytest
 
-from shoulder_sym import Coefficients, Geometry, Shoulder, cli
+from shoulder_sym import Coefficients, Geometry, Shoulder
+from shoulder_sym.cli import app as cli
 
 THETA = [0.1, -0.2, 0.15]
 
@@ -193,7 +194,7 @@ def test_study_sweep_and_plots(capsys, tmp_path):
 
 
 def test_study_without_matplotlib(capsys, monkeypatch, tmp_path):
-    from shoulder_sym import plots
+    from shoulder_sym.study import plots
 
     monkeypatch.setattr(plots, "available", lambda: False)
     code, out, _ = run(capsys, "study", "--period", 5, "--method", "closed", "--no-sweep",
@@ -203,7 +204,7 @@ def test_study_without_matplotlib(capsys, monkeypatch, tmp_path):
 
 
 def test_interrupt_exits_130(capsys, monkeypatch):
-    from shoulder_sym import study
+    from shoulder_sym.study import experiment as study
 
     def boom(*a, **k):
         raise KeyboardInterrupt

@@ -25,7 +25,8 @@ import pytest
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
 
-from shoulder_sym import Coefficients, Geometry, Shoulder, fast, forward, strategies
+from shoulder_sym import Coefficients, Geometry, Shoulder
+from shoulder_sym.kinematics import fast, forward, strategies
 from shoulder_sym.status import Status
 
 from .cbuild import shared_library
@@ -545,7 +546,7 @@ def test_c_backend_matches_numpy(deg):
     numpy: polish, candidates): theta within 4e-15 rad (measured 1.2e-15), residual and
     redundancy within 1e-15 relative + 1e-16 m (~ulp of the legs; measured 3.4e-17 m),
     detectable 5e-12 relative (the null vector at a polished pose; measured 1.1e-12)."""
-    from shoulder_sym import cbackend
+    from shoulder_sym.kinematics import cbackend
 
     if not cbackend.available():
         pytest.skip("C extension not built")

@@ -6,7 +6,8 @@ the status and outputs that the same sample gets alone."""
 import numpy as np
 import pytest
 
-from shoulder_sym import Shoulder, cbackend, strategies
+from shoulder_sym import Shoulder
+from shoulder_sym.kinematics import cbackend, strategies
 from shoulder_sym.status import Status
 
 needs_c = pytest.mark.skipif(not cbackend.available(), reason="C extension not built")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shoulder_sym import FKError, InputError, Shoulder, Status
-from shoulder_sym.trajectory import default_trajectory
+from shoulder_sym.study.trajectory import default_trajectory
 
 from .conftest import poses
 

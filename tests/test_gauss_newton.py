@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from shoulder_sym.generated import kinematics as gen
 
-from shoulder_sym import Coefficients, Shoulder, forward
+from shoulder_sym import Coefficients, Shoulder
+from shoulder_sym.kinematics import forward
 
 from .cbuild import shared_library
 from .conftest import poses

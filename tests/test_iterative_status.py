@@ -8,8 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoulder_sym import Shoulder, Status, forward
-from shoulder_sym.trajectory import default_trajectory
+from shoulder_sym import Shoulder, Status
+from shoulder_sym.kinematics import forward
+from shoulder_sym.study.trajectory import default_trajectory
 
 
 @pytest.fixture(scope="module")

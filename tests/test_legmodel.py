@@ -8,8 +8,8 @@ import pytest
 from shoulder_sym.generated import kinematics as gen
 
 from shoulder_sym import BackendError, FKError, GeometryError, InputError, Shoulder, Status
-from shoulder_sym.legmodel import PARAMETER_NAMES, LegModel, perturbed
-from shoulder_sym.legshoulder import LegShoulder
+from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel, perturbed
 
 from .conftest import HALF, poses
 
@@ -265,7 +265,7 @@ def test_symbolic_reduction_proof_and_that_it_can_fail(monkeypatch):
 
 def test_c_backend_matches_numpy(nominal, monkeypatch):
     """src/c/legmodel.c through _ckin: the same statuses, angles within 1e-14 rad."""
-    from shoulder_sym import cbackend
+    from shoulder_sym.kinematics import cbackend
 
     if not cbackend.available():
         pytest.skip("C backend not built")
@@ -324,7 +324,7 @@ def test_c_legmodel_fk_refuses_invalid_sigma_factor_half_range(nominal):
     gave SINGULAR), as shoulder_fk_ex does."""
     from shoulder_sym.generated import schema
 
-    from shoulder_sym import cbackend
+    from shoulder_sym.kinematics import cbackend
 
     lib = cbackend.library()
     sh = Shoulder.from_legs(nominal)

@@ -4,15 +4,17 @@ memory above the inputs grows by at most 150 B a sample (its outputs) whatever t
 Measured with tracemalloc at two batch sizes, both above the chunk size: the growth of the
 peak per added sample is what an unchunked path would show (refine ~765 B, three legs
 ~663 B, fk_jacobian ~1.1 kB before they were chunked); the fixed per-chunk cost cancels.
-The figures at 10^6 samples: ``python -m shoulder_sym.memory``.
+The figures at 10^6 samples: ``python benchmarks/memory.py``.
 """
 
 from __future__ import annotations
 
+import memory
 import numpy as np
 import pytest
 
-from shoulder_sym import Shoulder, cbackend, memory, strategies
+from shoulder_sym import Shoulder
+from shoulder_sym.kinematics import cbackend, strategies
 
 CHUNK = strategies.FK_CHUNK
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from shoulder_sym.generated import schema
 
-from shoulder_sym import Geometry, Shoulder, Status, cbackend, strategies
+from shoulder_sym import Geometry, Shoulder, Status
+from shoulder_sym.kinematics import cbackend, strategies
 
 #: (geometry (lb, lp, ld, lk m, alpha deg) or None for the paper's, half range, sigma m)
 SETS = [(None, math.pi / 3, 1e-4), ((0.09, 0.07, 0.05, 0.03, 20.0), math.pi / 3, 1e-4),

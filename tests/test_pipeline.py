@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from shoulder_sym import Shoulder, Status, strategies
+from shoulder_sym import Shoulder, Status
+from shoulder_sym.kinematics import strategies
 from tests.test_single import FIELDS, _mixed, _same
 
 

@@ -10,8 +10,8 @@ from hypothesis.extra import numpy as hnp
 from shoulder_sym.generated import schema
 
 from shoulder_sym import InputError, Shoulder, Status
-from shoulder_sym.faults import detection_curve
-from shoulder_sym.trajectory import default_trajectory
+from shoulder_sym.faults.trust import detection_curve
+from shoulder_sym.study.trajectory import default_trajectory
 
 from .conftest import poses
 
@@ -173,7 +173,8 @@ def test_three_leg_candidates_are_every_solution():
     (Newton from 400 random rotations finds no other)."""
     from shoulder_sym.generated import kinematics as gen
 
-    from shoulder_sym import Geometry, forward
+    from shoulder_sym import Geometry
+    from shoulder_sym.kinematics import forward
 
     s = Shoulder(Geometry(lb=0.0713, lp=0.126, ld=0.0365, lk=0.0672,
                           alpha=math.radians(60)).coefficients())
@@ -221,7 +222,7 @@ def _rotations(theta):
 
 def _synthetic(theta, spread, real=None, converged=None):
     """ThreeLegCandidates for one sample from candidate poses (m, 3) and spreads (m, 3)."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     theta = np.asarray(theta, float)[None]
     m = theta.shape[1]
@@ -252,7 +253,7 @@ FAR = [1.0, 1.0, 1.0]
 ])
 def test_three_leg_rule_flags(case, flag):
     """Each branch check of the rule on synthetic candidates: it raises its flag, no other."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     theta, spread, t0 = case
     sol = forward.select_candidate(_synthetic(theta, spread), np.array([t0], float), 1e-5, 6.0)
@@ -272,7 +273,7 @@ def test_three_leg_rule_unresolved_complex_seed_near_theta0():
     """A complex closed-form seed that did not polish, within 2 THREE_THETA0_TOL of theta0,
     may hide a real pair of the true model there: incomplete (SINGULAR), even though the
     candidates found are even in number and only one is plausible."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     theta = [[0.0, 0.0, 0.0], FAR, [0.09, 0.0, 0.0], FAR, FAR]
     real = [True, True, False, True, False]
@@ -289,7 +290,7 @@ def test_three_leg_rule_unresolved_complex_seed_near_theta0():
 def test_three_leg_rule_chosen_from_a_complex_seed_is_incomplete():
     """The one plausible solution was reached only from a complex seed (or theta0): the
     closed form does not resolve it and its partner may be missing: incomplete."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     theta = [[0.0, 0.0, 0.0], FAR, FAR, FAR]
     for real, flagged in (([False, True, True, True], True), ([True, True, True, True], False)):
@@ -302,7 +303,7 @@ def test_three_leg_rule_unconverged_real_seed_counts():
     """A real closed-form seed whose polish did not converge is still a candidate (its root
     is there, unresolved): alone it gives not_converged, beside another it is ambiguous;
     a complex seed that did not converge is no candidate."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     t0 = np.zeros((1, 3))
     alone = forward.select_candidate(
@@ -320,7 +321,7 @@ def test_three_leg_rule_unconverged_real_seed_counts():
 def test_three_legs_find_the_other_branch_of_a_close_pair():
     """Where another exact solution lies within 0.1 rad of the truth, theta0 half-way between
     them is ambiguous: SINGULAR, never OK on either."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     rng = np.random.default_rng(8)
     th = poses(rng, 20_000)
@@ -340,7 +341,7 @@ def test_three_legs_find_the_other_branch_of_a_close_pair():
 
 def test_three_legs_theta0_far_from_every_solution_is_wrong_branch(rng):
     """theta0 further than THREE_THETA0_TOL (plus noise) from every solution: WRONG_BRANCH."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     th = poses(rng, 2000) * 0.5
     rho = PAPER.ik(th)
@@ -360,7 +361,7 @@ def test_three_legs_ill_conditioned_is_singular(rng):
     spread exceeds THREE_THETA0_TOL the sample is SINGULAR (three legs near singular)."""
     from shoulder_sym.generated import kinematics as gen
 
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     th = poses(rng, 20_000)
     rho = PAPER.ik(th)
@@ -399,7 +400,7 @@ def test_three_legs_ignore_the_dead_sensor(dead, rng):
 
 
 def test_three_leg_conditioning_shows_why_the_fourth_leg_matters():
-    from shoulder_sym.faults import three_leg_conditioning
+    from shoulder_sym.faults.trust import three_leg_conditioning
 
     cond = three_leg_conditioning(PAPER, n=20_000, seed=1)
     assert cond["max_cond_four_legs"] < 3
@@ -411,7 +412,7 @@ def test_three_leg_flags_map_to_their_statuses(monkeypatch):
     """Shoulder.fk(legs=...) turns each flag of forward.three_legs into its status:
     ambiguous, ill-conditioned, merging, incomplete -> SINGULAR, not_converged ->
     NOT_CONVERGED, no_candidate -> WRONG_BRANCH; none -> OK."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     th = np.zeros((7, 3))
     rho = PAPER.ik(th)
@@ -432,7 +433,7 @@ def test_three_leg_candidates_include_the_truth_near_theta0():
     structured model and miss some near-singular solutions; the theta0 seed finds them:
     with theta0 = truth every sample whose theta0 polish converges has the truth among its
     candidates (exact legs, 2e4 poses)."""
-    from shoulder_sym import forward
+    from shoulder_sym.kinematics import forward
 
     th = poses(np.random.default_rng(12), 20_000)
     rho = PAPER.ik(th)

@@ -1,5 +1,5 @@
-"""The single-sample fast path of Shoulder.fk (shoulder_sym.single): the same result as the
-general pipeline on every status, numpy and C, the errors policy, and that it is taken.
+"""The single-sample fast path of Shoulder.fk (shoulder_sym.kinematics.single): the same result
+as the general pipeline on every status, numpy and C, the errors policy, and that it is taken.
 
 Speed is measured in benchmarks/ (make bench), never here.
 """
@@ -13,7 +13,8 @@ import pytest
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
 
-from shoulder_sym import FKError, Shoulder, Status, cbackend, single
+from shoulder_sym import FKError, Shoulder, Status
+from shoulder_sym.kinematics import cbackend, single
 from tests.test_trust import AMBIGUOUS
 
 FIELDS = ("theta", "residual", "redundancy", "status", "raw_theta", "detectable", "method")
@@ -126,7 +127,7 @@ def test_fast_path_is_taken(backend, monkeypatch):
     """Default options and a plain sample: answered by single.fk_one, never by the batch
     pipeline (strategies.run) where the sample is OK without a second pass, nor ever with
     the C backend; anything else goes through strategies.run."""
-    from shoulder_sym import strategies
+    from shoulder_sym.kinematics import strategies
 
     s = Shoulder.paper()
     rho = s.ik([0.1, -0.2, 0.3])

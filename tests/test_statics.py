@@ -1,4 +1,4 @@
-"""Statics (shoulder_sym.statics): angular Jacobian, null direction, leg forces, preload,
+"""Statics (shoulder_sym.statics.forces): angular Jacobian, null direction, leg forces, preload,
 torque capacity, stiffness, the maps, and the generated C kernels against numpy.
 
 Oracles are independent of the code under test: finite differences of the IK along base
@@ -20,8 +20,11 @@ import pytest
 from scipy.optimize import linprog
 from shoulder_sym.generated import kinematics as gen
 
-from shoulder_sym import Coefficients, InputError, Shoulder, cli, forward, statics
-from shoulder_sym.statics import ForceStatus
+from shoulder_sym import Coefficients, InputError, Shoulder
+from shoulder_sym.cli import app as cli
+from shoulder_sym.kinematics import forward
+from shoulder_sym.statics import forces as statics
+from shoulder_sym.statics.forces import ForceStatus
 
 from .cbuild import shared_library
 
@@ -518,7 +521,7 @@ def test_workspace_map_bad_slice(capsys):
 
 
 def test_statics_example_runs(capsys):
-    from shoulder_sym import statics_example
+    import statics_example
 
     assert statics_example.main(["-n", "500"]) == 0
     text = capsys.readouterr().out

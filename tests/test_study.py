@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from shoulder_sym import InputError, Shoulder, Status, study
-from shoulder_sym.trajectory import DEFAULT_KNOTS
+from shoulder_sym import InputError, Shoulder, Status
+from shoulder_sym.study import experiment as study
+from shoulder_sym.study.trajectory import DEFAULT_KNOTS
 
 FAST = ["closed", "closed+refine", "least-squares"]
 
@@ -169,7 +170,7 @@ def test_progress_callback():
 
 def test_figures_written(small, tmp_path):
     pytest.importorskip("matplotlib")
-    from shoulder_sym import plots
+    from shoulder_sym.study import plots
 
     assert plots.available()
     paths = plots.plot_study(small, tmp_path / "figs")

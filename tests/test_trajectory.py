@@ -1,4 +1,4 @@
-"""Tests for shoulder_sym.trajectory (paper eqs 17-20).
+"""Tests for shoulder_sym.study.trajectory (paper eqs 17-20).
 
 Tolerances: boundary values (positions at knots, zero velocities at knots) are checked for
 exact equality. Closed forms are compared to the eq 19 polynomial with rtol 1e-12. Velocity
@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shoulder_sym.trajectory import (
+from shoulder_sym.study.trajectory import (
     DEFAULT_KNOTS,
     PAPER_TF,
     PAPER_THETA0,

@@ -22,9 +22,8 @@ from shoulder_sym import (
     InputError,
     Shoulder,
     Status,
-    cbackend,
-    forward,
 )
+from shoulder_sym.kinematics import cbackend, forward
 
 SIGMA = 1e-5
 
@@ -151,7 +150,7 @@ AMBIGUOUS = [
 
 @pytest.mark.parametrize("backend", ["numpy", "c"])
 def test_ambiguity_check_catches_the_known_ambiguous_samples(backend, monkeypatch):
-    from shoulder_sym import strategies
+    from shoulder_sym.kinematics import strategies
 
     s = Shoulder.paper(half_range=math.pi / 3)
     rho = np.array([r for r, _ in AMBIGUOUS])
@@ -283,7 +282,7 @@ def test_trust_table_counts_and_c_numpy_status_agreement():
     """The command behind the README's Failure modes figures (faults.trust_table) on a small
     seeded set: every path and range, 0 OK-but-wrong, and the C row counts the samples whose
     status is not numpy's: 0 on the paper's A-G (as the README's 10^5 runs)."""
-    from shoulder_sym.faults import trust_table
+    from shoulder_sym.faults.trust import trust_table
 
     rows = trust_table(n=4000, n_slow=10, sigma=1e-4, seed=7)
     assert {(r["half_range_deg"], r["path"]) for r in rows} >= {
@@ -299,7 +298,7 @@ def test_trust_table_sees_a_c_status_that_is_not_numpys(monkeypatch):
     """status_vs_numpy counts real differences: one C status changed per call -> 1."""
     import dataclasses
 
-    from shoulder_sym.faults import trust_table
+    from shoulder_sym.faults.trust import trust_table
 
     fk = Shoulder.fk
 

@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from shoulder_sym import InputError, Shoulder, strategies
+from shoulder_sym import InputError, Shoulder
+from shoulder_sym.kinematics import strategies
 
 BIG = strategies.FK_CHUNK + 5  # above the chunk size: the chunked path
 
@@ -138,7 +139,7 @@ def test_workspace_scan_arguments_and_size_bound(s, kw, words):
 
 
 def test_workspace_scan_at_the_bound_is_counted_not_allocated(s):
-    from shoulder_sym import workspace
+    from shoulder_sym.kinematics import workspace
 
     # 125^3 = 1.95e6 poses is allowed, 127^3 is not; the count is exact
     assert workspace.grid_size(62.0, 1.0) == 125**3 <= workspace.MAX_SCAN_POSES

@@ -7,15 +7,16 @@ end at P1, legs 3 and 4 at P2; arrays broadcast over leading axes.
 
 from __future__ import annotations
 
-from .errors import BackendError, FKError, GeometryError, InputError, ShoulderError
-from .geometry import Coefficients, Geometry, geometry_from_coefficients
-from .shoulder import FKResult, Shoulder
-from .status import Status
-
-__version__ = "0.1.0"
+from shoulder_sym._version import __version__
+from shoulder_sym.calibration.fit import calibrate, self_calibrate
+from shoulder_sym.errors import BackendError, FKError, GeometryError, InputError, ShoulderError
+from shoulder_sym.kinematics.shoulder import FKResult, Shoulder
+from shoulder_sym.model.geometry import Coefficients, Geometry, geometry_from_coefficients
+from shoulder_sym.model.legmodel import LegModel
+from shoulder_sym.status import Status
 
 __all__ = [
     "BackendError", "Coefficients", "FKError", "FKResult", "Geometry", "GeometryError",
-    "InputError", "Shoulder", "ShoulderError", "Status", "geometry_from_coefficients",
-    "__version__",
+    "InputError", "LegModel", "Shoulder", "ShoulderError", "Status", "calibrate",
+    "geometry_from_coefficients", "self_calibrate", "__version__",
 ]

@@ -1,5 +1,5 @@
 """``python -m shoulder_sym``: the ``shoulder-sym`` command line."""
 
-from .cli import main
+from shoulder_sym.cli.app import main
 
 raise SystemExit(main())

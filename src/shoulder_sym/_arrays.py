@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from .errors import InputError
+from shoulder_sym.errors import InputError
 
 
 def as_float_array(x, name: str, last: int, unit: str, *, finite: bool) -> np.ndarray:

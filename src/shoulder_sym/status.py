@@ -3,6 +3,6 @@ shared with the C API's ``shoulder_status``)."""
 
 from __future__ import annotations
 
-from .generated.schema import ACTIONS, REASONS, Status
+from shoulder_sym.generated.schema import ACTIONS, REASONS, Status
 
 __all__ = ["ACTIONS", "REASONS", "Status"]

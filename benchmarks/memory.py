@@ -1,6 +1,6 @@
 """Peak memory per sample of each batch path, above its inputs (tracemalloc).
 
-Run ``python -m shoulder_sym.memory`` (default 10^6 samples) for the figures quoted in the
+Run ``python benchmarks/memory.py`` (default 10^6 samples) for the figures quoted in the
 README's "Failure modes".  The inputs (poses in +-0.5 rad, noisy legs, sigma 10 um) are made
 before tracing starts, so the peak counts what the call allocates: its outputs and its
 temporaries.  Every numpy batch path runs in chunks of ``FK_CHUNK`` samples, so the peak is
@@ -20,7 +20,7 @@ import tracemalloc
 
 import numpy as np
 
-from .shoulder import Shoulder
+from shoulder_sym.kinematics.shoulder import Shoulder
 
 #: Target peak memory above the inputs, bytes per sample (issue 11).
 TARGET_BYTES_PER_SAMPLE = 150.0
@@ -61,7 +61,7 @@ def paths(shoulder: Shoulder, rho: np.ndarray, theta0: np.ndarray, c_backend: bo
 def measure(n: int = 1_000_000, seed: int = 0, only=None) -> list[dict]:
     """Peak bytes per sample above the inputs for each path of :func:`paths` (or the names
     in ``only``), on n seeded samples; rows {path, bytes_per_sample, seconds, n}."""
-    from . import cbackend
+    from shoulder_sym.kinematics import cbackend
 
     s = Shoulder.paper()
     rng = np.random.default_rng(seed)
@@ -78,7 +78,7 @@ def measure(n: int = 1_000_000, seed: int = 0, only=None) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m shoulder_sym.memory", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python benchmarks/memory.py", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=float, default=1e6, help="samples (default 1e6)")
     ap.add_argument("--seed", type=int, default=0)

@@ -13,16 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import calibration as cal
-from .errors import GeometryError, InputError
-from .legmodel import PARAMETER_NAMES, LegModel
-from .legshoulder import LegShoulder
-from .shoulder import DEFAULT_SIGMA
+from shoulder_sym.calibration import fit as cal
+from shoulder_sym.errors import GeometryError, InputError
+from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
+from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel
 
 
 def add_parsers(sub, fmt) -> None:
     """Add the two subcommands to the ``shoulder-sym`` subparsers ``sub``."""
-    from .cli import int_at_least, json_option, positive_float
+    from shoulder_sym.cli.options import int_at_least, json_option, positive_float
 
     positive, seed, json_option = positive_float, int_at_least(0), json_option
     s = sub.add_parser(
@@ -162,13 +162,13 @@ def run_calibrate(args, out) -> int:
 
 
 def _plot(path: str, nominal: LegModel, c, out) -> str:
-    from . import plots
+    from shoulder_sym import figures as plots
 
     if not plots.available():
         out.print(f"figure: matplotlib is not installed; {path} not written "
                   f"({plots.INSTALL_HINT})")
         return ""
-    from .calibration_plots import plot_maps
+    from shoulder_sym.calibration.plots import plot_maps
 
     axis = np.linspace(-math.pi / 6, math.pi / 6, 41)
     grid = np.stack(np.meshgrid(axis, axis, [0.0], indexing="ij"), -1).reshape(-1, 3)
@@ -188,7 +188,7 @@ def _plot(path: str, nominal: LegModel, c, out) -> str:
 
 
 def run_study(args, out, progress_cls) -> int:
-    from . import calibration_study as cs
+    from shoulder_sym.calibration import study as cs
 
     kw = {}
     if args.quick:
@@ -203,12 +203,12 @@ def run_study(args, out, progress_cls) -> int:
     out.print(cs.format_report(res))
     figures = []
     if args.plot is not None:
-        from . import plots
+        from shoulder_sym import figures as plots
 
         if not plots.available():
             out.print(f"figures: matplotlib is not installed ({plots.INSTALL_HINT})")
         else:
-            from .calibration_plots import plot_study
+            from shoulder_sym.calibration.plots import plot_study
 
             figures = [str(f) for f in plot_study(res, args.plot)]
             out.print("figures: " + ", ".join(figures))
@@ -219,7 +219,7 @@ def run_study(args, out, progress_cls) -> int:
 
 
 def _write_csv(args, out) -> None:
-    from .legmodel import perturbed
+    from shoulder_sym.model.legmodel import perturbed
 
     rng = np.random.default_rng(args.seed)
     true = perturbed(LegModel.paper(), rng, args.attach, args.offset)

@@ -22,14 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError, ShoulderError
-from .generated import kinematics as gen
-from .geometry import Geometry
-from .legmodel import N_PARAMETERS, PARAMETER_NAMES, LegModel
-from .legshoulder import LegShoulder, gauss_newton
-from .shoulder import DEFAULT_SIGMA
-from .status import Status
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError, ShoulderError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.kinematics.legshoulder import LegShoulder, gauss_newton
+from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
+from shoulder_sym.model.geometry import Geometry
+from shoulder_sym.model.legmodel import N_PARAMETERS, PARAMETER_NAMES, LegModel
+from shoulder_sym.status import Status
 
 #: Fewest pose / leg pairs :func:`calibrate` accepts (4 n equations for 28 unknowns).
 MIN_POSES = 10

@@ -14,15 +14,21 @@ import math
 
 import numpy as np
 
-from . import cbackend, forward
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError
-from .generated import kinematics as gen
-from .generated import schema
-from .legmodel import LegModel
-from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult
-from .status import Status
-from .strategies import raise_first, start_poses
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, forward
+from shoulder_sym.kinematics.shoulder import (
+    BACKENDS,
+    DEFAULT_FACTOR,
+    DEFAULT_SIGMA,
+    WORKSPACE_TOL,
+    FKResult,
+)
+from shoulder_sym.kinematics.strategies import raise_first, start_poses
+from shoulder_sym.model.legmodel import LegModel
+from shoulder_sym.status import Status
 
 #: Gauss-Newton stops when every angle moved less than this (rad).
 STEP_TOL = schema.LEGMODEL_STEP_TOL

@@ -7,13 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cbackend, forward, single, statics, strategies
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError
-from .generated import schema
-from .geometry import Coefficients, Geometry, check_conditioning
-from .status import Status
-from .workspace import WorkspaceScan, scan
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, forward, single, strategies
+from shoulder_sym.kinematics.workspace import WorkspaceScan, scan
+from shoulder_sym.model.geometry import Coefficients, Geometry, check_conditioning
+from shoulder_sym.statics import forces as statics
+from shoulder_sym.status import Status
 
 #: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
 #: (This and the next two come from derivation/generate.py CONSTANTS, shared with the C.)
@@ -63,7 +64,7 @@ class FKResult:
                 method: str) -> FKResult:
         """The same frozen result, its ``__dict__`` set at once instead of the generated
         ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the single-sample
-        fast path (:mod:`shoulder_sym.single`)."""
+        fast path (:mod:`shoulder_sym.kinematics.single`)."""
         r = object.__new__(cls)
         object.__setattr__(r, "__dict__", {
             "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
@@ -103,7 +104,7 @@ class Shoulder:
     @property
     def coefficient_tuple(self) -> tuple[float, ...]:
         """The eq 8 coefficients (A, B, C, D, E, F, G) in m^2, as the generated kernels and
-        :mod:`shoulder_sym.forward` take them."""
+        :mod:`shoulder_sym.kinematics.forward` take them."""
         return self._c
 
     @classmethod
@@ -120,7 +121,7 @@ class Shoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8).
-        backend: "numpy" or "c" (the generated C99 via shoulder_sym.cbackend)."""
+        backend: "numpy" or "c" (the generated C99 via shoulder_sym.kinematics.cbackend)."""
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
         if _use_c(backend):
             return cbackend.ik(self._c, th)
@@ -222,7 +223,7 @@ class Shoulder:
         """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder;
         half_range <= pi/6 (InputError beyond: not verified there).  ``LegShoulder``
         itself takes any half_range, for studies."""
-        from .legshoulder import LegShoulder
+        from shoulder_sym.kinematics.legshoulder import LegShoulder
 
         h = as_positive_scalar(half_range, "half_range", "rad")
         if h > schema.DEFAULT_HALF_RANGE:
@@ -232,7 +233,7 @@ class Shoulder:
                              f"check); got {half_range!r}")
         return LegShoulder(model, half_range=h)
 
-    # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
+    # -- statics (shoulder_sym.statics.forces; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:
         """d rho / d omega (..., 4, 3) in m/rad, omega the base-frame angular velocity;
         the legs' torque is J^T f. d rho / d theta = angular_jacobian @ euler_rate_map."""

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import calibration as cal
-from .legmodel import LegModel, perturbed
-from .legshoulder import LegShoulder
+from shoulder_sym.calibration import fit as cal
+from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.model.legmodel import LegModel, perturbed
 
 DEFAULT_POSES = (10, 15, 20, 30, 50, 100, 200, 300)
 DEFAULT_SELF_POSES = (50, 100, 200, 300, 500, 1000, 2000, 5000)

@@ -16,7 +16,7 @@ one-dimensional linear program, :func:`preload_interval`).  The torques reachabl
 the limits are the zonotope J^T [f_min, f_max]^4; its inner radius about tau = 0 is the
 torque capacity (:func:`torque_capacity`).
 
-Run ``python -m shoulder_sym.statics_example`` for the README's worked example.
+Run ``python benchmarks/statics_example.py`` for the README's worked example.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from enum import IntEnum
 
 import numpy as np
 
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError
-from .generated import kinematics as gen
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.generated import kinematics as gen
 
 #: J is treated as rank-deficient (torque not producible, SINGULAR) when
 #: sigma_min(J) / sigma_max(J) is below this.

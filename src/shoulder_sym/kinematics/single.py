@@ -27,10 +27,10 @@ import math
 
 import numpy as np
 
-from . import cbackend, fast, strategies
-from .generated import kinematics as gen
-from .generated import schema
-from .status import Status
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, fast, strategies
+from shoulder_sym.status import Status
 
 _F64 = np.dtype(np.float64)
 _OK = int(Status.OK)

@@ -6,7 +6,7 @@ C-contiguous float64 (``np.ascontiguousarray``, a no-op for such input), outputs
 allocated here, and the loops run in C over the buffers with the GIL released.
 
 Every function takes the coefficient tuple ``c = (A..G)`` (m^2) and arrays shaped
-(..., 3) for theta (rad) or (..., 4) for rho (m), like :mod:`shoulder_sym.forward`.
+(..., 3) for theta (rad) or (..., 4) for rho (m), like :mod:`shoulder_sym.kinematics.forward`.
 If the extension was not built (no C compiler at install) every call raises
 :class:`BackendError` saying how to build it; ``backend="numpy"`` needs none of this.
 """
@@ -19,11 +19,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._arrays import as_positive_scalar
-from .errors import BackendError, InputError
+from shoulder_sym._arrays import as_positive_scalar
+from shoulder_sym.errors import BackendError, InputError
 
 try:
-    from . import _ckin
+    from shoulder_sym import _ckin
 except ImportError as exc:  # pragma: no cover - depends on the install
     _ckin = None
     _IMPORT_ERROR = f"{type(exc).__name__}: {exc}"

@@ -1,6 +1,6 @@
 """The README's statics example: leg forces to hold an arm, preload, torque capacity.
 
-Run ``python -m shoulder_sym.statics_example`` (about a second); every number of the
+Run ``python benchmarks/statics_example.py`` (about a second); every number of the
 README's "Statics" section is printed by it.
 """
 
@@ -12,8 +12,8 @@ import sys
 
 import numpy as np
 
-from .shoulder import Shoulder
-from .statics import GRAVITY, ForceStatus, gravity_torque
+from shoulder_sym.kinematics.shoulder import Shoulder
+from shoulder_sym.statics.forces import GRAVITY, ForceStatus, gravity_torque
 
 #: The three poses of the worked example (deg).
 POSES_DEG = ((0.0, 0.0, 0.0), (20.0, -15.0, 10.0), (-25.0, 25.0, -25.0))
@@ -78,7 +78,7 @@ def _vec(v, fmt="{:7.1f}") -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m shoulder_sym.statics_example",
+    ap = argparse.ArgumentParser(prog="python benchmarks/statics_example.py",
                                  description=__doc__)
     ap.add_argument("--mass", type=float, default=2.0, help="arm mass (kg)")
     ap.add_argument("--distance", type=float, default=0.3,
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
     print(f"  push-only preload possible (every n_i > 0) at {100 * w['push_only_share']:.1f} % "
           f"of the poses; max cond J (four legs) {w['max_cond_angular_jacobian']:.3g}")
     if args.json:
-        from .cli import json_ready
+        from shoulder_sym.cli.app import json_ready
 
         with open(args.json, "w") as fh:
             json.dump(json_ready({"schema": "shoulder-sym/statics-example/1", "poses": rows,

@@ -19,8 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .generated import kinematics as gen
-from .generated import schema
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
 
 #: Gauss-Newton stops when every angle moved less than this (rad), after at most
 #: REFINE_MAX_ITER steps (derivation/schema.py, shared with the C polish step).

@@ -15,31 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .study import ANGLES, METHODS, WRONG_BRANCH_TOL, StudyResult
+from shoulder_sym.figures import DPI, INSTALL_HINT, available, new_figure  # noqa: F401
+from shoulder_sym.study.experiment import ANGLES, METHODS, WRONG_BRANCH_TOL, StudyResult
 
-INSTALL_HINT = "pip install 'shoulder-sym[plot]'"
 #: |PE| below this is drawn at it on the log-scale error plot (exact zeros included).
 ERROR_FLOOR = 1e-17
-DPI = 100
 _ANGLE_LABEL = {"theta_x": r"$\theta_x$", "theta_y": r"$\theta_y$", "theta_z": r"$\theta_z$"}
-
-
-def available() -> bool:
-    """True when matplotlib can be imported."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def new_figure(w: float, h: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def _colors(result: StudyResult) -> dict[str, str]:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import DPI, new_figure
+from shoulder_sym.figures import DPI, new_figure
 
 FLOOR = 1e-9  # |error| below this is drawn at it on the log colour scale
 

@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import forward
-from . import trajectory as traj_mod
-from .errors import InputError
-from .shoulder import DEFAULT_SIGMA, Shoulder
-from .status import Status
+from shoulder_sym.errors import InputError
+from shoulder_sym.kinematics import forward
+from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA, Shoulder
+from shoulder_sym.status import Status
+from shoulder_sym.study import trajectory as traj_mod
 
 ANGLES = ("theta_x", "theta_y", "theta_z")
 COLUMNS = ("max_pe", "sse", "mse", "mae")

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import forward
-from ._arrays import as_positive_scalar
-from .errors import InputError
+from shoulder_sym._arrays import as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.kinematics import forward
 
 #: A scan of more poses than this is refused: it holds every pose at once, about 350 bytes
 #: a pose (tracemalloc peak at 68,921 and 531,441 poses), so 2e6 poses take about 0.7 GB.

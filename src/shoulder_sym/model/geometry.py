@@ -8,8 +8,8 @@ from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 
-from .errors import GeometryError
-from .generated import kinematics as _gen
+from shoulder_sym.errors import GeometryError
+from shoulder_sym.generated import kinematics as _gen
 
 
 def _check_positive(name: str, values: dict) -> None:

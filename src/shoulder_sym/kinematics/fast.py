@@ -23,8 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .generated import kinematics as gen
-from .generated import schema
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
 
 #: Samples per pass: the kernel's ~120 temporaries of a chunk stay in the L2 cache.
 CHUNK = 8192

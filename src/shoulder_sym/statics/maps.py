@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import statics
+from shoulder_sym.statics import forces as statics
 
 KINDS = ("cond", "capacity", "detectable", "stiffness")
 ANGLE_NAMES = ("theta_x", "theta_y", "theta_z")
@@ -129,7 +129,7 @@ def plot_map(m: WorkspaceMap, path) -> None:
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.patches import Rectangle
 
-    from .plots import DPI, new_figure
+    from shoulder_sym.figures import DPI, new_figure
 
     panels = [("four legs", m.four)] + ([] if m.three is None else
                                         [("worst of the four three-leg subsets", m.three)])

@@ -15,11 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, workspace
-from .errors import InputError, ShoulderError
-from .geometry import Coefficients, Geometry, geometry_from_coefficients
-from .shoulder import DEFAULT_SIGMA, METHODS, Shoulder
-from .status import Status
+from shoulder_sym._version import __version__
+from shoulder_sym.cli.options import (
+    finite_float,
+    int_at_least,
+    json_option,
+    non_negative_float,
+    positive_float,
+)
+from shoulder_sym.errors import InputError, ShoulderError
+from shoulder_sym.kinematics import workspace
+from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA, METHODS, Shoulder
+from shoulder_sym.model.geometry import Coefficients, Geometry, geometry_from_coefficients
+from shoulder_sym.status import Status
 
 PROG = "shoulder-sym"
 #: A workspace scan larger than this many poses is refused (the library's bound).
@@ -33,45 +41,6 @@ class UsageError(Exception):
 
 
 # --------------------------------------------------------------------------- argument types
-
-
-def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
-
-
-def positive_float(text: str) -> float:
-    v = _finite(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return v
-
-
-def _non_negative(text: str) -> float:
-    v = _finite(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
-
-
-def int_at_least(minimum: int):
-    """argparse type: an integer >= ``minimum``."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
-        return v
-
-    return parse
 
 
 _count = int_at_least(2)
@@ -100,23 +69,21 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 def _model_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("model (default: the paper's coefficients A-G)")
     m = g.add_mutually_exclusive_group()
-    m.add_argument("--geometry", nargs=5, type=_finite, metavar=("LB", "LP", "LD", "LK",
+    m.add_argument("--geometry", nargs=5, type=finite_float, metavar=("LB", "LP", "LD", "LK",
                                                                   "ALPHA_DEG"),
                    help="geometry of paper Fig 2: lengths in m, alpha in degrees")
-    m.add_argument("--coefficients", nargs=7, type=_finite,
+    m.add_argument("--coefficients", nargs=7, type=finite_float,
                    metavar=("A", "B", "C", "D", "E", "F", "G"),
                    help="eq 8 coefficients A-G in m^2")
 
 
-def json_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", metavar="FILE",
-                   help="also write the result as JSON to FILE ('-': stdout only, the text "
-                        "report then goes to stderr); schema in docs/cli.md")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from .study import DEFAULT_SWEEP_SIGMAS, DEFAULT_SWEEP_SLOW_SAMPLES, TRAJECTORIES
-    from .study import METHODS as STUDY_METHODS
+    from shoulder_sym.study.experiment import (
+        DEFAULT_SWEEP_SIGMAS,
+        DEFAULT_SWEEP_SLOW_SAMPLES,
+        TRAJECTORIES,
+    )
+    from shoulder_sym.study.experiment import METHODS as STUDY_METHODS
 
     fmt = _Formatter
     p = _Parser(
@@ -131,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("ik", formatter_class=fmt, help="inverse kinematics: angles -> legs",
                        description="Leg lengths rho (m) of an orientation (eq 8).")
     for name in ("THX", "THY", "THZ"):
-        s.add_argument(name, type=_finite,
+        s.add_argument(name, type=finite_float,
                        help=f"theta_{name[-1].lower()} (rad, or degrees with --deg)")
     s.add_argument("--deg", action="store_true", help="angles are in degrees")
     _model_options(s)
@@ -141,13 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Orientation of four leg lengths; exits 1 with a message on "
                                    "stderr when the status is not OK.")
     for i in range(1, 5):
-        s.add_argument(f"R{i}", type=_finite, help=f"leg length rho_{i} (m)")
+        s.add_argument(f"R{i}", type=finite_float, help=f"leg length rho_{i} (m)")
     s.add_argument("--method", choices=METHODS, default="closed", help="FK method")
     s.add_argument("--refine", action="store_true",
                    help="polish with Gauss-Newton on the four legs (maximum likelihood)")
     s.add_argument("--sigma", type=positive_float, default=DEFAULT_SIGMA,
                    help="leg noise level (m); |redundancy| > 6 sigma flags INCONSISTENT")
-    s.add_argument("--theta0", nargs=3, type=_finite, metavar=("THX", "THY", "THZ"),
+    s.add_argument("--theta0", nargs=3, type=finite_float, metavar=("THX", "THY", "THZ"),
                    help="initial guess of the iterative methods (default home 0 0 0); "
                         "degrees with --deg")
     s.add_argument("--workspace", type=positive_float, default=30.0, metavar="DEG",
@@ -168,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--period", type=positive_float, metavar="S",
                    help="sample period (s); default 201 samples (0.05 s via, 0.025 s cubic), "
                         "as the paper's about 200")
-    s.add_argument("--noise", type=_non_negative, default=0.0, metavar="SIGMA",
+    s.add_argument("--noise", type=non_negative_float, default=0.0, metavar="SIGMA",
                    help="i.i.d. Gaussian leg noise sigma (m) for Table 1")
     s.add_argument("--seed", type=_seed, default=0, metavar="N", help="noise seed")
     s.add_argument("--no-sweep", action="store_true", help="skip the noise sweep")
@@ -201,23 +168,23 @@ def build_parser() -> argparse.ArgumentParser:
     _workspace_map_options(s)
     _model_options(s)
     json_option(s)
-    from .calibration_cli import add_parsers  # issue 13: calibrate, calibration-study
+    from shoulder_sym.cli.calibration import add_parsers  # issue 13: calibrate, calibration-study
     add_parsers(sub, fmt)
     return p
 
 
 def _workspace_map_options(p: argparse.ArgumentParser) -> None:
-    """``workspace --map ...``: 2-D statics maps on a slice (shoulder_sym.maps)."""
-    from .maps import DEFAULT_LEG_STIFFNESS, DEFAULT_LIMITS, KINDS
+    """``workspace --map ...``: 2-D statics maps on a slice (shoulder_sym.statics.maps)."""
+    from shoulder_sym.statics.maps import DEFAULT_LEG_STIFFNESS, DEFAULT_LIMITS, KINDS
 
     g = p.add_argument_group("statics maps (instead of the scan)")
     g.add_argument("--map", choices=KINDS, metavar="KIND",
                    help=f"map one of {', '.join(KINDS)} over a 2-D slice, four legs against "
-                        "the worst three (see shoulder_sym.maps)")
+                        "the worst three (see shoulder_sym.statics.maps)")
     g.add_argument("--slice", default="theta_z=0", metavar="ANGLE=DEG",
                    help="the fixed angle of the map, e.g. theta_z=0 or theta_x=10")
     g.add_argument("--plot", metavar="FILE", help="write the map as PNG (needs matplotlib)")
-    g.add_argument("--limits", nargs=2, type=_finite, default=list(DEFAULT_LIMITS),
+    g.add_argument("--limits", nargs=2, type=finite_float, default=list(DEFAULT_LIMITS),
                    metavar=("FMIN", "FMAX"), help="leg force limits (N) for --map capacity")
     g.add_argument("--leg-stiffness", type=positive_float, default=DEFAULT_LEG_STIFFNESS,
                    metavar="K", help="leg stiffness (N/m) for --map stiffness")
@@ -342,7 +309,7 @@ def cmd_ik(args, out: _Output) -> int:
 
 
 def cmd_fk(args, out: _Output) -> int:
-    from . import forward
+    from shoulder_sym.kinematics import forward
 
     coef, geom, source = _model(args)
     sh = Shoulder(coef, half_range=math.radians(args.workspace))
@@ -383,7 +350,7 @@ def cmd_fk(args, out: _Output) -> int:
 
 
 def cmd_study(args, out: _Output) -> int:
-    from . import study
+    from shoulder_sym.study import experiment as study
 
     coef, geom, source = _model(args)
     sh = Shoulder(coef)
@@ -394,7 +361,7 @@ def cmd_study(args, out: _Output) -> int:
                              "samples; expected a larger period")
     plots = None
     if args.plot is not None:
-        from . import plots as plots_mod
+        from shoulder_sym.study import plots as plots_mod
 
         plots = plots_mod if plots_mod.available() else None
     progress = _Progress()
@@ -487,7 +454,7 @@ def cmd_workspace(args, out: _Output) -> int:
 
 def _parse_slice(text: str) -> tuple[int, float]:
     """'theta_z=0' -> (2, 0.0 rad); UsageError otherwise."""
-    from .maps import ANGLE_NAMES
+    from shoulder_sym.statics.maps import ANGLE_NAMES
 
     name, sep, value = text.partition("=")
     name = name.strip()
@@ -504,8 +471,8 @@ def _parse_slice(text: str) -> tuple[int, float]:
 
 
 def cmd_workspace_map(args, out: _Output) -> int:
-    from . import plots
-    from .maps import ANGLE_NAMES, compute_map, plot_map
+    from shoulder_sym.statics.maps import ANGLE_NAMES, compute_map, plot_map
+    from shoulder_sym.study import plots
 
     coef, geom, source = _model(args)
     axis, value = _parse_slice(args.slice)
@@ -557,13 +524,13 @@ def cmd_workspace_map(args, out: _Output) -> int:
     })
     return 0
 def cmd_calibrate(args, out: _Output) -> int:
-    from .calibration_cli import run_calibrate
+    from shoulder_sym.cli.calibration import run_calibrate
 
     return run_calibrate(args, out)
 
 
 def cmd_calibration_study(args, out: _Output) -> int:
-    from .calibration_cli import run_study
+    from shoulder_sym.cli.calibration import run_study
 
     return run_study(args, out, _Progress)
 

@@ -15,10 +15,10 @@ from functools import cache
 
 import numpy as np
 
-from ._arrays import is_real_number
-from .errors import GeometryError, InputError
-from .generated import kinematics as gen
-from .geometry import Coefficients, Geometry
+from shoulder_sym._arrays import is_real_number
+from shoulder_sym.errors import GeometryError, InputError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.model.geometry import Coefficients, Geometry
 
 _AXES = ("x", "y", "z")
 #: Names of the 28 parameters in their fixed order (m): a1x..a4z, p1x..p4z, o1..o4.
@@ -171,7 +171,7 @@ def _has_bool(value) -> bool:
 
 @cache
 def _paper_parameters() -> tuple:
-    from .geometry import geometry_from_coefficients
+    from shoulder_sym.model.geometry import geometry_from_coefficients
 
     geom = geometry_from_coefficients(Coefficients.paper())[0][0]
     return tuple(float(v) for v in gen.legmodel_from_geometry(*geom.as_tuple()))

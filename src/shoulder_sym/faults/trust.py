@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
-from .shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA, Shoulder
-from .status import Status
+from shoulder_sym.kinematics.shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA, Shoulder
+from shoulder_sym.status import Status
 
 
 def detection_curve(shoulder: Shoulder, ratios, sigma: float = DEFAULT_SIGMA,
@@ -51,7 +51,7 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
     Returns its quartiles over all (pose, leg) pairs and the largest condition number of a
     three-leg Jacobian and of the four-leg one.
     """
-    from . import forward
+    from shoulder_sym.kinematics import forward
 
     rng = np.random.default_rng(seed)
     h = shoulder.half_range
@@ -79,7 +79,7 @@ TRUST_GEOMETRIES = {"paper": None, "alpha45": (0.09, 0.07, 0.05, 0.03, 45.0),
 def _trust_shoulder(geometry: str, half_range: float) -> Shoulder:
     if TRUST_GEOMETRIES[geometry] is None:
         return Shoulder.paper(half_range=half_range)
-    from .geometry import Geometry
+    from shoulder_sym.model.geometry import Geometry
 
     lb, lp, ld, lk, alpha = TRUST_GEOMETRIES[geometry]
     g = Geometry(lb=lb, lp=lp, ld=ld, lk=lk, alpha=math.radians(alpha))
@@ -98,7 +98,7 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
     ``status_vs_numpy`` (the C row) how many C statuses are not numpy's. ``geometry``:
     a key of TRUST_GEOMETRIES ("paper": its A-G).
     """
-    from . import cbackend
+    from shoulder_sym.kinematics import cbackend
 
     rows = []
     for half in (math.pi / 6, math.pi / 3):
@@ -147,8 +147,8 @@ def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: fl
     |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the three legs at the truth (exact data:
     > 1e-9 rad).  ``backend``: "numpy" (Shoulder.fk) or "c" (cbackend.fk_three).
     """
-    from . import cbackend
-    from .generated import kinematics as gen
+    from shoulder_sym.generated import kinematics as gen
+    from shoulder_sym.kinematics import cbackend
 
     rng = np.random.default_rng(seed)
     h = shoulder.half_range

@@ -18,12 +18,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import cbackend, fast, forward
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import FKError, InputError
-from .generated import kinematics as gen
-from .generated import schema
-from .status import Status
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import FKError, InputError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, fast, forward
+from shoulder_sym.status import Status
 
 METHODS = ("closed", "quasi-closed", "least-squares")
 BACKENDS = ("numpy", "c")

@@ -1,0 +1,1 @@
+"""Sensor faults: the trust and fault-detection tables (trust)."""

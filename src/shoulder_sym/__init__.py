@@ -10,7 +10,8 @@ from __future__ import annotations
 from shoulder_sym._version import __version__
 from shoulder_sym.calibration.fit import calibrate, self_calibrate
 from shoulder_sym.errors import BackendError, FKError, GeometryError, InputError, ShoulderError
-from shoulder_sym.kinematics.shoulder import FKResult, Shoulder
+from shoulder_sym.kinematics.result import FKResult
+from shoulder_sym.kinematics.shoulder import Shoulder
 from shoulder_sym.model.geometry import Coefficients, Geometry, geometry_from_coefficients
 from shoulder_sym.model.legmodel import LegModel
 from shoulder_sym.status import Status

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,10 +10,10 @@ from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import schema
 from shoulder_sym.kinematics import cbackend, forward, single, strategies
+from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.workspace import WorkspaceScan, scan
 from shoulder_sym.model.geometry import Coefficients, Geometry, check_conditioning
 from shoulder_sym.statics import forces as statics
-from shoulder_sym.status import Status
 
 #: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
 #: (This and the next two come from derivation/generate.py CONSTANTS, shared with the C.)
@@ -30,55 +29,6 @@ METHODS = strategies.METHODS
 #: Larger numpy batches run FK_CHUNK samples at a time (see strategies.run).
 FK_CHUNK = strategies.FK_CHUNK
 _use_c = strategies.use_c
-
-
-@dataclass(frozen=True)
-class FKResult:
-    """Result of :meth:`Shoulder.fk`.
-
-    theta: (..., 3) ZYX angles (rad), NaN wherever ``status != 0``.
-    residual: (...) RMS over the four legs of rho - ik(theta) (m).
-    redundancy: (...) fourth-leg consistency residual n . (rho - ik(theta)) (m).
-    status: (...) int codes, see :class:`Status`.
-    raw_theta: (..., 3) what the solver returned before the status checks (for studies of
-        failure; never feed it to a controller).
-    detectable: (..., 4) per leg, the sensor bias (m) at which the redundancy test reaches
-        its threshold at this pose, factor * sigma / |n_k|: a fault on leg k smaller than
-        this is invisible here. NaN where the sample is not OK.
-    """
-
-    theta: np.ndarray
-    residual: np.ndarray
-    redundancy: np.ndarray
-    status: np.ndarray
-    raw_theta: np.ndarray
-    detectable: np.ndarray
-    method: str
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == Status.OK
-
-    @classmethod
-    def _direct(cls, theta, residual, redundancy, status, raw_theta, detectable,
-                method: str) -> FKResult:
-        """The same frozen result, its ``__dict__`` set at once instead of the generated
-        ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the single-sample
-        fast path (:mod:`shoulder_sym.kinematics.single`)."""
-        r = object.__new__(cls)
-        object.__setattr__(r, "__dict__", {
-            "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
-            "raw_theta": raw_theta, "detectable": detectable, "method": method})
-        return r
-
-    @classmethod
-    def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
-                   raw_theta, detectable) -> FKResult:
-        """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
-        return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
-                   redundancy=redundancy.reshape(shape), status=status.reshape(shape),
-                   raw_theta=raw_theta.reshape(shape + (3,)),
-                   detectable=detectable.reshape(shape + (4,)), method=method)
 
 
 class Shoulder:

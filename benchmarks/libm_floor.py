@@ -1,4 +1,4 @@
-"""The libm floor of the FK batch (issue 12): ns per atan2 and its accuracy, per clone.
+"""The libm floor of the FK batch: ns per atan2 and its accuracy, per clone.
 
 Builds src/c/vector_libm.c with setup.py's flags plus the C timing loop libm_floor.c into one
 shared library (ctypes), then prints, for blocks of 256 / 1000 / 4096 doubles (in L1/L2, the

@@ -22,7 +22,7 @@ import numpy as np
 
 from shoulder_sym.kinematics.shoulder import Shoulder
 
-#: Target peak memory above the inputs, bytes per sample (issue 11).
+#: Target peak memory above the inputs, bytes per sample.
 TARGET_BYTES_PER_SAMPLE = 150.0
 
 

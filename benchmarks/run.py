@@ -58,7 +58,7 @@ NOISE = 1e-5
 #: Samples per block of the C batch loop (FAST_BLOCK of src/c/fk_fast.c): the floors' block.
 FLOOR_BLOCK = 200
 
-#: Targets of issue 12 (seconds per unit, or a speed-up factor).
+#: The speed targets (seconds per unit, or a speed-up factor).
 NUMPY_BATCH_MAX = 100e-9
 C_PORTABLE_MAX = 60e-9  # the portable scalar build (-DSHOULDER_NO_VECTOR_LIBM), via ctypes
 C_VECTOR_MAX = 20e-9  # the extension: vector libm and target_clones, chosen at run time
@@ -277,7 +277,7 @@ def build_fk_library(tmp: Path, portable: bool) -> ctypes.CDLL:
     """C_SOURCES as one shared library with the extension's flags (setup.py GCC_FLAGS) and
     -fPIC; ``portable``: plus -DSHOULDER_NO_VECTOR_LIBM, which also empties
     SHOULDER_TARGET_CLONES (src/c/vector_libm.h): baseline x86-64 (SSE2) arithmetic and the
-    scalar libm atan2, the portable scalar fallback of issue 12."""
+    scalar libm atan2, the portable scalar fallback."""
     name = "portable" if portable else "vector"
     out = tmp / f"libshoulder_{name}.so"
     flags = [*libm_floor.setup_flags(), "-fPIC", "-shared",
@@ -670,7 +670,7 @@ def _fk_check_pair(res, truth):
 
 # -- targets, machine, output -------------------------------------------------------------
 def targets(b: Bench) -> list[dict]:
-    """The targets of issue 12, each tied to the row it judges ("row"; shown beside it)."""
+    """The speed targets, each tied to the row it judges ("row"; shown beside it)."""
     big = max(r["n"] for r in b.rows if r["key"].startswith("fk_closed_numpy_"))
     out = []
 
@@ -939,7 +939,7 @@ def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) 
             continue
         lines += [f"## {title}", "",
                   "| path | backend | n | per | median | [min - max] | max error | ok "
-                  "| peak memory | ratio | issue-12 target or peer |",
+                  "| peak memory | ratio | target or peer |",
                   "|---|---|---:|---|---:|---:|---|---:|---:|---:|---|"]
         for r in rows:
             head = f"| {r['path']} | {r['backend']} | {r['n']:,} | {r['per']} |"
@@ -961,7 +961,7 @@ def markdown(b: Bench, tg: list[dict], info: dict, command: str, fastest: dict) 
                          f"{beside(r)} |")
         lines.append("")
     lines += builds_markdown(b) + split_markdown(b, big)
-    lines += ["## Targets (issue 12)", ""]
+    lines += ["## Targets", ""]
     for t in tg:
         lines.append(f"- {verdicts[t['pass']]}: {t['target']} ({t['detail']})")
     return "\n".join(lines) + "\n"

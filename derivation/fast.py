@@ -1,5 +1,4 @@
-"""The closed form's common (Cramer) branch, lean: fk_closed's checks at a fraction of its cost
-(issue 12).
+"""The closed form's common (Cramer) branch, lean: fk_closed's checks at a fraction of its cost.
 
 The same pose and the same check values as ``fk_closed`` where ``|sin_angle| >=
 CIRCLE_SWITCH`` (every sample of the paper geometry within +-30 deg), written so the

@@ -418,8 +418,8 @@ def specs() -> list[FunctionSpec]:
             "Angles from the quasi-closed method's (s32, s33).",
             c=False,
         ),
-        *fast_specs(),  # issue 12: the lean closed form (derivation/fast.py)
+        *fast_specs(),  # the lean closed form (derivation/fast.py)
         *statics_specs(),
-        *legmodel_specs(),  # issue 13: the general leg model (derivation/legmodel.py)
+        *legmodel_specs(),  # the general leg model (derivation/legmodel.py)
         *three_leg_specs(),
     ]

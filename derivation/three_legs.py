@@ -1,4 +1,4 @@
-"""Forward kinematics from three legs: every solution branch in closed form (issue 11, item 9).
+"""Forward kinematics from three legs: every solution branch in closed form.
 
 Eq 8 reads rho_i^2 = A + sum_r sign * (K_r2 s_r2 +- K_r3 s_r3) over the rows r of S, with
 (K_r2, K_r3) = (B, C), (D, E), (F, G).  Writing x, y for columns 2 and 3 of S,

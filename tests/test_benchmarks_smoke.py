@@ -39,10 +39,10 @@ def test_quick_benchmark_writes_results(tmp_path):
                     or r["note"].startswith("build failed")), r["note"]
     numpy_fk = next(r for r in data["rows"] if r["key"] == "fk_closed_numpy_1000")
     assert numpy_fk["error"] < 1e-12 and numpy_fk["ok"] == 1000 and numpy_fk["peak_bytes"] > 0
-    assert len(data["targets"]) == 9  # issue 12's, each beside its row
+    assert len(data["targets"]) == 9  # the targets, each beside its row
     for t in data["targets"]:
         assert {"target", "row", "limit", "value", "pass", "detail"} <= t.keys()
         assert t["row"] in keys
     text = (tmp_path / "RESULTS.md").read_text()
-    assert "## Targets (issue 12)" in text and "closed form, batch" in text
-    assert "issue-12 target or peer" in text
+    assert "## Targets" in text and "closed form, batch" in text
+    assert "target or peer" in text

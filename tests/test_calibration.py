@@ -44,7 +44,7 @@ def test_calibrate_within_covariance_and_crlb(nominal):
     assert c.rms_before > 50 * SIGMA
     assert c.rms_after == pytest.approx(SIGMA * math.sqrt(c.dof / 400), rel=0.1)
     assert abs(c.chi2 - c.dof) < 5 * math.sqrt(2 * c.dof)
-    # the figures: full rank, weakest direction ~5e-3 of the strongest
+    # the documented figures: full rank, weakest direction ~5e-3 of the strongest
     assert 1e-3 < c.singular_values[-1] < 2e-2
     assert len(c.weak_directions) == len(c.weak_std) >= 1
     assert np.allclose(np.linalg.norm(c.weak_directions, axis=1), 1.0)

@@ -1,4 +1,4 @@
-"""Edges of the fast paths (issue 12): option values at the extremes of what validation
+"""Edges of the fast paths: option values at the extremes of what validation
 accepts give per-sample statuses on every path (never a raw Python exception), and bad legs
 at the C batch loop's block boundaries (FAST_BLOCK = 200 samples, src/c/fk_fast.c) get
 the status and outputs that the same sample gets alone."""

@@ -35,7 +35,7 @@ def test_closed_form_round_trip_to_pi_over_3(rng):
 
 
 def test_near_singular_2x2_pose_is_handled(rng):
-    """theta ~ (16.7, -20.2, 56.4) deg: det M ~ 5e-3 there (issue 3), four legs still fine."""
+    """theta ~ (16.7, -20.2, 56.4) deg: det M ~ 5e-3 there, four legs still fine."""
     wide = Shoulder.paper(half_range=math.pi / 3)
     th = np.radians([16.7, -20.2, 56.4])
     res = wide.fk(wide.ik(th), sigma=1e-9)

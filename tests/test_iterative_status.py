@@ -1,4 +1,4 @@
-"""Statuses of the iterative methods (issue 11, items 10 and 11): a solver that did not reach
+"""Statuses of the iterative methods: a solver that did not reach
 the pose is NOT_CONVERGED, never INCONSISTENT (which says the legs disagree: a faulty
 sensor); every convergence flag is used; ``track=True`` warm-starts each sample from the
 previous one.  Exact legs of the default trajectory (41 samples, 0.25 s apart)."""

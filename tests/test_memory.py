@@ -1,4 +1,4 @@
-"""Bounded memory (issue 11, item 8): every batch path runs chunk by chunk, so its peak
+"""Bounded memory: every batch path runs chunk by chunk, so its peak
 memory above the inputs grows by at most 150 B a sample (its outputs) whatever the batch.
 
 Measured with tracemalloc at two batch sizes, both above the chunk size: the growth of the

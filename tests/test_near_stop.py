@@ -1,4 +1,4 @@
-"""The ambiguity candidates' early stop (issue 12, slow samples): a candidate's polish stops
+"""The ambiguity candidates' early stop (slow samples): a candidate's polish stops
 once an iterate is within NEAR_FACTOR Cramer-Rao units of an answer that is within
 ACCEPT_FACTOR sigma of its maximum-likelihood pose (strategies._polish_candidates, C's
 gauss_newton).  It must never change a status or an answer: here against the full polish

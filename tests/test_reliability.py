@@ -1,4 +1,4 @@
-"""Bad input, faults and degraded mode (issue 7): statuses, never a wrong pose silently."""
+"""Bad input, faults and degraded mode: statuses, never a wrong pose silently."""
 
 import math
 
@@ -154,7 +154,7 @@ def _wrong_ok(res, th, excluded, sigma):
 
 @pytest.mark.parametrize("sigma", [0.0, 1e-5])
 def test_three_legs_ok_answers_are_right(sigma):
-    """Issue 11 item 9: over 2e4 poses per excluded leg, theta0 off by up to 0.05 rad, no OK
+    """Over 2e4 poses per excluded leg, theta0 off by up to 0.05 rad, no OK
     answer is wrong (checks the ERRORS of the OK samples, not a proxy); measured: 0 of
     8e4 for both, OK share 0.88 (`python -m shoulder_sym.faults --three-legs`)."""
     th, t0, rho = _three_leg_set(20_000, sigma, seed=11)

@@ -1,4 +1,4 @@
-"""status == OK is never wrong (issue 11): the acceptance test, ambiguity, the workspace edge,
+"""status == OK is never wrong: the acceptance test, ambiguity, the workspace edge,
 per-sample detectability and ill-conditioned models, on seeded noise over the whole
 declared workspace, numpy and C.
 
@@ -72,7 +72,7 @@ def test_closed_form_is_polished_only_where_it_is_not_within_the_noise():
     assert np.max(np.abs(exact.theta - th)) <= 1e-13
 
 
-def test_the_issue_example_is_no_longer_ok_and_wrong():
+def test_the_reported_example_is_no_longer_ok_and_wrong():
     s = Shoulder.paper(half_range=math.pi / 3)
     rho = [0.15159635567968813, 0.12425508449512095, 0.15209738679399634, 0.12385197220306383]
     truth = np.array([-0.85266, -0.89023, -0.58841])

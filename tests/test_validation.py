@@ -1,4 +1,4 @@
-"""Argument validation of the Python API (issue 11, item 7): every bad argument is an
+"""Argument validation of the Python API: every bad argument is an
 InputError naming it, for every batch size, method and backend; an empty batch gives empty
 results; nothing is truncated or silently reinterpreted."""
 

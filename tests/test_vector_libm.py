@@ -1,4 +1,4 @@
-"""Batches of atan2 through glibc's vector libm (src/c/vector_libm.c, issue 12).
+"""Batches of atan2 through glibc's vector libm (src/c/vector_libm.c).
 
 Both builds are compiled here with ctypes, with setup.py's flags: the default one (on x86-64
 glibc >= 2.35 with GCC: libmvec clones for AVX-512F / AVX2 / AVX / SSE2 picked at load time)

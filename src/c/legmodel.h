@@ -1,5 +1,5 @@
 /*
- * Forward kinematics of the general four-leg model in C99 (issue 13), hand-written over
+ * Forward kinematics of the general four-leg model in C99, hand-written over
  * the generated kernels of generated/shoulder_kinematics.h (shoulder_gen_legmodel_*):
  * the twin of Python's Shoulder.from_legs(model).fk (shoulder_sym/legshoulder.py).
  *

@@ -1,6 +1,6 @@
 /*
  * Batches of libm calls through glibc's vector libm (libmvec), chosen at run time for the
- * CPU, with a portable scalar fallback (issue 12: pass 2 of the blocked two-pass FK loop).
+ * CPU, with a portable scalar fallback (pass 2 of the blocked two-pass FK loop).
  *
  * The vector path is compiled in with GCC (>= 8; verified with 12.2) on x86-64 Linux with
  * glibc >= 2.35 (whose libmvec has atan2), unless SHOULDER_NO_VECTOR_LIBM is defined.  It

@@ -11,6 +11,12 @@ from shoulder_sym._version import __version__
 from shoulder_sym.calibration.fit import calibrate, self_calibrate
 from shoulder_sym.errors import BackendError, FKError, GeometryError, InputError, ShoulderError
 from shoulder_sym.kinematics.result import FKResult
+from shoulder_sym.kinematics.rotations import (
+    matrix_from_theta,
+    rotation_from_theta,
+    theta_from_matrix,
+    theta_from_rotation,
+)
 from shoulder_sym.kinematics.shoulder import Shoulder
 from shoulder_sym.model.geometry import Coefficients, Geometry, geometry_from_coefficients
 from shoulder_sym.model.legmodel import LegModel
@@ -19,5 +25,6 @@ from shoulder_sym.status import Status
 __all__ = [
     "BackendError", "Coefficients", "FKError", "FKResult", "Geometry", "GeometryError",
     "InputError", "LegModel", "Shoulder", "ShoulderError", "Status", "calibrate",
-    "geometry_from_coefficients", "self_calibrate", "__version__",
+    "geometry_from_coefficients", "matrix_from_theta", "rotation_from_theta", "self_calibrate",
+    "theta_from_matrix", "theta_from_rotation", "__version__",
 ]

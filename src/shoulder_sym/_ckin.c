@@ -387,7 +387,7 @@ fail: /* on success all six buffers are held */
     return result;
 }
 
-/* General leg model (issue 13): defined at the end of this file, over src/c/legmodel.c. */
+/* General leg model: defined at the end of this file, over src/c/legmodel.c. */
 static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
@@ -449,7 +449,7 @@ PyMODINIT_FUNC PyInit__ckin(void)
     return m;
 }
 
-/* ---- General leg model (issue 13), over src/c/legmodel.c ---------------------------------
+/* ---- General leg model, over src/c/legmodel.c ---------------------------------
  * The model is passed as a tuple of 28 floats (m): a_1..a_4, p_1..p_4, o_1..o_4. */
 #include "legmodel.h"
 
@@ -573,7 +573,7 @@ fail:
     return result;
 }
 
-/* ---- Vector libm (issue 12), over src/c/vector_libm.c ------------------------------------ */
+/* ---- Vector libm, over src/c/vector_libm.c ------------------------------------ */
 
 /* atan2_n(y (n), x (n), out (n)): out[i] = atan2(y[i], x[i]) (rad), C-contiguous float64;
  * out may be y or x (in place).  For tests and benchmarks of the libm floor. */

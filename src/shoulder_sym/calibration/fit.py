@@ -108,6 +108,18 @@ class Calibration:
             lines.append(f"std {s:.2e} m along {terms} ...")
         return lines
 
+    def to_json(self) -> str:
+        """Every field as JSON, covariance included (exact: shoulder_sym.serialization)."""
+        from shoulder_sym.serialization import calibration_to_json
+
+        return calibration_to_json(self)
+
+    @classmethod
+    def from_json(cls, text: str) -> Calibration:
+        from shoulder_sym.serialization import calibration_from_json
+
+        return calibration_from_json(cls, text)
+
 
 # -- input checks ----------------------------------------------------------------------------
 def _nominal(nominal) -> LegModel:

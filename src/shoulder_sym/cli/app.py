@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from shoulder_sym._version import __version__
+from shoulder_sym.cli import batch
 from shoulder_sym.cli.options import (
     finite_float,
     int_at_least,
@@ -75,6 +76,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--coefficients", nargs=7, type=finite_float,
                    metavar=("A", "B", "C", "D", "E", "F", "G"),
                    help="eq 8 coefficients A-G in m^2")
+    m.add_argument("--model", metavar="ROBOT.json",
+                   help="a general leg model: the LegModel JSON 'calibrate --out' writes "
+                        "(ik and fk only)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,9 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("ik", formatter_class=fmt, help="inverse kinematics: angles -> legs",
                        description="Leg lengths rho (m) of an orientation (eq 8).")
     for name in ("THX", "THY", "THZ"):
-        s.add_argument(name, type=finite_float,
+        s.add_argument(name, type=finite_float, nargs="?",
                        help=f"theta_{name[-1].lower()} (rad, or degrees with --deg)")
     s.add_argument("--deg", action="store_true", help="angles are in degrees")
+    _batch_options(s, "ANGLES.csv", "LEGS.csv")
     _model_options(s)
     json_option(s)
 
@@ -108,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Orientation of four leg lengths; exits 1 with a message on "
                                    "stderr when the status is not OK.")
     for i in range(1, 5):
-        s.add_argument(f"R{i}", type=finite_float, help=f"leg length rho_{i} (m)")
+        s.add_argument(f"R{i}", type=finite_float, nargs="?", help=f"leg length rho_{i} (m)")
     s.add_argument("--method", choices=METHODS, default="closed", help="FK method")
     s.add_argument("--refine", action="store_true",
                    help="polish with Gauss-Newton on the four legs (maximum likelihood)")
@@ -117,9 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--theta0", nargs=3, type=finite_float, metavar=("THX", "THY", "THZ"),
                    help="initial guess of the iterative methods (default home 0 0 0); "
                         "degrees with --deg")
-    s.add_argument("--workspace", type=positive_float, default=30.0, metavar="DEG",
+    s.add_argument("--half-range", type=positive_float, default=30.0, metavar="DEG",
                    help="declared workspace |theta_i| <= DEG; poses outside are flagged")
+    s.add_argument("--workspace", type=positive_float, dest="half_range",
+                   help=argparse.SUPPRESS)  # the old name of --half-range, kept as an alias
     s.add_argument("--deg", action="store_true", help="print (and read --theta0) in degrees")
+    _batch_options(s, "LEGS.csv", "ANGLES.csv")
     _model_options(s)
     json_option(s)
 
@@ -168,9 +176,18 @@ def build_parser() -> argparse.ArgumentParser:
     _workspace_map_options(s)
     _model_options(s)
     json_option(s)
-    from shoulder_sym.cli.calibration import add_parsers  # issue 13: calibrate, calibration-study
+    from shoulder_sym.cli.calibration import add_parsers  # calibrate, calibration-study
     add_parsers(sub, fmt)
     return p
+
+
+def _batch_options(p: argparse.ArgumentParser, source: str, target: str) -> None:
+    g = p.add_argument_group("batch files (instead of one sample; see docs/cli.md)")
+    g.add_argument("--input", metavar=source,
+                   help="one sample per row: CSV (optional header), .npy, or '-' for stdin")
+    g.add_argument("--output", metavar=target,
+                   help="CSV with a header (default '-': stdout), .npy" +
+                        (" or .npz" if target == "ANGLES.csv" else ""))
 
 
 def _workspace_map_options(p: argparse.ArgumentParser) -> None:
@@ -194,6 +211,10 @@ def _workspace_map_options(p: argparse.ArgumentParser) -> None:
 
 
 def _model(args) -> tuple[Coefficients, Geometry | None, str]:
+    if getattr(args, "model", None) is not None:
+        raise UsageError(f"--model (a general leg model) works with ik and fk only; "
+                         f"{args.command} needs the symmetric model (--geometry or "
+                         "--coefficients)")
     if args.geometry is not None:
         lb, lp, ld, lk, alpha = args.geometry
         geom = Geometry(lb, lp, ld, lk, math.radians(alpha))
@@ -295,46 +316,78 @@ def _fmt(v: float, deg: bool = False) -> str:
 
 
 def cmd_ik(args, out: _Output) -> int:
-    coef, geom, source = _model(args)
     theta = [args.THX, args.THY, args.THZ]
+    shoulder, model = _shoulder(args, theta, math.pi / 6)
+    if args.input is not None:
+        return batch.run_ik(args, shoulder)
     th = np.radians(theta) if args.deg else np.array(theta, dtype=float)
-    rho = Shoulder(coef).ik(th)
+    rho = shoulder.ik(th)
     unit = "deg" if args.deg else "rad"
-    out.print("theta = " + ", ".join(_fmt(v, args.deg) for v in th) + f" {unit}")
+    out.print("theta = " + ", ".join(_fmt(v) for v in theta) + f" {unit}")
     for i, r in enumerate(rho, 1):
         out.print(f"rho_{i} = {_fmt(r)} m")
-    out.write_json("ik", {"model": _model_dict(coef, geom, source), "theta_rad": th,
-                          "theta_deg": np.degrees(th), "rho_m": rho})
+    out.write_json("ik", {"model": model, "theta_rad": th,
+                          "theta_deg": theta if args.deg else np.degrees(th), "rho_m": rho})
     return 0
+
+
+def _shoulder(args, values: list, half_range: float):
+    """(Shoulder or the general model's shoulder, its JSON "model" object); UsageError
+    unless exactly one of the positional sample or --input is given."""
+    given = [v is not None for v in values]
+    if args.input is None and not all(given):
+        raise UsageError(f"{args.command} needs {len(values)} numbers or --input FILE")
+    if args.input is not None and any(given):
+        raise UsageError(f"{args.command}: give the sample on the command line or --input, "
+                         "not both")
+    if args.output is not None and args.input is None:
+        raise UsageError(f"{args.command}: --output goes with --input")
+    if args.input is not None and args.json is not None:
+        raise UsageError(f"{args.command}: --json reports one sample; with --input the "
+                         "results go to --output (CSV, .npy or .npz)")
+    if args.model is not None:
+        model = batch.load_model(args.model)
+        return Shoulder.from_legs(model, half_range=half_range), batch.model_dict(args.model,
+                                                                                  model)
+    coef, geom, source = _model(args)
+    return Shoulder(coef, half_range=half_range), _model_dict(coef, geom, source)
 
 
 def cmd_fk(args, out: _Output) -> int:
     from shoulder_sym.kinematics import forward
 
-    coef, geom, source = _model(args)
-    sh = Shoulder(coef, half_range=math.radians(args.workspace))
+    values = [args.R1, args.R2, args.R3, args.R4]
+    sh, model = _shoulder(args, values, math.radians(args.half_range))
     theta0 = None
     if args.theta0 is not None:
         theta0 = np.radians(args.theta0) if args.deg else np.array(args.theta0, dtype=float)
-    rho = np.array([args.R1, args.R2, args.R3, args.R4], dtype=float)
-    res = sh.fk(rho, args.method, theta0=theta0, refine=args.refine, sigma=args.sigma,
-                errors="status")
+    kw = {"theta0": theta0, "sigma": args.sigma}
+    if args.model is None:
+        kw.update(method=args.method, refine=args.refine)
+    elif args.method != "closed" or args.refine:
+        raise UsageError("--model: the general leg model has one FK method (seeded "
+                         "Gauss-Newton, maximum likelihood); drop --method and --refine")
+    if args.input is not None:
+        return batch.run_fk(args, sh, kw)
+    rho = np.array(values, dtype=float)
+    res = sh.fk(rho, errors="status", **kw)
     code = Status(int(res.status))
     unit = "deg" if args.deg else "rad"
     raw = res.raw_theta
     raw_res = raw_red = math.nan
-    if np.all(np.isfinite(raw)) and np.all(rho > 0):
-        raw_res, raw_red = (float(v) for v in forward.leg_check(coef.as_tuple(), rho, raw)[:2])
-    out.print(f"method = {args.method}{' + refine' if args.refine else ''}")
+    if np.all(np.isfinite(raw)) and np.all(rho > 0) and args.model is None:
+        raw_res, raw_red = (float(v) for v in forward.leg_check(sh.coefficient_tuple, rho,
+                                                                 raw)[:2])
+    out.print(f"method = {res.method}{' + refine' if args.refine else ''}")
     out.print("theta = " + ", ".join(_fmt(v, args.deg) for v in res.theta) + f" {unit}")
     out.print(f"status = {code.name} ({code.reason})")
     out.print(f"residual = {_fmt(float(res.residual))} m (RMS over the legs)")
     out.print(f"redundancy = {_fmt(float(res.redundancy))} m (consistency residual)")
     out.write_json("fk", {
-        "model": _model_dict(coef, geom, source),
+        "model": model,
         "input": {"rho_m": rho, "method": args.method, "refine": args.refine,
                   "sigma_m": args.sigma, "theta0_rad": theta0,
-                  "workspace_half_range_deg": args.workspace},
+                  "workspace_half_range_deg": args.half_range},
         "ok": code == Status.OK, "status": int(code), "status_name": code.name,
         "status_reason": code.reason, "theta_rad": res.theta,
         "theta_deg": np.degrees(res.theta), "residual_m": float(res.residual),

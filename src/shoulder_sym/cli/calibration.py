@@ -32,7 +32,7 @@ def add_parsers(sub, fmt) -> None:
                     "measured, >= 10 rows) or rho_1..rho_4 (legs only, self-calibration, "
                     ">= 50 rows). Angles in rad (--deg: degrees), lengths in m.")
     s.add_argument("file", metavar="FILE.csv", help="measurements, comma separated")
-    s.add_argument("--nominal", default="paper", metavar="paper|MODEL.json",
+    s.add_argument("--nominal", "--model", default="paper", metavar="paper|MODEL.json",
                    help="starting model: the paper's symmetric one or a LegModel JSON")
     s.add_argument("--legs-only", action="store_true",
                    help="self-calibrate from the leg columns even if poses are given")

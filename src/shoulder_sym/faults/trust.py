@@ -69,7 +69,7 @@ def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) 
 
 
 #: Geometries of the --trust table: the paper's coefficients, and others unlike them
-#: (lb, lp, ld, lk in m, alpha in deg); alpha20 and g3a10 are where the issue-12 review found
+#: (lb, lp, ld, lk in m, alpha in deg); alpha20 and g3a10 are where a review found
 #: OK-but-wrong samples at +-60 deg (a known gap, README "Failure modes").
 TRUST_GEOMETRIES = {"paper": None, "alpha45": (0.09, 0.07, 0.05, 0.03, 45.0),
                     "alpha20": (0.09, 0.07, 0.05, 0.03, 20.0),

@@ -18,7 +18,7 @@ from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
-from shoulder_sym.kinematics import cbackend, forward
+from shoulder_sym.kinematics import cbackend, forward, rotations
 from shoulder_sym.kinematics.shoulder import (
     BACKENDS,
     DEFAULT_FACTOR,
@@ -79,7 +79,7 @@ class LegShoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m, rho_i = |S p_i - a_i| + o_i, from theta (..., 3) rad."""
-        return self._pose_map("legmodel_ik", theta, backend, (4,))
+        return self._pose_map("legmodel_ik", rotations.as_theta(theta), backend, (4,))
 
     def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""

@@ -9,7 +9,7 @@ import numpy as np
 from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import schema
-from shoulder_sym.kinematics import cbackend, forward, single, strategies
+from shoulder_sym.kinematics import cbackend, forward, rotations, single, strategies
 from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.workspace import WorkspaceScan, scan
 from shoulder_sym.model.geometry import Coefficients, Geometry, check_conditioning
@@ -71,8 +71,9 @@ class Shoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8).
-        backend: "numpy" or "c" (the generated C99 via shoulder_sym.kinematics.cbackend)."""
-        th = as_float_array(theta, "theta", 3, "rad", finite=True)
+        backend: "numpy" or "c" (the generated C99 via shoulder_sym.kinematics.cbackend).
+        theta may be a scipy Rotation (kinematics.rotations; matrices: theta_from_matrix)."""
+        th = as_float_array(rotations.as_theta(theta), "theta", 3, "rad", finite=True)
         if _use_c(backend):
             return cbackend.ik(self._c, th)
         return forward.ik(self._c, th)

@@ -66,6 +66,19 @@ class Coefficients:
     def as_tuple(self) -> tuple[float, ...]:
         return astuple(self)
 
+    def to_json(self) -> str:
+        """JSON text (floats by repr: :meth:`from_json` gives the same bits back)."""
+        from shoulder_sym.serialization import model_to_json
+
+        return model_to_json(self)
+
+    @classmethod
+    def from_json(cls, text: str) -> Coefficients:
+        """Load :meth:`to_json` output; GeometryError naming what is wrong."""
+        from shoulder_sym.serialization import model_from_json
+
+        return model_from_json(cls, text)
+
 
 @dataclass(frozen=True)
 class Geometry:
@@ -92,6 +105,19 @@ class Geometry:
     def coefficients(self) -> Coefficients:
         """A-G of this geometry (derived expressions, generated/EQUATIONS.md)."""
         return Coefficients(*(float(v) for v in _gen.coefficients(*self.as_tuple())))
+
+    def to_json(self) -> str:
+        """JSON text (floats by repr: :meth:`from_json` gives the same bits back)."""
+        from shoulder_sym.serialization import model_to_json
+
+        return model_to_json(self)
+
+    @classmethod
+    def from_json(cls, text: str) -> Geometry:
+        """Load :meth:`to_json` output; GeometryError naming what is wrong."""
+        from shoulder_sym.serialization import model_from_json
+
+        return model_from_json(cls, text)
 
 
 #: Largest condition number of the four-leg Jacobian d rho / d theta a Shoulder accepts over

@@ -195,6 +195,20 @@ def parameter_jacobian_expressions() -> sp.Matrix:
     return sp.Matrix(4, 28, lambda i, j: sp.diff(r[i], PARAMETERS[j]))
 
 
+@cache
+def angular_jacobian_expressions() -> tuple:
+    """d rho_i / d omega_j (m/rad), omega the base-frame angular velocity (dS = [omega]x S,
+    as :mod:`derivation.statics`): the general IK differentiated along S -> (I + [w]x) S at
+    w = 0, row-major 4 x 3.  d rho / d theta = J_omega E (E the Euler-rate map)."""
+    S = rotation()
+    w = sp.symbols("_w1:4", real=True)
+    skew = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    r = general_ik((sp.eye(3) + skew) * S)
+    at0 = dict.fromkeys(w, 0)
+    return tuple(sp.diff(r[i], w[j]).subs(at0) for i in range(4) for j in range(3))
+
+
+@cache
 def leg_check_expressions() -> tuple:
     """Leg residuals rho - rho(theta), their RMS, and the redundancy residual n . r.
 
@@ -281,5 +295,21 @@ def legmodel_specs() -> list[FunctionSpec]:
              Output("null", null, (4,), "the unit left-null vector n of the leg Jacobian")),
             "How well a pose explains the legs under the general model: residuals and their "
             "redundancy component.",
+        ),
+        FunctionSpec(
+            "legmodel_angular_jacobian", (MODEL_IN, THETA_IN),
+            (Output("jacobian", angular_jacobian_expressions(), (4, 3),
+                    "d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, "
+                    "column j = omega_x, y, z; tau = J^T f"),),
+            "Leg Jacobian of the general model with respect to the base-frame angular "
+            "velocity; d rho / d theta = J E.",
+        ),
+        FunctionSpec(
+            "legmodel_null_direction", (MODEL_IN, THETA_IN),
+            (Output("direction", null, (4,),
+                    "unit internal-force direction n (dimensionless), J_omega^T n = 0, the "
+                    "orientation of the symmetric model's null_direction"),),
+            "Unit left-null vector of the general model's leg Jacobian (the preload "
+            "direction and the redundancy's projection).",
         ),
     ]

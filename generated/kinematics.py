@@ -68,11 +68,13 @@ __all__ = [
     'ik_jacobian',
     'leg_check',
     'leg_check_jacobian',
+    'legmodel_angular_jacobian',
     'legmodel_from_geometry',
     'legmodel_ik',
     'legmodel_ik_jacobian',
     'legmodel_leg_check',
     'legmodel_nearest_coefficients',
+    'legmodel_null_direction',
     'legmodel_parameter_jacobian',
     'legmodel_squared_form',
     'null_direction',
@@ -5139,6 +5141,271 @@ def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4
     null[..., 3] = -x67*x71
     del x67, x71
     return LegmodelLegCheck(residual, redundancy, leg_residuals, null)
+
+
+def legmodel_angular_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Leg Jacobian of the general model with respect to the base-frame angular velocity; d rho / d theta = J E.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 3): d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = (-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0
+    x5 = numpy.cos(theta_z)
+    x6 = (p1x)*x2
+    x7 = x5*x6
+    x8 = numpy.sin(theta_z)
+    x9 = x1*x8
+    x10 = x3*x5
+    x11 = x0*x10 + x9
+    x12 = (p1z)*x11
+    x13 = x1*x5
+    x14 = x0*x13 - x3*x8
+    x15 = (p1y)*x14
+    x16 = (-a1x) + x12 + x15 + x7
+    x17 = x6*x8
+    del x6
+    x18 = x0*x9 + x10
+    del x10, x9
+    x19 = (p1y)*x18
+    x20 = x13 - x0*x3*x8
+    del x13
+    x21 = -x20
+    x22 = (p1z)*x21
+    x23 = (-a1y) + x17 + x19 + x22
+    x24 = (1.0/numpy.sqrt((x16*x16) + (x23*x23) + (x4*x4)))
+    x25 = x1*x2
+    x26 = x2*x3
+    x27 = (2.0*p1y)*x25 + (2.0*p1z)*x26 - (2.0*p1x)*x0
+    x28 = ((1.0/2.0))*x23
+    del x23
+    x29 = 2.0*x17
+    del x17
+    x30 = ((1.0/2.0))*x4
+    del x4
+    x31 = ((1.0/2.0))*x16
+    del x16
+    x32 = 2.0*x7
+    del x7
+    x33 = -x14
+    x34 = 2.0*p1y
+    x35 = -x11
+    x36 = 2.0*p1z
+    x37 = -x18
+    x38 = (-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0
+    x39 = (p2x)*x2
+    x40 = x39*x5
+    x41 = (p2z)*x11
+    x42 = (p2y)*x14
+    x43 = (-a2x) + x40 + x41 + x42
+    x44 = x39*x8
+    del x39
+    x45 = (p2y)*x18
+    x46 = (p2z)*x21
+    x47 = (-a2y) + x44 + x45 + x46
+    x48 = (1.0/numpy.sqrt((x38*x38) + (x43*x43) + (x47*x47)))
+    x49 = (2.0*p2y)*x25 + (2.0*p2z)*x26 - (2.0*p2x)*x0
+    x50 = ((1.0/2.0))*x47
+    del x47
+    x51 = 2.0*x44
+    del x44
+    x52 = ((1.0/2.0))*x38
+    del x38
+    x53 = ((1.0/2.0))*x43
+    del x43
+    x54 = 2.0*x40
+    del x40
+    x55 = 2.0*p2y
+    x56 = 2.0*p2z
+    x57 = (-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0
+    x58 = (p3x)*x2
+    x59 = x5*x58
+    x60 = (p3z)*x11
+    x61 = (p3y)*x14
+    x62 = (-a3x) + x59 + x60 + x61
+    x63 = x58*x8
+    del x58
+    x64 = (p3y)*x18
+    x65 = (p3z)*x21
+    x66 = (-a3y) + x63 + x64 + x65
+    x67 = (1.0/numpy.sqrt((x57*x57) + (x62*x62) + (x66*x66)))
+    x68 = (2.0*p3y)*x25 + (2.0*p3z)*x26 - (2.0*p3x)*x0
+    x69 = ((1.0/2.0))*x66
+    del x66
+    x70 = 2.0*x63
+    del x63
+    x71 = ((1.0/2.0))*x57
+    del x57
+    x72 = ((1.0/2.0))*x62
+    del x62
+    x73 = 2.0*x59
+    del x59
+    x74 = 2.0*p3y
+    x75 = 2.0*p3z
+    x76 = (-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0
+    del x1, x3
+    x77 = (p4x)*x2
+    del x2
+    x78 = x5*x77
+    del x5
+    x79 = (p4z)*x11
+    del x11
+    x80 = (p4y)*x14
+    del x14
+    x81 = (-a4x) + x78 + x79 + x80
+    x82 = x77*x8
+    del x77, x8
+    x83 = (p4y)*x18
+    del x18
+    x84 = (p4z)*x21
+    del x21
+    x85 = (-a4y) + x82 + x83 + x84
+    x86 = (1.0/numpy.sqrt((x76*x76) + (x81*x81) + (x85*x85)))
+    x87 = (2.0*p4y)*x25 + (2.0*p4z)*x26 - (2.0*p4x)*x0
+    del x0, x25, x26
+    x88 = ((1.0/2.0))*x85
+    del x85
+    x89 = 2.0*x82
+    del x82
+    x90 = ((1.0/2.0))*x76
+    del x76
+    x91 = ((1.0/2.0))*x81
+    del x81
+    x92 = 2.0*x78
+    del x78
+    x93 = 2.0*p4y
+    x94 = 2.0*p4z
+    jacobian = numpy.empty(_shape + (4, 3,))
+    jacobian[..., 0, 0] = x24*(x30*(2.0*x19 + 2.0*x22 + x29) - x27*x28)
+    del x19, x22
+    jacobian[..., 0, 1] = x24*(x27*x31 + x30*((x34)*x33 + (x36)*x35 - x32))
+    del x27, x30
+    jacobian[..., 0, 2] = x24*(x28*(2.0*x12 + 2.0*x15 + x32) + x31*((x36)*x20 + (x34)*x37 - x29))
+    del x12, x15, x24, x28, x29, x31, x32
+    jacobian[..., 1, 0] = x48*(x52*(2.0*x45 + 2.0*x46 + x51) - x49*x50)
+    del x45, x46
+    jacobian[..., 1, 1] = x48*(x49*x53 + x52*((x55)*x33 + (x56)*x35 - x54))
+    del x49, x52
+    jacobian[..., 1, 2] = x48*(x50*(2.0*x41 + 2.0*x42 + x54) + x53*((x56)*x20 + (x55)*x37 - x51))
+    del x41, x42, x48, x50, x51, x53, x54
+    jacobian[..., 2, 0] = x67*(x71*(2.0*x64 + 2.0*x65 + x70) - x68*x69)
+    del x64, x65
+    jacobian[..., 2, 1] = x67*(x68*x72 + x71*((x74)*x33 + (x75)*x35 - x73))
+    del x68, x71
+    jacobian[..., 2, 2] = x67*(x69*(2.0*x60 + 2.0*x61 + x73) + x72*((x75)*x20 + (x74)*x37 - x70))
+    del x60, x61, x67, x69, x70, x72, x73
+    jacobian[..., 3, 0] = x86*(x90*(2.0*x83 + 2.0*x84 + x89) - x87*x88)
+    del x83, x84
+    jacobian[..., 3, 1] = x86*(x87*x91 + x90*((x93)*x33 + (x94)*x35 - x92))
+    del x33, x35, x87, x90
+    jacobian[..., 3, 2] = x86*(x88*(2.0*x79 + 2.0*x80 + x92) + x91*((x94)*x20 + (x93)*x37 - x89))
+    del x20, x37, x79, x80, x86, x88, x89, x91, x92
+    return jacobian
+
+
+def legmodel_null_direction(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Unit left-null vector of the general model's leg Jacobian (the preload direction and the redundancy's projection).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        direction (..., 4): unit internal-force direction n (dimensionless), J_omega^T n = 0, the orientation of the symmetric model's null_direction
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = (p1x)*x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1*x6
+    x8 = x3*x4
+    x9 = x0*x8 + x7
+    x10 = x1*x4
+    x11 = x0*x10 - x3*x6
+    x12 = x0*x7 + x8
+    del x7, x8
+    x13 = x0*x3*x6 - x10
+    del x10
+    x14 = (((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)*((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)) + (((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)*((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)) + (((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0)*((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0))
+    del x5
+    x15 = x2*x4
+    del x4
+    x16 = x2*x6
+    del x6
+    x17 = (a2x)*x15 + (a2y)*x16 - (a2z)*x0
+    x18 = x2*x3
+    x19 = (a2x)*x9 + (a2y)*x13 + (a2z)*x18
+    x20 = (p2z)*x17 - (p2x)*x19
+    x21 = (a4x)*x9 + (a4y)*x13 + (a4z)*x18
+    x22 = x1*x2
+    x23 = (a4x)*x11 + (a4y)*x12 + (a4z)*x22
+    x24 = (p4y)*x21 - (p4z)*x23
+    x25 = (a3x)*x15 + (a3y)*x16 - (a3z)*x0
+    x26 = (a3x)*x11 + (a3y)*x12 + (a3z)*x22
+    x27 = (p3x)*x26 - (p3y)*x25
+    x28 = x24*x27
+    x29 = (a2x)*x11 + (a2y)*x12 + (a2z)*x22
+    x30 = (p2x)*x29 - (p2y)*x17
+    del x17
+    x31 = (a4x)*x15 + (a4y)*x16 - (a4z)*x0
+    x32 = (p4z)*x31 - (p4x)*x21
+    del x21
+    x33 = (a3x)*x9 + (a3y)*x13 + (a3z)*x18
+    x34 = (p3y)*x33 - (p3z)*x26
+    del x26
+    x35 = x32*x34
+    x36 = (p2y)*x19 - (p2z)*x29
+    del x19, x29
+    x37 = (p4x)*x23 - (p4y)*x31
+    del x23, x31
+    x38 = (p3z)*x25 - (p3x)*x33
+    del x25, x33
+    x39 = x37*x38
+    x40 = x20*x28 + x30*x35 + x36*x39 - x20*x34*x37 - x24*x30*x38 - x27*x32*x36
+    x41 = (((-a2x) + (p2x)*x15 + (p2y)*x11 + (p2z)*x9)*((-a2x) + (p2x)*x15 + (p2y)*x11 + (p2z)*x9)) + (((-a2y) + (p2x)*x16 + (p2y)*x12 + (p2z)*x13)*((-a2y) + (p2x)*x16 + (p2y)*x12 + (p2z)*x13)) + (((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0)*((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0))
+    x42 = (a1x)*x15 + (a1y)*x16 - (a1z)*x0
+    x43 = (a1x)*x9 + (a1y)*x13 + (a1z)*x18
+    del x18
+    x44 = (p1z)*x42 - (p1x)*x43
+    x45 = (a1x)*x11 + (a1y)*x12 + (a1z)*x22
+    del x22
+    x46 = (p1x)*x45 - (p1y)*x42
+    del x42
+    x47 = (p1y)*x43 - (p1z)*x45
+    del x43, x45
+    x48 = x24*x38*x46 + x27*x32*x47 + x34*x37*x44 - x28*x44 - x35*x46 - x39*x47
+    del x28, x35, x39
+    x49 = (((-a3x) + (p3x)*x15 + (p3y)*x11 + (p3z)*x9)*((-a3x) + (p3x)*x15 + (p3y)*x11 + (p3z)*x9)) + (((-a3y) + (p3x)*x16 + (p3y)*x12 + (p3z)*x13)*((-a3y) + (p3x)*x16 + (p3y)*x12 + (p3z)*x13)) + (((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0)*((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0))
+    x50 = x30*x44
+    x51 = x36*x46
+    x52 = x20*x47
+    x53 = x24*x50 + x32*x51 + x37*x52 - x20*x24*x46 - x30*x32*x47 - x36*x37*x44
+    del x24, x32, x37
+    x54 = (((-a4x) + (p4x)*x15 + (p4y)*x11 + (p4z)*x9)*((-a4x) + (p4x)*x15 + (p4y)*x11 + (p4z)*x9)) + (((-a4y) + (p4x)*x16 + (p4y)*x12 + (p4z)*x13)*((-a4y) + (p4x)*x16 + (p4y)*x12 + (p4z)*x13)) + (((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0)*((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0))
+    del x0, x1, x11, x12, x13, x15, x16, x2, x3, x9
+    x55 = x20*x34*x46 + x27*x36*x44 + x30*x38*x47 - x27*x52 - x34*x50 - x38*x51
+    del x20, x27, x30, x34, x36, x38, x44, x46, x47, x50, x51, x52
+    x56 = (1.0/numpy.sqrt(x14*(x40*x40) + x41*(x48*x48) + x49*(x53*x53) + x54*(x55*x55)))
+    direction = numpy.empty(_shape + (4,))
+    direction[..., 0] = -numpy.sqrt(x14)*x40*x56
+    del x14, x40
+    direction[..., 1] = -numpy.sqrt(x41)*x48*x56
+    del x41, x48
+    direction[..., 2] = -numpy.sqrt(x49)*x53*x56
+    del x49, x53
+    direction[..., 3] = -numpy.sqrt(x54)*x55*x56
+    del x54, x55, x56
+    return direction
 
 
 def fk_three_candidates_0(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

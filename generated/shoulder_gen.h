@@ -101,7 +101,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "addcf35b1ccd4c2b3fd99c4340a3c00fe7cba4b09ff2e72eab45f1ff0e7a5dfe"
+#define SHOULDER_SOURCE_SHA256 "0dce8616e0e9905a12c8b62e6e07f5c41eb965cc548ee12bafdd2fac74544899"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -297,6 +297,20 @@ void shoulder_gen_legmodel_squared_form(const double model[28], double constant[
  *   out null [4, row-major]: the unit left-null vector n of the leg Jacobian
  */
 void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4], double null[4]);
+
+/* Leg Jacobian of the general model with respect to the base-frame angular velocity; d rho / d theta = J E.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out jacobian [4x3, row-major]: d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+ */
+void shoulder_gen_legmodel_angular_jacobian(const double model[28], const double theta[3], double jacobian[12]);
+
+/* Unit left-null vector of the general model's leg Jacobian (the preload direction and the redundancy's projection).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, the orientation of the symmetric model's null_direction
+ */
+void shoulder_gen_legmodel_null_direction(const double model[28], const double theta[3], double direction[4]);
 
 /* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)

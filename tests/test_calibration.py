@@ -10,7 +10,7 @@ from scipy.stats import chi2 as chi2_dist
 from shoulder_sym import Geometry, InputError, Shoulder
 from shoulder_sym.calibration import fit as cal
 from shoulder_sym.calibration.fit import CalibrationError, calibrate, design_poses, self_calibrate
-from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.kinematics.legshoulder import GeneralLegs
 from shoulder_sym.model.legmodel import LegModel, perturbed
 
 SIGMA = 1e-5
@@ -77,15 +77,15 @@ def test_self_calibrate_up_to_gauge(nominal):
     # FK of the (gauge-fixed) true model on fresh legs
     th, r = cal.simulate(true, 1000, rng, 0.0)
     wide = math.pi / 2
-    gauged = LegShoulder(LegModel.from_parameters(truth), half_range=wide).fk(r).theta
-    after = LegShoulder(c.model, half_range=wide).fk(r).theta
-    before = LegShoulder(nominal, half_range=wide).fk(r, errors="status").raw_theta
+    gauged = GeneralLegs(LegModel.from_parameters(truth), half_range=wide).fk(r).theta
+    after = GeneralLegs(c.model, half_range=wide).fk(r).theta
+    before = GeneralLegs(nominal, half_range=wide).fk(r, errors="status").raw_theta
     e_after = math.sqrt(np.mean((after - gauged) ** 2))
     assert e_after < math.sqrt(np.mean((before - gauged) ** 2)) / 20
     pred = cal.predicted_fk_error(c.model, c.covariance, th)
     assert 0.3 < e_after / math.sqrt(np.mean(pred**2)) < 3
     # the calibrated model explains the fresh legs as well as the truth does
-    res = LegShoulder(c.model, half_range=wide).fk(r)
+    res = GeneralLegs(c.model, half_range=wide).fk(r)
     assert np.max(np.abs(res.redundancy)) < 3 * SIGMA
 
 

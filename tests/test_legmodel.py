@@ -8,7 +8,7 @@ import pytest
 from shoulder_sym.generated import kinematics as gen
 
 from shoulder_sym import BackendError, FKError, GeometryError, InputError, Shoulder, Status
-from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.kinematics.legshoulder import GeneralLegs
 from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel, perturbed
 
 from .conftest import HALF, poses
@@ -64,7 +64,7 @@ def test_symmetric_model_is_the_paper_model(paper_geometry, other_geometry, rng)
     for geom in (paper_geometry, other_geometry):
         sym = Shoulder.from_geometry(geom)
         gen_ = Shoulder.from_legs(LegModel.from_geometry(geom))
-        for got, want in zip(gen_.seed_coefficients.as_tuple(), geom.coefficients().as_tuple(),
+        for got, want in zip(gen_.coefficients.as_tuple(), geom.coefficients().as_tuple(),
                              strict=True):
             assert got == pytest.approx(want, rel=1e-14)
         th = poses(rng, 2000)
@@ -122,8 +122,8 @@ def test_jacobians_against_finite_differences(nominal):
     fd = np.stack([(sh.ik(t + h * e) - sh.ik(t - h * e)) / (2 * h) for e in np.eye(3)], -1)
     assert np.max(np.abs(sh.jacobian(t) - fd)) <= 1e-9
     x = model.parameters
-    fdp = np.stack([(LegShoulder(LegModel.from_parameters(x + h * e)).ik(t)
-                     - LegShoulder(LegModel.from_parameters(x - h * e)).ik(t)) / (2 * h)
+    fdp = np.stack([(GeneralLegs(LegModel.from_parameters(x + h * e)).ik(t)
+                     - GeneralLegs(LegModel.from_parameters(x - h * e)).ik(t)) / (2 * h)
                     for e in np.eye(28)], -1)
     assert np.max(np.abs(sh.parameter_jacobian(t) - fdp)) <= 1e-8
     rho = sh.ik(t)
@@ -154,11 +154,15 @@ def test_statuses(nominal):
     assert np.isnan(res.theta[1:]).all() and np.max(np.abs(res.theta[0] - th[0])) <= 1e-12
     with pytest.raises(FKError, match="INCONSISTENT"):
         sh.fk(rho[3])
-    with pytest.raises(InputError, match="gauss-newton"):
-        sh.fk(rho, method="closed")
+    with pytest.raises(InputError, match="quasi-closed.*no such form"):
+        sh.fk(rho, method="quasi-closed")
+    with pytest.raises(InputError, match="three-leg mode"):
+        sh.fk(rho, legs=(0, 1, 2))
+    with pytest.raises(InputError, match="method must be one of"):
+        sh.fk(rho, method="gauss-newton")
     with pytest.raises(InputError, match="backend"):
         sh.ik(th, backend="fortran")
-    wide = LegShoulder(sh.model, half_range=math.radians(40))
+    wide = GeneralLegs(sh.model, half_range=math.radians(40))
     assert wide.fk(rho[6]).ok
 
 

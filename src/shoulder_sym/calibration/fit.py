@@ -25,7 +25,7 @@ import numpy as np
 from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError, ShoulderError
 from shoulder_sym.generated import kinematics as gen
-from shoulder_sym.kinematics.legshoulder import LegShoulder, gauss_newton
+from shoulder_sym.kinematics.legshoulder import GeneralLegs, gauss_newton
 from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
 from shoulder_sym.model.geometry import Geometry
 from shoulder_sym.model.legmodel import N_PARAMETERS, PARAMETER_NAMES, LegModel
@@ -335,7 +335,7 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
     sigma = as_positive_scalar(sigma, "sigma", "m")
     nom = _nominal(nominal)
     x0 = nom.parameters
-    start = LegShoulder(nom, half_range=math.pi).fk(r, errors="status")
+    start = GeneralLegs(nom, half_range=math.pi).fk(r, errors="status")
     th = start.raw_theta.copy()
     # a wrong nominal leaves the legs INCONSISTENT, but each must still have a pose
     found = np.isin(start.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))

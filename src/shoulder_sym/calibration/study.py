@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shoulder_sym.calibration import fit as cal
-from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.kinematics.legshoulder import GeneralLegs
+from shoulder_sym.kinematics.shoulder import Shoulder
 from shoulder_sym.model.legmodel import LegModel, perturbed
 
 DEFAULT_POSES = (10, 15, 20, 30, 50, 100, 200, 300)
@@ -112,12 +113,12 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
     grid = np.stack(np.meshgrid(axis, axis, [0.0], indexing="ij"), -1).reshape(-1, 3)
     for trial in range(trials):
         true = perturbed(nominal, rng, attach, offset)
-        truth = LegShoulder(true, half_range=wide)
+        truth = Shoulder(true)
         th, rho = cal.simulate(true, test_poses, rng, sigma)
         crlb.append(math.sqrt(np.mean(np.trace(truth.crlb(th, sigma), axis1=1, axis2=2)) / 3))
-        nom_sh = LegShoulder(nominal, half_range=wide)
+        nom_sh = GeneralLegs(nominal, half_range=wide)
         nom_err.append(_rms(nom_sh.fk(rho).raw_theta - th))
-        gauged = LegShoulder(LegModel.from_parameters(
+        gauged = GeneralLegs(LegModel.from_parameters(
             cal._fix_gauge(true.parameters, nominal.parameters)), half_range=wide)
         exact = truth.ik(th)
         th_gauge = gauged.fk(exact).raw_theta
@@ -133,7 +134,7 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
                 else:
                     r = truth.ik(P) + rng.normal(0.0, sigma, (n, 4))
                 c = cal.calibrate(P, r, nominal, sigma)
-                store[n].append(_rms(LegShoulder(c.model, half_range=wide).fk(rho).raw_theta
+                store[n].append(_rms(GeneralLegs(c.model, half_range=wide).fk(rho).raw_theta
                                      - th))
                 if label == "calibrate" and n == 100:
                     keep["calibrate"] = c.model
@@ -147,7 +148,7 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
         for n in self_poses:
             _, r = cal.simulate(true, n, rng, sigma)
             c = cal.self_calibrate(r, nominal, sigma)
-            self_err[n].append(_rms(LegShoulder(c.model, half_range=wide).fk(rho).raw_theta
+            self_err[n].append(_rms(GeneralLegs(c.model, half_range=wide).fk(rho).raw_theta
                                     - th_gauge))
             if n == 300:
                 keep["self"] = c.model
@@ -163,11 +164,11 @@ def run(seed: int = 0, trials: int = 3, sigma: float = 1e-5, attach: float = 1e-
             res.maps["nominal"] = np.linalg.norm(nom_sh.fk(r0).raw_theta - grid, axis=1)
             if "calibrate" in keep:
                 res.maps["calibrate n=100"] = np.linalg.norm(
-                    LegShoulder(keep["calibrate"], half_range=wide).fk(r0).raw_theta - grid,
+                    GeneralLegs(keep["calibrate"], half_range=wide).fk(r0).raw_theta - grid,
                     axis=1)
             if "self" in keep:
                 res.maps["self-calibrate n=300"] = np.linalg.norm(
-                    LegShoulder(keep["self"], half_range=wide).fk(r0).raw_theta - g0, axis=1)
+                    GeneralLegs(keep["self"], half_range=wide).fk(r0).raw_theta - g0, axis=1)
             res.maps = {k: v.reshape(41, 41) for k, v in res.maps.items()}
             res.map_axis_rad = axis
     res.design = {k: {"weakest_singular_value": float(np.median([a for a, _ in v])),

@@ -15,7 +15,7 @@ import numpy as np
 
 from shoulder_sym.calibration import fit as cal
 from shoulder_sym.errors import GeometryError, InputError
-from shoulder_sym.kinematics.legshoulder import LegShoulder
+from shoulder_sym.kinematics.legshoulder import GeneralLegs
 from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
 from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel
 
@@ -173,8 +173,8 @@ def _plot(path: str, nominal: LegModel, c, out) -> str:
     axis = np.linspace(-math.pi / 6, math.pi / 6, 41)
     grid = np.stack(np.meshgrid(axis, axis, [0.0], indexing="ij"), -1).reshape(-1, 3)
     wide = math.pi / 2
-    rho = LegShoulder(c.model, half_range=wide).ik(grid)
-    before = np.linalg.norm(LegShoulder(nominal, half_range=wide).fk(rho).raw_theta - grid,
+    rho = GeneralLegs(c.model, half_range=wide).ik(grid)
+    before = np.linalg.norm(GeneralLegs(nominal, half_range=wide).fk(rho).raw_theta - grid,
                             axis=1)
     after = cal.predicted_fk_error(c.model, c.covariance, grid) * math.sqrt(3)
     try:

@@ -228,8 +228,13 @@ def quasi_closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, track: bool = Fa
     return theta, converged
 
 
-def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
-    """SciPy ``least_squares`` (trust-region reflective) on rho - ik(theta), per sample."""
+def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray, ik=gen.ik,
+                  ik_jacobian=gen.ik_jacobian):
+    """SciPy ``least_squares`` (trust-region reflective) on rho - ik(theta), per sample.
+
+    ``ik``, ``ik_jacobian``: the model's generated functions of (*c, theta_x, theta_y,
+    theta_z) (default eq 8 with c = A-G; a general model passes ``legmodel_ik`` and
+    ``legmodel_ik_jacobian`` with its 28 parameters)."""
     from scipy.optimize import least_squares as scipy_lsq
 
     n = rho.shape[0]
@@ -239,10 +244,10 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray):
         r = rho[k]
 
         def fun(t, r=r):
-            return r - gen.ik(*c, *t)
+            return r - np.asarray(ik(*c, *t), dtype=np.float64)
 
         def jac(t):
-            return -gen.ik_jacobian(*c, *t)
+            return -np.asarray(ik_jacobian(*c, *t), dtype=np.float64).reshape(4, 3)
 
         with np.errstate(all="ignore"):
             sol = scipy_lsq(fun, theta0[k], jac=jac, xtol=1e-15, ftol=1e-15, gtol=1e-15)

@@ -1,4 +1,5 @@
-"""The shoulder on a general leg model (:class:`LegShoulder`, ``Shoulder.from_legs``).
+"""Kinematics of a general leg model: the engine behind ``Shoulder(LegModel)``
+(:class:`GeneralLegs`; users go through :class:`~shoulder_sym.Shoulder`).
 
 No closed form is known for the general model (eq 8 loses its structure: the squared
 form involves all nine entries of S).  FK therefore seeds from the exact closed form of
@@ -19,14 +20,8 @@ from shoulder_sym.errors import InputError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
 from shoulder_sym.kinematics import cbackend, forward
-from shoulder_sym.kinematics.shoulder import (
-    BACKENDS,
-    DEFAULT_FACTOR,
-    DEFAULT_SIGMA,
-    WORKSPACE_TOL,
-    FKResult,
-)
-from shoulder_sym.kinematics.strategies import raise_first, start_poses
+from shoulder_sym.kinematics.result import FKResult
+from shoulder_sym.kinematics.strategies import BACKENDS, FKOptions, raise_first, start_poses
 from shoulder_sym.model.legmodel import LegModel
 from shoulder_sym.status import Status
 
@@ -36,7 +31,7 @@ MAX_ITER = schema.LEGMODEL_MAX_ITER
 #: J^T J with reciprocal condition number below this at the solution is SINGULAR
 #: (the workspace scan's textbook threshold).  All three shared with the C (schema.py).
 RCOND_MIN = schema.LEGMODEL_RCOND_MIN
-METHODS = ("gauss-newton",)
+WORKSPACE_TOL = schema.WORKSPACE_TOL
 
 
 def _use_c(backend: str) -> bool:
@@ -54,13 +49,12 @@ def _rows(x, last: int) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64).reshape(-1, last)
 
 
-class LegShoulder:
-    """Kinematics of a shoulder described by a general :class:`LegModel`.
-
-    The same methods as :class:`Shoulder` (ik, jacobian, fk_jacobian, crlb, fk with
-    statuses and :class:`FKResult`); ``half_range`` (rad) declares the workspace
-    |theta_i| <= half_range for OUT_OF_WORKSPACE.  backend: "numpy" (generated numpy) or
-    "c" (the generated C kernels and src/c/legmodel.c through shoulder_sym._ckin).
+class GeneralLegs:
+    """The kinematics engine of a general :class:`LegModel` (``Shoulder`` delegates here):
+    ik, jacobian, fk_jacobian, parameter_jacobian and fk with statuses and
+    :class:`FKResult`; ``half_range`` (rad) declares the workspace |theta_i| <= half_range
+    for OUT_OF_WORKSPACE.  backend: "numpy" (generated numpy) or "c" (the generated C
+    kernels and src/c/legmodel.c through shoulder_sym._ckin).
     """
 
     def __init__(self, model: LegModel, half_range: float = math.pi / 6):
@@ -72,9 +66,6 @@ class LegShoulder:
         self._offset = model.offset.copy()
         self.seed_coefficients = model.nearest_coefficients()
         self._c = self.seed_coefficients.as_tuple()
-
-    def __repr__(self) -> str:
-        return f"Shoulder.from_legs({self.model!r}, half_range={self.half_range!r})"
 
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
@@ -105,13 +96,6 @@ class LegShoulder:
         return _stack(gen.legmodel_parameter_jacobian(*self._m, *np.moveaxis(th, -1, 0)),
                       th.shape[:-1], (4, 28))
 
-    def crlb(self, theta, sigma: float) -> np.ndarray:
-        """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg
-        noise of standard deviation ``sigma`` (m)."""
-        s = as_positive_scalar(sigma, "sigma", "m")
-        J = self.jacobian(theta)
-        return s * s * np.linalg.inv(np.swapaxes(J, -1, -2) @ J)
-
     def fk_jacobian(self, rho, *, backend: str = "numpy") -> np.ndarray:
         """d theta / d rho of the FK map (the least-squares pose), shape (..., 3, 4) rad/m:
         pinv(J) = (J^T J)^-1 J^T at the solution, exact where the legs are consistent
@@ -126,13 +110,20 @@ class LegShoulder:
         return np.where(usable[..., None, None], out, np.nan)
 
     # -- forward kinematics ----------------------------------------------------------------
-    def fk(self, rho, method: str = "gauss-newton", *, theta0=None,
-           sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR,
-           errors: str | None = None, backend: str = "numpy") -> FKResult:
-        """Forward kinematics on the general model: rho (..., 4) in m -> :class:`FKResult`.
+    def fk(self, rho, method: str = "closed", *, theta0=None, **options) -> FKResult:
+        """:meth:`solve` with the keyword options of :meth:`Shoulder.fk` (validated)."""
+        return self.solve(rho, theta0, FKOptions.parse(method, **options))
 
-        method: "gauss-newton" (the only one: seed, then Gauss-Newton on the four legs).
-        theta0: start Gauss-Newton from these angles (rad) instead of the seed.
+    def solve(self, rho, theta0, opts: FKOptions) -> FKResult:
+        """Forward kinematics on the general model: rho (..., 4) in m -> :class:`FKResult`,
+        with the options of :meth:`Shoulder.fk` already validated (``opts``).
+
+        method "closed": the exact closed form of the nearest symmetric model (eq 12 and
+            its reduction, on rho - o) as the seed, then Gauss-Newton on the four general
+            leg residuals to convergence: the maximum-likelihood pose, so ``refine`` changes
+            nothing; ``theta0``, when given, replaces the seed (a warm start).
+        method "least-squares": SciPy ``least_squares`` on the four general leg residuals
+            from ``theta0`` (default home), then the same checks.
         Statuses, first applicable in this order:
           NON_FINITE / NON_POSITIVE: a leg reading is NaN/inf, or rho_i - o_i <= 0;
           UNREACHABLE: the nearest symmetric model has no real pose for rho - o and
@@ -146,25 +137,30 @@ class LegShoulder:
           NOT_CONVERGED: the explained part of the residual sqrt(|r|^2 - (n . r)^2)
             exceeds ACCEPT_FACTOR sigma (the answer is not the maximum-likelihood pose);
           OUT_OF_WORKSPACE: |theta_i| > half_range.
-        errors: "status" or "raise" (FKError on the first bad sample); default "raise"
-            for one (4,) sample, "status" for a batch.
         """
-        if method not in METHODS:
-            raise InputError(f"method must be one of {METHODS} for a general leg model; "
-                             f"got {method!r}")
-        use_c = _use_c(backend)
-        sigma = as_positive_scalar(sigma, "sigma", "m")
-        factor = as_positive_scalar(factor, "factor", "1")
+        if opts.method == "quasi-closed":
+            raise InputError("method='quasi-closed' is the paper's method for the symmetric "
+                             "model (eqs 13-16, in the coefficients A-G); a general LegModel "
+                             "has no such form: use method='closed' (closed-form seed and "
+                             "Gauss-Newton on the general legs) or 'least-squares'")
+        if opts.excluded is not None:
+            raise InputError("legs=... (three-leg mode) is not available for a general "
+                             "LegModel yet; it needs the symmetric model's branch "
+                             "enumeration polished on the general legs")
+        method, sigma, factor, errors = opts.method, opts.sigma, opts.factor, opts.errors
+        use_c = opts.backend == "c"
+        if use_c:
+            cbackend.library()
         r = as_float_array(rho, "rho", 4, "m", finite=False)
         if errors is None:
             errors = "raise" if r.ndim == 1 else "status"
-        if errors not in ("raise", "status"):
-            raise InputError(f"errors must be 'raise' or 'status'; got {errors!r}")
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
         n = flat.shape[0]
         if theta0 is not None:  # numeric, finite, broadcast to shape + (3,): (n, 3) rad
             theta0 = start_poses(theta0, shape)
+        elif method == "least-squares":
+            theta0 = start_poses(None, shape)
         if use_c:
             return self._fk_c(flat, shape, theta0, sigma, factor, errors, method)
         status = np.zeros(n, dtype=np.int64)
@@ -188,7 +184,12 @@ class LegShoulder:
         else:
             seed = np.array(theta0)
             seed_bad = ambiguous = np.zeros(n, dtype=bool)
-        theta, conv, rcond = gauss_newton(self._m, work, seed)
+        if method == "least-squares":
+            theta, conv = forward.least_squares(self._m, work, seed, gen.legmodel_ik,
+                                                gen.legmodel_ik_jacobian)
+            rcond = _rcond(self._m, theta)
+        else:
+            theta, conv, rcond = gauss_newton(self._m, work, seed)
         with np.errstate(all="ignore"):
             cols = (*work[0].tolist(), *theta[0].tolist()) if n == 1 else (*work.T, *theta.T)
             lc = gen.legmodel_leg_check(*self._m, *cols)
@@ -276,14 +277,20 @@ def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = M
             active = active[~done & ~failed]
             if active.size == 0:
                 break
+    return theta, conv, _rcond(m, theta)
+
+
+def _rcond(m: tuple, theta: np.ndarray) -> np.ndarray:
+    """Reciprocal condition number of J^T J (n) at theta (n, 3) rad; 0 where not finite."""
+    n = theta.shape[0]
+    with np.errstate(all="ignore"):
         last = theta[0].tolist() if n == 1 else (theta[:, 0], theta[:, 1], theta[:, 2])
         J = np.reshape(gen.legmodel_ik_jacobian(*m, *last), (n, 4, 3))
         JtJ = np.einsum("nki,nkj->nij", J, J)
         fin = np.isfinite(JtJ).all(axis=(1, 2))
         JtJ[~fin] = 0.0
         ev = np.linalg.eigvalsh(JtJ)
-        rcond = np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
-    return theta, conv, rcond
+        return np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
 
 
 def _stack(out, lead: tuple, trail: tuple) -> np.ndarray:

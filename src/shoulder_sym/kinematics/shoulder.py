@@ -1,4 +1,6 @@
-"""The public façade: :class:`Shoulder` (IK, FK, Jacobians, CRLB, workspace scan)."""
+"""The public façade: :class:`Shoulder`, one class for every four-leg model (the paper's
+symmetric eq 8 model or a built robot's general :class:`LegModel`): IK, FK, Jacobians,
+CRLB, statics and the workspace scan."""
 
 from __future__ import annotations
 
@@ -10,9 +12,12 @@ from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import schema
 from shoulder_sym.kinematics import cbackend, forward, single, strategies
+from shoulder_sym.kinematics.legshoulder import GeneralLegs
 from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.workspace import WorkspaceScan, scan
-from shoulder_sym.model.geometry import Coefficients, Geometry, check_conditioning
+from shoulder_sym.model.geometry import Coefficients, Geometry
+from shoulder_sym.model.kernels import PoseKernels, check_conditioning
+from shoulder_sym.model.legmodel import LegModel
 from shoulder_sym.statics import forces as statics
 
 #: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
@@ -32,46 +37,84 @@ _use_c = strategies.use_c
 
 
 class Shoulder:
-    """The hydraulic shoulder's kinematics for one set of eq 8 coefficients.
+    """The hydraulic shoulder's kinematics and statics for one four-leg model.
 
+    ``model``: a :class:`Coefficients` (the paper's symmetric model, eq 8: the exact
+    closed form) or a :class:`LegModel` (a built robot: every attachment point and sensor
+    offset, e.g. from :func:`shoulder_sym.calibrate`; FK seeds from the closed form of its
+    nearest symmetric model and converges on its own legs).  Every method takes the same
+    arguments and returns the same types, with the same status meanings, for both.
     ``half_range`` (rad) declares the workspace |theta_i| <= half_range used to flag
-    out-of-workspace poses; the paper's workspace is pi/6.
+    out-of-workspace poses; the paper's workspace is pi/6 (at most pi/3 for the symmetric
+    model, pi/6 for a general one: the range over which its FK acceptance is verified).
     """
 
-    def __init__(self, coefficients: Coefficients, half_range: float = math.pi / 6):
-        if not isinstance(coefficients, Coefficients):
-            raise InputError(f"coefficients must be a Coefficients; got {type(coefficients)}")
-        self.coefficients = coefficients
+    def __init__(self, model, half_range: float = math.pi / 6):
+        if not isinstance(model, (Coefficients, LegModel)):
+            raise InputError("model must be a Coefficients (the eq 8 model) or a LegModel (a "
+                             f"general four-leg model); got {type(model).__name__}")
+        self.model = model
         self.half_range = as_positive_scalar(half_range, "half_range", "rad")
-        if self.half_range > schema.MAX_HALF_RANGE:
-            raise InputError(f"half_range must be <= {schema.MAX_HALF_RANGE!r} rad (pi/3), the "
-                             "range over which the FK acceptance test is verified; got "
+        general = isinstance(model, LegModel)
+        limit = schema.DEFAULT_HALF_RANGE if general else schema.MAX_HALF_RANGE
+        if self.half_range > limit:
+            what = ("pi/6 for a general leg model: the range over which its FK is verified "
+                    "(beyond it the seeded Gauss-Newton has no ambiguity check)" if general
+                    else "pi/3, the range over which the FK acceptance test is verified")
+            raise InputError(f"half_range must be <= {limit!r} rad ({what}); got "
                              f"{half_range!r}")
+        #: The model's generated pose kernels (ik, Jacobians, null direction).
+        self.kernels = PoseKernels.of(model)
         #: max cond(d rho / d theta) over the workspace (GeometryError above MAX_CONDITION)
-        self.condition = check_conditioning(coefficients, self.half_range)
-        self._c = coefficients.as_tuple()
+        self.condition = check_conditioning(self.kernels, self.half_range)
+        self._general = GeneralLegs(model, self.half_range) if general else None
+        #: The eq 8 coefficients: the model itself, or for a general model those of its
+        #: nearest symmetric model (the seed of its FK; not its exact kinematics).
+        self.coefficients = self._general.seed_coefficients if general else model
+        self._c = self.coefficients.as_tuple()
+
+    @property
+    def is_symmetric(self) -> bool:
+        """True for the paper's eq 8 model (exact closed form), False for a LegModel."""
+        return self._general is None
 
     @property
     def coefficient_tuple(self) -> tuple[float, ...]:
         """The eq 8 coefficients (A, B, C, D, E, F, G) in m^2, as the generated kernels and
-        :mod:`shoulder_sym.kinematics.forward` take them."""
+        :mod:`shoulder_sym.kinematics.forward` take them (a general model's: its seed's)."""
         return self._c
 
     @classmethod
     def paper(cls, **kw) -> Shoulder:
+        """The paper's robot as printed: its coefficients A-G (section 4, 4 decimals).
+
+        Not exactly ``Shoulder(LegModel.paper())``: no geometry reproduces the seven rounded
+        coefficients, and :meth:`LegModel.paper` is the geometry nearest to them; the two
+        robots' legs differ by up to 0.21 mm over |theta_i| <= pi/6 (tests/test_legmodel.py)."""
         return cls(Coefficients.paper(), **kw)
 
     @classmethod
     def from_geometry(cls, geometry: Geometry, **kw) -> Shoulder:
+        """The symmetric model of a paper geometry (its eq 8 coefficients)."""
         return cls(geometry.coefficients(), **kw)
 
+    @classmethod
+    def from_legs(cls, model, half_range: float = math.pi / 6) -> Shoulder:
+        """``Shoulder(model, half_range)`` for a general :class:`LegModel` (InputError for
+        anything else)."""
+        if not isinstance(model, LegModel):
+            raise InputError(f"model must be a LegModel; got {type(model).__name__}")
+        return cls(model, half_range)
+
     def __repr__(self) -> str:
-        return f"Shoulder({self.coefficients!r}, half_range={self.half_range!r})"
+        return f"Shoulder({self.model!r}, half_range={self.half_range!r})"
 
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8).
         backend: "numpy" or "c" (the generated C99 via shoulder_sym.kinematics.cbackend)."""
+        if self._general is not None:
+            return self._general.ik(theta, backend=backend)
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
         if _use_c(backend):
             return cbackend.ik(self._c, th)
@@ -79,6 +122,8 @@ class Shoulder:
 
     def jacobian(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """d rho / d theta, shape (..., 4, 3) in m/rad (row: leg, column: theta_x, y, z)."""
+        if self._general is not None:
+            return self._general.jacobian(theta, backend=backend)
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
         if _use_c(backend):
             return cbackend.ik_jacobian(self._c, th)
@@ -87,10 +132,23 @@ class Shoulder:
     def fk_jacobian(self, rho, *, backend: str = "numpy") -> np.ndarray:
         """d theta / d rho of the closed-form map, shape (..., 3, 4) in rad/m.
         A row is all NaN where some rho_i <= 0 or the map is undefined (both backends)."""
+        if self._general is not None:
+            return self._general.fk_jacobian(rho, backend=backend)
         r = as_float_array(rho, "rho", 4, "m", finite=True)
         if _use_c(backend):
             return cbackend.fk_jacobian(self._c, r)[0]
         return forward.fk_jacobian(self._c, r)
+
+    def parameter_jacobian(self, theta) -> np.ndarray:
+        """d rho / d (the 28 LegModel parameters), (..., 4, 28) (m/m), columns in
+        ``PARAMETER_NAMES`` order: the identification Jacobian of a general model
+        (InputError for the symmetric one, whose parameters are A-G: build
+        ``Shoulder(LegModel.from_geometry(geometry))`` to identify a symmetric robot)."""
+        if self._general is None:
+            raise InputError("parameter_jacobian is the Jacobian with respect to a LegModel's "
+                             "28 parameters; this Shoulder has the symmetric eq 8 model: use "
+                             "Shoulder(LegModel.from_geometry(geometry))")
+        return self._general.parameter_jacobian(theta)
 
     def crlb(self, theta, sigma: float) -> np.ndarray:
         """Cramer-Rao bound sigma^2 (J^T J)^-1 (rad^2), shape (..., 3, 3), for i.i.d. leg
@@ -131,14 +189,20 @@ class Shoulder:
         refused (pass ``rho.filled(np.nan)``: masked legs then come back NON_FINITE).  An
         empty batch (0, 4) gives empty results.
 
+        A general :class:`LegModel`: "closed" seeds from the closed form of its nearest
+        symmetric model and converges by Gauss-Newton on its own four legs (the
+        maximum-likelihood pose, so ``refine`` changes nothing; ``theta0``, when given,
+        replaces the seed); "least-squares" the same from ``theta0``; "quasi-closed" and
+        ``legs=`` raise InputError (no general form); see ``GeneralLegs.solve``.
+
         The options are validated into a :class:`strategies.FKOptions`, and the method's
         strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).  One plain
         sample (a float64 (4,) array or four floats) with the closed form's options takes
         :func:`single.fk_one` first: the same answer, without the batch pipeline.
         """
-        if (theta0 is None and method == "closed" and refine is False and track is False
-                and legs is None and (errors is None or errors == "raise"
-                                      or errors == "status")
+        if (self._general is None and theta0 is None and method == "closed"
+                and refine is False and track is False and legs is None
+                and (errors is None or errors == "raise" or errors == "status")
                 and (sigma is DEFAULT_SIGMA or single.plain_positive(sigma))
                 and (factor is DEFAULT_FACTOR or single.plain_positive(factor))):
             sample = single.plain_sample(rho)
@@ -150,6 +214,8 @@ class Shoulder:
         opts = strategies.FKOptions.parse(method, refine=refine, sigma=sigma, factor=factor,
                                           track=track, legs=legs, errors=errors,
                                           backend=backend)
+        if self._general is not None:
+            return self._general.solve(rho, theta0, opts)
         shape, *parts = strategies.run(self._c, self.half_range, rho, theta0, opts)
         return FKResult._from_flat(shape, opts.method, *parts)
 
@@ -168,26 +234,11 @@ class Shoulder:
         """
         return scan(self, half_range, step, rcond_threshold, det_threshold, error_threshold)
 
-    @classmethod
-    def from_legs(cls, model, half_range: float = math.pi / 6):
-        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder;
-        half_range <= pi/6 (InputError beyond: not verified there).  ``LegShoulder``
-        itself takes any half_range, for studies."""
-        from shoulder_sym.kinematics.legshoulder import LegShoulder
-
-        h = as_positive_scalar(half_range, "half_range", "rad")
-        if h > schema.DEFAULT_HALF_RANGE:
-            raise InputError(f"half_range must be <= {schema.DEFAULT_HALF_RANGE!r} rad (pi/6) "
-                             "for a general leg model: the range over which its FK is "
-                             "verified (beyond it the seeded Gauss-Newton has no ambiguity "
-                             f"check); got {half_range!r}")
-        return LegShoulder(model, half_range=h)
-
     # -- statics (shoulder_sym.statics.forces; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:
         """d rho / d omega (..., 4, 3) in m/rad, omega the base-frame angular velocity;
         the legs' torque is J^T f. d rho / d theta = angular_jacobian @ euler_rate_map."""
-        return statics.angular_jacobian(self._c, theta)
+        return statics.angular_jacobian(self.kernels, theta)
 
     def euler_rate_map(self, theta) -> np.ndarray:
         """E (..., 3, 3) with omega = E theta_dot (omega in the base frame)."""
@@ -195,24 +246,24 @@ class Shoulder:
 
     def angular_velocity(self, theta, rho_dot) -> tuple[np.ndarray, np.ndarray]:
         """(omega (..., 3) rad/s, redundancy n . rho_dot (...) m/s) from leg rates (m/s)."""
-        return statics.angular_velocity(self._c, theta, rho_dot)
+        return statics.angular_velocity(self.kernels, theta, rho_dot)
 
     def null_direction(self, theta) -> np.ndarray:
         """Unit internal-force direction n (..., 4): J^T n = 0, (1, 1, 1, 1)/2 at home."""
-        return statics.null_direction(self._c, theta)
+        return statics.null_direction(self.kernels, theta)
 
     def leg_forces(self, theta, torque, *, preload=None, limits=None) -> statics.LegForces:
         """Leg forces (N, + = push) for ``torque`` (..., 3) N m about the centre, base frame:
         min-norm plus ``preload`` * n, or with ``limits=(f_min, f_max)`` the preload with
         the largest margin; see :func:`statics.leg_forces`."""
-        return statics.leg_forces(self._c, theta, torque, preload=preload, limits=limits)
+        return statics.leg_forces(self.kernels, theta, torque, preload=preload, limits=limits)
 
     def torque_capacity(self, theta, limits) -> statics.TorqueCapacity:
         """Largest torque norm (N m) available in every direction (and per axis, and for
         each three-leg subset) with forces inside ``limits``; see
         :func:`statics.torque_capacity`."""
-        return statics.torque_capacity(self._c, theta, limits)
+        return statics.torque_capacity(self.kernels, theta, limits)
 
     def stiffness(self, theta, leg_stiffness) -> np.ndarray:
         """K = J^T diag(k) J (..., 3, 3) in N m/rad for leg stiffness k (N/m)."""
-        return statics.stiffness(self._c, theta, leg_stiffness)
+        return statics.stiffness(self.kernels, theta, leg_stiffness)

@@ -62,12 +62,18 @@ def scan(shoulder, half_range, step, rcond_threshold, det_threshold, error_thres
     axis = np.arange(-n, n + 1) * step
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
     c = shoulder.coefficient_tuple
-    J = forward.ik_jacobian(c, grid)
+    J = shoulder.kernels.ik_jacobian(grid)
     sv = np.linalg.svd(J, compute_uv=False)
     cond_j = sv[:, 0] / sv[:, -1]
     rcond = 1.0 / cond_j**2
-    out = forward.closed(c, forward.ik(c, grid))
-    err = np.max(np.abs(out.theta - grid), axis=-1)
+    rho = shoulder.kernels.ik(grid)
+    if shoulder.is_symmetric:
+        out = forward.closed(c, rho)
+        theta = out.theta
+    else:  # the seed's closed form on rho - o (its det M), the round trip through fk
+        out = forward.closed(c, rho - shoulder.model.offset)
+        theta = shoulder.fk(rho, errors="status").raw_theta
+    err = np.max(np.abs(theta - grid), axis=-1)
     err = np.where(np.isfinite(err), err, np.inf)
     adet = np.abs(out.det)
     i, j, k = int(np.argmin(rcond)), int(np.argmin(adet)), int(np.argmax(err))

@@ -94,31 +94,6 @@ class Geometry:
         return Coefficients(*(float(v) for v in _gen.coefficients(*self.as_tuple())))
 
 
-#: Largest condition number of the four-leg Jacobian d rho / d theta a Shoulder accepts over
-#: its workspace (checked on a 9 x 9 x 9 grid); the paper's is 2.9 within pi/6, 49 within
-#: pi/3. Above it noise of sigma moves the pose by more than 1e3 sigma / |J|.
-MAX_CONDITION = 1e3
-
-
-def check_conditioning(coefficients: Coefficients, half_range: float) -> float:
-    """The largest cond(d rho / d theta) over a 9^3 grid of |theta_i| <= half_range;
-    GeometryError if it exceeds MAX_CONDITION (the legs cannot tell poses apart)."""
-    axis = np.linspace(-half_range, half_range, 9)
-    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-    with np.errstate(all="ignore"):
-        J = _gen.ik_jacobian(*coefficients.as_tuple(), grid[:, 0], grid[:, 1], grid[:, 2])
-        if not np.all(np.isfinite(J)):
-            cond = math.inf
-        else:
-            sv = np.linalg.svd(J, compute_uv=False)
-            cond = float(np.max(sv[:, 0] / sv[:, -1]))
-    if not cond <= MAX_CONDITION:
-        raise GeometryError(f"the four-leg Jacobian of {coefficients!r} has condition number "
-                            f"{cond:.3g} within |theta_i| <= {half_range:.4g} rad, above the "
-                            f"bound {MAX_CONDITION:g}: the legs cannot resolve the pose")
-    return cond
-
-
 def geometry_from_coefficients(
     coefficients: Coefficients, starts: int = 64, seed: int = 0
 ) -> list[tuple[Geometry, float]]:

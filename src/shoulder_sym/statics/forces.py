@@ -29,6 +29,7 @@ import numpy as np
 from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.model.kernels import PoseKernels
 
 #: J is treated as rank-deficient (torque not producible, SINGULAR) when
 #: sigma_min(J) / sigma_max(J) is below this.
@@ -114,10 +115,12 @@ def check_limits(limits) -> tuple[np.ndarray, np.ndarray]:
 # ----------------------------------------------------------------------------- kinematics
 
 
-def angular_jacobian(c: tuple, theta) -> np.ndarray:
-    """J = d rho / d omega (..., 4, 3) in m/rad, omega in the base frame (generated)."""
-    th = _theta(theta)
-    return gen.angular_jacobian(*c, *np.moveaxis(th, -1, 0))
+def angular_jacobian(c, theta) -> np.ndarray:
+    """J = d rho / d omega (..., 4, 3) in m/rad, omega in the base frame (generated).
+
+    ``c`` (every function here): the model, as :meth:`PoseKernels.of` takes it (the eq 8
+    coefficients A-G as a tuple or :class:`Coefficients`, a :class:`LegModel`, or kernels)."""
+    return PoseKernels.of(c).angular_jacobian(_theta(theta))
 
 
 def euler_rate_map(theta) -> np.ndarray:
@@ -126,16 +129,15 @@ def euler_rate_map(theta) -> np.ndarray:
     return gen.euler_rate_map(*np.moveaxis(th, -1, 0))
 
 
-def null_direction(c: tuple, theta) -> np.ndarray:
+def null_direction(c, theta) -> np.ndarray:
     """Unit internal-force direction n (..., 4), J^T n = 0, (1, 1, 1, 1)/2 at home.
 
     n is the normalised cofactor vector of J's columns, polynomial in S: continuous and of
     constant orientation wherever J has rank 3 (all of the paper's workspace)."""
-    th = _theta(theta)
-    return gen.null_direction(*c, *np.moveaxis(th, -1, 0))
+    return PoseKernels.of(c).null_direction(_theta(theta))
 
 
-def angular_velocity(c: tuple, theta, rho_dot) -> tuple[np.ndarray, np.ndarray]:
+def angular_velocity(c, theta, rho_dot) -> tuple[np.ndarray, np.ndarray]:
     """(omega (..., 3) rad/s, redundancy (...) m/s) from four leg rates rho_dot (..., 4) m/s.
 
     omega is the least-squares solution of J omega = rho_dot; the rates' residual
@@ -152,7 +154,7 @@ def angular_velocity(c: tuple, theta, rho_dot) -> tuple[np.ndarray, np.ndarray]:
     return omega, np.sum(n * rd, axis=-1)
 
 
-def stiffness(c: tuple, theta, leg_stiffness) -> np.ndarray:
+def stiffness(c, theta, leg_stiffness) -> np.ndarray:
     """K = J^T diag(k) J (..., 3, 3) in N m/rad for leg stiffnesses k (N/m, scalar or (4,)).
 
     The active stiffness of the legs only: the load-dependent term d(J^T)/d theta f is
@@ -272,7 +274,7 @@ def _pinv_transpose(J: np.ndarray):
     return pinvT, rcond
 
 
-def leg_forces(c: tuple, theta, torque, *, preload=None, limits=None) -> LegForces:
+def leg_forces(c, theta, torque, *, preload=None, limits=None) -> LegForces:
     """Leg forces (N) producing ``torque`` (..., 3) N m at ``theta`` (..., 3) rad.
 
     f = J^+T tau + p n.  Without ``limits``: p = ``preload`` (N, scalar or (...); default
@@ -390,7 +392,7 @@ class TorqueCapacity:
         return self.three_legs.max(axis=-1)
 
 
-def torque_capacity(c: tuple, theta, limits) -> TorqueCapacity:
+def torque_capacity(c, theta, limits) -> TorqueCapacity:
     """Torque capacity at ``theta`` (..., 3) rad under leg force ``limits`` (N).
 
     Reachable torques are Z = J^T B, B the force box: with the preload free, f = J^+T tau +
@@ -410,7 +412,7 @@ def torque_capacity(c: tuple, theta, limits) -> TorqueCapacity:
     return TorqueCapacity(radius=radius, per_axis=per_axis, three_legs=three)
 
 
-def torque_reach(c: tuple, theta, direction, limits, legs=(0, 1, 2, 3)) -> np.ndarray:
+def torque_reach(c, theta, direction, limits, legs=(0, 1, 2, 3)) -> np.ndarray:
     """Largest t (N m) such that every torque s * direction/|direction|, 0 <= s <= t, is
     reachable by the legs ``legs`` (the others at 0 N) inside ``limits``; (...)."""
     lo, hi = check_limits(limits)

@@ -89,7 +89,7 @@ def compute_map(shoulder, kind: str, slice_axis: int = 2, slice_value: float = 0
     theta = np.empty(a.shape + (3,))
     theta[..., slice_axis] = slice_value
     theta[..., free[0]], theta[..., free[1]] = a, b
-    c = shoulder.coefficient_tuple
+    c = shoulder.kernels
     three = None
     params: dict = {}
     if kind == "cond":

@@ -159,9 +159,10 @@ def test_model_file(capsys, tmp_path):
     np.testing.assert_array_equal(theta, sh.fk(rho).theta)
     np.testing.assert_allclose(theta, THETA[:8], rtol=0, atol=1e-12)
     code, out, _ = run(capsys, "fk", "--model", tmp_path / "robot.json", *rho[0])
-    assert code == 0 and "method = gauss-newton" in out and "status = OK" in out
-    code, _, err = run(capsys, "fk", "--model", tmp_path / "robot.json", "--refine", *rho[0])
-    assert code == 2 and "one FK method" in err
+    assert code == 0 and "status = OK" in out
+    code, _, err = run(capsys, "fk", "--model", tmp_path / "robot.json", "--method",
+                       "quasi-closed", *rho[0])
+    assert code == 2 and "symmetric model" in err
 
 
 def test_half_range_and_its_old_name(capsys):

@@ -5,8 +5,8 @@ JSON floats are written by ``repr`` (Python's shortest round-trip form), so load
 the same bits; NaN and infinities are the strings ``"nan"``, ``"inf"``, ``"-inf"`` (the
 JSON stays strict).  Every document has a ``"schema"`` key ``shoulder-sym/<kind>/1``:
 
-* ``model-coefficients``: :class:`Coefficients` A-G (m^2);
-* ``model-geometry``: :class:`Geometry` (lengths m, alpha rad);
+* ``model-coefficients``: :class:`Coefficients` A-G (m^2) (``Coefficients.to_json``);
+* ``model-geometry``: :class:`Geometry` (lengths m, alpha rad) (``Geometry.to_json``);
 * ``legmodel``: :class:`LegModel` (its own ``to_json``, written by ``calibrate --out``);
 * ``calibration``: the :class:`Calibration` result, every field, its covariance included.
 """
@@ -15,33 +15,15 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from shoulder_sym.errors import GeometryError, InputError
+from shoulder_sym._json import decode_float, dumps, encode_float, loads
+from shoulder_sym.errors import InputError
 from shoulder_sym.status import Status
 
-PREFIX = "shoulder-sym/"
 FK_CSV_HEADER = ("theta_x", "theta_y", "theta_z", "status", "residual", "redundancy")
-
-
-# -- numbers and arrays ------------------------------------------------------------------------
-def encode_float(v) -> float | str:
-    v = float(v)
-    if math.isfinite(v):
-        return v
-    return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-
-
-def decode_float(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-        raise InputError(f"{what} must be a number; got {v!r}")
-    if isinstance(v, str):
-        if v not in ("nan", "inf", "-inf"):
-            raise InputError(f"{what} must be a number or 'nan'/'inf'/'-inf'; got {v!r}")
-    return float(v)
 
 
 def _encode(x):
@@ -84,62 +66,17 @@ def _decode(x, what: str):
     return x
 
 
-def _dumps(schema: str, payload: dict) -> str:
-    return json.dumps({"schema": PREFIX + schema + "/1", **payload}, indent=2, allow_nan=False)
-
-
-def _loads(text: str, schema: str, error=InputError) -> dict:
-    try:
-        data = json.loads(text)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{schema} JSON could not be parsed: {exc}") from None
-    want = PREFIX + schema + "/1"
-    got = data.get("schema") if isinstance(data, dict) else type(data).__name__
-    if got != want:
-        raise error(f"expected JSON with schema {want!r}; got {got!r}")
-    return data
-
-
-# -- Coefficients, Geometry -----------------------------------------------------------------
-def model_to_json(obj) -> str:
-    """JSON of a :class:`Coefficients` or :class:`Geometry` (exact round trip)."""
-    from shoulder_sym.model.geometry import Coefficients
-
-    kind = "model-coefficients" if isinstance(obj, Coefficients) else "model-geometry"
-    units = ({"A..G": "m^2"} if kind == "model-coefficients"
-             else {"lb, lp, ld, lk": "m", "alpha": "rad"})
-    values = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-    return _dumps(kind, {"units": units, **values})
-
-
-def model_from_json(cls, text: str):
-    """The :class:`Coefficients` / :class:`Geometry` ``cls`` of :func:`model_to_json` text;
-    GeometryError naming what is wrong (validated like the constructor)."""
-    from shoulder_sym.model.geometry import Coefficients
-
-    kind = "model-coefficients" if cls is Coefficients else "model-geometry"
-    data = _loads(text, kind, GeometryError)
-    names = [f.name for f in dataclasses.fields(cls)]
-    missing = [k for k in names if k not in data]
-    if missing:
-        raise GeometryError(f"{cls.__name__} JSON lacks {missing}")
-    extra = sorted(set(data) - set(names) - {"schema", "units"})
-    if extra:
-        raise GeometryError(f"{cls.__name__} JSON has unknown keys {extra}")
-    return cls(**{k: data[k] for k in names})
-
-
 # -- the calibration result ---------------------------------------------------------------------
 def calibration_to_json(cal) -> str:
     """JSON of a :class:`~shoulder_sym.calibration.fit.Calibration`: every field (model,
     covariance (28, 28) m^2, rank, residuals, weak directions, poses, gauge, ...)."""
-    return _dumps("calibration", {"fields": {f.name: _encode(getattr(cal, f.name))
+    return dumps("calibration", {"fields": {f.name: _encode(getattr(cal, f.name))
                                              for f in dataclasses.fields(cal)}})
 
 
 def calibration_from_json(cls, text: str):
     """The ``Calibration`` of :func:`calibration_to_json` text (the same bits)."""
-    data = _loads(text, "calibration")
+    data = loads(text, "calibration")
     fields = data.get("fields")
     if not isinstance(fields, dict):
         raise InputError("calibration JSON lacks its 'fields' object")

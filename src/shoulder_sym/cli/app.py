@@ -362,12 +362,7 @@ def cmd_fk(args, out: _Output) -> int:
     theta0 = None
     if args.theta0 is not None:
         theta0 = np.radians(args.theta0) if args.deg else np.array(args.theta0, dtype=float)
-    kw = {"theta0": theta0, "sigma": args.sigma}
-    if args.model is None:
-        kw.update(method=args.method, refine=args.refine)
-    elif args.method != "closed" or args.refine:
-        raise UsageError("--model: the general leg model has one FK method (seeded "
-                         "Gauss-Newton, maximum likelihood); drop --method and --refine")
+    kw = {"method": args.method, "theta0": theta0, "refine": args.refine, "sigma": args.sigma}
     if args.input is not None:
         return batch.run_fk(args, sh, kw)
     rho = np.array(values, dtype=float)

@@ -8,6 +8,7 @@ from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 
+from shoulder_sym._json import dumps, loads
 from shoulder_sym.errors import GeometryError
 from shoulder_sym.generated import kinematics as _gen
 
@@ -68,16 +69,12 @@ class Coefficients:
 
     def to_json(self) -> str:
         """JSON text (floats by repr: :meth:`from_json` gives the same bits back)."""
-        from shoulder_sym.serialization import model_to_json
-
-        return model_to_json(self)
+        return _model_to_json(self)
 
     @classmethod
     def from_json(cls, text: str) -> Coefficients:
         """Load :meth:`to_json` output; GeometryError naming what is wrong."""
-        from shoulder_sym.serialization import model_from_json
-
-        return model_from_json(cls, text)
+        return _model_from_json(cls, text)
 
 
 @dataclass(frozen=True)
@@ -108,41 +105,12 @@ class Geometry:
 
     def to_json(self) -> str:
         """JSON text (floats by repr: :meth:`from_json` gives the same bits back)."""
-        from shoulder_sym.serialization import model_to_json
-
-        return model_to_json(self)
+        return _model_to_json(self)
 
     @classmethod
     def from_json(cls, text: str) -> Geometry:
         """Load :meth:`to_json` output; GeometryError naming what is wrong."""
-        from shoulder_sym.serialization import model_from_json
-
-        return model_from_json(cls, text)
-
-
-#: Largest condition number of the four-leg Jacobian d rho / d theta a Shoulder accepts over
-#: its workspace (checked on a 9 x 9 x 9 grid); the paper's is 2.9 within pi/6, 49 within
-#: pi/3. Above it noise of sigma moves the pose by more than 1e3 sigma / |J|.
-MAX_CONDITION = 1e3
-
-
-def check_conditioning(coefficients: Coefficients, half_range: float) -> float:
-    """The largest cond(d rho / d theta) over a 9^3 grid of |theta_i| <= half_range;
-    GeometryError if it exceeds MAX_CONDITION (the legs cannot tell poses apart)."""
-    axis = np.linspace(-half_range, half_range, 9)
-    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-    with np.errstate(all="ignore"):
-        J = _gen.ik_jacobian(*coefficients.as_tuple(), grid[:, 0], grid[:, 1], grid[:, 2])
-        if not np.all(np.isfinite(J)):
-            cond = math.inf
-        else:
-            sv = np.linalg.svd(J, compute_uv=False)
-            cond = float(np.max(sv[:, 0] / sv[:, -1]))
-    if not cond <= MAX_CONDITION:
-        raise GeometryError(f"the four-leg Jacobian of {coefficients!r} has condition number "
-                            f"{cond:.3g} within |theta_i| <= {half_range:.4g} rad, above the "
-                            f"bound {MAX_CONDITION:g}: the legs cannot resolve the pose")
-    return cond
+        return _model_from_json(cls, text)
 
 
 def geometry_from_coefficients(
@@ -183,3 +151,28 @@ def geometry_from_coefficients(
     best = found[0][1]
     keep = [(Geometry(*map(float, x)), r) for x, r in found if r <= max(10 * best, 1e-12)]
     return keep
+
+
+# -- JSON (shoulder_sym._json: floats by repr, a schema key) -------------------------------------
+def _model_to_json(obj) -> str:
+    """JSON of a :class:`Coefficients` or :class:`Geometry` (exact round trip)."""
+    kind = "model-coefficients" if isinstance(obj, Coefficients) else "model-geometry"
+    units = ({"A..G": "m^2"} if kind == "model-coefficients"
+             else {"lb, lp, ld, lk": "m", "alpha": "rad"})
+    values = {f.name: getattr(obj, f.name) for f in fields(obj)}
+    return dumps(kind, {"units": units, **values})
+
+
+def _model_from_json(cls, text: str):
+    """The :class:`Coefficients` / :class:`Geometry` ``cls`` of :meth:`to_json` text;
+    GeometryError naming what is wrong (validated like the constructor)."""
+    kind = "model-coefficients" if cls is Coefficients else "model-geometry"
+    data = loads(text, kind, GeometryError)
+    names = [f.name for f in fields(cls)]
+    missing = [k for k in names if k not in data]
+    if missing:
+        raise GeometryError(f"{cls.__name__} JSON lacks {missing}")
+    extra = sorted(set(data) - set(names) - {"schema", "units"})
+    if extra:
+        raise GeometryError(f"{cls.__name__} JSON has unknown keys {extra}")
+    return cls(**{k: data[k] for k in names})

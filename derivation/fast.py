@@ -85,7 +85,7 @@ def reduced_leg_squares() -> tuple:
 def fast_outputs() -> dict:
     """The lean kernel: placeholder definitions (in Q... and earlier placeholders) and its
     outputs, keyed like FunctionSpec fields (see :func:`fast_spec_parts`)."""
-    from .functions import null_minors
+    from .symmetric import null_minors
 
     lin = derive_linear_solution()
     eq8 = derive_eq8()
@@ -205,7 +205,7 @@ def sign_combinations() -> tuple:
     (each combination of the squared legs isolates one or two coefficients, as eqs 12 and
     15 do), and H Jq, whose rows are sparse.  The left-null vector of Jq is
     H^T minors(H Jq) / det H (checked against the minors of Jq itself)."""
-    from .functions import null_minors
+    from .symmetric import null_minors
 
     cols = []
     for col in zip(*derive_eq8().signs, strict=True):

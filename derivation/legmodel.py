@@ -22,7 +22,6 @@ import sympy as sp
 from .codegen import FunctionSpec, Output
 from .model import (
     COEFFICIENT_SYMBOLS,
-    GEOMETRY_SYMBOLS,
     LEG_END,
     S_ENTRIES,
     S_INDEX,
@@ -36,6 +35,7 @@ from .model import (
     squared_leg_lengths,
 )
 from .reduction import derive_eq8
+from .symmetric import GEOM_IN, THETA_IN
 
 _AXES = ("x", "y", "z")
 #: a_i (base frame, m): rows legs 1..4.
@@ -52,9 +52,6 @@ PARAMETERS = tuple(s for row in BASE for s in row) + tuple(
 MODEL_IN = ("legmodel", PARAMETERS,
             "general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), "
             "offsets o_1..o_4; in C one array model[28] in this order")
-THETA_IN = ("theta", THETA, "ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx")
-GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
-           "geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3")
 RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m) as the sensors read them")
 
 

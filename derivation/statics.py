@@ -6,7 +6,7 @@ rho_dot = J_omega(theta) omega, and by virtual work (f . rho_dot = tau . omega f
 motion) the leg forces f (N, positive = the leg pushes, i.e. extends) produce the torque
 tau = J_omega^T f (N m) on the platform about the centre of the spherical joint, in the
 base frame.  With omega = E(theta) theta_dot (E derived from S = Rz Ry Rx, eqs 4-5) the
-Euler-rate Jacobian d rho / d theta of ``functions.ik_jacobian_expressions`` is J_omega E.
+Euler-rate Jacobian d rho / d theta of ``symmetric.ik_jacobian_expressions`` is J_omega E.
 
 The fourth leg makes J_omega 4 x 3: its unit left-null vector n (J_omega^T n = 0) is the
 internal preload direction (forces that produce no torque) and the same direction the
@@ -99,7 +99,7 @@ def null_direction_expressions() -> tuple:
 
 def statics_specs() -> list[FunctionSpec]:
     """The generated statics kernels (numpy and C), appended to ``functions.specs()``."""
-    from .functions import COEFF_IN, THETA_IN
+    from .symmetric import COEFF_IN, THETA_IN
 
     S = rotation()
     return [

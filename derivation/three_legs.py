@@ -163,7 +163,7 @@ def step_outputs(excluded: int) -> dict:
     placeholder chain, "step": J3^-1 (rho3 - ik3(theta)) (rad), "residual": rho3 - ik3(theta)
     (m), "spread": sqrt(diag (J3^T J3)^-1) (rad/m; sigma * spread is the Cramer-Rao standard
     deviation of each angle from three legs with i.i.d. noise sigma)}."""
-    from .functions import ik_expressions, ik_jacobian_expressions
+    from .symmetric import ik_expressions, ik_jacobian_expressions
 
     ch = Chain()
     keep = [i for i in range(4) if i != excluded]
@@ -205,8 +205,8 @@ def verify_candidates(digits: int = 40) -> None:
     each excluded leg (the derived expressions evaluated at ``digits`` digits, mpmath)."""
     import mpmath
 
-    from .functions import ik_squared
     from .model import COEFFICIENT_SYMBOLS, GEOMETRY_SYMBOLS
+    from .symmetric import ik_squared
 
     geo = derive_eq8().geometry_coefficients
     values = dict(zip(GEOMETRY_SYMBOLS, (sp.Rational(71, 1000), sp.Rational(126, 1000),

@@ -189,6 +189,13 @@ def _cycle(edges: dict):
     return None
 
 
+def test_no_import_circles_in_the_derivation():
+    """derivation/: every module imports the shared expressions (symmetric.py), not the
+    module that assembles the generated functions (functions.py)."""
+    edges = _import_graph(ROOT / "derivation", "derivation")
+    assert _cycle(edges) is None, _cycle(edges)
+
+
 def test_no_import_circles():
     """Every import (module level and inside functions) of src/shoulder_sym forms no
     circle, between modules or between subpackages (model <- kinematics <- applications
@@ -206,3 +213,21 @@ def test_no_import_circles():
             if sub(a) != sub(b) and sub(b) != "shoulder_sym":
                 packages.setdefault(sub(a), set()).add(sub(b))
     assert _cycle(packages) is None, _cycle(packages)
+
+
+def test_study_and_fault_tables_on_a_built_robot(built):
+    """The paper's study (eqs 17-20) and the fault tables run on a general model and use
+    its own kinematics: exact legs give the trajectory back at machine precision and a zero
+    redundancy; the three-leg shares are |n| of the general model."""
+    from shoulder_sym.faults.trust import three_leg_conditioning
+    from shoulder_sym.study import experiment
+
+    r = experiment.run_study(built, methods=["closed", "least-squares"], trajectory="cubic",
+                             period=0.2, sweep=False)
+    for m in r.methods:
+        err = np.abs(m.theta - m.desired)
+        assert np.all(m.status == Status.OK) and err.max() <= 1e-11, (m.spec.key, err.max())
+        assert np.nanmax(np.abs(m.redundancy)) <= 1e-15
+    t = three_leg_conditioning(built, n=2000)
+    assert 0 < t["share_q05"] < t["share_median"] < 1
+    assert t["max_cond_four_legs"] <= built.condition * 1.05

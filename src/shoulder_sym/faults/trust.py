@@ -46,18 +46,16 @@ def detection_curve(shoulder: Shoulder, ratios, sigma: float = DEFAULT_SIGMA,
 def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) -> dict:
     """How much each leg takes part in the redundancy, over poses uniform in the workspace.
 
-    |share_k| = |n_k| (:func:`forward.three_leg_share`): a bias on leg k shows in the
-    redundancy residual as n_k * bias, and the other three legs are singular where it is 0.
-    Returns its quartiles over all (pose, leg) pairs and the largest condition number of a
-    three-leg Jacobian and of the four-leg one.
+    |share_k| = |n_k|, n the unit null direction of the model (``Shoulder.null_direction``;
+    for the symmetric model :func:`forward.three_leg_share` up to sign): a bias on leg k
+    shows in the redundancy residual as n_k * bias, and the other three legs are singular
+    where it is 0.  Returns its quartiles over all (pose, leg) pairs and the largest
+    condition number of a three-leg Jacobian and of the four-leg one.
     """
-    from shoulder_sym.kinematics import forward
-
     rng = np.random.default_rng(seed)
     h = shoulder.half_range
     theta = rng.uniform(-h, h, (n, 3))
-    share = np.abs(np.stack([forward.three_leg_share(shoulder.coefficient_tuple, theta, k)
-                             for k in range(4)], axis=-1))
+    share = np.abs(shoulder.null_direction(theta))
     J = shoulder.jacobian(theta)
     sv4 = np.linalg.svd(J, compute_uv=False)
     cond3 = max(float(np.max(s[:, 0] / s[:, -1])) for s in

@@ -34,11 +34,11 @@ class PoseKernels:
     (the model's arguments of the generated functions: A-G in m^2, or the 28 LegModel
     parameters in m) and the functions themselves."""
 
-    __slots__ = ("name", "args", "_ik", "_jac", "_ang", "_null")
+    __slots__ = ("name", "args", "_ik", "_jac", "_ang", "_null", "_check")
 
-    def __init__(self, name: str, args: tuple, ik, jac, ang, null):
+    def __init__(self, name: str, args: tuple, ik, jac, ang, null, check):
         self.name, self.args = name, args
-        self._ik, self._jac, self._ang, self._null = ik, jac, ang, null
+        self._ik, self._jac, self._ang, self._null, self._check = ik, jac, ang, null, check
 
     @classmethod
     def of(cls, model) -> PoseKernels:
@@ -49,10 +49,10 @@ class PoseKernels:
         if isinstance(model, LegModel):
             return cls("general", tuple(model.parameters.tolist()), gen.legmodel_ik,
                        gen.legmodel_ik_jacobian, gen.legmodel_angular_jacobian,
-                       gen.legmodel_null_direction)
+                       gen.legmodel_null_direction, gen.legmodel_leg_check)
         args = model.as_tuple() if isinstance(model, Coefficients) else tuple(model)
         return cls("symmetric", args, gen.ik, gen.ik_jacobian, gen.angular_jacobian,
-                   gen.null_direction)
+                   gen.null_direction, gen.leg_check)
 
     def _call(self, fn, theta: np.ndarray, trail: tuple) -> np.ndarray:
         th = np.asarray(theta, dtype=np.float64)
@@ -73,6 +73,16 @@ class PoseKernels:
     def null_direction(self, theta) -> np.ndarray:
         """Unit n (..., 4) with J_omega^T n = 0, (1, 1, 1, 1)/2 at home (symmetric)."""
         return self._call(self._null, theta, (4,))
+
+    def redundancy(self, rho, theta) -> np.ndarray:
+        """n . (rho - ik(theta)) (...) in m: the part of the leg residual no rotation
+        explains (generated ``leg_check`` / ``legmodel_leg_check``), for rho (..., 4) m and
+        theta (..., 3) rad broadcast together."""
+        r = np.asarray(rho, dtype=np.float64)
+        th = np.asarray(theta, dtype=np.float64)
+        with np.errstate(all="ignore"):
+            out = self._check(*self.args, *np.moveaxis(r, -1, 0), *np.moveaxis(th, -1, 0))
+        return np.asarray(out.redundancy, dtype=np.float64)
 
 
 def check_conditioning(model, half_range: float) -> float:

@@ -33,7 +33,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shoulder_sym.errors import InputError
-from shoulder_sym.kinematics import forward
 from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA, Shoulder
 from shoulder_sym.status import Status
 from shoulder_sym.study import trajectory as traj_mod
@@ -307,7 +306,7 @@ def run_method(shoulder: Shoulder, spec: MethodSpec, rho: np.ndarray, theta_true
             progress(spec.label, b, n)
     fin = np.all(np.isfinite(theta), axis=-1)
     work = np.where(fin[:, None], theta, 0.0)
-    red = forward.leg_check(shoulder.coefficients.as_tuple(), rho, work).redundancy
+    red = shoulder.kernels.redundancy(rho, work)
     red = np.where(fin, red, np.nan)
     return MethodResult(spec, theta, status, red, elapsed, np.asarray(theta_true))
 

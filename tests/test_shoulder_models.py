@@ -231,3 +231,17 @@ def test_study_and_fault_tables_on_a_built_robot(built):
     t = three_leg_conditioning(built, n=2000)
     assert 0 < t["share_q05"] < t["share_median"] < 1
     assert t["max_cond_four_legs"] <= built.condition * 1.05
+
+
+def test_no_call_circle_in_the_c_sources():
+    """src/c: fk_fast.c (the FK entry points and their blocked loop) calls the per-sample
+    checks of shoulder_kinematics.c, which calls nothing defined in fk_fast.c."""
+    import re
+
+    c_dir = ROOT / "src" / "c"
+    defined = set(re.findall(r"^(?:[a-z_]+\s+\**)+(shoulder_\w+)\(", (c_dir / "fk_fast.c")
+                             .read_text(), flags=re.M))
+    assert {"shoulder_fk_batch_ex", "shoulder_internal_fk_fast_batch"} <= defined
+    api = (c_dir / "shoulder_kinematics.c").read_text()
+    called = {name for name in defined if re.search(rf"\b{name}\s*\(", api)}
+    assert not called, f"shoulder_kinematics.c calls back into fk_fast.c: {sorted(called)}"

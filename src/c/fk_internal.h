@@ -1,5 +1,6 @@
 /*
- * fk_internal.h: what the batch loop (fk_fast.c) and the API (shoulder_kinematics.c) share.
+ * fk_internal.h: the per-sample checks of shoulder_kinematics.c that the FK loop and entry
+ * points (fk_fast.c) call; shoulder_kinematics.c does not call fk_fast.c.
  * Not part of the public API.
  */
 #ifndef SHOULDER_FK_INTERNAL_H

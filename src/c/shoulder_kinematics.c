@@ -462,70 +462,6 @@ int shoulder_internal_valid_checks(double sigma, double factor, double half_rang
     return valid_checks(sigma, factor, half_range);
 }
 
-/* Where the batch loop's blocks go for shoulder_fk_batch_ex (each array may be NULL but
- * theta). */
-typedef struct {
-    double *theta, *residual, *redundancy, *raw_theta;
-    int *status;
-} batch_arrays;
-
-static void to_arrays(void *ctx, size_t start, size_t m, const shoulder_fk_result *r,
-                      const int *s)
-{
-    const batch_arrays *dst = ctx;
-    size_t i;
-    int k;
-    for (i = 0; i < m; ++i) {
-        const size_t j = start + i;
-        for (k = 0; k < 3; ++k) dst->theta[3 * j + (size_t)k] = r[i].theta[k];
-        if (dst->raw_theta) {
-            for (k = 0; k < 3; ++k) dst->raw_theta[3 * j + (size_t)k] = r[i].raw_theta[k];
-        }
-        if (dst->residual) dst->residual[j] = r[i].residual;
-        if (dst->redundancy) dst->redundancy[j] = r[i].redundancy;
-        if (dst->status) dst->status[j] = s[i];
-    }
-}
-
-/* One sample through the batch loop (fk_fast.c), so that a single call and a batch give the
- * same bits (the loop's atan2 is the vector libm's where it exists). */
-static int fk_one(const shoulder_coefficients *c, const double rho[4], double sigma,
-                  double factor, double half_range, shoulder_fk_result *out)
-{
-    shoulder_fk_result r;
-    int status;
-    shoulder_internal_fk_fast_batch(c, 1, rho, sigma, factor, half_range, &r, &status, NULL,
-                                    NULL);
-    *out = r;
-    return status;
-}
-
-int shoulder_fk_full(const shoulder_coefficients *c, const double rho[4], double sigma,
-                     double factor, double half_range, shoulder_fk_result *out)
-{
-    return fk_one(c, rho, sigma, factor, half_range, out);
-}
-
-int shoulder_fk_ex(const shoulder_coefficients *c, const double rho[4], double sigma,
-                   double factor, double half_range, double theta[3], double *residual,
-                   double *redundancy)
-{
-    shoulder_fk_result r;
-    const int status = fk_one(c, rho, sigma, factor, half_range, &r);
-    int k;
-    for (k = 0; k < 3; ++k) theta[k] = r.theta[k];
-    if (residual) *residual = r.residual;
-    if (redundancy) *redundancy = r.redundancy;
-    return status;
-}
-
-int shoulder_fk(const shoulder_coefficients *c, const double rho[4], double theta[3],
-                double *residual)
-{
-    return shoulder_fk_ex(c, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR,
-                          SHOULDER_DEFAULT_HALF_RANGE, theta, residual, NULL);
-}
-
 int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho_in[4], double jac[12])
 {
     double rho[4];
@@ -544,38 +480,6 @@ int shoulder_fk_jacobian(const shoulder_coefficients *c, const double rho_in[4],
         set_nan(jac, 12);
     }
     return status;
-}
-
-size_t shoulder_fk_batch_full(const shoulder_coefficients *c, size_t n, const double *rho,
-                              double sigma, double factor, double half_range,
-                              shoulder_fk_result *out, int *status)
-{
-    return shoulder_internal_fk_fast_batch(c, n, rho, sigma, factor, half_range, out, status,
-                                           NULL, NULL);
-}
-
-size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const double *rho,
-                            double sigma, double factor, double half_range, double *theta,
-                            double *residual, double *redundancy, double *raw_theta,
-                            int *status)
-{
-    batch_arrays dst;
-    dst.theta = theta;
-    dst.residual = residual;
-    dst.redundancy = redundancy;
-    dst.raw_theta = raw_theta;
-    dst.status = status;
-    return shoulder_internal_fk_fast_batch(c, n, rho, sigma, factor, half_range, NULL, NULL,
-                                           to_arrays,
-                                           &dst);
-}
-
-size_t shoulder_fk_batch(const shoulder_coefficients *c, size_t n, const double *rho,
-                         double *theta, double *residual, int *status)
-{
-    return shoulder_fk_batch_ex(c, n, rho, SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR,
-                                SHOULDER_DEFAULT_HALF_RANGE, theta, residual, NULL, NULL,
-                                status);
 }
 
 /* The generated kernels of one excluded leg (0..3): closed-form candidates, Newton step. */

@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# `make demo` needs only the runtime and matplotlib: its own stamp, without the dev tools.
+DEMO_STAMP := $(VENV)/.demo
 # The C extension is rebuilt whenever a C source it is built from changes.
 C_SOURCES := $(wildcard src/c/*.c src/c/*.h generated/shoulder_gen.*) src/shoulder_sym/_ckin.c setup.py
 EXT_STAMP := $(VENV)/.extension
@@ -13,19 +15,37 @@ all: test
 
 # setuptools >= 77 and wheel in the venv itself: `make regenerate` rebuilds the extension
 # without build isolation (fast, offline), which needs them there.
+# Both install rules build the extension (pip install -e) and touch $(EXT_STAMP).
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
 	$(PY) -m pip install --quiet --no-build-isolation -e '.[dev]'
+	touch $@ $(DEMO_STAMP) $(EXT_STAMP)
+
+$(DEMO_STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
+	$(PY) -m pip install --quiet --no-build-isolation -e '.[plot]'
 	touch $@ $(EXT_STAMP)
 
+# Rebuild the extension only if a C source is newer than $(EXT_STAMP): right after an
+# install rule it is current, so a fresh clone builds it once per make, not twice.
+define build_extension
+	@if [ -f $(EXT_STAMP) ] && [ -z "$$(find $(C_SOURCES) -newer $(EXT_STAMP))" ]; then \
+	    echo "C extension current"; \
+	else \
+	    echo "$(PY) -m pip install --quiet --no-deps --no-build-isolation -e ."; \
+	    $(PY) -m pip install --quiet --no-deps --no-build-isolation -e . && touch $(EXT_STAMP); \
+	fi
+endef
+
 $(EXT_STAMP): $(STAMP) $(C_SOURCES)
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	touch $@
+	$(build_extension)
 
 venv: $(EXT_STAMP)
 
-demo: $(EXT_STAMP)
+demo: $(DEMO_STAMP)
+	$(build_extension)
 	$(PY) -m shoulder_sym study --plot results/
 
 # pytest includes tests/test_generated_current.py (generated/ is current); two workers.

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
+import sys
 from importlib import resources
 
 import numpy as np
@@ -327,3 +329,27 @@ def test_fk_three_warm_start_in_place_through_the_binding():
     assert bad == ref.bad < 100
     assert st.tolist() == ref.status.tolist()
     np.testing.assert_array_equal(buf, ref.theta)
+
+
+def test_missing_extension_message_names_what_is_missing(tmp_path):
+    """With the compiled file hidden (a fresh interpreter whose import system finds no
+    shoulder_sym._ckin, as after an install without a C compiler), backend='c' says the
+    extension was not built and how to build it, and nothing about circular imports."""
+    script = (
+        "import sys\n"
+        "class Hide:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'shoulder_sym._ckin':\n"
+        "            raise ModuleNotFoundError(\"No module named 'shoulder_sym._ckin'\", "
+        "name=name)\n"
+        "sys.meta_path.insert(0, Hide())\n"
+        "from shoulder_sym import BackendError, Shoulder\n"
+        "s = Shoulder.paper()\n"
+        "try:\n"
+        "    s.fk(s.ik([0.0, 0.0, 0.0]), backend='c')\n"
+        "except BackendError as e:\n"
+        "    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True).stdout
+    assert "no compiled shoulder_sym._ckin" in out and "C compiler" in out
+    assert "pip install" in out and "circular" not in out

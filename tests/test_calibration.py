@@ -9,7 +9,13 @@ from scipy.stats import chi2 as chi2_dist
 
 from shoulder_sym import Geometry, InputError, Shoulder
 from shoulder_sym.calibration import fit as cal
-from shoulder_sym.calibration.fit import CalibrationError, calibrate, design_poses, self_calibrate
+from shoulder_sym.calibration.fit import (
+    CalibrationError,
+    calibrate,
+    design_poses,
+    fix_gauge,
+    self_calibrate,
+)
 from shoulder_sym.kinematics.legshoulder import LegShoulder
 from shoulder_sym.model.legmodel import LegModel, perturbed
 
@@ -144,8 +150,8 @@ def test_bad_inputs_are_named(nominal):
     with pytest.raises(InputError, match="row 7"):
         self_calibrate(bad, nominal, SIGMA)
     faulty = rho.copy()
-    faulty[11] *= 3.0  # no orientation has these legs
-    with pytest.raises(CalibrationError, match="row 11, UNREACHABLE"):
+    faulty[:15] *= 3.0  # no orientation has these legs: 15 of 60 is too many to drop
+    with pytest.raises(CalibrationError, match="row 0, UNREACHABLE"):
         self_calibrate(faulty, nominal, SIGMA)
     with pytest.raises(InputError, match="same number of rows"):
         calibrate(theta, rho[:-1], nominal, SIGMA)
@@ -246,3 +252,104 @@ def test_degenerate_data_and_bad_design_arguments_are_named(nominal):
     with pytest.raises(InputError, match="n must be"):
         design_poses(nominal, True)
     assert cal.pose_grid(points=cal.MAX_GRID_POINTS).shape == (cal.MAX_GRID_POINTS**3, 3)
+
+
+def test_self_calibrate_drops_and_reports_faulty_readings(nominal):
+    """A reading with no pose (legs x3) and a corrupt one (one leg 2 mm off) among 150:
+    both dropped with their reason, the fit on the rest as good as without them."""
+    true, rng = robot(nominal, 2)
+    _, rho = cal.simulate(true, 150, rng, SIGMA)
+    clean = self_calibrate(np.delete(rho, [11, 40], axis=0), nominal, SIGMA)
+    bad = rho.copy()
+    bad[11] *= 3.0
+    bad[40, 2] += 2e-3
+    c = self_calibrate(bad, nominal, SIGMA)
+    assert c.dropped.tolist() == [11, 40] and c.dropped_reason == ("no pose", "outlier")
+    assert c.poses.shape == (150, 3) and np.isnan(c.poses[[11, 40]]).all()
+    assert np.isfinite(np.delete(c.poses, [11, 40], axis=0)).all()
+    assert c.dof == clean.dof and c.chi2 == pytest.approx(clean.chi2, rel=1e-6)
+    np.testing.assert_allclose(c.model.parameters, clean.model.parameters, rtol=0, atol=1e-9)
+    assert clean.dropped.size == 0 and clean.dropped_reason == ()
+
+
+def test_calibrate_models_pose_noise(nominal):
+    """Measured poses with 0.2 mrad noise (legs 10 um): with sigma_theta the reported std
+    matches the spread over 30 seeded repeats (RMS ratio within 20 %, measured 0.92-1.05
+    over three robots) and the strict chi-square test passes; treating the poses as exact
+    (sigma_theta=0) reports a std ~1.4-1.7x too small and the strict test refuses it."""
+    true, _ = robot(nominal, 11)
+    st = 2e-4
+    est, std = [], []
+    for k in range(30):
+        rng = np.random.default_rng(1000 + k)
+        th, rho = cal.simulate(true, 60, rng, SIGMA)
+        c = calibrate(th + rng.normal(0, st, th.shape), rho, nominal, SIGMA, sigma_theta=st)
+        assert c.sigma_theta == st
+        est.append(c.model.parameters)
+        std.append(c.std)
+    ratio = math.sqrt(np.mean((np.std(est, axis=0, ddof=1) / np.mean(std, axis=0)) ** 2))
+    assert 0.8 < ratio < 1.2
+    thm = th + np.random.default_rng(7).normal(0, st, th.shape)
+    with pytest.raises(CalibrationError, match="does not explain"):
+        calibrate(thm, rho, nominal, SIGMA)
+    naive = calibrate(thm, rho, nominal, SIGMA, strict=False)
+    eiv = calibrate(thm, rho, nominal, SIGMA, sigma_theta=st)
+    assert np.median(eiv.std / naive.std) > 1.3
+    with pytest.raises(InputError, match="sigma_theta"):
+        calibrate(thm, rho, nominal, SIGMA, sigma_theta=-1e-4)
+
+
+def test_strict_chi_square_has_both_tails(nominal):
+    """The right sigma passes; sigma 2x too small (chi-square ~4 dof) and 100x too large
+    (chi-square ~1e-4 dof, covariance 1e4x too big) are refused, in calibrate and
+    self_calibrate."""
+    true, rng = robot(nominal, 12)
+    theta, rho = cal.simulate(true, 100, rng, SIGMA)
+    c = calibrate(theta, rho, nominal, SIGMA)
+    low, high = cal.chi2_bounds(c.dof)
+    assert low < c.chi2 < high
+    with pytest.raises(CalibrationError, match="does not explain"):
+        calibrate(theta, rho, nominal, SIGMA / 2)
+    with pytest.raises(CalibrationError, match="better than the stated noise"):
+        calibrate(theta, rho, nominal, 100 * SIGMA)
+    _, legs = cal.simulate(true, 80, rng, SIGMA)
+    with pytest.raises(CalibrationError, match="better than the stated noise"):
+        self_calibrate(legs, nominal, 100 * SIGMA)
+
+
+def test_fix_gauge_recovers_the_frames_from_three_poses(nominal):
+    """A self-calibration result in a known wrong gauge (the true model with its base points
+    turned by R_b and platform points by R_m, poses S' = R_b S R_m^T): three exact measured
+    poses give back the true model and poses to 1e-12; two, or poses turned about one axis
+    only, are refused."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    true, rng = robot(nominal, 13)
+    theta, rho = cal.simulate(true, 80, rng, SIGMA)
+    c = self_calibrate(rho, nominal, SIGMA)
+    Rb = Rotation.from_rotvec([0.01, -0.02, 0.015]).as_matrix()
+    Rm = Rotation.from_rotvec([-0.012, 0.005, 0.02]).as_matrix()
+    x = true.parameters
+    xr = np.concatenate([(x[:12].reshape(4, 3) @ Rb.T).ravel(),
+                         (x[12:24].reshape(4, 3) @ Rm.T).ravel(), x[24:]])
+    S = Rotation.from_euler("xyz", theta).as_matrix()
+    turned = Rotation.from_matrix(Rb @ S @ Rm.T).as_euler("xyz")
+    wrong = replace(c, model=LegModel.from_parameters(xr), poses=turned)
+    np.testing.assert_allclose(cal._ik(xr, turned), cal._ik(x, theta), atol=1e-15)
+    g = fix_gauge(wrong, theta[[3, 17, 40]], rows=[3, 17, 40])
+    np.testing.assert_allclose(g.model.parameters, x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(g.poses, theta, rtol=0, atol=1e-12)
+    assert "3 measured poses" in g.gauge
+    with pytest.raises(CalibrationError, match="at least MIN_GAUGE_POSES = 3"):
+        fix_gauge(wrong, theta[:2])
+    about_x = np.zeros((4, 3))
+    about_x[:, 0] = [0.0, 0.1, 0.2, -0.1]
+    with pytest.raises(CalibrationError, match="one axis"):
+        fix_gauge(wrong, about_x)
+    # on the real result: the measured poses' frames instead of the nominal-nearest gauge
+    fixed = fix_gauge(c, theta[:5] + rng.normal(0, 1e-5, (5, 3)))
+    before = np.sqrt(np.mean((c.poses - theta) ** 2))
+    after = np.sqrt(np.mean((fixed.poses - theta) ** 2))
+    assert after < before / 3

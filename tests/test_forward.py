@@ -205,3 +205,27 @@ def test_workspace_scan(paper):
     wide = paper.workspace_scan(half_range=math.pi / 3, step=math.radians(6))
     assert wide.min_abs_det < sc.min_abs_det
     assert wide.max_roundtrip_error < 1e-9
+
+
+def test_quasi_closed_terms_are_the_rotation_entries(paper, rng):
+    """generated quasi_closed_terms (eqs 12 and 15) at the legs of seeded poses against the
+    rotation S = Rz Ry Rx built here in numpy: s12, s13 are S's entries and eq 15's lines
+    hold, s22 = alpha + beta s33 and s23 = gamma s32 + eta (1e-12)."""
+    from shoulder_sym.generated import kinematics as gen
+
+    th = poses(rng, 200)
+    cx, sx = np.cos(th[:, 0]), np.sin(th[:, 0])
+    cy, sy = np.cos(th[:, 1]), np.sin(th[:, 1])
+    cz, sz = np.cos(th[:, 2]), np.sin(th[:, 2])
+    s12 = cz * sy * sx - sz * cx
+    s13 = cz * sy * cx + sz * sx
+    s22 = sz * sy * sx + cz * cx
+    s23 = sz * sy * cx - cz * sx
+    s32, s33 = cy * sx, cy * cx
+    terms = gen.quasi_closed_terms(*paper.coefficient_tuple, *paper.ik(th).T)
+    assert terms.shape == (200, 6)
+    alpha, beta, gamma, eta = terms[:, 2:].T
+    np.testing.assert_allclose(terms[:, 0], s12, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(terms[:, 1], s13, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(alpha + beta * s33, s22, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(gamma * s32 + eta, s23, rtol=0, atol=1e-12)

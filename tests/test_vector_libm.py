@@ -34,9 +34,9 @@ LIBMVEC = {"avx512f": "_ZGVeN8vv_atan2", "avx2": "_ZGVdN4vv_atan2",
 P_DOUBLE = ctypes.POINTER(ctypes.c_double)
 
 
-def _compile(cc: str, out: Path, *extra: str) -> None:
-    subprocess.run([cc, *setup_flags(), *extra, "-o", str(out), str(SOURCE), "-lm"],
-                   check=True)
+def _compile(cc: str, out: Path, *extra: str, drop: tuple[str, ...] = ()) -> None:
+    flags = [f for f in setup_flags() if f not in drop]
+    subprocess.run([cc, *flags, *extra, "-o", str(out), str(SOURCE), "-lm"], check=True)
 
 
 class Lib:
@@ -163,14 +163,17 @@ def test_nan_in_nan_out_and_special_values(builds):
             np.testing.assert_array_equal(out, ref)
 
 
-def test_each_clone_calls_its_libmvec_variant(cc, builds, tmp_path):
-    """objdump of the object setup.py compiles: every vector clone calls its own libmvec
-    variant and never the scalar atan2 (no scalar epilogue); the scalar loop only atan2."""
+@pytest.mark.parametrize("drop", [(), ("-fopenmp-simd",)], ids=["setup-flags", "no-openmp-simd"])
+def test_each_clone_calls_its_libmvec_variant(cc, builds, tmp_path, drop):
+    """objdump of the object setup.py compiles (and of the same without -fopenmp-simd, which
+    must compile clean under -Werror and still use libmvec, as shoulder_vector_libm()
+    claims): every vector clone calls its own libmvec variant and never the scalar atan2
+    (no scalar epilogue); the scalar loop only atan2."""
     objdump = shutil.which("objdump")
     if objdump is None or not builds["default"].vector:
         pytest.skip("no objdump" if objdump is None else "no vector libm on this platform")
     obj = tmp_path / "vector_libm.o"
-    _compile(cc, obj, "-c", "-fPIC")
+    _compile(cc, obj, "-c", "-fPIC", "-Wall", "-Wextra", "-Werror", drop=drop)
     listing = subprocess.run([objdump, "-dr", str(obj)], check=True, capture_output=True,
                              text=True).stdout
     calls: dict[str, set[str]] = {}

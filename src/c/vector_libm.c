@@ -4,16 +4,13 @@
 #include <math.h>
 #include <string.h>
 
-/* The scalar loop: the portable build's shoulder_atan2_n and the "scalar" reference in
- * every build.  In the vector build atan2 is declared simd below, so -O3 would vectorise
- * this loop too (calling _ZGVbN2vv_atan2); SCALAR_LOOP keeps it scalar there. */
 #if SHOULDER_HAVE_VECTOR_LIBM
-#define SCALAR_LOOP __attribute__((optimize("no-tree-vectorize")))
-#else
-#define SCALAR_LOOP
+#include <immintrin.h>
 #endif
 
-SCALAR_LOOP static void atan2_n_scalar(size_t n, const double *y, const double *x, double *out,
+/* The scalar loop: the portable build's shoulder_atan2_n and the "scalar" reference in
+ * every build. */
+static void atan2_n_scalar(size_t n, const double *y, const double *x, double *out,
                            size_t out_stride)
 {
     size_t i;
@@ -22,85 +19,113 @@ SCALAR_LOOP static void atan2_n_scalar(size_t n, const double *y, const double *
 
 #if SHOULDER_HAVE_VECTOR_LIBM
 
-/* glibc's <math.h> declares the libmvec variants (_ZGV{b,c,d,e}N{2,4,4,8}vv_atan2) only
- * under __FAST_MATH__; this redeclaration tells GCC they exist, so that an `omp simd` loop
- * calls the variant of its clone's ISA without -ffast-math. */
-__attribute__((simd("notinbranch"))) extern double atan2(double, double);
+/* glibc's libmvec atan2 variants (glibc >= 2.35), by their vector-function-ABI names:
+ * called explicitly, so the vector path does not depend on the compiler vectorising a loop
+ * (no `omp simd`, no -fopenmp-simd, any -O level): shoulder_vector_libm() == 1 means
+ * these are what shoulder_atan2_n calls. */
+__attribute__((target("avx512f"))) extern __m512d _ZGVeN8vv_atan2(__m512d, __m512d);
+__attribute__((target("avx2"))) extern __m256d _ZGVdN4vv_atan2(__m256d, __m256d);
+__attribute__((target("avx"))) extern __m256d _ZGVcN4vv_atan2(__m256d, __m256d);
+extern __m128d _ZGVbN2vv_atan2(__m128d, __m128d);
 
 #define BLOCK SHOULDER_VECTOR_BLOCK
 
-/* The loop every clone compiles at its own width: whole blocks of BLOCK elements (an
- * inner loop of constant trip count, so no scalar epilogue calls the scalar atan2), then the
- * tail padded to one block with atan2(0, 1).  Strided stores vectorise as well. */
-static inline __attribute__((always_inline)) void atan2_n_blocks(size_t n, const double *y,
-                                                                 const double *x, double *out,
-                                                                 size_t out_stride)
+/* One block of BLOCK (8) elements through one ISA's variant: o[k] = atan2(y[k], x[k]);
+ * o may be y or x (both are loaded before the store). */
+__attribute__((target("avx512f"))) static inline void block_avx512f(const double *y,
+                                                                    const double *x, double *o)
 {
-    const size_t whole = n - n % BLOCK;
-    size_t b, k;
-    if (out_stride == 1) {
-        for (b = 0; b < whole; b += BLOCK) {
-            _Pragma("omp simd")
-            for (k = 0; k < BLOCK; ++k) out[b + k] = atan2(y[b + k], x[b + k]);
-        }
-    } else {
-        for (b = 0; b < whole; b += BLOCK) {
-            _Pragma("omp simd")
-            for (k = 0; k < BLOCK; ++k) out[(b + k) * out_stride] = atan2(y[b + k], x[b + k]);
-        }
-    }
-    if (whole < n) {
-        const size_t rest = n - whole;
-        double ty[BLOCK], tx[BLOCK], to[BLOCK];
-        for (k = 0; k < BLOCK; ++k) {
-            ty[k] = k < rest ? y[whole + k] : 0.0;
-            tx[k] = k < rest ? x[whole + k] : 1.0;
-        }
-        _Pragma("omp simd")
-        for (k = 0; k < BLOCK; ++k) to[k] = atan2(ty[k], tx[k]);
-        for (k = 0; k < rest; ++k) out[(whole + k) * out_stride] = to[k];
-    }
+    _mm512_storeu_pd(o, _ZGVeN8vv_atan2(_mm512_loadu_pd(y), _mm512_loadu_pd(x)));
 }
 
-/* out_stride == 0: every iteration writes out[0], so the last one wins (C's sequential
- * meaning); the vector loop would race on it. */
-static inline __attribute__((always_inline)) void atan2_n_vector(size_t n, const double *y,
-                                                                 const double *x, double *out,
-                                                                 size_t out_stride)
+__attribute__((target("avx2"))) static inline void block_avx2(const double *y, const double *x,
+                                                              double *o)
 {
-    if (out_stride == 0) {
-        if (n > 0) atan2_n_blocks(1, y + (n - 1), x + (n - 1), out, 1);
-        return;
-    }
-    atan2_n_blocks(n, y, x, out, out_stride);
+    const __m256d lo = _ZGVdN4vv_atan2(_mm256_loadu_pd(y), _mm256_loadu_pd(x));
+    const __m256d hi = _ZGVdN4vv_atan2(_mm256_loadu_pd(y + 4), _mm256_loadu_pd(x + 4));
+    _mm256_storeu_pd(o, lo);
+    _mm256_storeu_pd(o + 4, hi);
 }
+
+__attribute__((target("avx"))) static inline void block_avx(const double *y, const double *x,
+                                                            double *o)
+{
+    const __m256d lo = _ZGVcN4vv_atan2(_mm256_loadu_pd(y), _mm256_loadu_pd(x));
+    const __m256d hi = _ZGVcN4vv_atan2(_mm256_loadu_pd(y + 4), _mm256_loadu_pd(x + 4));
+    _mm256_storeu_pd(o, lo);
+    _mm256_storeu_pd(o + 4, hi);
+}
+
+static inline void block_sse2(const double *y, const double *x, double *o)
+{
+    __m128d r[BLOCK / 2];
+    size_t k;
+    for (k = 0; k < BLOCK / 2; ++k)
+        r[k] = _ZGVbN2vv_atan2(_mm_loadu_pd(y + 2 * k), _mm_loadu_pd(x + 2 * k));
+    for (k = 0; k < BLOCK / 2; ++k) _mm_storeu_pd(o + 2 * k, r[k]);
+}
+
+/* Whole blocks straight from the arrays (stride 1) or through a buffer (other strides),
+ * then the tail padded to one block with atan2(0, 1): every element goes through the same
+ * vector code whatever its position.  out_stride == 0: every iteration writes out[0], so
+ * the last one wins (C's sequential meaning). */
+#define ATAN2_N_VECTOR(block)                                                                 \
+    do {                                                                                      \
+        size_t whole, b, k;                                                                   \
+        double ty[BLOCK], tx[BLOCK], to[BLOCK];                                               \
+        if (out_stride == 0) {                                                                \
+            if (n == 0) return;                                                               \
+            y += n - 1;                                                                       \
+            x += n - 1;                                                                       \
+            n = 1;                                                                            \
+            out_stride = 1;                                                                   \
+        }                                                                                     \
+        whole = n - n % BLOCK;                                                                \
+        for (b = 0; b < whole; b += BLOCK) {                                                  \
+            if (out_stride == 1) {                                                            \
+                block(y + b, x + b, out + b);                                                 \
+            } else {                                                                          \
+                block(y + b, x + b, to);                                                      \
+                for (k = 0; k < BLOCK; ++k) out[(b + k) * out_stride] = to[k];                \
+            }                                                                                 \
+        }                                                                                     \
+        if (whole < n) {                                                                      \
+            const size_t rest = n - whole;                                                    \
+            for (k = 0; k < BLOCK; ++k) {                                                     \
+                ty[k] = k < rest ? y[whole + k] : 0.0;                                        \
+                tx[k] = k < rest ? x[whole + k] : 1.0;                                        \
+            }                                                                                 \
+            block(ty, tx, to);                                                                \
+            for (k = 0; k < rest; ++k) out[(whole + k) * out_stride] = to[k];                 \
+        }                                                                                     \
+    } while (0)
 
 /* One clone per ISA; the unattributed one is the x86-64 baseline (SSE2). */
 __attribute__((target("avx512f"))) static void atan2_n_avx512f(size_t n, const double *y,
                                                                const double *x, double *out,
                                                                size_t out_stride)
 {
-    atan2_n_vector(n, y, x, out, out_stride);
+    ATAN2_N_VECTOR(block_avx512f);
 }
 
 __attribute__((target("avx2"))) static void atan2_n_avx2(size_t n, const double *y,
                                                          const double *x, double *out,
                                                          size_t out_stride)
 {
-    atan2_n_vector(n, y, x, out, out_stride);
+    ATAN2_N_VECTOR(block_avx2);
 }
 
 __attribute__((target("avx"))) static void atan2_n_avx(size_t n, const double *y,
                                                        const double *x, double *out,
                                                        size_t out_stride)
 {
-    atan2_n_vector(n, y, x, out, out_stride);
+    ATAN2_N_VECTOR(block_avx);
 }
 
 static void atan2_n_sse2(size_t n, const double *y, const double *x, double *out,
                          size_t out_stride)
 {
-    atan2_n_vector(n, y, x, out, out_stride);
+    ATAN2_N_VECTOR(block_sse2);
 }
 
 typedef void atan2_n_fn(size_t, const double *, const double *, double *, size_t);
@@ -114,7 +139,7 @@ static const struct {
 #define N_CLONES (sizeof CLONES / sizeof CLONES[0])
 
 /* May clone i run on this CPU?  __builtin_cpu_supports also checks that the OS saves the
- * AVX / AVX-512 registers.  Callable from an ifunc resolver (before constructors run). */
+ * AVX / AVX-512 registers. */
 static int clone_supported(size_t i)
 {
     __builtin_cpu_init();
@@ -134,13 +159,22 @@ static size_t best_clone(void)
     return i;
 }
 
-static atan2_n_fn *resolve_atan2_n(void)
-{
-    return CLONES[best_clone()].fn;
-}
+/* The clone is picked on the first call, not by a GNU ifunc resolver: a resolver runs
+ * during relocation, before AddressSanitizer / UBSan are initialised, and crashed the
+ * sanitizer builds.  Threads racing on the first call all store the same pointer (atomic
+ * accesses, so there is no data race). */
+static atan2_n_fn *chosen_clone;
 
 void shoulder_atan2_n(size_t n, const double *y, const double *x, double *out,
-                      size_t out_stride) __attribute__((ifunc("resolve_atan2_n")));
+                      size_t out_stride)
+{
+    atan2_n_fn *fn = __atomic_load_n(&chosen_clone, __ATOMIC_RELAXED);
+    if (fn == NULL) {
+        fn = CLONES[best_clone()].fn;
+        __atomic_store_n(&chosen_clone, fn, __ATOMIC_RELAXED);
+    }
+    fn(n, y, x, out, out_stride);
+}
 
 int shoulder_vector_libm(void)
 {

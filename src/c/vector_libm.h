@@ -4,10 +4,12 @@
  *
  * The vector path is compiled in with GCC (>= 8; verified with 12.2) on x86-64 Linux with
  * glibc >= 2.35 (whose libmvec has atan2), unless SHOULDER_NO_VECTOR_LIBM is defined.  It
- * needs -fopenmp-simd (for `#pragma omp simd`) and -lm (glibc's libm.so linker script pulls
- * in libmvec.so.1 AS_NEEDED); it does NOT use -ffast-math, which breaks NaN handling.
+ * calls libmvec's atan2 variants by name (any -O level, with or without -fopenmp-simd), so
+ * shoulder_vector_libm() == 1 means they are used; it needs -lm (glibc's libm.so linker
+ * script pulls in libmvec.so.1 AS_NEEDED) and does NOT use -ffast-math.
  * One build serves every x86-64: clones for AVX-512F, AVX2, AVX and SSE2 (the x86-64
- * baseline), picked once at load time (GNU ifunc).  Anywhere else (other compilers, OS,
+ * baseline), picked once, on the first call (not by an ifunc resolver, which would run
+ * before AddressSanitizer is initialised).  Anywhere else (other compilers, OS,
  * architectures, or -DSHOULDER_NO_VECTOR_LIBM) the same functions are plain C99 loops over
  * the scalar libm.
  *
@@ -40,23 +42,19 @@
  * (AVX-512F, AVX2, AVX, baseline) chosen at load time, the same set as shoulder_atan2_n;
  * at -O3 each clone vectorises straight-line arithmetic at its own width (sqrt and division
  * stay single instructions with -fno-math-errno; with -ffp-contract=off the clones give
- * bit-identical results).  SHOULDER_OMP_SIMD: `#pragma omp simd` on the loop that follows.
- * Both expand to nothing in the portable build.  Usage:
+ * bit-identical results).  It expands to nothing in the portable build.  Usage:
  *
  *     SHOULDER_TARGET_CLONES
  *     static void arithmetic_pass(size_t n, const double *restrict a, double *restrict b)
  *     {
  *         size_t i;
- *         SHOULDER_OMP_SIMD
  *         for (i = 0; i < n; ++i) b[i] = sqrt(a[i]) / (1.0 + a[i]);
  *     }
  */
 #if SHOULDER_HAVE_VECTOR_LIBM
 #define SHOULDER_TARGET_CLONES __attribute__((target_clones("avx512f", "avx2", "avx", "default")))
-#define SHOULDER_OMP_SIMD _Pragma("omp simd")
 #else
 #define SHOULDER_TARGET_CLONES
-#define SHOULDER_OMP_SIMD
 #endif
 
 /* Elements per vector block: the widest clone (AVX-512, 8 doubles).  Batches whose length

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2 as _chi2_dist
 
-from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym._arrays import as_float_array, as_positive_scalar, is_real_number
 from shoulder_sym.errors import InputError, ShoulderError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.kinematics.legshoulder import LegShoulder, gauss_newton
@@ -47,8 +49,27 @@ MAX_GRID_POINTS = 41
 WEAK_RELATIVE = 0.05
 #: Singular values below this fraction of the largest count as zero (rank).
 RANK_RTOL = 1e-6
-#: A fit whose chi-square exceeds dof + CHI2_SIGMAS sqrt(2 dof) does not explain the data.
-CHI2_SIGMAS = 8.0
+#: Tail probability of the strict chi-square test, each tail: a fit whose chi-square is
+#: above the chi-square(dof) quantile 1 - CHI2_TAIL does not explain the data (or sigma is
+#: too small); one below the CHI2_TAIL quantile fits better than the noise allows (sigma,
+#: or sigma_theta, too large: the covariance would be too big).  1e-9 ~ 6 sigma.
+CHI2_TAIL = 1e-9
+#: A self-calibration reading whose own chi-square (its 4 leg residuals at its best pose,
+#: whitened) is above the chi-square(1) quantile 1 - OUTLIER_TAIL is dropped as an outlier
+#: (1e-7: ~5.3 sigma; a clean set of 10^4 readings loses one with probability ~1e-3).
+OUTLIER_TAIL = 1e-7
+#: self_calibrate raises instead of dropping more than this fraction of the readings
+#: (that many faulty readings mean a wrong nominal or wrong sigma, not a few bad rows).
+MAX_DROPPED_FRACTION = 0.2
+#: Rounds of refit-and-reclassify after which self_calibrate's outlier set must be stable.
+MAX_OUTLIER_ROUNDS = 8
+#: Each round drops only readings whose chi-square is within this factor of the worst one
+#: (and above the OUTLIER_TAIL quantile): gross outliers go first, then the fit is redone.
+OUTLIER_STEP = 100.0
+#: Fewest measured poses :func:`fix_gauge` needs: the two frame rotations (6 unknowns)
+#: from S_est,k = R_base S_k R_moving^T; two poses leave a rotation about the axis of their
+#: relative rotation free, three with non-parallel relative rotation axes fix both.
+MIN_GAUGE_POSES = 3
 #: A calibrated point or offset further than this (m) from the nominal: wrong nominal.
 MAX_CHANGE = 0.02
 GAUGE_CONVENTION = (
@@ -76,8 +97,13 @@ class Calibration:
     weak_directions: (k, 28) unit parameter directions whose singular value is below
         WEAK_RELATIVE of the largest (worst first); weak_std (k,) their std (m).
     chi2, dof: sum of squared residuals / sigma^2 and its degrees of freedom.
-    poses: (n, 3) estimated poses (rad) for self-calibration, None otherwise.
+    poses: (n, 3) estimated poses (rad) for self-calibration (one row per input reading,
+        NaN for dropped ones), None otherwise.
     gauge: the gauge convention (self-calibration), "" otherwise.
+    dropped: (k,) indices of the input readings self_calibrate left out, ascending;
+        dropped_reason: (k,) why, "no pose" (no pose under the nominal or the calibrated
+        model) or "outlier" (chi-square of its legs above OUTLIER_TAIL).
+    sigma, sigma_theta: the leg noise (m) and pose-measurement noise (rad) assumed.
     """
 
     model: LegModel
@@ -93,6 +119,10 @@ class Calibration:
     iterations: int
     poses: np.ndarray | None = None
     gauge: str = ""
+    dropped: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    dropped_reason: tuple[str, ...] = ()
+    sigma: float = DEFAULT_SIGMA
+    sigma_theta: float = 0.0
 
     @property
     def std(self) -> np.ndarray:
@@ -169,14 +199,28 @@ def _information(H: np.ndarray, Z: np.ndarray, sigma: float):
     return cov, rank, sv, directions, std
 
 
+def chi2_bounds(dof: int) -> tuple[float, float]:
+    """The strict test's acceptance interval (low, high) for a chi-square with ``dof``
+    degrees of freedom: its CHI2_TAIL and 1 - CHI2_TAIL quantiles."""
+    return float(_chi2_dist.ppf(CHI2_TAIL, dof)), float(_chi2_dist.isf(CHI2_TAIL, dof))
+
+
 def _check_fit(chi2: float, dof: int, rms: float, sigma: float, x: np.ndarray,
                x0: np.ndarray) -> None:
-    if dof > 0 and chi2 > dof + CHI2_SIGMAS * math.sqrt(2 * dof):
+    low, high = chi2_bounds(dof) if dof > 0 else (0.0, math.inf)
+    if chi2 > high:
         raise CalibrationError(
             f"the calibrated model does not explain the data: chi-square {chi2:.4g} for "
-            f"{dof} degrees of freedom (RMS leg residual {rms:.3g} m = {rms / sigma:.3g} "
-            "sigma); the nominal is wrong (other robot, legs in another order), the data "
-            "hold outliers, or sigma is too small")
+            f"{dof} degrees of freedom (accepted: {low:.4g}..{high:.4g}; RMS leg residual "
+            f"{rms:.3g} m = {rms / sigma:.3g} sigma); the nominal is wrong (other robot, "
+            "legs in another order), the data hold outliers, or sigma (or sigma_theta) is "
+            "too small")
+    if chi2 < low:
+        raise CalibrationError(
+            f"the fit is better than the stated noise allows: chi-square {chi2:.4g} for "
+            f"{dof} degrees of freedom (accepted: {low:.4g}..{high:.4g}; RMS leg residual "
+            f"{rms:.3g} m = {rms / sigma:.3g} sigma): sigma (or sigma_theta) is too large, "
+            "so the covariance would be too large as well; pass the real noise level")
     moved = np.abs(x - x0)
     k = int(np.argmax(moved))
     if moved[k] > MAX_CHANGE:
@@ -186,16 +230,35 @@ def _check_fit(chi2: float, dof: int, rms: float, sigma: float, x: np.ndarray,
 
 
 # -- calibration from measured poses ------------------------------------------------------------
-def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int = 50,
-              strict: bool = True) -> Calibration:
+def _pose_weights(x: np.ndarray, theta: np.ndarray, sigma: float,
+                  sigma_theta: float) -> np.ndarray:
+    """(n, 4, 4) W_k = sigma^2 Sigma_k^-1, Sigma_k = sigma^2 I + sigma_theta^2 J_k J_k^T the
+    covariance of rho_k - ik(theta_k) when the measured pose theta_k carries i.i.d.
+    N(0, sigma_theta^2) errors (J_k = d rho / d theta there, linearised: errors in
+    variables by effective variance).  The identity for sigma_theta = 0."""
+    n = theta.shape[0]
+    if sigma_theta == 0.0:
+        return np.broadcast_to(np.eye(4), (n, 4, 4))
+    Jt = _tjac(x, theta)
+    cov = np.eye(4) + (sigma_theta / sigma) ** 2 * np.einsum("nki,nli->nkl", Jt, Jt)
+    return np.linalg.inv(cov)
+
+
+def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, sigma_theta: float = 0.0,
+              max_iter: int = 50, strict: bool = True) -> Calibration:
     """Identify the 28 parameters from measured poses theta (n, 3) rad and leg readings
     rho (n, 4) m, n >= MIN_POSES, starting from ``nominal`` (LegModel or Geometry).
 
-    Maximum likelihood under i.i.d. N(0, sigma^2) leg noise: Gauss-Newton (with step
-    halving) on rho - ik(theta; x).  Poses are taken as exact (their error must be small
-    next to sigma / |d rho / d theta|).  Raises CalibrationError for a degenerate pose set
-    (rank < 28) and, if ``strict``, for a fit that does not explain the data (chi-square
-    test) or that moves a parameter by more than MAX_CHANGE (a wrong nominal).
+    Maximum likelihood under i.i.d. N(0, sigma^2) leg noise (m) and i.i.d.
+    N(0, sigma_theta^2) errors of the measured angles (rad; 0: exact poses): Gauss-Newton
+    (with step halving) on rho - ik(theta; x), each pose's four residuals weighted by the
+    inverse of their covariance sigma^2 I + sigma_theta^2 J J^T (J = d rho / d theta; errors
+    in variables, linearised).  With the right sigma_theta the covariance and the
+    chi-square are honest; with sigma_theta = 0 and noisy poses the covariance is too small
+    and the strict test rejects large pose sets.  Raises CalibrationError for a degenerate
+    pose set (rank < 28) and, if ``strict``, for a fit outside the two-sided chi-square
+    test (chi2_bounds: noise larger, or smaller, than sigma / sigma_theta say) or that
+    moves a parameter by more than MAX_CHANGE (a wrong nominal).
     """
     th = _rows(theta, "theta", 3, "rad", MIN_POSES)
     r = _rows(rho, "rho", 4, "m", MIN_POSES)
@@ -203,6 +266,7 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
         raise InputError(f"theta and rho must have the same number of rows; got "
                          f"{th.shape[0]} and {r.shape[0]}")
     sigma = as_positive_scalar(sigma, "sigma", "m")
+    sigma_theta = _non_negative(sigma_theta, "sigma_theta", "rad")
     nom = _nominal(nominal)
     x0 = nom.parameters
     J = _pjac(x0, th)
@@ -214,41 +278,50 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
                                "poses); measure poses spread over the workspace "
                                "(see design_poses)")
     x = x0.copy()
-    res = (r - _ik(x, th)).ravel()
+    res = r - _ik(x, th)
     rms_before = float(np.sqrt(np.mean(res**2)))
-    cost = res @ res
     it = 0
-    while it < max_iter:
-        it += 1
-        # normal equations (28 x 28, cond ~ 4e4): einsum and a small solve, no threaded
-        # BLAS call on the tall 4n x 28 matrix (which costs 100x on a loaded 2-core host)
-        J = _pjac(x, th)
-        try:
-            step = np.linalg.solve(np.einsum("nki,nkj->ij", J, J),
-                                   np.einsum("nki,nk->i", J, res.reshape(-1, 4)))
-        except np.linalg.LinAlgError:
-            step = np.full(N_PARAMETERS, np.nan)
-        if not np.all(np.isfinite(step)):
-            raise CalibrationError(
-                f"degenerate pose set / data: the Gauss-Newton normal equations became "
-                f"singular at iteration {it} (the fit diverged); check that theta is in rad "
-                f"(max |theta| = {np.max(np.abs(th)):.3g}; degrees? use np.radians), that "
-                "theta and rho rows belong together, and that the poses are spread over the "
-                "workspace (see design_poses)")
-        t = 1.0
-        while True:
-            xn = x + t * step
-            rn = (r - _ik(xn, th)).ravel()
-            cn = rn @ rn
-            if cn <= cost or t < 1e-6:
+    # the weights depend (weakly) on x through J: fixed within a Gauss-Newton run, then
+    # recomputed at its result and the run repeated (it converges in a step or two)
+    for _ in range(2 if sigma_theta > 0 else 1):
+        W = _pose_weights(x, th, sigma, sigma_theta)
+        cost = float(np.einsum("nk,nkl,nl->", res, W, res))
+        run = 0
+        while run < max_iter:
+            run += 1
+            it += 1
+            # normal equations (28 x 28, cond ~ 4e4): einsum and a small solve, no threaded
+            # BLAS call on the tall 4n x 28 matrix (which costs 100x on a loaded 2-core host)
+            J = _pjac(x, th)
+            WJ = W @ J
+            try:
+                step = np.linalg.solve(np.einsum("nki,nkj->ij", J, WJ),
+                                       np.einsum("nki,nk->i", WJ, res))
+            except np.linalg.LinAlgError:
+                step = np.full(N_PARAMETERS, np.nan)
+            if not np.all(np.isfinite(step)):
+                raise CalibrationError(
+                    f"degenerate pose set / data: the Gauss-Newton normal equations became "
+                    f"singular at iteration {it} (the fit diverged); check that theta is in "
+                    f"rad (max |theta| = {np.max(np.abs(th)):.3g}; degrees? use np.radians), "
+                    "that theta and rho rows belong together, and that the poses are spread "
+                    "over the workspace (see design_poses)")
+            t = 1.0
+            while True:
+                xn = x + t * step
+                rn = r - _ik(xn, th)
+                cn = float(np.einsum("nk,nkl,nl->", rn, W, rn))
+                if cn <= cost or t < 1e-6:
+                    break
+                t *= 0.5
+            small = np.max(np.abs(t * step)) <= 1e-13 or cost - cn <= 1e-15 * cost
+            x, res, cost = xn, rn, cn
+            if small:
                 break
-            t *= 0.5
-        small = np.max(np.abs(t * step)) <= 1e-13 or cost - cn <= 1e-15 * cost
-        x, res, cost = xn, rn, cn
-        if small:
-            break
+    W = _pose_weights(x, th, sigma, sigma_theta)
+    cost = float(np.einsum("nk,nkl,nl->", res, W, res))
     J = _pjac(x, th)
-    cov, rank, svr, weak, wstd = _information(np.einsum("nki,nkj->ij", J, J),
+    cov, rank, svr, weak, wstd = _information(np.einsum("nki,nkj->ij", J, W @ J),
                                               np.eye(N_PARAMETERS), sigma)
     dof = res.size - N_PARAMETERS
     chi2 = float(cost / sigma**2)
@@ -257,7 +330,19 @@ def calibrate(theta, rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: in
         _check_fit(chi2, dof, rms_after, sigma, x, x0)
     return Calibration(model=LegModel.from_parameters(x), covariance=cov, rank=rank,
                        rms_before=rms_before, rms_after=rms_after, singular_values=svr,
-                       weak_directions=weak, weak_std=wstd, chi2=chi2, dof=dof, iterations=it)
+                       weak_directions=weak, weak_std=wstd, chi2=chi2, dof=dof, iterations=it,
+                       sigma=sigma, sigma_theta=sigma_theta)
+
+
+def _non_negative(value, name: str, unit: str) -> float:
+    """A finite float >= 0 (0 allowed, unlike as_positive_scalar)."""
+    if is_real_number(value) and float(value) == 0.0:
+        return 0.0
+    try:
+        return as_positive_scalar(value, name, unit)
+    except InputError:
+        raise InputError(f"{name} must be a finite number >= 0 ({unit}); got {value!r}") \
+            from None
 
 
 # -- self-calibration from the legs alone --------------------------------------------------------
@@ -309,48 +394,15 @@ def _reduced_system(x, th, r):
     return H, g, Uinv, W, bt
 
 
-def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int = 100,
-                   strict: bool = True,
-                   progress: Callable[[int, float], None] | None = None) -> Calibration:
-    """Identify the model from leg readings rho (n, 4) m alone, n >= MIN_POSES_SELF.
-
-    Unknowns: the 28 parameters and the n poses; maximum likelihood by Gauss-Newton on
-    the 4 n leg residuals, the poses eliminated by a Schur complement (3 x 3 per pose).
-    The joint Jacobian has rank 28 + 3 n - 6: the 6 gauge directions (gauge_directions)
-    are removed from every step and finally fixed by GAUGE_CONVENTION; ``rank`` reports
-    the 22 identifiable combinations and ``covariance`` is in that gauge.
-    ``progress(iteration, rms)`` is called after each iteration (for long runs).
-    Raises CalibrationError for degenerate readings (fewer than MIN_DISTINCT_SELF = 23
-    distinct rows, or an identification rank below SELF_RANK = 22 at the solution), where
-    no initial pose exists under the nominal, and (strict)
-    for a fit that does not explain the data or a wrong nominal, as :func:`calibrate`.
-    """
-    r = _rows(rho, "rho", 4, "m", MIN_POSES_SELF)
-    distinct = np.unique(r, axis=0).shape[0]
-    if distinct < MIN_DISTINCT_SELF:
-        raise CalibrationError(f"degenerate readings: only {distinct} distinct rows of rho "
-                               f"among {r.shape[0]}; self-calibration needs at least "
-                               f"{MIN_DISTINCT_SELF} distinct poses to identify the "
-                               f"{SELF_RANK} combinations (MIN_DISTINCT_SELF)")
-    sigma = as_positive_scalar(sigma, "sigma", "m")
-    nom = _nominal(nominal)
-    x0 = nom.parameters
-    start = LegShoulder(nom, half_range=math.pi).fk(r, errors="status")
-    th = start.raw_theta.copy()
-    # a wrong nominal leaves the legs INCONSISTENT, but each must still have a pose
-    found = np.isin(start.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
-    bad = ~found | ~np.isfinite(th).all(axis=1)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise CalibrationError(f"{int(bad.sum())} leg readings have no pose under the nominal "
-                               f"model (first: row {k}, {Status(int(start.status[k])).name}); "
-                               "the nominal is wrong or those readings are faulty")
-    rms_before = float(np.sqrt(np.mean(start.residual**2)))
-    x = x0.copy()
+def _self_fit(x: np.ndarray, th: np.ndarray, r: np.ndarray, max_iter: int,
+              progress: Callable[[int, float], None] | None, it0: int):
+    """Gauss-Newton over (parameters, poses) from (x, th) on readings r; gauge directions
+    removed from every step.  Returns (x, th, iterations so far)."""
     res = r - _ik(x, th)
     cost = float(np.sum(res**2))
-    it = 0
-    for it in range(1, max_iter + 1):
+    it = it0
+    for _ in range(max_iter):
+        it += 1
         try:
             H, g, Uinv, W, bt = _reduced_system(x, th, res)
             N = _null(gauge_directions(x))
@@ -375,30 +427,215 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
             progress(it, math.sqrt(cost / res.size))
         if small:
             break
-    # the gauge: rotate the frames onto the nominal ones, then re-solve the poses exactly
-    x = _fix_gauge(x, x0)
-    th, _, _ = _best_poses(x, r, th)
-    res = r - _ik(x, th)
-    cost = float(np.sum(res**2))
-    H, _, _, _, _ = _reduced_system(x, th, res)
-    Z = _null(gauge_directions(x0))
-    cov, _, svr, weak, wstd = _information(H, Z, sigma)  # rank: of the full H, below
+    return x, th, it
+
+
+def _self_rank(H: np.ndarray, n: int) -> int:
+    """Rank of the reduced identification matrix H; CalibrationError below SELF_RANK."""
     full = np.linalg.eigvalsh(0.5 * (H + H.T))[::-1]
     rank = int(np.sum(_relative_sv(full) > RANK_RTOL))
     if rank < SELF_RANK:
         raise CalibrationError(f"degenerate readings: the identification matrix over these "
-                               f"{r.shape[0]} readings has rank {rank} < {SELF_RANK} (the "
+                               f"{n} readings has rank {rank} < {SELF_RANK} (the "
                                "poses do not span enough of the workspace); take readings "
                                "spread over the workspace")
-    dof = res.size - 3 * r.shape[0] - rank
+    return rank
+
+
+def _poses_under(x: np.ndarray, r: np.ndarray):
+    """(theta (n, 3), has_pose (n,)) of readings r under parameters x: the gauss-newton FK
+    over |theta_i| <= pi; a wrong model leaves legs INCONSISTENT, but each must have a pose."""
+    res = LegShoulder(LegModel.from_parameters(x), half_range=math.pi).fk(r, errors="status")
+    th = res.raw_theta.copy()
+    found = np.isin(res.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
+    return th, found & np.isfinite(th).all(axis=1), res
+
+
+def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int = 100,
+                   strict: bool = True,
+                   progress: Callable[[int, float], None] | None = None) -> Calibration:
+    """Identify the model from leg readings rho (n, 4) m alone, n >= MIN_POSES_SELF.
+
+    Unknowns: the 28 parameters and the n poses; maximum likelihood by Gauss-Newton on
+    the 4 n leg residuals, the poses eliminated by a Schur complement (3 x 3 per pose).
+    The joint Jacobian has rank 28 + 3 n - 6: the 6 gauge directions (gauge_directions)
+    are removed from every step and finally fixed by GAUGE_CONVENTION (or, from a few
+    measured poses, by :func:`fix_gauge`); ``rank`` reports the 22 identifiable
+    combinations and ``covariance`` is in that gauge.
+
+    Faulty readings are left out, not fatal: a reading with no pose under the nominal
+    model is left out of the first fit; after each fit every reading is re-classified under
+    the calibrated model (its best pose; "no pose" if FK finds none, "outlier" if the
+    chi-square of its four leg residuals exceeds the chi-square(1) quantile
+    1 - OUTLIER_TAIL) and the fit is repeated on the others until that set is stable
+    (at most MAX_OUTLIER_ROUNDS).  ``dropped`` / ``dropped_reason`` report them; their
+    ``poses`` rows are NaN.  ``progress(iteration, rms)`` is called after each iteration.
+    Raises CalibrationError for degenerate readings (fewer than MIN_DISTINCT_SELF = 23
+    distinct rows, or an identification rank below SELF_RANK = 22 at the solution), when
+    more than MAX_DROPPED_FRACTION of the readings would be dropped (a wrong nominal or
+    sigma), and (strict) for a fit that does not explain the data or a wrong nominal, as
+    :func:`calibrate`.
+    """
+    r = _rows(rho, "rho", 4, "m", MIN_POSES_SELF)
+    n = r.shape[0]
+    distinct = np.unique(r, axis=0).shape[0]
+    if distinct < MIN_DISTINCT_SELF:
+        raise CalibrationError(f"degenerate readings: only {distinct} distinct rows of rho "
+                               f"among {n}; self-calibration needs at least "
+                               f"{MIN_DISTINCT_SELF} distinct poses to identify the "
+                               f"{SELF_RANK} combinations (MIN_DISTINCT_SELF)")
+    sigma = as_positive_scalar(sigma, "sigma", "m")
+    nom = _nominal(nominal)
+    x0 = nom.parameters
+    th_all, keep, start = _poses_under(x0, r)
+    no_pose = ~keep
+    first_bad = int(np.flatnonzero(no_pose)[0]) if no_pose.any() else -1
+
+    def too_many(kept: np.ndarray, why: str) -> None:
+        if n - kept.sum() > MAX_DROPPED_FRACTION * n or kept.sum() < MIN_POSES_SELF:
+            raise CalibrationError(
+                f"{n - int(kept.sum())} of {n} leg readings {why} (more than "
+                f"MAX_DROPPED_FRACTION = {MAX_DROPPED_FRACTION}): the nominal is wrong (other "
+                "robot, legs in another order), sigma is too small, or the readings are faulty"
+                + (f" (first without a pose: row {first_bad}, "
+                   f"{Status(int(start.status[first_bad])).name})" if first_bad >= 0 else ""))
+
+    too_many(keep, "have no pose under the nominal model")
+    rms_before = float(np.sqrt(np.mean(start.residual[keep] ** 2)))
+    x, th = x0.copy(), th_all.copy()
+    it = 0
+    threshold = float(_chi2_dist.isf(OUTLIER_TAIL, 1))
+    reason = np.full(n, "", dtype=object)
+    reason[~keep] = "no pose"
+    for _ in range(MAX_OUTLIER_ROUNDS):
+        xk, thk, it = _self_fit(x, th[keep], r[keep], max_iter, progress, it)
+        x = xk
+        th[keep] = thk
+        _self_rank(_reduced_system(x, thk, r[keep] - _ik(x, thk))[0], int(keep.sum()))
+        # re-classify every reading under the calibrated model
+        th_new, has_pose, _ = _poses_under(x, r)
+        th_new[keep], _, _ = _best_poses(x, r[keep], thk)  # the fitted ones, polished
+        chi2_each = np.sum((r - _ik(x, np.where(has_pose[:, None], th_new, 0.0))) ** 2,
+                           axis=1) / sigma**2
+        # gross outliers first: a fit they spoiled makes good readings look bad too, so
+        # each round drops only those within a factor OUTLIER_STEP of the worst
+        worst = float(np.max(chi2_each[has_pose])) if has_pose.any() else 0.0
+        cut = max(threshold, worst / OUTLIER_STEP)
+        new_keep = has_pose & (chi2_each <= cut)
+        reason = np.where(~has_pose, "no pose", np.where(new_keep, "", "outlier"))
+        th = np.where(has_pose[:, None], th_new, th)
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    else:  # not stable after MAX_OUTLIER_ROUNDS: fit the last set once more
+        x, th[keep], it = _self_fit(x, th[keep], r[keep], max_iter, progress, it)
+    too_many(keep, "have no pose or are outliers under the calibrated model")
+    # the gauge: rotate the frames onto the nominal ones, then re-solve the poses exactly
+    x = _fix_gauge(x, x0)
+    rk = r[keep]
+    thk, _, _ = _best_poses(x, rk, th[keep])
+    res = rk - _ik(x, thk)
+    cost = float(np.sum(res**2))
+    H, _, _, _, _ = _reduced_system(x, thk, res)
+    Z = _null(gauge_directions(x0))
+    cov, _, svr, weak, wstd = _information(H, Z, sigma)  # rank: of the full H, below
+    rank = _self_rank(H, rk.shape[0])
+    dof = res.size - 3 * rk.shape[0] - rank
     chi2 = cost / sigma**2
     rms_after = float(np.sqrt(np.mean(res**2)))
     if strict:
         _check_fit(chi2, dof, rms_after, sigma, x, x0)
+    poses = np.full((n, 3), np.nan)
+    poses[keep] = thk
+    dropped = np.flatnonzero(~keep)
     return Calibration(model=LegModel.from_parameters(x), covariance=cov, rank=rank,
                        rms_before=rms_before, rms_after=rms_after, singular_values=svr,
                        weak_directions=weak, weak_std=wstd, chi2=chi2, dof=dof, iterations=it,
-                       poses=th, gauge=GAUGE_CONVENTION)
+                       poses=poses, gauge=GAUGE_CONVENTION, dropped=dropped,
+                       dropped_reason=tuple(str(reason[k]) for k in dropped), sigma=sigma)
+
+
+def _rotations(theta: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) S(theta) from the generated rotation_matrix."""
+    return np.asarray(gen.rotation_matrix(*theta.T)).reshape(-1, 3, 3)
+
+
+def _polar(M: np.ndarray) -> np.ndarray:
+    """The rotation nearest M (maximises tr(R^T M))."""
+    U, _, Vt = np.linalg.svd(M)
+    return U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+
+
+def fix_gauge(calibration: Calibration, theta, rows=None) -> Calibration:
+    """Fix the self-calibration gauge (the orientation of the base and moving frames) from
+    measured poses: ``theta`` (m, 3) rad, measured (tracker, encoder) at the readings
+    ``rows`` (m,) of the rho given to :func:`self_calibrate` (default: rows 0..m-1).
+
+    Legs alone cannot tell the frames' orientation: a_i -> R_b a_i, p_i -> R_m p_i with
+    S -> R_b S R_m^T leaves every leg length unchanged.  The measured poses S_k and the
+    self-calibrated ones S'_k satisfy S'_k = R_b S_k R_m^T; the two rotations are the least
+    squares solution of sum_k |S'_k - R_b S_k R_m^T|_F^2 (alternating polar decompositions
+    from the identity).  The maths needs MIN_GAUGE_POSES = 3 poses: one fixes R_b given R_m,
+    a second fixes R_m up to a rotation about the axis of S_1^T S_2, a third whose relative
+    rotation has another axis removes that; fewer raise CalibrationError (and so do poses
+    whose relative rotations are all about one axis).  Returns the calibration in the
+    measured poses' frames: model, poses and covariance rotated (the covariance does not
+    include the uncertainty of the two rotations themselves), ``gauge`` saying so.
+    """
+    if calibration.poses is None:
+        raise InputError("fix_gauge needs a self_calibrate result (with estimated poses); "
+                         "calibrate() with measured poses has no free gauge")
+    th = as_float_array(theta, "theta", 3, "rad", finite=True).reshape(-1, 3)
+    m = th.shape[0]
+    idx = np.arange(m) if rows is None else np.asarray(rows)
+    n = calibration.poses.shape[0]
+    if idx.shape != (m,) or idx.dtype.kind not in "iu" or (idx < 0).any() or (idx >= n).any():
+        raise InputError(f"rows must be {m} integer indices in 0..{n - 1} (one per row of "
+                         f"theta) into the readings given to self_calibrate; got {rows!r}")
+    est = calibration.poses[idx]
+    ok = np.isfinite(est).all(axis=1)
+    if not ok.all():
+        raise InputError(f"rows {idx[~ok].tolist()} were dropped by self_calibrate "
+                         "(calibration.dropped): they have no estimated pose")
+    if m < MIN_GAUGE_POSES:
+        raise CalibrationError(f"fix_gauge needs at least MIN_GAUGE_POSES = {MIN_GAUGE_POSES} "
+                               f"measured poses (two frame rotations); got {m}")
+    Sm, Se = _rotations(th), _rotations(est)
+    # identifiability: the relative rotations S_1^T S_k must not all share one axis
+    rel = Rotation.from_matrix(np.einsum("ji,njk->nik", Sm[0], Sm[1:])).as_rotvec()
+    if np.linalg.matrix_rank(rel, tol=1e-3 * max(np.max(np.abs(rel)), 1e-300)) < 2:
+        raise CalibrationError("fix_gauge: the measured poses' relative rotations are all "
+                               "about one axis (or zero), which leaves the moving frame's "
+                               "rotation about it free; measure poses turned about two axes")
+    Rb, Rm = np.eye(3), np.eye(3)
+    for _ in range(500):
+        Rb_new = _polar(np.einsum("nij,jk,nlk->il", Se, Rm, Sm))  # sum S'_k R_m S_k^T
+        Rm_new = _polar(np.einsum("nji,jk,nkl->il", Se, Rb_new, Sm))  # sum S'_k^T R_b S_k
+        change = max(np.max(np.abs(Rb_new - Rb)), np.max(np.abs(Rm_new - Rm)))
+        Rb, Rm = Rb_new, Rm_new
+        if change <= 1e-15:
+            break
+    x = calibration.model.parameters
+    a, p = x[:12].reshape(4, 3), x[12:24].reshape(4, 3)
+    xn = np.concatenate([(a @ Rb).ravel(), (p @ Rm).ravel(), x[24:]])  # R_b^T a_i, R_m^T p_i
+    T = np.eye(N_PARAMETERS)
+    for k in range(4):
+        T[3 * k:3 * k + 3, 3 * k:3 * k + 3] = Rb.T
+        T[12 + 3 * k:15 + 3 * k, 12 + 3 * k:15 + 3 * k] = Rm.T
+    cov = T @ calibration.covariance @ T.T
+    poses = np.full_like(calibration.poses, np.nan)
+    have = np.isfinite(calibration.poses).all(axis=1)
+    S_all = np.einsum("ji,njk,kl->nil", Rb, _rotations(calibration.poses[have]), Rm)
+    poses[have] = Rotation.from_matrix(S_all).as_euler("xyz")  # S = Rz Ry Rx
+    weak = calibration.weak_directions @ T.T
+    gauge = (f"frames fixed from {m} measured poses (fix_gauge): base frame rotated by "
+             f"{np.degrees(Rotation.from_matrix(Rb).magnitude()):.4g} deg, moving frame by "
+             f"{np.degrees(Rotation.from_matrix(Rm).magnitude()):.4g} deg from the "
+             "self-calibration gauge")
+    from dataclasses import replace
+
+    return replace(calibration, model=LegModel.from_parameters(xn), covariance=cov,
+                   weak_directions=weak, poses=poses, gauge=gauge)
 
 
 def _best_poses(x: np.ndarray, rho: np.ndarray, theta: np.ndarray):

@@ -14,6 +14,7 @@ If the extension was not built (no C compiler at install) every call raises
 from __future__ import annotations
 
 import hashlib
+import importlib
 from importlib import resources
 from typing import NamedTuple
 
@@ -22,13 +23,24 @@ import numpy as np
 from shoulder_sym._arrays import as_positive_scalar
 from shoulder_sym.errors import BackendError, InputError
 
-try:
-    from shoulder_sym import _ckin
-except ImportError as exc:  # pragma: no cover - depends on the install
-    _ckin = None
-    _IMPORT_ERROR = f"{type(exc).__name__}: {exc}"
-else:
-    _IMPORT_ERROR = ""
+
+def _import_ckin():
+    """(the extension module or None, why it is missing: "" if it loaded).  Imported by its
+    full name: ``from shoulder_sym import _ckin`` during the package's own import would
+    report a missing file as "partially initialized module ... circular import"."""
+    try:
+        return importlib.import_module("shoulder_sym._ckin"), ""
+    except ModuleNotFoundError as exc:
+        if exc.name != "shoulder_sym._ckin":  # pragma: no cover - a dependency is missing
+            return None, f"{type(exc).__name__}: {exc}"
+        return None, ("no compiled shoulder_sym._ckin is installed: the install skipped the "
+                      "optional C extension, most likely because no C compiler was found "
+                      "(pip prints a warning saying so)")
+    except ImportError as exc:  # pragma: no cover - a broken build (e.g. a missing symbol)
+        return None, f"shoulder_sym._ckin is installed but does not load: {exc}"
+
+
+_ckin, _IMPORT_ERROR = _import_ckin()
 
 BUILD_HINT = ("build it with a C compiler: `pip install -e .` (or `pip install .`) from the "
               "source tree, or `make regenerate` after regenerating generated/; "

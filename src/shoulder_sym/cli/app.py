@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     json_option(s)
     from shoulder_sym.cli.calibration import add_parsers  # issue 13: calibrate, calibration-study
     add_parsers(sub, fmt)
+    from shoulder_sym.cli.draw import add_parser as add_draw
+
+    add_draw(sub, fmt)
     return p
 
 
@@ -535,9 +538,15 @@ def cmd_calibration_study(args, out: _Output) -> int:
     return run_study(args, out, _Progress)
 
 
+def cmd_draw(args, out: _Output) -> int:
+    from shoulder_sym.cli.draw import run_draw
+
+    return run_draw(args, out)
+
+
 COMMANDS = {"ik": cmd_ik, "fk": cmd_fk, "study": cmd_study, "coefficients": cmd_coefficients,
             "workspace": cmd_workspace, "calibrate": cmd_calibrate,
-            "calibration-study": cmd_calibration_study}
+            "calibration-study": cmd_calibration_study, "draw": cmd_draw}
 
 
 def main(argv=None) -> int:

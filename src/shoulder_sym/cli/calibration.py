@@ -22,7 +22,12 @@ from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel
 
 def add_parsers(sub, fmt) -> None:
     """Add the two subcommands to the ``shoulder-sym`` subparsers ``sub``."""
-    from shoulder_sym.cli.options import int_at_least, json_option, positive_float
+    from shoulder_sym.cli.options import (
+        int_at_least,
+        json_option,
+        non_negative_float,
+        positive_float,
+    )
 
     positive, seed, json_option = positive_float, int_at_least(0), json_option
     s = sub.add_parser(
@@ -38,6 +43,8 @@ def add_parsers(sub, fmt) -> None:
                    help="self-calibrate from the leg columns even if poses are given")
     s.add_argument("--sigma", type=positive, default=DEFAULT_SIGMA,
                    help="leg noise level (m)")
+    s.add_argument("--sigma-theta", type=non_negative_float, default=0.0, metavar="RAD",
+                   help="noise of the measured angles (rad; 0: exact poses)")
     s.add_argument("--deg", action="store_true", help="angles in the file are in degrees")
     s.add_argument("--out", metavar="MODEL.json", help="write the calibrated model (JSON)")
     s.add_argument("--plot", metavar="FILE.png",
@@ -123,7 +130,7 @@ def run_calibrate(args, out) -> int:
         c = cal.self_calibrate(rho, nominal, args.sigma, progress=tick)
         mode = "self-calibration from the legs alone"
     else:
-        c = cal.calibrate(theta, rho, nominal, args.sigma)
+        c = cal.calibrate(theta, rho, nominal, args.sigma, sigma_theta=args.sigma_theta)
         mode = "calibration from measured poses"
     x0, x = nominal.parameters, c.model.parameters
     out.print(f"{mode}: {rho.shape[0]} rows of {args.file}, sigma = {args.sigma:g} m")
@@ -131,6 +138,10 @@ def run_calibrate(args, out) -> int:
     out.print(f"RMS leg residual: nominal {c.rms_before:.4g} m -> calibrated "
               f"{c.rms_after:.4g} m; chi-square {c.chi2:.4g} for {c.dof} dof; "
               f"{c.iterations} iterations")
+    if c.dropped.size:
+        out.print(f"dropped {c.dropped.size} readings (data rows counted from 0): "
+                  + ", ".join(f"{k} ({why})" for k, why in zip(c.dropped.tolist(),
+                                                               c.dropped_reason, strict=True)))
     out.print("parameter     nominal (m)      calibrated (m)   change (mm)  std (mm)")
     for k, name in enumerate(PARAMETER_NAMES):
         out.print(f"  {name:4s}  {x0[k]:+.9f}    {x[k]:+.9f}    {(x[k] - x0[k]) * 1e3:+8.4f}"
@@ -153,6 +164,8 @@ def run_calibrate(args, out) -> int:
         "mode": "self_calibrate" if legs_only else "calibrate", "rows": rho.shape[0],
         "sigma_m": args.sigma, "rank": c.rank, "rms_before_m": c.rms_before,
         "rms_after_m": c.rms_after, "chi2": c.chi2, "dof": c.dof, "gauge": c.gauge,
+        "sigma_theta_rad": c.sigma_theta, "dropped_rows": c.dropped,
+        "dropped_reason": list(c.dropped_reason),
         "parameter_names": list(PARAMETER_NAMES), "nominal_m": x0, "calibrated_m": x,
         "std_m": c.std, "covariance_m2": c.covariance,
         "singular_values_relative": c.singular_values,

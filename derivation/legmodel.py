@@ -22,7 +22,6 @@ import sympy as sp
 from .codegen import FunctionSpec, Output
 from .model import (
     COEFFICIENT_SYMBOLS,
-    GEOMETRY_SYMBOLS,
     LEG_END,
     S_ENTRIES,
     S_INDEX,
@@ -36,6 +35,7 @@ from .model import (
     squared_leg_lengths,
 )
 from .reduction import derive_eq8
+from .symmetric import GEOM_IN, THETA_IN
 
 _AXES = ("x", "y", "z")
 #: a_i (base frame, m): rows legs 1..4.
@@ -52,9 +52,6 @@ PARAMETERS = tuple(s for row in BASE for s in row) + tuple(
 MODEL_IN = ("legmodel", PARAMETERS,
             "general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), "
             "offsets o_1..o_4; in C one array model[28] in this order")
-THETA_IN = ("theta", THETA, "ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx")
-GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
-           "geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3")
 RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m) as the sensors read them")
 
 
@@ -195,6 +192,20 @@ def parameter_jacobian_expressions() -> sp.Matrix:
     return sp.Matrix(4, 28, lambda i, j: sp.diff(r[i], PARAMETERS[j]))
 
 
+@cache
+def angular_jacobian_expressions() -> tuple:
+    """d rho_i / d omega_j (m/rad), omega the base-frame angular velocity (dS = [omega]x S,
+    as :mod:`derivation.statics`): the general IK differentiated along S -> (I + [w]x) S at
+    w = 0, row-major 4 x 3.  d rho / d theta = J_omega E (E the Euler-rate map)."""
+    S = rotation()
+    w = sp.symbols("_w1:4", real=True)
+    skew = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    r = general_ik((sp.eye(3) + skew) * S)
+    at0 = dict.fromkeys(w, 0)
+    return tuple(sp.diff(r[i], w[j]).subs(at0) for i in range(4) for j in range(3))
+
+
+@cache
 def leg_check_expressions() -> tuple:
     """Leg residuals rho - rho(theta), their RMS, and the redundancy residual n . r.
 
@@ -281,5 +292,21 @@ def legmodel_specs() -> list[FunctionSpec]:
              Output("null", null, (4,), "the unit left-null vector n of the leg Jacobian")),
             "How well a pose explains the legs under the general model: residuals and their "
             "redundancy component.",
+        ),
+        FunctionSpec(
+            "legmodel_angular_jacobian", (MODEL_IN, THETA_IN),
+            (Output("jacobian", angular_jacobian_expressions(), (4, 3),
+                    "d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, "
+                    "column j = omega_x, y, z; tau = J^T f"),),
+            "Leg Jacobian of the general model with respect to the base-frame angular "
+            "velocity; d rho / d theta = J E.",
+        ),
+        FunctionSpec(
+            "legmodel_null_direction", (MODEL_IN, THETA_IN),
+            (Output("direction", null, (4,),
+                    "unit internal-force direction n (dimensionless), J_omega^T n = 0, the "
+                    "orientation of the symmetric model's null_direction"),),
+            "Unit left-null vector of the general model's leg Jacobian (the preload "
+            "direction and the redundancy's projection).",
         ),
     ]

@@ -27,7 +27,7 @@ from scipy.stats import chi2 as _chi2_dist
 from shoulder_sym._arrays import as_float_array, as_positive_scalar, is_real_number
 from shoulder_sym.errors import InputError, ShoulderError
 from shoulder_sym.generated import kinematics as gen
-from shoulder_sym.kinematics.legshoulder import LegShoulder, gauss_newton
+from shoulder_sym.kinematics.legshoulder import GeneralLegs, gauss_newton
 from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
 from shoulder_sym.model.geometry import Geometry
 from shoulder_sym.model.legmodel import N_PARAMETERS, PARAMETER_NAMES, LegModel
@@ -445,7 +445,7 @@ def _self_rank(H: np.ndarray, n: int) -> int:
 def _poses_under(x: np.ndarray, r: np.ndarray):
     """(theta (n, 3), has_pose (n,)) of readings r under parameters x: the gauss-newton FK
     over |theta_i| <= pi; a wrong model leaves legs INCONSISTENT, but each must have a pose."""
-    res = LegShoulder(LegModel.from_parameters(x), half_range=math.pi).fk(r, errors="status")
+    res = GeneralLegs(LegModel.from_parameters(x), half_range=math.pi).fk(r, errors="status")
     th = res.raw_theta.copy()
     found = np.isin(res.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
     return th, found & np.isfinite(th).all(axis=1), res

@@ -255,18 +255,24 @@ def test_degenerate_data_and_bad_design_arguments_are_named(nominal):
 
 
 def test_self_calibrate_drops_and_reports_faulty_readings(nominal):
-    """A reading with no pose (legs x3) and a corrupt one (one leg 2 mm off) among 150:
-    both dropped with their reason, the fit on the rest as good as without them."""
+    """Among 150 readings: one with no pose (legs x3), a gross outlier (one leg 2 mm off)
+    and a 10-sigma one (10 sigma along the legs' left-null direction: chi-square ~100,
+    between the OUTLIER_TAIL threshold 28 and 10x it): all three dropped with their reason,
+    the fit on the rest the same as without them."""
     true, rng = robot(nominal, 2)
-    _, rho = cal.simulate(true, 150, rng, SIGMA)
-    clean = self_calibrate(np.delete(rho, [11, 40], axis=0), nominal, SIGMA)
+    theta, rho = cal.simulate(true, 150, rng, SIGMA)
+    rows = [11, 40, 77]
+    clean = self_calibrate(np.delete(rho, rows, axis=0), nominal, SIGMA)
     bad = rho.copy()
     bad[11] *= 3.0
     bad[40, 2] += 2e-3
+    U = np.linalg.svd(cal._tjac(true.parameters, theta[77:78])[0])[0]
+    bad[77] += 10 * SIGMA * U[:, 3]
     c = self_calibrate(bad, nominal, SIGMA)
-    assert c.dropped.tolist() == [11, 40] and c.dropped_reason == ("no pose", "outlier")
-    assert c.poses.shape == (150, 3) and np.isnan(c.poses[[11, 40]]).all()
-    assert np.isfinite(np.delete(c.poses, [11, 40], axis=0)).all()
+    assert c.dropped.tolist() == rows
+    assert c.dropped_reason == ("no pose", "outlier", "outlier")
+    assert c.poses.shape == (150, 3) and np.isnan(c.poses[rows]).all()
+    assert np.isfinite(np.delete(c.poses, rows, axis=0)).all()
     assert c.dof == clean.dof and c.chi2 == pytest.approx(clean.chi2, rel=1e-6)
     np.testing.assert_allclose(c.model.parameters, clean.model.parameters, rtol=0, atol=1e-9)
     assert clean.dropped.size == 0 and clean.dropped_reason == ()
@@ -300,9 +306,9 @@ def test_calibrate_models_pose_noise(nominal):
 
 
 def test_strict_chi_square_has_both_tails(nominal):
-    """The right sigma passes; sigma 2x too small (chi-square ~4 dof) and 100x too large
-    (chi-square ~1e-4 dof, covariance 1e4x too big) are refused, in calibrate and
-    self_calibrate."""
+    """The right sigma passes; sigma 2x too small (chi-square ~4 dof), 2x too large
+    (~dof / 4: a bound 10x looser would pass it) and 100x too large (~1e-4 dof, covariance
+    1e4x too big) are refused, in calibrate and self_calibrate."""
     true, rng = robot(nominal, 12)
     theta, rho = cal.simulate(true, 100, rng, SIGMA)
     c = calibrate(theta, rho, nominal, SIGMA)
@@ -311,7 +317,10 @@ def test_strict_chi_square_has_both_tails(nominal):
     with pytest.raises(CalibrationError, match="does not explain"):
         calibrate(theta, rho, nominal, SIGMA / 2)
     with pytest.raises(CalibrationError, match="better than the stated noise"):
+        calibrate(theta, rho, nominal, 2 * SIGMA)
+    with pytest.raises(CalibrationError, match="better than the stated noise"):
         calibrate(theta, rho, nominal, 100 * SIGMA)
+    assert 10 * low > c.dof / 4 and high / 10 < 4 * c.dof  # both 10x looser bounds pass
     _, legs = cal.simulate(true, 80, rng, SIGMA)
     with pytest.raises(CalibrationError, match="better than the stated noise"):
         self_calibrate(legs, nominal, 100 * SIGMA)

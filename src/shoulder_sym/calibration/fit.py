@@ -519,9 +519,12 @@ def self_calibrate(rho, nominal, sigma: float = DEFAULT_SIGMA, *, max_iter: int 
                            axis=1) / sigma**2
         # gross outliers first: a fit they spoiled makes good readings look bad too, so
         # each round drops only those within a factor OUTLIER_STEP of the worst
-        worst = float(np.max(chi2_each[has_pose])) if has_pose.any() else 0.0
+        # (the worst of the readings still kept; one dropped before comes back only
+        # below the threshold itself)
+        kept = keep & has_pose
+        worst = float(np.max(chi2_each[kept])) if kept.any() else 0.0
         cut = max(threshold, worst / OUTLIER_STEP)
-        new_keep = has_pose & (chi2_each <= cut)
+        new_keep = has_pose & ((chi2_each <= threshold) | (keep & (chi2_each <= cut)))
         reason = np.where(~has_pose, "no pose", np.where(new_keep, "", "outlier"))
         th = np.where(has_pose[:, None], th_new, th)
         if np.array_equal(new_keep, keep):

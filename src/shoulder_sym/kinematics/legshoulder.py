@@ -100,7 +100,9 @@ class GeneralLegs:
         """d theta / d rho of the FK map (the least-squares pose), shape (..., 3, 4) rad/m:
         pinv(J) = (J^T J)^-1 J^T at the solution, exact where the legs are consistent
         (a curvature term of the order of the residual is neglected elsewhere).  NaN where
-        fk finds no pose (statuses other than OK, INCONSISTENT, OUT_OF_WORKSPACE)."""
+        fk finds no pose (statuses other than OK, INCONSISTENT, OUT_OF_WORKSPACE);
+        InputError for non-finite rho, as for the symmetric model."""
+        rho = as_float_array(rho, "rho", 4, "m", finite=True)
         res = self.fk(rho, errors="status", backend=backend)
         usable = np.isin(res.status, (Status.OK, Status.INCONSISTENT, Status.OUT_OF_WORKSPACE))
         th = np.where(usable[..., None], res.raw_theta, 0.0)

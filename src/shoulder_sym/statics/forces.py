@@ -87,7 +87,11 @@ def _preload(x) -> np.ndarray:
 
 def _per_leg(x, name: str, unit: str) -> np.ndarray:
     """A scalar or a (4,) array of finite numbers, as (4,) float64."""
-    if np.ndim(x) == 0:
+    try:
+        scalar = np.ndim(x) == 0
+    except ValueError:  # ragged: as_float_array names the problem
+        scalar = False
+    if scalar:
         x = np.full(4, x)
     arr = as_float_array(x, name, 4, unit, finite=True)
     if arr.ndim != 1:

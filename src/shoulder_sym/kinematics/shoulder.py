@@ -153,6 +153,13 @@ class Shoulder:
         shape, *parts = strategies.run(self._c, self.half_range, rho, theta0, opts)
         return FKResult._from_flat(shape, opts.method, *parts)
 
+    def monitor(self, rho, sigma: float = DEFAULT_SIGMA, **kw):
+        """Leg-sensor fault monitor over readings rho (T, 4) in m: per-sample alarm, leg,
+        bias and the accommodated pose; see :func:`shoulder_sym.faults.monitor.monitor`."""
+        from shoulder_sym.faults.monitor import monitor
+
+        return monitor(self, rho, sigma, **kw)
+
     # -- workspace --------------------------------------------------------------------------
     def workspace_scan(self, half_range: float = math.pi / 3, step: float = math.radians(3),
                        rcond_threshold: float = 1e-8, det_threshold: float = 0.05,

@@ -66,6 +66,7 @@ C_OVER_NUMPY_MIN = 4.0
 SCALAR_C_MAX = 3e-6
 SCALAR_NUMPY_MAX = 10e-6
 SPEEDUP_MIN = 3e4  # C batch per sample vs scipy least_squares per solve
+MONITOR_MAX = 3.0  # streaming Monitor.update over a single Shoulder.fk call, same samples
 REFINE_MAX = 3.0  # refine=True over the plain closed form, numpy, same n
 THREADS_MIN = 1.8  # two threads over one on the same halves
 
@@ -440,6 +441,8 @@ def run_all(quick: bool, tmp: Path) -> Bench:
     b.add("fk_scalar_c_raw", "FK", "single-sample cbackend.fk_scalar call", "c", n_scalar,
           "call", scalar_raw, raw_check)
 
+    monitor_rows(b, s, n_scalar)
+
     print("refined and iterative solvers", file=sys.stderr)
     rho, truth = rho_all[:n_refine], theta_all[:n_refine]
     b.add("fk_closed_refine_numpy", "FK", "closed form + Gauss-Newton refine, batch", "numpy",
@@ -663,6 +666,59 @@ def noisy_and_split(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all, portab
         b.split.append(row)
 
 
+def monitor_rows(b: Bench, s: Shoulder, n: int) -> None:
+    """The streaming fault monitor (shoulder_sym.faults.monitor.Monitor.update) against a
+    single Shoulder.fk call on the same samples of a 1 kHz via-point trajectory (sigma
+    10 um): each sample timed once for each, in turn (fk, update, fk, ...: a machine whose
+    speed drifts slows both alike), after a warm-up pass; medians of single calls.  Rows:
+    healthy readings, and a 1 mm bias on leg 2 (the monitor re-solving its leg hypotheses:
+    undecided, then the named leg)."""
+    from shoulder_sym.faults.evaluation import path
+    from shoulder_sym.faults.monitor import Monitor
+
+    print("fault monitor (streaming)", file=sys.stderr)
+    rng = np.random.default_rng(SEED + 7)
+    T = max(n, 200)
+    theta = path("via", T, rng)
+    healthy = s.ik(theta) + rng.normal(0.0, NOISE, (T, 4))
+    faulty = healthy.copy()
+    faulty[T // 10:, 1] += 1e-3
+    reps = 1 if b.quick else 3
+    clock = time.perf_counter
+    for label, rho in (("healthy legs", healthy), ("1 mm bias on leg 2 from sample "
+                                                   f"{T // 10}", faulty)):
+        rows = [np.array(r) for r in rho]
+        key = "healthy" if rho is healthy else "bias"
+        fk_t, mon_t, statuses = [], [], []
+        for rep in range(reps + 1):
+            m = Monitor(s, NOISE)
+            for r in rows:
+                t0 = clock()
+                s.fk(r, errors="status")
+                t1 = clock()
+                out = m.update(r)
+                t2 = clock()
+                if rep:
+                    fk_t.append(t1 - t0)
+                    mon_t.append(t2 - t1)
+                else:
+                    statuses.append(out.status)
+        for k, (path_label, times) in enumerate(
+                (("single-sample Shoulder.fk call on the monitor's samples", fk_t),
+                 ("streaming Monitor.update, " + label, mon_t))):
+            v = np.asarray(times)
+            row = {"key": f"monitor_{key}_fk" if k == 0 else f"monitor_{key}_update",
+                   "group": "monitor", "path": path_label + ("" if k else f" ({label})"),
+                   "backend": "numpy", "n": T, "per": "call", "repeats": reps,
+                   "available": True, "median_s": float(np.median(v)),
+                   "min_s": float(v.min()), "max_s": float(v.max())}
+            if k:
+                row["statuses"] = {str(int(c)): int(np.sum(np.array(statuses) == c))
+                                   for c in np.unique(statuses)}
+            b.rows.append(row)
+            print(f"  {row['path']}: {_fmt_time(row['median_s'])}/call", file=sys.stderr)
+
+
 def _fk_check_pair(res, truth):
     err, ok = _fk_error(res.theta, res.status, truth)
     return err, "rad vs true pose", ok
@@ -724,6 +780,9 @@ def targets(b: Bench) -> list[dict]:
     ratio("refine=True <= 3x the plain closed form (numpy, same n)", "fk_closed_refine_numpy",
           "fk_closed_refine_numpy", plain["key"] if plain else "-", REFINE_MAX,
           at_least=False)
+    ratio("streaming Monitor.update <= 3x a single Shoulder.fk call (numpy, the same healthy "
+          "samples, medians of single calls)", "monitor_healthy_update",
+          "monitor_healthy_update", "monitor_healthy_fk", MONITOR_MAX, at_least=False)
     ratio(f"C batch (n={big}) >= 3e4x faster per sample than least_squares per solve",
           "fk_least_squares", "fk_least_squares", f"fk_closed_c_{big}", SPEEDUP_MIN)
     return out
@@ -811,7 +870,8 @@ def _fmt_bytes(x) -> str:
 
 
 GROUPS = {"FK": "Forward kinematics",
-          "IK": "Inverse kinematics, Jacobians and three-leg mode"}
+          "IK": "Inverse kinematics, Jacobians and three-leg mode",
+          "monitor": "Fault monitor (streaming update against a single FK call)"}
 
 
 def peers(big: int) -> dict:
@@ -837,6 +897,8 @@ def peers(big: int) -> dict:
         "fk_quasi_closed": [(fk_c, "per solve over the C closed form per sample", False)],
         "fk_quasi_closed_track": [(fk_c, "per solve over the C closed form per sample",
                                    False)],
+        "monitor_bias_update": [("monitor_bias_fk", "over a single Shoulder.fk call on "
+                                 "the same samples", False)],
         "fk_scalar_c_raw": [("fk_scalar_c_each", "over a median Shoulder.fk(rho, backend='c')",
                              False)],
         "fk_scalar_numpy": [("fk_scalar_numpy_each", "mean over median call", False)],

@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     json_option(s)
     from shoulder_sym.cli.calibration import add_parsers  # issue 13: calibrate, calibration-study
     add_parsers(sub, fmt)
+    from shoulder_sym.cli.monitor import add_parser as add_monitor
+
+    add_monitor(sub, fmt)
     return p
 
 
@@ -529,6 +532,12 @@ def cmd_calibrate(args, out: _Output) -> int:
     return run_calibrate(args, out)
 
 
+def cmd_monitor(args, out: _Output) -> int:
+    from shoulder_sym.cli.monitor import run_monitor
+
+    return run_monitor(args, out)
+
+
 def cmd_calibration_study(args, out: _Output) -> int:
     from shoulder_sym.cli.calibration import run_study
 
@@ -537,7 +546,7 @@ def cmd_calibration_study(args, out: _Output) -> int:
 
 COMMANDS = {"ik": cmd_ik, "fk": cmd_fk, "study": cmd_study, "coefficients": cmd_coefficients,
             "workspace": cmd_workspace, "calibrate": cmd_calibrate,
-            "calibration-study": cmd_calibration_study}
+            "calibration-study": cmd_calibration_study, "monitor": cmd_monitor}
 
 
 def main(argv=None) -> int:

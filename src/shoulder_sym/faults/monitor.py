@@ -138,7 +138,8 @@ class _Kinematics:
 
             self._scalar = (gen.fk_fast_scalar, fast.constants(shoulder.coefficient_tuple),
                             schema.CIRCLE_SWITCH, schema.ALT_SCREEN * sigma,
-                            (schema.MIRROR_SCREEN * sigma) ** 2)
+                            (schema.MIRROR_SCREEN * sigma) ** 2,
+                            (schema.ACCEPT_FACTOR * sigma) ** 2)
         self._null = getattr(shoulder, "null_direction", None)
 
     def null(self, theta: np.ndarray) -> np.ndarray:
@@ -157,21 +158,25 @@ class _Kinematics:
                         - self.s.ik(theta))
         return theta, red, n, usable
 
-    def solve(self, r1: float, r2: float, r3: float, r4: float, near=None):
+    def solve(self, r1: float, r2: float, r3: float, r4: float, near=None, ml: bool = True):
         """(tx, ty, tz, redundancy, n1, n2, n3, n4) of one sample, or None (no pose).
 
         The symmetric model's lean closed form (generated ``fk_fast_scalar``) answers when
         its Cramer branch applies and either no other solution is near (the ambiguity
         screens of Shoulder.fk) or the answer is within TRACK_TOL of ``near`` (the previous
-        pose, rad: tracking continuity rules out the far branch); otherwise Shoulder.fk."""
+        pose, rad: tracking continuity rules out the far branch) and, with ``ml``, the
+        answer is within ACCEPT_FACTOR sigma of the maximum-likelihood pose; otherwise
+        Shoulder.fk (which polishes).  ``ml=False`` where only the redundancy and n are
+        used (to first order the same at any pose near the readings)."""
         if self._scalar is not None:
-            f, k, cs, alt, mirror = self._scalar
+            f, k, cs, alt, mirror, accept = self._scalar
             try:
-                (ys, xs, _res, red, nn, reach, sin_angle, (a1, a2),
+                (ys, xs, res, red, nn, reach, sin_angle, (a1, a2),
                  mir) = f(*k, r1, r2, r3, r4)
             except (ValueError, ZeroDivisionError, OverflowError):
                 ys = None
-            if ys is not None and reach > 0 and abs(sin_angle) >= cs:
+            if (ys is not None and reach > 0 and abs(sin_angle) >= cs
+                    and (not ml or 4 * res * res - red * red <= accept)):
                 th = (math.atan2(ys[0], xs[0]), math.atan2(ys[1], xs[1]),
                       math.atan2(ys[2], xs[2]))
                 if ((not a1 < alt and not a2 < alt and not mir < mirror)
@@ -357,7 +362,7 @@ class Monitor:
             return self._emit(True, leg, math.nan, math.nan, th,
                               MonitorStatus.DROPOUT if bad else MonitorStatus.STUCK)
         if plain is None:
-            plain = self.kin.solve(*r, near=self.theta)
+            plain = self.kin.solve(*r, near=self.theta, ml=self.mode == "healthy")
         if plain is None:
             return self._emit(True, -1, math.nan, math.nan, None, MonitorStatus.NO_POSE)
         tx, ty, tz, red, n1, n2, n3, n4 = plain

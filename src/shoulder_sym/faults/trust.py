@@ -1,7 +1,8 @@
 """Fault detection from the fourth leg: detection and false-alarm rates against bias / sigma.
 
-Run ``python -m shoulder_sym.faults`` for the table quoted in the README, and
-``python -m shoulder_sym.faults --three-legs -n 100000`` for the degraded mode's figures.
+Run ``python -m shoulder_sym.faults`` for the table quoted in the README,
+``python -m shoulder_sym.faults --three-legs -n 100000`` for the degraded mode's figures and
+``python -m shoulder_sym.faults --monitor`` for the fault monitor's (docs/monitor.md).
 """
 
 from __future__ import annotations
@@ -231,7 +232,19 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", choices=("numpy", "c"), default="numpy")
     ap.add_argument("--half-range", type=float, default=30.0,
                     help="three legs: workspace half range (deg) the poses are drawn from")
+    ap.add_argument("--monitor", action="store_true",
+                    help="instead: the fault monitor's evaluation table (faults.evaluation; "
+                         "docs/monitor.md)")
+    ap.add_argument("--quick", action="store_true", help="--monitor: fewer runs")
+    ap.add_argument("--healthy-samples", type=float, default=1e6,
+                    help="--monitor: healthy samples per sigma for the false-alarm rows")
+    ap.add_argument("--workers", type=int, default=2, help="--monitor: processes")
+    ap.add_argument("--plot", help="--monitor: also draw the figure into this PNG")
     args = ap.parse_args(argv)
+    if args.monitor:
+        from shoulder_sym.faults import evaluation
+
+        return evaluation.main(args)
     if args.three_legs:
         return _three_leg_table(args)
     if args.trust:

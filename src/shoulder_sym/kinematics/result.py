@@ -19,9 +19,16 @@ class FKResult:
     status: (...) int codes, see :class:`Status`.
     raw_theta: (..., 3) what the solver returned before the status checks (for studies of
         failure; never feed it to a controller).
-    detectable: (..., 4) per leg, the sensor bias (m) at which the redundancy test reaches
-        its threshold at this pose, factor * sigma / |n_k|: a fault on leg k smaller than
-        this is invisible here. NaN where the sample is not OK.
+    detectable: (..., 4) per leg k, factor * sigma / |n_k| (m), n the unit null vector at
+        this sample's pose: the bias on leg k whose first-order redundancy n_k b sits on
+        the INCONSISTENT threshold.  What it guarantees (first order, biases small against
+        the legs: tests/test_monitor.py checks it to 0.5 mm): a bias of c times it on leg k
+        at this pose is flagged in a share Phi((c - 1) factor) of samples (1.5x: >= 99 %
+        with factor 6), and one below it mostly passes (0.5x: <= 1 %).  What it does not
+        say: it is evaluated at the pose the readings give, so with a bias already present
+        it describes a pose that bias has moved; the curvature matters above ~1 mm; and a
+        single sample never says which leg.  For detection over time, isolation and the
+        bias estimate use :meth:`Shoulder.monitor`.  NaN where the sample is not OK.
     """
 
     theta: np.ndarray

@@ -62,10 +62,12 @@ def test_step_bias_detected_named_estimated_accommodated():
 
 @pytest.mark.parametrize("leg", (0, 2))
 def test_hold_never_names_a_leg(leg):
-    """In a stationary hold every leg with n_j != 0 explains a bias: undecided throughout."""
+    """In a stationary hold every leg with n_j != 0 explains a bias: undecided throughout,
+    even with a loose likelihood-ratio threshold (isolation_error 0.05: lambda = 3, which
+    the lead's random walk crosses within the hold; the identifiability gate blocks)."""
     _, rho = _readings(30 + leg, T=2000, kind="hold")
     rho[200:, leg] += 1e-3
-    res = S.monitor(rho, SIGMA)
+    res = S.monitor(rho, SIGMA, isolation_error=0.05)
     assert not res.alarm[:200].any() and res.alarm[-1000:].all()
     assert (res.leg == -1).all()
     assert (res.status[res.alarm] == MonitorStatus.UNDECIDED).all()
@@ -73,15 +75,21 @@ def test_hold_never_names_a_leg(leg):
 
 
 def test_false_alarm_rate_bound_at_a_loose_configured_rate():
-    """Mean false alarms per healthy sample <= the configured rate (here 1e-2 so a short
-    run measures it: the bound, h = ln(K / rate), is what makes this hold)."""
-    alarms = samples = 0
+    """Mean false alarms per healthy sample <= the configured rate (here 0.05 so a short
+    run measures it).  The bound (h = ln(K / rate) over the K CUSUMs) is conservative:
+    these seeded runs give 8 alarms in 8000 samples, and a threshold without the K tests
+    (ln(1 / rate)) gives 55, so the second assertion (<= a tenth of the bound) catches it.
+    Each false alarm is withdrawn (healthy again) within ~CLEAR_SAMPLES samples."""
+    alarms = samples = busy = 0
     for seed in range(2):
         _, rho = _readings(50 + seed, T=4000, kind="smooth")
-        res = S.monitor(rho, SIGMA, false_alarm_rate=1e-2)
+        res = S.monitor(rho, SIGMA, false_alarm_rate=0.05)
         alarms += int(np.sum(np.diff(np.concatenate([[0], res.alarm.astype(int)])) == 1))
         samples += len(rho)
-    assert alarms <= 1e-2 * samples
+        busy += int(res.alarm.sum())
+    assert alarms <= 0.05 * samples
+    assert alarms <= 0.005 * samples
+    assert busy <= 300 * max(alarms, 1)
 
 
 def test_dropout_and_stuck_give_three_leg_poses_and_recover():

@@ -90,6 +90,7 @@ def one_run(spec: dict) -> dict:
     onsets = np.flatnonzero(np.diff(np.concatenate([[False], res.alarm]).astype(int)) == 1)
     if fault == "none":
         out["false_alarms"] = int(onsets.size)
+        out["alarm_samples"] = int(res.alarm.sum())
         return out
     pre = onsets[onsets < ONSET]
     out["false_alarms"] = int(pre.size)
@@ -202,9 +203,10 @@ def table(groups) -> list[str]:
         fa = sum(r["false_alarms"] for r in runs)
         um = f"{sigma * 1e6:g}"
         if fault == "healthy":
-            lines.append(f"| healthy (rate {size}) | {um} | - | {n} | {samples:,} | {fa} "
-                         f"({fa / samples * 1e6:.2g} per 1e6) | - | - | - | - | - | - | - "
-                         "| - |")
+            busy = sum(r["alarm_samples"] for r in runs)
+            lines.append(f"| healthy (configured {size}) | {um} | - | {n} | {samples:,} | "
+                         f"{fa} ({fa / samples * 1e6:.3g} per 1e6; {busy} samples in alarm) "
+                         "| - | - | - | - | - | - | - | - |")
             continue
         unit = {"drift": "mm/s", "noise": "x std"}.get(fault, "mm")
         sz = f"{size:g}" if unit == "x std" else f"{size * 1e3:g}"

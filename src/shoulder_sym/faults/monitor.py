@@ -44,6 +44,8 @@ configured sigma and i.i.d. Gaussian noise):
   reading (dropout) or a reading that repeats exactly for ``stuck_samples`` samples while
   the others change (stuck; with real noise a healthy reading never repeats to the bit)
   give the three-leg pose of the other legs (Newton from the previous pose).
+* **False alarms**: an undecided alarm whose bias is not significant on any leg after
+  CLEAR_SAMPLES samples (log likelihood ratio < CLEAR_LLR) is withdrawn.
 * **Recovery**: when the named leg's compensated redundancy stops fitting (the bias
   cleared or changed: its innovation CUSUM fires), or, for a noise fault, when the
   variance is back to sigma^2 (a CUSUM of the reverse likelihood ratio), the monitor
@@ -82,6 +84,10 @@ FIT_SHIFTS = (1.0, 4.0)
 #: Samples after the alarm whose linearisation is discarded (the estimate converges in a
 #: few exact re-solves; at 5 mm the first-order start is ~80 sigma off per sample).
 BURN_IN = 10
+#: An undecided alarm is withdrawn (healthy again) once CLEAR_SAMPLES samples are fitted
+#: and no leg's bias is significant: its log likelihood ratio against no bias < CLEAR_LLR.
+CLEAR_SAMPLES = 100
+CLEAR_LLR = 3.0
 #: Goodness-of-fit and drift checks before a leg is named: FIT_Z standard deviations.
 FIT_Z = 5.0
 #: A bias hypothesis needing more than this (m) by 5 std is ruled out.
@@ -469,6 +475,15 @@ class Monitor:
             self._restart()
             return self._emit(True, -1, math.nan, math.nan, theta, MonitorStatus.UNDECIDED)
         self._posterior()
+        if fitting and self._n_fit >= CLEAR_SAMPLES:
+            # no bias on any leg is significant since the onset (first-order log likelihood
+            # ratio of each leg's bias against none below CLEAR_LLR): a false alarm, or the
+            # fault cleared before it was isolated; healthy again
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = np.where(self._plausible & (A > 0), B * B / (2 * A), 0.0)
+            if g.max() < CLEAR_LLR:
+                self._restart()
+                return self._emit(False, -1, math.nan, math.nan, theta, MonitorStatus.HEALTHY)
         if fitting:
             best = self._named()
             if best >= 0:

@@ -138,9 +138,9 @@ def test_streaming_matches_batch_and_does_not_grow():
     assert grown < 8192
 
 
-def test_general_leg_model_uses_null_direction_fallback():
-    """Shoulder.from_legs has no null_direction: the SVD fallback gives J^T n = 0 and the
-    FK's own |redundancy|; a dropout is carried by the other three legs."""
+def test_general_leg_model():
+    """Shoulder.from_legs (its null_direction, or the SVD fallback where a model has
+    none): J^T n = 0 and the FK's own |redundancy|; a dropout is carried by three legs."""
     rng = np.random.default_rng(5)
     L = Shoulder.from_legs(perturbed(LegModel.paper(), rng))
     m = Monitor(L, SIGMA)

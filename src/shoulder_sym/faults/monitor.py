@@ -137,7 +137,10 @@ class _Kinematics:
 
         self.s, self.sigma, self.backend = shoulder, sigma, backend
         self._scalar = None
-        if type(shoulder) is Shoulder and backend == "numpy":
+        symmetric = getattr(shoulder, "is_symmetric", None)
+        if symmetric is None:  # a Shoulder without the property is the symmetric model
+            symmetric = type(shoulder) is Shoulder
+        if symmetric and backend == "numpy":
             from shoulder_sym.generated import kinematics as gen
             from shoulder_sym.generated import schema
             from shoulder_sym.kinematics import fast

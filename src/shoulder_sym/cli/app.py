@@ -182,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     from shoulder_sym.cli.draw import add_parser as add_draw
 
     add_draw(sub, fmt)
+    from shoulder_sym.cli.monitor import add_parser as add_monitor
+
+    add_monitor(sub, fmt)
     return p
 
 
@@ -581,6 +584,12 @@ def cmd_calibrate(args, out: _Output) -> int:
     return run_calibrate(args, out)
 
 
+def cmd_monitor(args, out: _Output) -> int:
+    from shoulder_sym.cli.monitor import run_monitor
+
+    return run_monitor(args, out)
+
+
 def cmd_calibration_study(args, out: _Output) -> int:
     from shoulder_sym.cli.calibration import run_study
 
@@ -595,7 +604,8 @@ def cmd_draw(args, out: _Output) -> int:
 
 COMMANDS = {"ik": cmd_ik, "fk": cmd_fk, "study": cmd_study, "coefficients": cmd_coefficients,
             "workspace": cmd_workspace, "calibrate": cmd_calibrate,
-            "calibration-study": cmd_calibration_study, "draw": cmd_draw}
+            "calibration-study": cmd_calibration_study, "draw": cmd_draw,
+            "monitor": cmd_monitor}
 
 
 def main(argv=None) -> int:

@@ -40,6 +40,12 @@ _INPUTS = {
     "theta": ("const double theta[3]", "theta", lambda s, k: f"theta[{k}]"),
     "rho": ("const double rho[4]", "rho", lambda s, k: f"rho[{k}]"),
     "legmodel": ("const double model[28]", "model", lambda s, k: f"model[{k}]"),
+    # derivation/dynamics.py
+    "theta_dot": ("const double theta_dot[3]", "theta_dot", lambda s, k: f"theta_dot[{k}]"),
+    "theta_ddot": ("const double theta_ddot[3]", "theta_ddot",
+                   lambda s, k: f"theta_ddot[{k}]"),
+    "load": ("const double load[9]", "load", lambda s, k: f"load[{k}]"),
+    "gravity": ("const double gravity[3]", "gravity", lambda s, k: f"gravity[{k}]"),
 }
 
 

@@ -308,7 +308,8 @@ def _dependency_order(items) -> list:
 
 
 #: Input groups that are per-call constants (scalars in the runtime); see NumpyCodePrinter.
-CONSTANT_GROUPS = ("coefficients", "geometry", "legmodel", "constants")
+CONSTANT_GROUPS = ("coefficients", "geometry", "legmodel", "constants",
+                   "load", "gravity")  # the last two: derivation/dynamics.py
 
 
 def hoist_constants(spec: FunctionSpec, name: str, doc: str) -> tuple:

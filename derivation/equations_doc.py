@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import model
+from . import dynamics, model
 from .closed_form import derive_closed_form, eq14_determinant, eq14_matrix
 from .model import COEFFICIENT_SYMBOLS, S_ENTRIES
 from .reduction import derive_eq8, derive_linear_solution
@@ -48,6 +48,7 @@ def equations_markdown() -> str:
     out += _conic_section(lin)
     out += _fast_section()
     out += _three_leg_section()
+    out += dynamics.equations_section()
     return "\n".join(out) + "\n"
 
 

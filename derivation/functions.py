@@ -13,6 +13,7 @@ import sympy as sp
 
 from .closed_form import CIRCLE_SWITCH, alternatives, derive_closed_form, theta_from_rows
 from .codegen import FunctionSpec, Output, hoist_constants
+from .dynamics import dynamics_specs
 from .legmodel import legmodel_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
@@ -422,4 +423,5 @@ def specs() -> list[FunctionSpec]:
         *statics_specs(),
         *legmodel_specs(),  # issue 13: the general leg model (derivation/legmodel.py)
         *three_leg_specs(),
+        *dynamics_specs(),  # kinetics: equations of motion (derivation/dynamics.py)
     ]

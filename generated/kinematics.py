@@ -25,6 +25,7 @@ from shoulder_sym._kernel_support import scalar as _scalar
 from shoulder_sym._kernel_support import select as _select
 
 __all__ = [
+    'DynamicsTerms',
     'Eq16Residuals',
     'FkClosed',
     'FkFast',
@@ -36,6 +37,7 @@ __all__ = [
     'FkThreeStep1',
     'FkThreeStep2',
     'FkThreeStep3',
+    'InverseDynamicsForces',
     'LegCheck',
     'LegCheckJacobian',
     'LegmodelLegCheck',
@@ -43,6 +45,8 @@ __all__ = [
     'angular_jacobian',
     'coefficients',
     'coefficients_jacobian',
+    'dynamics_regressor',
+    'dynamics_terms',
     'eq16_residuals',
     'euler_rate_map',
     'fk_alternative_0',
@@ -66,6 +70,8 @@ __all__ = [
     'ik',
     'ik_geometry',
     'ik_jacobian',
+    'inverse_dynamics',
+    'inverse_dynamics_forces',
     'leg_check',
     'leg_check_jacobian',
     'legmodel_from_geometry',
@@ -211,6 +217,24 @@ class FkThreeStep3(NamedTuple):
     step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
     residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 1, 2, 3 (m)
     spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class DynamicsTerms(NamedTuple):
+    """Outputs of :func:`dynamics_terms`, in order."""
+
+    mass_matrix: numpy.ndarray  #: (..., 3, 3) M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+    coriolis: numpy.ndarray  #: (..., 3) Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+    gravity_force: numpy.ndarray  #: (..., 3) gravity generalised forces G = dV/dtheta (N m)
+    kinetic: numpy.ndarray  #: (...) kinetic energy 1/2 theta_dot^T M theta_dot (J)
+    potential: numpy.ndarray  #: (...) potential energy -g . (S h) (J)
+
+
+class InverseDynamicsForces(NamedTuple):
+    """Outputs of :func:`inverse_dynamics_forces`, in order."""
+
+    torque: numpy.ndarray  #: (..., 3) base-frame torque about the centre (N m), as inverse_dynamics
+    min_norm: numpy.ndarray  #: (..., 4) minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
+    direction: numpy.ndarray  #: (..., 4) unit preload direction n, J^T n = 0 (as null_direction)
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -6911,6 +6935,735 @@ def fk_three_step_3(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, th
     spread[..., 2] = x55*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
     del p18, p19, p20, x55
     return FkThreeStep3(step, residual, spread)
+
+
+def inverse_dynamics(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Inverse dynamics of the platform and a rigid load about the fixed rotation centre (Lagrange in the ZYX angles; EQUATIONS.md, 'Equations of motion').
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        torque (..., 3): torque about the rotation centre, base frame, that the legs must apply (N m): T = E^-T (M theta_ddot + c + G); leg forces f with J_omega^T f = T
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_y)
+    x1 = dtheta_y*dtheta_z
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = ddtheta_z*x3
+    x5 = x4 - ddtheta_x
+    x6 = numpy.cos(theta_x)
+    x7 = x0*x6
+    x8 = (dtheta_z*dtheta_z)
+    x9 = x3*x8
+    x10 = x7*x9
+    x11 = numpy.sin(theta_x)
+    x12 = x1*x3
+    del x1
+    x13 = x11*x12
+    x14 = ddtheta_y*x6 + ddtheta_z*x0*x11
+    x15 = x0*x11
+    x16 = x15*x9
+    del x9
+    x17 = x12*x6
+    del x12
+    x18 = ddtheta_y*x11 - ddtheta_z*x0*x6
+    x19 = numpy.cos(theta_z)
+    x20 = x19*x6
+    x21 = (g_z)*x0
+    x22 = numpy.sin(theta_z)
+    x23 = x11*x19
+    x24 = x23*x3
+    x25 = x11*x22
+    x26 = x25*x3
+    x27 = (g_x)*x24 + (g_y)*x20 + (g_y)*x26 + x11*x21 - (g_x)*(x22*x6)
+    x28 = (dtheta_y*dtheta_y)
+    x29 = x11*x6
+    x30 = x28*x29
+    x31 = (x6*x6)
+    x32 = 2.0*x2
+    x33 = x31*x32
+    x34 = (x0*x0)
+    x35 = x34*x8
+    x36 = x29*x35
+    x37 = x2 + x30 - x33 - x36
+    x38 = x20*x3
+    x39 = x22*x6
+    x40 = (g_x)*x25 + (g_x)*x38 + (g_y)*(x3*x39) + x21*x6 - (g_y)*x23
+    del x21
+    x41 = -x28
+    x42 = x28*x31
+    del x28
+    x43 = 2.0*x35
+    x44 = (I_xx)*(-x2 - x5) + (I_xy)*(x10 + x14 - 2.0*x13) + (I_xz)*(-x16 - 2.0*x17 - x18) + (I_yy)*x37 + (I_yz)*(4.0*x2*x29 + x35 + x41 + 2.0*x42 - x31*x43) + (h_z)*x27 - (I_zz)*x37 - (h_y)*x40
+    del x2, x35, x37
+    x45 = x0*x19
+    del x19
+    x46 = x0*x22
+    x47 = (g_x)*x45 + (g_y)*x46 - (g_z)*x3
+    x48 = -x16
+    del x16
+    x49 = dtheta_x*dtheta_y
+    x50 = x49*x6
+    x51 = dtheta_x*dtheta_z
+    x52 = x15*x51
+    x53 = x50 + x52
+    x54 = x48 + x53 - x17
+    x55 = x11*x49
+    del x11, x49
+    x56 = 2.0*x51
+    x57 = x33 + x36 - x30
+    del x30, x33, x36
+    x58 = (dtheta_x*dtheta_x)
+    x59 = x3*x56
+    x60 = x29*x32 + x42 - x31*x34*x8
+    del x29, x31, x42
+    x61 = (I_xy)*(x58 + x8 - x43 - x59 - x60) + (I_xz)*(-x5 - x57) + (I_yy)*x54 + (I_yz)*(x14 + x56*x7 - x10 - 2.0*x55) + (I_zz)*(-x17 - x18 - x53) + (h_y)*x47 - (I_xx)*x54 - (h_x)*x27
+    del x17, x27, x43, x5, x53, x54, x56
+    x62 = -x13
+    del x13
+    x63 = x10 + x55 + x62 - dtheta_x*dtheta_z*x0*x6
+    del x0, x10
+    x64 = (I_xy)*(ddtheta_x + x57 - x32 - x4) + (I_xz)*(x34*x8 + x59 - x41 - x58 - x60 - x8) + (I_yy)*(x14 + x51*x7 + x62 - x55) + (I_yz)*(-x18 - x48 - 2.0*x50 - 2.0*x52) + (I_zz)*x63 + (h_x)*x40 - (I_xx)*x63 - (h_z)*x47
+    del x14, x18, x32, x34, x4, x40, x41, x47, x48, x50, x51, x52, x55, x57, x58, x59, x60, x62, x63, x8
+    torque = numpy.empty(_shape + (3,))
+    torque[..., 0] = x44*x45 + x61*(x25 + x38) + x64*(x24 - x39)
+    del x24, x25, x38, x39, x45
+    torque[..., 1] = x44*x46 + x61*(x22*x3*x6 - x23) + x64*(x20 + x26)
+    del x20, x22, x23, x26, x46, x6
+    torque[..., 2] = x15*x64 + x61*x7 - x3*x44
+    del x15, x3, x44, x61, x64, x7
+    return torque
+
+
+def dynamics_regressor(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, g_x, g_y, g_z):
+    """Linear-in-parameters regressor of the inverse dynamics (load identification).
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        regressor (..., 3, 9): Y = dT/dp (N m per unit of p), row = base-frame torque component, column = I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2), h_x, h_y, h_z (kg m): T = Y p
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_y)
+    x1 = dtheta_y*dtheta_z
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = ddtheta_z*x3
+    x5 = x4 - ddtheta_x
+    x6 = -x2 - x5
+    x7 = numpy.cos(theta_z)
+    x8 = x0*x7
+    x9 = numpy.sin(theta_x)
+    x10 = numpy.sin(theta_z)
+    x11 = x10*x9
+    x12 = numpy.cos(theta_x)
+    x13 = x12*x7
+    x14 = x13*x3
+    x15 = x11 + x14
+    x16 = x1*x3
+    del x1
+    x17 = x12*x16
+    x18 = x0*x9
+    x19 = (dtheta_z*dtheta_z)
+    x20 = x19*x3
+    x21 = x18*x20
+    x22 = -x21
+    x23 = dtheta_x*dtheta_y
+    x24 = x12*x23
+    x25 = dtheta_x*dtheta_z
+    x26 = x18*x25
+    x27 = x24 + x26
+    x28 = x22 + x27 - x17
+    x29 = -x28
+    x30 = x10*x12
+    x31 = x7*x9
+    del x7
+    x32 = x3*x31
+    x33 = x32 - x30
+    x34 = x23*x9
+    del x23
+    x35 = x16*x9
+    del x16
+    x36 = -x35
+    x37 = x0*x12
+    x38 = x20*x37
+    del x20
+    x39 = x34 + x36 + x38 - dtheta_x*dtheta_z*x0*x12
+    x40 = -x39
+    x41 = ddtheta_y*x12 + ddtheta_z*x0*x9
+    x42 = x38 + x41 - 2.0*x35
+    del x35
+    x43 = 2.0*x2
+    x44 = (dtheta_y*dtheta_y)
+    x45 = x12*x9
+    x46 = x44*x45
+    x47 = (x0*x0)
+    x48 = x19*x47
+    x49 = x45*x48
+    x50 = (x12*x12)
+    x51 = x43*x50
+    x52 = x49 + x51 - x46
+    x53 = ddtheta_x + x52 - x4 - x43
+    del x4
+    x54 = (dtheta_x*dtheta_x)
+    x55 = 2.0*x48
+    x56 = 2.0*x25*x3
+    x57 = x44*x50
+    x58 = x43*x45 + x57 - x19*x47*x50
+    del x43
+    x59 = x19 + x54 - x55 - x56 - x58
+    x60 = ddtheta_y*x9 - ddtheta_z*x0*x12
+    x61 = -2.0*x17 - x21 - x60
+    del x21
+    x62 = -x5 - x52
+    del x5, x52
+    x63 = -x44
+    del x44
+    x64 = x19*x47 + x56 - x19 - x54 - x58 - x63
+    del x19, x47, x54, x56, x58
+    x65 = x2 + x46 - x49 - x51
+    del x46, x49, x51
+    x66 = x25*x37
+    del x25
+    x67 = x36 + x41 + x66 - x34
+    del x36
+    x68 = x41 + 2.0*x66 - 2.0*x34 - x38
+    del x34, x38, x41, x66
+    x69 = -x22 - 2.0*x24 - 2.0*x26 - x60
+    del x22, x24, x26
+    x70 = 4.0*x2*x45 + x48 + 2.0*x57 + x63 - x50*x55
+    del x2, x45, x48, x50, x55, x57, x63
+    x71 = -x65
+    x72 = -x17 - x27 - x60
+    del x17, x27, x60
+    x73 = (g_z)*x0
+    x74 = (g_x)*x11 + (g_x)*x14 + (g_y)*(x3*x30) + x12*x73 - (g_y)*x31
+    del x14, x30
+    x75 = x11*x3
+    del x11
+    x76 = (g_x)*x32 + (g_y)*x13 + (g_y)*x75 + x73*x9 - (g_x)*(x10*x12)
+    del x32, x73, x9
+    x77 = -x76
+    x78 = x0*x10
+    del x0
+    x79 = (g_x)*x8 + (g_y)*x78 - (g_z)*x3
+    x80 = -x74
+    x81 = -x79
+    x82 = x13 + x75
+    del x13, x75
+    x83 = x10*x12*x3 - x31
+    del x10, x12, x31
+    regressor = numpy.empty(_shape + (3, 9,))
+    regressor[..., 0, 0] = x15*x29 + x33*x40 + x6*x8
+    regressor[..., 0, 1] = x15*x59 + x33*x53 + x42*x8
+    regressor[..., 0, 2] = x15*x62 + x33*x64 + x61*x8
+    regressor[..., 0, 3] = x15*x28 + x33*x67 + x65*x8
+    regressor[..., 0, 4] = x15*x68 + x33*x69 + x70*x8
+    regressor[..., 0, 5] = x15*x72 + x33*x39 + x71*x8
+    regressor[..., 0, 6] = x15*x77 + x33*x74
+    regressor[..., 0, 7] = x15*x79 + x8*x80
+    del x15
+    regressor[..., 0, 8] = x33*x81 + x76*x8
+    del x33, x8
+    regressor[..., 1, 0] = x29*x83 + x40*x82 + x6*x78
+    regressor[..., 1, 1] = x42*x78 + x53*x82 + x59*x83
+    regressor[..., 1, 2] = x61*x78 + x62*x83 + x64*x82
+    regressor[..., 1, 3] = x28*x83 + x65*x78 + x67*x82
+    regressor[..., 1, 4] = x68*x83 + x69*x82 + x70*x78
+    regressor[..., 1, 5] = x39*x82 + x71*x78 + x72*x83
+    regressor[..., 1, 6] = x74*x82 + x77*x83
+    regressor[..., 1, 7] = x78*x80 + x79*x83
+    del x83
+    regressor[..., 1, 8] = x76*x78 + x81*x82
+    del x78, x82
+    regressor[..., 2, 0] = x18*x40 + x29*x37 - x3*x6
+    del x29, x40, x6
+    regressor[..., 2, 1] = x18*x53 + x37*x59 - x3*x42
+    del x42, x53, x59
+    regressor[..., 2, 2] = x18*x64 + x37*x62 - x3*x61
+    del x61, x62, x64
+    regressor[..., 2, 3] = x18*x67 + x28*x37 - x3*x65
+    del x28, x65, x67
+    regressor[..., 2, 4] = x18*x69 + x37*x68 - x3*x70
+    del x68, x69, x70
+    regressor[..., 2, 5] = x18*x39 + x37*x72 - x3*x71
+    del x39, x71, x72
+    regressor[..., 2, 6] = x18*x74 + x37*x77
+    del x74, x77
+    regressor[..., 2, 7] = x37*x79 - x3*x80
+    del x37, x79, x80
+    regressor[..., 2, 8] = x18*x81 - x3*x76
+    del x18, x3, x76, x81
+    return regressor
+
+
+def dynamics_terms(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Lagrange's terms in the ZYX angles: M theta_ddot + c + G = E^T T (forward dynamics solves this for theta_ddot), and the energies.
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        mass_matrix (..., 3, 3): M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+        coriolis (..., 3): Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+        gravity_force (..., 3): gravity generalised forces G = dV/dtheta (N m)
+        kinetic (...): kinetic energy 1/2 theta_dot^T M theta_dot (J)
+        potential (...): potential energy -g . (S h) (J)
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_x)
+    x1 = (I_xy)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = (I_xz)*x2
+    x4 = x1 - x3
+    x5 = numpy.sin(theta_y)
+    x6 = (I_xx)*x5
+    x7 = numpy.cos(theta_y)
+    x8 = (I_xy)*x2
+    x9 = x7*x8
+    x10 = (I_xz)*x0
+    x11 = x10*x7
+    x12 = x11 + x9 - x6
+    x13 = (x0*x0)
+    x14 = (I_yy)*x13
+    x15 = (x2*x2)
+    x16 = (I_zz)*x15
+    x17 = x0*x2
+    x18 = 2.0*I_yz
+    x19 = (x18)*x17
+    x20 = x1*x5
+    x21 = (I_yz)*x7
+    x22 = x15*x21
+    x23 = x17*x7
+    x24 = (I_zz)*x23
+    x25 = (I_xz)*(x2*x5) + (I_yy)*(x0*x2*x7) + (I_yz)*(x13*x7) - x20 - x22 - x24
+    x26 = (x5*x5)
+    x27 = (I_xx)*x26
+    x28 = 2.0*x5
+    x29 = (x7*x7)
+    x30 = x15*x29
+    x31 = (I_yy)*x30
+    x32 = x13*x29
+    x33 = (I_zz)*x32
+    x34 = dtheta_z*x7
+    x35 = (I_xx)*x34
+    x36 = (dtheta_y*dtheta_y)
+    x37 = (I_yz)*x36
+    x38 = x17*x36
+    x39 = dtheta_y*dtheta_z
+    x40 = x28*x39
+    x41 = dtheta_y*x34
+    x42 = x3*x5
+    x43 = (dtheta_z*dtheta_z)
+    x44 = x43*x7
+    x45 = (I_yz)*x43
+    x46 = x29*x43
+    x47 = (dtheta_x*dtheta_x)
+    x48 = dtheta_x*dtheta_y
+    x49 = (x18)*x48
+    x50 = dtheta_x*dtheta_z
+    x51 = x28*x50
+    x52 = x17*x48
+    x53 = 2.0*I_zz
+    x54 = dtheta_x*x34
+    del x34
+    x55 = (I_yy)*x15
+    x56 = (I_zz)*x13
+    x57 = x17*x21
+    x58 = 4.0*x57
+    x59 = x26*x43
+    x60 = x44*x5
+    x61 = x48*x7
+    x62 = 2.0*x29*x39
+    x63 = x17*x29
+    x64 = (h_y)*x2
+    x65 = numpy.sin(theta_z)
+    x66 = (g_x)*x65
+    x67 = x64*x66
+    x68 = (h_z)*x0
+    x69 = x66*x68
+    x70 = (g_z)*x7
+    x71 = (h_y)*x0
+    x72 = numpy.cos(theta_z)
+    x73 = (g_x)*x72
+    x74 = x71*x73
+    x75 = (g_y)*x65
+    x76 = x71*x75
+    x77 = (h_x)*x5
+    x78 = (g_z)*x5
+    x79 = x7*x73
+    x80 = x7*x75
+    x81 = (h_x)*x7
+    x82 = (h_z)*x2
+    x83 = (g_y)*x72
+    x84 = ((1.0/2.0))*x43
+    x85 = ((1.0/2.0))*x36
+    x86 = x43*x5
+    x87 = x5*x73
+    x88 = x5*x75
+    mass_matrix = numpy.empty(_shape + (3, 3,))
+    mass_matrix[..., 0, 0] = I_xx
+    mass_matrix[..., 0, 1] = x4
+    mass_matrix[..., 0, 2] = x12
+    mass_matrix[..., 1, 0] = x4
+    del x4
+    mass_matrix[..., 1, 1] = x14 + x16 - x19
+    mass_matrix[..., 1, 2] = x25
+    mass_matrix[..., 2, 0] = x12
+    del x12
+    mass_matrix[..., 2, 1] = x25
+    del x25
+    mass_matrix[..., 2, 2] = x19*x29 + x27 + x31 + x33 - x11*x28 - x28*x9
+    del x19
+    coriolis = numpy.empty(_shape + (3,))
+    coriolis[..., 0] = (I_xy)*(x0*x43*x5*x7) + (I_yy)*(dtheta_y*dtheta_z*x15*x7) + (I_yy)*(x0*x2*x36) + (4.0*I_yz)*(dtheta_y*dtheta_z*x0*x2*x7) + (I_yz)*(x13*x36) + (I_yz)*(x15*x29*x43) + (I_zz)*(dtheta_y*dtheta_z*x13*x7) + (I_zz)*(x0*x2*x29*x43) - (I_yy)*(x17*x46) - (I_zz)*x38 - dtheta_y*x35 - x10*x40 - x14*x41 - x15*x37 - x16*x41 - x32*x45 - x40*x8 - x42*x44
+    del x32, x40
+    coriolis[..., 1] = dtheta_x*x35 + x10*x46 + x10*x51 + x14*x54 + x15*x49 + x16*x54 + x28*x43*x57 + x46*x8 + x51*x8 + (x53)*x52 + x55*x60 + x56*x60 - (2.0*I_yy)*x52 - x10*x47 - x10*x59 - x13*x49 - x44*x6 - x47*x8 - x50*x58 - x54*x55 - x54*x56 - x59*x8
+    del x35, x43, x44, x46, x49, x51, x57, x59, x60
+    coriolis[..., 2] = (2.0*I_xx)*(dtheta_y*dtheta_z*x5*x7) + (2.0*I_xy)*(dtheta_y*dtheta_z*x2*x26) + (I_xy)*(x0*x47*x7) + (2.0*I_xz)*(dtheta_x*dtheta_z*x2*x5*x7) + (2.0*I_xz)*(dtheta_y*dtheta_z*x0*x26) + (I_xz)*(x2*x36*x7) + (I_yy)*(dtheta_x*dtheta_y*x13*x7) + (2.0*I_yy)*(dtheta_x*dtheta_z*x0*x2*x29) + (2.0*I_yz)*(dtheta_x*dtheta_z*x13*x29) + (I_yz)*(x15*x36*x5) + (I_zz)*(dtheta_x*dtheta_y*x15*x7) + (I_zz)*(x0*x2*x36*x5) - (I_xx)*x61 - (I_yy)*(x38*x5) - x1*x36*x7 - x10*x62 - x13*x37*x5 - (x18)*(x30*x50) - 2.0*x20*x54 - 4.0*x21*x52 - x28*x41*x55 - x28*x41*x56 - x3*x47*x7 - x39*x5*x58 - (x53)*(x50*x63) - x55*x61 - x56*x61 - x62*x8
+    del x10, x15, x26, x28, x29, x30, x36, x38, x41, x52, x54, x55, x56, x58, x61, x62, x8
+    gravity_force = numpy.empty(_shape + (3,))
+    gravity_force[..., 0] = (g_x*h_z)*(x2*x5*x72) + (g_y*h_y)*(x2*x72) + (g_y*h_z)*(x0*x72) + (g_y*h_z)*(x2*x5*x65) + (g_z*h_z)*(x2*x7) - x5*x74 - x5*x76 - x67 - x69 - x70*x71
+    gravity_force[..., 1] = (g_z*h_x)*x7 + x64*x78 + x68*x78 + x73*x77 + x75*x77 - x64*x79 - x64*x80 - x68*x79 - x68*x80
+    del x7, x77, x78, x79, x80
+    gravity_force[..., 2] = x5*x67 + x5*x69 + x66*x81 + x74 + x76 - x5*x64*x83 - x5*x68*x83 - x73*x82 - x75*x82 - x81*x83
+    del x67, x69, x74, x76
+    kinetic = _full(_shape, (((1.0/2.0))*I_xx)*x47 + (I_yy)*(x23*x39) + x1*x48 + x11*x50 + x13*x21*x39 + x14*x85 + x16*x85 + x27*x84 + x31*x84 + x33*x84 + x39*x42 + x45*x63 + x50*x9 - x11*x86 - x17*x37 - x20*x39 - x22*x39 - x24*x39 - x3*x48 - x50*x6 - x86*x9)
+    del x1, x11, x13, x14, x16, x17, x20, x21, x22, x23, x24, x27, x3, x31, x33, x37, x39, x42, x45, x47, x48, x50, x6, x63, x84, x85, x86, x9
+    potential = _full(_shape, (g_x*h_y)*(x0*x65) + (g_y*h_z)*(x2*x72) + (g_z*h_x)*x5 - x64*x70 - x64*x87 - x64*x88 - x66*x82 - x68*x70 - x68*x87 - x68*x88 - x71*x83 - x73*x81 - x75*x81)
+    del x0, x2, x5, x64, x65, x66, x68, x70, x71, x72, x73, x75, x81, x82, x83, x87, x88
+    return DynamicsTerms(mass_matrix, coriolis, gravity_force, kinetic, potential)
+
+
+def inverse_dynamics_forces(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Inverse dynamics and the leg forces that produce it, in one pass: the forces are min_norm + p direction for a preload p (N).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        torque (..., 3): base-frame torque about the centre (N m), as inverse_dynamics
+        min_norm (..., 4): minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
+        direction (..., 4): unit preload direction n, J^T n = 0 (as null_direction)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_x)
+    x1 = numpy.cos(theta_z)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.sin(theta_z)
+    x6 = x4*x5
+    x7 = x3*x6
+    x8 = x2 + x7
+    x9 = (F)*x8
+    x10 = numpy.cos(theta_y)
+    x11 = x0*x10
+    x12 = (E)*x11
+    x13 = x1*x4
+    x14 = x0*x3*x5 - x13
+    x15 = (G)*x14
+    x16 = x10*x4
+    x17 = (D)*x16
+    x18 = x17 - x15
+    x19 = x12 + x18 - x9
+    x20 = x0*x5
+    x21 = x13*x3
+    x22 = x21 - x20
+    x23 = (B)*x22
+    x24 = -x23
+    x25 = (E)*x14
+    x26 = x2*x3
+    x27 = x26 + x6
+    x28 = (C)*x27
+    x29 = (F)*x16
+    x30 = x25 + x29 - x28
+    x31 = (D)*x8
+    x32 = (G)*x11
+    x33 = (-A) + x31 + x32
+    x34 = -x24 - x30 - x33
+    x35 = numpy.sqrt(x34)
+    x36 = ((1.0/2.0))/x35
+    x37 = (F)*x22
+    x38 = (G)*x27
+    x39 = (B)*x16
+    x40 = (C)*x11
+    x41 = x39 + x40
+    x42 = (D)*x22
+    x43 = (E)*x27
+    x44 = (B)*x8
+    x45 = (C)*x14
+    x46 = x44 + x45
+    x47 = x25 + x28 + x29
+    del x29
+    x48 = -x23 - x33 - x47
+    del x33
+    x49 = numpy.sqrt(x48)
+    x50 = ((1.0/2.0))/x49
+    x51 = -x37
+    x52 = (-G)*x27
+    x53 = -x42
+    x54 = -x43
+    x55 = x18 + x9 - x12
+    del x18
+    x56 = (A) - x31 - x32
+    del x32
+    x57 = x23 + x30 + x56
+    del x30
+    x58 = numpy.sqrt(x57)
+    x59 = ((1.0/2.0))/x58
+    x60 = x39 - x40
+    x61 = x44 - x45
+    x62 = x24 + x47 + x56
+    del x24, x47, x56
+    x63 = numpy.sqrt(x62)
+    x64 = ((1.0/2.0))/x63
+    x65 = dtheta_y*dtheta_z
+    x66 = x10*x65
+    x67 = ddtheta_z*x3
+    x68 = x67 - ddtheta_x
+    x69 = (dtheta_z*dtheta_z)
+    x70 = x3*x69
+    x71 = x11*x70
+    x72 = x3*x65
+    x73 = x4*x72
+    x74 = ddtheta_y*x0 + ddtheta_z*x16
+    x75 = x16*x70
+    del x70
+    x76 = x0*x72
+    del x72
+    x77 = ddtheta_y*x4 - ddtheta_z*x0*x10
+    x78 = (g_x)*x21 + (g_y)*x2 + (g_y)*x7 + (g_z)*x16 - (g_x)*(x0*x5)
+    del x2, x21, x7
+    x79 = (dtheta_y*dtheta_y)
+    x80 = x0*x4
+    x81 = x79*x80
+    x82 = (x0*x0)
+    x83 = 2.0*x66
+    x84 = x82*x83
+    x85 = (x10*x10)
+    x86 = x69*x85
+    x87 = x80*x86
+    x88 = x66 + x81 - x84 - x87
+    x89 = (g_x)*x26 + (g_x)*x6 + (g_y)*(x20*x3) + (g_z)*x11 - (g_y)*x13
+    del x13, x20, x26, x6
+    x90 = -x79
+    x91 = x79*x82
+    del x79
+    x92 = x0*x16*x65
+    del x65
+    x93 = 2.0*x86
+    x94 = (I_xx)*(-x66 - x68) + (I_xy)*(x71 + x74 - 2.0*x73) + (I_xz)*(-x75 - 2.0*x76 - x77) + (I_yy)*x88 + (I_yz)*(x86 + x90 + 2.0*x91 + 4.0*x92 - x82*x93) + (h_z)*x78 - (I_zz)*x88 - (h_y)*x89
+    del x66, x86, x88
+    x95 = x1*x10
+    del x1
+    x96 = x10*x5
+    del x5
+    x97 = (g_x)*x95 + (g_y)*x96 - (g_z)*x3
+    x98 = -x75
+    del x75
+    x99 = dtheta_x*dtheta_y
+    x100 = x0*x99
+    x101 = dtheta_x*dtheta_z
+    x102 = x101*x16
+    x103 = x100 + x102
+    x104 = x103 + x98 - x76
+    x105 = x4*x99
+    del x99
+    x106 = 2.0*x101
+    x107 = x84 + x87 - x81
+    del x81, x84, x87
+    x108 = (dtheta_x*dtheta_x)
+    x109 = x106*x3
+    x110 = x91 + 2.0*x92 - x69*x82*x85
+    del x91, x92
+    x111 = (I_xy)*(x108 + x69 - x109 - x110 - x93) + (I_xz)*(-x107 - x68) + (I_yy)*x104 + (I_yz)*(x106*x11 + x74 - 2.0*x105 - x71) + (I_zz)*(-x103 - x76 - x77) + (h_y)*x97 - (I_xx)*x104 - (h_x)*x78
+    del x103, x104, x106, x68, x76, x78, x93
+    x112 = -x73
+    del x73
+    x113 = x105 + x112 + x71 - dtheta_x*dtheta_z*x0*x10
+    del x71
+    x114 = (I_xy)*(ddtheta_x + x107 - x67 - x83) + (I_xz)*(x109 + x69*x85 - x108 - x110 - x69 - x90) + (I_yy)*(x101*x11 + x112 + x74 - x105) + (I_yz)*(-2.0*x100 - 2.0*x102 - x77 - x98) + (I_zz)*x113 + (h_x)*x89 - (I_xx)*x113 - (h_z)*x97
+    del x100, x101, x102, x105, x107, x108, x109, x110, x112, x113, x67, x69, x74, x77, x83, x89, x90, x97, x98
+    x115 = x111*x27 + x114*x22 + x94*x95
+    del x22, x27, x95
+    x116 = x111*x14 + x114*x8 + x94*x96
+    del x96
+    x117 = x11*x111 + x114*x16 - x3*x94
+    del x11, x111, x114, x16, x3, x94
+    x124 = (x8*x8)
+    del x8
+    x125 = 4.0*C
+    x126 = (G*x125)*(x14*x14)
+    x127 = -x126*x39
+    x128 = 4.0*B
+    x129 = (D)*x85
+    x130 = (x128)*(x129*(x4*x4))
+    x131 = x130*x45
+    x132 = (E*x125)*(x82*x85)
+    del x82
+    x133 = x132*x44
+    x134 = (C*x128)*(x80*x85)
+    x135 = -x134*x31
+    x136 = 4.0*x9
+    del x9
+    x137 = x136*x39*x45
+    x138 = 4.0*x40
+    x139 = x138*x15*x44
+    x140 = x127 + x131 + x133 + x135 + x137 + x139 - (4.0*B*C*E)*(x0*x14*x4*x85) - (4.0*B*C*F)*(x0*x10*x124)
+    del x0, x10, x14, x4, x85
+    x141 = x126*x37
+    del x126
+    x142 = x132*x42
+    del x132
+    x143 = x136*x15
+    del x136, x15
+    x144 = x143*x28
+    x145 = 4.0*x17*x37*x45
+    del x17, x45
+    x146 = (4.0*E)*(x129*x80)
+    del x129, x80
+    x147 = x146*x28
+    del x28
+    x148 = x138*x31*x37
+    del x138, x31
+    x149 = x141 + x147 + x148 - x142 - x144 - x145
+    x150 = (F*x128)*x124
+    del x124
+    x151 = x150*x38
+    x152 = x130*x43
+    del x130
+    x153 = x143*x23
+    del x143
+    x154 = 4.0*x38
+    x155 = x12*x154*x44
+    del x12, x44
+    x156 = x146*x23
+    del x146, x23
+    x157 = x154*x25*x39
+    del x154, x39
+    x158 = x151 + x156 + x157 - x152 - x153 - x155
+    x159 = -x140 - x149 - x158
+    x160 = x152 + x153 + x155 - x151 - x156 - x157
+    del x151, x152, x153, x155, x156, x157
+    x161 = x127 + x131 + x134*x25 + x135 + x139 + x150*x40 - x133 - x137
+    del x127, x131, x133, x134, x135, x137, x139, x150, x25, x40
+    x162 = x149 + x160 + x161
+    del x149
+    x163 = x142 + x144 + x145 - x141 - x147 - x148
+    del x141, x142, x144, x145, x147, x148
+    x164 = x158 + x161 + x163
+    del x158, x161
+    x165 = -x140 - x160 - x163
+    del x140, x160, x163
+    x166 = 2.0/numpy.sqrt(4.0*(x159*x159)*x34 + 4.0*(x162*x162)*x62 + 4.0*(x164*x164)*x57 + 4.0*(x165*x165)*x48)
+    del x34, x48, x57, x62
+    p0 = x19*x36
+    p1 = x36*(x37 + x38 + x41)
+    p2 = x36*(-x42 - x43 - x46)
+    del x36
+    p3 = x19*x50
+    del x19
+    p4 = x50*(-x41 - x51 - x52)
+    del x41
+    p5 = x50*(x46 + x53 + x54)
+    del x46, x50
+    p6 = x55*x59
+    p7 = x59*(x38 + x51 + x60)
+    del x38, x51
+    p8 = x59*(-x42 - x54 - x61)
+    del x42, x54, x59
+    p9 = x55*x64
+    del x55
+    p10 = x64*(-x37 - x52 - x60)
+    del x37, x52, x60
+    p11 = x64*(x43 + x53 + x61)
+    del x43, x53, x61, x64
+    p12 = x115
+    p13 = x116
+    p14 = x117
+    p15 = (p0*p0) + (p3*p3) + (p6*p6) + (p9*p9)
+    p19 = (p1*p1) + (p10*p10) + (p4*p4) + (p7*p7)
+    p23 = (p11*p11) + (p2*p2) + (p5*p5) + (p8*p8)
+    x118 = p0*p1 + p10*p9 + p3*p4 + p6*p7
+    x119 = p0*p2 + p11*p9 + p3*p5 + p6*p8
+    x120 = p1*p2 + p10*p11 + p4*p5 + p7*p8
+    p16 = x118
+    p17 = x119
+    p18 = x118
+    del x118
+    p20 = x120
+    p21 = x119
+    del x119
+    p22 = x120
+    del x120
+    p24 = p19*p23 - p20*p22
+    p28 = p15*p23 - p17*p21
+    del p21
+    p32 = p15*p19 - p16*p18
+    x121 = p17*p22 - p16*p23
+    del p22, p23
+    x122 = p16*p20 - p17*p19
+    del p19
+    x123 = p17*p18 - p15*p20
+    del p18, p20
+    p25 = x121
+    p26 = x122
+    p27 = x121
+    del x121
+    p29 = x123
+    p30 = x122
+    del x122
+    p31 = x123
+    del x123
+    p33 = (1.0/((p15*p24 + p16*p27 + p17*p30)))
+    del p15, p16, p17
+    p34 = p33*(p12*p24 + p13*p25 + p14*p26)
+    del p24, p25, p26
+    p35 = p33*(p12*p27 + p13*p28 + p14*p29)
+    del p27, p28, p29
+    p36 = p33*(p12*p30 + p13*p31 + p14*p32)
+    del p12, p13, p14, p30, p31, p32, p33
+    torque = numpy.empty(_shape + (3,))
+    torque[..., 0] = x115
+    del x115
+    torque[..., 1] = x116
+    del x116
+    torque[..., 2] = x117
+    del x117
+    min_norm = numpy.empty(_shape + (4,))
+    min_norm[..., 0] = p0*p34 + p1*p35 + p2*p36
+    del p0, p1, p2
+    min_norm[..., 1] = p3*p34 + p35*p4 + p36*p5
+    del p3, p4, p5
+    min_norm[..., 2] = p34*p6 + p35*p7 + p36*p8
+    del p6, p7, p8
+    min_norm[..., 3] = p10*p35 + p11*p36 + p34*p9
+    del p10, p11, p34, p35, p36, p9
+    direction = numpy.empty(_shape + (4,))
+    direction[..., 0] = x159*x166*x35
+    del x159, x35
+    direction[..., 1] = x165*x166*x49
+    del x165, x49
+    direction[..., 2] = x164*x166*x58
+    del x164, x58
+    direction[..., 3] = x162*x166*x63
+    del x162, x166, x63
+    return InverseDynamicsForces(torque, min_norm, direction)
 
 
 def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

@@ -101,7 +101,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "addcf35b1ccd4c2b3fd99c4340a3c00fe7cba4b09ff2e72eab45f1ff0e7a5dfe"
+#define SHOULDER_SOURCE_SHA256 "6434bc5e2d67c43766ec27c58faa05c344e1b2f377fc605d668326e2417fe4a1"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -369,6 +369,51 @@ void shoulder_gen_fk_three_candidates_3(const shoulder_coefficients *c, const do
  *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
  */
 void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* Inverse dynamics of the platform and a rigid load about the fixed rotation centre (Lagrange in the ZYX angles; EQUATIONS.md, 'Equations of motion').
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+ *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out torque [3, row-major]: torque about the rotation centre, base frame, that the legs must apply (N m): T = E^-T (M theta_ddot + c + G); leg forces f with J_omega^T f = T
+ */
+void shoulder_gen_inverse_dynamics(const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double load[9], const double gravity[3], double torque[3]);
+
+/* Linear-in-parameters regressor of the inverse dynamics (load identification).
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out regressor [3x9, row-major]: Y = dT/dp (N m per unit of p), row = base-frame torque component, column = I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2), h_x, h_y, h_z (kg m): T = Y p
+ */
+void shoulder_gen_dynamics_regressor(const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double gravity[3], double regressor[27]);
+
+/* Lagrange's terms in the ZYX angles: M theta_ddot + c + G = E^T T (forward dynamics solves this for theta_ddot), and the energies.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out mass_matrix [3x3, row-major]: M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+ *   out coriolis [3, row-major]: Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+ *   out gravity_force [3, row-major]: gravity generalised forces G = dV/dtheta (N m)
+ *   out kinetic: kinetic energy 1/2 theta_dot^T M theta_dot (J)
+ *   out potential: potential energy -g . (S h) (J)
+ */
+void shoulder_gen_dynamics_terms(const double theta[3], const double theta_dot[3], const double load[9], const double gravity[3], double mass_matrix[9], double coriolis[3], double gravity_force[3], double *kinetic, double *potential);
+
+/* Inverse dynamics and the leg forces that produce it, in one pass: the forces are min_norm + p direction for a preload p (N).
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+ *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out torque [3, row-major]: base-frame torque about the centre (N m), as inverse_dynamics
+ *   out min_norm [4, row-major]: minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
+ *   out direction [4, row-major]: unit preload direction n, J^T n = 0 (as null_direction)
+ */
+void shoulder_gen_inverse_dynamics_forces(const shoulder_coefficients *c, const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double load[9], const double gravity[3], double torque[3], double min_norm[4], double direction[4]);
 
 #ifdef __cplusplus
 }

@@ -7,6 +7,7 @@ end at P1, legs 3 and 4 at P2; arrays broadcast over leading axes.
 
 from __future__ import annotations
 
+from .dynamics.load import RigidLoad
 from .errors import BackendError, FKError, GeometryError, InputError, ShoulderError
 from .geometry import Coefficients, Geometry, geometry_from_coefficients
 from .shoulder import FKResult, Shoulder
@@ -16,6 +17,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BackendError", "Coefficients", "FKError", "FKResult", "Geometry", "GeometryError",
-    "InputError", "Shoulder", "ShoulderError", "Status", "geometry_from_coefficients",
+    "InputError", "RigidLoad", "Shoulder", "ShoulderError", "Status", "geometry_from_coefficients",
     "__version__",
 ]

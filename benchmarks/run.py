@@ -523,7 +523,80 @@ def run_all(quick: bool, tmp: Path) -> Bench:
 
         b.add(f"fk_jacobian_{backend}", "IK", "FK Jacobian (closed form), batch", backend,
               n_mid, "sample", fkj, fkj_check, repeats=7, memory=True)
+    kinetics_rows(b, s, theta_all[:n_mid], rho_all[:n_mid])
     return b
+
+
+def kinetics_only(quick: bool) -> int:
+    """``--kinetics``: the kinetics rows alone on 10^5 random poses (10^3 with --quick)."""
+    b = Bench(quick)
+    s = Shoulder.paper()
+    n = 1000 if quick else 100_000
+    theta = np.random.default_rng(SEED).uniform(-math.pi / 6, math.pi / 6, (n, 3))
+    kinetics_rows(b, s, theta, s.ik(theta))
+    for r in b.rows:
+        if r.get("available"):
+            extra = f", FK over it x{r['paired_ratio']:.2f}" if "paired_ratio" in r else ""
+            print(f"{r['key']}: median {_fmt_time(r['median_s'])}/sample [{_fmt_time(r['min_s'])}"
+                  f" - {_fmt_time(r['max_s'])}] over {r['repeats']} repeats, n={r['n']:,}"
+                  f"{extra}; error {r.get('error', float('nan')):.1e} {r.get('error_what', '')}")
+        else:
+            print(f"{r['key']}: {r['note']}")
+    dyn = b.get("dynamics_forces_c")
+    if dyn is not None:
+        v = 1.0 / dyn["paired_ratio"]
+        print(f"{'PASS' if v <= DYNAMICS_OVER_FK_MAX else 'MISS'}: C inverse dynamics + leg "
+              f"forces <= {DYNAMICS_OVER_FK_MAX:g}x one C FK sample (x{v:.2f}, median of the "
+              "paired ratios)")
+    return 0
+
+
+#: Kinetics target: inverse dynamics plus leg forces in C per sample over one C FK sample.
+DYNAMICS_OVER_FK_MAX = 3.0
+
+
+def kinetics_rows(b: Bench, s: Shoulder, theta, rho) -> None:
+    """Inverse dynamics plus leg forces (preload 100 N) on random states at the poses
+    ``theta``: C (generated inverse_dynamics_forces, src/c/dynamics.c) timed in turn with
+    the C FK batch on the same poses' legs (the paired ratio is the target's), and numpy
+    (generated inverse_dynamics, then Shoulder.leg_forces)."""
+    from shoulder_sym import RigidLoad
+    from shoulder_sym.dynamics import equations
+
+    print("kinetics", file=sys.stderr)
+    n = len(theta)
+    rng = np.random.default_rng(SEED + 11)
+    td, tdd = rng.uniform(-2, 2, (n, 3)), rng.uniform(-10, 10, (n, 3))
+    load = RigidLoad.box(20.0, [0.2, 0.2, 0.3], [0.0, 0.0, 0.1])
+    g = np.array(equations.GRAVITY)
+    ref = s.leg_forces(theta, equations.inverse_dynamics(theta, td, tdd, load, g),
+                       preload=100.0).forces
+
+    def numpy_fn():
+        return s.leg_forces(theta, equations.inverse_dynamics(theta, td, tdd, load, g),
+                            preload=100.0).forces
+
+    b.add("dynamics_forces_numpy", "KIN", "inverse dynamics + leg forces, batch", "numpy", n,
+          "sample", numpy_fn, lambda out: (0.0, "reference", n), repeats=5)
+    if not _c_ready():
+        b.rows.append({"key": "dynamics_forces_c", "group": "KIN",
+                       "path": "inverse dynamics + leg forces, batch", "backend": "c", "n": n,
+                       "per": "sample", "available": False, "note": "C backend not available"})
+        return
+    c, params = s.coefficient_tuple, load.parameters
+
+    def c_fn():
+        return cbackend.inverse_dynamics_forces(c, theta, td, tdd, params, g, 100.0)[1]
+
+    def check(out):
+        if isinstance(out, np.ndarray):
+            return float(np.max(np.abs(out - ref)) / np.max(np.abs(ref))), "rel. vs numpy", n
+        return _fk_check_pair(out, theta)
+
+    b.add_interleaved([("dynamics_fk_c", "KIN", "closed-form FK, batch (same run)", "c",
+                        lambda: s.fk(rho, backend="c")),
+                       ("dynamics_forces_c", "KIN", "inverse dynamics + leg forces, batch",
+                        "c", c_fn)], n, "sample", check, repeats=9)
 
 
 def builds_and_floors(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all,
@@ -724,6 +797,12 @@ def targets(b: Bench) -> list[dict]:
           at_least=False)
     ratio(f"C batch (n={big}) >= 3e4x faster per sample than least_squares per solve",
           "fk_least_squares", "fk_least_squares", f"fk_closed_c_{big}", SPEEDUP_MIN)
+    dyn = b.get("dynamics_forces_c")
+    v = dyn and dyn.get("paired_ratio") and 1.0 / dyn["paired_ratio"]
+    add("C inverse dynamics + leg forces <= 3x one C FK sample (same poses, timed in turn: "
+        "median of the paired ratios)", "dynamics_forces_c", DYNAMICS_OVER_FK_MAX, v,
+        v is not None and v <= DYNAMICS_OVER_FK_MAX,
+        f"x{v:,.2f}" if v is not None else "C backend not available")
     return out
 
 
@@ -809,7 +888,8 @@ def _fmt_bytes(x) -> str:
 
 
 GROUPS = {"FK": "Forward kinematics",
-          "IK": "Inverse kinematics, Jacobians and three-leg mode"}
+          "IK": "Inverse kinematics, Jacobians and three-leg mode",
+          "KIN": "Kinetics: inverse dynamics and leg forces"}
 
 
 def peers(big: int) -> dict:
@@ -859,6 +939,8 @@ def peers(big: int) -> dict:
                                 ("fk_fsolve_three_legs",
                                  "scipy fsolve per solve over this per sample", True)],
         "fk_fsolve_three_legs": [("fk_three_legs_c", "over the C three-leg Newton", False)],
+        "dynamics_forces_c": [("dynamics_fk_c", "over the C FK on the same poses", False)],
+        "dynamics_forces_numpy": [("dynamics_forces_c", "over C", False)],
     }
 
 
@@ -1019,7 +1101,13 @@ def main(argv=None) -> int:
                     help="directory for RESULTS.md and results.json (default: benchmarks/, "
                          "or a temporary directory with --quick, so a smoke test never "
                          "overwrites the committed results)")
+    ap.add_argument("--kinetics", action="store_true",
+                    help="only the kinetics rows (inverse dynamics + leg forces, C and numpy, "
+                         "and the C FK on the same poses) and their target; prints them, "
+                         "writes nothing")
     args = ap.parse_args(argv)
+    if args.kinetics:
+        return kinetics_only(args.quick)
     if args.out is None:
         args.out = Path(tempfile.gettempdir()) / "shoulder-sym-bench-quick" if args.quick \
             else HERE

@@ -46,6 +46,7 @@ _INPUTS = {
                    lambda s, k: f"theta_ddot[{k}]"),
     "load": ("const double load[9]", "load", lambda s, k: f"load[{k}]"),
     "gravity": ("const double gravity[3]", "gravity", lambda s, k: f"gravity[{k}]"),
+    "trig": ("const double trig[6]", "trig", lambda s, k: f"trig[{k}]"),
 }
 
 

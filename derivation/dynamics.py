@@ -52,8 +52,9 @@ LOAD_IN = ("load", LOAD,
            "and first moment h = m c (kg m), both in the moving frame")
 GRAVITY_IN = ("gravity", GRAVITY, "gravity acceleration g, base frame (m/s^2)")
 
-# sines and cosines as symbols for the polynomial reduction
-_SC = sp.symbols("_sx _cx _sy _cy _sz _cz", real=True)
+# sines and cosines as symbols (the polynomial reduction; the fused C kernel's inputs)
+_SC = sp.symbols("sin_x cos_x sin_y cos_y sin_z cos_z", real=True)
+TRIG_IN = ("trig", _SC, "sin, cos of theta_x, theta_y, theta_z (in this order)")
 
 
 def inertia_matrix() -> sp.Matrix:
@@ -206,12 +207,14 @@ def dynamics_specs() -> list[FunctionSpec]:
     t = lagrange_terms()
     Y = regressor_expressions()
     T = torque_expressions()
-    # inverse dynamics and the leg forces in one kernel: f0 = J (J^T J)^-1 T, the
+    # inverse dynamics and the leg forces in one kernel, on the sines and cosines (the C
+    # loop computes them in a vector pass of their own): f0 = J (J^T J)^-1 T, the
     # minimum-norm forces (J = d rho / d omega), and the preload direction n
+    sub = _trig_subs()
     ch = Chain()
-    Jw = angular_jacobian_expressions()
+    Jw = [e.xreplace(sub) for e in angular_jacobian_expressions()]
     J = sp.Matrix(4, 3, lambda i, j: ch.let(Jw[3 * i + j]))
-    Tp = ch.vec(T)
+    Tp = ch.vec(e.xreplace(sub) for e in T)
     N = J.T * J
     N = sp.Matrix(3, 3, lambda i, j: ch.let(N[min(i, j), max(i, j)]))
     adj = N.adjugate()
@@ -219,6 +222,7 @@ def dynamics_specs() -> list[FunctionSpec]:
     inv_det = ch.let(1 / sum(N[0, j] * adj[j, 0] for j in range(3)))
     u = ch.vec(inv_det * sum(adj[i, j] * Tp[j] for j in range(3)) for i in range(3))
     f0 = tuple(sum(J[i, j] * u[j] for j in range(3)) for i in range(4))
+    null = tuple(e.xreplace(sub) for e in null_direction_expressions())
     ins = (THETA_IN, THETA_DOT_IN, THETA_DDOT_IN, LOAD_IN, GRAVITY_IN)
     return [
         FunctionSpec(
@@ -253,16 +257,17 @@ def dynamics_specs() -> list[FunctionSpec]:
             "dynamics solves this for theta_ddot), and the energies.",
         ),
         FunctionSpec(
-            "inverse_dynamics_forces", (COEFF_IN, *ins),
-            (Output("torque", T, (3,), "base-frame torque about the centre (N m), as "
+            "inverse_dynamics_forces", (COEFF_IN, TRIG_IN, *ins[1:]),
+            (Output("torque", Tp, (3,), "base-frame torque about the centre (N m), as "
                     "inverse_dynamics"),
              Output("min_norm", f0, (4,),
                     "minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega"),
-             Output("direction", null_direction_expressions(), (4,),
+             Output("direction", null, (4,),
                     "unit preload direction n, J^T n = 0 (as null_direction)")),
-            "Inverse dynamics and the leg forces that produce it, in one pass: the forces "
-            "are min_norm + p direction for a preload p (N).",
-            definitions=tuple(ch.definitions),
+            "Inverse dynamics and the leg forces that produce it, in one pass, from the sines "
+            "and cosines of the angles (src/c/dynamics.c computes them in a vector pass): "
+            "the forces are min_norm + p direction for a preload p (N).",
+            definitions=tuple(ch.definitions), inline=True,
         ),
     ]
 

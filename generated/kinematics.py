@@ -7345,12 +7345,12 @@ def dynamics_terms(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, I_xx
     return DynamicsTerms(mass_matrix, coriolis, gravity_force, kinetic, potential)
 
 
-def inverse_dynamics_forces(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
-    """Inverse dynamics and the leg forces that produce it, in one pass: the forces are min_norm + p direction for a preload p (N).
+def inverse_dynamics_forces(A, B, C, D, E, F, G, sin_x, cos_x, sin_y, cos_y, sin_z, cos_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Inverse dynamics and the leg forces that produce it, in one pass, from the sines and cosines of the angles (src/c/dynamics.c computes them in a vector pass): the forces are min_norm + p direction for a preload p (N).
 
     Arguments, in this order:
         A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
-        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        sin_x, cos_x, sin_y, cos_y, sin_z, cos_z: sin, cos of theta_x, theta_y, theta_z (in this order)
         dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
         ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
         I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
@@ -7360,276 +7360,261 @@ def inverse_dynamics_forces(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dthe
         min_norm (..., 4): minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
         direction (..., 4): unit preload direction n, J^T n = 0 (as null_direction)
     """
-    _shape = _broadcast_shape(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
-    x0 = numpy.cos(theta_x)
-    x1 = numpy.cos(theta_z)
-    x2 = x0*x1
-    x3 = numpy.sin(theta_y)
-    x4 = numpy.sin(theta_x)
-    x5 = numpy.sin(theta_z)
-    x6 = x4*x5
-    x7 = x3*x6
-    x8 = x2 + x7
-    x9 = (F)*x8
-    x10 = numpy.cos(theta_y)
-    x11 = x0*x10
-    x12 = (E)*x11
-    x13 = x1*x4
-    x14 = x0*x3*x5 - x13
-    x15 = (G)*x14
-    x16 = x10*x4
-    x17 = (D)*x16
-    x18 = x17 - x15
-    x19 = x12 + x18 - x9
-    x20 = x0*x5
-    x21 = x13*x3
-    x22 = x21 - x20
-    x23 = (B)*x22
-    x24 = -x23
-    x25 = (E)*x14
-    x26 = x2*x3
-    x27 = x26 + x6
-    x28 = (C)*x27
-    x29 = (F)*x16
-    x30 = x25 + x29 - x28
-    x31 = (D)*x8
-    x32 = (G)*x11
-    x33 = (-A) + x31 + x32
-    x34 = -x24 - x30 - x33
-    x35 = numpy.sqrt(x34)
-    x36 = ((1.0/2.0))/x35
-    x37 = (F)*x22
-    x38 = (G)*x27
-    x39 = (B)*x16
-    x40 = (C)*x11
-    x41 = x39 + x40
-    x42 = (D)*x22
-    x43 = (E)*x27
-    x44 = (B)*x8
-    x45 = (C)*x14
-    x46 = x44 + x45
-    x47 = x25 + x28 + x29
-    del x29
-    x48 = -x23 - x33 - x47
-    del x33
-    x49 = numpy.sqrt(x48)
-    x50 = ((1.0/2.0))/x49
-    x51 = -x37
-    x52 = (-G)*x27
-    x53 = -x42
-    x54 = -x43
-    x55 = x18 + x9 - x12
-    del x18
-    x56 = (A) - x31 - x32
-    del x32
-    x57 = x23 + x30 + x56
-    del x30
-    x58 = numpy.sqrt(x57)
-    x59 = ((1.0/2.0))/x58
-    x60 = x39 - x40
-    x61 = x44 - x45
-    x62 = x24 + x47 + x56
-    del x24, x47, x56
-    x63 = numpy.sqrt(x62)
-    x64 = ((1.0/2.0))/x63
-    x65 = dtheta_y*dtheta_z
-    x66 = x10*x65
-    x67 = ddtheta_z*x3
-    x68 = x67 - ddtheta_x
-    x69 = (dtheta_z*dtheta_z)
-    x70 = x3*x69
-    x71 = x11*x70
-    x72 = x3*x65
-    x73 = x4*x72
-    x74 = ddtheta_y*x0 + ddtheta_z*x16
-    x75 = x16*x70
-    del x70
-    x76 = x0*x72
-    del x72
-    x77 = ddtheta_y*x4 - ddtheta_z*x0*x10
-    x78 = (g_x)*x21 + (g_y)*x2 + (g_y)*x7 + (g_z)*x16 - (g_x)*(x0*x5)
-    del x2, x21, x7
-    x79 = (dtheta_y*dtheta_y)
-    x80 = x0*x4
-    x81 = x79*x80
-    x82 = (x0*x0)
-    x83 = 2.0*x66
-    x84 = x82*x83
-    x85 = (x10*x10)
-    x86 = x69*x85
-    x87 = x80*x86
-    x88 = x66 + x81 - x84 - x87
-    x89 = (g_x)*x26 + (g_x)*x6 + (g_y)*(x20*x3) + (g_z)*x11 - (g_y)*x13
-    del x13, x20, x26, x6
-    x90 = -x79
-    x91 = x79*x82
-    del x79
-    x92 = x0*x16*x65
-    del x65
-    x93 = 2.0*x86
-    x94 = (I_xx)*(-x66 - x68) + (I_xy)*(x71 + x74 - 2.0*x73) + (I_xz)*(-x75 - 2.0*x76 - x77) + (I_yy)*x88 + (I_yz)*(x86 + x90 + 2.0*x91 + 4.0*x92 - x82*x93) + (h_z)*x78 - (I_zz)*x88 - (h_y)*x89
-    del x66, x86, x88
-    x95 = x1*x10
-    del x1
-    x96 = x10*x5
-    del x5
-    x97 = (g_x)*x95 + (g_y)*x96 - (g_z)*x3
-    x98 = -x75
-    del x75
-    x99 = dtheta_x*dtheta_y
-    x100 = x0*x99
-    x101 = dtheta_x*dtheta_z
-    x102 = x101*x16
-    x103 = x100 + x102
-    x104 = x103 + x98 - x76
-    x105 = x4*x99
-    del x99
-    x106 = 2.0*x101
-    x107 = x84 + x87 - x81
-    del x81, x84, x87
-    x108 = (dtheta_x*dtheta_x)
-    x109 = x106*x3
-    x110 = x91 + 2.0*x92 - x69*x82*x85
-    del x91, x92
-    x111 = (I_xy)*(x108 + x69 - x109 - x110 - x93) + (I_xz)*(-x107 - x68) + (I_yy)*x104 + (I_yz)*(x106*x11 + x74 - 2.0*x105 - x71) + (I_zz)*(-x103 - x76 - x77) + (h_y)*x97 - (I_xx)*x104 - (h_x)*x78
-    del x103, x104, x106, x68, x76, x78, x93
-    x112 = -x73
-    del x73
-    x113 = x105 + x112 + x71 - dtheta_x*dtheta_z*x0*x10
-    del x71
-    x114 = (I_xy)*(ddtheta_x + x107 - x67 - x83) + (I_xz)*(x109 + x69*x85 - x108 - x110 - x69 - x90) + (I_yy)*(x101*x11 + x112 + x74 - x105) + (I_yz)*(-2.0*x100 - 2.0*x102 - x77 - x98) + (I_zz)*x113 + (h_x)*x89 - (I_xx)*x113 - (h_z)*x97
-    del x100, x101, x102, x105, x107, x108, x109, x110, x112, x113, x67, x69, x74, x77, x83, x89, x90, x97, x98
-    x115 = x111*x27 + x114*x22 + x94*x95
-    del x22, x27, x95
-    x116 = x111*x14 + x114*x8 + x94*x96
-    del x96
-    x117 = x11*x111 + x114*x16 - x3*x94
-    del x11, x111, x114, x16, x3, x94
-    x124 = (x8*x8)
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, sin_x, cos_x, sin_y, cos_y, sin_z, cos_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = cos_x*cos_z
+    x1 = sin_x*sin_z
+    x2 = sin_y*x1
+    x3 = x0 + x2
+    x4 = (F)*x3
+    x5 = cos_x*cos_y
+    x6 = (E)*x5
+    x7 = cos_z*sin_x
+    x8 = cos_x*sin_z
+    x9 = sin_y*x8
+    x10 = x9 - x7
+    x11 = (G)*x10
+    x12 = cos_y*sin_x
+    x13 = (D)*x12
+    x14 = x13 - x11
+    x15 = x14 + x6 - x4
+    x16 = cos_z*sin_x*sin_y - x8
     del x8
-    x125 = 4.0*C
-    x126 = (G*x125)*(x14*x14)
-    x127 = -x126*x39
-    x128 = 4.0*B
-    x129 = (D)*x85
-    x130 = (x128)*(x129*(x4*x4))
-    x131 = x130*x45
-    x132 = (E*x125)*(x82*x85)
+    x17 = (B)*x16
+    x18 = -x17
+    x19 = (E)*x10
+    x20 = sin_y*x0
+    x21 = x1 + x20
+    x22 = (C)*x21
+    x23 = (F)*x12
+    x24 = x19 + x23 - x22
+    x25 = (D)*x3
+    x26 = (G)*x5
+    x27 = (-A) + x25 + x26
+    x28 = -x18 - x24 - x27
+    x29 = numpy.sqrt(x28)
+    x30 = ((1.0/2.0))/x29
+    x31 = (F)*x16
+    x32 = (G)*x21
+    x33 = (C)*x5
+    x34 = (B)*x12
+    x35 = x33 + x34
+    x36 = (D)*x16
+    x37 = (E)*x21
+    x38 = (B)*x3
+    x39 = (C)*x10
+    x40 = x38 + x39
+    x41 = x19 + x22 + x23
+    del x23
+    x42 = -x17 - x27 - x41
+    del x27
+    x43 = numpy.sqrt(x42)
+    x44 = ((1.0/2.0))/x43
+    x45 = -x31
+    x46 = (-G)*x21
+    x47 = -x36
+    x48 = -x37
+    x49 = x14 + x4 - x6
+    del x14
+    x50 = (A) - x25 - x26
+    del x26
+    x51 = x17 + x24 + x50
+    del x24
+    x52 = numpy.sqrt(x51)
+    x53 = ((1.0/2.0))/x52
+    x54 = x34 - x33
+    x55 = x38 - x39
+    x56 = x18 + x41 + x50
+    del x18, x41, x50
+    x57 = numpy.sqrt(x56)
+    x58 = ((1.0/2.0))/x57
+    x59 = dtheta_y*dtheta_z
+    x60 = cos_y*x59
+    x61 = ddtheta_z*sin_y
+    x62 = x61 - ddtheta_x
+    x63 = (dtheta_z*dtheta_z)
+    x64 = sin_y*x63
+    x65 = x5*x64
+    x66 = sin_y*x59
+    x67 = sin_x*x66
+    x68 = cos_x*ddtheta_y + ddtheta_z*x12
+    x69 = x12*x64
+    del x64
+    x70 = cos_x*x66
+    del x66
+    x71 = ddtheta_y*sin_x - cos_x*cos_y*ddtheta_z
+    x72 = (g_x)*(sin_y*x7) + (g_y)*x0 + (g_y)*x2 + (g_z)*x12 - (g_x)*(cos_x*sin_z)
+    del x0, x2
+    x73 = (g_x)*x1 + (g_x)*x20 + (g_y)*x9 + (g_z)*x5 - (g_y)*x7
+    del x1, x20, x7, x9
+    x74 = (dtheta_y*dtheta_y)
+    x75 = cos_x*sin_x
+    x76 = (cos_y*cos_y)
+    x77 = x63*x76
+    x78 = (cos_x*cos_x)
+    x79 = 2.0*x60
+    x80 = x75*x77 + x78*x79 - x74*x75
+    x81 = x80 - x60
+    x82 = sin_x*x5*x59
+    del x59
+    x83 = x74*x78
+    x84 = 2.0*x77
+    x85 = (I_xx)*(-x60 - x62) + (I_xy)*(x65 + x68 - 2.0*x67) + (I_xz)*(-x69 - 2.0*x70 - x71) + (I_yz)*(x77 + 4.0*x82 + 2.0*x83 - x74 - x78*x84) + (I_zz)*x81 + (h_z)*x72 - (I_yy)*x81 - (h_y)*x73
+    del x60, x81
+    x86 = cos_y*cos_z
+    x87 = cos_y*sin_z
+    x88 = (g_x)*x86 + (g_y)*x87 - (g_z)*sin_y
+    x89 = -x69
+    del x69
+    x90 = dtheta_x*dtheta_y
+    x91 = cos_x*x90
+    x92 = dtheta_x*dtheta_z
+    x93 = x12*x92
+    x94 = x91 + x93
+    x95 = x89 + x94 - x70
+    x96 = -x65
+    del x65
+    x97 = sin_x*x90
+    del x90
+    x98 = 2.0*x92
+    x99 = 2.0*x82
     del x82
-    x133 = x132*x44
-    x134 = (C*x128)*(x80*x85)
-    x135 = -x134*x31
-    x136 = 4.0*x9
-    del x9
-    x137 = x136*x39*x45
-    x138 = 4.0*x40
-    x139 = x138*x15*x44
-    x140 = x127 + x131 + x133 + x135 + x137 + x139 - (4.0*B*C*E)*(x0*x14*x4*x85) - (4.0*B*C*F)*(x0*x10*x124)
-    del x0, x10, x14, x4, x85
-    x141 = x126*x37
+    x100 = sin_y*x98 - (dtheta_x*dtheta_x) - x63
+    x101 = (I_xy)*(x63*x76*x78 - x100 - x83 - x84 - x99) + (I_xz)*(-x62 - x80) + (I_yy)*x95 + (I_yz)*(x5*x98 + x68 + x96 - 2.0*x97) + (I_zz)*(-x70 - x71 - x94) + (h_y)*x88 - (I_xx)*x95 - (h_x)*x72
+    del x62, x63, x70, x72, x84, x94, x95, x98
+    x102 = x5*x92 - x97
+    del x92, x97
+    x103 = x102 + x67 + x96
+    del x96
+    x104 = (I_xx)*x103 + (I_xy)*(ddtheta_x + x80 - x61 - x79) + (I_xz)*(x100 + x74 + x77*x78 + x77 - x83 - x99) + (I_yy)*(x102 + x68 - x67) + (I_yz)*(-x71 - x89 - 2.0*x91 - 2.0*x93) + (h_x)*x73 - (I_zz)*x103 - (h_z)*x88
+    del x100, x102, x103, x61, x67, x68, x71, x73, x74, x77, x79, x80, x83, x88, x89, x91, x93, x99
+    x111 = 4.0*B
+    x112 = (D)*x76
+    x113 = (x111)*((sin_x*sin_x)*x112)
+    x114 = -x113*x39
+    x115 = 4.0*C
+    x116 = (E*x115)*(x76*x78)
+    del x78
+    x117 = x116*x38
+    x118 = (x3*x3)
+    x119 = (F*x111)*x118
+    x120 = (G*x115)*(x10*x10)
+    x121 = x120*x34
+    x122 = 4.0*x11
+    del x11
+    x123 = -x122*x33*x38
+    x124 = 4.0*x34
+    del x34
+    x125 = x124*x39*x4
+    x126 = (C*x111)*(x75*x76)
+    x127 = x126*x25
+    x128 = x114 + x119*x33 + x121 + x123 + x126*x19 + x127 - x117 - x125
     del x126
-    x142 = x132*x42
-    del x132
-    x143 = x136*x15
-    del x136, x15
-    x144 = x143*x28
-    x145 = 4.0*x17*x37*x45
-    del x17, x45
-    x146 = (4.0*E)*(x129*x80)
-    del x129, x80
-    x147 = x146*x28
-    del x28
-    x148 = x138*x31*x37
-    del x138, x31
-    x149 = x141 + x147 + x148 - x142 - x144 - x145
-    x150 = (F*x128)*x124
-    del x124
-    x151 = x150*x38
-    x152 = x130*x43
-    del x130
-    x153 = x143*x23
-    del x143
-    x154 = 4.0*x38
-    x155 = x12*x154*x44
-    del x12, x44
-    x156 = x146*x23
-    del x146, x23
-    x157 = x154*x25*x39
-    del x154, x39
-    x158 = x151 + x156 + x157 - x152 - x153 - x155
-    x159 = -x140 - x149 - x158
-    x160 = x152 + x153 + x155 - x151 - x156 - x157
-    del x151, x152, x153, x155, x156, x157
-    x161 = x127 + x131 + x134*x25 + x135 + x139 + x150*x40 - x133 - x137
-    del x127, x131, x133, x134, x135, x137, x139, x150, x25, x40
-    x162 = x149 + x160 + x161
-    del x149
-    x163 = x142 + x144 + x145 - x141 - x147 - x148
-    del x141, x142, x144, x145, x147, x148
-    x164 = x158 + x161 + x163
-    del x158, x161
-    x165 = -x140 - x160 - x163
-    del x140, x160, x163
-    x166 = 2.0/numpy.sqrt(4.0*(x159*x159)*x34 + 4.0*(x162*x162)*x62 + 4.0*(x164*x164)*x57 + 4.0*(x165*x165)*x48)
-    del x34, x48, x57, x62
-    p0 = x19*x36
-    p1 = x36*(x37 + x38 + x41)
-    p2 = x36*(-x42 - x43 - x46)
-    del x36
-    p3 = x19*x50
-    del x19
-    p4 = x50*(-x41 - x51 - x52)
-    del x41
-    p5 = x50*(x46 + x53 + x54)
-    del x46, x50
-    p6 = x55*x59
-    p7 = x59*(x38 + x51 + x60)
-    del x38, x51
-    p8 = x59*(-x42 - x54 - x61)
-    del x42, x54, x59
-    p9 = x55*x64
-    del x55
-    p10 = x64*(-x37 - x52 - x60)
-    del x37, x52, x60
-    p11 = x64*(x43 + x53 + x61)
-    del x43, x53, x61, x64
-    p12 = x115
-    p13 = x116
-    p14 = x117
+    x129 = x120*x31
+    del x120
+    x130 = x116*x36
+    del x116
+    x131 = x122*x4
+    del x122, x4
+    x132 = x131*x22
+    x133 = 4.0*x31
+    x134 = x133*x25*x33
+    del x25, x33
+    x135 = (4.0*E)*(x112*x75)
+    del x112, x75
+    x136 = x135*x22
+    del x22
+    x137 = x13*x133*x39
+    del x13, x133, x39
+    x138 = x130 + x132 + x137 - x129 - x134 - x136
+    x139 = x119*x32
+    del x119
+    x140 = x113*x37
+    del x113
+    x141 = x131*x17
+    del x131
+    x142 = x135*x17
+    del x135, x17
+    x143 = x124*x19*x32
+    del x124, x19
+    x144 = 4.0*x32*x38*x6
+    del x38, x6
+    x145 = x140 + x141 + x144 - x139 - x142 - x143
+    x146 = x128 + x138 + x145
+    x147 = x139 + x142 + x143 - x140 - x141 - x144
+    del x139, x140, x141, x142, x143, x144
+    x148 = x114 + x117 + x121 + x123 + x125 + x127 - (4.0*B*C*E)*(cos_x*sin_x*x10*x76) - (4.0*B*C*F)*(cos_x*cos_y*x118)
+    del x114, x117, x118, x121, x123, x125, x127, x76
+    x149 = -x138 - x147 - x148
+    del x138
+    x150 = x129 + x134 + x136 - x130 - x132 - x137
+    del x129, x130, x132, x134, x136, x137
+    x151 = -x145 - x148 - x150
+    del x145, x148
+    x152 = x128 + x147 + x150
+    del x128, x147, x150
+    x153 = 2.0/numpy.sqrt(4.0*(x146*x146)*x28 + 4.0*(x149*x149)*x56 + 4.0*(x151*x151)*x51 + 4.0*(x152*x152)*x42)
+    del x28, x42, x51, x56
+    p0 = x15*x30
+    p1 = x30*(x31 + x32 + x35)
+    p2 = x30*(-x36 - x37 - x40)
+    del x30
+    p3 = x15*x44
+    del x15
+    p4 = x44*(-x35 - x45 - x46)
+    del x35
+    p5 = x44*(x40 + x47 + x48)
+    del x40, x44
+    p6 = x49*x53
+    p7 = x53*(x32 + x45 + x54)
+    del x32, x45
+    p8 = x53*(-x36 - x48 - x55)
+    del x36, x48, x53
+    p9 = x49*x58
+    del x49
+    p10 = x58*(-x31 - x46 - x54)
+    del x31, x46, x54
+    p11 = x58*(x37 + x47 + x55)
+    del x37, x47, x55, x58
+    p12 = x101*x21 + x104*x16 + x85*x86
+    del x16, x21, x86
+    p13 = x10*x101 + x104*x3 + x85*x87
+    del x10, x3, x87
+    p14 = x101*x5 + x104*x12 - sin_y*x85
+    del x101, x104, x12, x5, x85
     p15 = (p0*p0) + (p3*p3) + (p6*p6) + (p9*p9)
     p19 = (p1*p1) + (p10*p10) + (p4*p4) + (p7*p7)
     p23 = (p11*p11) + (p2*p2) + (p5*p5) + (p8*p8)
-    x118 = p0*p1 + p10*p9 + p3*p4 + p6*p7
-    x119 = p0*p2 + p11*p9 + p3*p5 + p6*p8
-    x120 = p1*p2 + p10*p11 + p4*p5 + p7*p8
-    p16 = x118
-    p17 = x119
-    p18 = x118
-    del x118
-    p20 = x120
-    p21 = x119
-    del x119
-    p22 = x120
-    del x120
+    x105 = p0*p1 + p10*p9 + p3*p4 + p6*p7
+    x106 = p0*p2 + p11*p9 + p3*p5 + p6*p8
+    x107 = p1*p2 + p10*p11 + p4*p5 + p7*p8
+    p16 = x105
+    p17 = x106
+    p18 = x105
+    del x105
+    p20 = x107
+    p21 = x106
+    del x106
+    p22 = x107
+    del x107
     p24 = p19*p23 - p20*p22
     p28 = p15*p23 - p17*p21
     del p21
     p32 = p15*p19 - p16*p18
-    x121 = p17*p22 - p16*p23
+    x108 = p17*p22 - p16*p23
     del p22, p23
-    x122 = p16*p20 - p17*p19
+    x109 = p16*p20 - p17*p19
     del p19
-    x123 = p17*p18 - p15*p20
+    x110 = p17*p18 - p15*p20
     del p18, p20
-    p25 = x121
-    p26 = x122
-    p27 = x121
-    del x121
-    p29 = x123
-    p30 = x122
-    del x122
-    p31 = x123
-    del x123
+    p25 = x108
+    p26 = x109
+    p27 = x108
+    del x108
+    p29 = x110
+    p30 = x109
+    del x109
+    p31 = x110
+    del x110
     p33 = (1.0/((p15*p24 + p16*p27 + p17*p30)))
     del p15, p16, p17
     p34 = p33*(p12*p24 + p13*p25 + p14*p26)
@@ -7637,14 +7622,14 @@ def inverse_dynamics_forces(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dthe
     p35 = p33*(p12*p27 + p13*p28 + p14*p29)
     del p27, p28, p29
     p36 = p33*(p12*p30 + p13*p31 + p14*p32)
-    del p12, p13, p14, p30, p31, p32, p33
+    del p30, p31, p32, p33
     torque = numpy.empty(_shape + (3,))
-    torque[..., 0] = x115
-    del x115
-    torque[..., 1] = x116
-    del x116
-    torque[..., 2] = x117
-    del x117
+    torque[..., 0] = p12
+    del p12
+    torque[..., 1] = p13
+    del p13
+    torque[..., 2] = p14
+    del p14
     min_norm = numpy.empty(_shape + (4,))
     min_norm[..., 0] = p0*p34 + p1*p35 + p2*p36
     del p0, p1, p2
@@ -7655,14 +7640,14 @@ def inverse_dynamics_forces(A, B, C, D, E, F, G, theta_x, theta_y, theta_z, dthe
     min_norm[..., 3] = p10*p35 + p11*p36 + p34*p9
     del p10, p11, p34, p35, p36, p9
     direction = numpy.empty(_shape + (4,))
-    direction[..., 0] = x159*x166*x35
-    del x159, x35
-    direction[..., 1] = x165*x166*x49
-    del x165, x49
-    direction[..., 2] = x164*x166*x58
-    del x164, x58
-    direction[..., 3] = x162*x166*x63
-    del x162, x166, x63
+    direction[..., 0] = x146*x153*x29
+    del x146, x29
+    direction[..., 1] = x152*x153*x43
+    del x152, x43
+    direction[..., 2] = x151*x153*x52
+    del x151, x52
+    direction[..., 3] = x149*x153*x57
+    del x149, x153, x57
     return InverseDynamicsForces(torque, min_norm, direction)
 
 

@@ -101,7 +101,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "6434bc5e2d67c43766ec27c58faa05c344e1b2f377fc605d668326e2417fe4a1"
+#define SHOULDER_SOURCE_SHA256 "6415d93f255a05b6514104f38c6f7c2875765cfc87565255a40e2ec0e55e2402"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -401,19 +401,6 @@ void shoulder_gen_dynamics_regressor(const double theta[3], const double theta_d
  *   out potential: potential energy -g . (S h) (J)
  */
 void shoulder_gen_dynamics_terms(const double theta[3], const double theta_dot[3], const double load[9], const double gravity[3], double mass_matrix[9], double coriolis[3], double gravity_force[3], double *kinetic, double *potential);
-
-/* Inverse dynamics and the leg forces that produce it, in one pass: the forces are min_norm + p direction for a preload p (N).
- *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
- *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
- *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
- *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
- *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
- *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
- *   out torque [3, row-major]: base-frame torque about the centre (N m), as inverse_dynamics
- *   out min_norm [4, row-major]: minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
- *   out direction [4, row-major]: unit preload direction n, J^T n = 0 (as null_direction)
- */
-void shoulder_gen_inverse_dynamics_forces(const shoulder_coefficients *c, const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double load[9], const double gravity[3], double torque[3], double min_norm[4], double direction[4]);
 
 #ifdef __cplusplus
 }

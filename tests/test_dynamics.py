@@ -182,7 +182,8 @@ def test_inverse_dynamics_forces_kernel(rng, paper):
     load = random_load(rng)
     th, td, tdd = random_states(rng, 30)
     c = paper.coefficient_tuple
-    out = gen.inverse_dynamics_forces(*c, *th.T, *td.T, *tdd.T, *load.parameters, *G)
+    trig = [f(t) for t in th.T for f in (np.sin, np.cos)]
+    out = gen.inverse_dynamics_forces(*c, *trig, *td.T, *tdd.T, *load.parameters, *G)
     T = equations.inverse_dynamics(th, td, tdd, load, G)
     np.testing.assert_allclose(out.torque, T, rtol=0, atol=1e-13 * np.abs(T).max())
     J = paper.angular_jacobian(th)

@@ -392,6 +392,8 @@ static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
 static PyObject *ckin_atan2_n(PyObject *self, PyObject *args);
+static PyObject *ckin_inverse_dynamics(PyObject *self, PyObject *args);
+static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args);
 
 static PyMethodDef ckin_methods[] = {
     {"fk1", (PyCFunction)(void (*)(void))ckin_fk1, METH_FASTCALL,
@@ -420,6 +422,13 @@ static PyMethodDef ckin_methods[] = {
     {"atan2_n", ckin_atan2_n, METH_VARARGS,
      "atan2_n(y, x, out): out[i] = atan2(y[i], x[i]) through shoulder_atan2_n (vector libm "
      "clone VECTOR_LIBM_ISA)"},
+    {"inverse_dynamics", ckin_inverse_dynamics, METH_VARARGS,
+     "inverse_dynamics(theta, theta_dot, theta_ddot (n x 3 each), load (9), gravity (3), "
+     "torque_out (n x 3))"},
+    {"inverse_dynamics_forces", ckin_inverse_dynamics_forces, METH_VARARGS,
+     "inverse_dynamics_forces(coefficients, theta, theta_dot, theta_ddot (n x 3 each), "
+     "load (9), gravity (3), preload, torque_out (n x 3), forces_out, min_norm_out, "
+     "direction_out (n x 4 each))"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -605,5 +614,106 @@ static PyObject *ckin_atan2_n(PyObject *self, PyObject *args)
     PyBuffer_Release(&vy);
     PyBuffer_Release(&vx);
     PyBuffer_Release(&vo);
+    Py_RETURN_NONE;
+}
+
+/* ---- Kinetics, over src/c/dynamics.c -------------------------------------------------- */
+#include "dynamics.h"
+
+/* The three state buffers (n x 3 each, the same n), load (9) and gravity (3). */
+static int dynamics_inputs(PyObject *const *objs, Py_buffer views[5], Py_ssize_t *n)
+{
+    static const char *const names[5] = {"theta", "theta_dot", "theta_ddot", "load",
+                                         "gravity"};
+    Py_ssize_t k, rows;
+    for (k = 0; k < 5; ++k) {
+        int bad = k < 3 ? get_buffer(objs[k], &views[k], 0, 'd', -3, &rows, names[k])
+                        : get_buffer(objs[k], &views[k], 0, 'd', k == 3 ? 9 : 3, NULL,
+                                     names[k]);
+        if (bad == 0 && k == 0) {
+            *n = rows;
+        } else if (bad == 0 && k < 3 && rows != *n) {
+            PyErr_Format(PyExc_ValueError, "%s must have %zd rows; got %zd", names[k], *n,
+                         rows);
+            PyBuffer_Release(&views[k]);
+            bad = -1;
+        }
+        if (bad < 0) {
+            while (k-- > 0) {
+                PyBuffer_Release(&views[k]);
+            }
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static PyObject *ckin_inverse_dynamics(PyObject *self, PyObject *args)
+{
+    PyObject *o[6];
+    Py_buffer v[5], vout;
+    Py_ssize_t n = 0, k;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5])
+        || dynamics_inputs(o, v, &n) < 0) {
+        return NULL;
+    }
+    if (get_buffer(o[5], &vout, 1, 'd', 3 * n, NULL, "torque") < 0) {
+        for (k = 0; k < 5; ++k) {
+            PyBuffer_Release(&v[k]);
+        }
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    shoulder_inverse_dynamics_batch((size_t)n, (const double *)v[0].buf,
+                                    (const double *)v[1].buf, (const double *)v[2].buf,
+                                    (const double *)v[3].buf, (const double *)v[4].buf,
+                                    (double *)vout.buf);
+    Py_END_ALLOW_THREADS
+    for (k = 0; k < 5; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    PyBuffer_Release(&vout);
+    Py_RETURN_NONE;
+}
+
+static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args)
+{
+    static const char *const onames[4] = {"torque", "forces", "min_norm", "direction"};
+    shoulder_coefficients c;
+    PyObject *co, *o[5], *out[4];
+    Py_buffer v[5], vo[4];
+    Py_ssize_t n = 0, k, j;
+    double preload;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOOOOdOOOO", &co, &o[0], &o[1], &o[2], &o[3], &o[4],
+                          &preload, &out[0], &out[1], &out[2], &out[3])
+        || parse_coefficients(co, &c) < 0 || dynamics_inputs(o, v, &n) < 0) {
+        return NULL;
+    }
+    for (j = 0; j < 4; ++j) {
+        if (get_buffer(out[j], &vo[j], 1, 'd', (j == 0 ? 3 : 4) * n, NULL, onames[j]) < 0) {
+            while (j-- > 0) {
+                PyBuffer_Release(&vo[j]);
+            }
+            for (k = 0; k < 5; ++k) {
+                PyBuffer_Release(&v[k]);
+            }
+            return NULL;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    shoulder_inverse_dynamics_forces_batch(&c, (size_t)n, (const double *)v[0].buf,
+                                           (const double *)v[1].buf, (const double *)v[2].buf,
+                                           (const double *)v[3].buf, (const double *)v[4].buf,
+                                           preload, (double *)vo[0].buf, (double *)vo[1].buf,
+                                           (double *)vo[2].buf, (double *)vo[3].buf);
+    Py_END_ALLOW_THREADS
+    for (k = 0; k < 5; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    for (j = 0; j < 4; ++j) {
+        PyBuffer_Release(&vo[j]);
+    }
     Py_RETURN_NONE;
 }

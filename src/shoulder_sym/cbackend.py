@@ -206,3 +206,36 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
                        redundancy, status)
     return FKThree(theta.reshape(shape + (3,)), residual.reshape(shape),
                    redundancy.reshape(shape), status.astype(np.int64).reshape(shape), bad)
+
+
+# ----------------------------------------------------------------------------- kinetics
+def _state_rows(theta, theta_dot, theta_ddot):
+    shape = np.broadcast_shapes(np.shape(theta), np.shape(theta_dot), np.shape(theta_ddot))
+    return shape[:-1], [_rows(np.broadcast_to(x, shape), 3)
+                        for x in (theta, theta_dot, theta_ddot)]
+
+
+def inverse_dynamics(theta, theta_dot, theta_ddot, load, gravity) -> np.ndarray:
+    """Base-frame torque about the centre (..., 3) N m (generated C, src/c/dynamics.c);
+    load (9,) kg m^2 / kg m, gravity (3,) m/s^2."""
+    lib = _lib()
+    shape, rows = _state_rows(theta, theta_dot, theta_ddot)
+    out = np.empty((rows[0].shape[0], 3))
+    lib.inverse_dynamics(*rows, _rows(load, 9), _rows(gravity, 3), out)
+    return out.reshape(shape + (3,))
+
+
+def inverse_dynamics_forces(c: tuple, theta, theta_dot, theta_ddot, load, gravity,
+                            preload: float) -> tuple:
+    """(torque (..., 3) N m, forces (..., 4) N, min_norm (..., 4) N, direction (..., 4)):
+    the inverse dynamics and the leg forces min_norm + preload * direction (generated C,
+    src/c/dynamics.c)."""
+    lib = _lib()
+    shape, rows = _state_rows(theta, theta_dot, theta_ddot)
+    n = rows[0].shape[0]
+    torque = np.empty((n, 3))
+    forces, min_norm, direction = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+    lib.inverse_dynamics_forces(c, *rows, _rows(load, 9), _rows(gravity, 3), float(preload),
+                                torque, forces, min_norm, direction)
+    return (torque.reshape(shape + (3,)), forces.reshape(shape + (4,)),
+            min_norm.reshape(shape + (4,)), direction.reshape(shape + (4,)))

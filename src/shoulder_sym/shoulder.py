@@ -265,3 +265,41 @@ class Shoulder:
     def stiffness(self, theta, leg_stiffness) -> np.ndarray:
         """K = J^T diag(k) J (..., 3, 3) in N m/rad for leg stiffness k (N/m)."""
         return statics.stiffness(self._c, theta, leg_stiffness)
+
+    # -- kinetics (shoulder_sym.dynamics: torque about the centre, base frame, T = J^T f) ---
+    def inverse_dynamics(self, theta, theta_dot, theta_ddot, load, gravity=(0.0, 0.0, -9.81),
+                         *, backend: str = "numpy") -> np.ndarray:
+        """Torque (..., 3) N m about the rotation centre, base frame, that the legs must
+        apply to move ``load`` (a RigidLoad) so; gravity (3,) m/s^2, base frame.  See
+        :func:`dynamics.inverse_dynamics`."""
+        from .dynamics import equations
+
+        return equations.inverse_dynamics(theta, theta_dot, theta_ddot, load, gravity,
+                                          backend=backend)
+
+    def forward_dynamics(self, theta, theta_dot, torque, load, gravity=(0.0, 0.0, -9.81)):
+        """theta_ddot (..., 3) rad/s^2 under the legs' base-frame torque (..., 3) N m about
+        the centre; see :func:`dynamics.forward_dynamics`."""
+        from .dynamics import equations
+
+        return equations.forward_dynamics(theta, theta_dot, torque, load, gravity)
+
+    def trajectory_forces(self, theta, theta_dot, theta_ddot, load, gravity=(0.0, 0.0, -9.81),
+                          *, preload=None, limits=None, times=None, backend: str = "numpy"):
+        """Leg forces (N) along a planned motion (n, 3) with ``preload`` / ``limits``: where
+        the limits are exceeded and the minimum feasible time scaling; see
+        :func:`dynamics.trajectory_forces`."""
+        from .dynamics import forces
+
+        return forces.trajectory_forces(self, theta, theta_dot, theta_ddot, load, gravity,
+                                        preload=preload, limits=limits, times=times,
+                                        backend=backend)
+
+    def identify_load(self, theta, theta_dot, theta_ddot, leg_forces, sigma_force,
+                      gravity=(0.0, 0.0, -9.81)):
+        """The load's nine inertial parameters (.load, .covariance) from measured leg forces
+        (n, 4) N with noise ``sigma_force`` N; see :func:`dynamics.identify_load`."""
+        from .dynamics import identification
+
+        return identification.identify_load(self, theta, theta_dot, theta_ddot, leg_forces,
+                                            sigma_force, gravity)

@@ -16,7 +16,9 @@ VLIBM := $(API)/vector_libm.c $(API)/vector_libm.h
 .PHONY: run clean
 
 run: $(BUILD)/test_shoulder $(BUILD)/test_shoulder_portable $(BUILD)/test_vector_libm \
-     $(BUILD)/test_vector_libm_portable
+     $(BUILD)/test_vector_libm_portable $(BUILD)/test_dynamics $(BUILD)/test_dynamics_portable
+	./$(BUILD)/test_dynamics
+	./$(BUILD)/test_dynamics_portable
 	./$(BUILD)/test_shoulder
 	./$(BUILD)/test_shoulder_portable
 	./$(BUILD)/test_vector_libm
@@ -29,6 +31,18 @@ $(BUILD)/test_shoulder: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h 
 $(BUILD)/test_shoulder_portable: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
 	$(CC) $(STRICT) -DSHOULDER_NO_VECTOR_LIBM -I$(API) -I$(GEN) -o $@ test_shoulder.c $(SOURCES) -lm
+
+# test_dynamics: src/c/dynamics.c (kinetics batch loops) over the generated kernels, both builds.
+DYN := $(API)/dynamics.c $(GEN)/shoulder_gen.c $(API)/vector_libm.c
+DYN_DEPS := test_dynamics.c $(DYN) $(API)/dynamics.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
+
+$(BUILD)/test_dynamics: $(DYN_DEPS)
+	mkdir -p $(BUILD)
+	$(CC) $(STRICT) -I$(API) -I$(GEN) -o $@ test_dynamics.c $(DYN) -lm
+
+$(BUILD)/test_dynamics_portable: $(DYN_DEPS)
+	mkdir -p $(BUILD)
+	$(CC) $(STRICT) -DSHOULDER_NO_VECTOR_LIBM -I$(API) -I$(GEN) -o $@ test_dynamics.c $(DYN) -lm
 
 $(BUILD)/test_vector_libm: test_vector_libm.c $(VLIBM)
 	mkdir -p $(BUILD)

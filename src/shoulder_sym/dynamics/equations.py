@@ -51,13 +51,20 @@ def _cols(x):
 
 
 def inverse_dynamics(theta, theta_dot, theta_ddot, load: RigidLoad,
-                     gravity=GRAVITY) -> np.ndarray:
+                     gravity=GRAVITY, *, backend: str = "numpy") -> np.ndarray:
     """Base-frame torque about the rotation centre (..., 3) N m that the legs must apply
     for the motion (theta, theta_dot, theta_ddot) of ``load`` (generated inverse_dynamics:
-    T = E^-T (M theta_ddot + c + G))."""
+    T = E^-T (M theta_ddot + c + G)).  backend "numpy" or "c" (the same generated kernel
+    in C, src/c/dynamics.c)."""
+    from ..strategies import use_c
+
     load = as_load(load)
     th, td, tdd = _state(theta, theta_dot, theta_ddot)
     g = as_gravity(gravity)
+    if use_c(backend):
+        from .. import cbackend
+
+        return cbackend.inverse_dynamics(th, td, tdd, load.parameters, g)
     return gen.inverse_dynamics(*_cols(th), *_cols(td), *_cols(tdd), *load.parameters, *g)
 
 

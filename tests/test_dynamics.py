@@ -229,7 +229,7 @@ def test_rigid_load_constructors():
 
 def test_gravity_torque_matches_statics(paper, rng):
     """A point mass held still: the dynamics' torque is statics.gravity_torque's."""
-    from shoulder_sym import statics
+    from shoulder_sym.statics import forces as statics
 
     th = rng.uniform(-HALF, HALF, (10, 3))
     load = RigidLoad.point_mass(3.0, [0.4, 0.0, 0.0])

@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from shoulder_sym import InputError, RigidLoad, Shoulder, cbackend
+from shoulder_sym import InputError, LegModel, RigidLoad, Shoulder
 from shoulder_sym.dynamics import equations, forces, identification, simulation
-from shoulder_sym.legmodel import LegModel, perturbed
+from shoulder_sym.kinematics import cbackend
+from shoulder_sym.model.legmodel import perturbed
 
 HALF = math.pi / 6
 G = np.array([0.0, 0.0, -9.81])
@@ -109,7 +110,7 @@ def test_symmetric_legmodel_gives_the_symmetric_forces(paper_geometry, rng):
 def test_time_scaling_is_the_feasibility_edge(paper):
     """The reported k: the motion run k (1 + 1e-6) times slower fits the limits, k (1 -
     1e-3) times slower does not; a loose limit reports a speed-up (k < 1)."""
-    from shoulder_sym import trajectory
+    from shoulder_sym.study import trajectory
 
     tr = trajectory.paper_cubic(0.01)
     heavy = RigidLoad.box(120.0, [0.4, 0.4, 0.4], [0.0, 0.0, 0.15])
@@ -152,8 +153,7 @@ def test_c_inverse_dynamics_and_forces_match_numpy(paper, rng):
     np.testing.assert_array_equal(a.forces.status, b.forces.status)
     assert abs(a.time_scale - b.time_scale) <= 1e-9 * a.time_scale
     with pytest.raises(InputError, match="symmetric model"):
-        forces.trajectory_forces(Shoulder.from_legs(LegModel.paper()), th, td, tdd, LOAD,
-                                 backend="c")
+        Shoulder.from_legs(LegModel.paper()).trajectory_forces(th, td, tdd, LOAD, backend="c")
 
 
 # ----------------------------------------------------------------------- simulation
@@ -177,7 +177,7 @@ def test_motion_under_gravity_keeps_total_energy():
 
 
 def test_computed_torque_tracks(paper):
-    from shoulder_sym import trajectory
+    from shoulder_sym.study import trajectory
 
     knots = trajectory.DEFAULT_KNOTS
 

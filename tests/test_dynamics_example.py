@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from shoulder_sym.dynamics import example
+from shoulder_sym.study import kinetics as example
 
 
 def test_example_prints_and_plots(tmp_path, capsys):

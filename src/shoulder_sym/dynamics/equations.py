@@ -50,21 +50,22 @@ def _cols(x):
     return tuple(np.moveaxis(x, -1, 0))
 
 
-def inverse_dynamics(theta, theta_dot, theta_ddot, load: RigidLoad,
-                     gravity=GRAVITY, *, backend: str = "numpy") -> np.ndarray:
-    """Base-frame torque about the rotation centre (..., 3) N m that the legs must apply
-    for the motion (theta, theta_dot, theta_ddot) of ``load`` (generated inverse_dynamics:
-    T = E^-T (M theta_ddot + c + G)).  backend "numpy" or "c" (the same generated kernel
-    in C, src/c/dynamics.c)."""
-    from ..strategies import use_c
-
+def validated(theta, theta_dot, theta_ddot, load: RigidLoad, gravity=GRAVITY):
+    """(theta, theta_dot, theta_ddot (..., 3) broadcast float64, load, gravity (3,)) checked
+    (InputError naming the problem): the inputs of the dynamics kernels, for callers that
+    run them on another backend."""
     load = as_load(load)
     th, td, tdd = _state(theta, theta_dot, theta_ddot)
-    g = as_gravity(gravity)
-    if use_c(backend):
-        from .. import cbackend
+    return th, td, tdd, load, as_gravity(gravity)
 
-        return cbackend.inverse_dynamics(th, td, tdd, load.parameters, g)
+
+def inverse_dynamics(theta, theta_dot, theta_ddot, load: RigidLoad,
+                     gravity=GRAVITY) -> np.ndarray:
+    """Base-frame torque about the rotation centre (..., 3) N m that the legs must apply
+    for the motion (theta, theta_dot, theta_ddot) of ``load`` (generated inverse_dynamics:
+    T = E^-T (M theta_ddot + c + G)).  ``Shoulder.inverse_dynamics(backend="c")`` runs the
+    same generated kernel in C (src/c/dynamics.c)."""
+    th, td, tdd, load, g = validated(theta, theta_dot, theta_ddot, load, gravity)
     return gen.inverse_dynamics(*_cols(th), *_cols(td), *_cols(tdd), *load.parameters, *g)
 
 

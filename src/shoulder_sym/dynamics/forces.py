@@ -4,10 +4,8 @@ needs to stay inside the limits.
 
 The torque T (base frame, about the centre) is produced by any f with J_omega^T f = T:
 f = J^+T T + p n (n the unit preload direction, J^T n = 0), as :func:`statics.leg_forces`.
-Works for any shoulder model: the symmetric :class:`Shoulder` (its ``leg_forces``, or
-the generated C kernel with ``backend="c"``) and a general leg model (``jacobian`` only:
-J_omega = (d rho / d theta) E^-1, n the unit left-null vector of J_omega, oriented so
-that its legs sum > 0, i.e. a positive preload pushes).
+Works for every model (a ``Shoulder`` of eq 8 coefficients or of a general LegModel)
+through its ``angular_jacobian`` and ``leg_forces``.
 """
 
 from __future__ import annotations
@@ -16,12 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import statics
 from .._arrays import as_float_array, as_positive_scalar
 from ..errors import InputError
-from ..generated import kinematics as gen
-from ..statics import ForceStatus, LegForces
-from .equations import GRAVITY, _cols, _state, as_gravity, inverse_dynamics
+from ..statics import forces as statics
+from ..statics.forces import ForceStatus, LegForces
+from .equations import GRAVITY, _state, as_gravity, inverse_dynamics
 from .load import RigidLoad, as_load
 
 #: Largest time-scale speed-up searched (the factor k is reported as >= 1/sqrt of this).
@@ -29,21 +26,8 @@ _S_MAX = 2.0 ** 40
 
 
 def angular_jacobian(shoulder, theta) -> np.ndarray:
-    """J_omega = d rho / d omega (..., 4, 3) m/rad of any model: its own
-    ``angular_jacobian`` if it has one, else ``jacobian(theta) @ E(theta)^-1``."""
-    f = getattr(shoulder, "angular_jacobian", None)
-    if f is not None:
-        return f(theta)
-    th = as_float_array(theta, "theta", 3, "rad", finite=True)
-    E = gen.euler_rate_map(*_cols(th))
-    return shoulder.jacobian(th) @ np.linalg.inv(E)
-
-
-def _null(J) -> np.ndarray:
-    """Unit left-null vector of J (..., 4, 3), oriented with a positive leg sum."""
-    U, _, _ = np.linalg.svd(J, full_matrices=True)
-    n = U[..., :, 3]
-    return n * np.where(n.sum(axis=-1) < 0, -1.0, 1.0)[..., None]
+    """J_omega = d rho / d omega (..., 4, 3) m/rad of the shoulder's model."""
+    return shoulder.angular_jacobian(theta)
 
 
 def _distribute(f0, n, preload, limits) -> LegForces:
@@ -74,39 +58,9 @@ def _distribute(f0, n, preload, limits) -> LegForces:
 
 
 def leg_forces(shoulder, theta, torque, *, preload=None, limits=None) -> LegForces:
-    """Leg forces (N) producing the base-frame ``torque`` (..., 3) N m, any model (see the
-    module doc); the same :class:`statics.LegForces` as ``Shoulder.leg_forces``."""
-    f = getattr(shoulder, "leg_forces", None)
-    if f is not None:
-        return f(theta, torque, preload=preload, limits=limits)
-    th = as_float_array(theta, "theta", 3, "rad", finite=True)
-    tau = as_float_array(torque, "torque", 3, "N m", finite=True)
-    shape = np.broadcast_shapes(th.shape[:-1], tau.shape[:-1])
-    th, tau = np.broadcast_to(th, shape + (3,)), np.broadcast_to(tau, shape + (3,))
-    J = angular_jacobian(shoulder, th)
-    pinvT, rcond = statics._pinv_transpose(J)
-    f0 = (pinvT @ tau[..., None])[..., 0]
-    f0 = np.where((rcond >= statics.SINGULAR_RCOND)[..., None], f0, np.nan)
-    return _distribute(f0, _null(J), preload, limits)
-
-
-def c_inverse_dynamics_forces(shoulder, theta, theta_dot, theta_ddot, load, gravity,
-                              preload=0.0):
-    """(torque (..., 3), forces (..., 4), min_norm (..., 4), direction (..., 4)) from the
-    generated C kernel ``inverse_dynamics_forces`` (src/c/dynamics.c), symmetric model;
-    forces = min_norm + preload * direction with a scalar ``preload`` (N)."""
-    from .. import cbackend
-
-    c = getattr(shoulder, "coefficient_tuple", None)
-    if c is None:
-        raise InputError("backend='c' for the dynamics needs the symmetric model (a Shoulder "
-                         "with eq 8 coefficients); use backend='numpy' for a general model")
-    th, td, tdd = _state(theta, theta_dot, theta_ddot)
-    g = as_gravity(gravity)
-    p = float(statics._preload(preload)) if np.ndim(preload) == 0 else None
-    if p is None:
-        raise InputError("backend='c': preload must be a scalar (N)")
-    return cbackend.inverse_dynamics_forces(c, th, td, tdd, as_load(load).parameters, g, p)
+    """Leg forces (N) producing the base-frame ``torque`` (..., 3) N m: the shoulder's
+    ``leg_forces`` (:class:`statics.LegForces`), every model."""
+    return shoulder.leg_forces(theta, torque, preload=preload, limits=limits)
 
 
 @dataclass(frozen=True)
@@ -143,12 +97,14 @@ class TrajectoryForces:
 
 def trajectory_forces(shoulder, theta, theta_dot, theta_ddot, load: RigidLoad,
                       gravity=GRAVITY, *, preload=None, limits=None, times=None,
-                      backend: str = "numpy") -> TrajectoryForces:
+                      c_kernel=None) -> TrajectoryForces:
     """Leg forces along a planned motion (n samples of theta, theta_dot, theta_ddot) for
     ``load``: inverse dynamics, then ``leg_forces`` with ``preload`` (N, scalar) and
     ``limits=(f_min, f_max)`` (N); reports where the limits are exceeded and the minimum
-    feasible time scaling (see :class:`TrajectoryForces`).  backend "c": torque and
-    min-norm forces from the generated C kernel (symmetric model)."""
+    feasible time scaling (see :class:`TrajectoryForces`).  ``c_kernel(theta, theta_dot,
+    theta_ddot, load parameters, gravity, preload) -> (torque, forces, min_norm,
+    direction)``: the torque and min-norm forces from it instead (the generated C kernel,
+    which ``Shoulder.trajectory_forces(backend="c")`` passes for the symmetric model)."""
     th, td, tdd = _state(theta, theta_dot, theta_ddot)
     if th.ndim != 2:
         raise InputError(f"theta must be a trajectory of shape (n, 3); got {th.shape}")
@@ -161,16 +117,14 @@ def trajectory_forces(shoulder, theta, theta_dot, theta_ddot, load: RigidLoad,
     load = as_load(load)
     g = as_gravity(gravity)
     zeros = np.zeros_like(th)
-    if backend == "c":
-        T, _, f0, n = c_inverse_dynamics_forces(shoulder, th, td, tdd, load, g)
-        Tg, _, f0g, _ = c_inverse_dynamics_forces(shoulder, th, zeros, zeros, load, g)
-    elif backend == "numpy":
+    if c_kernel is not None:
+        T, _, f0, n = c_kernel(th, td, tdd, load.parameters, g, 0.0)
+        Tg, _, f0g, _ = c_kernel(th, zeros, zeros, load.parameters, g, 0.0)
+    else:
         T = inverse_dynamics(th, td, tdd, load, g)
         Tg = inverse_dynamics(th, zeros, zeros, load, g)
         lf = leg_forces(shoulder, th, np.stack([T, Tg]))
         f0, f0g, n = lf.min_norm[0], lf.min_norm[1], lf.direction[0]
-    else:
-        raise InputError(f"backend must be 'numpy' or 'c'; got {backend!r}")
     forces = _distribute(f0, n, preload, limits)
     if limits is None:
         return TrajectoryForces(T, forces, np.zeros(len(th), bool), 0.0, t)

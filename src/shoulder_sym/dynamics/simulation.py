@@ -119,7 +119,7 @@ def computed_torque(shoulder, desired: Callable, load: RigidLoad, duration: floa
     kd = as_positive_scalar(kd, "kd", "1/s")
     lo = hi = None
     if limits is not None:
-        from ..statics import check_limits
+        from ..statics.forces import check_limits
 
         lo, hi = check_limits(limits)
 

@@ -1,0 +1,281 @@
+"""Fault detection from the fourth leg: detection and false-alarm rates against bias / sigma.
+
+Run ``python -m shoulder_sym.faults`` for the table quoted in the README, and
+``python -m shoulder_sym.faults --three-legs -n 100000`` for the degraded mode's figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from shoulder_sym.kinematics.shoulder import DEFAULT_FACTOR, DEFAULT_SIGMA, Shoulder
+from shoulder_sym.status import Status
+
+
+def detection_curve(shoulder: Shoulder, ratios, sigma: float = DEFAULT_SIGMA,
+                    factor: float = DEFAULT_FACTOR, n: int = 20_000, seed: int = 0) -> list[dict]:
+    """For each bias ratio delta / sigma: the share of samples flagged INCONSISTENT.
+
+    Poses uniform in the shoulder's declared workspace, i.i.d. N(0, sigma^2) noise on all
+    four legs (m), a bias delta = ratio * sigma added to one leg chosen at random per
+    sample. Ratio 0 gives the false-alarm rate. The detectable part of a bias on leg k is
+    n_k delta (n the unit left-null vector of the leg Jacobian), so the rate also depends on
+    how much leg k takes part in the redundancy at that pose.
+    """
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    theta = rng.uniform(-h, h, (n, 3))
+    clean = shoulder.ik(theta)
+    leg = rng.integers(0, 4, n)
+    rows = []
+    for ratio in ratios:
+        rho = clean + rng.normal(0.0, sigma, clean.shape)
+        rho[np.arange(n), leg] += ratio * sigma
+        res = shoulder.fk(rho, sigma=sigma, factor=factor)
+        flagged = res.status == Status.INCONSISTENT
+        rows.append({"bias_over_sigma": float(ratio), "flagged": float(np.mean(flagged)),
+                     "other_status": float(np.mean(~flagged & ~res.ok))})
+    return rows
+
+
+def three_leg_conditioning(shoulder: Shoulder, n: int = 100_000, seed: int = 0) -> dict:
+    """How much each leg takes part in the redundancy, over poses uniform in the workspace.
+
+    |share_k| = |n_k| (:func:`forward.three_leg_share`): a bias on leg k shows in the
+    redundancy residual as n_k * bias, and the other three legs are singular where it is 0.
+    Returns its quartiles over all (pose, leg) pairs and the largest condition number of a
+    three-leg Jacobian and of the four-leg one.
+    """
+    from shoulder_sym.kinematics import forward
+
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    theta = rng.uniform(-h, h, (n, 3))
+    share = np.abs(np.stack([forward.three_leg_share(shoulder.coefficient_tuple, theta, k)
+                             for k in range(4)], axis=-1))
+    J = shoulder.jacobian(theta)
+    sv4 = np.linalg.svd(J, compute_uv=False)
+    cond3 = max(float(np.max(s[:, 0] / s[:, -1])) for s in
+                (np.linalg.svd(np.delete(J, k, axis=-2), compute_uv=False) for k in range(4)))
+    q = np.quantile(share, [0.05, 0.25, 0.5])
+    return {"share_q05": float(q[0]), "share_q25": float(q[1]), "share_median": float(q[2]),
+            "max_cond_three_legs": cond3,
+            "max_cond_four_legs": float(np.max(sv4[:, 0] / sv4[:, -1]))}
+
+
+#: Geometries of the --trust table: the paper's coefficients, and others unlike them
+#: (lb, lp, ld, lk in m, alpha in deg); alpha20 and g3a10 are where the issue-12 review found
+#: OK-but-wrong samples at +-60 deg (a known gap, README "Failure modes").
+TRUST_GEOMETRIES = {"paper": None, "alpha45": (0.09, 0.07, 0.05, 0.03, 45.0),
+                    "alpha20": (0.09, 0.07, 0.05, 0.03, 20.0),
+                    "g3a10": (0.11, 0.05, 0.06, 0.02, 10.0)}
+
+
+def _trust_shoulder(geometry: str, half_range: float) -> Shoulder:
+    if TRUST_GEOMETRIES[geometry] is None:
+        return Shoulder.paper(half_range=half_range)
+    from shoulder_sym.model.geometry import Geometry
+
+    lb, lp, ld, lk, alpha = TRUST_GEOMETRIES[geometry]
+    g = Geometry(lb=lb, lp=lp, ld=ld, lk=lk, alpha=math.radians(alpha))
+    return Shoulder.from_geometry(g, half_range=half_range)
+
+
+def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_SIGMA,
+                seed: int = 1, geometry: str = "paper") -> list[dict]:
+    """OK-but-wrong counts per FK path and workspace (the acceptance test's figures).
+
+    Poses uniform in |theta_i| <= half_range for pi/6 and pi/3, i.i.d. N(0, sigma^2) noise
+    on the four legs. "Wrong" = status OK and some |theta_hat_i - theta_i| more than
+    10 sqrt(CRLB_ii) at the true pose. The closed form (numpy and C) and refine run on
+    ``n`` samples, the per-sample SciPy methods on ``n_slow``. ``raw`` counts what the
+    closed form's own answer (``raw_theta``) would give without the checks;
+    ``status_vs_numpy`` (the C row) how many C statuses are not numpy's. ``geometry``:
+    a key of TRUST_GEOMETRIES ("paper": its A-G).
+    """
+    from shoulder_sym.kinematics import cbackend
+
+    rows = []
+    for half in (math.pi / 6, math.pi / 3):
+        s = _trust_shoulder(geometry, half)
+        rng = np.random.default_rng(seed)
+        theta = rng.uniform(-half, half, (n, 3))
+        rho = s.ik(theta) + rng.normal(0.0, sigma, (n, 4))
+        sd = np.sqrt(np.diagonal(s.crlb(theta, sigma), axis1=-2, axis2=-1))
+        paths = [("closed", {}), ("closed, refine=True", {"refine": True})]
+        if cbackend.available():
+            paths.append(("closed, backend='c'", {"backend": "c"}))
+        paths += [("quasi-closed from the true pose", {"method": "quasi-closed"}),
+                  ("least-squares from home", {"method": "least-squares"})]
+        numpy_status = None
+        for label, kw in paths:
+            m = n if kw.get("method") is None else n_slow
+            start = theta[:m] if kw.get("method") == "quasi-closed" else None
+            res = s.fk(rho[:m], sigma=sigma, theta0=start, **kw)
+            if label == "closed":
+                numpy_status = res.status
+            z = np.max(np.abs(res.theta - theta[:m]) / sd[:m], axis=-1)
+            ok = res.ok
+            row = {"half_range_deg": round(math.degrees(half)), "path": label, "n": m,
+                   "ok": float(np.mean(ok)), "not_ok": int(np.sum(~ok)),
+                   "ok_but_wrong": int(np.sum(ok & (z > 10))),
+                   "singular": int(np.sum(res.status == Status.SINGULAR))}
+            if label == "closed, backend='c'":  # samples whose status is not numpy's
+                row["status_vs_numpy"] = int(np.sum(res.status != numpy_status))
+            if label == "closed":
+                zr = np.max(np.abs(res.raw_theta - theta[:m]) / sd[:m], axis=-1)
+                row["raw_wrong"] = int(np.sum(np.isfinite(zr) & (zr > 10)))
+                row["polished"] = float(np.mean(ok & np.any(res.theta != res.raw_theta,
+                                                            axis=-1)))
+            rows.append(row)
+    return rows
+
+
+def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: float = 0.05,
+                          sigma: float = 0.0, factor: float = DEFAULT_FACTOR, seed: int = 0,
+                          backend: str = "numpy") -> list[dict]:
+    """Degraded mode over poses uniform in the workspace, per excluded leg: the share of OK
+    answers and the OK-but-wrong count.
+
+    theta0 = truth + uniform(-theta0_error, theta0_error) per angle; leg noise N(0, sigma^2)
+    on the three used legs (sigma = 0: exact data).  OK-but-wrong: status OK and some
+    |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the three legs at the truth (exact data:
+    > 1e-9 rad).  ``backend``: "numpy" (Shoulder.fk) or "c" (cbackend.fk_three).
+    """
+    from shoulder_sym.generated import kinematics as gen
+    from shoulder_sym.kinematics import cbackend
+
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    c = shoulder.coefficient_tuple
+    theta = rng.uniform(-h, h, (n, 3))
+    theta0 = theta + rng.uniform(-theta0_error, theta0_error, (n, 3))
+    clean = shoulder.ik(theta)
+    noise = rng.normal(0.0, sigma, clean.shape) if sigma > 0 else np.zeros_like(clean)
+    check_sigma = sigma if sigma > 0 else 1e-5
+    rows = []
+    for k in range(4):
+        rho = clean + noise
+        legs = tuple(i for i in range(4) if i != k)
+        if backend == "c":
+            out = cbackend.fk_three(c, rho, k, theta0, check_sigma, factor, h)
+            est, status = out.theta, out.status
+        else:
+            res = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor)
+            est, status = res.theta, res.status
+        ok = status == Status.OK
+        err = np.abs(est - theta)
+        if sigma > 0:
+            spread = getattr(gen, f"fk_three_step_{k}")(*c, *clean.T, *theta.T).spread
+            bound = 10.0 * sigma * spread
+        else:
+            bound = np.full_like(err, 1e-9)
+        wrong = ok & np.any(err > bound, axis=-1)
+        rows.append({"excluded_leg": k + 1, "ok": float(np.mean(ok)),
+                     "ok_but_wrong": int(np.sum(wrong)),
+                     "max_error_ok": float(np.max(err[ok])) if ok.any() else float("nan"),
+                     "max_z_ok": (float(np.max(err[ok] / (bound[ok] / 10.0))) if ok.any()
+                                  else float("nan"))})
+    return rows
+
+
+def _three_leg_table(args) -> int:
+    s = Shoulder.paper(half_range=math.radians(args.half_range))
+    out = {}
+    print(f"three legs: {args.n} poses per excluded leg in |theta| <= "
+          f"{math.degrees(s.half_range):.0f} deg, theta0 = truth + uniform(+-"
+          f"{args.theta0_error:g}) rad, factor {args.factor:g}, backend {args.backend}; "
+          "OK-but-wrong: OK and an error > 10 sqrt(CRLB_ii) of the three legs (exact: 1e-9)")
+    print("| legs | sigma | OK share | OK-but-wrong | max error of OK (rad) | max z of OK |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for sigma in (0.0, args.sigma):
+        rows = three_leg_reliability(s, args.n, args.theta0_error, sigma, args.factor,
+                                     args.seed, args.backend)
+        out[str(sigma)] = rows
+        for r in rows:
+            legs = "".join(str(k) for k in range(1, 5) if k != r["excluded_leg"])
+            z = "-" if sigma == 0 else f"{r['max_z_ok']:.2f}"
+            print(f"| {legs} | {sigma:g} | {r['ok']:.4f} | {r['ok_but_wrong']} | "
+                  f"{r['max_error_ok']:.2g} | {z} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"schema": "shoulder-sym/three-legs/1", "n": args.n,
+                       "theta0_error": args.theta0_error, "factor": args.factor,
+                       "backend": args.backend, "rows": out}, fh, indent=2)
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
+    ap.add_argument("--sigma", type=float, default=DEFAULT_SIGMA, help="leg noise (m)")
+    ap.add_argument("--factor", type=float, default=DEFAULT_FACTOR)
+    ap.add_argument("-n", type=int, default=20_000, help="samples per ratio")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", help="also write the rows as JSON to this file")
+    ap.add_argument("--trust", action="store_true",
+                    help="instead: OK-but-wrong counts per FK path and workspace "
+                         "(10^6 noisy samples; the README's Failure modes figures)")
+    ap.add_argument("--trust-n", type=float, default=1e6, help="samples for --trust")
+    ap.add_argument("--geometry", choices=tuple(TRUST_GEOMETRIES), default="paper",
+                    help="--trust: the paper's A-G or another geometry (faults.TRUST_GEOMETRIES)")
+    ap.add_argument("--three-legs", action="store_true",
+                    help="instead: the degraded mode's OK share and OK-but-wrong counts "
+                         "(n poses per excluded leg, theta0 off by up to --theta0-error)")
+    ap.add_argument("--theta0-error", type=float, default=0.05,
+                    help="three legs: max |theta0_i - theta_i| (rad), uniform")
+    ap.add_argument("--backend", choices=("numpy", "c"), default="numpy")
+    ap.add_argument("--half-range", type=float, default=30.0,
+                    help="three legs: workspace half range (deg) the poses are drawn from")
+    args = ap.parse_args(argv)
+    if args.three_legs:
+        return _three_leg_table(args)
+    if args.trust:
+        rows = trust_table(n=int(args.trust_n), sigma=args.sigma, seed=args.seed + 1,
+                           geometry=args.geometry)
+        print(f"geometry {args.geometry}, sigma = {args.sigma:g} m; wrong = OK and |error| > "
+              "10 sqrt(CRLB)")
+        print("| workspace | path | samples | not OK | of which SINGULAR | OK but wrong |")
+        print("|---|---|---:|---:|---:|---:|")
+        for r in rows:
+            print(f"| ±{r['half_range_deg']}° | {r['path']} | {r['n']:,} | {r['not_ok']:,} | "
+                  f"{r['singular']:,} | {r['ok_but_wrong']} |")
+        for r in rows:
+            if "raw_wrong" in r:
+                print(f"±{r['half_range_deg']}°: the closed form's own answer is wrong on "
+                      f"{r['raw_wrong']} samples; {100 * r['polished']:.2f} % are polished")
+            if "status_vs_numpy" in r:
+                print(f"±{r['half_range_deg']}°: backend='c' and numpy statuses differ on "
+                      f"{r['status_vs_numpy']} of {r['n']:,} samples")
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"schema": "shoulder-sym/trust/1", "sigma": args.sigma,
+                           "rows": rows}, fh, indent=2)
+        return 0
+    ratios = [0, 2, 4, 6, 8, 10, 15, 20, 30, 50]
+    rows = detection_curve(Shoulder.paper(), ratios, args.sigma, args.factor, args.n, args.seed)
+    print(f"sigma = {args.sigma:g} m, threshold |redundancy| > {args.factor:g} sigma, "
+          f"{args.n} poses in |theta| <= {math.degrees(Shoulder.paper().half_range):.0f} deg")
+    print("| bias / sigma | flagged INCONSISTENT | other non-ok |")
+    print("|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['bias_over_sigma']:g} | {r['flagged']:.4f} | {r['other_status']:.4f} |")
+    cond = three_leg_conditioning(Shoulder.paper(), seed=args.seed)
+    print(f"|n_k| over (pose, leg) pairs: 5 % quantile {cond['share_q05']:.3g}, "
+          f"quartile {cond['share_q25']:.3g}, median {cond['share_median']:.3g}; "
+          f"max cond J: three legs {cond['max_cond_three_legs']:.3g}, "
+          f"four legs {cond['max_cond_four_legs']:.3g}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"schema": "shoulder-sym/faults/1", "sigma": args.sigma,
+                       "factor": args.factor, "rows": rows, "conditioning": cond}, fh,
+                      indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

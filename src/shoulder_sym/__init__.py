@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from shoulder_sym._version import __version__
 from shoulder_sym.calibration.fit import calibrate, self_calibrate
+from shoulder_sym.dynamics.load import RigidLoad
 from shoulder_sym.errors import BackendError, FKError, GeometryError, InputError, ShoulderError
 from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.rotations import (
@@ -24,7 +25,7 @@ from shoulder_sym.status import Status
 
 __all__ = [
     "BackendError", "Coefficients", "FKError", "FKResult", "Geometry", "GeometryError",
-    "InputError", "LegModel", "Shoulder", "ShoulderError", "Status", "calibrate",
+    "InputError", "LegModel", "RigidLoad", "Shoulder", "ShoulderError", "Status", "calibrate",
     "geometry_from_coefficients", "matrix_from_theta", "rotation_from_theta", "self_calibrate",
     "theta_from_matrix", "theta_from_rotation", "__version__",
 ]

@@ -199,8 +199,8 @@ def verify_regressor() -> None:
 
 def dynamics_specs() -> list[FunctionSpec]:
     """The generated kinetics kernels (numpy and C), appended to ``functions.specs()``."""
-    from .functions import COEFF_IN, THETA_IN
     from .statics import angular_jacobian_expressions, null_direction_expressions
+    from .symmetric import COEFF_IN, THETA_IN
     from .three_legs import Chain
 
     verify_regressor()

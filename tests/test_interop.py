@@ -180,8 +180,9 @@ def test_calibration_json_round_trip():
         a, b = getattr(cal, f), getattr(back, f)
         assert a.shape == b.shape and a.dtype == b.dtype and _same_bits(a, b), f
     for f in ("rank", "rms_before", "rms_after", "chi2", "dof", "iterations", "poses",
-              "gauge"):
+              "gauge", "dropped_reason"):
         assert getattr(back, f) == getattr(cal, f), f
+    assert back.dropped.dtype == cal.dropped.dtype and np.array_equal(back.dropped, cal.dropped)
     with pytest.raises(InputError, match="schema"):
         Calibration.from_json(cal.model.to_json())
 

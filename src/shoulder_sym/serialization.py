@@ -34,6 +34,8 @@ def _encode(x):
         return x
     if isinstance(x, LegModel):
         return {"legmodel": json.loads(x.to_json())}
+    if isinstance(x, tuple):
+        return {"tuple": [_encode(v) for v in x]}
     if isinstance(x, np.ndarray):
         values = x.ravel().tolist()
         if x.dtype.kind == "f":
@@ -51,6 +53,8 @@ def _decode(x, what: str):
 
     if isinstance(x, dict) and set(x) == {"legmodel"}:
         return LegModel.from_json(json.dumps(x["legmodel"]))
+    if isinstance(x, dict) and set(x) == {"tuple"} and isinstance(x["tuple"], list):
+        return tuple(_decode(v, what) for v in x["tuple"])
     if isinstance(x, dict) and set(x) == {"array"}:
         a = x["array"]
         try:

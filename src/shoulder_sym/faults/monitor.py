@@ -133,13 +133,9 @@ class _Kinematics:
     where a model has no null_direction), plus a three-leg Newton solve."""
 
     def __init__(self, shoulder, sigma: float, backend: str):
-        from shoulder_sym.kinematics.shoulder import Shoulder
-
         self.s, self.sigma, self.backend = shoulder, sigma, backend
         self._scalar = None
-        symmetric = getattr(shoulder, "is_symmetric", None)
-        if symmetric is None:  # a Shoulder without the property is the symmetric model
-            symmetric = type(shoulder) is Shoulder
+        symmetric = shoulder.is_symmetric
         if symmetric and backend == "numpy":
             from shoulder_sym.generated import kinematics as gen
             from shoulder_sym.generated import schema

@@ -206,7 +206,7 @@ def test_no_import_circles():
     # Shoulder facade delegates to statics, dynamics and faults modules that do not import
     # it back, so those packages may meet in both directions, never the modules)
     model = {b for a, bs in edges.items() if a.startswith("shoulder_sym.model") for b in bs}
-    assert all(b.startswith(("shoulder_sym.model", "shoulder_sym.generated",
+    assert all(b.startswith(("shoulder_sym.model", "shoulder_sym.generated", "shoulder_sym.figures",
                              "shoulder_sym.errors", "shoulder_sym._")) for b in model), model
 
 

@@ -40,6 +40,7 @@ _INPUTS = {
     "theta": ("const double theta[3]", "theta", lambda s, k: f"theta[{k}]"),
     "rho": ("const double rho[4]", "rho", lambda s, k: f"rho[{k}]"),
     "legmodel": ("const double model[28]", "model", lambda s, k: f"model[{k}]"),
+    "rotation": ("const double S[9]", "S", lambda s, k: f"S[{k}]"),
 }
 
 

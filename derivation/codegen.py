@@ -311,7 +311,8 @@ def _dependency_order(items) -> list:
 CONSTANT_GROUPS = ("coefficients", "geometry", "legmodel", "constants")
 
 
-def hoist_constants(spec: FunctionSpec, name: str, doc: str) -> tuple:
+def hoist_constants(spec: FunctionSpec, name: str, doc: str,
+                    group: str = "coefficients") -> tuple:
     """(constants, kernel): ``spec`` split so that no per-sample work depends on the model
     alone.
 
@@ -320,10 +321,11 @@ def hoist_constants(spec: FunctionSpec, name: str, doc: str) -> tuple:
     function of coefficients) becomes a symbol k0, k1, ... in order of first appearance.
     ``constants`` (named ``name``) computes them from the coefficients, once per model;
     ``kernel`` takes them (input group "constants") in place of the coefficients, so its
-    per-sample body has no division by a constant and no coefficient-only arithmetic."""
-    groups = [g for g in spec.inputs if g[0] == "coefficients"]
+    per-sample body has no division by a constant and no coefficient-only arithmetic.
+    ``group``: the input group of the model (``"legmodel"``: the 28 general parameters)."""
+    groups = [g for g in spec.inputs if g[0] == group]
     if len(groups) != 1:
-        raise ValueError(f"{spec.name}: hoisting needs the coefficients input group")
+        raise ValueError(f"{spec.name}: hoisting needs the {group} input group")
     coeffs = set(groups[0][1])
     table: dict = {}
     memo: dict = {}
@@ -365,8 +367,9 @@ def hoist_constants(spec: FunctionSpec, name: str, doc: str) -> tuple:
         doc)
     kernel = FunctionSpec(
         spec.name,
-        tuple(("constants", ks, f"k0..k{len(ks) - 1}: {name}(A..G), computed once per model")
-              if g[0] == "coefficients" else g for g in spec.inputs),
+        tuple(("constants", ks, f"k0..k{len(ks) - 1}: {name}"
+                f"({'A..G' if group == 'coefficients' else group}), computed once per model")
+              if g[0] == group else g for g in spec.inputs),
         outputs, spec.doc, c=spec.c, definitions=definitions, scalar=spec.scalar,
         split=spec.split, inline=spec.inline)
     return constants, kernel

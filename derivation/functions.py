@@ -13,6 +13,7 @@ import sympy as sp
 
 from .closed_form import CIRCLE_SWITCH, alternatives, derive_closed_form, theta_from_rows
 from .codegen import FunctionSpec, Output, hoist_constants
+from .general_fk import general_fk_specs
 from .legmodel import legmodel_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
@@ -421,5 +422,6 @@ def specs() -> list[FunctionSpec]:
         *fast_specs(),  # issue 12: the lean closed form (derivation/fast.py)
         *statics_specs(),
         *legmodel_specs(),  # issue 13: the general leg model (derivation/legmodel.py)
+        *general_fk_specs(),  # its fast FK kernels (derivation/general_fk.py)
         *three_leg_specs(),
     ]

@@ -36,6 +36,10 @@ __all__ = [
     'FkThreeStep1',
     'FkThreeStep2',
     'FkThreeStep3',
+    'GeneralFkCheck',
+    'GeneralFkRotation',
+    'GeneralFkSeed',
+    'GeneralFkStep',
     'LegCheck',
     'LegCheckJacobian',
     'LegmodelLegCheck',
@@ -63,6 +67,13 @@ __all__ = [
     'fk_three_step_2',
     'fk_three_step_3',
     'gauss_newton_step',
+    'general_fk_check',
+    'general_fk_check_constants',
+    'general_fk_rotation',
+    'general_fk_seed',
+    'general_fk_seed_constants',
+    'general_fk_step',
+    'general_fk_step_constants',
     'ik',
     'ik_geometry',
     'ik_jacobian',
@@ -151,6 +162,73 @@ class LegmodelLegCheck(NamedTuple):
     redundancy: numpy.ndarray  #: (...) n . (rho - ik(theta)), n the unit left-null vector of the leg Jacobian (m)
     leg_residuals: numpy.ndarray  #: (..., 4) rho - ik(theta) per leg (m)
     null: numpy.ndarray  #: (..., 4) the unit left-null vector n of the leg Jacobian
+
+
+class GeneralFkSeed(NamedTuple):
+    """Outputs of :func:`general_fk_seed`, in order."""
+
+    s11: numpy.ndarray  #: (...) entry s11 of the new S
+    s12: numpy.ndarray  #: (...) entry s12 of the new S
+    s13: numpy.ndarray  #: (...) entry s13 of the new S
+    s21: numpy.ndarray  #: (...) entry s21 of the new S
+    s22: numpy.ndarray  #: (...) entry s22 of the new S
+    s23: numpy.ndarray  #: (...) entry s23 of the new S
+    s31: numpy.ndarray  #: (...) entry s31 of the new S
+    s32: numpy.ndarray  #: (...) entry s32 of the new S
+    s33: numpy.ndarray  #: (...) entry s33 of the new S
+    q_corrected: numpy.ndarray  #: (..., 4) (rho_i - o_i)^2 - delta_i(S0) (m^2): the corrected squared legs the second closed form solved
+    reach: numpy.ndarray  #: (..., 2) 1 - s12^2 - s13^2 of the first and second closed form (< 0: no real rotation)
+    sin_angle: numpy.ndarray  #: (..., 2) fk_fast's sin_angle of both closed forms (the Cramer branch is fk_closed's where |sin_angle| >= CIRCLE_SWITCH)
+    alt_margin: numpy.ndarray  #: (..., 2) fk_fast's alt_margin (m of leg length) of the second closed form
+
+
+class GeneralFkStep(NamedTuple):
+    """Outputs of :func:`general_fk_step`, in order."""
+
+    s11: numpy.ndarray  #: (...) entry s11 of S R(w)
+    s12: numpy.ndarray  #: (...) entry s12 of S R(w)
+    s13: numpy.ndarray  #: (...) entry s13 of S R(w)
+    s21: numpy.ndarray  #: (...) entry s21 of S R(w)
+    s22: numpy.ndarray  #: (...) entry s22 of S R(w)
+    s23: numpy.ndarray  #: (...) entry s23 of S R(w)
+    s31: numpy.ndarray  #: (...) entry s31 of S R(w)
+    s32: numpy.ndarray  #: (...) entry s32 of S R(w)
+    s33: numpy.ndarray  #: (...) entry s33 of S R(w)
+
+
+class GeneralFkCheck(NamedTuple):
+    """Outputs of :func:`general_fk_check`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
+    atan2_y: numpy.ndarray  #: (..., 3) first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+    atan2_x: numpy.ndarray  #: (..., 3) the second atan2 arguments
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(S) (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+    null: numpy.ndarray  #: (..., 4) the unit left-null vector n at S
+    mirror_bound: numpy.ndarray  #: (...) a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+    s11: numpy.ndarray  #: (...) entry s11 of S R(w)
+    s12: numpy.ndarray  #: (...) entry s12 of S R(w)
+    s13: numpy.ndarray  #: (...) entry s13 of S R(w)
+    s21: numpy.ndarray  #: (...) entry s21 of S R(w)
+    s22: numpy.ndarray  #: (...) entry s22 of S R(w)
+    s23: numpy.ndarray  #: (...) entry s23 of S R(w)
+    s31: numpy.ndarray  #: (...) entry s31 of S R(w)
+    s32: numpy.ndarray  #: (...) entry s32 of S R(w)
+    s33: numpy.ndarray  #: (...) entry s33 of S R(w)
+
+
+class GeneralFkRotation(NamedTuple):
+    """Outputs of :func:`general_fk_rotation`, in order."""
+
+    s11: numpy.ndarray  #: (...) entry s11 of S(theta)
+    s12: numpy.ndarray  #: (...) entry s12 of S(theta)
+    s13: numpy.ndarray  #: (...) entry s13 of S(theta)
+    s21: numpy.ndarray  #: (...) entry s21 of S(theta)
+    s22: numpy.ndarray  #: (...) entry s22 of S(theta)
+    s23: numpy.ndarray  #: (...) entry s23 of S(theta)
+    s31: numpy.ndarray  #: (...) entry s31 of S(theta)
+    s32: numpy.ndarray  #: (...) entry s32 of S(theta)
+    s33: numpy.ndarray  #: (...) entry s33 of S(theta)
 
 
 class FkThreeCandidates0(NamedTuple):
@@ -5139,6 +5217,1029 @@ def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4
     null[..., 3] = -x67*x71
     del x67, x71
     return LegmodelLegCheck(residual, redundancy, leg_residuals, null)
+
+
+def general_fk_seed_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """The model constants of general_fk_seed, computed once per model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constants (..., 53): the coefficient-only subexpressions k0..k52 of general_fk_seed
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = ((1.0/2.0))*a2x
+    x1 = p2y*x0
+    x2 = -x1
+    x3 = ((1.0/2.0))*a1x
+    x4 = p1y*x3
+    x5 = ((1.0/2.0))*a3x
+    x6 = p3y*x5
+    x7 = ((1.0/2.0))*a4x
+    x8 = p4y*x7
+    x9 = x4 + x6 - x8
+    x10 = p2z*x0
+    x11 = -x10
+    x12 = p1z*x3
+    x13 = p4z*x7
+    x14 = p3z*x5
+    x15 = x12 + x13 - x14
+    x16 = (a1x*a1x)
+    x17 = (a1y*a1y)
+    x18 = (a1z*a1z)
+    x19 = (a2x*a2x)
+    x20 = (a2y*a2y)
+    x21 = (a2z*a2z)
+    x22 = (a3x*a3x)
+    x23 = (a3y*a3y)
+    x24 = (a3z*a3z)
+    x25 = (a4x*a4x)
+    x26 = (a4y*a4y)
+    x27 = (a4z*a4z)
+    x28 = (p1x*p1x)
+    x29 = (p1y*p1y)
+    x30 = (p1z*p1z)
+    x31 = (p2x*p2x)
+    x32 = (p2y*p2y)
+    x33 = (p2z*p2z)
+    x34 = (p3x*p3x)
+    x35 = (p3y*p3y)
+    x36 = (p3z*p3z)
+    x37 = (p4x*p4x)
+    x38 = (p4y*p4y)
+    x39 = (p4z*p4z)
+    x40 = a1y*p1y
+    x41 = ((1.0/2.0))*x40
+    x42 = a2y*p2y
+    x43 = ((1.0/2.0))*x42
+    x44 = a3y*p3y
+    x45 = ((1.0/2.0))*x44
+    x46 = a4y*p4y
+    x47 = ((1.0/2.0))*x46
+    x48 = x43 + x45 + x47
+    x49 = (1.0/((x41 + x48)))
+    x50 = a3y*p3z
+    x51 = ((1.0/2.0))*x50
+    x52 = -x51
+    x53 = a1y*p1z
+    x54 = ((1.0/2.0))*x53
+    x55 = a2y*p2z
+    x56 = ((1.0/2.0))*x55
+    x57 = a4y*p4z
+    x58 = ((1.0/2.0))*x57
+    x59 = x54 + x56 - x58
+    x60 = (1.0/((x52 + x59)))
+    x61 = ((1.0/2.0))*a1z
+    x62 = p1z*x61
+    x63 = ((1.0/2.0))*a2z
+    x64 = p2z*x63
+    x65 = ((1.0/2.0))*a3z
+    x66 = p3z*x65
+    x67 = ((1.0/2.0))*a4z
+    x68 = p4z*x67
+    x69 = x64 + x66 + x68
+    x70 = p3y*x65
+    x71 = -x70
+    x72 = p1y*x61
+    x73 = p2y*x63
+    x74 = p4y*x67
+    x75 = x72 + x73 - x74
+    x76 = ((3.0/2.0))*a1x
+    x77 = x1 + x8
+    x78 = x10 + x14
+    x79 = x51 + x58
+    x80 = ((3.0/2.0))*a1z
+    x81 = x70 + x74
+    x82 = 2.0*p1x
+    x83 = ((1.0/4.0))*x22
+    x84 = ((1.0/4.0))*x23
+    x85 = ((1.0/4.0))*x24
+    x86 = ((1.0/4.0))*x25
+    x87 = ((1.0/4.0))*x26
+    x88 = ((1.0/4.0))*x27
+    x89 = ((1.0/4.0))*x34
+    x90 = ((1.0/4.0))*x35
+    x91 = ((1.0/4.0))*x36
+    x92 = ((1.0/4.0))*x37
+    x93 = ((1.0/4.0))*x38
+    x94 = ((1.0/4.0))*x39
+    x95 = x83 + x84 + x85 + x86 + x87 + x88 + x89 + x90 + x91 + x92 + x93 + x94
+    x96 = ((1.0/4.0))*x19 + ((1.0/4.0))*x20 + ((1.0/4.0))*x21 + ((1.0/4.0))*x31 + ((1.0/4.0))*x32 + ((1.0/4.0))*x33
+    x97 = ((3.0/2.0))*a2x
+    x98 = x41 + x47
+    x99 = ((3.0/2.0))*a2z
+    x100 = x62 + x68
+    x101 = 2.0*p2x
+    x102 = ((1.0/4.0))*x16 + ((1.0/4.0))*x17 + ((1.0/4.0))*x18 + ((1.0/4.0))*x28 + ((1.0/4.0))*x29 + ((1.0/4.0))*x30
+    x103 = ((3.0/2.0))*a3x
+    x104 = ((3.0/2.0))*a3z
+    x105 = 2.0*p3x
+    x106 = x102 + x96
+    x107 = ((3.0/2.0))*a4x
+    x108 = ((3.0/2.0))*a4z
+    x109 = 2.0*p4x
+    constants = numpy.empty(_shape + (53,))
+    constants[..., 0] = -o1
+    constants[..., 1] = -o2
+    constants[..., 2] = -o3
+    constants[..., 3] = -o4
+    constants[..., 4] = ((1.0/4.0))/(-x2 - x9)
+    constants[..., 5] = ((1.0/4.0))/(-x11 - x15)
+    constants[..., 6] = x16 + x17 + x18 + x19 + x20 + x21 + x22 + x23 + x24 + x25 + x26 + x27 + x28 + x29 + x30 + x31 + x32 + x33 + x34 + x35 + x36 + x37 + x38 + x39
+    constants[..., 7] = ((1.0/4.0))*x49
+    constants[..., 8] = -(1.0/4.0)*x60
+    constants[..., 9] = x49*(x62 + x69)
+    constants[..., 10] = -x60*(x71 + x75)
+    constants[..., 11] = -p1y*x76 + x6 - x77
+    constants[..., 12] = -p1z*x76 + x13 - x78
+    constants[..., 13] = -(3.0/2.0)*x40 + x48
+    constants[..., 14] = -(3.0/2.0)*x53 + x56 - x79
+    constants[..., 15] = -p1y*x80 + x73 - x81
+    constants[..., 16] = -p1z*x80 + x69
+    constants[..., 17] = -a1y*x82
+    constants[..., 18] = -a1z*x82
+    constants[..., 19] = -a1x*x82
+    constants[..., 20] = ((3.0/4.0))*x16 + ((3.0/4.0))*x17 + ((3.0/4.0))*x18 + ((3.0/4.0))*x28 + ((3.0/4.0))*x29 + ((3.0/4.0))*x30 - x95 - x96
+    constants[..., 21] = -p2y*x97 - x9
+    constants[..., 22] = -p2z*x97 - x15
+    constants[..., 23] = -(3.0/2.0)*x42 + x45 + x98
+    constants[..., 24] = x54 - (3.0/2.0)*x55 - x79
+    constants[..., 25] = -p2y*x99 + x72 - x81
+    constants[..., 26] = -p2z*x99 + x100 + x66
+    constants[..., 27] = -a2y*x101
+    constants[..., 28] = -a2z*x101
+    constants[..., 29] = -a2x*x101
+    constants[..., 30] = -x102 + ((3.0/4.0))*x19 + ((3.0/4.0))*x20 + ((3.0/4.0))*x21 + ((3.0/4.0))*x31 + ((3.0/4.0))*x32 + ((3.0/4.0))*x33 - x95
+    constants[..., 31] = -p3y*x103 + x4 - x77
+    constants[..., 32] = -p3z*x103 - x11 - x12 - x13
+    constants[..., 33] = x43 - (3.0/2.0)*x44 + x98
+    constants[..., 34] = -(3.0/2.0)*x50 - x59
+    constants[..., 35] = -p3y*x104 - x75
+    constants[..., 36] = -p3z*x104 + x100 + x64
+    constants[..., 37] = -a3y*x105
+    constants[..., 38] = -a3z*x105
+    constants[..., 39] = -a3x*x105
+    constants[..., 40] = -x106 + ((3.0/4.0))*x22 + ((3.0/4.0))*x23 + ((3.0/4.0))*x24 + ((3.0/4.0))*x34 + ((3.0/4.0))*x35 + ((3.0/4.0))*x36 - x86 - x87 - x88 - x92 - x93 - x94
+    constants[..., 41] = -p4y*x107 - x2 - x4 - x6
+    constants[..., 42] = -p4z*x107 + x12 - x78
+    constants[..., 43] = x41 + x43 + x45 - (3.0/2.0)*x46
+    constants[..., 44] = -x52 - x54 - x56 - (3.0/2.0)*x57
+    constants[..., 45] = -p4y*x108 - x71 - x72 - x73
+    constants[..., 46] = -p4z*x108 + x62 + x64 + x66
+    constants[..., 47] = -a4y*x109
+    constants[..., 48] = -a4z*x109
+    constants[..., 49] = -a4x*x109
+    constants[..., 50] = -x106 + ((3.0/4.0))*x25 + ((3.0/4.0))*x26 + ((3.0/4.0))*x27 + ((3.0/4.0))*x37 + ((3.0/4.0))*x38 + ((3.0/4.0))*x39 - x83 - x84 - x85 - x89 - x90 - x91
+    constants[..., 51] = -x50 + x53 + x55 - x57
+    constants[..., 52] = x40 + x42 + x44 + x46
+    return constants
+
+
+def general_fk_seed(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, rho_1, rho_2, rho_3, rho_4):
+    """Seed of general-model FK: the nearest symmetric model's closed form (Cramer branch) on (rho - o)^2, the model difference delta(S0) (linear in S) subtracted, and the closed form again (derivation/general_fk.py).
+
+    Arguments, in this order:
+        k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52: k0..k52: general_fk_seed_constants(legmodel), computed once per model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+    Returns:
+        s11 (...): entry s11 of the new S
+        s12 (...): entry s12 of the new S
+        s13 (...): entry s13 of the new S
+        s21 (...): entry s21 of the new S
+        s22 (...): entry s22 of the new S
+        s23 (...): entry s23 of the new S
+        s31 (...): entry s31 of the new S
+        s32 (...): entry s32 of the new S
+        s33 (...): entry s33 of the new S
+        q_corrected (..., 4): (rho_i - o_i)^2 - delta_i(S0) (m^2): the corrected squared legs the second closed form solved
+        reach (..., 2): 1 - s12^2 - s13^2 of the first and second closed form (< 0: no real rotation)
+        sin_angle (..., 2): fk_fast's sin_angle of both closed forms (the Cramer branch is fk_closed's where |sin_angle| >= CIRCLE_SWITCH)
+        alt_margin (..., 2): fk_fast's alt_margin (m of leg length) of the second closed form
+    """
+    _shape = _broadcast_shape(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, rho_1, rho_2, rho_3, rho_4)
+    x4 = -k6
+    q1_a = (((k0) + rho_1)*((k0) + rho_1))
+    q2_a = (((k1) + rho_2)*((k1) + rho_2))
+    q3_a = (((k2) + rho_3)*((k2) + rho_3))
+    q4_a = (((k3) + rho_4)*((k3) + rho_4))
+    x0 = -q4_a
+    x1 = -q2_a
+    x2 = q1_a + x1
+    x3 = -q3_a
+    x5 = q1_a + q2_a
+    del q2_a
+    S12_a = (k4)*(q3_a + x0 + x2)
+    S13_a = (k5)*(q4_a + x2 + x3)
+    del x2
+    alpha_a = (k7)*((-x4) - q3_a - q4_a - x5)
+    del q3_a, q4_a
+    eta_a = (k8)*(x0 + x3 + x5)
+    del x5
+    x6 = (-1.0) + (S12_a*S12_a)
+    x7 = -(S13_a*S13_a) - x6
+    x8 = S12_a*S13_a
+    S11_a = numpy.sqrt(x7)
+    tau2_a = -x6
+    del x6
+    m00_a = (k9)*S11_a + tau2_a
+    m01_a = (k9)*x8
+    m10_a = -x8
+    m11_a = S11_a + (k10)*tau2_a
+    det_a = m00_a*m11_a - m01_a*m10_a
+    u0_a = alpha_a*m11_a - eta_a*m01_a
+    u1_a = eta_a*m00_a - alpha_a*m10_a
+    del alpha_a, eta_a
+    sg_a = numpy.sign(det_a)
+    usq_a = (u0_a*u0_a) + (u1_a*u1_a)
+    k_a = sg_a/numpy.sqrt(tau2_a*usq_a)
+    del sg_a, usq_a
+    nn0_a = (m00_a*m00_a) + (m01_a*m01_a)
+    del m00_a, m01_a
+    nn1_a = (m10_a*m10_a) + (m11_a*m11_a)
+    del m10_a, m11_a
+    inv_norms_a = 1.0/(nn0_a*nn1_a)
+    del nn0_a, nn1_a
+    x9 = S11_a*u0_a
+    x10 = k_a*tau2_a
+    del tau2_a
+    x11 = S11_a*u1_a
+    S21_a = k_a*(-S12_a*x9 - S13_a*u1_a)
+    S22_a = u0_a*x10
+    S23_a = k_a*(x11 - u0_a*x8)
+    S31_a = k_a*(S12_a*x11 - S13_a*u0_a)
+    del u0_a, x11
+    S32_a = -u1_a*x10
+    del x10
+    S33_a = k_a*(u1_a*x8 + x9)
+    del k_a, u1_a, x8, x9
+    delta1 = (k20) + (k19)*S11_a + (k11)*S12_a + (k12)*S13_a + (k17)*S21_a + (k13)*S22_a + (k14)*S23_a + (k18)*S31_a + (k15)*S32_a + (k16)*S33_a
+    delta2 = (k30) + (k29)*S11_a + (k21)*S12_a + (k22)*S13_a + (k27)*S21_a + (k23)*S22_a + (k24)*S23_a + (k28)*S31_a + (k25)*S32_a + (k26)*S33_a
+    delta3 = (k40) + (k39)*S11_a + (k31)*S12_a + (k32)*S13_a + (k37)*S21_a + (k33)*S22_a + (k34)*S23_a + (k38)*S31_a + (k35)*S32_a + (k36)*S33_a
+    delta4 = (k50) + (k49)*S11_a + (k41)*S12_a + (k42)*S13_a + (k47)*S21_a + (k43)*S22_a + (k44)*S23_a + (k48)*S31_a + (k45)*S32_a + (k46)*S33_a
+    del S11_a, S12_a, S13_a, S21_a, S22_a, S23_a, S31_a, S32_a, S33_a
+    q1_b = q1_a - delta1
+    del delta1, q1_a
+    q2_b = -delta2 - x1
+    del delta2, x1
+    q3_b = -delta3 - x3
+    del delta3, x3
+    q4_b = -delta4 - x0
+    del delta4, x0
+    x12 = -q4_b
+    x13 = q1_b - q2_b
+    x14 = -q3_b
+    x15 = q1_b + q2_b
+    x16 = q3_b + q4_b + x15
+    S12_b = (k4)*(q3_b + x12 + x13)
+    S13_b = (k5)*(q4_b + x13 + x14)
+    del x13
+    alpha_b = (k7)*((-x4) - x16)
+    eta_b = (k8)*(x12 + x14 + x15)
+    del x12, x14, x15
+    sumq_b = x16
+    del x16
+    x17 = (-1.0) + (S12_b*S12_b)
+    x18 = -(S13_b*S13_b) - x17
+    x19 = S12_b*S13_b
+    S11_b = numpy.sqrt(x18)
+    tau2_b = -x17
+    del x17
+    m00_b = (k9)*S11_b + tau2_b
+    m01_b = (k9)*x19
+    m10_b = -x19
+    m11_b = S11_b + (k10)*tau2_b
+    det_b = m00_b*m11_b - m01_b*m10_b
+    u0_b = alpha_b*m11_b - eta_b*m01_b
+    u1_b = eta_b*m00_b - alpha_b*m10_b
+    sg_b = numpy.sign(det_b)
+    usq_b = (u0_b*u0_b) + (u1_b*u1_b)
+    k_b = sg_b/numpy.sqrt(tau2_b*usq_b)
+    del usq_b
+    ts_b = (1.0/numpy.sqrt(sumq_b*tau2_b))
+    del sumq_b
+    x20 = S11_b*u0_b
+    x21 = k_b*tau2_b
+    x22 = S11_b*u1_b
+    x23 = (m00_b*m00_b) + (m01_b*m01_b)
+    x24 = (m10_b*m10_b) + (m11_b*m11_b)
+    x25 = numpy.sqrt(tau2_b)
+    x26 = eta_b*x25
+    x27 = alpha_b*x25
+    del x25
+    S21_b = k_b*(-S12_b*x20 - S13_b*u1_b)
+    S22_b = u0_b*x21
+    S23_b = k_b*(x22 - u0_b*x19)
+    S31_b = k_b*(S12_b*x22 - S13_b*u0_b)
+    del x22
+    S32_b = -u1_b*x21
+    del x21
+    S33_b = k_b*(u1_b*x19 + x20)
+    del k_b, x19, x20
+    nn0_b = x23
+    nn1_b = x24
+    inv_norms_b = 1.0/(nn0_b*nn1_b)
+    x28 = inv_norms_b*nn1_b
+    del nn1_b
+    x29 = x27*x28
+    x30 = x28*numpy.sqrt(x23 - (alpha_b*alpha_b)*tau2_b)
+    del alpha_b, x23, x28
+    x31 = sg_b*x30
+    x32 = x30*numpy.where(numpy.greater(m00_b*u1_b*x31 - m01_b*u0_b*x31, 0.0), 1.0, -1.0)
+    del x30, x31
+    x33 = inv_norms_b*nn0_b
+    del nn0_b
+    x34 = x26*x33
+    x35 = x33*numpy.sqrt(x24 - (eta_b*eta_b)*tau2_b)
+    del eta_b, tau2_b, x24, x33
+    x36 = sg_b*x35
+    del sg_b
+    x37 = x35*numpy.where(numpy.greater(m10_b*u1_b*x36 - m11_b*u0_b*x36, 0.0), 1.0, -1.0)
+    del u0_b, u1_b, x35, x36
+    s11 = _scalar(_shape, S11_b)
+    del S11_b
+    s12 = _scalar(_shape, S12_b)
+    del S12_b
+    s13 = _scalar(_shape, S13_b)
+    del S13_b
+    s21 = _scalar(_shape, S21_b)
+    del S21_b
+    s22 = _scalar(_shape, S22_b)
+    del S22_b
+    s23 = _scalar(_shape, S23_b)
+    del S23_b
+    s31 = _scalar(_shape, S31_b)
+    del S31_b
+    s32 = _scalar(_shape, S32_b)
+    del S32_b
+    s33 = _scalar(_shape, S33_b)
+    del S33_b
+    q_corrected = numpy.empty(_shape + (4,))
+    q_corrected[..., 0] = q1_b
+    del q1_b
+    q_corrected[..., 1] = q2_b
+    del q2_b
+    q_corrected[..., 2] = q3_b
+    del q3_b
+    q_corrected[..., 3] = q4_b
+    del q4_b
+    reach = numpy.empty(_shape + (2,))
+    reach[..., 0] = x7
+    del x7
+    reach[..., 1] = x18
+    del x18
+    sin_angle = numpy.empty(_shape + (2,))
+    sin_angle[..., 0] = det_a*numpy.sqrt(inv_norms_a)
+    del det_a, inv_norms_a
+    sin_angle[..., 1] = det_b*numpy.sqrt(inv_norms_b)
+    del det_b, inv_norms_b
+    alt_margin = numpy.empty(_shape + (2,))
+    alt_margin[..., 0] = (k51)*(ts_b*abs(m11_b*(m00_b*x32 - m01_b*x29) + x26 - m10_b*(m00_b*x29 + m01_b*x32)))
+    del x26, x29, x32
+    alt_margin[..., 1] = (k52)*(ts_b*abs(m01_b*(m10_b*x37 - m11_b*x34) + x27 - m00_b*(m10_b*x34 + m11_b*x37)))
+    del m00_b, m01_b, m10_b, m11_b, ts_b, x27, x34, x37
+    return GeneralFkSeed(s11, s12, s13, s21, s22, s23, s31, s32, s33, q_corrected, reach, sin_angle, alt_margin)
+
+
+def general_fk_step_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """The model constants of general_fk_step, computed once per model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constants (..., 56): the coefficient-only subexpressions k0..k55 of general_fk_step
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    constants = numpy.empty(_shape + (56,))
+    constants[..., 0] = a1x
+    constants[..., 1] = a1y
+    constants[..., 2] = a1z
+    constants[..., 3] = -2.0*p1x
+    constants[..., 4] = -2.0*p1y
+    constants[..., 5] = -2.0*p1z
+    constants[..., 6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z)
+    constants[..., 7] = p1z
+    constants[..., 8] = -p1y
+    constants[..., 9] = p1x
+    constants[..., 10] = -p1z
+    constants[..., 11] = p1y
+    constants[..., 12] = -p1x
+    constants[..., 13] = -o1
+    constants[..., 14] = a2x
+    constants[..., 15] = a2y
+    constants[..., 16] = a2z
+    constants[..., 17] = -2.0*p2x
+    constants[..., 18] = -2.0*p2y
+    constants[..., 19] = -2.0*p2z
+    constants[..., 20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z)
+    constants[..., 21] = p2z
+    constants[..., 22] = -p2y
+    constants[..., 23] = p2x
+    constants[..., 24] = -p2z
+    constants[..., 25] = p2y
+    constants[..., 26] = -p2x
+    constants[..., 27] = -o2
+    constants[..., 28] = a3x
+    constants[..., 29] = a3y
+    constants[..., 30] = a3z
+    constants[..., 31] = -2.0*p3x
+    constants[..., 32] = -2.0*p3y
+    constants[..., 33] = -2.0*p3z
+    constants[..., 34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z)
+    constants[..., 35] = p3z
+    constants[..., 36] = -p3y
+    constants[..., 37] = p3x
+    constants[..., 38] = -p3z
+    constants[..., 39] = p3y
+    constants[..., 40] = -p3x
+    constants[..., 41] = -o3
+    constants[..., 42] = a4x
+    constants[..., 43] = a4y
+    constants[..., 44] = a4z
+    constants[..., 45] = -2.0*p4x
+    constants[..., 46] = -2.0*p4y
+    constants[..., 47] = -2.0*p4z
+    constants[..., 48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z)
+    constants[..., 49] = p4z
+    constants[..., 50] = -p4y
+    constants[..., 51] = p4x
+    constants[..., 52] = -p4z
+    constants[..., 53] = p4y
+    constants[..., 54] = -p4x
+    constants[..., 55] = -o4
+    return constants
+
+
+def general_fk_step(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """One Gauss-Newton step of general-model FK on the rotation matrix: w = (J^T J)^-1 J^T r with J = d rho / dw (body rates), cofactors; S R(w) with R the Cayley rotation (no trigonometry).
+
+    Arguments, in this order:
+        k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55: k0..k55: general_fk_step_constants(legmodel), computed once per model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
+    Returns:
+        s11 (...): entry s11 of S R(w)
+        s12 (...): entry s12 of S R(w)
+        s13 (...): entry s13 of S R(w)
+        s21 (...): entry s21 of S R(w)
+        s22 (...): entry s22 of S R(w)
+        s23 (...): entry s23 of S R(w)
+        s31 (...): entry s31 of S R(w)
+        s32 (...): entry s32 of S R(w)
+        s33 (...): entry s33 of S R(w)
+    """
+    _shape = _broadcast_shape(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33)
+    _b00 = (k0)*S11 + (k1)*S21 + (k2)*S31
+    _b01 = (k0)*S12 + (k1)*S22 + (k2)*S32
+    _b02 = (k0)*S13 + (k1)*S23 + (k2)*S33
+    _l0 = numpy.sqrt((k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    del _b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    del _b00, _b01
+    _r0 = (k13) + rho_1 - _l0
+    del _l0
+    _J00 = _il0*_k00
+    del _k00
+    _J01 = _il0*_k01
+    del _k01
+    _J02 = _il0*_k02
+    del _il0, _k02
+    _b10 = (k14)*S11 + (k15)*S21 + (k16)*S31
+    _b11 = (k14)*S12 + (k15)*S22 + (k16)*S32
+    _b12 = (k14)*S13 + (k15)*S23 + (k16)*S33
+    _l1 = numpy.sqrt((k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    del _b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    del _b10, _b11
+    _r1 = (k27) + rho_2 - _l1
+    del _l1
+    _J10 = _il1*_k10
+    del _k10
+    _J11 = _il1*_k11
+    del _k11
+    _J12 = _il1*_k12
+    del _il1, _k12
+    _b20 = (k28)*S11 + (k29)*S21 + (k30)*S31
+    _b21 = (k28)*S12 + (k29)*S22 + (k30)*S32
+    _b22 = (k28)*S13 + (k29)*S23 + (k30)*S33
+    _l2 = numpy.sqrt((k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    del _b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    del _b20, _b21
+    _r2 = (k41) + rho_3 - _l2
+    del _l2
+    _J20 = _il2*_k20
+    del _k20
+    _J21 = _il2*_k21
+    del _k21
+    _J22 = _il2*_k22
+    del _il2, _k22
+    _b30 = (k42)*S11 + (k43)*S21 + (k44)*S31
+    _b31 = (k42)*S12 + (k43)*S22 + (k44)*S32
+    _b32 = (k42)*S13 + (k43)*S23 + (k44)*S33
+    _l3 = numpy.sqrt((k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    del _b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    del _b30, _b31
+    _r3 = (k55) + rho_4 - _l3
+    del _l3
+    _J30 = _il3*_k30
+    del _k30
+    _J31 = _il3*_k31
+    del _k31
+    _J32 = _il3*_k32
+    del _il3, _k32
+    _N00 = (_J00*_J00) + (_J10*_J10) + (_J20*_J20) + (_J30*_J30)
+    _N01 = _J00*_J01 + _J10*_J11 + _J20*_J21 + _J30*_J31
+    _N02 = _J00*_J02 + _J10*_J12 + _J20*_J22 + _J30*_J32
+    _N11 = (_J01*_J01) + (_J11*_J11) + (_J21*_J21) + (_J31*_J31)
+    _N12 = _J01*_J02 + _J11*_J12 + _J21*_J22 + _J31*_J32
+    _N22 = (_J02*_J02) + (_J12*_J12) + (_J22*_J22) + (_J32*_J32)
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    del _J00, _J10, _J20, _J30
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    del _J01, _J11, _J21, _J31
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    del _J02, _J12, _J22, _J32, _r0, _r1, _r2, _r3
+    _adj00 = _N11*_N22 - (_N12*_N12)
+    _adj01 = _N02*_N12 - _N01*_N22
+    _adj02 = _N01*_N12 - _N02*_N11
+    _adj11 = _N00*_N22 - (_N02*_N02)
+    del _N22
+    _adj12 = _N01*_N02 - _N00*_N12
+    del _N12
+    _adj22 = _N00*_N11 - (_N01*_N01)
+    del _N11
+    _inv_det = (1.0/((_N00*_adj00 + _N01*_adj01 + _N02*_adj02)))
+    del _N00, _N01, _N02
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    del _adj00
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    del _adj01, _adj11
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    del _adj02, _adj12, _adj22, _g0, _g1, _g2, _inv_det
+    _v0 = ((1.0/2.0))*_w0
+    del _w0
+    _v1 = ((1.0/2.0))*_w1
+    del _w1
+    _v2 = ((1.0/2.0))*_w2
+    del _w2
+    x0 = (_v0*_v0)
+    x1 = (_v1*_v1)
+    x2 = (_v2*_v2)
+    _f = 2.0/((1.0) + x0 + x1 + x2)
+    x3 = _f*_v2
+    del _v2
+    x4 = S12*x3
+    x5 = S13*_f
+    x6 = S12*_f
+    x7 = _v0*x6
+    x8 = S13*x3
+    x9 = S11*_f
+    x10 = S11*x3
+    x11 = _v1*x9
+    x12 = S22*x3
+    x13 = S23*_f
+    x14 = S22*_f
+    x15 = _v0*x14
+    x16 = S23*x3
+    x17 = S21*_f
+    x18 = S21*x3
+    x19 = _v1*x17
+    x20 = S32*x3
+    x21 = S33*_f
+    x22 = S32*_f
+    x23 = _v0*x22
+    x24 = S33*x3
+    x25 = S31*_f
+    del _f
+    x26 = S31*x3
+    del x3
+    x27 = _v1*x25
+    s11 = _full(_shape, S11 + _v0*x8 + _v1*x7 + x4 - _v1*x5 - x1*x9 - x2*x9)
+    del x9
+    s12 = _full(_shape, S12 + _v0*x11 + _v0*x5 + _v1*x8 - x0*x6 - x10 - x2*x6)
+    del x6, x8
+    s13 = _full(_shape, S13 + _v0*x10 + _v1*x4 + x11 - x0*x5 - x1*x5 - x7)
+    del x10, x11, x4, x5, x7
+    s21 = _full(_shape, S21 + _v0*x16 + _v1*x15 + x12 - _v1*x13 - x1*x17 - x17*x2)
+    del x17
+    s22 = _full(_shape, S22 + _v0*x13 + _v0*x19 + _v1*x16 - x0*x14 - x14*x2 - x18)
+    del x14, x16
+    s23 = _full(_shape, S23 + _v0*x18 + _v1*x12 + x19 - x0*x13 - x1*x13 - x15)
+    del x12, x13, x15, x18, x19
+    s31 = _full(_shape, S31 + _v0*x24 + _v1*x23 + x20 - _v1*x21 - x1*x25 - x2*x25)
+    del x25
+    s32 = _full(_shape, S32 + _v0*x21 + _v0*x27 + _v1*x24 - x0*x22 - x2*x22 - x26)
+    del x2, x22, x24
+    s33 = _full(_shape, S33 + _v0*x26 + _v1*x20 + x27 - x0*x21 - x1*x21 - x23)
+    del _v0, _v1, x0, x1, x20, x21, x23, x26, x27
+    return GeneralFkStep(s11, s12, s13, s21, s22, s23, s31, s32, s33)
+
+
+def general_fk_check_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """The model constants of general_fk_check, computed once per model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constants (..., 68): the coefficient-only subexpressions k0..k67 of general_fk_check
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    constants = numpy.empty(_shape + (68,))
+    constants[..., 0] = a1x
+    constants[..., 1] = a1y
+    constants[..., 2] = a1z
+    constants[..., 3] = -2.0*p1x
+    constants[..., 4] = -2.0*p1y
+    constants[..., 5] = -2.0*p1z
+    constants[..., 6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z)
+    constants[..., 7] = p1z
+    constants[..., 8] = -p1y
+    constants[..., 9] = p1x
+    constants[..., 10] = -p1z
+    constants[..., 11] = p1y
+    constants[..., 12] = -p1x
+    constants[..., 13] = -o1
+    constants[..., 14] = a2x
+    constants[..., 15] = a2y
+    constants[..., 16] = a2z
+    constants[..., 17] = -2.0*p2x
+    constants[..., 18] = -2.0*p2y
+    constants[..., 19] = -2.0*p2z
+    constants[..., 20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z)
+    constants[..., 21] = p2z
+    constants[..., 22] = -p2y
+    constants[..., 23] = p2x
+    constants[..., 24] = -p2z
+    constants[..., 25] = p2y
+    constants[..., 26] = -p2x
+    constants[..., 27] = -o2
+    constants[..., 28] = a3x
+    constants[..., 29] = a3y
+    constants[..., 30] = a3z
+    constants[..., 31] = -2.0*p3x
+    constants[..., 32] = -2.0*p3y
+    constants[..., 33] = -2.0*p3z
+    constants[..., 34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z)
+    constants[..., 35] = p3z
+    constants[..., 36] = -p3y
+    constants[..., 37] = p3x
+    constants[..., 38] = -p3z
+    constants[..., 39] = p3y
+    constants[..., 40] = -p3x
+    constants[..., 41] = -o3
+    constants[..., 42] = a4x
+    constants[..., 43] = a4y
+    constants[..., 44] = a4z
+    constants[..., 45] = -2.0*p4x
+    constants[..., 46] = -2.0*p4y
+    constants[..., 47] = -2.0*p4z
+    constants[..., 48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z)
+    constants[..., 49] = p4z
+    constants[..., 50] = -p4y
+    constants[..., 51] = p4x
+    constants[..., 52] = -p4z
+    constants[..., 53] = p4y
+    constants[..., 54] = -p4x
+    constants[..., 55] = -o4
+    constants[..., 56] = -a1z
+    constants[..., 57] = -a1x
+    constants[..., 58] = -a1y
+    constants[..., 59] = -a2z
+    constants[..., 60] = -a2x
+    constants[..., 61] = -a2y
+    constants[..., 62] = -a3z
+    constants[..., 63] = -a3x
+    constants[..., 64] = -a3y
+    constants[..., 65] = -a4z
+    constants[..., 66] = -a4x
+    constants[..., 67] = -a4y
+    return constants
+
+
+def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """The check pass of general-model FK at S: one more Gauss-Newton step (certifies convergence), applied; the leg check and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+
+    Arguments, in this order:
+        k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67: k0..k67: general_fk_check_constants(legmodel), computed once per model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
+    Returns:
+        step (..., 3): the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
+        atan2_y (..., 3): first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+        atan2_x (..., 3): the second atan2 arguments
+        residual (...): RMS over the legs of rho - ik(S) (m)
+        redundancy (...): n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+        null (..., 4): the unit left-null vector n at S
+        mirror_bound (...): a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+        s11 (...): entry s11 of S R(w)
+        s12 (...): entry s12 of S R(w)
+        s13 (...): entry s13 of S R(w)
+        s21 (...): entry s21 of S R(w)
+        s22 (...): entry s22 of S R(w)
+        s23 (...): entry s23 of S R(w)
+        s31 (...): entry s31 of S R(w)
+        s32 (...): entry s32 of S R(w)
+        s33 (...): entry s33 of S R(w)
+    """
+    _shape = _broadcast_shape(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33)
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x3 = (k13) + rho_1
+    x4 = (k14)*S11 + (k15)*S21
+    x5 = (k14)*S12 + (k15)*S22
+    x6 = (k16)*S33
+    x7 = (k27) + rho_2
+    x8 = (k28)*S11 + (k29)*S21
+    x9 = (k28)*S12 + (k29)*S22
+    x10 = (k30)*S33
+    x11 = (k41) + rho_3
+    x12 = (k42)*S11 + (k43)*S21
+    x13 = (k42)*S12 + (k43)*S22
+    x14 = (k44)*S33
+    x15 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = numpy.sqrt((k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    del _b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    del _b00, _b01
+    _r0 = x3 - _l0
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    del _il0
+    _b10 = (k16)*S31 + x4
+    _b11 = (k16)*S32 + x5
+    _b12 = (k14)*S13 + (k15)*S23 + x6
+    _l1 = numpy.sqrt((k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    del _b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    del _b10, _b11
+    _r1 = x7 - _l1
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    del _il1
+    _b20 = (k30)*S31 + x8
+    _b21 = (k30)*S32 + x9
+    _b22 = (k28)*S13 + (k29)*S23 + x10
+    _l2 = numpy.sqrt((k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    del _b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    del _b20, _b21
+    _r2 = x11 - _l2
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    del _il2
+    _b30 = (k44)*S31 + x12
+    _b31 = (k44)*S32 + x13
+    _b32 = (k42)*S13 + (k43)*S23 + x14
+    _l3 = numpy.sqrt((k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    del _b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    del _b30, _b31
+    _r3 = x15 - _l3
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    del _il3
+    _N00 = (_J00*_J00) + (_J10*_J10) + (_J20*_J20) + (_J30*_J30)
+    _N01 = _J00*_J01 + _J10*_J11 + _J20*_J21 + _J30*_J31
+    _N02 = _J00*_J02 + _J10*_J12 + _J20*_J22 + _J30*_J32
+    _N11 = (_J01*_J01) + (_J11*_J11) + (_J21*_J21) + (_J31*_J31)
+    _N12 = _J01*_J02 + _J11*_J12 + _J21*_J22 + _J31*_J32
+    _N22 = (_J02*_J02) + (_J12*_J12) + (_J22*_J22) + (_J32*_J32)
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    del _J00, _J10, _J20, _J30
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    del _J01, _J11, _J21, _J31
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    del _J02, _J12, _J22, _J32
+    _adj00 = _N11*_N22 - (_N12*_N12)
+    _adj01 = _N02*_N12 - _N01*_N22
+    _adj02 = _N01*_N12 - _N02*_N11
+    _adj11 = _N00*_N22 - (_N02*_N02)
+    del _N22
+    _adj12 = _N01*_N02 - _N00*_N12
+    del _N12
+    _adj22 = _N00*_N11 - (_N01*_N01)
+    del _N11
+    _inv_det = (1.0/((_N00*_adj00 + _N01*_adj01 + _N02*_adj02)))
+    del _N00, _N01, _N02
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    del _adj00
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    del _adj01, _adj11
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    del _adj02, _adj12, _adj22, _g0, _g1, _g2, _inv_det
+    _v0 = ((1.0/2.0))*_w0
+    _v1 = ((1.0/2.0))*_w1
+    _v2 = ((1.0/2.0))*_w2
+    _qm0 = (k6) + (k3)*((k56)*S31 + x0) + (k4)*((k56)*S32 + x1) + (k5)*((k57)*S13 + (k58)*S23 + x2)
+    del x0, x1, x2
+    _qr0 = (x3*x3)
+    del x3
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k59)*S31 + x4) + (k18)*((k59)*S32 + x5) + (k19)*((k60)*S13 + (k61)*S23 + x6)
+    del x4, x5, x6
+    _qr1 = (x7*x7)
+    del x7
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k62)*S31 + x8) + (k32)*((k62)*S32 + x9) + (k33)*((k63)*S13 + (k64)*S23 + x10)
+    del x10, x8, x9
+    _qr2 = (x11*x11)
+    del x11
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k65)*S31 + x12) + (k46)*((k65)*S32 + x13) + (k47)*((k66)*S13 + (k67)*S23 + x14)
+    del x12, x13, x14
+    _qr3 = (x15*x15)
+    del x15
+    _dm3 = _qr3 - _qm3
+    x16 = (_v0*_v0)
+    x17 = (_v1*_v1)
+    x18 = (_v2*_v2)
+    x44 = _k21*_k32
+    x45 = _k22*_k30
+    x46 = _k20*_k31
+    x47 = _k00*_k11
+    x48 = _k01*_k12
+    x49 = _k02*_k10
+    _f = 2.0/((1.0) + x16 + x17 + x18)
+    _n0 = _l0*(_k10*x44 + _k11*x45 + _k12*x46 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    del _l0
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x44 - _k01*x45 - _k02*x46)
+    del _l1, x44, x45, x46
+    _n2 = _l2*(_k30*x48 + _k31*x49 + _k32*x47 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    del _k30, _k31, _k32, _l2
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x48 - _k21*x49 - _k22*x47)
+    del _k00, _k01, _k02, _k10, _k11, _k12, _k20, _k21, _k22, _l3, x47, x48, x49
+    _inv_n = (1.0/numpy.sqrt((_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)))
+    x19 = _f*_v2
+    del _v2
+    x20 = S12*x19
+    x21 = S13*_f
+    x22 = S12*_f
+    x23 = _v0*x22
+    x24 = S13*x19
+    x25 = S11*_f
+    x26 = S11*x19
+    x27 = _v1*x25
+    x28 = S22*x19
+    x29 = S23*_f
+    x30 = S22*_f
+    x31 = _v0*x30
+    x32 = S23*x19
+    x33 = S21*_f
+    x34 = S21*x19
+    x35 = _v1*x33
+    x36 = S32*x19
+    x37 = S33*_f
+    x38 = S32*_f
+    x39 = _v0*x38
+    x40 = S33*x19
+    x41 = S31*_f
+    del _f
+    x42 = S31*x19
+    del x19
+    x43 = _v1*x41
+    _Sn0 = S11 + _v0*x24 + _v1*x23 + x20 - _v1*x21 - x17*x25 - x18*x25
+    del x25
+    _Sn1 = S12 + _v0*x21 + _v0*x27 + _v1*x24 - x16*x22 - x18*x22 - x26
+    del x22, x24
+    _Sn2 = S13 + _v0*x26 + _v1*x20 + x27 - x16*x21 - x17*x21 - x23
+    del x20, x21, x23, x26, x27
+    _Sn3 = S21 + _v0*x32 + _v1*x31 + x28 - _v1*x29 - x17*x33 - x18*x33
+    del x33
+    _Sn4 = S22 + _v0*x29 + _v0*x35 + _v1*x32 - x16*x30 - x18*x30 - x34
+    del x30, x32
+    _Sn5 = S23 + _v0*x34 + _v1*x28 + x35 - x16*x29 - x17*x29 - x31
+    del x28, x29, x31, x34, x35
+    _Sn6 = S31 + _v0*x40 + _v1*x39 + x36 - _v1*x37 - x17*x41 - x18*x41
+    del x41
+    _Sn7 = S32 + _v0*x37 + _v0*x43 + _v1*x40 - x16*x38 - x18*x38 - x42
+    del x18, x38, x40
+    _Sn8 = S33 + _v0*x42 + _v1*x36 + x43 - x16*x37 - x17*x37 - x39
+    del _v0, _v1, x16, x17, x36, x37, x39, x42, x43
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = _w0
+    del _w0
+    step[..., 1] = _w1
+    del _w1
+    step[..., 2] = _w2
+    del _w2
+    atan2_y = numpy.empty(_shape + (3,))
+    atan2_y[..., 0] = _Sn7
+    atan2_y[..., 1] = -_Sn6
+    atan2_y[..., 2] = _Sn3
+    atan2_x = numpy.empty(_shape + (3,))
+    atan2_x[..., 0] = _Sn8
+    atan2_x[..., 1] = numpy.sqrt((_Sn0*_Sn0) + (_Sn3*_Sn3))
+    atan2_x[..., 2] = _Sn0
+    residual = _full(_shape, ((1.0/2.0))*numpy.sqrt((_r0*_r0) + (_r1*_r1) + (_r2*_r2) + (_r3*_r3)))
+    redundancy = _full(_shape, _inv_n*(_n0*_r0 + _n1*_r1 + _n2*_r2 + _n3*_r3))
+    del _r0, _r1, _r2, _r3
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = _inv_n*_n0
+    del _n0
+    null[..., 1] = _inv_n*_n1
+    del _n1
+    null[..., 2] = _inv_n*_n2
+    del _n2
+    null[..., 3] = _inv_n*_n3
+    del _inv_n, _n3
+    mirror_bound = _full(_shape, (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3))
+    del _dm0, _dm1, _dm2, _dm3, _qm0, _qm1, _qm2, _qm3, _qr0, _qr1, _qr2, _qr3
+    s11 = _scalar(_shape, _Sn0)
+    del _Sn0
+    s12 = _scalar(_shape, _Sn1)
+    del _Sn1
+    s13 = _scalar(_shape, _Sn2)
+    del _Sn2
+    s21 = _scalar(_shape, _Sn3)
+    del _Sn3
+    s22 = _scalar(_shape, _Sn4)
+    del _Sn4
+    s23 = _scalar(_shape, _Sn5)
+    del _Sn5
+    s31 = _scalar(_shape, _Sn6)
+    del _Sn6
+    s32 = _scalar(_shape, _Sn7)
+    del _Sn7
+    s33 = _scalar(_shape, _Sn8)
+    del _Sn8
+    return GeneralFkCheck(step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, s11, s12, s13, s21, s22, s23, s31, s32, s33)
+
+
+def general_fk_rotation(theta_x, theta_y, theta_z):
+    """S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        s11 (...): entry s11 of S(theta)
+        s12 (...): entry s12 of S(theta)
+        s13 (...): entry s13 of S(theta)
+        s21 (...): entry s21 of S(theta)
+        s22 (...): entry s22 of S(theta)
+        s23 (...): entry s23 of S(theta)
+        s31 (...): entry s31 of S(theta)
+        s32 (...): entry s32 of S(theta)
+        s33 (...): entry s33 of S(theta)
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_y)
+    x1 = numpy.cos(theta_z)
+    x2 = numpy.sin(theta_z)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.sin(theta_y)
+    x5 = numpy.sin(theta_x)
+    x6 = x1*x5
+    x7 = x2*x5
+    x8 = x1*x3
+    s11 = _full(_shape, x0*x1)
+    del x1
+    s12 = _full(_shape, x4*x6 - x2*x3)
+    s13 = _full(_shape, x4*x8 + x7)
+    s21 = _full(_shape, x0*x2)
+    s22 = _full(_shape, x4*x7 + x8)
+    del x7, x8
+    s23 = _full(_shape, x2*x3*x4 - x6)
+    del x2, x6
+    s31 = _full(_shape, -x4)
+    del x4
+    s32 = _full(_shape, x0*x5)
+    del x5
+    s33 = _full(_shape, x0*x3)
+    del x0, x3
+    return GeneralFkRotation(s11, s12, s13, s21, s22, s23, s31, s32, s33)
 
 
 def fk_three_candidates_0(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

@@ -3694,6 +3694,438 @@ void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4]
     null[3] = -x67*x71;
 }
 
+/* The model constants of general_fk_seed, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [53, row-major]: the coefficient-only subexpressions k0..k52 of general_fk_seed
+ */
+void shoulder_gen_general_fk_seed_constants(const double model[28], double constants[53])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double o1 = model[24];
+    const double o2 = model[25];
+    const double o3 = model[26];
+    const double o4 = model[27];
+    const double x0 = ((1.0/2.0))*a2x;
+    const double x1 = p2y*x0;
+    const double x2 = -x1;
+    const double x3 = ((1.0/2.0))*a1x;
+    const double x4 = p1y*x3;
+    const double x5 = ((1.0/2.0))*a3x;
+    const double x6 = p3y*x5;
+    const double x7 = ((1.0/2.0))*a4x;
+    const double x8 = p4y*x7;
+    const double x9 = x4 + x6 - x8;
+    const double x10 = p2z*x0;
+    const double x11 = -x10;
+    const double x12 = p1z*x3;
+    const double x13 = p4z*x7;
+    const double x14 = p3z*x5;
+    const double x15 = x12 + x13 - x14;
+    const double x16 = (a1x*a1x);
+    const double x17 = (a1y*a1y);
+    const double x18 = (a1z*a1z);
+    const double x19 = (a2x*a2x);
+    const double x20 = (a2y*a2y);
+    const double x21 = (a2z*a2z);
+    const double x22 = (a3x*a3x);
+    const double x23 = (a3y*a3y);
+    const double x24 = (a3z*a3z);
+    const double x25 = (a4x*a4x);
+    const double x26 = (a4y*a4y);
+    const double x27 = (a4z*a4z);
+    const double x28 = (p1x*p1x);
+    const double x29 = (p1y*p1y);
+    const double x30 = (p1z*p1z);
+    const double x31 = (p2x*p2x);
+    const double x32 = (p2y*p2y);
+    const double x33 = (p2z*p2z);
+    const double x34 = (p3x*p3x);
+    const double x35 = (p3y*p3y);
+    const double x36 = (p3z*p3z);
+    const double x37 = (p4x*p4x);
+    const double x38 = (p4y*p4y);
+    const double x39 = (p4z*p4z);
+    const double x40 = a1y*p1y;
+    const double x41 = ((1.0/2.0))*x40;
+    const double x42 = a2y*p2y;
+    const double x43 = ((1.0/2.0))*x42;
+    const double x44 = a3y*p3y;
+    const double x45 = ((1.0/2.0))*x44;
+    const double x46 = a4y*p4y;
+    const double x47 = ((1.0/2.0))*x46;
+    const double x48 = x43 + x45 + x47;
+    const double x49 = (1.0/((x41 + x48)));
+    const double x50 = a3y*p3z;
+    const double x51 = ((1.0/2.0))*x50;
+    const double x52 = -x51;
+    const double x53 = a1y*p1z;
+    const double x54 = ((1.0/2.0))*x53;
+    const double x55 = a2y*p2z;
+    const double x56 = ((1.0/2.0))*x55;
+    const double x57 = a4y*p4z;
+    const double x58 = ((1.0/2.0))*x57;
+    const double x59 = x54 + x56 - x58;
+    const double x60 = (1.0/((x52 + x59)));
+    const double x61 = ((1.0/2.0))*a1z;
+    const double x62 = p1z*x61;
+    const double x63 = ((1.0/2.0))*a2z;
+    const double x64 = p2z*x63;
+    const double x65 = ((1.0/2.0))*a3z;
+    const double x66 = p3z*x65;
+    const double x67 = ((1.0/2.0))*a4z;
+    const double x68 = p4z*x67;
+    const double x69 = x64 + x66 + x68;
+    const double x70 = p3y*x65;
+    const double x71 = -x70;
+    const double x72 = p1y*x61;
+    const double x73 = p2y*x63;
+    const double x74 = p4y*x67;
+    const double x75 = x72 + x73 - x74;
+    const double x76 = ((3.0/2.0))*a1x;
+    const double x77 = x1 + x8;
+    const double x78 = x10 + x14;
+    const double x79 = x51 + x58;
+    const double x80 = ((3.0/2.0))*a1z;
+    const double x81 = x70 + x74;
+    const double x82 = 2.0*p1x;
+    const double x83 = ((1.0/4.0))*x22;
+    const double x84 = ((1.0/4.0))*x23;
+    const double x85 = ((1.0/4.0))*x24;
+    const double x86 = ((1.0/4.0))*x25;
+    const double x87 = ((1.0/4.0))*x26;
+    const double x88 = ((1.0/4.0))*x27;
+    const double x89 = ((1.0/4.0))*x34;
+    const double x90 = ((1.0/4.0))*x35;
+    const double x91 = ((1.0/4.0))*x36;
+    const double x92 = ((1.0/4.0))*x37;
+    const double x93 = ((1.0/4.0))*x38;
+    const double x94 = ((1.0/4.0))*x39;
+    const double x95 = x83 + x84 + x85 + x86 + x87 + x88 + x89 + x90 + x91 + x92 + x93 + x94;
+    const double x96 = ((1.0/4.0))*x19 + ((1.0/4.0))*x20 + ((1.0/4.0))*x21 + ((1.0/4.0))*x31 + ((1.0/4.0))*x32 + ((1.0/4.0))*x33;
+    const double x97 = ((3.0/2.0))*a2x;
+    const double x98 = x41 + x47;
+    const double x99 = ((3.0/2.0))*a2z;
+    const double x100 = x62 + x68;
+    const double x101 = 2.0*p2x;
+    const double x102 = ((1.0/4.0))*x16 + ((1.0/4.0))*x17 + ((1.0/4.0))*x18 + ((1.0/4.0))*x28 + ((1.0/4.0))*x29 + ((1.0/4.0))*x30;
+    const double x103 = ((3.0/2.0))*a3x;
+    const double x104 = ((3.0/2.0))*a3z;
+    const double x105 = 2.0*p3x;
+    const double x106 = x102 + x96;
+    const double x107 = ((3.0/2.0))*a4x;
+    const double x108 = ((3.0/2.0))*a4z;
+    const double x109 = 2.0*p4x;
+    constants[0] = -o1;
+    constants[1] = -o2;
+    constants[2] = -o3;
+    constants[3] = -o4;
+    constants[4] = ((1.0/4.0))/(-x2 - x9);
+    constants[5] = ((1.0/4.0))/(-x11 - x15);
+    constants[6] = x16 + x17 + x18 + x19 + x20 + x21 + x22 + x23 + x24 + x25 + x26 + x27 + x28 + x29 + x30 + x31 + x32 + x33 + x34 + x35 + x36 + x37 + x38 + x39;
+    constants[7] = ((1.0/4.0))*x49;
+    constants[8] = -(1.0/4.0)*x60;
+    constants[9] = x49*(x62 + x69);
+    constants[10] = -x60*(x71 + x75);
+    constants[11] = -p1y*x76 + x6 - x77;
+    constants[12] = -p1z*x76 + x13 - x78;
+    constants[13] = -(3.0/2.0)*x40 + x48;
+    constants[14] = -(3.0/2.0)*x53 + x56 - x79;
+    constants[15] = -p1y*x80 + x73 - x81;
+    constants[16] = -p1z*x80 + x69;
+    constants[17] = -a1y*x82;
+    constants[18] = -a1z*x82;
+    constants[19] = -a1x*x82;
+    constants[20] = ((3.0/4.0))*x16 + ((3.0/4.0))*x17 + ((3.0/4.0))*x18 + ((3.0/4.0))*x28 + ((3.0/4.0))*x29 + ((3.0/4.0))*x30 - x95 - x96;
+    constants[21] = -p2y*x97 - x9;
+    constants[22] = -p2z*x97 - x15;
+    constants[23] = -(3.0/2.0)*x42 + x45 + x98;
+    constants[24] = x54 - (3.0/2.0)*x55 - x79;
+    constants[25] = -p2y*x99 + x72 - x81;
+    constants[26] = -p2z*x99 + x100 + x66;
+    constants[27] = -a2y*x101;
+    constants[28] = -a2z*x101;
+    constants[29] = -a2x*x101;
+    constants[30] = -x102 + ((3.0/4.0))*x19 + ((3.0/4.0))*x20 + ((3.0/4.0))*x21 + ((3.0/4.0))*x31 + ((3.0/4.0))*x32 + ((3.0/4.0))*x33 - x95;
+    constants[31] = -p3y*x103 + x4 - x77;
+    constants[32] = -p3z*x103 - x11 - x12 - x13;
+    constants[33] = x43 - (3.0/2.0)*x44 + x98;
+    constants[34] = -(3.0/2.0)*x50 - x59;
+    constants[35] = -p3y*x104 - x75;
+    constants[36] = -p3z*x104 + x100 + x64;
+    constants[37] = -a3y*x105;
+    constants[38] = -a3z*x105;
+    constants[39] = -a3x*x105;
+    constants[40] = -x106 + ((3.0/4.0))*x22 + ((3.0/4.0))*x23 + ((3.0/4.0))*x24 + ((3.0/4.0))*x34 + ((3.0/4.0))*x35 + ((3.0/4.0))*x36 - x86 - x87 - x88 - x92 - x93 - x94;
+    constants[41] = -p4y*x107 - x2 - x4 - x6;
+    constants[42] = -p4z*x107 + x12 - x78;
+    constants[43] = x41 + x43 + x45 - (3.0/2.0)*x46;
+    constants[44] = -x52 - x54 - x56 - (3.0/2.0)*x57;
+    constants[45] = -p4y*x108 - x71 - x72 - x73;
+    constants[46] = -p4z*x108 + x62 + x64 + x66;
+    constants[47] = -a4y*x109;
+    constants[48] = -a4z*x109;
+    constants[49] = -a4x*x109;
+    constants[50] = -x106 + ((3.0/4.0))*x25 + ((3.0/4.0))*x26 + ((3.0/4.0))*x27 + ((3.0/4.0))*x37 + ((3.0/4.0))*x38 + ((3.0/4.0))*x39 - x83 - x84 - x85 - x89 - x90 - x91;
+    constants[51] = -x50 + x53 + x55 - x57;
+    constants[52] = x40 + x42 + x44 + x46;
+}
+
+/* The model constants of general_fk_step, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [56, row-major]: the coefficient-only subexpressions k0..k55 of general_fk_step
+ */
+void shoulder_gen_general_fk_step_constants(const double model[28], double constants[56])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double o1 = model[24];
+    const double o2 = model[25];
+    const double o3 = model[26];
+    const double o4 = model[27];
+    constants[0] = a1x;
+    constants[1] = a1y;
+    constants[2] = a1z;
+    constants[3] = -2.0*p1x;
+    constants[4] = -2.0*p1y;
+    constants[5] = -2.0*p1z;
+    constants[6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z);
+    constants[7] = p1z;
+    constants[8] = -p1y;
+    constants[9] = p1x;
+    constants[10] = -p1z;
+    constants[11] = p1y;
+    constants[12] = -p1x;
+    constants[13] = -o1;
+    constants[14] = a2x;
+    constants[15] = a2y;
+    constants[16] = a2z;
+    constants[17] = -2.0*p2x;
+    constants[18] = -2.0*p2y;
+    constants[19] = -2.0*p2z;
+    constants[20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z);
+    constants[21] = p2z;
+    constants[22] = -p2y;
+    constants[23] = p2x;
+    constants[24] = -p2z;
+    constants[25] = p2y;
+    constants[26] = -p2x;
+    constants[27] = -o2;
+    constants[28] = a3x;
+    constants[29] = a3y;
+    constants[30] = a3z;
+    constants[31] = -2.0*p3x;
+    constants[32] = -2.0*p3y;
+    constants[33] = -2.0*p3z;
+    constants[34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z);
+    constants[35] = p3z;
+    constants[36] = -p3y;
+    constants[37] = p3x;
+    constants[38] = -p3z;
+    constants[39] = p3y;
+    constants[40] = -p3x;
+    constants[41] = -o3;
+    constants[42] = a4x;
+    constants[43] = a4y;
+    constants[44] = a4z;
+    constants[45] = -2.0*p4x;
+    constants[46] = -2.0*p4y;
+    constants[47] = -2.0*p4z;
+    constants[48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z);
+    constants[49] = p4z;
+    constants[50] = -p4y;
+    constants[51] = p4x;
+    constants[52] = -p4z;
+    constants[53] = p4y;
+    constants[54] = -p4x;
+    constants[55] = -o4;
+}
+
+/* The model constants of general_fk_check, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [68, row-major]: the coefficient-only subexpressions k0..k67 of general_fk_check
+ */
+void shoulder_gen_general_fk_check_constants(const double model[28], double constants[68])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double o1 = model[24];
+    const double o2 = model[25];
+    const double o3 = model[26];
+    const double o4 = model[27];
+    constants[0] = a1x;
+    constants[1] = a1y;
+    constants[2] = a1z;
+    constants[3] = -2.0*p1x;
+    constants[4] = -2.0*p1y;
+    constants[5] = -2.0*p1z;
+    constants[6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z);
+    constants[7] = p1z;
+    constants[8] = -p1y;
+    constants[9] = p1x;
+    constants[10] = -p1z;
+    constants[11] = p1y;
+    constants[12] = -p1x;
+    constants[13] = -o1;
+    constants[14] = a2x;
+    constants[15] = a2y;
+    constants[16] = a2z;
+    constants[17] = -2.0*p2x;
+    constants[18] = -2.0*p2y;
+    constants[19] = -2.0*p2z;
+    constants[20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z);
+    constants[21] = p2z;
+    constants[22] = -p2y;
+    constants[23] = p2x;
+    constants[24] = -p2z;
+    constants[25] = p2y;
+    constants[26] = -p2x;
+    constants[27] = -o2;
+    constants[28] = a3x;
+    constants[29] = a3y;
+    constants[30] = a3z;
+    constants[31] = -2.0*p3x;
+    constants[32] = -2.0*p3y;
+    constants[33] = -2.0*p3z;
+    constants[34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z);
+    constants[35] = p3z;
+    constants[36] = -p3y;
+    constants[37] = p3x;
+    constants[38] = -p3z;
+    constants[39] = p3y;
+    constants[40] = -p3x;
+    constants[41] = -o3;
+    constants[42] = a4x;
+    constants[43] = a4y;
+    constants[44] = a4z;
+    constants[45] = -2.0*p4x;
+    constants[46] = -2.0*p4y;
+    constants[47] = -2.0*p4z;
+    constants[48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z);
+    constants[49] = p4z;
+    constants[50] = -p4y;
+    constants[51] = p4x;
+    constants[52] = -p4z;
+    constants[53] = p4y;
+    constants[54] = -p4x;
+    constants[55] = -o4;
+    constants[56] = -a1z;
+    constants[57] = -a1x;
+    constants[58] = -a1y;
+    constants[59] = -a2z;
+    constants[60] = -a2x;
+    constants[61] = -a2y;
+    constants[62] = -a3z;
+    constants[63] = -a3x;
+    constants[64] = -a3y;
+    constants[65] = -a4z;
+    constants[66] = -a4x;
+    constants[67] = -a4y;
+}
+
+/* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out s11: entry s11 of S(theta)
+ *   out s12: entry s12 of S(theta)
+ *   out s13: entry s13 of S(theta)
+ *   out s21: entry s21 of S(theta)
+ *   out s22: entry s22 of S(theta)
+ *   out s23: entry s23 of S(theta)
+ *   out s31: entry s31 of S(theta)
+ *   out s32: entry s32 of S(theta)
+ *   out s33: entry s33 of S(theta)
+ */
+void shoulder_gen_general_fk_rotation(const double theta[3], double *s11, double *s12, double *s13, double *s21, double *s22, double *s23, double *s31, double *s32, double *s33)
+{
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = cos(theta_y);
+    const double x1 = cos(theta_z);
+    const double x2 = sin(theta_z);
+    const double x3 = cos(theta_x);
+    const double x4 = sin(theta_y);
+    const double x5 = sin(theta_x);
+    const double x6 = x1*x5;
+    const double x7 = x2*x5;
+    const double x8 = x1*x3;
+    *s11 = x0*x1;
+    *s12 = x4*x6 - x2*x3;
+    *s13 = x4*x8 + x7;
+    *s21 = x0*x2;
+    *s22 = x4*x7 + x8;
+    *s23 = x2*x3*x4 - x6;
+    *s31 = -x4;
+    *s32 = x0*x5;
+    *s33 = x0*x3;
+}
+
 /* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
  *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2

@@ -101,7 +101,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "addcf35b1ccd4c2b3fd99c4340a3c00fe7cba4b09ff2e72eab45f1ff0e7a5dfe"
+#define SHOULDER_SOURCE_SHA256 "2cf57ad94c5e7aae130a515db1e846ceed1912127efc3348bce6d99ac7aa143e"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -297,6 +297,44 @@ void shoulder_gen_legmodel_squared_form(const double model[28], double constant[
  *   out null [4, row-major]: the unit left-null vector n of the leg Jacobian
  */
 void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4], double null[4]);
+
+/* The model constants of general_fk_seed, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [53, row-major]: the coefficient-only subexpressions k0..k52 of general_fk_seed
+ */
+void shoulder_gen_general_fk_seed_constants(const double model[28], double constants[53]);
+/* The length of shoulder_gen_general_fk_seed_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE 53
+
+/* The model constants of general_fk_step, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [56, row-major]: the coefficient-only subexpressions k0..k55 of general_fk_step
+ */
+void shoulder_gen_general_fk_step_constants(const double model[28], double constants[56]);
+/* The length of shoulder_gen_general_fk_step_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE 56
+
+/* The model constants of general_fk_check, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [68, row-major]: the coefficient-only subexpressions k0..k67 of general_fk_check
+ */
+void shoulder_gen_general_fk_check_constants(const double model[28], double constants[68]);
+/* The length of shoulder_gen_general_fk_check_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE 68
+
+/* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out s11: entry s11 of S(theta)
+ *   out s12: entry s12 of S(theta)
+ *   out s13: entry s13 of S(theta)
+ *   out s21: entry s21 of S(theta)
+ *   out s22: entry s22 of S(theta)
+ *   out s23: entry s23 of S(theta)
+ *   out s31: entry s31 of S(theta)
+ *   out s32: entry s32 of S(theta)
+ *   out s33: entry s33 of S(theta)
+ */
+void shoulder_gen_general_fk_rotation(const double theta[3], double *s11, double *s12, double *s13, double *s21, double *s22, double *s23, double *s31, double *s32, double *s33);
 
 /* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)

@@ -301,12 +301,22 @@ def test_c_backend_matches_numpy(nominal, monkeypatch):
 
 
 def test_from_legs_refuses_an_unverified_workspace():
-    """Beyond pi/6 the general model's FK has no ambiguity check (OK answers up to 1.8 rad
-    wrong were found at pi/3): Shoulder.from_legs refuses it, naming half_range."""
+    """Up to pi/3 the general model has the symmetric path's checks (general.py); beyond,
+    Shoulder.from_legs refuses, naming half_range; a model whose legs cannot resolve the
+    pose somewhere in the declared workspace is refused too (GeometryError)."""
     from shoulder_sym import InputError
 
+    assert Shoulder.from_legs(LegModel.paper(), half_range=math.pi / 3).half_range == \
+        math.pi / 3
     with pytest.raises(InputError, match="half_range"):
-        Shoulder.from_legs(LegModel.paper(), half_range=math.pi / 3)
+        Shoulder.from_legs(LegModel.paper(), half_range=1.1)
+    m = LegModel.paper()
+    platform = m.platform.copy()
+    platform[2:, 1] = platform[0, 1] + 1e-3  # P2 1 mm from P1: cond 357 at +-30, 1698 at 60
+    narrow = LegModel(m.base, platform, m.offset)
+    assert Shoulder.from_legs(narrow).condition < 1e3
+    with pytest.raises(GeometryError, match="condition number"):
+        Shoulder.from_legs(narrow, half_range=math.pi / 3)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "c"])

@@ -40,7 +40,7 @@ static int valid_checks(double sigma, double factor, double half_range)
 }
 
 /* N = J^T J (3x3) and g = J^T r of the 4x3 Jacobian jac and residuals r. */
-static void normal_equations(const double jac[12], const double r[4], double N[9], double g[3])
+void shoulder_legmodel_normal_equations_(const double jac[12], const double r[4], double N[9], double g[3])
 {
     int i, j, k;
     for (i = 0; i < 3; ++i) {
@@ -107,7 +107,7 @@ static void solve3(const double N[9], const double g[3], double x[3])
 }
 
 /* Smallest / largest eigenvalue of a symmetric 3x3 (closed form, trigonometric). */
-static double rcond_sym3(const double a[9])
+double shoulder_legmodel_rcond_sym3_(const double a[9])
 {
     const double pi = 3.14159265358979323846;
     const double p1 = a[1] * a[1] + a[2] * a[2] + a[5] * a[5];
@@ -146,7 +146,7 @@ static int all_finite(const double *x, int n)
 }
 
 /* Gauss-Newton from theta (updated in place); returns 1 when converged. */
-static int gauss_newton(const shoulder_legmodel *m, const double rho[4], double theta[3])
+int shoulder_legmodel_gauss_newton_(const shoulder_legmodel *m, const double rho[4], double theta[3])
 {
     double r[4], jac[12], N[9], g[3], step[3];
     int it, k;
@@ -158,7 +158,7 @@ static int gauss_newton(const shoulder_legmodel *m, const double rho[4], double 
         for (k = 0; k < 4; ++k) {
             r[k] = rho[k] - r[k];
         }
-        normal_equations(jac, r, N, g);
+        shoulder_legmodel_normal_equations_(jac, r, N, g);
         if (!all_finite(N, 9) || !all_finite(g, 3)) {
             return 0;
         }
@@ -247,14 +247,14 @@ int shoulder_legmodel_fk(const shoulder_legmodel *m, const double rho_in[4],
             th[k] = t0[k];
         }
     }
-    conv = gauss_newton(m, rho, th);
+    conv = shoulder_legmodel_gauss_newton_(m, rho, th);
     shoulder_gen_legmodel_leg_check(m->model, rho, th, &res, &red, legres, null);
     shoulder_gen_legmodel_ik_jacobian(m->model, th, jac);
-    normal_equations(jac, zero, N, g);
+    shoulder_legmodel_normal_equations_(jac, zero, N, g);
     {
         const double e2 = 4.0 * res * res - red * red;
         const double explained = sqrt(e2 > 0.0 ? e2 : 0.0);
-        const double rc = all_finite(N, 9) ? rcond_sym3(N) : 0.0;
+        const double rc = all_finite(N, 9) ? shoulder_legmodel_rcond_sym3_(N) : 0.0;
         explains = conv && explained <= SHOULDER_ACCEPT_FACTOR * sigma;
         if (seed_bad && !explains) {
             status = SHOULDER_UNREACHABLE;

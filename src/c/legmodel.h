@@ -72,6 +72,16 @@ size_t shoulder_legmodel_fk_batch(const shoulder_legmodel *m, size_t n, const do
                                   double half_range, double *theta, double *raw,
                                   double *residual, double *redundancy, int *status);
 
+/* Internal, shared with src/c/general_fk.c (not API): N = J^T J and g = J^T r of a 4x3
+ * Jacobian; rcond of a symmetric 3x3 (smallest / largest eigenvalue, 0 if not positive);
+ * Gauss-Newton on the four general leg residuals from theta (in place), 1 if converged
+ * (every step component <= SHOULDER_LEGMODEL_STEP_TOL within SHOULDER_LEGMODEL_MAX_ITER). */
+void shoulder_legmodel_normal_equations_(const double jac[12], const double r[4], double N[9],
+                                         double g[3]);
+double shoulder_legmodel_rcond_sym3_(const double a[9]);
+int shoulder_legmodel_gauss_newton_(const shoulder_legmodel *m, const double rho[4],
+                                    double theta[3]);
+
 #ifdef __cplusplus
 }
 #endif

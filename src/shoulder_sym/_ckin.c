@@ -391,6 +391,8 @@ fail: /* on success all six buffers are held */
 static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
+/* General-model FK at the closed form's speed: over src/c/general_fk.c, at the end. */
+static PyObject *ckin_general_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_atan2_n(PyObject *self, PyObject *args);
 
 static PyMethodDef ckin_methods[] = {
@@ -415,6 +417,9 @@ static PyMethodDef ckin_methods[] = {
      "legmodel_fk(model, rho, theta0_or_None, sigma, factor, half_range, theta, raw_theta, "
      "residual, redundancy, status) -> number of non-OK samples"},
     {"legmodel_ik", ckin_legmodel_ik, METH_VARARGS, "legmodel_ik(model, theta, rho_out)"},
+    {"general_fk", ckin_general_fk, METH_VARARGS,
+     "general_fk(model, steps, model_err, rho, theta0_or_None, sigma, factor, half_range, "
+     "theta, raw_theta, residual, redundancy, null, status) -> non-OK count"},
     {"legmodel_ik_jacobian", ckin_legmodel_ik_jacobian, METH_VARARGS,
      "legmodel_ik_jacobian(model, theta, jac_out)"},
     {"atan2_n", ckin_atan2_n, METH_VARARGS,
@@ -606,4 +611,67 @@ static PyObject *ckin_atan2_n(PyObject *self, PyObject *args)
     PyBuffer_Release(&vx);
     PyBuffer_Release(&vo);
     Py_RETURN_NONE;
+}
+
+/* ---- General-model FK, over src/c/general_fk.c ------------------------------------------ */
+#include "general_fk.h"
+
+/* general_fk(model, steps, model_err, rho (n x 4), theta0 (n x 3) or None, sigma, factor,
+ *            half_range, theta (n x 3), raw_theta (n x 3), residual (n), redundancy (n),
+ *            null (n x 4), status (n, int)) -> number of samples whose status is not OK. */
+static PyObject *ckin_general_fk(PyObject *self, PyObject *args)
+{
+    shoulder_general g;
+    shoulder_legmodel m;
+    PyObject *mo, *t0, *o[7], *result = NULL;
+    Py_buffer v[7], v0;
+    double sigma, factor, half_range, model_err;
+    int steps;
+    Py_ssize_t n = 0;
+    size_t bad;
+    int k, held = 0, have0 = 0;
+    static const char *const names[7] = {"rho", "theta", "raw_theta", "residual",
+                                         "redundancy", "null", "status"};
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OidOOdddOOOOOO", &mo, &steps, &model_err, &o[0], &t0, &sigma,
+                          &factor, &half_range, &o[1], &o[2], &o[3], &o[4], &o[5], &o[6])
+        || parse_legmodel(mo, &m) < 0) {
+        return NULL;
+    }
+    shoulder_general_init(&g, m.model, steps, model_err);
+    if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
+        return NULL;
+    }
+    held = 1;
+    {
+        const Py_ssize_t sizes[7] = {0, 3 * n, 3 * n, n, n, 4 * n, n};
+        for (k = 1; k < 7; ++k) {
+            if (get_buffer(o[k], &v[k], 1, k == 6 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
+                goto fail;
+            }
+            held = k + 1;
+        }
+    }
+    if (t0 != Py_None) {
+        if (get_buffer(t0, &v0, 0, 'd', 3 * n, NULL, "theta0") < 0) {
+            goto fail;
+        }
+        have0 = 1;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_general_fk_batch(&g, (size_t)n, (const double *)v[0].buf,
+                                    have0 ? (const double *)v0.buf : NULL, sigma, factor,
+                                    half_range, (double *)v[1].buf, (double *)v[2].buf,
+                                    (double *)v[3].buf, (double *)v[4].buf, (double *)v[5].buf,
+                                    (int *)v[6].buf);
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromSize_t(bad);
+    if (have0) {
+        PyBuffer_Release(&v0);
+    }
+fail:
+    for (k = 0; k < held; ++k) {
+        PyBuffer_Release(&v[k]);
+    }
+    return result;
 }

@@ -206,3 +206,26 @@ def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
                        redundancy, status)
     return FKThree(theta.reshape(shape + (3,)), residual.reshape(shape),
                    redundancy.reshape(shape), status.astype(np.int64).reshape(shape), bad)
+
+
+def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, theta0,
+               sigma: float, factor: float, model_err: float) -> tuple:
+    """General-model FK in C (src/c/general_fk.c), the twin of
+    :func:`shoulder_sym.general.general_fk` (same arguments; ``c`` is recomputed in C from
+    the parameters).  Returns (theta, residual, redundancy, status, raw_theta, detectable)
+    over the rows of ``rho`` (n, 4) m."""
+    sigma, factor, half_range = _checks(sigma, factor, half_range)
+    lib = _lib()
+    r = _rows(rho, 4)
+    n = r.shape[0]
+    t0 = None if theta0 is None else _rows(theta0, 3)
+    theta, raw = np.empty((n, 3)), np.empty((n, 3))
+    residual, redundancy, null = np.empty(n), np.empty(n), np.empty((n, 4))
+    status = np.empty(n, dtype=np.intc)
+    lib.general_fk(tuple(params), int(steps), float(model_err), r, t0, sigma, factor,
+                   half_range, theta, raw, residual, redundancy, null, status)
+    status = status.astype(np.int64)
+    ok = status == 0
+    with np.errstate(divide="ignore"):
+        detectable = np.where(ok[:, None], factor * sigma / np.abs(null), np.nan)
+    return theta, residual, redundancy, status, raw, detectable

@@ -14,7 +14,9 @@ import math
 
 import numpy as np
 
-from . import cbackend, forward
+from functools import lru_cache
+
+from . import cbackend, forward, general
 from ._arrays import as_float_array, as_positive_scalar
 from .errors import InputError
 from .generated import kinematics as gen
@@ -66,6 +68,10 @@ class LegShoulder:
         self._offset = model.offset.copy()
         self.seed_coefficients = model.nearest_coefficients()
         self._c = self.seed_coefficients.as_tuple()
+        #: fast-pass Gauss-Newton steps, screen allowance for the model error (m) and the
+        #: largest condition number over the declared workspace (general.build)
+        self.steps, self.model_error, self.condition = _build(self._m, self._c,
+                                                              self.half_range)
 
     def __repr__(self) -> str:
         return f"Shoulder.from_legs({self.model!r}, half_range={self.half_range!r})"
@@ -161,78 +167,31 @@ class LegShoulder:
             theta0 = start_poses(theta0, shape)
         if use_c:
             return self._fk_c(flat, shape, theta0, sigma, factor, errors, method)
-        status = np.zeros(n, dtype=np.int64)
-        finite = forward.rows_all(np.isfinite(flat))
-        good = finite & forward.rows_all(flat - self._offset > 0)
-        status[~finite] = Status.NON_FINITE
-        status[finite & ~good] = Status.NON_POSITIVE
-        work = np.where(good[:, None], flat, self.ik(np.zeros(3)))
-
-        def flag(mask, code):
-            if mask.any():
-                status[(status == Status.OK) & mask] = code
-
-        if theta0 is None:
-            out = forward.closed(self._c, work - self._offset)
-            seed = out.theta
-            seed_bad = ~((out.reach > 0) & (out.circle_disc >= 0)
-                         & forward.rows_all(np.isfinite(seed)))
-            seed = np.where(seed_bad[:, None], 0.0, seed)
-            ambiguous = out.circle_margin < 2 * factor * sigma
-        else:
-            seed = np.array(theta0)
-            seed_bad = ambiguous = np.zeros(n, dtype=bool)
-        theta, conv, rcond = gauss_newton(self._m, work, seed)
-        with np.errstate(all="ignore"):
-            cols = (*work[0].tolist(), *theta[0].tolist()) if n == 1 else (*work.T, *theta.T)
-            lc = gen.legmodel_leg_check(*self._m, *cols)
-            residual = np.asarray(lc.residual, dtype=np.float64).reshape(n)
-            redundancy = np.asarray(lc.redundancy, dtype=np.float64).reshape(n)
-            null = np.asarray(lc.null, dtype=np.float64).reshape(n, 4)
-            explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
-        explains = conv & (explained <= schema.ACCEPT_FACTOR * sigma)
-        flag(seed_bad & ~explains, Status.UNREACHABLE)
-        flag(ambiguous | ~(rcond >= RCOND_MIN), Status.SINGULAR)
-        flag(~conv, Status.NOT_CONVERGED)  # before INCONSISTENT, as in Shoulder.fk
-        flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
-        flag(~explains, Status.NOT_CONVERGED)
-        flag(forward.rows_any(~(np.abs(theta) <= self.half_range + WORKSPACE_TOL)),
-             Status.OUT_OF_WORKSPACE)
-        raw = theta.copy()
-        ok = status == Status.OK
-        with np.errstate(divide="ignore"):
-            detectable = np.where(ok[:, None], factor * sigma / np.abs(null), np.nan)
-        if not ok.all():
-            theta = np.where(ok[:, None], theta, np.nan)
-            residual = np.where(good, residual, np.nan)
-            redundancy = np.where(good, redundancy, np.nan)
-            if errors == "raise":
-                raise_first(status, shape, flat)
+        theta, residual, redundancy, status, raw, detectable = general.general_fk(
+            self._m, self._c, self.steps, self.half_range, flat, theta0, sigma, factor,
+            self.model_error)
+        if errors == "raise" and not (status == Status.OK).all():
+            raise_first(status, shape, flat)
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw,
                                    detectable)
 
     def _fk_c(self, flat, shape, theta0, sigma, factor, errors, method) -> FKResult:
-        """fk through src/c/legmodel.c (the same rules; raw_theta NaN for NON_FINITE and
-        NON_POSITIVE input)."""
-        n = flat.shape[0]
-        rho = np.ascontiguousarray(flat, dtype=np.float64)
-        t0 = None if theta0 is None else _rows(theta0, 3)  # validated by fk (start_poses)
-        theta, raw = np.empty((n, 3)), np.empty((n, 3))
-        residual, redundancy = np.empty(n), np.empty(n)
-        status = np.empty(n, dtype=np.intc)
-        bad = cbackend.library().legmodel_fk(self._m, rho, t0, sigma, factor, self.half_range,
-                                          theta, raw, residual, redundancy, status)
-        status = status.astype(np.int64)
-        if bad and errors == "raise":
+        """fk through src/c/general_fk.c (the same rules as general.general_fk)."""
+        theta, residual, redundancy, status, raw, detectable = general.general_fk(
+            self._m, self._c, self.steps, self.half_range, flat, theta0, sigma, factor,
+            self.model_error, backend="c")
+        if errors == "raise" and not (status == Status.OK).all():
             raise_first(status, shape, flat)
-        ok = status == Status.OK
-        detectable = np.full((n, 4), np.nan)
-        if ok.any():  # n from the generated numpy kernel at the C answer
-            with np.errstate(all="ignore"):
-                lc = gen.legmodel_leg_check(*self._m, *rho[ok].T, *theta[ok].T)
-                detectable[ok] = factor * sigma / np.abs(np.asarray(lc.null).reshape(-1, 4))
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw,
                                    detectable)
+
+
+@lru_cache(maxsize=64)
+def _build(m: tuple, c: tuple, half_range: float) -> tuple:
+    """(steps, model_error, condition) of a model and workspace, once (general.py)."""
+    cond = general.condition_number(m, half_range)
+    return (general.choose_steps(m, half_range), general.model_error(m, c, half_range),
+            cond)
 
 
 def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,

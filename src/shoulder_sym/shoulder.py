@@ -219,18 +219,23 @@ class Shoulder:
 
     @classmethod
     def from_legs(cls, model, half_range: float = math.pi / 6):
-        """The shoulder of a general LegModel (seeded Gauss-Newton FK), see legshoulder;
-        half_range <= pi/6 (InputError beyond: not verified there).  ``LegShoulder``
-        itself takes any half_range, for studies."""
+        """The shoulder of a general LegModel (general.py: the nearest symmetric model's
+        closed form, one model correction, Gauss-Newton on the rotation, the symmetric
+        path's checks), see legshoulder; half_range <= pi/3 (InputError beyond), and the
+        model's four-leg Jacobian must have cond <= MAX_CONDITION over the declared
+        workspace (GeometryError).  ``LegShoulder`` itself takes any half_range and
+        checks no conditioning, for studies."""
+        from .general import check_conditioning
         from .legshoulder import LegShoulder
 
         h = as_positive_scalar(half_range, "half_range", "rad")
-        if h > schema.DEFAULT_HALF_RANGE:
-            raise InputError(f"half_range must be <= {schema.DEFAULT_HALF_RANGE!r} rad (pi/6) "
+        if h > schema.MAX_HALF_RANGE:
+            raise InputError(f"half_range must be <= {schema.MAX_HALF_RANGE!r} rad (pi/3) "
                              "for a general leg model: the range over which its FK is "
-                             "verified (beyond it the seeded Gauss-Newton has no ambiguity "
-                             f"check); got {half_range!r}")
-        return LegShoulder(model, half_range=h)
+                             f"verified; got {half_range!r}")
+        out = LegShoulder(model, half_range=h)
+        check_conditioning(out._m, h)
+        return out
 
     # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:

@@ -1,0 +1,536 @@
+/* General-model FK in C99; see general_fk.h.  The twin of shoulder_sym/general.py. */
+#include "general_fk.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "shoulder_gen_inline.h"
+#include "vector_libm.h"
+
+/* Samples per block: the block's arrays stay in L1/L2 (not a power of two: no 4K aliasing). */
+#define GENERAL_BLOCK 200
+/* The candidate search's grid of starts: home and (+-h/2)^3 (general.grid_starts). */
+#define GENERAL_GRID 9
+
+#if defined(__GNUC__) || defined(__clang__)
+#define GENERAL_PASS SHOULDER_TARGET_CLONES __attribute__((noinline))
+#else
+#define GENERAL_PASS SHOULDER_TARGET_CLONES
+#endif
+
+typedef struct {
+    double S[9][GENERAL_BLOCK];
+    double y[3][GENERAL_BLOCK], x[3][GENERAL_BLOCK], theta[3][GENERAL_BLOCK];
+    double step[3][GENERAL_BLOCK];
+    double residual[GENERAL_BLOCK], redundancy[GENERAL_BLOCK], null[4][GENERAL_BLOCK];
+    double mirror[GENERAL_BLOCK], alt[2][GENERAL_BLOCK], qc[4][GENERAL_BLOCK];
+    double reach[2][GENERAL_BLOCK], sin_angle[2][GENERAL_BLOCK];
+} general_block;
+
+void shoulder_general_init(shoulder_general *g, const double parameters[28], int steps,
+                           double model_err)
+{
+    shoulder_legmodel_init(&g->legs, parameters);
+    shoulder_gen_general_fk_seed_constants(g->legs.model, g->kseed);
+    shoulder_gen_general_fk_step_constants(g->legs.model, g->kstep);
+    shoulder_gen_general_fk_check_constants(g->legs.model, g->kcheck);
+    g->steps = steps < 0 ? 0 : steps;
+    g->model_err = model_err;
+}
+
+/* Pass 1: the seed of samples [0, n) into b->S (and its check values). */
+GENERAL_PASS
+static void seed_pass(const double *restrict k_in, size_t n, const double *restrict rho,
+                      general_block *restrict b)
+{
+    double k[SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE];
+    size_t i;
+    for (i = 0; i < SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
+    for (i = 0; i < n; ++i) {
+        double r[4], qc[4], reach[2], sa[2], alt[2];
+        r[0] = rho[4 * i];
+        r[1] = rho[4 * i + 1];
+        r[2] = rho[4 * i + 2];
+        r[3] = rho[4 * i + 3];
+        shoulder_gen_general_fk_seed(k, r, &b->S[0][i], &b->S[1][i], &b->S[2][i], &b->S[3][i],
+                                     &b->S[4][i], &b->S[5][i], &b->S[6][i], &b->S[7][i],
+                                     &b->S[8][i], qc, reach, sa, alt);
+        b->qc[0][i] = qc[0];
+        b->qc[1][i] = qc[1];
+        b->qc[2][i] = qc[2];
+        b->qc[3][i] = qc[3];
+        b->reach[0][i] = reach[0];
+        b->reach[1][i] = reach[1];
+        b->sin_angle[0][i] = sa[0];
+        b->sin_angle[1][i] = sa[1];
+        b->alt[0][i] = alt[0];
+        b->alt[1][i] = alt[1];
+    }
+}
+
+/* S of the starts theta0 (n x 3) into b->S. */
+static void start_pass(size_t n, const double *theta0, general_block *b)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        shoulder_gen_general_fk_rotation(theta0 + 3 * i, &b->S[0][i], &b->S[1][i],
+                                         &b->S[2][i], &b->S[3][i], &b->S[4][i], &b->S[5][i],
+                                         &b->S[6][i], &b->S[7][i], &b->S[8][i]);
+    }
+}
+
+/* Pass 2: one Gauss-Newton step on b->S (in place). */
+GENERAL_PASS
+static void step_pass(const double *restrict k_in, size_t n, const double *restrict rho,
+                      general_block *restrict b)
+{
+    double k[SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE];
+    size_t i;
+    for (i = 0; i < SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
+    for (i = 0; i < n; ++i) {
+        double r[4], S[9];
+        int j;
+        r[0] = rho[4 * i];
+        r[1] = rho[4 * i + 1];
+        r[2] = rho[4 * i + 2];
+        r[3] = rho[4 * i + 3];
+        for (j = 0; j < 9; ++j) S[j] = b->S[j][i];
+        shoulder_gen_general_fk_step(k, r, S, &b->S[0][i], &b->S[1][i], &b->S[2][i],
+                                     &b->S[3][i], &b->S[4][i], &b->S[5][i], &b->S[6][i],
+                                     &b->S[7][i], &b->S[8][i]);
+    }
+}
+
+/* Pass 3: the check (the next step, leg check, mirror bound, atan2 arguments). */
+GENERAL_PASS
+static void check_pass(const double *restrict k_in, size_t n, const double *restrict rho,
+                       general_block *restrict b)
+{
+    double k[SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE];
+    size_t i;
+    for (i = 0; i < SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
+    for (i = 0; i < n; ++i) {
+        double r[4], S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, Sn[9];
+        int j;
+        r[0] = rho[4 * i];
+        r[1] = rho[4 * i + 1];
+        r[2] = rho[4 * i + 2];
+        r[3] = rho[4 * i + 3];
+        for (j = 0; j < 9; ++j) S[j] = b->S[j][i];
+        shoulder_gen_general_fk_check(k, r, S, w, ay, ax, &res, &red, nl, &mb, &Sn[0], &Sn[1],
+                                      &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6], &Sn[7], &Sn[8]);
+        for (j = 0; j < 3; ++j) {
+            b->step[j][i] = w[j];
+            b->y[j][i] = ay[j];
+            b->x[j][i] = ax[j];
+        }
+        for (j = 0; j < 4; ++j) b->null[j][i] = nl[j];
+        b->residual[i] = res;
+        b->redundancy[i] = red;
+        b->mirror[i] = mb;
+    }
+}
+
+static int all_finite(const double *x, int n)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        if (!isfinite(x[k])) return 0;
+    }
+    return 1;
+}
+
+static const double TWO_PI = 6.283185307179586;
+
+static double wrap(double a)
+{
+    return a - TWO_PI * rint(a / TWO_PI);
+}
+
+/* strategies._canonical: theta_x, theta_z in [-pi, pi], |theta_y| <= pi/2. */
+static void canonical(double th[3])
+{
+    const double pi = 3.141592653589793;
+    int k;
+    for (k = 0; k < 3; ++k) th[k] = wrap(th[k]);
+    if (fabs(th[1]) > pi / 2) {
+        th[0] = wrap(th[0] + pi);
+        th[1] = th[1] > 0.0 ? pi - th[1] : -pi - th[1];
+        th[2] = wrap(th[2] + pi);
+    }
+}
+
+/* |J (other - theta)| / sigma with J the general leg Jacobian (4x3) at theta: the
+ * operations of general.py's _cr_distance. */
+static double cr_distance(const double jac[12], const double theta[3], const double other[3],
+                          double sigma)
+{
+    double dx[3], s = 0.0;
+    int i;
+    for (i = 0; i < 3; ++i) dx[i] = other[i] - theta[i];
+    for (i = 0; i < 4; ++i) {
+        const double d = jac[3 * i] * dx[0] + jac[3 * i + 1] * dx[1] + jac[3 * i + 2] * dx[2];
+        s += d * d;
+    }
+    return sqrt(s) / sigma;
+}
+
+/* J^T J at theta (general.py's _normal: sums over the legs in order). */
+static void normal_at(const shoulder_legmodel *m, const double theta[3], double jac[12],
+                      double N[9])
+{
+    int i, j;
+    shoulder_gen_legmodel_ik_jacobian(m->model, theta, jac);
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            N[3 * i + j] = jac[i] * jac[j] + jac[3 + i] * jac[3 + j] + jac[6 + i] * jac[6 + j]
+                           + jac[9 + i] * jac[9 + j];
+        }
+    }
+}
+
+/* general.py's _outside: beyond the workspace by more than the noise margin. */
+static int outside(const shoulder_legmodel *m, const double th[3], double sigma, double factor,
+                   double half_range)
+{
+    double jw[12], N[9], a, b, c, d, e, f, c00, c11, c22, det, diag[3];
+    int k, out = 0;
+    for (k = 0; k < 3; ++k) {
+        if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL) out = 1;
+    }
+    if (!out) return 0;
+    normal_at(m, th, jw, N);
+    a = N[0], b = N[1], c = N[2], d = N[4], e = N[5], f = N[8];
+    c00 = d * f - e * e;
+    c11 = a * f - c * c;
+    c22 = a * d - b * b;
+    det = a * c00 + b * (c * e - b * f) + c * (b * e - c * d);
+    diag[0] = c00 / det;
+    diag[1] = c11 / det;
+    diag[2] = c22 / det;
+    out = 0;
+    for (k = 0; k < 3; ++k) {
+        const double margin = (factor + SHOULDER_ACCEPT_FACTOR) * sigma * sqrt(diag[k]);
+        if (fabs(th[k]) > half_range + SHOULDER_WORKSPACE_TOL + margin) out = 1;
+    }
+    return out;
+}
+
+/* The current solver (general.py's _solver): Gauss-Newton on the angles from the nearest
+ * symmetric model's full closed form on rho - o, or from theta0; canonical. */
+static int solver(const shoulder_legmodel *m, const double work[4], const double *theta0,
+                  double sigma, double factor, double th[3], int *seed_bad, int *ambiguous)
+{
+    const double *offset = m->model + 24;
+    int k, conv;
+    *seed_bad = *ambiguous = 0;
+    if (theta0 == NULL) {
+        double eff[4], det, cres, cred, branch, reach, sin_angle, disc, margin, cnull[4];
+        double am[2];
+        for (k = 0; k < 4; ++k) eff[k] = work[k] - offset[k];
+        shoulder_gen_fk_closed(&m->seed, eff, th, &det, &cres, &cred, &branch, &reach,
+                               &sin_angle, &disc, &margin, cnull, am);
+        *seed_bad = !((reach > 0.0) && (disc >= 0.0) && all_finite(th, 3));
+        if (*seed_bad) th[0] = th[1] = th[2] = 0.0;
+        *ambiguous = margin < 2.0 * factor * sigma;
+    } else {
+        for (k = 0; k < 3; ++k) th[k] = theta0[k];
+    }
+    conv = shoulder_legmodel_gauss_newton_(m, work, th);
+    if (all_finite(th, 3)) canonical(th);
+    return conv;
+}
+
+static double explained_of(double res, double red)
+{
+    const double e2 = 4.0 * res * res - red * red;
+    return sqrt(e2 > 0.0 ? e2 : 0.0);
+}
+
+/* A polished candidate: its pose, leg check, and whether it passes and is distinct. */
+typedef struct {
+    double theta[3], residual, redundancy, null[4];
+} candidate;
+
+/* The samples the fast pass does not answer (general.py's _resolve, sample by sample).
+ * th, res, red, nl: the fast pass's values in, the answer out. */
+static int resolve(const shoulder_general *g, const double rho_in[4], const double *theta0,
+                   const double *seeded, int cert, int cramer, const double alt[2],
+                   const double qc[4], double sigma, double factor, double half_range,
+                   double th[3], double *res, double *red, double nl[4])
+{
+    const shoulder_legmodel *m = &g->legs;
+    const double *offset = m->model + 24;
+    const double fs = factor * sigma;
+    double work[4], jac[12], N[9], legres[4];
+    int k, status = SHOULDER_OK, conv, seed_bad = 0, ambiguous = 0, fin, explains, consistent;
+    int live, every, found, singular = 0;
+    double other[3];
+    candidate cand[4 + GENERAL_GRID];
+    int ncand = 0;
+    for (k = 0; k < 4; ++k) {
+        if (!isfinite(rho_in[k])) status = SHOULDER_NON_FINITE;
+    }
+    if (status == SHOULDER_OK) {
+        for (k = 0; k < 4; ++k) {
+            if (!(rho_in[k] - offset[k] > 0.0)) status = SHOULDER_NON_POSITIVE;
+        }
+    }
+    if (status != SHOULDER_OK) {
+        const double zero[3] = {0.0, 0.0, 0.0};
+        shoulder_gen_legmodel_ik(m->model, zero, work);
+    } else {
+        for (k = 0; k < 4; ++k) work[k] = rho_in[k];
+    }
+    conv = cert && all_finite(th, 3);
+    other[0] = other[1] = other[2] = NAN;
+    if (!conv || (theta0 == NULL && !cramer)) {
+        double sth[3];
+        int sb, amb;
+        const int cv = solver(m, work, theta0, sigma, factor, sth, &sb, &amb);
+        if (!conv) {
+            for (k = 0; k < 3; ++k) th[k] = sth[k];
+            conv = cv;
+            seed_bad = sb;
+            ambiguous = amb;
+        } else {
+            for (k = 0; k < 3; ++k) other[k] = sth[k];
+        }
+    }
+    shoulder_gen_legmodel_leg_check(m->model, work, th, res, red, legres, nl);
+    fin = all_finite(th, 3);
+    {
+        const double zero[3] = {0.0, 0.0, 0.0};
+        normal_at(m, fin ? th : zero, jac, N);
+    }
+    explains = conv && explained_of(*res, *red) <= SHOULDER_ACCEPT_FACTOR * sigma;
+    consistent = fabs(*red) <= fs;
+    found = explains && consistent;
+    live = status == SHOULDER_OK; /* valid input */
+    every = live && (!found || g->model_err == INFINITY);
+    if (live) {
+        double starts[4 + GENERAL_GRID][3];
+        int nstart = 0, s;
+        if (theta0 == NULL) {
+            double eff[4];
+            for (k = 0; k < 4; ++k) eff[k] = sqrt(qc[k]);
+            for (s = 0; s < 2; ++s) {
+                const int screen = (alt[s] < SHOULDER_ALT_SCREEN * sigma + g->model_err) || every;
+                if (screen && all_finite(eff, 4)) {
+                    if (s == 0) shoulder_gen_fk_alternative_0(&m->seed, eff, starts[nstart]);
+                    else shoulder_gen_fk_alternative_1(&m->seed, eff, starts[nstart]);
+                    ++nstart;
+                }
+            }
+            if (all_finite(other, 3)) {
+                for (k = 0; k < 3; ++k) starts[nstart][k] = other[k];
+                ++nstart;
+            }
+        } else {
+            for (k = 0; k < 3; ++k) starts[nstart][k] = seeded[k];
+            ++nstart;
+        }
+        if (fin) {
+            double mirror[3], legs[4], gap = 0.0;
+            mirror[0] = -th[0];
+            mirror[1] = -th[1];
+            mirror[2] = th[2];
+            shoulder_gen_legmodel_ik(m->model, mirror, legs);
+            for (k = 0; k < 4; ++k) {
+                const double d = work[k] - legs[k];
+                gap += d * d;
+            }
+            if (sqrt(gap) < SHOULDER_MIRROR_SCREEN * sigma + g->model_err || every) {
+                for (k = 0; k < 3; ++k) starts[nstart][k] = mirror[k];
+                ++nstart;
+            }
+        }
+        if (every) {
+            const double h = 0.5 * half_range;
+            int j;
+            starts[nstart][0] = starts[nstart][1] = starts[nstart][2] = 0.0;
+            ++nstart;
+            for (j = 0; j < 8; ++j) { /* (+-h, +-h, +-h), x slowest: general.grid_starts */
+                starts[nstart][0] = (j & 4) ? h : -h;
+                starts[nstart][1] = (j & 2) ? h : -h;
+                starts[nstart][2] = (j & 1) ? h : -h;
+                ++nstart;
+            }
+        }
+        for (s = 0; s < nstart; ++s) {
+            candidate c;
+            int cv, cfin, passes;
+            if (!all_finite(starts[s], 3)) continue;
+            for (k = 0; k < 3; ++k) c.theta[k] = starts[s][k];
+            cv = shoulder_legmodel_gauss_newton_(m, work, c.theta);
+            cfin = all_finite(c.theta, 3);
+            if (cfin) canonical(c.theta);
+            shoulder_gen_legmodel_leg_check(m->model, work, c.theta, &c.residual, &c.redundancy,
+                                            legres, c.null);
+            passes = cv && cfin && fabs(c.redundancy) <= fs
+                     && explained_of(c.residual, c.redundancy) <= SHOULDER_ACCEPT_FACTOR * sigma;
+            if (passes && (!found || cr_distance(jac, th, c.theta, sigma)
+                                     > SHOULDER_DISTINCT_FACTOR)
+                && !outside(m, c.theta, sigma, factor, half_range)) {
+                cand[ncand++] = c;
+            }
+        }
+        if (ncand) {
+            const double limit = (SHOULDER_AMBIGUITY_FACTOR * sigma)
+                                 * (SHOULDER_AMBIGUITY_FACTOR * sigma);
+            double r2[5 + GENERAL_GRID];
+            const double *pose[5 + GENERAL_GRID];
+            int pool[5 + GENERAL_GRID], np = 0, best = -1, j, any_singular = 0;
+            r2[0] = (*red) * (*red);
+            pose[0] = th;
+            for (j = 0; j < ncand; ++j) {
+                r2[j + 1] = cand[j].redundancy * cand[j].redundancy;
+                pose[j + 1] = cand[j].theta;
+            }
+            if (found) pool[np++] = 0;
+            for (j = 1; j <= ncand; ++j) pool[np++] = j;
+            for (j = 0; j < np; ++j) {
+                if (best < 0 || r2[pool[j]] < r2[best]) best = pool[j];
+            }
+            for (j = 0; j < np; ++j) {
+                const int q = pool[j];
+                if (q == best || !(r2[q] <= r2[best] + limit)) continue;
+                if (q == 0 || best == 0) {
+                    any_singular = 1;
+                } else {
+                    double jb[12], Nb[9];
+                    normal_at(m, pose[best], jb, Nb);
+                    if (cr_distance(jb, pose[best], pose[q], sigma) > SHOULDER_DISTINCT_FACTOR) {
+                        any_singular = 1;
+                    }
+                }
+            }
+            if (any_singular) {
+                singular = 1;
+            } else if (best != 0) {
+                const candidate *c = &cand[best - 1];
+                for (k = 0; k < 3; ++k) th[k] = c->theta[k];
+                for (k = 0; k < 4; ++k) nl[k] = c->null[k];
+                *res = c->residual;
+                *red = c->redundancy;
+                conv = explains = consistent = 1;
+                seed_bad = ambiguous = 0;
+            }
+        }
+    }
+    {
+        const double zero[3] = {0.0, 0.0, 0.0};
+        double rc;
+        fin = all_finite(th, 3);
+        normal_at(m, fin ? th : zero, jac, N);
+        rc = fin && all_finite(N, 9) ? shoulder_legmodel_rcond_sym3_(N) : 0.0;
+        if (status == SHOULDER_OK && seed_bad && !explains) status = SHOULDER_UNREACHABLE;
+        if (status == SHOULDER_OK
+            && (ambiguous || !(rc >= SHOULDER_LEGMODEL_RCOND_MIN) || singular)) {
+            status = SHOULDER_SINGULAR;
+        }
+        if (status == SHOULDER_OK && (!conv || (!explains && consistent))) {
+            status = SHOULDER_NOT_CONVERGED;
+        }
+    }
+    if (status == SHOULDER_OK && !consistent) status = SHOULDER_INCONSISTENT;
+    if (status == SHOULDER_OK && outside(m, th, sigma, factor, half_range)) {
+        status = SHOULDER_OUT_OF_WORKSPACE;
+    }
+    return status;
+}
+
+size_t shoulder_general_fk_batch(const shoulder_general *g, size_t n, const double *rho,
+                                 const double *theta0, double sigma, double factor,
+                                 double half_range, double *theta, double *raw,
+                                 double *residual, double *redundancy, double *null,
+                                 int *status)
+{
+    general_block b, sb;
+    size_t s, bad = 0;
+    const double *offset = g->legs.model + 24;
+    const int valid_args = sigma > 0.0 && isfinite(sigma) && factor > 0.0 && isfinite(factor)
+                           && half_range > 0.0 && isfinite(half_range);
+    if (!valid_args) {
+        size_t i;
+        int k;
+        for (i = 0; i < n; ++i) {
+            for (k = 0; k < 3; ++k) theta[3 * i + (size_t)k] = raw[3 * i + (size_t)k] = NAN;
+            residual[i] = redundancy[i] = NAN;
+            if (null) {
+                for (k = 0; k < 4; ++k) null[4 * i + (size_t)k] = NAN;
+            }
+            status[i] = SHOULDER_INVALID_ARGUMENT;
+        }
+        return n;
+    }
+    for (s = 0; s < n; s += GENERAL_BLOCK) {
+        const size_t m = n - s < GENERAL_BLOCK ? n - s : GENERAL_BLOCK;
+        const double *r = rho + 4 * s;
+        size_t i;
+        int j;
+        seed_pass(g->kseed, m, r, &b);
+        if (theta0) start_pass(m, theta0 + 3 * s, &b);
+        for (j = 0; j < g->steps; ++j) step_pass(g->kstep, m, r, &b);
+        check_pass(g->kcheck, m, r, &b);
+        for (j = 0; j < 3; ++j) shoulder_atan2_n(m, b.y[j], b.x[j], b.theta[j], 1);
+        for (i = 0; i < m; ++i) {
+            const double *ri = r + 4 * i;
+            const double alt_screen = SHOULDER_ALT_SCREEN * sigma + g->model_err;
+            const double mirror_screen = SHOULDER_MIRROR_SCREEN * sigma + g->model_err;
+            const int cert = fabs(b.step[0][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
+                             && fabs(b.step[1][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
+                             && fabs(b.step[2][i]) <= SHOULDER_GENERAL_CERTIFY_TOL;
+            const int cramer = fabs(b.sin_angle[0][i]) >= SHOULDER_CIRCLE_SWITCH
+                               && fabs(b.sin_angle[1][i]) >= SHOULDER_CIRCLE_SWITCH
+                               && b.reach[0][i] > 0.0 && b.reach[1][i] > 0.0;
+            double th[3], res = b.residual[i], red = b.redundancy[i], nl[4], alt[2], qc[4];
+            int ok = cert && (theta0 != NULL || cramer), st, k;
+            for (k = 0; k < 3; ++k) th[k] = b.theta[k][i];
+            for (k = 0; k < 4; ++k) nl[k] = b.null[k][i];
+            ok = ok && explained_of(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma
+                 && fabs(red) <= factor * sigma;
+            alt[0] = b.alt[0][i];
+            alt[1] = b.alt[1][i];
+            if (theta0 == NULL) ok = ok && !(alt[0] < alt_screen) && !(alt[1] < alt_screen);
+            ok = ok && !(b.mirror[i] < mirror_screen * mirror_screen);
+            for (k = 0; k < 3; ++k) {
+                ok = ok && fabs(th[k]) <= half_range + SHOULDER_WORKSPACE_TOL;
+            }
+            for (k = 0; k < 4; ++k) {
+                ok = ok && ri[k] - offset[k] > 0.0 && ri[k] < INFINITY;
+            }
+            if (ok) {
+                st = SHOULDER_OK;
+            } else {
+                double seeded[3] = {0.0, 0.0, 0.0};
+                for (k = 0; k < 4; ++k) qc[k] = b.qc[k][i];
+                if (theta0) { /* the seeded answer: one more candidate */
+                    size_t one = 1;
+                    seed_pass(g->kseed, one, ri, &sb);
+                    for (j = 0; j < g->steps; ++j) step_pass(g->kstep, one, ri, &sb);
+                    check_pass(g->kcheck, one, ri, &sb);
+                    for (k = 0; k < 3; ++k) seeded[k] = atan2(sb.y[k][0], sb.x[k][0]);
+                }
+                st = resolve(g, ri, theta0 ? theta0 + 3 * (s + i) : NULL, seeded, cert,
+                             cramer, alt, qc, sigma, factor, half_range, th, &res, &red, nl);
+            }
+            for (k = 0; k < 3; ++k) {
+                raw[3 * (s + i) + (size_t)k] = th[k];
+                theta[3 * (s + i) + (size_t)k] = st == SHOULDER_OK ? th[k] : NAN;
+            }
+            residual[s + i] = res;
+            redundancy[s + i] = red;
+            if (null) {
+                for (k = 0; k < 4; ++k) null[4 * (s + i) + (size_t)k] = nl[k];
+            }
+            if (st == SHOULDER_NON_FINITE || st == SHOULDER_NON_POSITIVE) {
+                for (k = 0; k < 3; ++k) raw[3 * (s + i) + (size_t)k] = NAN;
+                residual[s + i] = redundancy[s + i] = NAN;
+            }
+            status[s + i] = st;
+            if (st != SHOULDER_OK) ++bad;
+        }
+    }
+    return bad;
+}

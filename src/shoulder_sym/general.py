@@ -1,0 +1,518 @@
+"""Forward kinematics of a general leg model at the symmetric closed form's speed, with its
+trust (functions on arrays; the model is its 28 parameters).
+
+The route (kernels: derivation/general_fk.py):
+
+1. ``general_fk_seed``: the exact closed form of the nearest symmetric model on
+   (rho - o)^2, the modelled squared-leg difference general - symmetric (linear in S) at
+   that pose subtracted, the closed form again;
+2. ``k`` x ``general_fk_step``: Gauss-Newton on the rotation matrix (analytic Jacobian in
+   body rates, 3x3 normal equations by cofactors, Cayley update: no trigonometry);
+3. ``general_fk_check``: the next step's size certifies convergence (every component
+   <= :data:`CERTIFY_TOL` rad), the step is applied, and the leg check, the mirror's
+   leg-gap bound and the atan2 arguments come out of the same pass; one atan2 pass.
+
+``k`` is chosen when the model is built (:func:`choose_steps`: the smallest k for which
+seeded exact poses over the declared workspace all certify).  A sample is answered by this
+pass when it certainly passes every check (:func:`fast_ok`); the others go to
+:func:`_resolve`: the current solver (Gauss-Newton on the angles from the nearest symmetric
+model's full closed form, legshoulder.gauss_newton) where the pass did not certify, then
+the symmetric path's trust rules on the general model:
+
+* acceptance over all four legs: converged and the explained part of the leg residual
+  within ACCEPT_FACTOR sigma (else NOT_CONVERGED), |n . r| <= factor sigma (else
+  INCONSISTENT);
+* ambiguity: the second closed form's two row alternatives (screened by ALT_SCREEN sigma
+  plus the model error: the alternatives come from the nearest symmetric model) and the
+  mirror pose (screened on the general model, MIRROR_SCREEN sigma), each polished on the
+  general model and accepted like an answer; a distinct accepted pose about as good is
+  SINGULAR, a clearly better one is the answer.  Where the answer is inconsistent all
+  three are tried, so that a Gauss-Newton run that ended in a wrong minimum finds the
+  pose that explains the legs (a solver miss is never INCONSISTENT);
+* the workspace bound with its noise margin (factor + ACCEPT_FACTOR) sqrt(CRLB_ii).
+
+The C twin is src/c/general_fk.c (the same rules and operations).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from . import forward
+from . import geometry as _geometry
+from .errors import GeometryError
+from .generated import kinematics as gen
+from .generated import schema
+from .status import Status
+
+#: A sample's pass certifies convergence when every component of the next Gauss-Newton
+#: step is at most this (rad): far below any leg noise, and the step is applied.
+CERTIFY_TOL = 1e-10
+#: :func:`choose_steps` tries k = 1..MAX_STEPS.
+MAX_STEPS = 20
+#: Samples per pass (the kernels' temporaries of a chunk stay in cache).
+CHUNK = 8192
+#: Poses :func:`choose_steps` and :func:`model_error` sample in the declared workspace.
+BUILD_POSES = 4000
+#: Up to this half range (rad, +-30 deg) the ambiguity candidates are screened (symmetric
+#: screens plus :func:`model_error`); beyond, every sample's candidates are polished.
+SCREENED_HALF_RANGE = schema.DEFAULT_HALF_RANGE
+#: The model's four-leg Jacobian must have cond <= this over the declared workspace (the
+#: symmetric model's bound, geometry.MAX_CONDITION).
+MAX_CONDITION = _geometry.MAX_CONDITION
+
+
+@lru_cache(maxsize=64)
+def constants(params: tuple) -> tuple:
+    """(seed, step, check) model constants of the generated kernels, once per model."""
+    return tuple(tuple(float(v) for v in f(*params)) for f in
+                 (gen.general_fk_seed_constants, gen.general_fk_step_constants,
+                  gen.general_fk_check_constants))
+
+
+class Pass(NamedTuple):
+    """The fast pass over n samples: theta (n, 3) rad, residual, redundancy (n) m, null
+    (n, 4), certified (n), cramer (n: both closed forms on their Cramer branch with a real
+    rotation), alt_margin (n, 2) m, q_corrected (n, 4) m^2, mirror_bound (n) m^2."""
+
+    theta: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    null: np.ndarray
+    certified: np.ndarray
+    cramer: np.ndarray
+    alt_margin: np.ndarray
+    q_corrected: np.ndarray
+    mirror_bound: np.ndarray
+
+
+def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None) -> Pass:
+    """The seed (or ``theta0``), ``k`` steps and the check on rows ``rho`` (n, 4) m."""
+    n = rho.shape[0]
+    out = Pass(np.empty((n, 3)), np.empty(n), np.empty(n), np.empty((n, 4)),
+               np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty((n, 2)),
+               np.empty((n, 4)), np.empty(n))
+    ks, kst, kc = constants(params)
+    for s in range(0, n, CHUNK):
+        e = min(n, s + CHUNK)
+        cols = tuple(np.ascontiguousarray(rho[s:e].T))
+        with np.errstate(all="ignore"):
+            seed = gen.general_fk_seed(*ks, *cols)
+            if theta0 is None:
+                S = seed[:9]
+            else:
+                S = gen.general_fk_rotation(*np.ascontiguousarray(theta0[s:e].T))
+            for _ in range(k):
+                S = gen.general_fk_step(*kst, *cols, *S)
+            chk = gen.general_fk_check(*kc, *cols, *S)
+            out.theta[s:e] = np.arctan2(chk.atan2_y, chk.atan2_x)
+            cert = np.abs(chk.step[:, 0]) <= CERTIFY_TOL
+            cert &= np.abs(chk.step[:, 1]) <= CERTIFY_TOL
+            cert &= np.abs(chk.step[:, 2]) <= CERTIFY_TOL
+            sw = schema.CIRCLE_SWITCH
+            cramer = (np.abs(seed.sin_angle[:, 0]) >= sw) & (np.abs(seed.sin_angle[:, 1]) >= sw)
+            cramer &= (seed.reach[:, 0] > 0) & (seed.reach[:, 1] > 0)
+        out.residual[s:e] = chk.residual
+        out.redundancy[s:e] = chk.redundancy
+        out.null[s:e] = chk.null
+        out.certified[s:e] = cert
+        out.cramer[s:e] = cramer
+        out.alt_margin[s:e] = seed.alt_margin
+        out.q_corrected[s:e] = seed.q_corrected
+        out.mirror_bound[s:e] = chk.mirror_bound
+    return out
+
+
+def fast_ok(p: Pass, rho: np.ndarray, offset: np.ndarray, sigma: float, factor: float,
+            half_range: float, model_err: float, seeded: bool = True) -> np.ndarray:
+    """Samples the fast pass answers: valid legs, certified, both closed forms on the
+    Cramer branch (when seeded), within ACCEPT_FACTOR sigma of the maximum-likelihood
+    pose, consistent, no ambiguity candidate passes its screen, in the plain workspace."""
+    with np.errstate(invalid="ignore"):
+        ok = p.certified.copy()
+        if seeded:
+            ok &= p.cramer
+        explained = np.sqrt(np.maximum(4 * p.residual * p.residual
+                                       - p.redundancy * p.redundancy, 0.0))
+        ok &= explained <= schema.ACCEPT_FACTOR * sigma
+        ok &= np.abs(p.redundancy) <= factor * sigma
+        if seeded:
+            alt = schema.ALT_SCREEN * sigma + model_err
+            ok &= ~(p.alt_margin[:, 0] < alt) & ~(p.alt_margin[:, 1] < alt)
+        mirror = schema.MIRROR_SCREEN * sigma + model_err
+        ok &= ~(p.mirror_bound < mirror * mirror)
+        bound = half_range + schema.WORKSPACE_TOL
+        for j in range(3):
+            ok &= np.abs(p.theta[:, j]) <= bound
+        for i in range(4):
+            leg = rho[:, i]
+            ok &= (leg - offset[i] > 0) & (leg < np.inf)
+    return ok
+
+
+def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigma: float,
+               factor: float, model_err: float, backend: str = "numpy") -> tuple:
+    """FK of the general model ``params`` (28, m) over rows ``rho`` (n, 4) m.
+
+    seed_coeffs: A-G (m^2) of the nearest symmetric model (``legmodel_nearest_coefficients``);
+    k: Gauss-Newton steps of the fast pass (:func:`choose_steps`); half_range (rad): the
+    declared workspace; theta0: (n, 3) rad starts instead of the seed, or None; sigma (m),
+    factor: the noise level and the consistency factor; model_err (m): the screen
+    allowance for the nearest symmetric model's error (:func:`model_error`); backend
+    "numpy" or "c" (src/c/general_fk.c, validated by the caller).
+    Returns (theta, residual, redundancy, status, raw_theta, detectable), flat (n, ...),
+    theta and detectable NaN unless OK (statuses: module docstring and LegShoulder.fk).
+    """
+    params = tuple(float(v) for v in params)
+    c = tuple(float(v) for v in seed_coeffs)
+    rho = np.ascontiguousarray(rho, dtype=np.float64)
+    if backend == "c":
+        from . import cbackend
+
+        return cbackend.general_fk(params, c, k, half_range, rho, theta0, sigma, factor,
+                                   model_err)
+    n = rho.shape[0]
+    offset = np.asarray(params[24:])
+    p = fast_pass(params, k, rho, theta0)
+    ok = fast_ok(p, rho, offset, sigma, factor, half_range, model_err, theta0 is None)
+    theta, residual, redundancy = p.theta, p.residual, p.redundancy
+    status = np.zeros(n, dtype=np.int64)
+    raw = theta.copy()
+    null = p.null
+    rest = np.flatnonzero(~ok)
+    if rest.size:
+        seeded = None
+        if theta0 is not None:  # the seeded answer is one more candidate
+            seeded = fast_pass(params, k, rho[rest])
+        got = _resolve(params, c, rho[rest], Pass(*(v[rest] for v in p)),
+                       None if theta0 is None else theta0[rest], seeded, sigma, factor,
+                       half_range, model_err)
+        for dst, src in zip((raw, residual, redundancy, null, status), got, strict=True):
+            dst[rest] = src
+        theta = raw.copy()
+    good = status == Status.OK
+    with np.errstate(divide="ignore"):
+        detectable = factor * sigma / np.abs(null)
+    if not good.all():
+        theta[~good] = np.nan
+        detectable[~good] = np.nan
+        invalid = np.isin(status, (Status.NON_FINITE, Status.NON_POSITIVE))
+        residual[invalid] = np.nan
+        redundancy[invalid] = np.nan
+        raw[invalid] = np.nan
+    return theta, residual, redundancy, status, raw, detectable
+
+
+def _flag(status, mask, code) -> None:
+    if mask.any():
+        status[(status == Status.OK) & mask] = code
+
+
+def _leg_check(params, rho, theta):
+    """(residual, redundancy, null) of the general model at theta (rows)."""
+    with np.errstate(all="ignore"):
+        lc = gen.legmodel_leg_check(*params, *rho.T, *theta.T)
+    m = rho.shape[0]
+    return (np.asarray(lc.residual, dtype=np.float64).reshape(m),
+            np.asarray(lc.redundancy, dtype=np.float64).reshape(m),
+            np.asarray(lc.null, dtype=np.float64).reshape(m, 4))
+
+
+def _normal(params, theta):
+    """J^T J (m, 3, 3) of the general leg Jacobian d rho / d theta at theta (rows)."""
+    with np.errstate(all="ignore"):
+        J = np.asarray(gen.legmodel_ik_jacobian(*params, *theta.T)).reshape(-1, 4, 3)
+    N = np.zeros((J.shape[0], 3, 3))
+    for i in range(3):
+        for j in range(3):
+            N[:, i, j] = sum(J[:, leg, i] * J[:, leg, j] for leg in range(4))
+    return J, N
+
+
+def _inverse_diagonal(N):
+    """diag(N^-1) (m, 3) of symmetric 3x3 N by cofactors (elementwise, no LAPACK)."""
+    a, b, c = N[:, 0, 0], N[:, 0, 1], N[:, 0, 2]
+    d, e, f = N[:, 1, 1], N[:, 1, 2], N[:, 2, 2]
+    c00, c11, c22 = d * f - e * e, a * f - c * c, a * d - b * b
+    det = a * c00 + b * (c * e - b * f) + c * (b * e - c * d)
+    with np.errstate(all="ignore"):
+        return np.stack([c00, c11, c22], axis=-1) / det[:, None]
+
+
+def _rcond(N):
+    """Smallest / largest eigenvalue of each J^T J (the current solver's SINGULAR test)."""
+    fin = np.isfinite(N).all(axis=(1, 2))
+    out = np.zeros(N.shape[0])
+    if fin.any():
+        ev = np.linalg.eigvalsh(N[fin])
+        out[fin] = ev[:, 0] / ev[:, -1]
+    return out
+
+
+def _cr_distance(J, theta, other, sigma):
+    """|J (other - theta)| / sigma: Cramer-Rao (Mahalanobis) distance of two poses."""
+    dx = other - theta
+    s = np.zeros(theta.shape[0])
+    for i in range(4):
+        d = J[:, i, 0] * dx[:, 0] + J[:, i, 1] * dx[:, 1] + J[:, i, 2] * dx[:, 2]
+        s += d * d
+    return np.sqrt(s) / sigma
+
+
+def _outside(params, theta, sigma, factor, half_range):
+    """OUT_OF_WORKSPACE by the noise-margin rule: some |theta_i| > half_range +
+    WORKSPACE_TOL + (factor + ACCEPT_FACTOR) sigma sqrt(CRLB_ii / sigma^2) (rows)."""
+    with np.errstate(invalid="ignore"):
+        out = forward.rows_any(np.abs(theta) > half_range + schema.WORKSPACE_TOL)
+    idx = np.flatnonzero(out)
+    if idx.size:
+        _, Nw = _normal(params, theta[idx])
+        with np.errstate(invalid="ignore"):
+            margin = (factor + schema.ACCEPT_FACTOR) * sigma * np.sqrt(_inverse_diagonal(Nw))
+            out[idx] = forward.rows_any(np.abs(theta[idx]) > half_range
+                                        + schema.WORKSPACE_TOL + margin)
+    return out
+
+
+def _solver(params, c, work, offset, theta0, sigma, factor):
+    """The current solver: Gauss-Newton on the angles (legshoulder.gauss_newton) from the
+    nearest symmetric model's full closed form on rho - o (or from theta0), canonical.
+    Returns (theta, converged, seed_bad, ambiguous)."""
+    from .legshoulder import gauss_newton
+    from .strategies import _canonical
+
+    m = work.shape[0]
+    seed_bad = np.zeros(m, dtype=bool)
+    ambiguous = np.zeros(m, dtype=bool)
+    if theta0 is None:
+        with np.errstate(all="ignore"):
+            out = forward.closed(c, work - offset)
+        seed = out.theta
+        seed_bad = ~((out.reach > 0) & (out.circle_disc >= 0)
+                     & forward.rows_all(np.isfinite(seed)))
+        seed = np.where(seed_bad[:, None], 0.0, seed)
+        ambiguous = out.circle_margin < 2 * factor * sigma
+    else:
+        seed = theta0
+    th, cv, _ = gauss_newton(params, work, seed)
+    fin = forward.rows_all(np.isfinite(th))
+    if fin.any():
+        th[fin] = _canonical(th[fin])
+    return th, cv, seed_bad, ambiguous
+
+
+def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
+             model_err) -> tuple:
+    """The samples the fast pass does not answer: (theta, residual, redundancy, null,
+    status) under the rules of the module docstring."""
+    m = rho.shape[0]
+    offset = np.asarray(params[24:])
+    status = np.zeros(m, dtype=np.int64)
+    finite = forward.rows_all(np.isfinite(rho))
+    valid = finite & forward.rows_all(rho - offset > 0)
+    status[~finite] = Status.NON_FINITE
+    status[finite & ~valid] = Status.NON_POSITIVE
+    home = np.asarray(gen.legmodel_ik(*params, 0.0, 0.0, 0.0), dtype=np.float64)
+    work = np.where(valid[:, None], rho, home)
+    theta = p.theta.copy()
+    conv = p.certified & forward.rows_all(np.isfinite(theta))
+    seed_bad = np.zeros(m, dtype=bool)
+    ambiguous = np.zeros(m, dtype=bool)
+    # the current solver where the fast pass did not certify; where it did but the seed
+    # was off its Cramer branch, the current solver's answer is one more candidate
+    other = np.full((m, 3), np.nan)
+    redo = np.flatnonzero(~conv | ((~p.cramer) if theta0 is None else False))
+    if redo.size:
+        th, cv, sb, amb = _solver(params, c, work[redo], offset,
+                                  None if theta0 is None else theta0[redo], sigma, factor)
+        mine = ~conv[redo]
+        theta[redo[mine]], conv[redo[mine]] = th[mine], cv[mine]
+        seed_bad[redo[mine]], ambiguous[redo[mine]] = sb[mine], amb[mine]
+        other[redo[~mine]] = th[~mine]
+    residual, redundancy, null = _leg_check(params, work, theta)
+    fin = forward.rows_all(np.isfinite(theta))
+    J, _ = _normal(params, np.where(fin[:, None], theta, 0.0))
+    with np.errstate(invalid="ignore"):
+        explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
+        explains = conv & (explained <= schema.ACCEPT_FACTOR * sigma)
+        consistent = np.abs(redundancy) <= factor * sigma
+    found = explains & consistent
+    # ambiguity candidates for every valid sample: screened ones; all of them, with the
+    # grid of starts, where the answer does not explain the legs (a wrong minimum of
+    # Gauss-Newton, or no seed, must not read as a faulty sensor or unreachable legs) or
+    # where the screens are off (model_err = inf: workspaces beyond +-30 deg)
+    live = valid
+    every = live & (~found | (model_err == math.inf))
+    rows, starts = [], []
+    if theta0 is None:
+        with np.errstate(invalid="ignore"):
+            eff = np.sqrt(p.q_corrected)
+            for kk, alternative in enumerate((gen.fk_alternative_0, gen.fk_alternative_1)):
+                screen = (p.alt_margin[:, kk] < schema.ALT_SCREEN * sigma + model_err) | every
+                sel = np.flatnonzero(live & screen & forward.rows_all(np.isfinite(eff)))
+                if sel.size:
+                    rows.append(sel)
+                    starts.append(np.asarray(alternative(*c, *eff[sel].T)).reshape(-1, 3))
+        sel = np.flatnonzero(live & forward.rows_all(np.isfinite(other)))
+        rows.append(sel)
+        starts.append(other[sel])
+    else:
+        rows.append(np.flatnonzero(live))
+        starts.append(seeded.theta[live])
+    sel = np.flatnonzero(live & fin)
+    if sel.size:
+        mirror = theta[sel] * np.array([-1.0, -1.0, 1.0])
+        with np.errstate(invalid="ignore"):
+            gap = np.sqrt(np.sum((work[sel] - np.asarray(
+                gen.legmodel_ik(*params, *mirror.T)).reshape(-1, 4)) ** 2, axis=-1))
+        near = (gap < schema.MIRROR_SCREEN * sigma + model_err) | every[sel]
+        rows.append(sel[near])
+        starts.append(mirror[near])
+    sel = np.flatnonzero(every)
+    for g in grid_starts(half_range):
+        rows.append(sel)
+        starts.append(np.broadcast_to(g, (sel.size, 3)))
+    at = np.concatenate(rows) if rows else np.empty(0, dtype=np.intp)
+    start = np.concatenate(starts) if rows else np.empty((0, 3))
+    keep = forward.rows_all(np.isfinite(start))
+    at, start = at[keep], start[keep]
+    singular = np.zeros(m, dtype=bool)
+    if at.size:
+        from .legshoulder import gauss_newton
+        from .strategies import _canonical
+
+        cth, ccv, _ = gauss_newton(params, work[at], start)
+        cfin = forward.rows_all(np.isfinite(cth))
+        if cfin.any():
+            cth[cfin] = _canonical(cth[cfin])
+        cres, cred, cnull = _leg_check(params, work[at], cth)
+        with np.errstate(invalid="ignore"):
+            passes = (ccv & cfin & (np.abs(cred) <= factor * sigma)
+                      & (np.sqrt(np.maximum(4 * cres**2 - cred**2, 0.0))
+                         <= schema.ACCEPT_FACTOR * sigma))
+            distinct = ~found[at] | (_cr_distance(J[at], theta[at], cth, sigma)
+                                     > schema.DISTINCT_FACTOR)
+        # a pose outside the declared workspace (by the noise-margin rule) competes with none
+        idx = np.flatnonzero(passes & distinct)
+        inside = np.zeros(at.size, dtype=bool)
+        inside[idx] = ~_outside(params, cth[idx], sigma, factor, half_range)
+        cand = np.flatnonzero(passes & distinct & inside)
+        limit = (schema.AMBIGUITY_FACTOR * sigma) * (schema.AMBIGUITY_FACTOR * sigma)
+        for i in np.unique(at[cand]):  # rare: samples with a second accepted pose
+            sel_i = cand[at[cand] == i]
+            thetas = [theta[i], *cth[sel_i]]
+            r2 = [redundancy[i] ** 2, *cred[sel_i] ** 2]
+            pool = ([0] if found[i] else []) + list(range(1, len(thetas)))
+            best = min(pool, key=lambda j: r2[j])
+            near = [j for j in pool if j != best and r2[j] <= r2[best] + limit]
+            if near and any(j == 0 or best == 0 or _distinct(params, thetas[best], thetas[j],
+                                                             sigma) for j in near):
+                singular[i] = True
+            elif best != 0:  # a clearly better pose is the answer
+                j = sel_i[best - 1]
+                theta[i], residual[i], redundancy[i], null[i] = cth[j], cres[j], cred[j], \
+                    cnull[j]
+                conv[i] = explains[i] = consistent[i] = True
+                seed_bad[i] = ambiguous[i] = False
+    fin = forward.rows_all(np.isfinite(theta))
+    _, N = _normal(params, np.where(fin[:, None], theta, 0.0))
+    rcond = np.where(fin, _rcond(N), 0.0)
+    _flag(status, seed_bad & ~explains, Status.UNREACHABLE)
+    _flag(status, ambiguous | ~(rcond >= schema.LEGMODEL_RCOND_MIN) | singular,
+          Status.SINGULAR)
+    _flag(status, ~conv, Status.NOT_CONVERGED)
+    _flag(status, ~explains & consistent, Status.NOT_CONVERGED)
+    _flag(status, ~consistent, Status.INCONSISTENT)
+    ok = np.flatnonzero(status == Status.OK)
+    if ok.size:
+        _flag(status, np.isin(np.arange(m), ok[_outside(params, theta[ok], sigma, factor,
+                                                         half_range)]),
+              Status.OUT_OF_WORKSPACE)
+    return theta, residual, redundancy, null, status
+
+
+def grid_starts(half_range: float) -> np.ndarray:
+    """The extra starts of the candidate search (9, 3) rad: home and the eight points
+    (+-h/2, +-h/2, +-h/2), h = half_range (measured: with the alternatives and the mirror
+    they find every pose of exact legs at +-60 deg on 3 mm robots, 243 of 243 missed by
+    the seed)."""
+    h = 0.5 * float(half_range)
+    corners = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
+    return np.array([(0.0, 0.0, 0.0), *corners])
+
+
+def _distinct(params, a, b, sigma) -> bool:
+    J, _ = _normal(params, a[None, :])
+    return bool(_cr_distance(J, a[None, :], b[None, :], sigma)[0] > schema.DISTINCT_FACTOR)
+
+
+# -- building a model ---------------------------------------------------------------------
+
+def _poses(half_range: float, n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-half_range, half_range, (n, 3))
+
+
+def _ik(params: tuple, theta: np.ndarray) -> np.ndarray:
+    return np.asarray(gen.legmodel_ik(*params, *theta.T), dtype=np.float64).reshape(-1, 4)
+
+
+def choose_steps(params, half_range: float, n: int = BUILD_POSES, seed: int = 0) -> int:
+    """The smallest k in 1..MAX_STEPS for which the fast pass certifies every one of ``n``
+    seeded exact poses uniform in |theta_i| <= half_range whose closed forms are on their
+    Cramer branch (the others take the current solver whatever k); MAX_STEPS if none."""
+    params = tuple(float(v) for v in params)
+    theta = _poses(half_range, n, seed)
+    rho = _ik(params, theta)
+    for k in range(1, MAX_STEPS + 1):
+        p = fast_pass(params, k, rho)
+        if np.all(p.certified[p.cramer]):
+            return k
+    return MAX_STEPS
+
+
+def model_error(params, seed_coeffs, half_range: float, n: int = BUILD_POSES,
+                seed: int = 0) -> float:
+    """The screen allowance (m) for the nearest symmetric model's error: twice the largest
+    |(rho_i - o_i) - rho_sym_i| over ``n`` seeded poses in the declared workspace (an
+    alternative comes from the symmetric model corrected at the answer, so its error is
+    up to the model difference at two poses).  ``inf`` (no screens: every sample's
+    candidates are polished) for half_range > SCREENED_HALF_RANGE: beyond +-30 deg the
+    general model's second solutions lie anywhere relative to the screens (measured on
+    a 1 mm robot at +-60 deg: alternatives up to 9, mirrors up to 19 times this
+    allowance)."""
+    if half_range > SCREENED_HALF_RANGE + schema.WORKSPACE_TOL:
+        return math.inf
+    params = tuple(float(v) for v in params)
+    theta = _poses(half_range, n, seed)
+    rho = _ik(params, theta) - np.asarray(params[24:])
+    sym = np.asarray(gen.ik(*tuple(seed_coeffs), *theta.T)).reshape(-1, 4)
+    return float(2.0 * np.max(np.abs(rho - sym)))
+
+
+def condition_number(params, half_range: float) -> float:
+    """The largest cond(d rho / d theta) of the general model over a 9^3 grid of
+    |theta_i| <= half_range (inf where the Jacobian is not finite)."""
+    params = tuple(float(v) for v in params)
+    axis = np.linspace(-half_range, half_range, 9)
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    with np.errstate(all="ignore"):
+        J = np.asarray(gen.legmodel_ik_jacobian(*params, *grid.T)).reshape(-1, 4, 3)
+        if not np.all(np.isfinite(J)):
+            return math.inf
+        sv = np.linalg.svd(J, compute_uv=False)
+        return float(np.max(sv[:, 0] / sv[:, -1]))
+
+
+def check_conditioning(params, half_range: float) -> float:
+    """:func:`condition_number`; GeometryError above MAX_CONDITION (the legs cannot tell
+    poses apart somewhere in the declared workspace)."""
+    cond = condition_number(params, half_range)
+    if not cond <= MAX_CONDITION:
+        raise GeometryError(f"the general model's four-leg Jacobian has condition number "
+                            f"{cond:.3g} within |theta_i| <= {half_range:.4g} rad, above the "
+                            f"bound {MAX_CONDITION:g}: the legs cannot resolve the pose")
+    return cond

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from shoulder_sym.generated import kinematics as gen
 
-from shoulder_sym.legmodel import LegModel, perturbed
+from shoulder_sym.model.legmodel import LegModel, perturbed
 
 HALF = math.pi / 6
 
@@ -110,14 +110,15 @@ def test_body_rate_jacobian_and_cayley_update(robot):
     rng = np.random.default_rng(33)
     th = rng.uniform(-HALF, HALF, (5, 3))
     rho = _ik(P, th + rng.normal(0, 2e-3, (5, 3)))
+    base, plat, off = np.array(P[:12]).reshape(4, 3), np.array(P[12:24]).reshape(4, 3), \
+        np.array(P[24:])
+
+    def legs(R):
+        return np.linalg.norm(plat @ R.T - base, axis=1) + off
+
     for t, r in zip(th, rho, strict=True):
         S = _rot(t[None])[0]
         h = 1e-7
-        base, plat, off = np.array(P[:12]).reshape(4, 3), np.array(P[12:24]).reshape(4, 3), \
-            np.array(P[24:])
-
-        def legs(R):
-            return np.linalg.norm(plat @ R.T - base, axis=1) + off
 
         J = np.empty((4, 3))
         for j, e in enumerate(np.eye(3)):

@@ -241,6 +241,35 @@ static int solver(const shoulder_legmodel *m, const double work[4], const double
     return conv;
 }
 
+/* general.py's polish: Gauss-Newton on the rotation (the check kernel, step by step) from
+ * the angles theta (overwritten) until the step certifies or SHOULDER_LEGMODEL_MAX_ITER
+ * steps; 1 if it certified (theta, residual, redundancy, null then set). */
+static int polish(const shoulder_general *g, const double rho[4], double theta[3],
+                  double *residual, double *redundancy, double null[4])
+{
+    double S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, Sn[9];
+    int it, k;
+    shoulder_gen_general_fk_rotation(theta, &S[0], &S[1], &S[2], &S[3], &S[4], &S[5], &S[6],
+                                     &S[7], &S[8]);
+    if (!all_finite(S, 9)) return 0;
+    for (it = 0; it < SHOULDER_LEGMODEL_MAX_ITER; ++it) {
+        shoulder_gen_general_fk_check(g->kcheck, rho, S, w, ay, ax, &res, &red, nl, &mb, &Sn[0],
+                                      &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6], &Sn[7],
+                                      &Sn[8]);
+        if (fabs(w[0]) <= SHOULDER_GENERAL_CERTIFY_TOL && fabs(w[1]) <= SHOULDER_GENERAL_CERTIFY_TOL
+            && fabs(w[2]) <= SHOULDER_GENERAL_CERTIFY_TOL) {
+            for (k = 0; k < 3; ++k) theta[k] = atan2(ay[k], ax[k]);
+            for (k = 0; k < 4; ++k) null[k] = nl[k];
+            *residual = res;
+            *redundancy = red;
+            return 1;
+        }
+        if (!all_finite(Sn, 9)) return 0;
+        for (k = 0; k < 9; ++k) S[k] = Sn[k];
+    }
+    return 0;
+}
+
 static double explained_of(double res, double red)
 {
     const double e2 = 4.0 * res * res - red * red;
@@ -362,11 +391,9 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
             int cv, cfin, passes;
             if (!all_finite(starts[s], 3)) continue;
             for (k = 0; k < 3; ++k) c.theta[k] = starts[s][k];
-            cv = shoulder_legmodel_gauss_newton_(m, work, c.theta);
+            cv = polish(g, work, c.theta, &c.residual, &c.redundancy, c.null);
+            if (!cv) continue;
             cfin = all_finite(c.theta, 3);
-            if (cfin) canonical(c.theta);
-            shoulder_gen_legmodel_leg_check(m->model, work, c.theta, &c.residual, &c.redundancy,
-                                            legres, c.null);
             passes = cv && cfin && fabs(c.redundancy) <= fs
                      && explained_of(c.residual, c.redundancy) <= SHOULDER_ACCEPT_FACTOR * sigma;
             if (passes && (!found || cr_distance(jac, th, c.theta, sigma)

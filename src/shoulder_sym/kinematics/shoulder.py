@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from . import cbackend, forward, single, statics, strategies
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError
-from .generated import schema
-from .geometry import Coefficients, Geometry, check_conditioning
-from .status import Status
-from .workspace import WorkspaceScan, scan
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, forward, single, strategies
+from shoulder_sym.kinematics.result import FKResult
+from shoulder_sym.kinematics.workspace import WorkspaceScan, scan
+from shoulder_sym.model.geometry import Coefficients, Geometry, check_conditioning
+from shoulder_sym.statics import forces as statics
 
 #: Default leg-length noise level sigma (m): a typical LVDT resolution of 10 um.
 #: (This and the next two come from derivation/generate.py CONSTANTS, shared with the C.)
@@ -29,55 +29,6 @@ METHODS = strategies.METHODS
 #: Larger numpy batches run FK_CHUNK samples at a time (see strategies.run).
 FK_CHUNK = strategies.FK_CHUNK
 _use_c = strategies.use_c
-
-
-@dataclass(frozen=True)
-class FKResult:
-    """Result of :meth:`Shoulder.fk`.
-
-    theta: (..., 3) ZYX angles (rad), NaN wherever ``status != 0``.
-    residual: (...) RMS over the four legs of rho - ik(theta) (m).
-    redundancy: (...) fourth-leg consistency residual n . (rho - ik(theta)) (m).
-    status: (...) int codes, see :class:`Status`.
-    raw_theta: (..., 3) what the solver returned before the status checks (for studies of
-        failure; never feed it to a controller).
-    detectable: (..., 4) per leg, the sensor bias (m) at which the redundancy test reaches
-        its threshold at this pose, factor * sigma / |n_k|: a fault on leg k smaller than
-        this is invisible here. NaN where the sample is not OK.
-    """
-
-    theta: np.ndarray
-    residual: np.ndarray
-    redundancy: np.ndarray
-    status: np.ndarray
-    raw_theta: np.ndarray
-    detectable: np.ndarray
-    method: str
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == Status.OK
-
-    @classmethod
-    def _direct(cls, theta, residual, redundancy, status, raw_theta, detectable,
-                method: str) -> FKResult:
-        """The same frozen result, its ``__dict__`` set at once instead of the generated
-        ``__init__``'s seven ``object.__setattr__`` calls (~1 us less): the single-sample
-        fast path (:mod:`shoulder_sym.single`)."""
-        r = object.__new__(cls)
-        object.__setattr__(r, "__dict__", {
-            "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
-            "raw_theta": raw_theta, "detectable": detectable, "method": method})
-        return r
-
-    @classmethod
-    def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
-                   raw_theta, detectable) -> FKResult:
-        """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
-        return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
-                   redundancy=redundancy.reshape(shape), status=status.reshape(shape),
-                   raw_theta=raw_theta.reshape(shape + (3,)),
-                   detectable=detectable.reshape(shape + (4,)), method=method)
 
 
 class Shoulder:
@@ -103,7 +54,7 @@ class Shoulder:
     @property
     def coefficient_tuple(self) -> tuple[float, ...]:
         """The eq 8 coefficients (A, B, C, D, E, F, G) in m^2, as the generated kernels and
-        :mod:`shoulder_sym.forward` take them."""
+        :mod:`shoulder_sym.kinematics.forward` take them."""
         return self._c
 
     @classmethod
@@ -120,7 +71,7 @@ class Shoulder:
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
         """Leg lengths (..., 4) in m from ZYX angles theta (..., 3) in rad (eq 8).
-        backend: "numpy" or "c" (the generated C99 via shoulder_sym.cbackend)."""
+        backend: "numpy" or "c" (the generated C99 via shoulder_sym.kinematics.cbackend)."""
         th = as_float_array(theta, "theta", 3, "rad", finite=True)
         if _use_c(backend):
             return cbackend.ik(self._c, th)
@@ -225,8 +176,8 @@ class Shoulder:
         model's four-leg Jacobian must have cond <= MAX_CONDITION over the declared
         workspace (GeometryError).  ``LegShoulder`` itself takes any half_range and
         checks no conditioning, for studies."""
-        from .general import check_conditioning
-        from .legshoulder import LegShoulder
+        from shoulder_sym.kinematics.general import check_conditioning
+        from shoulder_sym.kinematics.legshoulder import LegShoulder
 
         h = as_positive_scalar(half_range, "half_range", "rad")
         if h > schema.MAX_HALF_RANGE:
@@ -237,7 +188,7 @@ class Shoulder:
         check_conditioning(out._m, h)
         return out
 
-    # -- statics (shoulder_sym.statics; omega in the base frame, forces + = push) ----------
+    # -- statics (shoulder_sym.statics.forces; omega in the base frame, forces + = push) ----------
     def angular_jacobian(self, theta) -> np.ndarray:
         """d rho / d omega (..., 4, 3) in m/rad, omega the base-frame angular velocity;
         the legs' torque is J^T f. d rho / d theta = angular_jacobian @ euler_rate_map."""

@@ -16,7 +16,7 @@ The route (kernels: derivation/general_fk.py):
 seeded exact poses over the declared workspace all certify).  A sample is answered by this
 pass when it certainly passes every check (:func:`fast_ok`); the others go to
 :func:`_resolve`: the current solver (Gauss-Newton on the angles from the nearest symmetric
-model's full closed form, legshoulder.gauss_newton) where the pass did not certify, then
+model's full closed form, gauss_newton) where the pass did not certify, then
 the symmetric path's trust rules on the general model:
 
 * acceptance over all four legs: converged and the explained part of the leg residual
@@ -42,12 +42,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import forward
-from . import geometry as _geometry
-from .errors import GeometryError
-from .generated import kinematics as gen
-from .generated import schema
-from .status import Status
+from shoulder_sym.errors import GeometryError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, forward
+from shoulder_sym.kinematics.strategies import _canonical
+from shoulder_sym.model import geometry as _geometry
+from shoulder_sym.status import Status
+
+#: Gauss-Newton on the angles (the current solver) stops when every angle moved less than
+#: this (rad), or fails after MAX_ITER steps.
+STEP_TOL = schema.LEGMODEL_STEP_TOL
+MAX_ITER = schema.LEGMODEL_MAX_ITER
 
 #: A sample's pass certifies convergence when every component of the next Gauss-Newton
 #: step is at most this (rad): far below any leg noise, and the step is applied.
@@ -171,8 +177,6 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
     c = tuple(float(v) for v in seed_coeffs)
     rho = np.ascontiguousarray(rho, dtype=np.float64)
     if backend == "c":
-        from . import cbackend
-
         return cbackend.general_fk(params, c, k, half_range, rho, theta0, sigma, factor,
                                    model_err)
     n = rho.shape[0]
@@ -279,12 +283,9 @@ def _outside(params, theta, sigma, factor, half_range):
 
 
 def _solver(params, c, work, offset, theta0, sigma, factor):
-    """The current solver: Gauss-Newton on the angles (legshoulder.gauss_newton) from the
+    """The current solver: Gauss-Newton on the angles (gauss_newton) from the
     nearest symmetric model's full closed form on rho - o (or from theta0), canonical.
     Returns (theta, converged, seed_bad, ambiguous)."""
-    from .legshoulder import gauss_newton
-    from .strategies import _canonical
-
     m = work.shape[0]
     seed_bad = np.zeros(m, dtype=bool)
     ambiguous = np.zeros(m, dtype=bool)
@@ -382,14 +383,8 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     at, start = at[keep], start[keep]
     singular = np.zeros(m, dtype=bool)
     if at.size:
-        from .legshoulder import gauss_newton
-        from .strategies import _canonical
-
-        cth, ccv, _ = gauss_newton(params, work[at], start)
+        cth, ccv, cres, cred, cnull = polish(params, work[at], start)
         cfin = forward.rows_all(np.isfinite(cth))
-        if cfin.any():
-            cth[cfin] = _canonical(cth[cfin])
-        cres, cred, cnull = _leg_check(params, work[at], cth)
         with np.errstate(invalid="ignore"):
             passes = (ccv & cfin & (np.abs(cred) <= factor * sigma)
                       & (np.sqrt(np.maximum(4 * cres**2 - cred**2, 0.0))
@@ -402,15 +397,24 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
         inside[idx] = ~_outside(params, cth[idx], sigma, factor, half_range)
         cand = np.flatnonzero(passes & distinct & inside)
         limit = (schema.AMBIGUITY_FACTOR * sigma) * (schema.AMBIGUITY_FACTOR * sigma)
-        for i in np.unique(at[cand]):  # rare: samples with a second accepted pose
-            sel_i = cand[at[cand] == i]
+        Jc = np.empty((at.size, 4, 3))
+        Jc[cand] = _normal(params, cth[cand])[0]  # at each accepted candidate
+        order = np.argsort(at[cand], kind="stable")
+        groups = np.split(cand[order], np.flatnonzero(np.diff(at[cand][order])) + 1)
+        for sel_i in groups if cand.size else ():  # samples with a second accepted pose
+            i = at[sel_i[0]]
             thetas = [theta[i], *cth[sel_i]]
             r2 = [redundancy[i] ** 2, *cred[sel_i] ** 2]
             pool = ([0] if found[i] else []) + list(range(1, len(thetas)))
             best = min(pool, key=lambda j: r2[j])
             near = [j for j in pool if j != best and r2[j] <= r2[best] + limit]
-            if near and any(j == 0 or best == 0 or _distinct(params, thetas[best], thetas[j],
-                                                             sigma) for j in near):
+
+            def apart(j, best=best, sel_i=sel_i, thetas=thetas):
+                jb = Jc[sel_i[best - 1]][None]
+                return bool(_cr_distance(jb, thetas[best][None], thetas[j][None], sigma)[0]
+                            > schema.DISTINCT_FACTOR)
+
+            if near and any(j == 0 or best == 0 or apart(j) for j in near):
                 singular[i] = True
             elif best != 0:  # a clearly better pose is the answer
                 j = sel_i[best - 1]
@@ -435,6 +439,43 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     return theta, residual, redundancy, null, status
 
 
+#: Gauss-Newton steps on the rotation at most, polishing a candidate (:func:`polish`).
+POLISH_MAX_ITER = schema.LEGMODEL_MAX_ITER
+
+
+def polish(params: tuple, rho: np.ndarray, theta: np.ndarray) -> tuple:
+    """Gauss-Newton on the rotation (the check kernel, step by step) from ``theta`` (m, 3)
+    rad until the step certifies (<= CERTIFY_TOL) or POLISH_MAX_ITER steps: (theta,
+    converged, residual, redundancy, null), the leg check at the last S before its step."""
+    m = rho.shape[0]
+    kc = constants(params)[2]
+    out_theta = np.full((m, 3), np.nan)
+    conv = np.zeros(m, dtype=bool)
+    res, red, null = np.full(m, np.nan), np.full(m, np.nan), np.full((m, 4), np.nan)
+    with np.errstate(all="ignore"):
+        S = np.stack(gen.general_fk_rotation(*np.ascontiguousarray(theta.T)), axis=-1)
+        active = np.flatnonzero(forward.rows_all(np.isfinite(S)))
+        S = S[active]
+        cols = np.ascontiguousarray(rho[active].T)
+        for _ in range(POLISH_MAX_ITER):
+            if active.size == 0:
+                break
+            chk = gen.general_fk_check(*kc, *cols, *S.T)
+            step = np.abs(chk.step)
+            done = (step[:, 0] <= CERTIFY_TOL) & (step[:, 1] <= CERTIFY_TOL) \
+                & (step[:, 2] <= CERTIFY_TOL)
+            Sn = np.stack(chk[-9:], axis=-1)
+            alive = forward.rows_all(np.isfinite(Sn)) & ~done
+            if done.any():
+                i = active[done]
+                out_theta[i] = np.arctan2(chk.atan2_y[done], chk.atan2_x[done])
+                conv[i] = True
+                res[i], red[i], null[i] = chk.residual[done], chk.redundancy[done], \
+                    chk.null[done]
+            active, S, cols = active[alive], Sn[alive], cols[:, alive]
+    return out_theta, conv, res, red, null
+
+
 def grid_starts(half_range: float) -> np.ndarray:
     """The extra starts of the candidate search (9, 3) rad: home and the eight points
     (+-h/2, +-h/2, +-h/2), h = half_range (measured: with the alternatives and the mirror
@@ -443,11 +484,6 @@ def grid_starts(half_range: float) -> np.ndarray:
     h = 0.5 * float(half_range)
     corners = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
     return np.array([(0.0, 0.0, 0.0), *corners])
-
-
-def _distinct(params, a, b, sigma) -> bool:
-    J, _ = _normal(params, a[None, :])
-    return bool(_cr_distance(J, a[None, :], b[None, :], sigma)[0] > schema.DISTINCT_FACTOR)
 
 
 # -- building a model ---------------------------------------------------------------------
@@ -516,3 +552,48 @@ def check_conditioning(params, half_range: float) -> float:
                             f"{cond:.3g} within |theta_i| <= {half_range:.4g} rad, above the "
                             f"bound {MAX_CONDITION:g}: the legs cannot resolve the pose")
     return cond
+
+
+def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,
+                 tol: float = STEP_TOL):
+    """Gauss-Newton on rho (n, 4) - legmodel_ik(theta) from theta (n, 3) (rad).
+
+    Returns (theta, converged, rcond of J^T J at the result); each sample stops once
+    its step is below ``tol`` (rad) in every angle, so converged samples stop costing.
+    """
+    theta = np.array(theta, dtype=np.float64)
+    n = theta.shape[0]
+    conv = np.zeros(n, dtype=bool)
+    active = np.arange(n)
+    with np.errstate(all="ignore"):
+        for _ in range(max_iter):
+            th = theta[active]
+            k = active.size
+            # one sample: Python floats (scalar arithmetic, ~10x faster than 1-element arrays)
+            args = (*m, *(th[0].tolist() if k == 1 else (th[:, 0], th[:, 1], th[:, 2])))
+            resid = rho[active] - np.reshape(gen.legmodel_ik(*args), (k, 4))
+            J = np.reshape(gen.legmodel_ik_jacobian(*args), (k, 4, 3))
+            JtJ = np.einsum("nki,nkj->nij", J, J)
+            Jtr = np.einsum("nki,nk->ni", J, resid)
+            fin = np.isfinite(JtJ).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1)
+            JtJ[~fin] = np.eye(3)
+            Jtr[~fin] = 0.0
+            scale = np.trace(JtJ, axis1=1, axis2=2) / 3
+            solvable = fin & (np.linalg.det(JtJ) > 1e-15 * scale**3)
+            step = np.full_like(Jtr, np.nan)
+            step[solvable] = np.linalg.solve(JtJ[solvable], Jtr[solvable][..., None])[..., 0]
+            theta[active] = th + np.where(solvable[:, None], step, 0.0)
+            done = solvable & (np.abs(step) <= tol).all(axis=1)
+            failed = ~solvable | ~np.isfinite(theta[active]).all(axis=1)
+            conv[active[done]] = True
+            active = active[~done & ~failed]
+            if active.size == 0:
+                break
+        last = theta[0].tolist() if n == 1 else (theta[:, 0], theta[:, 1], theta[:, 2])
+        J = np.reshape(gen.legmodel_ik_jacobian(*m, *last), (n, 4, 3))
+        JtJ = np.einsum("nki,nkj->nij", J, J)
+        fin = np.isfinite(JtJ).all(axis=(1, 2))
+        JtJ[~fin] = 0.0
+        ev = np.linalg.eigvalsh(JtJ)
+        rcond = np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
+    return theta, conv, rcond

@@ -11,20 +11,25 @@ Gaussian leg noise.  Every formula comes from the generated ``legmodel_*`` funct
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
-from functools import lru_cache
-
-from . import cbackend, forward, general
-from ._arrays import as_float_array, as_positive_scalar
-from .errors import InputError
-from .generated import kinematics as gen
-from .generated import schema
-from .legmodel import LegModel
-from .shoulder import BACKENDS, DEFAULT_FACTOR, DEFAULT_SIGMA, WORKSPACE_TOL, FKResult
-from .status import Status
-from .strategies import raise_first, start_poses
+from shoulder_sym._arrays import as_float_array, as_positive_scalar
+from shoulder_sym.errors import InputError
+from shoulder_sym.generated import kinematics as gen
+from shoulder_sym.generated import schema
+from shoulder_sym.kinematics import cbackend, general
+from shoulder_sym.kinematics.general import gauss_newton  # noqa: F401 (calibration's)
+from shoulder_sym.kinematics.shoulder import (
+    BACKENDS,
+    DEFAULT_FACTOR,
+    DEFAULT_SIGMA,
+    FKResult,
+)
+from shoulder_sym.kinematics.strategies import raise_first, start_poses
+from shoulder_sym.model.legmodel import LegModel
+from shoulder_sym.status import Status
 
 #: Gauss-Newton stops when every angle moved less than this (rad).
 STEP_TOL = schema.LEGMODEL_STEP_TOL
@@ -162,7 +167,6 @@ class LegShoulder:
             raise InputError(f"errors must be 'raise' or 'status'; got {errors!r}")
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
-        n = flat.shape[0]
         if theta0 is not None:  # numeric, finite, broadcast to shape + (3,): (n, 3) rad
             theta0 = start_poses(theta0, shape)
         if use_c:
@@ -192,51 +196,6 @@ def _build(m: tuple, c: tuple, half_range: float) -> tuple:
     cond = general.condition_number(m, half_range)
     return (general.choose_steps(m, half_range), general.model_error(m, c, half_range),
             cond)
-
-
-def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,
-                 tol: float = STEP_TOL):
-    """Gauss-Newton on rho (n, 4) - legmodel_ik(theta) from theta (n, 3) (rad).
-
-    Returns (theta, converged, rcond of J^T J at the result); each sample stops once
-    its step is below ``tol`` (rad) in every angle, so converged samples stop costing.
-    """
-    theta = np.array(theta, dtype=np.float64)
-    n = theta.shape[0]
-    conv = np.zeros(n, dtype=bool)
-    active = np.arange(n)
-    with np.errstate(all="ignore"):
-        for _ in range(max_iter):
-            th = theta[active]
-            k = active.size
-            # one sample: Python floats (scalar arithmetic, ~10x faster than 1-element arrays)
-            args = (*m, *(th[0].tolist() if k == 1 else (th[:, 0], th[:, 1], th[:, 2])))
-            resid = rho[active] - np.reshape(gen.legmodel_ik(*args), (k, 4))
-            J = np.reshape(gen.legmodel_ik_jacobian(*args), (k, 4, 3))
-            JtJ = np.einsum("nki,nkj->nij", J, J)
-            Jtr = np.einsum("nki,nk->ni", J, resid)
-            fin = np.isfinite(JtJ).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1)
-            JtJ[~fin] = np.eye(3)
-            Jtr[~fin] = 0.0
-            scale = np.trace(JtJ, axis1=1, axis2=2) / 3
-            solvable = fin & (np.linalg.det(JtJ) > 1e-15 * scale**3)
-            step = np.full_like(Jtr, np.nan)
-            step[solvable] = np.linalg.solve(JtJ[solvable], Jtr[solvable][..., None])[..., 0]
-            theta[active] = th + np.where(solvable[:, None], step, 0.0)
-            done = solvable & (np.abs(step) <= tol).all(axis=1)
-            failed = ~solvable | ~np.isfinite(theta[active]).all(axis=1)
-            conv[active[done]] = True
-            active = active[~done & ~failed]
-            if active.size == 0:
-                break
-        last = theta[0].tolist() if n == 1 else (theta[:, 0], theta[:, 1], theta[:, 2])
-        J = np.reshape(gen.legmodel_ik_jacobian(*m, *last), (n, 4, 3))
-        JtJ = np.einsum("nki,nkj->nij", J, J)
-        fin = np.isfinite(JtJ).all(axis=(1, 2))
-        JtJ[~fin] = 0.0
-        ev = np.linalg.eigvalsh(JtJ)
-        rcond = np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
-    return theta, conv, rcond
 
 
 def _stack(out, lead: tuple, trail: tuple) -> np.ndarray:

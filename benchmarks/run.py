@@ -67,6 +67,12 @@ SCALAR_C_MAX = 3e-6
 SCALAR_NUMPY_MAX = 10e-6
 SPEEDUP_MIN = 3e4  # C batch per sample vs scipy least_squares per solve
 REFINE_MAX = 3.0  # refine=True over the plain closed form, numpy, same n
+#: The general model's targets: its cost over the symmetric path's, same run and size.
+GENERAL_ATTACH = 1e-3  # m, the built robot's attachment and offset errors
+GENERAL_C_MAX = 2.0
+GENERAL_NUMPY_MAX = 3.0
+GENERAL_SINGLE_MAX = 1.5
+GENERAL_BYTES_MAX = 1.5
 THREADS_MIN = 1.8  # two threads over one on the same halves
 
 
@@ -356,6 +362,7 @@ def run_all(quick: bool, tmp: Path) -> Bench:
 
             b.add(f"fk_closed_{backend}_{n}", "FK", "closed form, batch", backend, n, "sample",
                   fn, check, repeats=9, memory=True)
+    general_rows(b, sizes, n_scalar)
     rho_noisy = rho_all + np.random.default_rng(SEED + 5).normal(0.0, NOISE, rho_all.shape)
     libs = builds_and_floors(b, s, rho_all, rho_noisy, theta_all, tmp)
     noisy_and_split(b, s, rho_all, rho_noisy, theta_all, libs["portable"])
@@ -526,6 +533,61 @@ def run_all(quick: bool, tmp: Path) -> Bench:
         b.add(f"fk_jacobian_{backend}", "IK", "FK Jacobian (closed form), batch", backend,
               n_mid, "sample", fkj, fkj_check, repeats=7, memory=True)
     return b
+
+
+def general_robot():
+    """The built robot of the general-model rows: LegModel.paper() with attachment errors
+    N(0, (1 mm)^2) and offsets N(0, (1 mm)^2), seeded; its shoulder at +-30 deg."""
+    from shoulder_sym.model.legmodel import LegModel, perturbed
+
+    model = perturbed(LegModel.paper(), np.random.default_rng(SEED + 11), GENERAL_ATTACH,
+                      GENERAL_ATTACH)
+    return Shoulder.from_legs(model, half_range=math.pi / 6)
+
+
+def general_rows(b: Bench, sizes, n_scalar: int) -> None:
+    """The general model (Shoulder.from_legs of a 1 mm robot), the same sizes and per-call
+    rows as the symmetric ones, in the same run (the ratios of the targets)."""
+    g = general_robot()
+    rng = np.random.default_rng(SEED + 12)
+    theta_all = rng.uniform(-math.pi / 6, math.pi / 6, (sizes[-1], 3))
+    rho_all = g.ik(theta_all)
+    print(f"general model (1 mm robot, {g.steps} steps), batches", file=sys.stderr)
+    for backend in ("numpy", "c"):
+        for n in (sizes[-1],):
+            rho, truth = rho_all[:n], theta_all[:n]
+
+            def fn(rho=rho, backend=backend):
+                if backend == "c":
+                    _need_c()
+                return g.fk(rho, backend=backend)
+
+            def check(res, truth=truth):
+                err, ok = _fk_error(res.theta, res.status, truth)
+                return err, "rad vs true pose", ok
+
+            b.add(f"fk_general_{backend}_{n}", "FK", "general model (1 mm robot), batch",
+                  backend, n, "sample", fn, check, repeats=9, memory=True)
+    rows1 = [np.array(r) for r in rho_all[:n_scalar]]
+    truth1 = theta_all[:n_scalar]
+
+    def scalar_check(res):
+        theta = np.array([r.theta for r in res])
+        status = np.array([int(r.status) for r in res])
+        err, ok = _fk_error(theta, status, truth1)
+        return err, "rad vs true pose", ok
+
+    b.add_per_call("fk_general_scalar_numpy_each", "FK",
+                   "general model, single-sample call, median of single calls", "numpy",
+                   [lambda r=r: g.fk(r) for r in rows1], scalar_check)
+    b.add_per_call("fk_general_scalar_c_each", "FK",
+                   "general model, single-sample call, median of single calls", "c",
+                   [lambda r=r: g.fk(r, backend="c") for r in rows1] if _c_ready()
+                   else [_no_c], scalar_check)
+
+
+def _no_c():
+    raise _Unavailable("C backend not available")
 
 
 def builds_and_floors(b: Bench, s: Shoulder, rho_all, rho_noisy, theta_all,
@@ -726,6 +788,24 @@ def targets(b: Bench) -> list[dict]:
           at_least=False)
     ratio(f"C batch (n={big}) >= 3e4x faster per sample than least_squares per solve",
           "fk_least_squares", "fk_least_squares", f"fk_closed_c_{big}", SPEEDUP_MIN)
+    # the general model (a 1 mm robot at +-30 deg) against the symmetric path, same run
+    ratio(f"general model C batch <= 2x the symmetric C batch per sample (n={big})",
+          f"fk_general_c_{big}", f"fk_general_c_{big}", f"fk_closed_c_{big}", GENERAL_C_MAX,
+          at_least=False)
+    ratio(f"general model numpy batch <= 3x the symmetric numpy batch (n={big})",
+          f"fk_general_numpy_{big}", f"fk_general_numpy_{big}", f"fk_closed_numpy_{big}",
+          GENERAL_NUMPY_MAX, at_least=False)
+    for be in ("numpy", "c"):
+        ratio(f"general model single call ({be}) <= 1.5x a symmetric one (median calls)",
+              f"fk_general_scalar_{be}_each", f"fk_general_scalar_{be}_each",
+              f"fk_scalar_{be}_each", GENERAL_SINGLE_MAX, at_least=False)
+    a, d = b.get(f"fk_general_numpy_{big}"), b.get(f"fk_closed_numpy_{big}")
+    v = (a["bytes_per_unit"] / d["bytes_per_unit"]) if (a and d and "bytes_per_unit" in a
+                                                         and "bytes_per_unit" in d) else None
+    add(f"general model numpy bytes/sample <= 1.5x the symmetric path's (n={big})",
+        f"fk_general_numpy_{big}", GENERAL_BYTES_MAX, v,
+        v is not None and v <= GENERAL_BYTES_MAX,
+        f"x{v:,.2f}" if v is not None else "row not available")
     return out
 
 

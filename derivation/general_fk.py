@@ -297,7 +297,7 @@ def general_fk_specs() -> list[FunctionSpec]:
         "Seed of general-model FK: the nearest symmetric model's closed form (Cramer "
         "branch) on (rho - o)^2, the model difference delta(S0) (linear in S) subtracted, "
         "and the closed form again (derivation/general_fk.py).",
-        definitions=seed["definitions"], split=False, inline=True,
+        definitions=seed["definitions"], split=False, inline=True, scalar=True,
     )
     step_spec = FunctionSpec(
         "general_fk_step", (lm.MODEL_IN, lm.RHO_IN, ROT_IN),
@@ -306,7 +306,7 @@ def general_fk_specs() -> list[FunctionSpec]:
         "One Gauss-Newton step of general-model FK on the rotation matrix: w = (J^T J)^-1 "
         "J^T r with J = d rho / dw (body rates), cofactors; S R(w) with R the Cayley "
         "rotation (no trigonometry).",
-        definitions=step["definitions"], split=False, inline=True,
+        definitions=step["definitions"], split=False, inline=True, scalar=True,
     )
     check_spec = FunctionSpec(
         "general_fk_check", (lm.MODEL_IN, lm.RHO_IN, ROT_IN),
@@ -329,7 +329,7 @@ def general_fk_specs() -> list[FunctionSpec]:
         "The check pass of general-model FK at S: one more Gauss-Newton step (certifies "
         "convergence), applied; the leg check and the mirror's leg-gap bound at S; the "
         "angles' atan2 arguments at S R(w).",
-        definitions=check["definitions"], split=False, inline=True,
+        definitions=check["definitions"], split=False, inline=True, scalar=True,
     )
     out = []
     for spec in (seed_spec, step_spec, check_spec):

@@ -69,11 +69,14 @@ __all__ = [
     'gauss_newton_step',
     'general_fk_check',
     'general_fk_check_constants',
+    'general_fk_check_scalar',
     'general_fk_rotation',
     'general_fk_seed',
     'general_fk_seed_constants',
+    'general_fk_seed_scalar',
     'general_fk_step',
     'general_fk_step_constants',
+    'general_fk_step_scalar',
     'ik',
     'ik_geometry',
     'ik_jacobian',
@@ -8352,3 +8355,419 @@ def fk_fast_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k
             det*(_sqrt(inv_norms) if inv_norms >= 0.0 else _nan),
             ((k31)*(ts*abs(m11*(m00*x47 - m01*x44) + x41 - m10*(m00*x44 + m01*x47))), (k32)*(ts*abs(m01*(m10*x52 - m11*x49) + x42 - m00*(m10*x49 + m11*x52)))),
             (mirror_d1*mirror_d1)/(2.0*mirror_q1 + 2.0*q1) + (mirror_d2*mirror_d2)/(2.0*mirror_q2 + 2.0*q2) + (mirror_d3*mirror_d3)/(2.0*mirror_q3 + 2.0*q3) + (mirror_d4*mirror_d4)/(2.0*mirror_q4 + 2.0*q4))
+
+
+def general_fk_seed_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, rho_1, rho_2, rho_3, rho_4):
+    """general_fk_seed on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    s11, s12, s13, s21, s22, s23, s31, s32, s33, q_corrected, reach, sin_angle, alt_margin;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array;
+    raises ZeroDivisionError where numpy would divide by zero.
+    """
+    x4 = -k6
+    q1_a = (((k0) + rho_1)*((k0) + rho_1))
+    q2_a = (((k1) + rho_2)*((k1) + rho_2))
+    q3_a = (((k2) + rho_3)*((k2) + rho_3))
+    q4_a = (((k3) + rho_4)*((k3) + rho_4))
+    x0 = -q4_a
+    x1 = -q2_a
+    x2 = q1_a + x1
+    x3 = -q3_a
+    x5 = q1_a + q2_a
+    S12_a = (k4)*(q3_a + x0 + x2)
+    S13_a = (k5)*(q4_a + x2 + x3)
+    alpha_a = (k7)*((-x4) - q3_a - q4_a - x5)
+    eta_a = (k8)*(x0 + x3 + x5)
+    x6 = (-1.0) + (S12_a*S12_a)
+    x7 = -(S13_a*S13_a) - x6
+    x8 = S12_a*S13_a
+    S11_a = (_sqrt(x7) if x7 >= 0.0 else _nan)
+    tau2_a = -x6
+    m00_a = (k9)*S11_a + tau2_a
+    m01_a = (k9)*x8
+    m10_a = -x8
+    m11_a = S11_a + (k10)*tau2_a
+    det_a = m00_a*m11_a - m01_a*m10_a
+    u0_a = alpha_a*m11_a - eta_a*m01_a
+    u1_a = eta_a*m00_a - alpha_a*m10_a
+    sg_a = (0.0 if det_a == 0 else math.copysign(1, det_a))
+    usq_a = (u0_a*u0_a) + (u1_a*u1_a)
+    k_a = sg_a/(_sqrt(_r) if (_r := tau2_a*usq_a) >= 0.0 else _nan)
+    nn0_a = (m00_a*m00_a) + (m01_a*m01_a)
+    nn1_a = (m10_a*m10_a) + (m11_a*m11_a)
+    inv_norms_a = 1.0/(nn0_a*nn1_a)
+    x9 = S11_a*u0_a
+    x10 = k_a*tau2_a
+    x11 = S11_a*u1_a
+    S21_a = k_a*(-S12_a*x9 - S13_a*u1_a)
+    S22_a = u0_a*x10
+    S23_a = k_a*(x11 - u0_a*x8)
+    S31_a = k_a*(S12_a*x11 - S13_a*u0_a)
+    S32_a = -u1_a*x10
+    S33_a = k_a*(u1_a*x8 + x9)
+    delta1 = (k20) + (k19)*S11_a + (k11)*S12_a + (k12)*S13_a + (k17)*S21_a + (k13)*S22_a + (k14)*S23_a + (k18)*S31_a + (k15)*S32_a + (k16)*S33_a
+    delta2 = (k30) + (k29)*S11_a + (k21)*S12_a + (k22)*S13_a + (k27)*S21_a + (k23)*S22_a + (k24)*S23_a + (k28)*S31_a + (k25)*S32_a + (k26)*S33_a
+    delta3 = (k40) + (k39)*S11_a + (k31)*S12_a + (k32)*S13_a + (k37)*S21_a + (k33)*S22_a + (k34)*S23_a + (k38)*S31_a + (k35)*S32_a + (k36)*S33_a
+    delta4 = (k50) + (k49)*S11_a + (k41)*S12_a + (k42)*S13_a + (k47)*S21_a + (k43)*S22_a + (k44)*S23_a + (k48)*S31_a + (k45)*S32_a + (k46)*S33_a
+    q1_b = q1_a - delta1
+    q2_b = -delta2 - x1
+    q3_b = -delta3 - x3
+    q4_b = -delta4 - x0
+    x12 = -q4_b
+    x13 = q1_b - q2_b
+    x14 = -q3_b
+    x15 = q1_b + q2_b
+    x16 = q3_b + q4_b + x15
+    S12_b = (k4)*(q3_b + x12 + x13)
+    S13_b = (k5)*(q4_b + x13 + x14)
+    alpha_b = (k7)*((-x4) - x16)
+    eta_b = (k8)*(x12 + x14 + x15)
+    sumq_b = x16
+    x17 = (-1.0) + (S12_b*S12_b)
+    x18 = -(S13_b*S13_b) - x17
+    x19 = S12_b*S13_b
+    S11_b = (_sqrt(x18) if x18 >= 0.0 else _nan)
+    tau2_b = -x17
+    m00_b = (k9)*S11_b + tau2_b
+    m01_b = (k9)*x19
+    m10_b = -x19
+    m11_b = S11_b + (k10)*tau2_b
+    det_b = m00_b*m11_b - m01_b*m10_b
+    u0_b = alpha_b*m11_b - eta_b*m01_b
+    u1_b = eta_b*m00_b - alpha_b*m10_b
+    sg_b = (0.0 if det_b == 0 else math.copysign(1, det_b))
+    usq_b = (u0_b*u0_b) + (u1_b*u1_b)
+    k_b = sg_b/(_sqrt(_r) if (_r := tau2_b*usq_b) >= 0.0 else _nan)
+    ts_b = (1.0/(_sqrt(_r) if (_r := sumq_b*tau2_b) >= 0.0 else _nan))
+    x20 = S11_b*u0_b
+    x21 = k_b*tau2_b
+    x22 = S11_b*u1_b
+    x23 = (m00_b*m00_b) + (m01_b*m01_b)
+    x24 = (m10_b*m10_b) + (m11_b*m11_b)
+    x25 = (_sqrt(tau2_b) if tau2_b >= 0.0 else _nan)
+    x26 = eta_b*x25
+    x27 = alpha_b*x25
+    S21_b = k_b*(-S12_b*x20 - S13_b*u1_b)
+    S22_b = u0_b*x21
+    S23_b = k_b*(x22 - u0_b*x19)
+    S31_b = k_b*(S12_b*x22 - S13_b*u0_b)
+    S32_b = -u1_b*x21
+    S33_b = k_b*(u1_b*x19 + x20)
+    nn0_b = x23
+    nn1_b = x24
+    inv_norms_b = 1.0/(nn0_b*nn1_b)
+    x28 = inv_norms_b*nn1_b
+    x29 = x27*x28
+    x30 = x28*(_sqrt(_r) if (_r := x23 - (alpha_b*alpha_b)*tau2_b) >= 0.0 else _nan)
+    x31 = sg_b*x30
+    x32 = x30*((1.0) if (m00_b*u1_b*x31 - m01_b*u0_b*x31 > 0.0) else (-1.0))
+    x33 = inv_norms_b*nn0_b
+    x34 = x26*x33
+    x35 = x33*(_sqrt(_r) if (_r := x24 - (eta_b*eta_b)*tau2_b) >= 0.0 else _nan)
+    x36 = sg_b*x35
+    x37 = x35*((1.0) if (m10_b*u1_b*x36 - m11_b*u0_b*x36 > 0.0) else (-1.0))
+    return (S11_b,
+            S12_b,
+            S13_b,
+            S21_b,
+            S22_b,
+            S23_b,
+            S31_b,
+            S32_b,
+            S33_b,
+            (q1_b, q2_b, q3_b, q4_b),
+            (x7, x18),
+            (det_a*(_sqrt(inv_norms_a) if inv_norms_a >= 0.0 else _nan), det_b*(_sqrt(inv_norms_b) if inv_norms_b >= 0.0 else _nan)),
+            ((k51)*(ts_b*abs(m11_b*(m00_b*x32 - m01_b*x29) + x26 - m10_b*(m00_b*x29 + m01_b*x32))), (k52)*(ts_b*abs(m01_b*(m10_b*x37 - m11_b*x34) + x27 - m00_b*(m10_b*x34 + m11_b*x37)))))
+
+
+def general_fk_step_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """general_fk_step on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    s11, s12, s13, s21, s22, s23, s31, s32, s33;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array;
+    raises ZeroDivisionError where numpy would divide by zero.
+    """
+    _b00 = (k0)*S11 + (k1)*S21 + (k2)*S31
+    _b01 = (k0)*S12 + (k1)*S22 + (k2)*S32
+    _b02 = (k0)*S13 + (k1)*S23 + (k2)*S33
+    _l0 = (_sqrt(_r) if (_r := (k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02) >= 0.0 else _nan)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    _r0 = (k13) + rho_1 - _l0
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _b10 = (k14)*S11 + (k15)*S21 + (k16)*S31
+    _b11 = (k14)*S12 + (k15)*S22 + (k16)*S32
+    _b12 = (k14)*S13 + (k15)*S23 + (k16)*S33
+    _l1 = (_sqrt(_r) if (_r := (k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12) >= 0.0 else _nan)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    _r1 = (k27) + rho_2 - _l1
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _b20 = (k28)*S11 + (k29)*S21 + (k30)*S31
+    _b21 = (k28)*S12 + (k29)*S22 + (k30)*S32
+    _b22 = (k28)*S13 + (k29)*S23 + (k30)*S33
+    _l2 = (_sqrt(_r) if (_r := (k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22) >= 0.0 else _nan)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    _r2 = (k41) + rho_3 - _l2
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _b30 = (k42)*S11 + (k43)*S21 + (k44)*S31
+    _b31 = (k42)*S12 + (k43)*S22 + (k44)*S32
+    _b32 = (k42)*S13 + (k43)*S23 + (k44)*S33
+    _l3 = (_sqrt(_r) if (_r := (k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32) >= 0.0 else _nan)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    _r3 = (k55) + rho_4 - _l3
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _N00 = (_J00*_J00) + (_J10*_J10) + (_J20*_J20) + (_J30*_J30)
+    _N01 = _J00*_J01 + _J10*_J11 + _J20*_J21 + _J30*_J31
+    _N02 = _J00*_J02 + _J10*_J12 + _J20*_J22 + _J30*_J32
+    _N11 = (_J01*_J01) + (_J11*_J11) + (_J21*_J21) + (_J31*_J31)
+    _N12 = _J01*_J02 + _J11*_J12 + _J21*_J22 + _J31*_J32
+    _N22 = (_J02*_J02) + (_J12*_J12) + (_J22*_J22) + (_J32*_J32)
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    _adj00 = _N11*_N22 - (_N12*_N12)
+    _adj01 = _N02*_N12 - _N01*_N22
+    _adj02 = _N01*_N12 - _N02*_N11
+    _adj11 = _N00*_N22 - (_N02*_N02)
+    _adj12 = _N01*_N02 - _N00*_N12
+    _adj22 = _N00*_N11 - (_N01*_N01)
+    _inv_det = (1.0/((_N00*_adj00 + _N01*_adj01 + _N02*_adj02)))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    _v0 = ((1.0/2.0))*_w0
+    _v1 = ((1.0/2.0))*_w1
+    _v2 = ((1.0/2.0))*_w2
+    x0 = (_v0*_v0)
+    x1 = (_v1*_v1)
+    x2 = (_v2*_v2)
+    _f = 2.0/((1.0) + x0 + x1 + x2)
+    x3 = _f*_v2
+    x4 = S12*x3
+    x5 = S13*_f
+    x6 = S12*_f
+    x7 = _v0*x6
+    x8 = S13*x3
+    x9 = S11*_f
+    x10 = S11*x3
+    x11 = _v1*x9
+    x12 = S22*x3
+    x13 = S23*_f
+    x14 = S22*_f
+    x15 = _v0*x14
+    x16 = S23*x3
+    x17 = S21*_f
+    x18 = S21*x3
+    x19 = _v1*x17
+    x20 = S32*x3
+    x21 = S33*_f
+    x22 = S32*_f
+    x23 = _v0*x22
+    x24 = S33*x3
+    x25 = S31*_f
+    x26 = S31*x3
+    x27 = _v1*x25
+    return (S11 + _v0*x8 + _v1*x7 + x4 - _v1*x5 - x1*x9 - x2*x9,
+            S12 + _v0*x11 + _v0*x5 + _v1*x8 - x0*x6 - x10 - x2*x6,
+            S13 + _v0*x10 + _v1*x4 + x11 - x0*x5 - x1*x5 - x7,
+            S21 + _v0*x16 + _v1*x15 + x12 - _v1*x13 - x1*x17 - x17*x2,
+            S22 + _v0*x13 + _v0*x19 + _v1*x16 - x0*x14 - x14*x2 - x18,
+            S23 + _v0*x18 + _v1*x12 + x19 - x0*x13 - x1*x13 - x15,
+            S31 + _v0*x24 + _v1*x23 + x20 - _v1*x21 - x1*x25 - x2*x25,
+            S32 + _v0*x21 + _v0*x27 + _v1*x24 - x0*x22 - x2*x22 - x26,
+            S33 + _v0*x26 + _v1*x20 + x27 - x0*x21 - x1*x21 - x23)
+
+
+def general_fk_check_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """general_fk_check on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, s11, s12, s13, s21, s22, s23, s31, s32, s33;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array;
+    raises ZeroDivisionError where numpy would divide by zero.
+    """
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x3 = (k13) + rho_1
+    x4 = (k14)*S11 + (k15)*S21
+    x5 = (k14)*S12 + (k15)*S22
+    x6 = (k16)*S33
+    x7 = (k27) + rho_2
+    x8 = (k28)*S11 + (k29)*S21
+    x9 = (k28)*S12 + (k29)*S22
+    x10 = (k30)*S33
+    x11 = (k41) + rho_3
+    x12 = (k42)*S11 + (k43)*S21
+    x13 = (k42)*S12 + (k43)*S22
+    x14 = (k44)*S33
+    x15 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = (_sqrt(_r) if (_r := (k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02) >= 0.0 else _nan)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    _r0 = x3 - _l0
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _b10 = (k16)*S31 + x4
+    _b11 = (k16)*S32 + x5
+    _b12 = (k14)*S13 + (k15)*S23 + x6
+    _l1 = (_sqrt(_r) if (_r := (k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12) >= 0.0 else _nan)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    _r1 = x7 - _l1
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _b20 = (k30)*S31 + x8
+    _b21 = (k30)*S32 + x9
+    _b22 = (k28)*S13 + (k29)*S23 + x10
+    _l2 = (_sqrt(_r) if (_r := (k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22) >= 0.0 else _nan)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    _r2 = x11 - _l2
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _b30 = (k44)*S31 + x12
+    _b31 = (k44)*S32 + x13
+    _b32 = (k42)*S13 + (k43)*S23 + x14
+    _l3 = (_sqrt(_r) if (_r := (k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32) >= 0.0 else _nan)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    _r3 = x15 - _l3
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _N00 = (_J00*_J00) + (_J10*_J10) + (_J20*_J20) + (_J30*_J30)
+    _N01 = _J00*_J01 + _J10*_J11 + _J20*_J21 + _J30*_J31
+    _N02 = _J00*_J02 + _J10*_J12 + _J20*_J22 + _J30*_J32
+    _N11 = (_J01*_J01) + (_J11*_J11) + (_J21*_J21) + (_J31*_J31)
+    _N12 = _J01*_J02 + _J11*_J12 + _J21*_J22 + _J31*_J32
+    _N22 = (_J02*_J02) + (_J12*_J12) + (_J22*_J22) + (_J32*_J32)
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    _adj00 = _N11*_N22 - (_N12*_N12)
+    _adj01 = _N02*_N12 - _N01*_N22
+    _adj02 = _N01*_N12 - _N02*_N11
+    _adj11 = _N00*_N22 - (_N02*_N02)
+    _adj12 = _N01*_N02 - _N00*_N12
+    _adj22 = _N00*_N11 - (_N01*_N01)
+    _inv_det = (1.0/((_N00*_adj00 + _N01*_adj01 + _N02*_adj02)))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    _v0 = ((1.0/2.0))*_w0
+    _v1 = ((1.0/2.0))*_w1
+    _v2 = ((1.0/2.0))*_w2
+    _qm0 = (k6) + (k3)*((k56)*S31 + x0) + (k4)*((k56)*S32 + x1) + (k5)*((k57)*S13 + (k58)*S23 + x2)
+    _qr0 = (x3*x3)
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k59)*S31 + x4) + (k18)*((k59)*S32 + x5) + (k19)*((k60)*S13 + (k61)*S23 + x6)
+    _qr1 = (x7*x7)
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k62)*S31 + x8) + (k32)*((k62)*S32 + x9) + (k33)*((k63)*S13 + (k64)*S23 + x10)
+    _qr2 = (x11*x11)
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k65)*S31 + x12) + (k46)*((k65)*S32 + x13) + (k47)*((k66)*S13 + (k67)*S23 + x14)
+    _qr3 = (x15*x15)
+    _dm3 = _qr3 - _qm3
+    x16 = (_v0*_v0)
+    x17 = (_v1*_v1)
+    x18 = (_v2*_v2)
+    x44 = _k21*_k32
+    x45 = _k22*_k30
+    x46 = _k20*_k31
+    x47 = _k00*_k11
+    x48 = _k01*_k12
+    x49 = _k02*_k10
+    _f = 2.0/((1.0) + x16 + x17 + x18)
+    _n0 = _l0*(_k10*x44 + _k11*x45 + _k12*x46 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x44 - _k01*x45 - _k02*x46)
+    _n2 = _l2*(_k30*x48 + _k31*x49 + _k32*x47 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x48 - _k21*x49 - _k22*x47)
+    _inv_n = (1.0/(_sqrt(_r) if (_r := (_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)) >= 0.0 else _nan))
+    x19 = _f*_v2
+    x20 = S12*x19
+    x21 = S13*_f
+    x22 = S12*_f
+    x23 = _v0*x22
+    x24 = S13*x19
+    x25 = S11*_f
+    x26 = S11*x19
+    x27 = _v1*x25
+    x28 = S22*x19
+    x29 = S23*_f
+    x30 = S22*_f
+    x31 = _v0*x30
+    x32 = S23*x19
+    x33 = S21*_f
+    x34 = S21*x19
+    x35 = _v1*x33
+    x36 = S32*x19
+    x37 = S33*_f
+    x38 = S32*_f
+    x39 = _v0*x38
+    x40 = S33*x19
+    x41 = S31*_f
+    x42 = S31*x19
+    x43 = _v1*x41
+    _Sn0 = S11 + _v0*x24 + _v1*x23 + x20 - _v1*x21 - x17*x25 - x18*x25
+    _Sn1 = S12 + _v0*x21 + _v0*x27 + _v1*x24 - x16*x22 - x18*x22 - x26
+    _Sn2 = S13 + _v0*x26 + _v1*x20 + x27 - x16*x21 - x17*x21 - x23
+    _Sn3 = S21 + _v0*x32 + _v1*x31 + x28 - _v1*x29 - x17*x33 - x18*x33
+    _Sn4 = S22 + _v0*x29 + _v0*x35 + _v1*x32 - x16*x30 - x18*x30 - x34
+    _Sn5 = S23 + _v0*x34 + _v1*x28 + x35 - x16*x29 - x17*x29 - x31
+    _Sn6 = S31 + _v0*x40 + _v1*x39 + x36 - _v1*x37 - x17*x41 - x18*x41
+    _Sn7 = S32 + _v0*x37 + _v0*x43 + _v1*x40 - x16*x38 - x18*x38 - x42
+    _Sn8 = S33 + _v0*x42 + _v1*x36 + x43 - x16*x37 - x17*x37 - x39
+    return ((_w0, _w1, _w2),
+            (_Sn7, -_Sn6, _Sn3),
+            (_Sn8, (_sqrt(_r) if (_r := (_Sn0*_Sn0) + (_Sn3*_Sn3)) >= 0.0 else _nan), _Sn0),
+            ((1.0/2.0))*(_sqrt(_r) if (_r := (_r0*_r0) + (_r1*_r1) + (_r2*_r2) + (_r3*_r3)) >= 0.0 else _nan),
+            _inv_n*(_n0*_r0 + _n1*_r1 + _n2*_r2 + _n3*_r3),
+            (_inv_n*_n0, _inv_n*_n1, _inv_n*_n2, _inv_n*_n3),
+            (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3),
+            _Sn0,
+            _Sn1,
+            _Sn2,
+            _Sn3,
+            _Sn4,
+            _Sn5,
+            _Sn6,
+            _Sn7,
+            _Sn8)

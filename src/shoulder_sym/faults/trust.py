@@ -136,6 +136,62 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
     return rows
 
 
+def robot_trust_table(attach: float, offset: float = 1e-3, n: int = 100_000,
+                      sigmas=(1e-5, 1e-4), seed: int = 1, backends=None,
+                      half_ranges=(math.pi / 6, math.pi / 3)) -> list[dict]:
+    """General-model FK (Shoulder.from_legs) on a simulated built robot: its trust figures.
+
+    The robot: LegModel.paper() with every attachment coordinate moved by N(0, attach^2)
+    and every offset by N(0, offset^2) (m, seeded by ``seed``).  Per workspace |theta_i| <=
+    half_range: ``n`` poses uniform in it, exact legs (checked with sigma = DEFAULT_SIGMA)
+    and i.i.d. N(0, sigma^2) noise for each of ``sigmas``.  Per backend: the OK share,
+    OK-but-wrong (OK and an angle more than 10 Cramer-Rao std from the truth, the std from
+    the general model at the true pose; exact legs: more than 1e-12 rad), the largest error
+    of an OK sample (rad), in-range poses withheld as OUT_OF_WORKSPACE, the status counts,
+    and for C the samples whose status is not numpy's.
+    """
+    from shoulder_sym.kinematics import cbackend
+    from shoulder_sym.model.legmodel import LegModel, perturbed
+
+    if backends is None:
+        backends = ("numpy", "c") if cbackend.available() else ("numpy",)
+    model = perturbed(LegModel.paper(), np.random.default_rng(seed), attach, offset)
+    rows = []
+    for half in half_ranges:
+        s = Shoulder.from_legs(model, half_range=half)
+        rng = np.random.default_rng(seed + 1)
+        theta = rng.uniform(-half, half, (n, 3))
+        exact = s.ik(theta)
+        for sigma in (0.0, *sigmas):
+            rho = exact + rng.normal(0.0, sigma, exact.shape) if sigma else exact
+            check = sigma if sigma else DEFAULT_SIGMA
+            sd = np.sqrt(np.diagonal(s.crlb(theta, check), axis1=-2, axis2=-1))
+            first = None
+            for be in backends:
+                res = s.fk(rho, sigma=check, backend=be)
+                ok = res.ok
+                err = np.abs(res.theta - theta)
+                wrong = ok & (np.max(err / sd, axis=-1) > 10 if sigma else
+                              np.max(err, axis=-1) > 1e-12)
+                row = {"attach_mm": attach * 1e3, "offset_mm": offset * 1e3,
+                       "half_range_deg": round(math.degrees(half)), "sigma_um": sigma * 1e6,
+                       "backend": be, "n": n, "steps": s.steps, "ok": float(np.mean(ok)),
+                       "ok_but_wrong": int(np.sum(wrong)),
+                       "max_error_ok": float(np.max(err[ok])) if ok.any() else math.nan,
+                       "out_of_workspace_in_range": int(np.sum(
+                           (res.status == Status.OUT_OF_WORKSPACE)
+                           & (np.max(np.abs(theta), axis=-1) <= half))),
+                       "statuses": {Status(k).name: int(v) for k, v in
+                                    enumerate(np.bincount(res.status.ravel(), minlength=9))
+                                    if v}}
+                if first is None:
+                    first = res.status
+                else:
+                    row["status_vs_numpy"] = int(np.sum(res.status != first))
+                rows.append(row)
+    return rows
+
+
 def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: float = 0.05,
                           sigma: float = 0.0, factor: float = DEFAULT_FACTOR, seed: int = 0,
                           backend: str = "numpy") -> list[dict]:
@@ -210,6 +266,30 @@ def _three_leg_table(args) -> int:
     return 0
 
 
+def _robot_table(args) -> int:
+    rows = []
+    print(f"general model on built robots: LegModel.paper() + N(0, e^2) on every attachment "
+          f"coordinate, N(0, {args.robot_offset:g}^2) on the offsets, seed {args.seed}; "
+          f"{int(args.trust_n):,} poses per cell; wrong = OK and an angle > 10 Cramer-Rao "
+          "std from the truth (exact legs: > 1e-12 rad)")
+    print("| attachment | workspace | sigma | backend | steps | OK share | OK but wrong | "
+          "max error of OK (rad) | OOW in range | C vs numpy | other statuses |")
+    print("|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|")
+    for e in args.robot_error:
+        for r in robot_trust_table(e, args.robot_offset, int(args.trust_n), seed=args.seed):
+            rows.append(r)
+            other = ", ".join(f"{k} {v}" for k, v in r["statuses"].items() if k != "OK")
+            sig = "exact" if r["sigma_um"] == 0 else f"{r['sigma_um']:g} um"
+            print(f"| {r['attach_mm']:g} mm | ±{r['half_range_deg']}° | {sig} | "
+                  f"{r['backend']} | {r['steps']} | {r['ok']:.5f} | {r['ok_but_wrong']} | "
+                  f"{r['max_error_ok']:.1e} | {r['out_of_workspace_in_range']} | "
+                  f"{r.get('status_vs_numpy', '-')} | {other or '-'} |", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"schema": "shoulder-sym/robot-trust/1", "rows": rows}, fh, indent=2)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m shoulder_sym.faults", description=__doc__)
     ap.add_argument("--sigma", type=float, default=DEFAULT_SIGMA, help="leg noise (m)")
@@ -223,6 +303,13 @@ def main(argv=None) -> int:
     ap.add_argument("--trust-n", type=float, default=1e6, help="samples for --trust")
     ap.add_argument("--geometry", choices=tuple(TRUST_GEOMETRIES), default="paper",
                     help="--trust: the paper's A-G or another geometry (faults.TRUST_GEOMETRIES)")
+    ap.add_argument("--robot-error", type=float, nargs="+", metavar="M",
+                    help="--trust: instead, the general model (Shoulder.from_legs) on simulated "
+                         "built robots with these attachment errors (m, e.g. 0.1e-3 1e-3 3e-3), "
+                         "offsets N(0, --robot-offset^2), seeded by --seed; --trust-n samples "
+                         "per cell (exact legs, sigma 10 and 100 um; +-30 and +-60 deg)")
+    ap.add_argument("--robot-offset", type=float, default=1e-3,
+                    help="--robot-error: sensor offset error (m)")
     ap.add_argument("--three-legs", action="store_true",
                     help="instead: the degraded mode's OK share and OK-but-wrong counts "
                          "(n poses per excluded leg, theta0 off by up to --theta0-error)")
@@ -234,6 +321,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.three_legs:
         return _three_leg_table(args)
+    if args.trust and args.robot_error:
+        return _robot_table(args)
     if args.trust:
         rows = trust_table(n=int(args.trust_n), sigma=args.sigma, seed=args.seed + 1,
                            geometry=args.geometry)

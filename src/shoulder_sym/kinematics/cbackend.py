@@ -14,6 +14,7 @@ If the extension was not built (no C compiler at install) every call raises
 from __future__ import annotations
 
 import hashlib
+import math
 from importlib import resources
 from typing import NamedTuple
 
@@ -214,7 +215,10 @@ def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, thet
     :func:`shoulder_sym.general.general_fk` (same arguments; ``c`` is recomputed in C from
     the parameters).  Returns (theta, residual, redundancy, status, raw_theta, detectable)
     over the rows of ``rho`` (n, 4) m."""
-    sigma, factor, half_range = _checks(sigma, factor, half_range)
+    if not (type(sigma) is float and type(factor) is float and type(half_range) is float
+            and 0.0 < sigma < math.inf and 0.0 < factor < math.inf
+            and 0.0 < half_range < math.inf):  # validated floats skip the generic checks
+        sigma, factor, half_range = _checks(sigma, factor, half_range)
     lib = _lib()
     r = _rows(rho, 4)
     n = r.shape[0]
@@ -225,7 +229,12 @@ def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, thet
     lib.general_fk(tuple(params), int(steps), float(model_err), r, t0, sigma, factor,
                    half_range, theta, raw, residual, redundancy, null, status)
     status = status.astype(np.int64)
-    ok = status == 0
+    detectable = np.abs(null, out=null)
     with np.errstate(divide="ignore"):
-        detectable = np.where(ok[:, None], factor * sigma / np.abs(null), np.nan)
+        np.divide(factor * sigma, detectable, out=detectable)
+    if n == 1:
+        if status[0] != 0:
+            detectable[0] = np.nan
+    else:
+        detectable[status != 0] = np.nan
     return theta, residual, redundancy, status, raw, detectable

@@ -173,42 +173,101 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
     Returns (theta, residual, redundancy, status, raw_theta, detectable), flat (n, ...),
     theta and detectable NaN unless OK (statuses: module docstring and LegShoulder.fk).
     """
-    params = tuple(float(v) for v in params)
-    c = tuple(float(v) for v in seed_coeffs)
+    if type(params) is not tuple:  # LegShoulder passes tuples of floats already
+        params = tuple(float(v) for v in params)
+    c = seed_coeffs if type(seed_coeffs) is tuple else tuple(float(v) for v in seed_coeffs)
     rho = np.ascontiguousarray(rho, dtype=np.float64)
     if backend == "c":
         return cbackend.general_fk(params, c, k, half_range, rho, theta0, sigma, factor,
                                    model_err)
     n = rho.shape[0]
+    if n == 1 and theta0 is None:
+        one = _one(params, k, rho[0].tolist(), sigma, factor, half_range, model_err)
+        if one is not None:
+            return one
     offset = np.asarray(params[24:])
-    p = fast_pass(params, k, rho, theta0)
-    ok = fast_ok(p, rho, offset, sigma, factor, half_range, model_err, theta0 is None)
-    theta, residual, redundancy = p.theta, p.residual, p.redundancy
+    theta, residual, redundancy = np.empty((n, 3)), np.empty(n), np.empty(n)
+    detectable = np.empty((n, 4))
     status = np.zeros(n, dtype=np.int64)
+    rest, parts = [], []
+    fs = factor * sigma
+    for s in range(0, n, CHUNK):  # chunk by chunk: only the samples left over are kept
+        e = min(n, s + CHUNK)
+        p = fast_pass(params, k, rho[s:e], None if theta0 is None else theta0[s:e])
+        ok = fast_ok(p, rho[s:e], offset, sigma, factor, half_range, model_err,
+                     theta0 is None)
+        theta[s:e], residual[s:e], redundancy[s:e] = p.theta, p.residual, p.redundancy
+        with np.errstate(divide="ignore"):
+            np.divide(fs, np.abs(p.null), out=detectable[s:e])
+        i = np.flatnonzero(~ok)
+        if i.size:
+            rest.append(s + i)
+            parts.append(Pass(*(v[i] for v in p)))
     raw = theta.copy()
-    null = p.null
-    rest = np.flatnonzero(~ok)
-    if rest.size:
+    if rest:
+        rest = np.concatenate(rest)
+        p = Pass(*(np.concatenate(v) for v in zip(*parts, strict=True)))
         seeded = None
         if theta0 is not None:  # the seeded answer is one more candidate
             seeded = fast_pass(params, k, rho[rest])
-        got = _resolve(params, c, rho[rest], Pass(*(v[rest] for v in p)),
-                       None if theta0 is None else theta0[rest], seeded, sigma, factor,
-                       half_range, model_err)
-        for dst, src in zip((raw, residual, redundancy, null, status), got, strict=True):
-            dst[rest] = src
-        theta = raw.copy()
-    good = status == Status.OK
-    with np.errstate(divide="ignore"):
-        detectable = factor * sigma / np.abs(null)
-    if not good.all():
-        theta[~good] = np.nan
-        detectable[~good] = np.nan
-        invalid = np.isin(status, (Status.NON_FINITE, Status.NON_POSITIVE))
+        got = _resolve(params, c, rho[rest], p, None if theta0 is None else theta0[rest],
+                       seeded, sigma, factor, half_range, model_err)
+        th, res, red, null, st = got
+        raw[rest], residual[rest], redundancy[rest], status[rest] = th, res, red, st
+        theta[rest] = th
+        with np.errstate(divide="ignore"):
+            detectable[rest] = fs / np.abs(null)
+        bad = rest[st != Status.OK]
+        theta[bad] = np.nan
+        detectable[bad] = np.nan
+        invalid = rest[np.isin(st, (Status.NON_FINITE, Status.NON_POSITIVE))]
         residual[invalid] = np.nan
         redundancy[invalid] = np.nan
         raw[invalid] = np.nan
     return theta, residual, redundancy, status, raw, detectable
+
+
+def _one(params, k, r, sigma, factor, half_range, model_err):
+    """One sample through the scalar kernels (Python floats, the same operations as the
+    array kernels, bit for bit): general_fk's outputs where :func:`fast_ok` would answer
+    it, else None (the caller takes the array path)."""
+    ks, kst, kc = constants(params)
+    try:
+        seed = gen.general_fk_seed_scalar(*ks, *r)
+        S = seed[:9]
+        for _ in range(k):
+            S = gen.general_fk_step_scalar(*kst, *r, *S)
+        chk = gen.general_fk_check_scalar(*kc, *r, *S)
+    except (ZeroDivisionError, OverflowError):
+        return None
+    step, ay, ax, res, red, null, mirror_bound = chk[:7]
+    tol, sw = CERTIFY_TOL, schema.CIRCLE_SWITCH
+    if not (abs(step[0]) <= tol and abs(step[1]) <= tol and abs(step[2]) <= tol):
+        return None
+    reach, sin_angle, alt = seed[10], seed[11], seed[12]
+    if not (abs(sin_angle[0]) >= sw and abs(sin_angle[1]) >= sw and reach[0] > 0
+            and reach[1] > 0):
+        return None
+    e2 = 4 * res * res - red * red
+    if not (math.sqrt(e2 if e2 > 0.0 else 0.0) <= schema.ACCEPT_FACTOR * sigma
+            and abs(red) <= factor * sigma):
+        return None
+    screen = schema.ALT_SCREEN * sigma + model_err
+    mirror = schema.MIRROR_SCREEN * sigma + model_err
+    if alt[0] < screen or alt[1] < screen or mirror_bound < mirror * mirror:
+        return None
+    for leg, o in zip(r, params[24:], strict=True):
+        if not (leg - o > 0 and leg < math.inf):
+            return None
+    theta = np.arctan2(np.array([ay]), np.array([ax]))
+    bound = half_range + schema.WORKSPACE_TOL
+    if not (abs(theta[0, 0]) <= bound and abs(theta[0, 1]) <= bound
+            and abs(theta[0, 2]) <= bound):
+        return None
+    with np.errstate(divide="ignore"):
+        detectable = factor * sigma / np.abs(np.array([null]))
+    return (theta, np.array([res]), np.array([red]), np.zeros(1, dtype=np.int64),
+            theta.copy(), detectable)
 
 
 def _flag(status, mask, code) -> None:

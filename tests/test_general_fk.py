@@ -1,0 +1,119 @@
+"""General-model FK (kinematics/general.py, src/c/general_fk.c) on simulated built robots:
+exactness, trust at +-30 and +-60 deg, numpy vs C, and that the candidate stage and the
+workspace margin matter (switched off, the wrong answers come back)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shoulder_sym import Shoulder, Status
+from shoulder_sym.kinematics import cbackend, general
+from shoulder_sym.model.legmodel import LegModel, perturbed
+
+H30, H60 = math.pi / 6, math.pi / 3
+
+
+def robot(attach, seed=7):
+    """LegModel.paper() + N(0, attach^2) attachments, N(0, 1 mm^2) offsets (seeded)."""
+    return perturbed(LegModel.paper(), np.random.default_rng(seed), attach, 1e-3)
+
+
+def poses(n, half, seed=1):
+    return np.random.default_rng(seed).uniform(-half, half, (n, 3))
+
+
+def backends():
+    return ["numpy", "c"] if cbackend.available() else ["numpy"]
+
+
+@pytest.mark.parametrize("attach, k", [(1e-4, 2), (1e-3, 3), (3e-3, 4)])
+def test_steps_chosen_when_built(attach, k):
+    """The smallest k that certifies every seeded exact pose at +-30 deg."""
+    sh = Shoulder.from_legs(robot(attach))
+    assert sh.steps == k
+    assert general.choose_steps(sh._m, H30) == k
+
+
+@pytest.mark.parametrize("half", [H30, H60])
+def test_exact_legs_ok_within_1e12(half):
+    sh = Shoulder.from_legs(robot(1e-3), half_range=half)
+    th = poses(3000 if half == H30 else 1500, half)
+    for be in backends():
+        res = sh.fk(sh.ik(th), backend=be)
+        assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-12
+        # a sample that is not OK is SINGULAR (a second pose within the noise), never a
+        # solver miss reported as a sensor fault or unreachable legs
+        assert set(np.unique(res.status)) <= {Status.OK, Status.SINGULAR}
+        assert res.ok.mean() >= (1.0 if half == H30 else 0.99)
+
+
+def _wrong(sh, th, res, sigma):
+    sd = np.sqrt(np.diagonal(sh.crlb(th, sigma), axis1=-2, axis2=-1))
+    return int(np.sum(res.ok & (np.max(np.abs(res.theta - th) / sd, axis=-1) > 10)))
+
+
+@pytest.mark.parametrize("attach", [1e-3, 3e-3])
+def test_noisy_trust_and_backends_agree(attach):
+    """sigma 100 um: 0 OK-but-wrong at +-30 and +-60 deg, numpy and C statuses identical,
+    0 in-range poses withheld as OUT_OF_WORKSPACE at +-30 deg."""
+    for half, n in ((H30, 3000), (H60, 800)):
+        sh = Shoulder.from_legs(robot(attach), half_range=half)
+        th = poses(n, half, seed=2)
+        rho = sh.ik(th) + np.random.default_rng(3).normal(0, 1e-4, (n, 4))
+        out = {be: sh.fk(rho, sigma=1e-4, backend=be) for be in backends()}
+        for res in out.values():
+            assert _wrong(sh, th, res, 1e-4) == 0
+            if half == H30:
+                assert res.ok.mean() >= 0.995
+                assert not np.any(res.status == Status.OUT_OF_WORKSPACE)
+        if "c" in out:
+            assert np.array_equal(out["numpy"].status, out["c"].status)
+            both = out["numpy"].ok
+            assert np.max(np.abs(out["numpy"].theta[both] - out["c"].theta[both])) <= 1e-10
+
+
+def test_workspace_margin_keeps_boundary_poses():
+    """Poses on the boundary with 100 um noise: never OUT_OF_WORKSPACE (the noise margin);
+    the plain bound would withhold about half of them."""
+    sh = Shoulder.from_legs(robot(1e-3))
+    rng = np.random.default_rng(4)
+    th = poses(1000, H30, seed=5)
+    th[:, 0] = np.where(rng.random(1000) < 0.5, -H30, H30)
+    rho = sh.ik(th) + rng.normal(0, 1e-4, (1000, 4))
+    for be in backends():
+        res = sh.fk(rho, sigma=1e-4, backend=be)
+        assert not np.any(res.status == Status.OUT_OF_WORKSPACE)
+        assert np.mean(np.abs(res.raw_theta[:, 0]) > H30) > 0.3
+
+
+def test_candidate_stage_is_what_keeps_wrong_answers_out(monkeypatch):
+    """3 mm robot, +-60 deg, exact legs: with the grid of starts the candidate stage finds
+    every pose; without it (monkeypatched away) some samples come back OK but wrong or as
+    INCONSISTENT / UNREACHABLE although their legs are exact."""
+    sh = Shoulder.from_legs(robot(3e-3), half_range=H60)
+    th = poses(20000, H60)[[1224, 7577, 10580, 9, 2895, 5376, 125, 1682]]
+    rho = sh.ik(th)
+    res = sh.fk(rho)
+    assert set(np.unique(res.status)) <= {Status.OK, Status.SINGULAR}
+    assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-12
+    monkeypatch.setattr(general, "grid_starts", lambda half: np.zeros((0, 3)))
+    bad = sh.fk(rho)
+    wrong = bad.ok & (np.max(np.abs(bad.theta - th), axis=-1) > 1e-6)
+    assert wrong.any() or np.isin(bad.status, (Status.INCONSISTENT, Status.UNREACHABLE,
+                                               Status.NOT_CONVERGED)).any()
+
+
+def test_theta0_and_single_sample_paths():
+    sh = Shoulder.from_legs(robot(1e-3))
+    th = poses(50, H30, seed=6)
+    rho = sh.ik(th)
+    for be in backends():
+        res = sh.fk(rho, theta0=th + 0.02, backend=be)
+        assert res.ok.all() and np.max(np.abs(res.theta - th)) <= 1e-12
+    batch = sh.fk(rho)
+    for i in range(5):
+        one = sh.fk(rho[i])
+        assert one.status == batch.status[i]
+        assert np.array_equal(one.theta, batch.theta[i])
+        assert one.residual == batch.residual[i] and one.redundancy == batch.redundancy[i]

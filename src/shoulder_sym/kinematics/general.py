@@ -307,13 +307,29 @@ def _inverse_diagonal(N):
 
 
 def _rcond(N):
-    """Smallest / largest eigenvalue of each J^T J (the current solver's SINGULAR test)."""
-    fin = np.isfinite(N).all(axis=(1, 2))
-    out = np.zeros(N.shape[0])
-    if fin.any():
-        ev = np.linalg.eigvalsh(N[fin])
-        out[fin] = ev[:, 0] / ev[:, -1]
-    return out
+    """Smallest / largest eigenvalue of each symmetric J^T J (m, 3, 3), in closed form
+    (trigonometric, elementwise: no LAPACK per sample), the operations of legmodel.c's
+    rcond_sym3; 0 where it is not finite or not positive."""
+    a = [N[:, i // 3, i % 3] for i in range(9)]
+    with np.errstate(all="ignore"):
+        p1 = a[1] * a[1] + a[2] * a[2] + a[5] * a[5]
+        q = (a[0] + a[4] + a[8]) / 3.0
+        p2 = (a[0] - q) * (a[0] - q) + (a[4] - q) * (a[4] - q) + (a[8] - q) * (a[8] - q) \
+            + 2.0 * p1
+        p = np.sqrt(p2 / 6.0)
+        b = [(a[k] - (q if k % 4 == 0 else 0.0)) / p for k in range(9)]
+        r = (b[0] * (b[4] * b[8] - b[5] * b[7]) - b[1] * (b[3] * b[8] - b[5] * b[6])
+             + b[2] * (b[3] * b[7] - b[4] * b[6])) / 2.0
+        phi = np.where(r <= -1.0, np.pi / 3.0, np.where(r >= 1.0, 0.0,
+                                                        np.arccos(np.clip(r, -1, 1)) / 3.0))
+        e1 = q + 2.0 * p * np.cos(phi)
+        e3 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+        out = np.where(e1 > 0.0, e3 / e1, 0.0)
+        lo = np.minimum(np.minimum(a[0], a[4]), a[8])
+        hi = np.maximum(np.maximum(a[0], a[4]), a[8])
+        diag = np.where(hi > 0.0, lo / hi, 0.0)
+        out = np.where(p1 == 0.0, diag, out)
+    return np.where(np.isfinite(N).all(axis=(1, 2)), out, 0.0)
 
 
 def _cr_distance(J, theta, other, sigma):

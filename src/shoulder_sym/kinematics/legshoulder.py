@@ -1,11 +1,14 @@
 """The shoulder on a general leg model (:class:`LegShoulder`, ``Shoulder.from_legs``).
 
 No closed form is known for the general model (eq 8 loses its structure: the squared
-form involves all nine entries of S).  FK therefore seeds from the exact closed form of
-the nearest symmetric model (A-G fitted by least squares to the model's squared form,
-:meth:`LegModel.nearest_coefficients`, applied to rho - o) and runs Gauss-Newton on the
-four general leg residuals to convergence: the maximum-likelihood pose under i.i.d.
-Gaussian leg noise.  Every formula comes from the generated ``legmodel_*`` functions.
+form involves all nine entries of S).  FK is :func:`shoulder_sym.kinematics.general.
+general_fk`: the exact closed form of the nearest symmetric model (A-G fitted by least
+squares to the model's squared form, :meth:`LegModel.nearest_coefficients`), one
+first-order model correction, ``steps`` Gauss-Newton steps on the rotation matrix and a
+check pass that certifies convergence; the symmetric path's trust rules on the general
+model for the samples that pass is not certain (docs/general_fk.md).  The answer is the
+maximum-likelihood pose under i.i.d. Gaussian leg noise.  Every formula comes from the
+generated ``legmodel_*`` and ``general_fk_*`` functions.
 """
 
 from __future__ import annotations
@@ -136,21 +139,23 @@ class LegShoulder:
            errors: str | None = None, backend: str = "numpy") -> FKResult:
         """Forward kinematics on the general model: rho (..., 4) in m -> :class:`FKResult`.
 
-        method: "gauss-newton" (the only one: seed, then Gauss-Newton on the four legs).
-        theta0: start Gauss-Newton from these angles (rad) instead of the seed.
-        Statuses, first applicable in this order:
+        method: "gauss-newton" (the only one: seed, correction, Gauss-Newton on the legs).
+        theta0: start the Gauss-Newton steps from these angles (rad) instead of the seed
+            (the seeded answer is then one more ambiguity candidate).
+        Statuses, first applicable in this order (kinematics/general.py):
           NON_FINITE / NON_POSITIVE: a leg reading is NaN/inf, or rho_i - o_i <= 0;
-          UNREACHABLE: the nearest symmetric model has no real pose for rho - o and
-            Gauss-Newton from home explains no pose either;
-          SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma,
-            the rule of Shoulder.fk) or J^T J has rcond < RCOND_MIN at the solution;
-          NOT_CONVERGED: no step below STEP_TOL within MAX_ITER (checked before
-            INCONSISTENT, as Shoulder.fk does for its iterative methods);
-          INCONSISTENT: |n . r| > factor sigma, n the unit left-null vector of the
-            general leg Jacobian, r = rho - ik(theta);
-          NOT_CONVERGED: the explained part of the residual sqrt(|r|^2 - (n . r)^2)
-            exceeds ACCEPT_FACTOR sigma (the answer is not the maximum-likelihood pose);
-          OUT_OF_WORKSPACE: |theta_i| > half_range.
+          UNREACHABLE: the nearest symmetric model has no real pose for rho - o, and
+            neither Gauss-Newton from there nor any candidate explains the legs;
+          SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma),
+            J^T J has rcond < RCOND_MIN at the answer, or a second, distinct pose in the
+            workspace is accepted about as well (the ambiguity candidates);
+          NOT_CONVERGED: no pose found that is within ACCEPT_FACTOR sigma of the
+            maximum-likelihood pose although the legs may be consistent (a solver miss,
+            never reported as INCONSISTENT);
+          INCONSISTENT: |n . r| > factor sigma at the best pose found (and every candidate),
+            n the unit left-null vector of the general leg Jacobian, r = rho - ik(theta);
+          OUT_OF_WORKSPACE: |theta_i| > half_range + (factor + ACCEPT_FACTOR) sqrt(CRLB_ii)
+            (the noise margin).
         errors: "status" or "raise" (FKError on the first bad sample); default "raise"
             for one (4,) sample, "status" for a batch.
         """

@@ -67,6 +67,9 @@ BUILD_POSES = 4000
 #: Up to this half range (rad, +-30 deg) the ambiguity candidates are screened (symmetric
 #: screens plus :func:`model_error`); beyond, every sample's candidates are polished.
 SCREENED_HALF_RANGE = schema.DEFAULT_HALF_RANGE
+#: :func:`model_error`'s factor on the sampled range (the sample's range is below the
+#: workspace's).
+MODEL_ERROR_MARGIN = 1.25
 #: The model's four-leg Jacobian must have cond <= this over the declared workspace (the
 #: symmetric model's bound, geometry.MAX_CONDITION).
 MAX_CONDITION = _geometry.MAX_CONDITION
@@ -587,21 +590,24 @@ def choose_steps(params, half_range: float, n: int = BUILD_POSES, seed: int = 0)
 
 def model_error(params, seed_coeffs, half_range: float, n: int = BUILD_POSES,
                 seed: int = 0) -> float:
-    """The screen allowance (m) for the nearest symmetric model's error: twice the largest
-    |(rho_i - o_i) - rho_sym_i| over ``n`` seeded poses in the declared workspace (an
-    alternative comes from the symmetric model corrected at the answer, so its error is
-    up to the model difference at two poses).  ``inf`` (no screens: every sample's
-    candidates are polished) for half_range > SCREENED_HALF_RANGE: beyond +-30 deg the
-    general model's second solutions lie anywhere relative to the screens (measured on
-    a 1 mm robot at +-60 deg: alternatives up to 9, mirrors up to 19 times this
-    allowance)."""
+    """The screen allowance (m) for the nearest symmetric model's error: MODEL_ERROR_MARGIN
+    times the largest range, over ``n`` seeded poses in the declared workspace, of a leg's
+    difference (rho_i - o_i) - rho_sym_i.  An alternative (or the mirror) comes from the
+    symmetric model corrected at the answer, and a second pose of the general model meets
+    that correction's error at another pose: the difference of the model error at two
+    poses of the workspace, at most its range there (its constant part cancels).
+    ``inf`` (no screens: every sample's candidates are polished) for half_range >
+    SCREENED_HALF_RANGE: beyond +-30 deg the general model's second solutions lie anywhere
+    relative to the screens (measured on a 1 mm robot at +-60 deg: alternatives up to 9,
+    mirrors up to 19 times twice the largest leg difference)."""
     if half_range > SCREENED_HALF_RANGE + schema.WORKSPACE_TOL:
         return math.inf
     params = tuple(float(v) for v in params)
     theta = _poses(half_range, n, seed)
     rho = _ik(params, theta) - np.asarray(params[24:])
     sym = np.asarray(gen.ik(*tuple(seed_coeffs), *theta.T)).reshape(-1, 4)
-    return float(2.0 * np.max(np.abs(rho - sym)))
+    d = rho - sym
+    return float(MODEL_ERROR_MARGIN * np.max(np.max(d, axis=0) - np.min(d, axis=0)))
 
 
 def condition_number(params, half_range: float) -> float:

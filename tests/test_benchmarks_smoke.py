@@ -39,7 +39,7 @@ def test_quick_benchmark_writes_results(tmp_path):
                     or r["note"].startswith("build failed")), r["note"]
     numpy_fk = next(r for r in data["rows"] if r["key"] == "fk_closed_numpy_1000")
     assert numpy_fk["error"] < 1e-12 and numpy_fk["ok"] == 1000 and numpy_fk["peak_bytes"] > 0
-    assert len(data["targets"]) == 9  # issue 12's, each beside its row
+    assert len(data["targets"]) == 14  # 9 of the closed form, 5 of the general model
     for t in data["targets"]:
         assert {"target", "row", "limit", "value", "pass", "detail"} <= t.keys()
         assert t["row"] in keys

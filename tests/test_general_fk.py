@@ -117,3 +117,17 @@ def test_theta0_and_single_sample_paths():
         assert one.status == batch.status[i]
         assert np.array_equal(one.theta, batch.theta[i])
         assert one.residual == batch.residual[i] and one.redundancy == batch.redundancy[i]
+
+
+def test_second_minimum_within_the_noise_is_not_the_answer():
+    """Exact legs at +-60 deg where Gauss-Newton ends in a second minimum 0.02 rad from the
+    truth, within the noise of it (Cramer-Rao distance < DISTINCT_FACTOR) but fitting the
+    legs worse (residual ~1e-6 m): the candidate that fits better is the answer (found in
+    the 1e5-pose trust cells; before this rule these six came back OK 0.012-0.020 rad off)."""
+    cases = ((1e-3, [9047, 11560, 84591]), (3e-3, [21893, 59050, 61361]))
+    for attach, idx in cases:
+        sh = Shoulder.from_legs(robot(attach), half_range=H60)
+        th = poses(100_000, H60, seed=8)[idx]
+        for be in backends():
+            res = sh.fk(sh.ik(th), backend=be)
+            assert res.ok.all() and np.max(np.abs(res.theta - th)) <= 1e-12

@@ -386,6 +386,11 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
                 ++nstart;
             }
         }
+        const double tiny = (1e-3 * sigma) * (1e-3 * sigma);
+        double close_cost = 4.0 * (*res) * (*res);
+        candidate close;
+        int have_close = 0, swapped = 0;
+        memset(&close, 0, sizeof close);
         for (s = 0; s < nstart; ++s) {
             candidate c;
             int cv, cfin, passes;
@@ -396,10 +401,13 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
             cfin = all_finite(c.theta, 3);
             passes = cv && cfin && fabs(c.redundancy) <= fs
                      && explained_of(c.residual, c.redundancy) <= SHOULDER_ACCEPT_FACTOR * sigma;
-            if (passes && (!found || cr_distance(jac, th, c.theta, sigma)
-                                     > SHOULDER_DISTINCT_FACTOR)
-                && !outside(m, c.theta, sigma, factor, half_range)) {
-                cand[ncand++] = c;
+            if (!passes) continue;
+            if (!found || cr_distance(jac, th, c.theta, sigma) > SHOULDER_DISTINCT_FACTOR) {
+                if (!outside(m, c.theta, sigma, factor, half_range)) cand[ncand++] = c;
+            } else if (4.0 * c.residual * c.residual + tiny < close_cost) {
+                close = c; /* a second minimum within the noise of the answer */
+                close_cost = 4.0 * c.residual * c.residual;
+                have_close = 1;
             }
         }
         if (ncand) {
@@ -442,7 +450,15 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
                 *red = c->redundancy;
                 conv = explains = consistent = 1;
                 seed_bad = ambiguous = 0;
+                swapped = 1;
             }
+        }
+        /* that second minimum fits the legs better: the maximum-likelihood pose */
+        if (have_close && !singular && !swapped) {
+            for (k = 0; k < 3; ++k) th[k] = close.theta[k];
+            for (k = 0; k < 4; ++k) nl[k] = close.null[k];
+            *res = close.residual;
+            *red = close.redundancy;
         }
     }
     {

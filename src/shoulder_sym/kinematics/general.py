@@ -460,6 +460,7 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     keep = forward.rows_all(np.isfinite(start))
     at, start = at[keep], start[keep]
     singular = np.zeros(m, dtype=bool)
+    swapped = np.zeros(m, dtype=bool)
     if at.size:
         cth, ccv, cres, cred, cnull = polish(params, work[at], start)
         cfin = forward.rows_all(np.isfinite(cth))
@@ -500,6 +501,18 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
                     cnull[j]
                 conv[i] = explains[i] = consistent[i] = True
                 seed_bad[i] = ambiguous[i] = False
+                swapped[i] = True
+        # a second minimum within the noise of the answer (not distinct) that fits the legs
+        # better is the maximum-likelihood pose: Gauss-Newton ended in the other one
+        close = np.flatnonzero(passes & ~distinct & found[at])
+        tiny = (1e-3 * sigma) * (1e-3 * sigma)
+        for j in close[np.argsort(at[close], kind="stable")]:
+            i = at[j]
+            if singular[i] or swapped[i]:
+                continue
+            if 4 * cres[j] * cres[j] + tiny < 4 * residual[i] * residual[i]:
+                theta[i], residual[i], redundancy[i], null[i] = cth[j], cres[j], cred[j], \
+                    cnull[j]
     fin = forward.rows_all(np.isfinite(theta))
     _, N = _normal(params, np.where(fin[:, None], theta, 0.0))
     rcond = np.where(fin, _rcond(N), 0.0)

@@ -47,6 +47,7 @@ _INPUTS = {
     "load": ("const double load[9]", "load", lambda s, k: f"load[{k}]"),
     "gravity": ("const double gravity[3]", "gravity", lambda s, k: f"gravity[{k}]"),
     "trig": ("const double trig[6]", "trig", lambda s, k: f"trig[{k}]"),
+    "rotation": ("const double S[9]", "S", lambda s, k: f"S[{k}]"),
 }
 
 

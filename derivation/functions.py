@@ -14,6 +14,7 @@ import sympy as sp
 from .closed_form import CIRCLE_SWITCH, alternatives, derive_closed_form, theta_from_rows
 from .codegen import FunctionSpec, Output, hoist_constants
 from .dynamics import dynamics_specs
+from .general_fk import general_fk_specs
 from .legmodel import legmodel_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
@@ -377,6 +378,7 @@ def specs() -> list[FunctionSpec]:
         *fast_specs(),  # the lean closed form (derivation/fast.py)
         *statics_specs(),
         *legmodel_specs(),  # the general leg model (derivation/legmodel.py)
+        *general_fk_specs(),  # its fast FK kernels (derivation/general_fk.py)
         *three_leg_specs(),
         *dynamics_specs(),  # kinetics: equations of motion (derivation/dynamics.py)
     ]

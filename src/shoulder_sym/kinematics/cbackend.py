@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import math
 from importlib import resources
 from typing import NamedTuple
 
@@ -251,3 +252,32 @@ def inverse_dynamics_forces(c: tuple, theta, theta_dot, theta_ddot, load, gravit
                                 torque, forces, min_norm, direction)
     return (torque.reshape(shape + (3,)), forces.reshape(shape + (4,)),
             min_norm.reshape(shape + (4,)), direction.reshape(shape + (4,)))
+def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, theta0,
+               sigma: float, factor: float, model_err: float) -> tuple:
+    """General-model FK in C (src/c/general_fk.c), the twin of
+    :func:`shoulder_sym.general.general_fk` (same arguments; ``c`` is recomputed in C from
+    the parameters).  Returns (theta, residual, redundancy, status, raw_theta, detectable)
+    over the rows of ``rho`` (n, 4) m."""
+    if not (type(sigma) is float and type(factor) is float and type(half_range) is float
+            and 0.0 < sigma < math.inf and 0.0 < factor < math.inf
+            and 0.0 < half_range < math.inf):  # validated floats skip the generic checks
+        sigma, factor, half_range = _checks(sigma, factor, half_range)
+    lib = _lib()
+    r = _rows(rho, 4)
+    n = r.shape[0]
+    t0 = None if theta0 is None else _rows(theta0, 3)
+    theta, raw = np.empty((n, 3)), np.empty((n, 3))
+    residual, redundancy, null = np.empty(n), np.empty(n), np.empty((n, 4))
+    status = np.empty(n, dtype=np.intc)
+    lib.general_fk(tuple(params), int(steps), float(model_err), r, t0, sigma, factor,
+                   half_range, theta, raw, residual, redundancy, null, status)
+    status = status.astype(np.int64)
+    detectable = np.abs(null, out=null)
+    with np.errstate(divide="ignore"):
+        np.divide(factor * sigma, detectable, out=detectable)
+    if n == 1:
+        if status[0] != 0:
+            detectable[0] = np.nan
+    else:
+        detectable[status != 0] = np.nan
+    return theta, residual, redundancy, status, raw, detectable

@@ -2,16 +2,20 @@
 (:class:`GeneralLegs`; users go through :class:`~shoulder_sym.Shoulder`).
 
 No closed form is known for the general model (eq 8 loses its structure: the squared
-form involves all nine entries of S).  FK therefore seeds from the exact closed form of
-the nearest symmetric model (A-G fitted by least squares to the model's squared form,
-:meth:`LegModel.nearest_coefficients`, applied to rho - o) and runs Gauss-Newton on the
-four general leg residuals to convergence: the maximum-likelihood pose under i.i.d.
-Gaussian leg noise.  Every formula comes from the generated ``legmodel_*`` functions.
+form involves all nine entries of S).  FK is :func:`shoulder_sym.kinematics.general.
+general_fk`: the exact closed form of the nearest symmetric model (A-G fitted by least
+squares to the model's squared form, :meth:`LegModel.nearest_coefficients`), one
+first-order model correction, ``steps`` Gauss-Newton steps on the rotation matrix and a
+check pass that certifies convergence; the symmetric path's trust rules on the general
+model for the samples that pass is not certain (docs/general_fk.md).  The answer is the
+maximum-likelihood pose under i.i.d. Gaussian leg noise.  Every formula comes from the
+generated ``legmodel_*`` and ``general_fk_*`` functions.
 """
 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -19,7 +23,8 @@ from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
-from shoulder_sym.kinematics import cbackend, forward
+from shoulder_sym.kinematics import cbackend, forward, general
+from shoulder_sym.kinematics.general import gauss_newton  # noqa: F401 (calibration's)
 from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.strategies import BACKENDS, FKOptions, raise_first, start_poses
 from shoulder_sym.model.legmodel import LegModel
@@ -66,6 +71,10 @@ class GeneralLegs:
         self._offset = model.offset.copy()
         self.seed_coefficients = model.nearest_coefficients()
         self._c = self.seed_coefficients.as_tuple()
+        #: fast-pass Gauss-Newton steps, screen allowance for the model error (m) and the
+        #: largest condition number over the declared workspace (general.build)
+        self.steps, self.model_error, self.condition = _build(self._m, self._c,
+                                                              self.half_range)
 
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
@@ -120,25 +129,27 @@ class GeneralLegs:
         """Forward kinematics on the general model: rho (..., 4) in m -> :class:`FKResult`,
         with the options of :meth:`Shoulder.fk` already validated (``opts``).
 
-        method "closed": the exact closed form of the nearest symmetric model (eq 12 and
-            its reduction, on rho - o) as the seed, then Gauss-Newton on the four general
-            leg residuals to convergence: the maximum-likelihood pose, so ``refine`` changes
-            nothing; ``theta0``, when given, replaces the seed (a warm start).
+        method "closed": kinematics/general.py: the nearest symmetric model's closed form,
+            one model correction, Gauss-Newton on the rotation, certified convergence, and
+            the symmetric path's checks (the maximum-likelihood pose, so ``refine`` changes
+            nothing); ``theta0``, when given, starts the Gauss-Newton steps (the seeded
+            answer is then one more ambiguity candidate).
         method "least-squares": SciPy ``least_squares`` on the four general leg residuals
-            from ``theta0`` (default home), then the same checks.
-        Statuses, first applicable in this order:
+            from ``theta0`` (default home); its answer starts the same solver and checks.
+        Statuses, first applicable in this order (kinematics/general.py):
           NON_FINITE / NON_POSITIVE: a leg reading is NaN/inf, or rho_i - o_i <= 0;
-          UNREACHABLE: the nearest symmetric model has no real pose for rho - o and
-            Gauss-Newton from home explains no pose either;
-          SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma,
-            the rule of Shoulder.fk) or J^T J has rcond < RCOND_MIN at the solution;
-          NOT_CONVERGED: no step below STEP_TOL within MAX_ITER (checked before
-            INCONSISTENT, as Shoulder.fk does for its iterative methods);
-          INCONSISTENT: |n . r| > factor sigma, n the unit left-null vector of the
-            general leg Jacobian, r = rho - ik(theta);
-          NOT_CONVERGED: the explained part of the residual sqrt(|r|^2 - (n . r)^2)
-            exceeds ACCEPT_FACTOR sigma (the answer is not the maximum-likelihood pose);
-          OUT_OF_WORKSPACE: |theta_i| > half_range.
+          UNREACHABLE: the nearest symmetric model has no real pose for rho - o, and
+            neither Gauss-Newton from there nor any candidate explains the legs;
+          SINGULAR: the seed's circle branch is ambiguous (circle_margin < 2 factor sigma),
+            J^T J has rcond < RCOND_MIN at the answer, or a second, distinct pose in the
+            workspace is accepted about as well (the ambiguity candidates);
+          NOT_CONVERGED: no pose found that is within ACCEPT_FACTOR sigma of the
+            maximum-likelihood pose although the legs may be consistent (a solver miss,
+            never reported as INCONSISTENT);
+          INCONSISTENT: |n . r| > factor sigma at the best pose found (and every candidate),
+            n the unit left-null vector of the general leg Jacobian, r = rho - ik(theta);
+          OUT_OF_WORKSPACE: |theta_i| > half_range + (factor + ACCEPT_FACTOR) sqrt(CRLB_ii)
+            (the noise margin).
         """
         if opts.method == "quasi-closed":
             raise InputError("method='quasi-closed' is the paper's method for the symmetric "
@@ -158,141 +169,43 @@ class GeneralLegs:
             errors = "raise" if r.ndim == 1 else "status"
         shape = r.shape[:-1]
         flat = r.reshape(-1, 4)
-        n = flat.shape[0]
         if theta0 is not None:  # numeric, finite, broadcast to shape + (3,): (n, 3) rad
             theta0 = start_poses(theta0, shape)
         elif method == "least-squares":
             theta0 = start_poses(None, shape)
         if use_c:
             return self._fk_c(flat, shape, theta0, sigma, factor, errors, method)
-        status = np.zeros(n, dtype=np.int64)
-        finite = forward.rows_all(np.isfinite(flat))
-        good = finite & forward.rows_all(flat - self._offset > 0)
-        status[~finite] = Status.NON_FINITE
-        status[finite & ~good] = Status.NON_POSITIVE
-        work = np.where(good[:, None], flat, self.ik(np.zeros(3)))
-
-        def flag(mask, code):
-            if mask.any():
-                status[(status == Status.OK) & mask] = code
-
-        if theta0 is None:
-            out = forward.closed(self._c, work - self._offset)
-            seed = out.theta
-            seed_bad = ~((out.reach > 0) & (out.circle_disc >= 0)
-                         & forward.rows_all(np.isfinite(seed)))
-            seed = np.where(seed_bad[:, None], 0.0, seed)
-            ambiguous = out.circle_margin < 2 * factor * sigma
-        else:
-            seed = np.array(theta0)
-            seed_bad = ambiguous = np.zeros(n, dtype=bool)
         if method == "least-squares":
-            theta, conv = forward.least_squares(self._m, work, seed, gen.legmodel_ik,
-                                                gen.legmodel_ik_jacobian)
-            rcond = _rcond(self._m, theta)
-        else:
-            theta, conv, rcond = gauss_newton(self._m, work, seed)
-        with np.errstate(all="ignore"):
-            cols = (*work[0].tolist(), *theta[0].tolist()) if n == 1 else (*work.T, *theta.T)
-            lc = gen.legmodel_leg_check(*self._m, *cols)
-            residual = np.asarray(lc.residual, dtype=np.float64).reshape(n)
-            redundancy = np.asarray(lc.redundancy, dtype=np.float64).reshape(n)
-            null = np.asarray(lc.null, dtype=np.float64).reshape(n, 4)
-            explained = np.sqrt(np.maximum(4 * residual**2 - redundancy**2, 0.0))
-        explains = conv & (explained <= schema.ACCEPT_FACTOR * sigma)
-        flag(seed_bad & ~explains, Status.UNREACHABLE)
-        flag(ambiguous | ~(rcond >= RCOND_MIN), Status.SINGULAR)
-        flag(~conv, Status.NOT_CONVERGED)  # before INCONSISTENT, as in Shoulder.fk
-        flag(~(np.abs(redundancy) <= factor * sigma), Status.INCONSISTENT)
-        flag(~explains, Status.NOT_CONVERGED)
-        flag(forward.rows_any(~(np.abs(theta) <= self.half_range + WORKSPACE_TOL)),
-             Status.OUT_OF_WORKSPACE)
-        raw = theta.copy()
-        ok = status == Status.OK
-        with np.errstate(divide="ignore"):
-            detectable = np.where(ok[:, None], factor * sigma / np.abs(null), np.nan)
-        if not ok.all():
-            theta = np.where(ok[:, None], theta, np.nan)
-            residual = np.where(good, residual, np.nan)
-            redundancy = np.where(good, redundancy, np.nan)
-            if errors == "raise":
-                raise_first(status, shape, flat)
+            start = np.where(forward.rows_all(np.isfinite(flat))[:, None], flat,
+                             self.ik(np.zeros(3)))
+            t, _ = forward.least_squares(self._m, start, np.array(theta0), gen.legmodel_ik,
+                                         gen.legmodel_ik_jacobian)
+            theta0 = np.where(np.isfinite(t), t, 0.0)
+        theta, residual, redundancy, status, raw, detectable = general.general_fk(
+            self._m, self._c, self.steps, self.half_range, flat, theta0, sigma, factor,
+            self.model_error)
+        if errors == "raise" and not (status == Status.OK).all():
+            raise_first(status, shape, flat)
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw,
                                    detectable)
 
     def _fk_c(self, flat, shape, theta0, sigma, factor, errors, method) -> FKResult:
-        """fk through src/c/legmodel.c (the same rules; raw_theta NaN for NON_FINITE and
-        NON_POSITIVE input)."""
-        n = flat.shape[0]
-        rho = np.ascontiguousarray(flat, dtype=np.float64)
-        t0 = None if theta0 is None else _rows(theta0, 3)  # validated by fk (start_poses)
-        theta, raw = np.empty((n, 3)), np.empty((n, 3))
-        residual, redundancy = np.empty(n), np.empty(n)
-        status = np.empty(n, dtype=np.intc)
-        bad = cbackend.library().legmodel_fk(self._m, rho, t0, sigma, factor, self.half_range,
-                                          theta, raw, residual, redundancy, status)
-        status = status.astype(np.int64)
-        if bad and errors == "raise":
+        """fk through src/c/general_fk.c (the same rules as general.general_fk)."""
+        theta, residual, redundancy, status, raw, detectable = general.general_fk(
+            self._m, self._c, self.steps, self.half_range, flat, theta0, sigma, factor,
+            self.model_error, backend="c")
+        if errors == "raise" and not (status == Status.OK).all():
             raise_first(status, shape, flat)
-        ok = status == Status.OK
-        detectable = np.full((n, 4), np.nan)
-        if ok.any():  # n from the generated numpy kernel at the C answer
-            with np.errstate(all="ignore"):
-                lc = gen.legmodel_leg_check(*self._m, *rho[ok].T, *theta[ok].T)
-                detectable[ok] = factor * sigma / np.abs(np.asarray(lc.null).reshape(-1, 4))
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw,
                                    detectable)
 
 
-def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,
-                 tol: float = STEP_TOL):
-    """Gauss-Newton on rho (n, 4) - legmodel_ik(theta) from theta (n, 3) (rad).
-
-    Returns (theta, converged, rcond of J^T J at the result); each sample stops once
-    its step is below ``tol`` (rad) in every angle, so converged samples stop costing.
-    """
-    theta = np.array(theta, dtype=np.float64)
-    n = theta.shape[0]
-    conv = np.zeros(n, dtype=bool)
-    active = np.arange(n)
-    with np.errstate(all="ignore"):
-        for _ in range(max_iter):
-            th = theta[active]
-            k = active.size
-            # one sample: Python floats (scalar arithmetic, ~10x faster than 1-element arrays)
-            args = (*m, *(th[0].tolist() if k == 1 else (th[:, 0], th[:, 1], th[:, 2])))
-            resid = rho[active] - np.reshape(gen.legmodel_ik(*args), (k, 4))
-            J = np.reshape(gen.legmodel_ik_jacobian(*args), (k, 4, 3))
-            JtJ = np.einsum("nki,nkj->nij", J, J)
-            Jtr = np.einsum("nki,nk->ni", J, resid)
-            fin = np.isfinite(JtJ).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1)
-            JtJ[~fin] = np.eye(3)
-            Jtr[~fin] = 0.0
-            scale = np.trace(JtJ, axis1=1, axis2=2) / 3
-            solvable = fin & (np.linalg.det(JtJ) > 1e-15 * scale**3)
-            step = np.full_like(Jtr, np.nan)
-            step[solvable] = np.linalg.solve(JtJ[solvable], Jtr[solvable][..., None])[..., 0]
-            theta[active] = th + np.where(solvable[:, None], step, 0.0)
-            done = solvable & (np.abs(step) <= tol).all(axis=1)
-            failed = ~solvable | ~np.isfinite(theta[active]).all(axis=1)
-            conv[active[done]] = True
-            active = active[~done & ~failed]
-            if active.size == 0:
-                break
-    return theta, conv, _rcond(m, theta)
-
-
-def _rcond(m: tuple, theta: np.ndarray) -> np.ndarray:
-    """Reciprocal condition number of J^T J (n) at theta (n, 3) rad; 0 where not finite."""
-    n = theta.shape[0]
-    with np.errstate(all="ignore"):
-        last = theta[0].tolist() if n == 1 else (theta[:, 0], theta[:, 1], theta[:, 2])
-        J = np.reshape(gen.legmodel_ik_jacobian(*m, *last), (n, 4, 3))
-        JtJ = np.einsum("nki,nkj->nij", J, J)
-        fin = np.isfinite(JtJ).all(axis=(1, 2))
-        JtJ[~fin] = 0.0
-        ev = np.linalg.eigvalsh(JtJ)
-        return np.where(fin, ev[:, 0] / ev[:, -1], 0.0)
+@lru_cache(maxsize=64)
+def _build(m: tuple, c: tuple, half_range: float) -> tuple:
+    """(steps, model_error, condition) of a model and workspace, once (general.py)."""
+    cond = general.condition_number(m, half_range)
+    return (general.choose_steps(m, half_range), general.model_error(m, c, half_range),
+            cond)
 
 
 def _stack(out, lead: tuple, trail: tuple) -> np.ndarray:

@@ -45,8 +45,8 @@ class Shoulder:
     nearest symmetric model and converges on its own legs).  Every method takes the same
     arguments and returns the same types, with the same status meanings, for both.
     ``half_range`` (rad) declares the workspace |theta_i| <= half_range used to flag
-    out-of-workspace poses; the paper's workspace is pi/6 (at most pi/3 for the symmetric
-    model, pi/6 for a general one: the range over which its FK acceptance is verified).
+    out-of-workspace poses; the paper's workspace is pi/6 (at most pi/3: the range over which
+    the FK acceptance test is verified, for both kinds of model).
     """
 
     def __init__(self, model, half_range: float = math.pi / 6):
@@ -56,13 +56,10 @@ class Shoulder:
         self.model = model
         self.half_range = as_positive_scalar(half_range, "half_range", "rad")
         general = isinstance(model, LegModel)
-        limit = schema.DEFAULT_HALF_RANGE if general else schema.MAX_HALF_RANGE
+        limit = schema.MAX_HALF_RANGE
         if self.half_range > limit:
-            what = ("pi/6 for a general leg model: the range over which its FK is verified "
-                    "(beyond it the seeded Gauss-Newton has no ambiguity check)" if general
-                    else "pi/3, the range over which the FK acceptance test is verified")
-            raise InputError(f"half_range must be <= {limit!r} rad ({what}); got "
-                             f"{half_range!r}")
+            raise InputError(f"half_range must be <= {limit!r} rad (pi/3, the range over "
+                             f"which the FK acceptance test is verified); got {half_range!r}")
         #: The model's generated pose kernels (ik, Jacobians, null direction).
         self.kernels = PoseKernels.of(model)
         #: max cond(d rho / d theta) over the workspace (GeometryError above MAX_CONDITION)

@@ -194,7 +194,7 @@ def geometry_leg_lengths() -> tuple:
 
 def three_leg_specs() -> list[FunctionSpec]:
     """Per excluded leg k (0-based): its four closed-form candidates and the Newton step."""
-    from .three_legs import candidates, step_outputs
+    from .three_legs import candidates, corrected_legs, step_outputs
 
     out = []
     for k in range(4):
@@ -232,6 +232,15 @@ def three_leg_specs() -> list[FunctionSpec]:
                 definitions=tuple(step["definitions"]),
             ),
         ]
+    out.append(FunctionSpec(
+        "fk_three_corrected_legs", (COEFF_IN, RHO_IN, THETA_IN),
+        (Output("rho_corrected", corrected_legs(), (4,),
+                "leg lengths of the nearest structured model whose squared legs match the "
+                "model's to first order at theta (m): the closed-form candidates at them are "
+                "the model's three-leg solutions near theta to first order"),),
+        "The three-leg seed correction (derivation/three_legs.py, corrected_legs): "
+        "rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)), q the eq 8 squared legs, q' those "
+        "of the nearest structured model."))
     return out
 
 

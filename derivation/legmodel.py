@@ -53,6 +53,8 @@ MODEL_IN = ("legmodel", PARAMETERS,
             "general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), "
             "offsets o_1..o_4; in C one array model[28] in this order")
 THETA_IN = ("theta", THETA, "ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx")
+COEFF_IN = ("coefficients", COEFFICIENT_SYMBOLS,
+            "eq 8 coefficients A, B, C, D, E, F, G (m^2) of the nearest symmetric model")
 GEOM_IN = ("geometry", GEOMETRY_SYMBOLS,
            "geometry l_b, l_p, l_d, l_k (m) and alpha (rad), paper section 3")
 RHO_IN = ("rho", rho, "leg lengths rho_1..rho_4 (m) as the sensors read them")
@@ -239,6 +241,22 @@ def leg_check_expressions() -> tuple:
     return tuple(resid), rms, redundancy, null
 
 
+@cache
+def three_seed_legs() -> tuple:
+    """Leg lengths (4) of the nearest symmetric model (coefficients A..G) that match the
+    general model's squared legs to first order at a pose theta: rho'_i = sqrt((rho_i -
+    o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), q the eq 8 squared legs.  Both squared forms are
+    linear in S (:func:`squared_form`, eq 8), so the symmetric model's three-leg solutions at
+    rho' are the general model's near theta to first order: the three-leg seeds of a general
+    model (the runtime's forward.three_leg_seeds)."""
+    from .functions import ik_squared
+
+    S = rotation()
+    q = ik_squared()
+    return tuple(sp.sqrt((rho[i] - OFFSET[i]) ** 2 - g + q[i])
+                 for i, g in enumerate(squared_form(S)))
+
+
 def legmodel_specs() -> list[FunctionSpec]:
     """The general model's generated functions (after proving the reduction to eq 8)."""
     verify_legmodel_reduction()
@@ -258,6 +276,16 @@ def legmodel_specs() -> list[FunctionSpec]:
                     "squared form)"),),
             "Eq 8 coefficients nearest to a general model: the seed of its forward "
             "kinematics.",
+        ),
+        FunctionSpec(
+            "legmodel_three_seed_legs", (MODEL_IN, COEFF_IN, RHO_IN, THETA_IN),
+            (Output("rho_seed", three_seed_legs(), (4,),
+                    "leg lengths of the nearest symmetric model whose squared legs match the "
+                    "general model's to first order at theta (m)"),),
+            "The three-leg seed correction of a general model (derivation/legmodel.py, "
+            "three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), "
+            "q the eq 8 squared legs of the coefficients given (its nearest symmetric model).",
+            c=False,
         ),
         FunctionSpec(
             "legmodel_ik", (MODEL_IN, THETA_IN),

@@ -95,9 +95,20 @@ CONSTANTS = {
                             "abandons the seed (no root near it)"),
     "THREE_STEP_TOL": (1e-13, "three-leg FK: a candidate has converged when every angle "
                               "moved less (rad)"),
-    "THREE_THETA0_TOL": (0.05, "three-leg FK: the caller's bound on |theta0_i - theta_i| "
-                               "(rad); a candidate is plausible within it plus factor * sigma "
-                               "* spread_i, OK needs exactly one plausible candidate"),
+    "THREE_THETA0_TOL": (0.05, "three-leg FK: the default guess tolerance theta0_tol, the "
+                               "caller's bound on |theta0_i - theta_i| (rad); a candidate is "
+                               "plausible within it plus factor * sigma * spread_i, OK needs "
+                               "exactly one plausible candidate and no other within "
+                               "THREE_MARGIN * theta0_tol (plus noise)"),
+    "THREE_RESIDUAL_TOL": (1e-15, "three-leg FK: a candidate has also converged when every "
+                                  "used leg's residual rho - ik(theta) is within this (m): a "
+                                  "root to rounding, where an ill-conditioned step stalls "
+                                  "above THREE_STEP_TOL"),
+    "THREE_MARGIN": (2.0, "three-leg FK: OK needs the chosen branch within theta0_tol of "
+                          "theta0 and every other branch further than THREE_MARGIN * "
+                          "theta0_tol (plus noise, every angle's max-abs distance): no "
+                          "wrong branch is OK while |theta0 - truth| < THREE_MARGIN * "
+                          "theta0_tol"),
     "THREE_SAME_TOL": (1e-9, "three-leg FK: a complex-seeded candidate closer than this (rad, "
                              "every angle) to another one is the same pose"),
 }

@@ -158,6 +158,24 @@ def candidates(excluded: int, clamp: bool = True) -> dict:
 
 
 @cache
+def corrected_legs() -> tuple:
+    """Leg lengths (4) of the nearest structured model that match the true model's squared
+    legs to first order at a pose theta: rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)),
+    q the squared legs of eq 8 in A..G and q' those of the structured model
+    (:func:`structured_coefficients`).  q - q' is linear in S (0.5 % of the legs' terms for
+    the paper's printed A..G); the closed-form candidates at rho' are the true model's
+    solutions near theta to first order: a real pair of the true model that is a complex pair
+    of the structured one (near a three-leg singularity) becomes a real pair there."""
+    from .functions import ik_squared
+
+    kappa, k = structured_coefficients()
+    q = ik_squared()
+    sub = {B: k[0], C: kappa * k[0], D: k[1], E: kappa * k[1], F: k[2], G: kappa * k[2]}
+    return tuple(sp.sqrt(rho[i] ** 2 - q[i] + q[i].subs(sub, simultaneous=True))
+                 for i in range(4))
+
+
+@cache
 def step_outputs(excluded: int) -> dict:
     """Newton on the three legs other than ``excluded`` at theta: {"definitions": the
     placeholder chain, "step": J3^-1 (rho3 - ik3(theta)) (rad), "residual": rho3 - ik3(theta)

@@ -58,6 +58,7 @@ __all__ = [
     'fk_three_candidates_1',
     'fk_three_candidates_2',
     'fk_three_candidates_3',
+    'fk_three_corrected_legs',
     'fk_three_step_0',
     'fk_three_step_1',
     'fk_three_step_2',
@@ -77,6 +78,7 @@ __all__ = [
     'legmodel_null_direction',
     'legmodel_parameter_jacobian',
     'legmodel_squared_form',
+    'legmodel_three_seed_legs',
     'null_direction',
     'quasi_closed_terms',
     'quasi_closed_theta',
@@ -4546,6 +4548,66 @@ def legmodel_nearest_coefficients(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a
     return coefficients
 
 
+def legmodel_three_seed_legs(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """The three-leg seed correction of a general model (derivation/legmodel.py, three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), q the eq 8 squared legs of the coefficients given (its nearest symmetric model).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2) of the nearest symmetric model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rho_seed (..., 4): leg lengths of the nearest symmetric model whose squared legs match the general model's to first order at theta (m)
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_x)
+    x1 = numpy.sin(theta_z)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = numpy.cos(theta_z)
+    x6 = x4*x5
+    x7 = x2 + x3*x6
+    x8 = (C)*x7
+    x9 = -x8
+    x10 = numpy.cos(theta_y)
+    x11 = x10*x5
+    x12 = x1*x10
+    x13 = (a1z)*x10
+    x14 = x2*x3 + x6
+    del x2, x6
+    x15 = x0*x5
+    del x5
+    x16 = x15*x3 - x1*x4
+    x17 = x1*x3*x4 - x15
+    del x1, x15
+    x18 = -A
+    x19 = (D)*x14
+    x20 = (B)*x16
+    x21 = x10*x4
+    x22 = (G)*x21
+    x23 = (x18) + x19 + x22 - x20
+    x24 = (E)*x17
+    x25 = x0*x10
+    del x10
+    x26 = (F)*x25
+    x27 = x24 + x26
+    x28 = (x18) + x19 + x20 + x22
+    del x19, x20, x22
+    x29 = -x24 - x26
+    del x24, x26
+    rho_seed = numpy.empty(_shape + (4,))
+    rho_seed[..., 0] = numpy.sqrt((-(a1x*a1x) - (a1y*a1y) - (a1z*a1z) - (p1x*p1x) - (p1y*p1y) - (p1z*p1z)) + (2.0*p1x)*((a1x)*x11 + (a1y)*x12 - (a1z)*x3) + (2.0*p1y)*((a1x)*x16 + (a1y)*x14 + x0*x13) + (2.0*p1z)*((a1x)*x7 + (a1y)*x17 + x13*x4) + (((-o1) + rho_1)*((-o1) + rho_1)) - x23 - x27 - x9)
+    del x0, x13, x4
+    rho_seed[..., 1] = numpy.sqrt((-(a2x*a2x) - (a2y*a2y) - (a2z*a2z) - (p2x*p2x) - (p2y*p2y) - (p2z*p2z)) + (2.0*p2x)*((a2x)*x11 + (a2y)*x12 - (a2z)*x3) + (2.0*p2y)*((a2x)*x16 + (a2y)*x14 + (a2z)*x25) + (2.0*p2z)*((a2x)*x7 + (a2y)*x17 + (a2z)*x21) + (((-o2) + rho_2)*((-o2) + rho_2)) - x27 - x28 - x8)
+    del x27
+    rho_seed[..., 2] = numpy.sqrt((-(a3x*a3x) - (a3y*a3y) - (a3z*a3z) - (p3x*p3x) - (p3y*p3y) - (p3z*p3z)) + (2.0*p3x)*((a3x)*x11 + (a3y)*x12 - (a3z)*x3) + (2.0*p3y)*((a3x)*x16 + (a3y)*x14 + (a3z)*x25) + (2.0*p3z)*((a3x)*x7 + (a3y)*x17 + (a3z)*x21) + (((-o3) + rho_3)*((-o3) + rho_3)) - x23 - x29 - x8)
+    del x23, x8
+    rho_seed[..., 3] = numpy.sqrt((-(a4x*a4x) - (a4y*a4y) - (a4z*a4z) - (p4x*p4x) - (p4y*p4y) - (p4z*p4z)) + (2.0*p4x)*((a4x)*x11 + (a4y)*x12 - (a4z)*x3) + (2.0*p4y)*((a4x)*x16 + (a4y)*x14 + (a4z)*x25) + (2.0*p4z)*((a4x)*x7 + (a4y)*x17 + (a4z)*x21) + (((-o4) + rho_4)*((-o4) + rho_4)) - x28 - x29 - x9)
+    del x11, x12, x14, x16, x17, x21, x25, x28, x29, x3, x7, x9
+    return rho_seed
+
+
 def legmodel_ik(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
     """Inverse kinematics of the general leg model (no symmetry assumed).
 
@@ -7178,6 +7240,81 @@ def fk_three_step_3(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, th
     spread[..., 2] = x55*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
     del p18, p19, p20, x55
     return FkThreeStep3(step, residual, spread)
+
+
+def fk_three_corrected_legs(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """The three-leg seed correction (derivation/three_legs.py, corrected_legs): rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)), q the eq 8 squared legs, q' those of the nearest structured model.
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        rho_corrected (..., 4): leg lengths of the nearest structured model whose squared legs match the model's to first order at theta (m): the closed-form candidates at them are the model's three-leg solutions near theta to first order
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.cos(theta_x)
+    x1 = numpy.cos(theta_z)
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = numpy.sin(theta_x)
+    x5 = numpy.sin(theta_z)
+    x6 = x4*x5
+    x7 = x2 + x3*x6
+    x8 = (D)*x7
+    x9 = x1*x4
+    del x1
+    x10 = x3*x9 - x0*x5
+    x11 = (B)*x10
+    x12 = numpy.cos(theta_y)
+    x13 = x0*x12
+    x14 = (G)*x13
+    x15 = B + D + F
+    x16 = C + E + G
+    x17 = (1.0/((1.0 + (x16*x16)/(x15*x15))))
+    x18 = x16/x15
+    x19 = x17*(B + C*x18)
+    x20 = (x19)*x10
+    del x10
+    x21 = x17*(D + E*x18)
+    x22 = (-x21)*x7
+    del x7
+    x23 = x17*(F + G*x18)
+    x24 = (-x18*x23)*x13
+    del x13
+    x25 = x14 + x20 + x22 + x24 + x8 - x11
+    x26 = x2*x3 + x6
+    del x2, x6
+    x27 = (C)*x26
+    x28 = (x18*x19)*x26
+    del x26
+    x29 = x28 - x27
+    x30 = x0*x3*x5 - x9
+    del x0, x3, x5, x9
+    x31 = (E)*x30
+    x32 = x12*x4
+    del x12, x4
+    x33 = (F)*x32
+    x34 = (x23)*x32
+    del x32
+    x35 = (x18*x21)*x30
+    del x30
+    x36 = x31 + x33 - x34 - x35
+    x37 = x27 - x28
+    del x27, x28
+    x38 = x11 + x14 + x22 + x24 + x8 - x20
+    del x11, x14, x20, x22, x24, x8
+    x39 = x34 + x35 - x31 - x33
+    del x31, x33, x34, x35
+    rho_corrected = numpy.empty(_shape + (4,))
+    rho_corrected[..., 0] = numpy.sqrt((rho_1*rho_1) + x25 + x29 + x36)
+    rho_corrected[..., 1] = numpy.sqrt((rho_2*rho_2) + x36 + x37 + x38)
+    del x36
+    rho_corrected[..., 2] = numpy.sqrt((rho_3*rho_3) + x25 + x37 + x39)
+    del x25, x37
+    rho_corrected[..., 3] = numpy.sqrt((rho_4*rho_4) + x29 + x38 + x39)
+    del x29, x38, x39
+    return rho_corrected
 
 
 def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

@@ -5250,3 +5250,70 @@ void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double r
     spread[1] = x55*sqrt((p15*p15) + (p16*p16) + (p17*p17));
     spread[2] = x55*sqrt((p18*p18) + (p19*p19) + (p20*p20));
 }
+
+/* The three-leg seed correction (derivation/three_legs.py, corrected_legs): rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)), q the eq 8 squared legs, q' those of the nearest structured model.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_corrected [4, row-major]: leg lengths of the nearest structured model whose squared legs match the model's to first order at theta (m): the closed-form candidates at them are the model's three-leg solutions near theta to first order
+ */
+void shoulder_gen_fk_three_corrected_legs(const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_corrected[4])
+{
+    const double B = c->B;
+    const double C = c->C;
+    const double D = c->D;
+    const double E = c->E;
+    const double F = c->F;
+    const double G = c->G;
+    const double rho_1 = rho[0];
+    const double rho_2 = rho[1];
+    const double rho_3 = rho[2];
+    const double rho_4 = rho[3];
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = cos(theta_x);
+    const double x1 = cos(theta_z);
+    const double x2 = x0*x1;
+    const double x3 = sin(theta_y);
+    const double x4 = sin(theta_x);
+    const double x5 = sin(theta_z);
+    const double x6 = x4*x5;
+    const double x7 = x2 + x3*x6;
+    const double x8 = (D)*x7;
+    const double x9 = x1*x4;
+    const double x10 = x3*x9 - x0*x5;
+    const double x11 = (B)*x10;
+    const double x12 = cos(theta_y);
+    const double x13 = x0*x12;
+    const double x14 = (G)*x13;
+    const double x15 = B + D + F;
+    const double x16 = C + E + G;
+    const double x17 = (1.0/((1.0 + (x16*x16)/(x15*x15))));
+    const double x18 = x16/x15;
+    const double x19 = x17*(B + C*x18);
+    const double x20 = (x19)*x10;
+    const double x21 = x17*(D + E*x18);
+    const double x22 = (-x21)*x7;
+    const double x23 = x17*(F + G*x18);
+    const double x24 = (-x18*x23)*x13;
+    const double x25 = x14 + x20 + x22 + x24 + x8 - x11;
+    const double x26 = x2*x3 + x6;
+    const double x27 = (C)*x26;
+    const double x28 = (x18*x19)*x26;
+    const double x29 = x28 - x27;
+    const double x30 = x0*x3*x5 - x9;
+    const double x31 = (E)*x30;
+    const double x32 = x12*x4;
+    const double x33 = (F)*x32;
+    const double x34 = (x23)*x32;
+    const double x35 = (x18*x21)*x30;
+    const double x36 = x31 + x33 - x34 - x35;
+    const double x37 = x27 - x28;
+    const double x38 = x11 + x14 + x22 + x24 + x8 - x20;
+    const double x39 = x34 + x35 - x31 - x33;
+    rho_corrected[0] = sqrt((rho_1*rho_1) + x25 + x29 + x36);
+    rho_corrected[1] = sqrt((rho_2*rho_2) + x36 + x37 + x38);
+    rho_corrected[2] = sqrt((rho_3*rho_3) + x25 + x37 + x39);
+    rho_corrected[3] = sqrt((rho_4*rho_4) + x29 + x38 + x39);
+}

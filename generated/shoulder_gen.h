@@ -74,8 +74,14 @@ extern "C" {
 /* three-leg FK: a candidate has converged when every angle moved less (rad) */
 #define SHOULDER_THREE_STEP_TOL 1e-13
 
-/* three-leg FK: the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate */
+/* three-leg FK: the default guess tolerance theta0_tol, the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate and no other within THREE_MARGIN * theta0_tol (plus noise) */
 #define SHOULDER_THREE_THETA0_TOL 0.05
+
+/* three-leg FK: a candidate has also converged when every used leg's residual rho - ik(theta) is within this (m): a root to rounding, where an ill-conditioned step stalls above THREE_STEP_TOL */
+#define SHOULDER_THREE_RESIDUAL_TOL 1e-15
+
+/* three-leg FK: OK needs the chosen branch within theta0_tol of theta0 and every other branch further than THREE_MARGIN * theta0_tol (plus noise, every angle's max-abs distance): no wrong branch is OK while |theta0 - truth| < THREE_MARGIN * theta0_tol */
+#define SHOULDER_THREE_MARGIN 2.0
 
 /* three-leg FK: a complex-seeded candidate closer than this (rad, every angle) to another one is the same pose */
 #define SHOULDER_THREE_SAME_TOL 1e-09
@@ -101,7 +107,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "0dce8616e0e9905a12c8b62e6e07f5c41eb965cc548ee12bafdd2fac74544899"
+#define SHOULDER_SOURCE_SHA256 "bcd54ec67741c65b2519b7240724698709a1defacff7b28fd839b1049890767d"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -383,6 +389,14 @@ void shoulder_gen_fk_three_candidates_3(const shoulder_coefficients *c, const do
  *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
  */
 void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* The three-leg seed correction (derivation/three_legs.py, corrected_legs): rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)), q the eq 8 squared legs, q' those of the nearest structured model.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_corrected [4, row-major]: leg lengths of the nearest structured model whose squared legs match the model's to first order at theta (m): the closed-form candidates at them are the model's three-leg solutions near theta to first order
+ */
+void shoulder_gen_fk_three_corrected_legs(const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_corrected[4]);
 
 #ifdef __cplusplus
 }

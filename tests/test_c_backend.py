@@ -236,31 +236,38 @@ def test_buffer_validation_in_the_extension():
 
 
 THREE_NAMES = ("THREE_MAX_ITER", "THREE_MAX_STEP", "THREE_STEP_TOL", "THREE_THETA0_TOL",
-               "THREE_SAME_TOL")
+               "THREE_SAME_TOL", "THREE_RESIDUAL_TOL", "THREE_MARGIN")
 
 
-@pytest.mark.parametrize("sigma, half", [(0.0, 0.5), (1e-5, 0.5), (0.0, PI3)])
-def test_fk_three_matches_numpy(sigma, half):
-    """The same seeds (libm atan2 in both), the same generated Newton steps: statuses
-    identical, angles and residuals equal (measured: bit for bit; bound 1e-12 rad)."""
+@pytest.mark.parametrize("sigma, half, guess", [
+    (0.0, 0.5, "uniform"), (1e-5, 0.5, "uniform"), (0.0, PI3, "uniform"),
+    (1e-4, 0.5, "normal"), (1e-5, 0.5, "none"), (1e-4, 0.5, "tol")])
+def test_fk_three_matches_numpy(sigma, half, guess):
+    """The same seeds (libm atan2 in both), the same generated Newton steps and the same
+    rule: statuses identical, angles and residuals equal (measured: bit for bit; bound
+    1e-12 rad), with theta0 off by uniform(+-0.05) or N(0, 0.02) rad, without theta0 (the
+    workspace rule) and with a caller's theta0_tol."""
     for name in THREE_NAMES:  # the C header takes these from derivation/schema.py too
         assert getattr(forward, name) == getattr(schema, name), name
     s = Shoulder.paper(half_range=max(half, math.pi / 6))
     rng = np.random.default_rng(405)
-    n = 20_000
+    n = 20_000 if guess == "uniform" else 5_000
     th = rng.uniform(-half, half, (n, 3))
-    t0 = th + rng.uniform(-0.05, 0.05, (n, 3))
+    t0 = th + (rng.normal(0.0, 0.02, (n, 3)) if guess == "normal"
+               else rng.uniform(-0.05, 0.05, (n, 3)))
+    t0 = None if guess == "none" else t0
+    tol = 0.03 if guess == "tol" else None
     rho = s.ik(th) + rng.normal(0.0, sigma, (n, 4))
     rho[::997, 1] = np.nan
     rho[5::1009, 2] = -0.1
     for excluded in range(4):
         legs = tuple(k for k in range(4) if k != excluded)
-        ref = s.fk(rho, legs=legs, theta0=t0, errors="status")
+        ref = s.fk(rho, legs=legs, theta0=t0, errors="status", theta0_tol=tol)
         out = cbackend.fk_three(s.coefficient_tuple, rho, excluded, t0, schema.DEFAULT_SIGMA,
-                                schema.DEFAULT_FACTOR, s.half_range)
+                                schema.DEFAULT_FACTOR, s.half_range, tol)
         assert np.array_equal(out.status, ref.status)
         ok = ref.status == Status.OK
-        assert np.mean(ok) > 0.8
+        assert np.mean(ok) > {"uniform": 0.8, "normal": 0.75}.get(guess, 0.3)
         assert np.max(np.abs(out.theta[ok] - ref.theta[ok])) <= 1e-12
         assert np.all(np.isnan(out.theta[~ok]))
         assert np.array_equal(np.isnan(out.residual), np.isnan(ref.residual))
@@ -305,7 +312,7 @@ def test_invalid_check_arguments(bad):
     assert lib.fk(c, rho, args["sigma"], args["factor"], args["half_range"], full, st) == 3
     assert st.tolist() == [schema.INVALID_ARGUMENT] * 3
     assert np.isnan(full).all()
-    assert lib.fk_three(c, rho, 1, np.zeros((3, 3)), args["sigma"], args["factor"],
+    assert lib.fk_three(c, rho, 1, np.zeros((3, 3)), 0.05, args["sigma"], args["factor"],
                         args["half_range"], theta, res, red, st) == 3
     assert st.tolist() == [schema.INVALID_ARGUMENT] * 3 and np.isnan(theta).all()
     out = cbackend.fk_scalar(c, rho[1], args["sigma"], args["factor"], args["half_range"])
@@ -323,7 +330,8 @@ def test_fk_three_warm_start_in_place_through_the_binding():
     ref = cbackend.fk_three(c, rho, 3, t0, 1e-5, 6.0, s.half_range)
     buf = t0.copy()
     res, red, st = np.empty(200), np.empty(200), np.empty(200, dtype=np.intc)
-    bad = cbackend._lib().fk_three(c, rho, 3, buf, 1e-5, 6.0, s.half_range, buf, res, red, st)
+    bad = cbackend._lib().fk_three(c, rho, 3, buf, schema.THREE_THETA0_TOL, 1e-5, 6.0,
+                                   s.half_range, buf, res, red, st)
     assert bad == ref.bad < 100
     assert st.tolist() == ref.status.tolist()
     np.testing.assert_array_equal(buf, ref.theta)

@@ -156,8 +156,8 @@ def test_statuses(nominal):
         sh.fk(rho[3])
     with pytest.raises(InputError, match="quasi-closed.*no such form"):
         sh.fk(rho, method="quasi-closed")
-    with pytest.raises(InputError, match="three-leg mode"):
-        sh.fk(rho, legs=(0, 1, 2))
+    three = sh.fk(rho, legs=(0, 1, 2), theta0=th)  # the three-leg mode runs (test_three_legs)
+    assert three.branches.shape == (len(rho), 9, 3) and sh.fk(rho).branches is None
     with pytest.raises(InputError, match="method must be one of"):
         sh.fk(rho, method="gauss-newton")
     with pytest.raises(InputError, match="backend"):

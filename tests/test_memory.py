@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from shoulder_sym import Shoulder
-from shoulder_sym.kinematics import cbackend, strategies
+from shoulder_sym.kinematics import cbackend, forward, strategies
 
 CHUNK = strategies.FK_CHUNK
 
@@ -46,7 +46,10 @@ def test_peak_memory_grows_at_most_150_bytes_a_sample(data, name):
         fn = memory.paths(s, rho[:n], theta0[:n], "(C)" in name)[name]
         peaks.append(memory.peak_bytes(fn)[0])
     growth = (peaks[1] - peaks[0]) / (large - small)
-    assert growth <= memory.TARGET_BYTES_PER_SAMPLE, f"{name}: {growth:.0f} B/sample"
+    # the three-leg result also holds every branch: M x 3 float64 a sample
+    allowed = memory.TARGET_BYTES_PER_SAMPLE + (
+        forward.M * 3 * 8 if "three legs" in name else 0)
+    assert growth <= allowed, f"{name}: {growth:.0f} B/sample"
     # and the fixed part stays that of a few chunks (~1 kB a sample of one chunk at most;
     # the three-leg enumeration holds five polished candidates a sample: ~3 kB)
     per_chunk = 3300 if "three legs" in name else 1100

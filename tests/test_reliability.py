@@ -156,13 +156,13 @@ def _wrong_ok(res, th, excluded, sigma):
 def test_three_legs_ok_answers_are_right(sigma):
     """Issue 11 item 9: over 2e4 poses per excluded leg, theta0 off by up to 0.05 rad, no OK
     answer is wrong (checks the ERRORS of the OK samples, not a proxy); measured: 0 of
-    8e4 for both, OK share 0.88 (`python -m shoulder_sym.faults --three-legs`)."""
+    8e4 for both, OK share 0.83 (`python -m shoulder_sym.faults --three-legs`)."""
     th, t0, rho = _three_leg_set(20_000, sigma, seed=11)
     for excluded in range(4):
         legs = tuple(k for k in range(4) if k != excluded)
         res = PAPER.fk(rho, legs=legs, theta0=t0, sigma=sigma or 1e-5)
         assert _wrong_ok(res, th, excluded, sigma).size == 0
-        assert res.ok.mean() > 0.85  # measured 0.88
+        assert res.ok.mean() > 0.8  # measured 0.83 (0.88 before the margin rule)
         if not sigma:
             assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-13  # round trip
 
@@ -241,10 +241,11 @@ FAR = [1.0, 1.0, 1.0]
     # the only plausible candidate: factor sigma spread = 6e-5 * 1000 = 0.06 > 0.05
     (([[0.0, 0.0, 0.0], FAR, FAR, FAR], [[1000.0, 10, 10], [10, 10, 10], [10, 10, 10],
                                          [10, 10, 10]], [0.0, 0.0, 0.0]), "ill_conditioned"),
-    # a candidate within the two noise radii (0.03 + 0.03) of the chosen one, but further
-    # than theta0_tol + its radius from theta0 (theta0 on the other side)
-    (([[0.0, 0.0, 0.0], [0.055, 0.0, 0.0], FAR, FAR],
-      [[500.0, 10, 10], [500.0, 10, 10], [10, 10, 10], [10, 10, 10]], [-0.05, 0, 0]),
+    # a candidate within the two noise radii (0.04 + 0.03) of the chosen one, but further
+    # than the margin THREE_MARGIN * theta0_tol + its radius from theta0 (theta0 on the
+    # other side)
+    (([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], FAR, FAR],
+      [[4e4 / 60, 10, 10], [500.0, 10, 10], [10, 10, 10], [10, 10, 10]], [-0.09, 0, 0]),
      "merging"),
     # nothing within theta0_tol of theta0
     (([[0.0, 0.0, 0.0], FAR, FAR, FAR], 10.0, [0.2, 0.0, 0.0]), "no_candidate"),
@@ -373,7 +374,7 @@ def test_three_legs_ill_conditioned_is_singular(rng):
     # SINGULAR, or WRONG_BRANCH where the polish stalls at rounding level (the root is
     # nearly double) so no candidate is left
     assert np.mean(res.status[ill] == Status.SINGULAR) > 0.95
-    assert res.ok[~ill].mean() > 0.9
+    assert res.ok[~ill].mean() > 0.85  # measured 0.878 (> 0.9 before the margin rule)
 
 
 def test_three_legs_bad_arguments():
@@ -418,8 +419,9 @@ def test_three_leg_flags_map_to_their_statuses(monkeypatch):
     rho = PAPER.ik(th)
     eye = np.vstack([np.eye(6, dtype=bool), np.zeros((1, 6), bool)])
 
-    def fake(c, r, excluded, theta0, sigma, factor):
-        return forward.ThreeLegs(th.copy(), *eye.T, np.ones(7, int))
+    def fake(c, r, excluded, theta0, sigma, factor, *args):
+        return forward.ThreeLegs(th.copy(), *eye.T, np.ones(7, int),
+                                 branches=np.full((7, forward.M, 3), np.nan))
 
     monkeypatch.setattr(forward, "three_legs", fake)
     res = PAPER.fk(rho, legs=(0, 1, 2), theta0=th)

@@ -589,8 +589,10 @@ static const candidates_fn CANDIDATES[4] = {
 static const step_fn STEPS[4] = {shoulder_gen_fk_three_step_0, shoulder_gen_fk_three_step_1,
                                  shoulder_gen_fk_three_step_2, shoulder_gen_fk_three_step_3};
 
-/* Seeds per sample: the four closed-form candidates and theta0 (forward.M). */
-#define THREE_SEEDS 5
+/* Seeds per sample: the four closed-form candidates, each re-solved at its corrected legs,
+ * and theta0 (forward.M, forward.CLOSED_SEEDS). */
+#define THREE_SEEDS 9
+#define THREE_CLOSED 8
 
 static int all_finite3(const double x[3])
 {
@@ -598,10 +600,11 @@ static int all_finite3(const double x[3])
 }
 
 /* Polish th[3] by Newton on the three legs (at most SHOULDER_THREE_MAX_ITER steps, until
- * every |step| < SHOULDER_THREE_STEP_TOL; a step above SHOULDER_THREE_MAX_STEP abandons
- * the seed); spread[3] gets sqrt(diag (J3^T J3)^-1) at the
- * final pose (at the last pose tried if not converged).  Returns 1 if converged; th is then
- * the polished pose, else it is left at the seed (forward.three_leg_candidates). */
+ * every |step| < SHOULDER_THREE_STEP_TOL or every used leg's residual is within
+ * SHOULDER_THREE_RESIDUAL_TOL; a step above SHOULDER_THREE_MAX_STEP abandons the seed);
+ * spread[3] gets sqrt(diag (J3^T J3)^-1) at the final pose (at the last pose tried if not
+ * converged).  Returns 1 if converged; th is then the polished pose, else it is left at the
+ * seed (forward.three_leg_candidates). */
 static int polish_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                         double th[3], double spread[3])
 {
@@ -614,6 +617,7 @@ static int polish_three(const shoulder_coefficients *c, const double rho[4], int
     if (!all_finite3(x)) return 0;
     for (it = 0; it < SHOULDER_THREE_MAX_ITER; ++it) {
         double big = 0.0;
+        int small = 1;
         STEPS[excluded_leg](c, rho, x, step, res, spread);
         for (i = 0; i < 3; ++i) {
             if (!(fabs(step[i]) <= SHOULDER_THREE_MAX_STEP)) return 0; /* and finite */
@@ -621,8 +625,9 @@ static int polish_three(const shoulder_coefficients *c, const double rho[4], int
         for (i = 0; i < 3; ++i) {
             x[i] += step[i];
             big = fabs(step[i]) > big ? fabs(step[i]) : big;
+            if (!(fabs(res[i]) <= SHOULDER_THREE_RESIDUAL_TOL)) small = 0;
         }
-        if (big < SHOULDER_THREE_STEP_TOL) {
+        if (big < SHOULDER_THREE_STEP_TOL || small) {
             if (!all_finite3(x)) return 0;
             STEPS[excluded_leg](c, rho, x, step, res, spread);
             for (i = 0; i < 3; ++i) th[i] = x[i];
@@ -641,24 +646,49 @@ static int within(const double a[3], const double b[3], const double tol[3], dou
     return 1;
 }
 
-int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
-                         int excluded_leg, const double theta0[3], double sigma,
-                         double factor, double half_range, double theta[3], double *residual,
-                         double *redundancy)
+/* The eight closed-form seeds (forward.three_leg_seeds): the four candidates, then
+ * candidate j of the closed form at the legs corrected at candidate j. */
+static void three_seeds(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
+                        double th[THREE_CLOSED][3], int real[THREE_CLOSED])
 {
-    double rho[4], t0[3], args[24], disc[8], th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
+    double args[24], disc[8], args2[24], disc2[8], rp[4];
+    int i, j;
+    CANDIDATES[excluded_leg](c, rho, args, disc);
+    for (j = 0; j < 4; ++j) {
+        for (i = 0; i < 3; ++i) th[j][i] = atan2(args[6 * j + 2 * i], args[6 * j + 2 * i + 1]);
+        real[j] = disc[2 * j] >= 0.0 && disc[2 * j + 1] >= 0.0;
+    }
+    for (j = 0; j < 4; ++j) {
+        shoulder_gen_fk_three_corrected_legs(c, rho, th[j], rp);
+        CANDIDATES[excluded_leg](c, rp, args2, disc2);
+        for (i = 0; i < 3; ++i) {
+            th[4 + j][i] = atan2(args2[6 * j + 2 * i], args2[6 * j + 2 * i + 1]);
+        }
+        real[4 + j] = disc2[2 * j] >= 0.0 && disc2[2 * j + 1] >= 0.0;
+    }
+}
+
+int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4],
+                          int excluded_leg, const double *theta0, double theta0_tol,
+                          double sigma, double factor, double half_range, double theta[3],
+                          double *residual, double *redundancy)
+{
+    double rho[4], t0[3] = {0.0, 0.0, 0.0}, th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
     double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, res4, red, legs[4];
-    double null4[4];
+    double null4[4], best_d, seed[THREE_CLOSED][3];
     const double zero[3] = {0.0, 0.0, 0.0};
     int real[THREE_SEEDS], conv[THREE_SEEDS], counted[THREE_SEEDS], plaus[THREE_SEEDS];
-    int status, i, j, k, count = 0, pick = -1, ill = 0, merging = 0, found = 0, unresolved = 0;
+    int status, i, j, k, count = 0, nnear = 0, pick = 0, ill = 0, merging = 0, found = 0;
+    int unresolved = 0, has;
+    const int guess = theta0 != NULL;
     /* Inputs first: theta may be theta0 (the warm start in place) or overlap rho. */
     copy_in(rho, rho_in, 4);
-    copy_in(t0, theta0, 3);
+    if (guess) copy_in(t0, theta0, 3);
     set_nan(theta, 3);
     if (residual) *residual = NAN;
     if (redundancy) *redundancy = NAN;
-    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)) {
+    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
+        || !(theta0_tol > 0.0 && theta0_tol < 3.141592653589793 / (2.0 * SHOULDER_THREE_MARGIN))) {
         return SHOULDER_INVALID_ARGUMENT;
     }
     status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
@@ -668,13 +698,14 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
     if (status != SHOULDER_OK) {
         return status;
     }
-    /* every solution: the closed-form candidates and theta0, each polished */
-    CANDIDATES[excluded_leg](c, rho, args, disc);
+    /* every solution: the closed-form seeds and theta0, each polished */
+    three_seeds(c, rho, excluded_leg, th, real);
+    for (i = 0; i < 3; ++i) th[THREE_CLOSED][i] = guess ? t0[i] : NAN;
+    real[THREE_CLOSED] = 0;
+    for (j = 0; j < THREE_CLOSED; ++j) {
+        for (i = 0; i < 3; ++i) seed[j][i] = th[j][i];
+    }
     for (j = 0; j < THREE_SEEDS; ++j) {
-        for (i = 0; i < 3; ++i) {
-            th[j][i] = j < 4 ? atan2(args[6 * j + 2 * i], args[6 * j + 2 * i + 1]) : t0[i];
-        }
-        real[j] = j < 4 && disc[2 * j] >= 0.0 && disc[2 * j + 1] >= 0.0;
         conv[j] = polish_three(c, rho, excluded_leg, th[j], spread[j]);
         counted[j] = all_finite3(th[j]) && (conv[j] || real[j]);
         for (i = 0; i < 3; ++i) {
@@ -682,18 +713,19 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
             radius[j][i] = isfinite(r) ? r : INFINITY;
         }
     }
-    /* a complex-seeded candidate that reached a pose another one has is the same pose */
-    for (j = 0; j < THREE_SEEDS; ++j) {
-        if (real[j]) continue;
-        for (k = 0; k < THREE_SEEDS; ++k) {
-            if (k != j && counted[k] && (real[k] || k < j)
-                && within(th[j], th[k], zero, SHOULDER_THREE_SAME_TOL)) {
+    /* a pose an earlier candidate has is the same one (its realness too) */
+    for (j = 1; j < THREE_SEEDS; ++j) {
+        for (k = 0; k < j; ++k) {
+            if (counted[k] && counted[j] && within(th[j], th[k], zero, SHOULDER_THREE_SAME_TOL)) {
+                real[k] = real[k] || real[j];
                 counted[j] = 0;
             }
         }
     }
-    /* plausible: within THREE_THETA0_TOL + factor * sigma * spread of theta0 */
+    /* plausible: within theta0_tol + radius of theta0 (in the workspace without one); near:
+     * within the margin THREE_MARGIN * theta0_tol + radius */
     for (j = 0; j < THREE_SEEDS; ++j) {
+        int inside = 1, nearj;
         dist[j] = INFINITY;
         if (counted[j]) {
             dist[j] = 0.0;
@@ -702,28 +734,57 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
                 dist[j] = g > dist[j] ? g : dist[j];
             }
         }
-        plaus[j] = counted[j] && within(th[j], t0, radius[j], SHOULDER_THREE_THETA0_TOL);
+        for (i = 0; i < 3; ++i) {
+            if (!(fabs(th[j][i]) <= half_range + SHOULDER_WORKSPACE_TOL + radius[j][i])) {
+                inside = 0;
+            }
+        }
+        plaus[j] = counted[j] && (guess ? within(th[j], t0, radius[j], theta0_tol) : inside);
+        nearj = counted[j] && (guess ? within(th[j], t0, radius[j],
+                                              SHOULDER_THREE_MARGIN * theta0_tol)
+                                     : plaus[j]);
         count += plaus[j];
+        nnear += nearj;
         found += counted[j];
-        /* a complex seed whose polish failed near theta0: a pair that may be real there */
-        if (j < 4 && !real[j] && !conv[j]
-            && within(th[j], t0, zero, 2.0 * SHOULDER_THREE_THETA0_TOL)) {
-            unresolved = 1;
+    }
+    /* a complex seed whose polish failed near theta0 (in the workspace without one): a pair
+     * that may be real there */
+    for (j = 0; j < THREE_CLOSED; ++j) {
+        if (!real[j] && !conv[j]) {
+            int in = 1;
+            for (i = 0; i < 3; ++i) {
+                if (guess ? !(fabs(th[j][i] - t0[i]) <= SHOULDER_THREE_MARGIN * theta0_tol)
+                          : !(fabs(th[j][i]) <= half_range)) {
+                    in = 0;
+                }
+            }
+            if (in) unresolved = 1;
+        }
+        if (!guess && !real[j]) { /* any complex seed near the workspace, polished or not */
+            int in = 1;
+            for (i = 0; i < 3; ++i) {
+                if (!(fabs(seed[j][i]) <= half_range + SHOULDER_THREE_MARGIN * theta0_tol)) {
+                    in = 0;
+                }
+            }
+            if (in) unresolved = 1;
         }
     }
-    for (j = 0; j < THREE_SEEDS; ++j) { /* the nearest plausible, else the nearest converged */
-        if (count > 0 ? plaus[j] : conv[j]) {
-            if (pick < 0 || dist[j] < dist[pick]) pick = j;
+    /* the nearest plausible, else the nearest converged (numpy's argmin: the first least,
+     * index 0 when none qualifies) */
+    best_d = (count > 0 ? plaus[0] : conv[0]) ? dist[0] : INFINITY;
+    for (j = 1; j < THREE_SEEDS; ++j) {
+        const double d = (count > 0 ? plaus[j] : conv[j]) ? dist[j] : INFINITY;
+        if (d < best_d) {
+            best_d = d;
+            pick = j;
         }
     }
-    if (pick < 0 || (count == 0 && !conv[pick])) {
-        for (i = 0; i < 3; ++i) best[i] = NAN;
-    } else {
-        for (i = 0; i < 3; ++i) best[i] = th[pick][i];
-    }
+    has = count > 0 || conv[pick];
+    for (i = 0; i < 3; ++i) best[i] = has ? th[pick][i] : NAN;
     if (count > 0) {
         for (i = 0; i < 3; ++i) {
-            if (!(radius[pick][i] <= SHOULDER_THREE_THETA0_TOL)) ill = 1;
+            if (!(radius[pick][i] <= theta0_tol)) ill = 1;
         }
         for (j = 0; j < THREE_SEEDS; ++j) {
             double both[3];
@@ -739,16 +800,16 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
     if (residual) *residual = sqrt(sq / 3.0);
     if (redundancy) *redundancy = red;
     /* real solutions are even in number (eight complex, conjugate pairs): an odd count means
-     * one was missed, perhaps the truth */
-    /* ... or the chosen one was reached only from a complex seed or theta0 (not resolved by
-     * the closed form: its partner may be missing) */
-    if (count >= 2 || ill || merging
+     * one was missed, perhaps the truth; or the chosen one was reached only from a complex
+     * seed or theta0 (its partner may be missing) */
+    if (count >= 2 || (count > 0 && nnear >= 2) || ill || merging
         || (count > 0 && (found % 2 == 1 || unresolved || !real[pick]))) {
         status = SHOULDER_SINGULAR;
     } else if (count == 1 && !conv[pick]) {
         status = SHOULDER_NOT_CONVERGED;
     } else if (count == 0) {
-        status = SHOULDER_WRONG_BRANCH;
+        status = guess ? SHOULDER_WRONG_BRANCH
+                       : (found > 0 ? SHOULDER_OUT_OF_WORKSPACE : SHOULDER_UNREACHABLE);
     } else if (!(sqrt(sq / 3.0) <= factor * sigma)) {
         status = SHOULDER_NOT_CONVERGED;
     } else {
@@ -762,6 +823,17 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho_in[4],
         for (i = 0; i < 3; ++i) theta[i] = best[i];
     }
     return status;
+}
+
+int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
+                         const double theta0[3], double sigma, double factor,
+                         double half_range, double theta[3], double *residual,
+                         double *redundancy)
+{
+    double t0[3];
+    copy_in(t0, theta0, 3); /* theta may be theta0 */
+    return shoulder_fk_three_tol(c, rho, excluded_leg, t0, SHOULDER_THREE_THETA0_TOL, sigma,
+                                 factor, half_range, theta, residual, redundancy);
 }
 
 int shoulder_fk_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
@@ -810,12 +882,24 @@ size_t shoulder_fk_three_batch_ex(const shoulder_coefficients *c, size_t n, cons
                                   double factor, double half_range, double *theta,
                                   double *residual, double *redundancy, int *status)
 {
+    return shoulder_fk_three_batch_tol(c, n, rho, excluded_leg, theta0,
+                                       SHOULDER_THREE_THETA0_TOL, sigma, factor, half_range,
+                                       theta, residual, redundancy, status);
+}
+
+size_t shoulder_fk_three_batch_tol(const shoulder_coefficients *c, size_t n, const double *rho,
+                                   int excluded_leg, const double *theta0, double theta0_tol,
+                                   double sigma, double factor, double half_range,
+                                   double *theta, double *residual, double *redundancy,
+                                   int *status)
+{
     size_t i, bad = 0;
     for (i = 0; i < n; ++i) {
-        const int s = shoulder_fk_three_ex(c, rho + 4 * i, excluded_leg, theta0 + 3 * i, sigma,
-                                           factor, half_range, theta + 3 * i,
-                                           residual ? residual + i : NULL,
-                                           redundancy ? redundancy + i : NULL);
+        const int s = shoulder_fk_three_tol(c, rho + 4 * i, excluded_leg,
+                                            theta0 ? theta0 + 3 * i : NULL, theta0_tol, sigma,
+                                            factor, half_range, theta + 3 * i,
+                                            residual ? residual + i : NULL,
+                                            redundancy ? redundancy + i : NULL);
         if (status) status[i] = s;
         if (s != SHOULDER_OK) ++bad;
     }

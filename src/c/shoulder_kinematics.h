@@ -152,47 +152,69 @@ size_t shoulder_fk_batch_ex(const shoulder_coefficients *c, size_t n, const doub
 
 /* Forward kinematics from the three legs other than excluded_leg (0..3; array index, leg
  * excluded_leg + 1) for when one sensor is known bad; the twin of Python's
- * Shoulder.fk(rho, legs=...) (forward.three_legs), same statuses, bit for bit.
+ * Shoulder.fk(rho, legs=..., theta0_tol=...) (forward.three_legs), same statuses.
  * Every solution is enumerated: the four closed-form candidates (generated
  * shoulder_gen_fk_three_candidates_k: the full pair's point on a line and a sphere, the
  * other point on a circle and the remaining leg's plane; exact for coefficients with
- * C/B = E/D = G/F, else seeds of the nearest such model) and theta0 as a fifth seed, each
- * polished by at most SHOULDER_THREE_MAX_ITER Newton steps on the three legs
- * (shoulder_gen_fk_three_step_k; |step| < SHOULDER_THREE_STEP_TOL converged, a step above
- * SHOULDER_THREE_MAX_STEP abandons the seed).  theta0 (rad) must be within
- * SHOULDER_THREE_THETA0_TOL of the true pose in every angle (the setpoint or the previous
- * pose); a candidate is plausible if every |theta_i - theta0_i| <= SHOULDER_THREE_THETA0_TOL
- * + factor * sigma * spread_i (sigma * spread_i its Cramer-Rao standard deviation from the
- * three legs).  Returns, first that applies:
+ * C/B = E/D = G/F, else seeds of the nearest such model), candidate j of the closed form at
+ * the legs corrected at candidate j (shoulder_gen_fk_three_corrected_legs: the structured
+ * model matched to first order there) and theta0, each polished by at most
+ * SHOULDER_THREE_MAX_ITER Newton steps on the three legs (shoulder_gen_fk_three_step_k;
+ * |step| < SHOULDER_THREE_STEP_TOL or every used residual within SHOULDER_THREE_RESIDUAL_TOL
+ * converged, a step above SHOULDER_THREE_MAX_STEP abandons the seed), then deduplicated
+ * (within SHOULDER_THREE_SAME_TOL of an earlier candidate: the same pose).
+ * Distances are max-abs over the angles, radius_i = factor * sigma * spread_i (sigma *
+ * spread_i the Cramer-Rao standard deviation from the three legs).  With theta0 (rad, the
+ * setpoint or the previous pose, within theta0_tol of the truth): a candidate is plausible
+ * within theta0_tol + radius of theta0, near within SHOULDER_THREE_MARGIN * theta0_tol +
+ * radius; the nearest plausible is chosen and OK only when no other is near (no wrong
+ * branch is OK while |theta0 - truth| < SHOULDER_THREE_MARGIN * theta0_tol).  theta0 NULL
+ * (shoulder_fk_three_tol only): plausible = in the declared workspace, every |theta_i| <=
+ * half_range + SHOULDER_WORKSPACE_TOL + radius_i; OK exactly where one is.
+ * Returns, first that applies:
  *   SHOULDER_NON_FINITE       a used rho or theta0 is not finite (the excluded rho is not
  *                             read); SHOULDER_NON_POSITIVE a used rho is <= 0;
- *   SHOULDER_SINGULAR         two or more plausible candidates (theta0 cannot tell them
- *                             apart), or factor * sigma * spread_i > SHOULDER_THREE_THETA0_TOL
- *                             at the chosen one (three legs near singular for this noise),
- *                             or another candidate within the sum of the two noise radii,
- *                             or an odd number of candidates (real solutions are even in
- *                             number: one was missed), or a complex seed whose polish failed
- *                             within 2 * SHOULDER_THREE_THETA0_TOL of theta0 (a near-singular
- *                             pair there that may be real), or the chosen candidate was
- *                             reached only from a complex seed or theta0 (its partner may
- *                             be missing);
+ *   SHOULDER_SINGULAR         two or more plausible candidates, or with theta0 a second one
+ *                             near, or radius_i > theta0_tol at the chosen one (three legs
+ *                             near singular for this noise), or another candidate within
+ *                             the sum of the two noise radii, or an odd number of
+ *                             candidates (real solutions are even in number: one was
+ *                             missed), or a complex seed whose polish failed within
+ *                             SHOULDER_THREE_MARGIN * theta0_tol of theta0 (without
+ *                             theta0: any complex seed within SHOULDER_THREE_MARGIN *
+ *                             theta0_tol of the workspace, polished or not:
+ *                             a near-singular pair there that may be real at this noise),
+ *                             or the chosen candidate was reached only from a
+ *                             complex seed or theta0 (its partner may be missing);
  *   SHOULDER_NOT_CONVERGED    the one plausible candidate's polish did not converge;
- *   SHOULDER_WRONG_BRANCH     no candidate is plausible (theta0 too far from every solution);
+ *   SHOULDER_WRONG_BRANCH     theta0 given, no candidate plausible (theta0 too far from every
+ *                             solution); without theta0 SHOULDER_OUT_OF_WORKSPACE where
+ *                             candidates exist but none in the workspace and
+ *                             SHOULDER_UNREACHABLE where there is none;
  *   SHOULDER_NOT_CONVERGED    the RMS of the three leg residuals > factor * sigma;
  *   SHOULDER_OUT_OF_WORKSPACE |theta_i| > half_range + SHOULDER_WORKSPACE_TOL.
  * theta[3] is NaN unless SHOULDER_OK.  Returns SHOULDER_INVALID_ARGUMENT (theta NaN) for
- * excluded_leg outside 0..3.  The defaults: SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE.
- * In place: theta may be theta0 (the natural warm start: shoulder_fk_three(c, rho, k, t, t)
- * reads t as theta0 before writing it) or rho. */
+ * excluded_leg outside 0..3, and unless sigma, factor and half_range are each finite and
+ * > 0 and 0 < theta0_tol < pi / (2 SHOULDER_THREE_MARGIN).  residual (m, or NULL) gets
+ * the RMS of the three used leg residuals, redundancy (m, or NULL) the 4-leg redundancy
+ * residual of the pose (informational); both NaN for non-finite/non-positive input (or an
+ * invalid argument), set otherwise.
+ * In place: theta may be theta0 (the natural warm start) or rho; residual and redundancy
+ * must not overlap the others. */
+int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho[4],
+                          int excluded_leg, const double *theta0, double theta0_tol,
+                          double sigma, double factor, double half_range, double theta[3],
+                          double *residual, double *redundancy);
+
+/* shoulder_fk_three_tol with theta0 (not NULL), theta0_tol = SHOULDER_THREE_THETA0_TOL and
+ * the defaults SHOULDER_DEFAULT_SIGMA, _FACTOR, _HALF_RANGE.
+ * In place: theta may be theta0 (shoulder_fk_three(c, rho, k, t, t) reads t as theta0
+ * before writing it) or rho. */
 int shoulder_fk_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                       const double theta0[3], double theta[3]);
 
-/* shoulder_fk_three with explicit sigma (m), factor and half_range (rad); residual (m, or
- * NULL) gets the RMS of the three used leg residuals, redundancy (m, or NULL) the 4-leg
- * redundancy residual of the pose (informational); both NaN for non-finite/non-positive
- * input (or an invalid argument), set otherwise.  SHOULDER_INVALID_ARGUMENT also unless
- * sigma, factor and half_range are each finite and > 0.
- * In place: theta may be theta0 or rho; residual and redundancy must not overlap the others. */
+/* shoulder_fk_three_tol with theta0 (not NULL) and theta0_tol = SHOULDER_THREE_THETA0_TOL,
+ * explicit sigma (m), factor and half_range (rad). */
 int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy);
@@ -218,6 +240,13 @@ size_t shoulder_fk_three_batch_ex(const shoulder_coefficients *c, size_t n, cons
                                   int excluded_leg, const double *theta0, double sigma,
                                   double factor, double half_range, double *theta,
                                   double *residual, double *redundancy, int *status);
+/* shoulder_fk_three_batch_ex with the guess tolerance theta0_tol (rad) and theta0 n x 3 or
+ * NULL (no guess: the workspace rule of shoulder_fk_three_tol). */
+size_t shoulder_fk_three_batch_tol(const shoulder_coefficients *c, size_t n, const double *rho,
+                                   int excluded_leg, const double *theta0, double theta0_tol,
+                                   double sigma, double factor, double half_range,
+                                   double *theta, double *residual, double *redundancy,
+                                   int *status);
 
 #ifdef __cplusplus
 }

@@ -335,23 +335,23 @@ static PyObject *ckin_fk_jacobian(PyObject *self, PyObject *args)
     return PyLong_FromSize_t(bad);
 }
 
-/* fk_three(coefficients, rho (n x 4), excluded_leg (0..3), theta0 (n x 3), sigma, factor,
- *          half_range, theta (n x 3), residual (n), redundancy (n), status (n, int))
- *   -> count of non-OK. */
+/* fk_three(coefficients, rho (n x 4), excluded_leg (0..3), theta0 (n x 3) or None, theta0_tol,
+ *          sigma, factor, half_range, theta (n x 3), residual (n), redundancy (n),
+ *          status (n, int)) -> count of non-OK. */
 static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
 {
     shoulder_coefficients c;
     PyObject *co, *o[6], *result = NULL;
     Py_buffer v[6];
-    double sigma, factor, half_range;
+    double sigma, factor, half_range, theta0_tol;
     Py_ssize_t n = 0;
-    int excluded, k, held = 0;
+    int excluded, k, held = 0, guess;
     size_t bad;
     static const char *const names[6] = {"rho", "theta0", "theta", "residual", "redundancy",
                                          "status"};
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOiOdddOOOO", &co, &o[0], &excluded, &o[1], &sigma, &factor,
-                          &half_range, &o[2], &o[3], &o[4], &o[5])
+    if (!PyArg_ParseTuple(args, "OOiOddddOOOO", &co, &o[0], &excluded, &o[1], &theta0_tol,
+                          &sigma, &factor, &half_range, &o[2], &o[3], &o[4], &o[5])
         || parse_coefficients(co, &c) < 0) {
         return NULL;
     }
@@ -359,6 +359,7 @@ static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
         PyErr_Format(PyExc_ValueError, "excluded_leg must be 0..3; got %d", excluded);
         return NULL;
     }
+    guess = o[1] != Py_None;
     if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
         return NULL;
     }
@@ -366,6 +367,12 @@ static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
     {
         const Py_ssize_t sizes[6] = {0, 3 * n, 3 * n, n, n, n};
         for (k = 1; k < 6; ++k) {
+            if (k == 1 && !guess) { /* no guess: an empty view, not read */
+                v[1].buf = NULL;
+                v[1].obj = NULL;
+                held = 2;
+                continue;
+            }
             if (get_buffer(o[k], &v[k], k >= 2, k == 5 ? 'i' : 'd', sizes[k], NULL, names[k])
                 < 0) {
                 goto fail;
@@ -374,14 +381,15 @@ static PyObject *ckin_fk_three(PyObject *self, PyObject *args)
         }
     }
     Py_BEGIN_ALLOW_THREADS
-    bad = shoulder_fk_three_batch_ex(&c, (size_t)n, (const double *)v[0].buf, excluded,
-                                     (const double *)v[1].buf, sigma, factor, half_range,
-                                     (double *)v[2].buf, (double *)v[3].buf, (double *)v[4].buf,
-                                     (int *)v[5].buf);
+    bad = shoulder_fk_three_batch_tol(&c, (size_t)n, (const double *)v[0].buf, excluded,
+                                      guess ? (const double *)v[1].buf : NULL, theta0_tol,
+                                      sigma, factor, half_range, (double *)v[2].buf,
+                                      (double *)v[3].buf, (double *)v[4].buf, (int *)v[5].buf);
     Py_END_ALLOW_THREADS
     result = PyLong_FromSize_t(bad);
-fail: /* on success all six buffers are held */
+fail: /* on success all six buffers are held (theta0's only with a guess) */
     for (k = 0; k < held; ++k) {
+        if (k == 1 && !guess) continue;
         PyBuffer_Release(&v[k]);
     }
     return result;
@@ -409,8 +417,9 @@ static PyMethodDef ckin_methods[] = {
     {"fk_jacobian", ckin_fk_jacobian, METH_VARARGS,
      "fk_jacobian(coefficients, rho, jac_out, status_out) -> number of non-OK samples"},
     {"fk_three", ckin_fk_three, METH_VARARGS,
-     "fk_three(coefficients, rho, excluded_leg, theta0, sigma, factor, half_range, theta_out, "
-     "residual_out, redundancy_out, status_out) -> number of non-OK samples"},
+     "fk_three(coefficients, rho, excluded_leg, theta0_or_None, theta0_tol, sigma, factor, "
+     "half_range, theta_out, residual_out, redundancy_out, status_out) -> number of non-OK "
+     "samples"},
     {"legmodel_fk", ckin_legmodel_fk, METH_VARARGS,
      "legmodel_fk(model, rho, theta0_or_None, sigma, factor, half_range, theta, raw_theta, "
      "residual, redundancy, status) -> number of non-OK samples"},

@@ -136,25 +136,43 @@ def trust_table(n: int = 1_000_000, n_slow: int = 2_000, sigma: float = DEFAULT_
     return rows
 
 
+def three_leg_spread(shoulder: Shoulder, theta: np.ndarray, excluded: int) -> np.ndarray:
+    """sqrt(diag (J3^T J3)^-1) (n, 3) rad/m at the poses ``theta`` (n, 3): J3 the model's own
+    leg Jacobian without leg ``excluded`` (sigma * spread: the three-leg Cramer-Rao standard
+    deviation of each angle)."""
+    from shoulder_sym.kinematics import forward
+
+    J = np.delete(shoulder.jacobian(theta), excluded, axis=-2)
+    with np.errstate(all="ignore"):
+        return np.sqrt(np.sum(forward._inverse3(J) ** 2, axis=-1))
+
+
 def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: float = 0.05,
                           sigma: float = 0.0, factor: float = DEFAULT_FACTOR, seed: int = 0,
-                          backend: str = "numpy") -> list[dict]:
+                          backend: str = "numpy", theta0_sigma: float | None = None,
+                          guess: bool = True, theta0_tol: float | None = None) -> list[dict]:
     """Degraded mode over poses uniform in the workspace, per excluded leg: the share of OK
     answers and the OK-but-wrong count.
 
-    theta0 = truth + uniform(-theta0_error, theta0_error) per angle; leg noise N(0, sigma^2)
-    on the three used legs (sigma = 0: exact data).  OK-but-wrong: status OK and some
-    |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the three legs at the truth (exact data:
-    > 1e-9 rad).  ``backend``: "numpy" (Shoulder.fk) or "c" (cbackend.fk_three).
+    theta0 = truth + uniform(-theta0_error, theta0_error) per angle, or with
+    ``theta0_sigma`` truth + N(0, theta0_sigma^2); ``guess=False``: no theta0 (the
+    workspace rule); leg noise N(0, sigma^2) on the legs (sigma = 0: exact data).
+    OK-but-wrong: status OK and some |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the
+    three legs at the truth, from the model's own Jacobian (exact data: > 1e-9 rad).
+    ``backend``: "numpy" (Shoulder.fk), "c" (cbackend.fk_three, the symmetric model only)
+    or "both" (numpy's figures; each row also counts the samples whose C status is not
+    numpy's: ``c_vs_numpy``).
     """
-    from shoulder_sym.generated import kinematics as gen
     from shoulder_sym.kinematics import cbackend
 
     rng = np.random.default_rng(seed)
     h = shoulder.half_range
-    c = shoulder.coefficient_tuple
     theta = rng.uniform(-h, h, (n, 3))
-    theta0 = theta + rng.uniform(-theta0_error, theta0_error, (n, 3))
+    if theta0_sigma is not None:
+        theta0 = theta + rng.normal(0.0, theta0_sigma, (n, 3))
+    else:
+        theta0 = theta + rng.uniform(-theta0_error, theta0_error, (n, 3))
+    theta0 = theta0 if guess else None
     clean = shoulder.ik(theta)
     noise = rng.normal(0.0, sigma, clean.shape) if sigma > 0 else np.zeros_like(clean)
     check_sigma = sigma if sigma > 0 else 1e-5
@@ -162,51 +180,152 @@ def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: fl
     for k in range(4):
         rho = clean + noise
         legs = tuple(i for i in range(4) if i != k)
-        if backend == "c":
-            out = cbackend.fk_three(c, rho, k, theta0, check_sigma, factor, h)
+        row = {"excluded_leg": k + 1}
+        if backend != "numpy":
+            if not shoulder.is_symmetric:
+                raise ValueError("the C three-leg solve is for the symmetric model only")
+            out = cbackend.fk_three(shoulder.coefficient_tuple, rho, k, theta0, check_sigma,
+                                    factor, h, theta0_tol)
             est, status = out.theta, out.status
-        else:
-            res = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor)
+        if backend != "c":
+            res = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor,
+                              theta0_tol=theta0_tol)
+            if backend == "both":
+                row["c_vs_numpy"] = int(np.sum(status != res.status))
             est, status = res.theta, res.status
         ok = status == Status.OK
         err = np.abs(est - theta)
         if sigma > 0:
-            spread = getattr(gen, f"fk_three_step_{k}")(*c, *clean.T, *theta.T).spread
-            bound = 10.0 * sigma * spread
+            bound = 10.0 * sigma * three_leg_spread(shoulder, theta, k)
         else:
             bound = np.full_like(err, 1e-9)
-        wrong = ok & np.any(err > bound, axis=-1)
-        rows.append({"excluded_leg": k + 1, "ok": float(np.mean(ok)),
-                     "ok_but_wrong": int(np.sum(wrong)),
-                     "max_error_ok": float(np.max(err[ok])) if ok.any() else float("nan"),
-                     "max_z_ok": (float(np.max(err[ok] / (bound[ok] / 10.0))) if ok.any()
-                                  else float("nan"))})
+        with np.errstate(invalid="ignore"):
+            wrong = ok & np.any(err > bound, axis=-1)
+        row.update({"ok": float(np.mean(ok)), "ok_but_wrong": int(np.sum(wrong)),
+                    "singular": float(np.mean(status == Status.SINGULAR)),
+                    "wrong_branch": float(np.mean(status == Status.WRONG_BRANCH)),
+                    "max_error_ok": float(np.max(err[ok])) if ok.any() else float("nan"),
+                    "max_z_ok": (float(np.max(err[ok] / (bound[ok] / 10.0))) if ok.any()
+                                 else float("nan"))})
+        rows.append(row)
     return rows
 
 
+def _newton_roots(step, rho: np.ndarray, starts: np.ndarray, iters: int = 60) -> np.ndarray:
+    """Damped Newton (steps clipped to 0.2 rad max-abs) on three legs from ``starts``
+    (k, 3) with legs ``rho`` (k, 4); returns the poses (k, 3) where the used legs' residual
+    fell within 1e-12 m (NaN elsewhere)."""
+    th = starts.copy()
+    with np.errstate(all="ignore"):
+        for _ in range(iters):
+            st, res, _ = step(rho, th)
+            big = np.max(np.abs(st), axis=-1, keepdims=True)
+            st = np.where(big > 0.2, st * (0.2 / big), st)
+            th = np.where(np.isfinite(st), th + st, np.nan)
+        _, res, _ = step(rho, th)
+        good = np.all(np.abs(res) <= 1e-12, axis=-1)
+    return np.where(good[:, None], th, np.nan)
+
+
+def three_leg_roots(shoulder: Shoulder, n: int = 200, starts: int = 200, seed: int = 0,
+                    theta0_sigma: float = 0.02) -> list[dict]:
+    """The three-leg enumeration against a seeded multistart root search, per excluded leg:
+    n poses uniform in the declared workspace, exact legs; ``starts`` damped Newton runs per
+    pose from uniform starts in |theta_i| <= half_range + 0.3 rad find the roots; a root in
+    the workspace (|theta_i| <= half_range) that no counted, converged candidate of
+    ``Shoulder.fk(rho, legs=...)``'s enumeration (theta0 = truth + N(0, theta0_sigma^2))
+    reaches within 1e-7 rad is missed.  Returns rows {excluded_leg, roots, missed}."""
+    from shoulder_sym.kinematics import forward
+
+    rng = np.random.default_rng(seed)
+    h = shoulder.half_range
+    theta = rng.uniform(-h, h, (n, 3))
+    rho = shoulder.ik(theta)
+    t0 = theta + rng.normal(0.0, theta0_sigma, theta.shape)
+    general = shoulder._general
+    c = shoulder.coefficient_tuple
+    rows = []
+    for k in range(4):
+        model = None if general is None else (general._m, general._offset)
+        step = (forward.symmetric_step(c, k) if model is None
+                else forward.legmodel_step(model[0], k))
+        cand = forward.three_leg_candidates(c, rho, k, t0, model)
+        found = cand.counted & cand.converged
+        st = rng.uniform(-h - 0.3, h + 0.3, (n * starts, 3))
+        roots = _newton_roots(step, np.repeat(rho, starts, axis=0), st).reshape(n, starts, 3)
+        total = missed = 0
+        for i in range(n):
+            r = roots[i][np.all(np.abs(roots[i]) <= h, axis=-1)]  # NaN rows drop out
+            uniq = []
+            for x in r:
+                if not any(np.max(np.abs(x - u)) <= 1e-7 for u in uniq):
+                    uniq.append(x)
+            f = cand.theta[i][found[i]]
+            for u in uniq:
+                total += 1
+                if not np.any(np.max(np.abs(f - u), axis=-1) <= 1e-7):
+                    missed += 1
+        rows.append({"excluded_leg": k + 1, "roots": total, "missed": missed})
+    return rows
+
+
+def three_leg_models(args) -> list[tuple[str, Shoulder]]:
+    """(label, Shoulder) of --three-legs: the symmetric model of --geometry (default the
+    paper's A-G; another of TRUST_GEOMETRIES: a structured one), then --robots
+    simulated built robots (LegModel.paper() perturbed: attachments N(0, --robot-error^2),
+    offsets N(0, --offset-error^2), seeded by --seed) when --robot-error > 0."""
+    from shoulder_sym.model.legmodel import LegModel, perturbed
+
+    h = math.radians(args.half_range)
+    models = [] if args.robots_only else [(args.geometry, _trust_shoulder(args.geometry, h))]
+    if args.robot_error > 0:
+        rng = np.random.default_rng(1000 + args.seed)
+        for i in range(args.robots):
+            m = perturbed(LegModel.paper(), rng, args.robot_error, args.offset_error)
+            models.append((f"robot {i + 1} ({args.robot_error * 1e3:g} mm)",
+                           Shoulder(m, half_range=h)))
+    return models
+
+
 def _three_leg_table(args) -> int:
-    s = Shoulder.paper(half_range=math.radians(args.half_range))
     out = {}
-    print(f"three legs: {args.n} poses per excluded leg in |theta| <= "
-          f"{math.degrees(s.half_range):.0f} deg, theta0 = truth + uniform(+-"
-          f"{args.theta0_error:g}) rad, factor {args.factor:g}, backend {args.backend}; "
-          "OK-but-wrong: OK and an error > 10 sqrt(CRLB_ii) of the three legs (exact: 1e-9)")
-    print("| legs | sigma | OK share | OK-but-wrong | max error of OK (rad) | max z of OK |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for sigma in (0.0, args.sigma):
-        rows = three_leg_reliability(s, args.n, args.theta0_error, sigma, args.factor,
-                                     args.seed, args.backend)
-        out[str(sigma)] = rows
-        for r in rows:
-            legs = "".join(str(k) for k in range(1, 5) if k != r["excluded_leg"])
-            z = "-" if sigma == 0 else f"{r['max_z_ok']:.2f}"
-            print(f"| {legs} | {sigma:g} | {r['ok']:.4f} | {r['ok_but_wrong']} | "
-                  f"{r['max_error_ok']:.2g} | {z} |")
+    if args.no_theta0:
+        guess = "no theta0 (the workspace rule)"
+    elif args.theta0_sigma is not None:
+        guess = f"theta0 = truth + N(0, {args.theta0_sigma:g}^2) rad"
+    else:
+        guess = f"theta0 = truth + uniform(+-{args.theta0_error:g}) rad"
+    tol = args.theta0_tol
+    print(f"three legs: {args.n} poses per excluded leg in |theta| <= {args.half_range:g} deg, "
+          f"{guess}, theta0_tol {tol if tol is not None else 'default'}, factor "
+          f"{args.factor:g}, backend {args.backend}; OK-but-wrong: OK and an error > 10 "
+          "sqrt(CRLB_ii) of the three legs (exact: 1e-9)")
+    c_col = args.backend == "both"
+    print("| model | legs | sigma | OK share | SINGULAR | OK-but-wrong | max error of OK (rad) "
+          "| max z of OK |" + (" C != numpy |" if c_col else ""))
+    print("|---|---|---:|---:|---:|---:|---:|---:|" + ("---:|" if c_col else ""))
+    sigmas = args.sigmas if args.sigmas is not None else [0.0, args.sigma]
+    for label, s in three_leg_models(args):
+        for sigma in sigmas:
+            rows = three_leg_reliability(s, args.n, args.theta0_error, sigma, args.factor,
+                                         args.seed, args.backend if s.is_symmetric else "numpy",
+                                         args.theta0_sigma, not args.no_theta0, tol)
+            out[f"{label} / {sigma:g}"] = rows
+            for r in rows:
+                legs = "".join(str(k) for k in range(1, 5) if k != r["excluded_leg"])
+                z = "-" if sigma == 0 else f"{r['max_z_ok']:.2f}"
+                extra = f" {r.get('c_vs_numpy', '-')} |" if c_col else ""
+                print(f"| {label} | {legs} | {sigma:g} | {r['ok']:.4f} | {r['singular']:.4f} | "
+                      f"{r['ok_but_wrong']} | {r['max_error_ok']:.2g} | {z} |{extra}",
+                      flush=True)
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"schema": "shoulder-sym/three-legs/1", "n": args.n,
-                       "theta0_error": args.theta0_error, "factor": args.factor,
-                       "backend": args.backend, "rows": out}, fh, indent=2)
+            json.dump({"schema": "shoulder-sym/three-legs/2", "n": args.n,
+                       "theta0_error": args.theta0_error, "theta0_sigma": args.theta0_sigma,
+                       "no_theta0": args.no_theta0, "theta0_tol": tol,
+                       "robot_error": args.robot_error, "offset_error": args.offset_error,
+                       "factor": args.factor, "backend": args.backend, "rows": out}, fh,
+                      indent=2)
     return 0
 
 
@@ -228,10 +347,43 @@ def main(argv=None) -> int:
                          "(n poses per excluded leg, theta0 off by up to --theta0-error)")
     ap.add_argument("--theta0-error", type=float, default=0.05,
                     help="three legs: max |theta0_i - theta_i| (rad), uniform")
-    ap.add_argument("--backend", choices=("numpy", "c"), default="numpy")
+    ap.add_argument("--backend", choices=("numpy", "c", "both"), default="numpy",
+                    help="three legs: numpy, C (symmetric models) or both (C != numpy counts)")
     ap.add_argument("--half-range", type=float, default=30.0,
                     help="three legs: workspace half range (deg) the poses are drawn from")
+    ap.add_argument("--theta0-sigma", type=float, default=None,
+                    help="three legs: theta0 = truth + N(0, this^2) rad instead of uniform")
+    ap.add_argument("--theta0-tol", type=float, default=None,
+                    help="three legs: Shoulder.fk's theta0_tol (rad; default its default)")
+    ap.add_argument("--no-theta0", action="store_true",
+                    help="three legs: no theta0 (OK where one solution is in the workspace)")
+    ap.add_argument("--sigmas", type=float, nargs="+", default=None,
+                    help="three legs: the leg noise levels (m; default 0 and --sigma)")
+    ap.add_argument("--robot-error", type=float, default=0.0,
+                    help="three legs: also --robots simulated built robots, LegModel.paper() "
+                         "with attachment errors N(0, this^2) (m)")
+    ap.add_argument("--offset-error", type=float, default=1e-3,
+                    help="three legs: the built robots' sensor offset errors (m, std)")
+    ap.add_argument("--robots", type=int, default=2, help="three legs: built robots")
+    ap.add_argument("--robots-only", action="store_true",
+                    help="three legs: the built robots only (not the paper's model)")
+    ap.add_argument("--three-leg-roots", action="store_true",
+                    help="instead: the three-leg enumeration against a multistart root "
+                         "search (-n poses, --starts each; the paper's model and, with "
+                         "--robot-error, built robots)")
+    ap.add_argument("--starts", type=int, default=200, help="--three-leg-roots: starts/pose")
     args = ap.parse_args(argv)
+    if args.three_leg_roots:
+        print(f"three-leg roots: {args.n} exact poses per excluded leg in |theta| <= "
+              f"{args.half_range:g} deg, {args.starts} multistart Newton runs each; missed = "
+              "a root in the workspace that the enumeration does not reach (1e-7 rad)")
+        print("| model | legs | roots | missed |")
+        print("|---|---|---:|---:|")
+        for label, s in three_leg_models(args):
+            for r in three_leg_roots(s, args.n, args.starts, args.seed):
+                legs = "".join(str(k) for k in range(1, 5) if k != r["excluded_leg"])
+                print(f"| {label} | {legs} | {r['roots']} | {r['missed']} |", flush=True)
+        return 0
     if args.three_legs:
         return _three_leg_table(args)
     if args.trust:

@@ -21,6 +21,7 @@ import numpy as np
 
 from shoulder_sym._arrays import as_positive_scalar
 from shoulder_sym.errors import BackendError, InputError
+from shoulder_sym.generated import schema
 
 try:
     from shoulder_sym import _ckin
@@ -181,28 +182,31 @@ def fk_jacobian(c: tuple, rho) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fk_three(c: tuple, rho, excluded: int, theta0, sigma: float, factor: float,
-             half_range: float) -> FKThree:
-    """FK from the three legs other than ``excluded`` (0..3): every solution enumerated, the
-    one nearest ``theta0``; the C twin of ``Shoulder.fk(rho, legs=...)``
-    (:func:`forward.three_legs`, same statuses and poses, bit for bit).
+             half_range: float, theta0_tol: float | None = None) -> FKThree:
+    """FK from the three legs other than ``excluded`` (0..3): every solution enumerated and
+    chosen by the rule of ``Shoulder.fk(rho, legs=..., theta0_tol=...)``
+    (:func:`forward.three_legs`), the C twin with the same statuses and poses.
 
     rho (..., 4) m (the three used legs must be finite and > 0; the excluded one is not
-    checked, as in Python), theta0 broadcast to (..., 3) rad.
+    checked, as in Python), theta0 broadcast to (..., 3) rad, or None (no guess: OK where one
+    solution lies in the workspace); theta0_tol (rad) default THREE_THETA0_TOL.
     """
     if isinstance(excluded, (bool, np.bool_)) or not isinstance(excluded, (int, np.integer)) \
             or not 0 <= int(excluded) <= 3:
         raise InputError(f"excluded must be a leg index 0..3 (int); got {excluded!r}")
     sigma, factor, half_range = _checks(sigma, factor, half_range)
+    tol = schema.THREE_THETA0_TOL if theta0_tol is None else float(theta0_tol)
     lib = _lib()
     rho = np.asarray(rho)
     shape = rho.shape[:-1]
     r = _rows(rho, 4)
     n = r.shape[0]
-    t0 = _rows(np.broadcast_to(np.asarray(theta0, dtype=np.float64), shape + (3,)), 3)
+    t0 = None if theta0 is None else _rows(
+        np.broadcast_to(np.asarray(theta0, dtype=np.float64), shape + (3,)), 3)
     theta = np.empty((n, 3))
     residual, redundancy = np.empty(n), np.empty(n)
     status = np.empty(n, dtype=np.intc)
-    bad = lib.fk_three(c, r, int(excluded), t0, sigma, factor, half_range, theta, residual,
-                       redundancy, status)
+    bad = lib.fk_three(c, r, int(excluded), t0, tol, sigma, factor, half_range, theta,
+                       residual, redundancy, status)
     return FKThree(theta.reshape(shape + (3,)), residual.reshape(shape),
                    redundancy.reshape(shape), status.astype(np.int64).reshape(shape), bad)

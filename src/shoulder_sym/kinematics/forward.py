@@ -6,7 +6,8 @@
 * :func:`least_squares` - generic SciPy ``least_squares`` on the four leg residuals.
 * :func:`refine` - Gauss-Newton on the four leg residuals (maximum likelihood under
   i.i.d. Gaussian leg noise), with the generated Jacobian.
-* :func:`three_legs` - degraded mode: every solution of three legs (closed-form candidates,
+* :func:`three_legs` - degraded mode: every solution of three legs (closed-form candidates
+  and their first-order corrections,
   generated, polished by Newton), the one nearest theta0 under a stated rule.
 
 Each takes the coefficient tuple ``c = (A..G)`` and float64 arrays; ``rho`` is (n, 4).
@@ -263,6 +264,8 @@ THREE_STEP_TOL = schema.THREE_STEP_TOL
 THREE_MAX_STEP = schema.THREE_MAX_STEP
 THREE_THETA0_TOL = schema.THREE_THETA0_TOL
 THREE_SAME_TOL = schema.THREE_SAME_TOL
+THREE_RESIDUAL_TOL = schema.THREE_RESIDUAL_TOL
+THREE_MARGIN = schema.THREE_MARGIN
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
@@ -287,73 +290,149 @@ def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _libm_atan2(y, x).astype(np.float64)
 
 
-#: Seeds per sample: the four closed-form candidates and theta0.
-M = 5
+#: Seeds per sample: the four closed-form candidates (columns 0-3), each re-solved once at
+#: its corrected legs (columns 4-7, generated ``fk_three_corrected_legs``), and theta0 (8).
+M = 9
+#: The closed-form columns (real or complex seeds of the structured model).
+CLOSED_SEEDS = 8
 
 
 class ThreeLegCandidates(NamedTuple):
-    """Every three-leg solution of a batch, per sample and seed (n, M, ...), M = 5.
+    """Every three-leg solution of a batch, per sample and seed (n, M, ...), M = 9.
 
     theta (n, M, 3) rad: the polished pose, or the seed where the polish did not converge;
-    real (n, M): a closed-form seed with both discriminants >= 0; converged (n, M); counted
-    (n, M): a distinct candidate (converged, or a real seed; a complex or theta0 seed that
-    reached a pose already found is not);
-    spread (n, 4, 3) rad/m: sqrt(diag (J3^T J3)^-1) at theta."""
+    real (n, M): a closed-form seed with both discriminants >= 0 (after deduplication: the
+    candidate was reached from such a seed); converged (n, M); counted (n, M): a distinct
+    candidate (converged, or a real seed; a seed that reached a pose an earlier column has is
+    not counted); spread (n, M, 3) rad/m: sqrt(diag (J3^T J3)^-1) at theta; seed (n, M, 3)
+    rad: the seeds themselves."""
 
     theta: np.ndarray
     real: np.ndarray
     converged: np.ndarray
     counted: np.ndarray
     spread: np.ndarray
+    seed: np.ndarray | None = None  # (n, M, 3) the seeds (rad); None: theta
 
 
-def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int,
-                         theta0: np.ndarray) -> ThreeLegCandidates:
-    """All solutions of the three legs other than ``excluded`` (0-based): the four closed-form
-    candidates (generated ``fk_three_candidates_k``) and ``theta0`` as a fifth seed, each
-    polished by at most THREE_MAX_ITER Newton steps on the three legs (generated
-    ``fk_three_step_k``) until every angle moves less than THREE_STEP_TOL; a step larger than
-    THREE_MAX_STEP in some angle abandons the seed.  ``rho`` (n, 4) m,
+def symmetric_step(c: tuple, excluded: int):
+    """The Newton step on the three legs other than ``excluded`` of the eq 8 model
+    (generated ``fk_three_step_k``): a function of (rho (k, 4) m, theta (k, 3) rad) ->
+    (step (k, 3) rad, residual (k, 3) m, spread (k, 3) rad/m)."""
+    fn = getattr(gen, f"fk_three_step_{excluded}")
+
+    def step(rho, theta):
+        out = fn(*c, *rho.T, *theta.T)
+        return out.step, out.residual, out.spread
+    return step
+
+
+def _inverse3(J: np.ndarray) -> np.ndarray:
+    """Inverses of 3x3 matrices (k, 3, 3) by cofactors (elementwise numpy, no LAPACK or
+    threaded BLAS): column j of J^-1 is the cross product of the other two rows / det."""
+    r0, r1, r2 = J[:, 0], J[:, 1], J[:, 2]
+    c0, c1, c2 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
+    det = np.sum(r0 * c0, axis=-1)
+    return np.stack([c0, c1, c2], axis=-1) / det[:, None, None]
+
+
+def legmodel_step(m: tuple, excluded: int):
+    """:func:`symmetric_step` for a general leg model (parameters ``m``, generated
+    ``legmodel_ik`` and ``legmodel_ik_jacobian``): J3^-1 (rho3 - ik3(theta)) by cofactors."""
+    keep = [i for i in range(4) if i != excluded]
+
+    def step(rho, theta):
+        k = theta.shape[0]
+        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
+        ik4 = np.reshape(gen.legmodel_ik(*m, *cols), (k, 4))
+        J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
+        res = rho[:, keep] - ik4[:, keep]
+        inv = _inverse3(J)
+        return (np.einsum("kij,kj->ki", inv, res), res, np.sqrt(np.sum(inv**2, axis=-1)))
+    return step
+
+
+def three_leg_seeds(c: tuple, rho: np.ndarray, excluded: int,
+                    model=None) -> tuple[np.ndarray, np.ndarray]:
+    """The closed-form seeds (n, 8, 3) rad and their real flags (n, 8) from the legs ``rho``
+    (n, 4) m: the four candidates of the eq 8 model ``c`` (generated
+    ``fk_three_candidates_k``) and, for each, candidate j of the closed form at its
+    corrected legs (the structured model matched to first order at candidate j: generated
+    ``fk_three_corrected_legs``).  The correction resolves the solutions that the nearest
+    structured model misplaces: a real pair of the true model that is a complex pair of the
+    structured one near a three-leg singularity (its clamped real part is the pose the
+    correction starts from).  ``model``: a general model's (parameters, offsets), ``c`` its
+    seed model: the candidates at rho - offsets, the correction from the general model's
+    squared legs (generated ``legmodel_three_seed_legs``, then ``fk_three_corrected_legs``)."""
+    cand = getattr(gen, f"fk_three_candidates_{excluded}")
+    n = rho.shape[0]
+    with np.errstate(all="ignore"):
+        base = rho if model is None else rho - model[1]
+        args, disc = cand(*c, *(np.ascontiguousarray(base[:, i]) for i in range(4)))
+        args = np.asarray(args).reshape(n, 4, 3, 2)
+        first = _atan2(args[..., 0], args[..., 1])
+        real = rows_all(np.asarray(disc).reshape(n, 4, 2) >= 0)
+        th = np.ascontiguousarray(first.reshape(-1, 3).T)
+        r4 = np.ascontiguousarray(np.repeat(rho, 4, axis=0).T)
+        if model is not None:
+            r4 = np.ascontiguousarray(np.reshape(
+                gen.legmodel_three_seed_legs(*model[0], *c, *r4, *th), (4 * n, 4)).T)
+        rp = np.reshape(gen.fk_three_corrected_legs(*c, *r4, *th), (4 * n, 4))
+        args2, disc2 = cand(*c, *(np.ascontiguousarray(rp[:, i]) for i in range(4)))
+        j = np.tile(np.arange(4), n)
+        rows = np.arange(4 * n)
+        args2 = np.asarray(args2).reshape(4 * n, 4, 3, 2)[rows, j]
+        real2 = rows_all(np.asarray(disc2).reshape(4 * n, 4, 2)[rows, j] >= 0)
+        second = _atan2(args2[..., 0], args2[..., 1]).reshape(n, 4, 3)
+    return (np.concatenate([first, second], axis=1),
+            np.concatenate([real, real2.reshape(n, 4)], axis=1))
+
+
+def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray,
+                         model=None) -> ThreeLegCandidates:
+    """All solutions of the three legs other than ``excluded`` (0-based): the eight
+    closed-form seeds (:func:`three_leg_seeds`) and ``theta0`` as a ninth (a row of NaN:
+    none), each polished by at most THREE_MAX_ITER Newton steps on the three legs
+    (:func:`symmetric_step` of ``c``; :func:`legmodel_step` for a general ``model``, its
+    (parameters, offsets) with ``c`` its seed model's coefficients) until every angle moves less than
+    THREE_STEP_TOL or every used leg's residual is within THREE_RESIDUAL_TOL (a root to
+    rounding: an ill-conditioned step stalls above THREE_STEP_TOL there); a step larger
+    than THREE_MAX_STEP in some angle abandons the seed; then deduplicated (a candidate
+    within THREE_SAME_TOL of an earlier counted one is the same pose).  ``rho`` (n, 4) m,
     ``theta0`` (n, 3) rad.
 
     The closed form is exact for structured coefficients (C/B = E/D = G/F); for others (the
-    paper's printed values) its seeds come from the nearest structured model, and near a
-    three-leg singularity a real pair of the true model can be a complex pair of that model:
-    the theta0 seed then finds the pair when theta0 is near it, or is left unconverged at
-    theta0 (and counts as a plausible candidate there)."""
-    cand = getattr(gen, f"fk_three_candidates_{excluded}")
-    step_fn = getattr(gen, f"fk_three_step_{excluded}")
+    paper's printed values) its seeds come from the nearest structured model and the
+    corrected seeds from that model matched to first order at each candidate
+    (tests/test_three_legs.py measures the enumeration against a multistart root search)."""
+    step = symmetric_step(c, excluded) if model is None else legmodel_step(model[0], excluded)
     n = rho.shape[0]
-    cols = [np.ascontiguousarray(rho[:, i]) for i in range(4)]
+    seeds, real8 = three_leg_seeds(c, rho, excluded, model)
+    seeds = np.concatenate([seeds, theta0[:, None, :]], axis=1)
+    real = np.zeros((n, M), dtype=bool)
+    real[:, :CLOSED_SEEDS] = real8
+    theta = seeds.reshape(-1, 3).copy()
+    r4 = np.repeat(rho, M, axis=0)
+    converged = np.zeros(M * n, dtype=bool)
+    spread = np.full((M * n, 3), np.nan)
     with np.errstate(all="ignore"):
-        args, disc = cand(*c, *cols)
-        args = np.asarray(args).reshape(n, 4, 3, 2)
-        seeds = np.concatenate([_atan2(args[..., 0], args[..., 1]), theta0[:, None, :]],
-                               axis=1)
-        real = np.zeros((n, M), dtype=bool)
-        real[:, :4] = rows_all(np.asarray(disc).reshape(n, 4, 2) >= 0)
-        theta = seeds.reshape(-1, 3).copy()
-        r4 = np.repeat(rho, M, axis=0)
-        converged = np.zeros(M * n, dtype=bool)
-        spread = np.full((M * n, 3), np.nan)
         active = np.flatnonzero(rows_all(np.isfinite(theta)))
         for _ in range(THREE_MAX_ITER):
             if active.size == 0:
                 break
             th, rr = theta[active], r4[active]
-            out = step_fn(*c, *rr.T, *th.T)
-            step = out.step
-            spread[active] = out.spread
-            finite = rows_all(np.abs(step) <= THREE_MAX_STEP)  # and finite
+            st, res, spr = step(rr, th)
+            spread[active] = spr
+            finite = rows_all(np.abs(st) <= THREE_MAX_STEP)  # and finite
             moved = active[finite]
-            theta[moved] = th[finite] + step[finite]
-            done = finite & (np.max(np.abs(step), axis=-1) < THREE_STEP_TOL)
+            theta[moved] = th[finite] + st[finite]
+            done = finite & ((np.max(np.abs(st), axis=-1) < THREE_STEP_TOL)
+                             | rows_all(np.abs(res) <= THREE_RESIDUAL_TOL))
             converged[active[done]] = True
             active = active[finite & ~done]
-        # the spread at the final pose of the converged ones
-        conv = np.flatnonzero(converged)
+        conv = np.flatnonzero(converged)  # the spread at the final pose of the converged
         if conv.size:
-            spread[conv] = step_fn(*c, *r4[conv].T, *theta[conv].T).spread
+            spread[conv] = step(r4[conv], theta[conv])[2]
         converged &= rows_all(np.isfinite(theta))
     theta = np.where(converged[:, None], theta, seeds.reshape(-1, 3)).reshape(n, M, 3)
     converged = converged.reshape(n, M)
@@ -362,19 +441,19 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int,
     # the seed: its root is there but unresolved); a complex or theta0 seed that did not
     # converge carries no pose
     counted = rows_all(np.isfinite(theta)) & (converged | real)
-    for j in range(M):  # a complex seed that reached a pose another candidate has: the same
-        for i in range(M):
-            if i == j:
-                continue
-            earlier = real[:, i] | (i < j)
-            same = rows_all(np.abs(theta[:, j] - theta[:, i]) <= THREE_SAME_TOL)
-            counted[:, j] &= ~(~real[:, j] & earlier & counted[:, i] & same)
-    return ThreeLegCandidates(theta, real, converged, counted, spread)
+    for j in range(1, M):  # a pose an earlier candidate has: the same (its realness too)
+        for i in range(j):
+            same = counted[:, i] & counted[:, j] & rows_all(
+                np.abs(theta[:, j] - theta[:, i]) <= THREE_SAME_TOL)
+            real[:, i] |= same & real[:, j]
+            counted[:, j] &= ~same
+    return ThreeLegCandidates(theta, real, converged, counted, spread, seeds)
 
 
 class ThreeLegs(NamedTuple):
-    """Result of :func:`three_legs`, per sample: theta (n, 3) rad (the nearest candidate to
-    theta0), the flags (n) and the number of plausible candidates (n)."""
+    """Result of :func:`three_legs`, per sample: theta (n, 3) rad (the chosen candidate),
+    the flags (n), the number of plausible candidates (n) and every distinct candidate
+    ``branches`` (n, M, 3) rad, nearest theta0 (home without one) first, NaN-padded."""
 
     theta: np.ndarray
     ambiguous: np.ndarray
@@ -384,43 +463,67 @@ class ThreeLegs(NamedTuple):
     no_candidate: np.ndarray
     incomplete: np.ndarray
     plausible: np.ndarray
+    outside: np.ndarray | None = None
+    unreachable: np.ndarray | None = None
+    branches: np.ndarray | None = None
 
 
 def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sigma: float,
-               factor: float, theta0_tol: float = THREE_THETA0_TOL) -> ThreeLegs:
+               factor: float, theta0_tol: float = THREE_THETA0_TOL,
+               half_range: float = math.pi / 6, model=None) -> ThreeLegs:
     """FK from the three legs other than ``excluded`` (0-based): enumerate every solution
-    (:func:`three_leg_candidates`), return the one nearest ``theta0`` (max-abs distance).
-
-    A candidate is plausible if every |theta_i - theta0_i| <= theta0_tol + factor * sigma *
-    spread_i (spread_i * sigma its Cramer-Rao standard deviation from three legs): the truth
-    is, when theta0 is within theta0_tol of it in every angle.  Flags, per sample:
-    ``no_candidate`` (none plausible: theta0 is not that close to any solution),
-    ``ambiguous`` (two or more plausible: theta0 cannot tell them apart),
-    ``not_converged`` (the one plausible candidate is a seed whose polish did not converge),
-    ``ill_conditioned`` (factor * sigma * spread_i > theta0_tol for some angle: the noise alone
-    moves the pose more than theta0 is known; three legs near singular),
-    ``merging`` (another candidate within the sum of the two noise radii factor * sigma *
-    spread in every angle: the two candidates are not separable at this noise),
-    ``incomplete`` (an odd number of candidates: real solutions come in an even number, so
-    one was missed, which may be the truth; or a complex closed-form seed whose polish failed
-    lies within 2 theta0_tol of theta0: a near-singular pair there that may be real; or the
-    chosen candidate was reached only from a complex seed or theta0, not from a real
-    closed-form candidate: its partner may be missing).
-    """
-    cand = three_leg_candidates(c, rho, excluded, theta0)
-    return select_candidate(cand, theta0, sigma, factor, theta0_tol)
+    (:func:`three_leg_candidates`) and choose by :func:`select_candidate`'s rule.
+    ``theta0`` (n, 3) rad; a row of NaN: no guess (the workspace rule); ``model``: a general
+    model's (parameters, offsets), see :func:`three_leg_candidates`."""
+    cand = three_leg_candidates(c, rho, excluded, theta0, model)
+    return select_candidate(cand, theta0, sigma, factor, theta0_tol, half_range)
 
 
 def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
-                     factor: float, theta0_tol: float = THREE_THETA0_TOL) -> ThreeLegs:
-    """The rule of :func:`three_legs` on enumerated candidates (n, M, ...)."""
+                     factor: float, theta0_tol: float = THREE_THETA0_TOL,
+                     half_range: float = math.pi / 6) -> ThreeLegs:
+    """The branch rule on enumerated candidates (n, M, ...).  Distances are max-abs over the
+    angles; a candidate's noise radius is factor * sigma * spread_i (spread_i * sigma its
+    Cramer-Rao standard deviation from three legs).
+
+    With a guess theta0 (the setpoint or the previous pose, within ``theta0_tol`` of the
+    truth in every angle): a candidate is plausible within theta0_tol + radius of theta0;
+    the nearest plausible one is chosen, and it is OK only with a margin: every other
+    candidate further than THREE_MARGIN * theta0_tol + radius from theta0.  So no wrong
+    branch is OK while |theta0 - truth| < THREE_MARGIN * theta0_tol (the truth would be
+    within that distance: the chosen one, or a second near candidate: SINGULAR).
+    Without a guess (a row of NaN): a candidate is plausible when every |theta_i| <=
+    half_range + WORKSPACE_TOL + radius_i (in the declared workspace); OK exactly where one
+    is.
+
+    Flags, per sample: ``no_candidate`` (a guess, none plausible: WRONG_BRANCH),
+    ``outside`` (no guess, candidates but none in the workspace: OUT_OF_WORKSPACE),
+    ``unreachable`` (no guess, no candidate at all), ``ambiguous`` (a second candidate
+    plausible, or with a guess within the margin), ``not_converged`` (the one plausible
+    candidate is a seed whose polish did not converge), ``ill_conditioned``
+    (radius_i > theta0_tol for some angle at the chosen one: three legs near singular),
+    ``merging`` (another candidate within the sum of the two noise radii in every angle),
+    ``incomplete`` (an odd number of candidates: real solutions come in an even number, so
+    one was missed; or a complex closed-form seed whose polish failed lies within
+    THREE_MARGIN * theta0_tol of theta0, or without a guess any complex closed-form seed
+    lies within THREE_MARGIN * theta0_tol of the workspace: a near-singular pair there that
+    may be real; or the chosen
+    candidate was reached only from a complex seed or theta0: its partner may be
+    missing)."""
     n = theta0.shape[0]
     m = cand.theta.shape[1]
+    guess = rows_all(np.isfinite(theta0))
+    t0 = np.where(guess[:, None], theta0, 0.0)
     radius = factor * sigma * cand.spread
     radius = np.where(np.isfinite(radius), radius, np.inf)
-    gap = np.abs(cand.theta - theta0[:, None, :])
-    plausible = cand.counted & rows_all(gap <= theta0_tol + radius)
-    dist = np.where(cand.counted, np.max(gap, axis=-1), np.inf)
+    with np.errstate(invalid="ignore"):
+        gap = np.abs(cand.theta - t0[:, None, :])
+        inside = rows_all(np.abs(cand.theta) <= half_range + schema.WORKSPACE_TOL + radius)
+        g = guess[:, None]
+        plausible = cand.counted & np.where(g, rows_all(gap <= theta0_tol + radius), inside)
+        near = cand.counted & np.where(g, rows_all(gap <= THREE_MARGIN * theta0_tol + radius),
+                                       plausible)
+        dist = np.where(cand.counted, np.max(gap, axis=-1), np.inf)
     near_pl = np.argmin(np.where(plausible, dist, np.inf), axis=-1)
     near_any = np.argmin(np.where(cand.converged, dist, np.inf), axis=-1)
     count = plausible.sum(axis=-1)
@@ -436,18 +539,32 @@ def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
         other = cand.counted[:, j] & (pick != j)
         close = rows_all(np.abs(cand.theta[:, j] - theta) <= r_pick + radius[:, j])
         merging |= other & close
+    found = cand.counted.sum(axis=-1)
     # the real solutions are even in number (eight complex ones, in conjugate pairs): an odd
     # number of candidates means one is missing, perhaps the truth
-    odd = (cand.counted.sum(axis=-1) % 2) == 1
-    # a complex closed-form seed whose polish failed within 2 theta0_tol of theta0: a pair of
-    # the structured model there that may be a real pair of the true one (the seed locates
-    # such a pair only to about 0.1 rad)
-    unresolved = ~cand.real & ~cand.converged & rows_all(gap <= 2.0 * theta0_tol)
-    unresolved[:, 4:] = False
+    odd = (found % 2) == 1
+    # a complex closed-form seed whose polish failed near theta0 (in the workspace without
+    # one): a pair of the structured model there that may be a real pair of the true one
+    with np.errstate(invalid="ignore"):
+        unresolved = ~cand.real & ~cand.converged & np.where(
+            g, rows_all(gap <= THREE_MARGIN * theta0_tol),
+            rows_all(np.abs(cand.theta) <= half_range))
+        # without a guess: any complex closed-form seed within THREE_MARGIN * theta0_tol of
+        # the workspace (polished or not; a pair of the true model there, one of them in the
+        # workspace, can be complex at this noise, its polish then reaching another branch)
+        seed = cand.theta if cand.seed is None else cand.seed
+        unresolved |= ~g & ~cand.real & rows_all(
+            np.abs(seed) <= half_range + THREE_MARGIN * theta0_tol)
+    unresolved[:, CLOSED_SEEDS:] = False
     odd |= rows_any(unresolved)
     # the chosen one reached only from a complex seed or theta0: the closed form does not
     # resolve it, its partner (near-singular solutions come in pairs) may be missing
     odd |= ~cand.real[rows, pick]
-    return ThreeLegs(theta, count >= 2, ill & (count > 0), merging & (count > 0),
-                     (count == 1) & ~cand.converged[rows, pick], count == 0, odd & (count > 0),
-                     count)
+    some = count > 0
+    order = np.argsort(dist, axis=-1, kind="stable")
+    branches = np.take_along_axis(np.where(cand.counted[..., None], cand.theta, np.nan),
+                                  order[..., None], axis=1)
+    return ThreeLegs(theta, (count >= 2) | (some & (near.sum(axis=-1) >= 2)), ill & some,
+                     merging & some, (count == 1) & ~cand.converged[rows, pick],
+                     guess & ~some, odd & some, count, ~guess & ~some & (found > 0),
+                     ~guess & (found == 0), branches)

@@ -19,7 +19,7 @@ from shoulder_sym._arrays import as_float_array, as_positive_scalar
 from shoulder_sym.errors import InputError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
-from shoulder_sym.kinematics import cbackend, forward
+from shoulder_sym.kinematics import cbackend, forward, strategies
 from shoulder_sym.kinematics.result import FKResult
 from shoulder_sym.kinematics.strategies import BACKENDS, FKOptions, raise_first, start_poses
 from shoulder_sym.model.legmodel import LegModel
@@ -143,10 +143,10 @@ class GeneralLegs:
                              "model (eqs 13-16, in the coefficients A-G); a general LegModel "
                              "has no such form: use method='closed' (closed-form seed and "
                              "Gauss-Newton on the general legs) or 'least-squares'")
-        if opts.excluded is not None:
-            raise InputError("legs=... (three-leg mode) is not available for a general "
-                             "LegModel yet; it needs the symmetric model's branch "
-                             "enumeration polished on the general legs")
+        if opts.excluded is not None:  # three legs: the seed model's branches, polished
+            shape, *parts = strategies.run(self._c, self.half_range, rho, theta0, opts,
+                                           (self._m, self._offset))
+            return FKResult._from_flat(shape, opts.method, *parts)
         method, sigma, factor, errors = opts.method, opts.sigma, opts.factor, opts.errors
         use_c = opts.backend == "c"
         if use_c:

@@ -22,6 +22,9 @@ class FKResult:
     detectable: (..., 4) per leg, the sensor bias (m) at which the redundancy test reaches
         its threshold at this pose, factor * sigma / |n_k|: a fault on leg k smaller than
         this is invisible here. NaN where the sample is not OK.
+    branches: three-leg mode (``legs=``) only, else None: (..., M, 3) every distinct
+        solution of the three legs found (rad), nearest theta0 (home without one) first,
+        NaN-padded; where the status is SINGULAR (two branches fit) the caller can choose.
     """
 
     theta: np.ndarray
@@ -31,6 +34,7 @@ class FKResult:
     raw_theta: np.ndarray
     detectable: np.ndarray
     method: str
+    branches: np.ndarray | None = None
 
     @property
     def ok(self) -> np.ndarray:
@@ -45,14 +49,17 @@ class FKResult:
         r = object.__new__(cls)
         object.__setattr__(r, "__dict__", {
             "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
-            "raw_theta": raw_theta, "detectable": detectable, "method": method})
+            "raw_theta": raw_theta, "detectable": detectable, "method": method,
+            "branches": None})
         return r
 
     @classmethod
     def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
-                   raw_theta, detectable) -> FKResult:
+                   raw_theta, detectable, branches=None) -> FKResult:
         """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
         return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
                    redundancy=redundancy.reshape(shape), status=status.reshape(shape),
                    raw_theta=raw_theta.reshape(shape + (3,)),
-                   detectable=detectable.reshape(shape + (4,)), method=method)
+                   detectable=detectable.reshape(shape + (4,)), method=method,
+                   branches=None if branches is None
+                   else branches.reshape(shape + branches.shape[-2:]))

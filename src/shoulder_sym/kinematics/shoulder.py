@@ -160,7 +160,8 @@ class Shoulder:
     # -- forward kinematics ----------------------------------------------------------------
     def fk(self, rho, method: str = "closed", *, theta0=None, refine: bool = False,
            sigma: float = DEFAULT_SIGMA, factor: float = DEFAULT_FACTOR, track: bool = False,
-           legs=None, errors: str | None = None, backend: str = "numpy") -> FKResult:
+           legs=None, errors: str | None = None, backend: str = "numpy",
+           theta0_tol: float | None = None) -> FKResult:
         """Forward kinematics: leg lengths rho (..., 4) in m -> :class:`FKResult`.
 
         method: "closed" (exact, default), "quasi-closed" (the paper's, from ``theta0``,
@@ -169,12 +170,22 @@ class Shoulder:
         refine: polish with Gauss-Newton on the four legs (maximum likelihood).
         sigma: leg noise level (m); |redundancy| > factor * sigma flags INCONSISTENT.
         legs: three distinct leg indices (0-based), e.g. (0, 1, 2) when leg 4's sensor is
-            known bad: degraded mode, every solution of those legs enumerated and the one
-            nearest ``theta0`` returned (default home; give the setpoint or the previous
-            pose, within THREE_THETA0_TOL = 0.05 rad of the truth in every angle), see
-            :func:`forward.three_legs` for the SINGULAR / WRONG_BRANCH rules.
-            ``residual`` is then the RMS over those three legs and ``redundancy`` the
-            (informational) 4-leg value; no INCONSISTENT check.
+            known bad: degraded mode, every solution of those legs enumerated
+            (``FKResult.branches``) and one chosen (:func:`forward.select_candidate`):
+            with ``theta0`` (the setpoint or the previous pose) the nearest, OK only with a
+            margin: it lies within ``theta0_tol`` of theta0 and every other solution further
+            than THREE_MARGIN * theta0_tol = 2 theta0_tol (plus noise, max-abs over the
+            angles), else SINGULAR (two fit) or WRONG_BRANCH (none near theta0); no wrong
+            branch is OK while the guess is within 2 theta0_tol of the truth.  Without
+            ``theta0``: OK exactly where one solution lies in the declared workspace
+            (|theta_i| <= half_range plus noise), SINGULAR where several do,
+            OUT_OF_WORKSPACE where none does.  ``residual`` is then the RMS over those three
+            legs and ``redundancy`` the (informational) 4-leg value; no INCONSISTENT check.
+            A general LegModel: the symmetric seed model's branches, each polished on the
+            model's own three legs, deduplicated; the same rule.
+        theta0_tol: legs= mode only: the guess tolerance (rad), the caller's bound on
+            |theta0_i - theta_i|; default THREE_THETA0_TOL = 0.05; finite, > 0 and
+            < pi/4.
         errors: "status" (per-sample status, never raises for a bad sample) or "raise"
             (FKError naming the first bad sample); default "raise" for a single (4,) input,
             "status" for a batch.
@@ -192,8 +203,8 @@ class Shoulder:
         A general :class:`LegModel`: "closed" seeds from the closed form of its nearest
         symmetric model and converges by Gauss-Newton on its own four legs (the
         maximum-likelihood pose, so ``refine`` changes nothing; ``theta0``, when given,
-        replaces the seed); "least-squares" the same from ``theta0``; "quasi-closed" and
-        ``legs=`` raise InputError (no general form); see ``GeneralLegs.solve``.
+        replaces the seed); "least-squares" the same from ``theta0``; "quasi-closed"
+        raises InputError (no general form); see ``GeneralLegs.solve``.
 
         The options are validated into a :class:`strategies.FKOptions`, and the method's
         strategy runs in :func:`strategies.run` (chunks of FK_CHUNK samples).  One plain
@@ -213,7 +224,7 @@ class Shoulder:
                     return FKResult._direct(*parts, method="closed")
         opts = strategies.FKOptions.parse(method, refine=refine, sigma=sigma, factor=factor,
                                           track=track, legs=legs, errors=errors,
-                                          backend=backend)
+                                          backend=backend, theta0_tol=theta0_tol)
         if self._general is not None:
             return self._general.solve(rho, theta0, opts)
         shape, *parts = strategies.run(self._c, self.half_range, rho, theta0, opts)

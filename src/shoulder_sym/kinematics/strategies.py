@@ -49,13 +49,14 @@ class FKOptions:
     factor: float = schema.DEFAULT_FACTOR
     track: bool = False
     excluded: int | None = None  # the leg left out in three-leg mode (0-based)
+    theta0_tol: float = schema.THREE_THETA0_TOL  # three legs: the guess tolerance (rad)
     errors: str | None = None  # None: "raise" for one (4,) sample, "status" for a batch
     backend: str = "numpy"
 
     @classmethod
     def parse(cls, method="closed", *, refine=False, sigma=schema.DEFAULT_SIGMA,
               factor=schema.DEFAULT_FACTOR, track=False, legs=None, errors=None,
-              backend="numpy") -> FKOptions:
+              backend="numpy", theta0_tol=None) -> FKOptions:
         """Validate the keyword arguments of ``Shoulder.fk``; InputError names the bad one."""
         if method not in METHODS:
             raise InputError(f"method must be one of {METHODS}; got {method!r}")
@@ -77,12 +78,21 @@ class FKOptions:
                 raise InputError("legs=... runs its own Newton solve; leave method and refine "
                                  f"at their defaults (got method={method!r}, refine={refine})")
             excluded = ({0, 1, 2, 3} - set(chosen)).pop()
+        if theta0_tol is not None and legs is None:
+            raise InputError("theta0_tol is the three-leg mode's guess tolerance; give legs= "
+                             f"too (got theta0_tol={theta0_tol!r} without legs)")
+        tol = (schema.THREE_THETA0_TOL if theta0_tol is None
+               else as_positive_scalar(theta0_tol, "theta0_tol", "rad"))
+        if not tol < math.pi / (2 * schema.THREE_MARGIN):
+            raise InputError(f"theta0_tol must be < pi / {2 * schema.THREE_MARGIN:g} rad (the "
+                             "margin THREE_MARGIN * theta0_tol then stays below pi/2); got "
+                             f"{theta0_tol!r}")
         if errors not in (None, "raise", "status"):
             raise InputError(f"errors must be 'raise' or 'status'; got {errors!r}")
         return cls(method=method, refine=bool(refine),
                    sigma=as_positive_scalar(sigma, "sigma", "m"),
                    factor=as_positive_scalar(factor, "factor", "1"), track=bool(track),
-                   excluded=excluded, errors=errors, backend=backend)
+                   excluded=excluded, theta0_tol=tol, errors=errors, backend=backend)
 
 
 def _leg_indices(legs) -> list[int]:
@@ -133,6 +143,7 @@ class Estimate(NamedTuple):
     null: np.ndarray | None
     closed: object
     flags: tuple
+    branches: np.ndarray | None = None  # three legs: every distinct candidate (n, M, 3)
 
 
 def closed(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions,
@@ -161,23 +172,40 @@ def least_squares(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions
     return Estimate(theta, None, None, None, None, ((~conv, Status.NOT_CONVERGED),))
 
 
-def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions) -> Estimate:
-    """Degraded mode: every solution of the three legs other than ``opts.excluded``, the one
-    nearest ``theta0`` (:func:`forward.three_legs` for the rule): SINGULAR where another
-    candidate is as plausible, the three legs are too ill-conditioned for the noise, or an
-    odd number of solutions was found (one is missing),
-    NOT_CONVERGED where the plausible candidate's polish did not converge, WRONG_BRANCH where
-    no candidate is within THREE_THETA0_TOL (plus noise) of theta0.  The residual is the RMS
-    over the three legs, the redundancy the (informational) four-leg value."""
-    sol = forward.three_legs(c, rho, opts.excluded, theta0, opts.sigma, opts.factor)
-    lc = forward.leg_check(c, rho, sol.theta)
+def three_legs(c: tuple, rho: np.ndarray, theta0: np.ndarray, opts: FKOptions,
+               half_range: float = math.pi / 6, model=None) -> Estimate:
+    """Degraded mode: every solution of the three legs other than ``opts.excluded``, chosen
+    by :func:`forward.select_candidate`'s rule (with theta0: the nearest, OK only when no
+    other lies within THREE_MARGIN * theta0_tol; without (rows of NaN): the one in the
+    declared workspace): SINGULAR where another candidate is as plausible, the three legs
+    are too ill-conditioned for the noise, or an odd number of solutions was found (one is
+    missing), NOT_CONVERGED where the plausible candidate's polish did not converge,
+    WRONG_BRANCH where no candidate is within theta0_tol (plus noise) of theta0,
+    OUT_OF_WORKSPACE (no theta0) where no candidate is in the workspace, UNREACHABLE
+    (no theta0) where there is none.  The residual is the RMS over the three legs, the
+    redundancy the (informational) four-leg value.  ``model``: a general model's
+    (parameters, offsets) (its seeds from ``c``, its seed model, at rho - offsets; polished
+    on its own legs), None for eq 8."""
+    if model is None:
+        sol = forward.three_legs(c, rho, opts.excluded, theta0, opts.sigma, opts.factor,
+                                 opts.theta0_tol, half_range)
+        lc = forward.leg_check(c, rho, sol.theta)
+    else:
+        m = model[0]
+        sol = forward.three_legs(c, rho, opts.excluded, theta0, opts.sigma, opts.factor,
+                                 opts.theta0_tol, half_range, model)
+        with np.errstate(all="ignore"):  # arrays in, (n, ...) arrays out
+            lc = gen.legmodel_leg_check(*m, *np.ascontiguousarray(rho.T),
+                                        *np.ascontiguousarray(sol.theta.T))
     residual = np.sqrt(np.mean(np.delete(lc.leg_residuals, opts.excluded, axis=-1) ** 2,
                                axis=-1))
     flags = ((sol.ambiguous, Status.SINGULAR), (sol.ill_conditioned, Status.SINGULAR),
              (sol.merging, Status.SINGULAR), (sol.incomplete, Status.SINGULAR),
              (sol.not_converged, Status.NOT_CONVERGED),
              (sol.no_candidate, Status.WRONG_BRANCH))
-    return Estimate(sol.theta, residual, lc.redundancy, lc.null, None, flags)
+    if sol.outside is not None:
+        flags += ((sol.outside, Status.OUT_OF_WORKSPACE), (sol.unreachable, Status.UNREACHABLE))
+    return Estimate(sol.theta, residual, lc.redundancy, lc.null, None, flags, sol.branches)
 
 
 def refine(c: tuple, rho: np.ndarray, est: Estimate) -> Estimate:
@@ -332,20 +360,8 @@ def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
     for these rows (valid legs, method "closed"), not recomputed."""
     n = flat.shape[0]
     status = np.zeros(n, dtype=np.int64)
-    # in degraded mode the excluded (known bad) sensor is not checked
-    used = flat if opts.excluded is None else np.delete(flat, opts.excluded, axis=-1)
-    finite_each = np.isfinite(used)
-    good = forward.rows_all(finite_each & (used > 0))
-    if good.all():  # the common case: no per-sample fix-up passes
-        work = flat
-    else:
-        finite = forward.rows_all(finite_each)
-        status[~finite] = Status.NON_FINITE
-        status[finite & ~good] = Status.NON_POSITIVE
-        work = np.where(good[:, None], flat, 1.0)
-    if opts.excluded is not None:
-        est = three_legs(c, work, theta0, opts)
-    elif first is not None:
+    work, good = _checked_legs(flat, status, opts.excluded)
+    if first is not None:
         est = closed(c, work, theta0, opts, first)
     else:
         est = STRATEGIES[opts.method](c, work, theta0, opts)
@@ -357,16 +373,64 @@ def _chunk(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
     if residual is None:
         lc = forward.leg_check(c, work, theta)
         residual, redundancy, null = lc.residual, lc.redundancy, lc.null
-    if opts.excluded is not None:
-        none = np.zeros(n, dtype=bool)
-        return (work, theta, theta.copy(), residual, redundancy, null, status, good, none,
-                np.zeros((n, 2), dtype=bool), None)
     cf = est.closed if est.closed is not None else forward.closed(c, work)
     with np.errstate(invalid="ignore"):
         far = ~(_explained(residual, redundancy) <= schema.ACCEPT_FACTOR * opts.sigma)
         screen = cf.alt_margin < schema.ALT_SCREEN * opts.sigma
     return (work, theta, theta.copy(), residual, redundancy, null, status, good, far, screen,
             None if est.closed is not None else cf.theta)
+
+
+def _checked_legs(flat: np.ndarray, status: np.ndarray, excluded: int | None,
+                  offset=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The input checks of rows ``flat`` (n, 4) m: NON_FINITE / NON_POSITIVE into ``status``
+    (rho - ``offset`` <= 0: a general model's sensor offsets); in degraded mode the excluded
+    (known bad) sensor is not checked.  Returns (the rows with invalid ones replaced by
+    offset + 1.0, valid (n))."""
+    shifted = flat if isinstance(offset, float) and offset == 0.0 else flat - offset
+    used = shifted if excluded is None else np.delete(shifted, excluded, axis=-1)
+    finite_each = np.isfinite(used)
+    good = forward.rows_all(finite_each & (used > 0))
+    if good.all():  # the common case: no per-sample fix-up passes
+        return flat, good
+    finite = forward.rows_all(finite_each)
+    status[~finite] = Status.NON_FINITE
+    status[finite & ~good] = Status.NON_POSITIVE
+    return np.where(good[:, None], flat, offset + 1.0), good
+
+
+def _three_legs_run(c: tuple, half_range: float, flat: np.ndarray, t0: np.ndarray,
+                    opts: FKOptions, model=None) -> tuple:
+    """Degraded mode over rows ``flat`` (n, 4), FK_CHUNK rows at a time: the input checks,
+    :func:`three_legs` and its flags, then :func:`_finish`'s three-leg checks.  Returns the
+    parts of :func:`run` and the branches (n, M, 3) rad.  ``model``: see :func:`three_legs`."""
+    n = flat.shape[0]
+    offset = 0.0 if model is None else model[1]
+    work = flat  # the caller's rows (read only) unless a chunk replaced invalid ones
+    theta, null = np.empty((n, 3)), np.empty((n, 4))
+    residual, redundancy = np.empty(n), np.empty(n)
+    status = np.zeros(n, dtype=np.int64)
+    valid = np.empty(n, dtype=bool)
+    branches = np.empty((n, forward.M, 3))
+    for s in range(0, n, FK_CHUNK):
+        e = min(s + FK_CHUNK, n)
+        st = status[s:e]
+        chunk = flat[s:e]
+        rows, valid[s:e] = _checked_legs(chunk, st, opts.excluded, offset)
+        est = three_legs(c, rows, t0[s:e], opts, half_range, model)
+        for mask, code in est.flags:
+            _flag(st, mask, code)
+        if rows is not chunk:  # invalid rows were replaced
+            if work is flat:
+                work = flat.copy()
+            work[s:e] = rows
+        theta[s:e], residual[s:e] = est.theta, est.residual
+        redundancy[s:e], null[s:e], branches[s:e] = est.redundancy, est.null, est.branches
+        del est, rows  # not held while the next chunk runs
+    none = np.zeros(n, dtype=bool)
+    batch = Batch(work, theta, theta.copy(), residual, redundancy, null, status, valid, none,
+                  np.zeros((n, 2), dtype=bool), None)
+    return (*_finish(c, batch, opts, half_range), branches)
 
 
 #: The per-sample fields of :class:`Batch` after ``rho`` and their trailing shape and
@@ -385,8 +449,8 @@ def _first_pass(c: tuple, flat: np.ndarray, theta0: np.ndarray, opts: FKOptions,
     ones."""
     n = flat.shape[0]
     out = [flat] + [np.empty((n,) + shape, dtype=dtype) for shape, dtype in BATCH_LAYOUT]
-    if opts.excluded is not None or opts.method == "closed":
-        out[-1] = None  # closed_theta: the closed form is the answer itself (or three legs)
+    if opts.method == "closed":
+        out[-1] = None  # closed_theta: the closed form is the answer itself
     for s in range(0, n, step):
         rows = flat[s:s + step]
         part = _chunk(c, rows, theta0[s:s + step], opts,
@@ -581,27 +645,36 @@ def _finish(c: tuple, b: Batch, opts: FKOptions, half_range: float) -> tuple:
     return theta, residual, redundancy, status, b.raw_theta, detectable
 
 
-def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions):
+def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions, model=None):
     """``Shoulder.fk``: validate the arrays; a first pass chunk by chunk (the strategy and
     its flags, FK_CHUNK samples at a time so the kernels' temporaries stay in cache; one
     pass for quasi-closed tracking, whose warm start runs through the whole batch); the
     acceptance checks over the whole batch, on the samples that need them; the ``errors``
     policy.  Returns (shape, theta, residual, redundancy, status, raw_theta, detectable)
-    with per-sample arrays flattened to (n, ...)."""
+    with per-sample arrays flattened to (n, ...), and in three-leg mode the branches
+    (n, M, 3) too.  Three-leg mode without theta0 passes rows of NaN (no guess: the
+    workspace rule); ``model``: a general model's (parameters, offsets), three legs only."""
     r = as_float_array(rho, "rho", 4, "m", finite=False)
     errors = opts.errors or ("raise" if r.ndim == 1 else "status")
     shape = r.shape[:-1]
     flat = r.reshape(-1, 4)
     n = flat.shape[0]
     t0 = start_poses(theta0, shape)
-    if n == 0:  # an empty batch: empty results for every method and backend
+    if theta0 is None and opts.excluded is not None:
+        t0 = np.broadcast_to(np.full(3, np.nan), (n, 3))
+    if n == 0 and opts.excluded is not None:
+        parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
+                 np.empty((0, 3)), np.empty((0, 4)), np.empty((0, forward.M, 3)))
+    elif n == 0:  # an empty batch: empty results for every method and backend
         parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
                  np.empty((0, 3)), np.empty((0, 4)))
     elif opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)
         parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta,
                  out.detectable)
-    elif opts.method == "closed" and not opts.refine and opts.excluded is None:
+    elif opts.excluded is not None:
+        parts = _three_legs_run(c, half_range, flat, t0, opts, model)
+    elif opts.method == "closed" and not opts.refine:
         parts = _fast_then_general(c, half_range, flat, t0, opts)
     else:
         parts = _general(c, half_range, flat, t0, opts)

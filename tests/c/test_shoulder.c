@@ -248,8 +248,32 @@ static void test_three_legs(void)
            far_ok);
     check(wrong == 0, "three legs: no OK answer on another solution branch");
     check(worst <= 1e-13, "three-leg round trip error <= 1e-13 rad");
-    check(bad < (15 * n) / 100, "fewer than 15% of three-leg solves flagged");
+    /* measured 17 % (the margin rule: no other branch within 2 theta0_tol; 12 % before) */
+    check(bad < (20 * n) / 100, "fewer than 20% of three-leg solves flagged");
     check(far_wrong_branch > (9 * n) / 10, "theta0 0.2 rad off: > 90% WRONG_BRANCH");
+    {   /* no theta0 (shoulder_fk_three_tol with NULL): the workspace rule */
+        int ok = 0, wb = 0, wrong0 = 0;
+        for (i = 0; i < 2000; ++i) {
+            double th[3], r[4], o[3], e = 0.0;
+            int st;
+            for (k = 0; k < 3; ++k) th[k] = uniform(&seed, -PI_6, PI_6);
+            shoulder_ik(&PAPER, th, r);
+            st = shoulder_fk_three_tol(&PAPER, r, 3, NULL, SHOULDER_THREE_THETA0_TOL,
+                                       SHOULDER_DEFAULT_SIGMA, SHOULDER_DEFAULT_FACTOR, PI_6, o,
+                                       NULL, NULL);
+            if (st == SHOULDER_WRONG_BRANCH) ++wb;
+            if (st == SHOULDER_OK) {
+                ++ok;
+                for (k = 0; k < 3; ++k) e = fmax(e, fabs(o[k] - th[k]));
+                if (e > 1e-9) ++wrong0;
+            }
+        }
+        printf("three legs without theta0: 2000 solves, %d OK, %d OK but wrong, %d "
+               "WRONG_BRANCH\n", ok, wrong0, wb);
+        check(wb == 0, "three legs without theta0: never WRONG_BRANCH");
+        check(wrong0 == 0, "three legs without theta0: no OK answer on another branch");
+        check(ok > 700, "three legs without theta0: more than 35% OK (measured ~46%)");
+    }
     {   /* the batch in place (theta0 and theta one buffer) equals the separate buffers */
         double rho[4 * 50], t0[3 * 50], buf[3 * 50], out[3 * 50];
         int st1[50], st2[50], same = 1;

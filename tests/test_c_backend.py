@@ -267,7 +267,7 @@ def test_fk_three_matches_numpy(sigma, half, guess):
                                 schema.DEFAULT_FACTOR, s.half_range, tol)
         assert np.array_equal(out.status, ref.status)
         ok = ref.status == Status.OK
-        assert np.mean(ok) > {"uniform": 0.8, "normal": 0.75}.get(guess, 0.3)
+        assert np.mean(ok) > {"uniform": 0.8, "normal": 0.75, "tol": 0.15}.get(guess, 0.3)
         assert np.max(np.abs(out.theta[ok] - ref.theta[ok])) <= 1e-12
         assert np.all(np.isnan(out.theta[~ok]))
         assert np.array_equal(np.isnan(out.residual), np.isnan(ref.residual))

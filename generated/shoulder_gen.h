@@ -74,8 +74,14 @@ extern "C" {
 /* three-leg FK: a candidate has converged when every angle moved less (rad) */
 #define SHOULDER_THREE_STEP_TOL 1e-13
 
-/* three-leg FK: the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate */
+/* three-leg FK: the default guess tolerance theta0_tol, the caller's bound on |theta0_i - theta_i| (rad); a candidate is plausible within it plus factor * sigma * spread_i, OK needs exactly one plausible candidate and no other within THREE_MARGIN * theta0_tol (plus noise) */
 #define SHOULDER_THREE_THETA0_TOL 0.05
+
+/* three-leg FK: a candidate has also converged when every used leg's residual rho - ik(theta) is within this (m): a root to rounding, where an ill-conditioned step stalls above THREE_STEP_TOL */
+#define SHOULDER_THREE_RESIDUAL_TOL 1e-15
+
+/* three-leg FK: OK needs the chosen branch within theta0_tol of theta0 and every other branch further than THREE_MARGIN * theta0_tol (plus noise, every angle's max-abs distance): no wrong branch is OK while |theta0 - truth| < THREE_MARGIN * theta0_tol */
+#define SHOULDER_THREE_MARGIN 2.0
 
 /* three-leg FK: a complex-seeded candidate closer than this (rad, every angle) to another one is the same pose */
 #define SHOULDER_THREE_SAME_TOL 1e-09
@@ -101,7 +107,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "2cf57ad94c5e7aae130a515db1e846ceed1912127efc3348bce6d99ac7aa143e"
+#define SHOULDER_SOURCE_SHA256 "bcd54ec67741c65b2519b7240724698709a1defacff7b28fd839b1049890767d"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -298,43 +304,19 @@ void shoulder_gen_legmodel_squared_form(const double model[28], double constant[
  */
 void shoulder_gen_legmodel_leg_check(const double model[28], const double rho[4], const double theta[3], double *residual, double *redundancy, double leg_residuals[4], double null[4]);
 
-/* The model constants of general_fk_seed, computed once per model.
+/* Leg Jacobian of the general model with respect to the base-frame angular velocity; d rho / d theta = J E.
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
- *   out constants [53, row-major]: the coefficient-only subexpressions k0..k52 of general_fk_seed
- */
-void shoulder_gen_general_fk_seed_constants(const double model[28], double constants[53]);
-/* The length of shoulder_gen_general_fk_seed_constants's output. */
-#define SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE 53
-
-/* The model constants of general_fk_step, computed once per model.
- *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
- *   out constants [56, row-major]: the coefficient-only subexpressions k0..k55 of general_fk_step
- */
-void shoulder_gen_general_fk_step_constants(const double model[28], double constants[56]);
-/* The length of shoulder_gen_general_fk_step_constants's output. */
-#define SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE 56
-
-/* The model constants of general_fk_check, computed once per model.
- *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
- *   out constants [68, row-major]: the coefficient-only subexpressions k0..k67 of general_fk_check
- */
-void shoulder_gen_general_fk_check_constants(const double model[28], double constants[68]);
-/* The length of shoulder_gen_general_fk_check_constants's output. */
-#define SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE 68
-
-/* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
- *   out s11: entry s11 of S(theta)
- *   out s12: entry s12 of S(theta)
- *   out s13: entry s13 of S(theta)
- *   out s21: entry s21 of S(theta)
- *   out s22: entry s22 of S(theta)
- *   out s23: entry s23 of S(theta)
- *   out s31: entry s31 of S(theta)
- *   out s32: entry s32 of S(theta)
- *   out s33: entry s33 of S(theta)
+ *   out jacobian [4x3, row-major]: d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
  */
-void shoulder_gen_general_fk_rotation(const double theta[3], double *s11, double *s12, double *s13, double *s21, double *s22, double *s23, double *s31, double *s32, double *s33);
+void shoulder_gen_legmodel_angular_jacobian(const double model[28], const double theta[3], double jacobian[12]);
+
+/* Unit left-null vector of the general model's leg Jacobian (the preload direction and the redundancy's projection).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out direction [4, row-major]: unit internal-force direction n (dimensionless), J_omega^T n = 0, the orientation of the symmetric model's null_direction
+ */
+void shoulder_gen_legmodel_null_direction(const double model[28], const double theta[3], double direction[4]);
 
 /* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
@@ -407,6 +389,14 @@ void shoulder_gen_fk_three_candidates_3(const shoulder_coefficients *c, const do
  *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
  */
 void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* The three-leg seed correction (derivation/three_legs.py, corrected_legs): rho'_i = sqrt(rho_i^2 - q_i(theta) + q'_i(theta)), q the eq 8 squared legs, q' those of the nearest structured model.
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_corrected [4, row-major]: leg lengths of the nearest structured model whose squared legs match the model's to first order at theta (m): the closed-form candidates at them are the model's three-leg solutions near theta to first order
+ */
+void shoulder_gen_fk_three_corrected_legs(const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_corrected[4]);
 
 #ifdef __cplusplus
 }

@@ -29,6 +29,9 @@ class FKResult:
         it describes a pose that bias has moved; the curvature matters above ~1 mm; and a
         single sample never says which leg.  For detection over time, isolation and the
         bias estimate use :meth:`Shoulder.monitor`.  NaN where the sample is not OK.
+    branches: three-leg mode (``legs=``) only, else None: (..., M, 3) every distinct
+        solution of the three legs found (rad), nearest theta0 (home without one) first,
+        NaN-padded; where the status is SINGULAR (two branches fit) the caller can choose.
     """
 
     theta: np.ndarray
@@ -38,6 +41,7 @@ class FKResult:
     raw_theta: np.ndarray
     detectable: np.ndarray
     method: str
+    branches: np.ndarray | None = None
 
     @property
     def ok(self) -> np.ndarray:
@@ -122,14 +126,17 @@ class FKResult:
         r = object.__new__(cls)
         object.__setattr__(r, "__dict__", {
             "theta": theta, "residual": residual, "redundancy": redundancy, "status": status,
-            "raw_theta": raw_theta, "detectable": detectable, "method": method})
+            "raw_theta": raw_theta, "detectable": detectable, "method": method,
+            "branches": None})
         return r
 
     @classmethod
     def _from_flat(cls, shape: tuple, method: str, theta, residual, redundancy, status,
-                   raw_theta, detectable) -> FKResult:
+                   raw_theta, detectable, branches=None) -> FKResult:
         """Reshape per-sample arrays (n, ...) to the caller's leading shape."""
         return cls(theta=theta.reshape(shape + (3,)), residual=residual.reshape(shape),
                    redundancy=redundancy.reshape(shape), status=status.reshape(shape),
                    raw_theta=raw_theta.reshape(shape + (3,)),
-                   detectable=detectable.reshape(shape + (4,)), method=method)
+                   detectable=detectable.reshape(shape + (4,)), method=method,
+                   branches=None if branches is None
+                   else branches.reshape(shape + branches.shape[-2:]))

@@ -997,8 +997,9 @@ def split_markdown(b: Bench, big: int) -> list[str]:
     if not b.split:
         return []
     lines = ["## Per-sample cost split of the C FK batch (`Shoulder.fk(rho, backend='c')`)", "",
-             "Share: samples the fast pass answers (`shoulder_sym.fast.screen(...).ok`, the "
-             "numpy screen of the same rules); each class timed alone in one batch (median "
+             "Share: samples the fast pass answers "
+             "(`shoulder_sym.kinematics.fast.screen(...).ok`, the numpy screen of the same "
+             "rules); each class timed alone in one batch (median "
              "of the repeats; fast-pass class: its first "
              f"{b.split[0].get('fast_n', 0):,} samples).", "",
              "| inputs | fast pass answers | fast-pass samples alone | the others alone | "

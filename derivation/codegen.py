@@ -12,7 +12,8 @@ printed text).  The one structural choice: a function whose Piecewise nodes shar
 sample-dependent condition is emitted as two specialisations (:func:`split_condition`)
 so the rare branch runs only on the samples that need it; C does the same.  Chunking of
 large batches, which keeps the temporaries in cache, is the runtime's
-(``shoulder_sym.forward``).  Multi-output functions return a NamedTuple of their outputs.
+(``shoulder_sym.kinematics.forward``).  Multi-output functions return a NamedTuple of their
+outputs.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 /*
  * Forward kinematics of the general four-leg model in C99 (issue 13), hand-written over
  * the generated kernels of generated/shoulder_kinematics.h (shoulder_gen_legmodel_*):
- * the twin of Python's Shoulder.from_legs(model).fk (shoulder_sym/legshoulder.py).
+ * the twin of Python's Shoulder.from_legs(model).fk (shoulder_sym/kinematics/legshoulder.py).
  *
  * Leg i joins a_i (base frame) to p_i (moving frame) and reads rho_i = |S p_i - a_i| + o_i;
  * the 28 parameters are ordered a_1..a_4 (x, y, z each), p_1..p_4, o_1..o_4 (m).

@@ -425,7 +425,7 @@ static PyMethodDef ckin_methods[] = {
 
 static struct PyModuleDef ckin_module = {
     PyModuleDef_HEAD_INIT, "_ckin",
-    "Generated C99 kinematics of the hydraulic shoulder (see shoulder_sym.cbackend).", -1,
+    "Generated C99 kinematics of the hydraulic shoulder (see shoulder_sym.kinematics.cbackend).", -1,
     ckin_methods, NULL, NULL, NULL, NULL,
 };
 

@@ -196,8 +196,8 @@ def _fast_section() -> list[str]:
         f"one division; ${_tex(x)}$-side test $\\hat x \\cdot t\\,n$ since $p \\perp n$).",
         "",
         "Where $|\\sin| <$ `CIRCLE_SWITCH` the outputs are not the closed form's; the runtime "
-        "(src/c/fk_fast.c, shoulder_sym.fast) answers a sample from this kernel only where "
-        "every rule of the full pipeline passes without further work, and runs the full "
+        "(src/c/fk_fast.c, shoulder_sym.kinematics.fast) answers a sample from this kernel "
+        "only where every rule of the full pipeline passes without further work, and runs the full "
         "pipeline on the others.",
         "",
     ]

@@ -26,7 +26,8 @@ def test_quick_benchmark_writes_results(tmp_path):
                 "fk_fsolve_three_legs", "ik_numpy", "jacobian_numpy", "fk_jacobian_numpy",
                 "ik_c", "jacobian_c", "fk_jacobian_c", "fk_three_legs_numpy", "fk_three_legs_c",
                 "fk_closed_c_1threads_1000", "fk_closed_c_2threads_1000", "fk_scalar_numpy_each",
-                "fk_scalar_c_each"):
+                "fk_scalar_c_each", "monitor_healthy_fk", "monitor_healthy_update",
+                "monitor_bias_fk", "monitor_bias_update"):
         assert key in keys, key
     for r in data["rows"]:
         assert {"key", "group", "path", "backend", "n", "per", "available"} <= r.keys()
@@ -39,7 +40,7 @@ def test_quick_benchmark_writes_results(tmp_path):
                     or r["note"].startswith("build failed")), r["note"]
     numpy_fk = next(r for r in data["rows"] if r["key"] == "fk_closed_numpy_1000")
     assert numpy_fk["error"] < 1e-12 and numpy_fk["ok"] == 1000 and numpy_fk["peak_bytes"] > 0
-    assert len(data["targets"]) == 9  # issue 12's, each beside its row
+    assert len(data["targets"]) == 10  # issue 12's nine and the monitor's, each beside its row
     for t in data["targets"]:
         assert {"target", "row", "limit", "value", "pass", "detail"} <= t.keys()
         assert t["row"] in keys

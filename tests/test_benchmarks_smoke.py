@@ -27,7 +27,8 @@ def test_quick_benchmark_writes_results(tmp_path):
                 "ik_c", "jacobian_c", "fk_jacobian_c", "fk_three_legs_numpy", "fk_three_legs_c",
                 "fk_closed_c_1threads_1000", "fk_closed_c_2threads_1000", "fk_scalar_numpy_each",
                 "fk_scalar_c_each", "dynamics_forces_numpy", "dynamics_forces_c",
-                "dynamics_fk_c"):
+                "dynamics_fk_c", "monitor_healthy_fk", "monitor_healthy_update",
+                "monitor_bias_fk", "monitor_bias_update"):
         assert key in keys, key
     for r in data["rows"]:
         assert {"key", "group", "path", "backend", "n", "per", "available"} <= r.keys()

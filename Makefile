@@ -15,11 +15,13 @@ all: test
 
 # setuptools >= 77 and wheel in the venv itself: `make regenerate` rebuilds the extension
 # without build isolation (fast, offline), which needs them there.
-# Both install rules build the extension (pip install -e) and touch $(EXT_STAMP).
+# Both install rules build the extension (pip install -e) and touch $(EXT_STAMP); the
+# development and test rules require it (SHOULDER_SYM_REQUIRE_C=1: a C compile error fails
+# the build instead of leaving an old extension behind), `make demo` does not.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
-	$(PY) -m pip install --quiet --no-build-isolation -e '.[dev]'
+	SHOULDER_SYM_REQUIRE_C=1 $(PY) -m pip install --quiet --no-build-isolation -e '.[dev]'
 	touch $@ $(DEMO_STAMP) $(EXT_STAMP)
 
 $(DEMO_STAMP): pyproject.toml
@@ -35,7 +37,8 @@ define build_extension
 	    echo "C extension current"; \
 	else \
 	    echo "$(PY) -m pip install --quiet --no-deps --no-build-isolation -e ."; \
-	    $(PY) -m pip install --quiet --no-deps --no-build-isolation -e . && touch $(EXT_STAMP); \
+	    SHOULDER_SYM_REQUIRE_C=1 $(PY) -m pip install --quiet --no-deps --no-build-isolation -e . \
+	        && touch $(EXT_STAMP); \
 	fi
 endef
 

@@ -246,7 +246,7 @@ def three_seed_legs() -> tuple:
     linear in S (:func:`squared_form`, eq 8), so the symmetric model's three-leg solutions at
     rho' are the general model's near theta to first order: the three-leg seeds of a general
     model (the runtime's forward.three_leg_seeds)."""
-    from .functions import ik_squared
+    from .symmetric import ik_squared
 
     S = rotation()
     q = ik_squared()

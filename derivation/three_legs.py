@@ -166,7 +166,7 @@ def corrected_legs() -> tuple:
     the paper's printed A..G); the closed-form candidates at rho' are the true model's
     solutions near theta to first order: a real pair of the true model that is a complex pair
     of the structured one (near a three-leg singularity) becomes a real pair there."""
-    from .functions import ik_squared
+    from .symmetric import ik_squared
 
     kappa, k = structured_coefficients()
     q = ik_squared()

@@ -25,6 +25,7 @@ from shoulder_sym._kernel_support import scalar as _scalar
 from shoulder_sym._kernel_support import select as _select
 
 __all__ = [
+    'DynamicsTerms',
     'Eq16Residuals',
     'FkClosed',
     'FkFast',
@@ -40,6 +41,7 @@ __all__ = [
     'GeneralFkRotation',
     'GeneralFkSeed',
     'GeneralFkStep',
+    'InverseDynamicsForces',
     'LegCheck',
     'LegCheckJacobian',
     'LegmodelLegCheck',
@@ -47,6 +49,8 @@ __all__ = [
     'angular_jacobian',
     'coefficients',
     'coefficients_jacobian',
+    'dynamics_regressor',
+    'dynamics_terms',
     'eq16_residuals',
     'euler_rate_map',
     'fk_alternative_0',
@@ -81,13 +85,17 @@ __all__ = [
     'ik',
     'ik_geometry',
     'ik_jacobian',
+    'inverse_dynamics',
+    'inverse_dynamics_forces',
     'leg_check',
     'leg_check_jacobian',
+    'legmodel_angular_jacobian',
     'legmodel_from_geometry',
     'legmodel_ik',
     'legmodel_ik_jacobian',
     'legmodel_leg_check',
     'legmodel_nearest_coefficients',
+    'legmodel_null_direction',
     'legmodel_parameter_jacobian',
     'legmodel_squared_form',
     'legmodel_three_seed_legs',
@@ -294,6 +302,24 @@ class FkThreeStep3(NamedTuple):
     step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)
     residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 1, 2, 3 (m)
     spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class DynamicsTerms(NamedTuple):
+    """Outputs of :func:`dynamics_terms`, in order."""
+
+    mass_matrix: numpy.ndarray  #: (..., 3, 3) M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+    coriolis: numpy.ndarray  #: (..., 3) Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+    gravity_force: numpy.ndarray  #: (..., 3) gravity generalised forces G = dV/dtheta (N m)
+    kinetic: numpy.ndarray  #: (...) kinetic energy 1/2 theta_dot^T M theta_dot (J)
+    potential: numpy.ndarray  #: (...) potential energy -g . (S h) (J)
+
+
+class InverseDynamicsForces(NamedTuple):
+    """Outputs of :func:`inverse_dynamics_forces`, in order."""
+
+    torque: numpy.ndarray  #: (..., 3) base-frame torque about the centre (N m), as inverse_dynamics
+    min_norm: numpy.ndarray  #: (..., 4) minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
+    direction: numpy.ndarray  #: (..., 4) unit preload direction n, J^T n = 0 (as null_direction)
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -5284,6 +5310,271 @@ def legmodel_leg_check(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4
     return LegmodelLegCheck(residual, redundancy, leg_residuals, null)
 
 
+def legmodel_angular_jacobian(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Leg Jacobian of the general model with respect to the base-frame angular velocity; d rho / d theta = J E.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        jacobian (..., 4, 3): d rho_i / d omega_j (m/rad), omega in the base frame; row i = leg, column j = omega_x, y, z; tau = J^T f
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = (-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0
+    x5 = numpy.cos(theta_z)
+    x6 = (p1x)*x2
+    x7 = x5*x6
+    x8 = numpy.sin(theta_z)
+    x9 = x1*x8
+    x10 = x3*x5
+    x11 = x0*x10 + x9
+    x12 = (p1z)*x11
+    x13 = x1*x5
+    x14 = x0*x13 - x3*x8
+    x15 = (p1y)*x14
+    x16 = (-a1x) + x12 + x15 + x7
+    x17 = x6*x8
+    del x6
+    x18 = x0*x9 + x10
+    del x10, x9
+    x19 = (p1y)*x18
+    x20 = x13 - x0*x3*x8
+    del x13
+    x21 = -x20
+    x22 = (p1z)*x21
+    x23 = (-a1y) + x17 + x19 + x22
+    x24 = (1.0/numpy.sqrt((x16*x16) + (x23*x23) + (x4*x4)))
+    x25 = x1*x2
+    x26 = x2*x3
+    x27 = (2.0*p1y)*x25 + (2.0*p1z)*x26 - (2.0*p1x)*x0
+    x28 = ((1.0/2.0))*x23
+    del x23
+    x29 = 2.0*x17
+    del x17
+    x30 = ((1.0/2.0))*x4
+    del x4
+    x31 = ((1.0/2.0))*x16
+    del x16
+    x32 = 2.0*x7
+    del x7
+    x33 = -x14
+    x34 = 2.0*p1y
+    x35 = -x11
+    x36 = 2.0*p1z
+    x37 = -x18
+    x38 = (-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0
+    x39 = (p2x)*x2
+    x40 = x39*x5
+    x41 = (p2z)*x11
+    x42 = (p2y)*x14
+    x43 = (-a2x) + x40 + x41 + x42
+    x44 = x39*x8
+    del x39
+    x45 = (p2y)*x18
+    x46 = (p2z)*x21
+    x47 = (-a2y) + x44 + x45 + x46
+    x48 = (1.0/numpy.sqrt((x38*x38) + (x43*x43) + (x47*x47)))
+    x49 = (2.0*p2y)*x25 + (2.0*p2z)*x26 - (2.0*p2x)*x0
+    x50 = ((1.0/2.0))*x47
+    del x47
+    x51 = 2.0*x44
+    del x44
+    x52 = ((1.0/2.0))*x38
+    del x38
+    x53 = ((1.0/2.0))*x43
+    del x43
+    x54 = 2.0*x40
+    del x40
+    x55 = 2.0*p2y
+    x56 = 2.0*p2z
+    x57 = (-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0
+    x58 = (p3x)*x2
+    x59 = x5*x58
+    x60 = (p3z)*x11
+    x61 = (p3y)*x14
+    x62 = (-a3x) + x59 + x60 + x61
+    x63 = x58*x8
+    del x58
+    x64 = (p3y)*x18
+    x65 = (p3z)*x21
+    x66 = (-a3y) + x63 + x64 + x65
+    x67 = (1.0/numpy.sqrt((x57*x57) + (x62*x62) + (x66*x66)))
+    x68 = (2.0*p3y)*x25 + (2.0*p3z)*x26 - (2.0*p3x)*x0
+    x69 = ((1.0/2.0))*x66
+    del x66
+    x70 = 2.0*x63
+    del x63
+    x71 = ((1.0/2.0))*x57
+    del x57
+    x72 = ((1.0/2.0))*x62
+    del x62
+    x73 = 2.0*x59
+    del x59
+    x74 = 2.0*p3y
+    x75 = 2.0*p3z
+    x76 = (-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0
+    del x1, x3
+    x77 = (p4x)*x2
+    del x2
+    x78 = x5*x77
+    del x5
+    x79 = (p4z)*x11
+    del x11
+    x80 = (p4y)*x14
+    del x14
+    x81 = (-a4x) + x78 + x79 + x80
+    x82 = x77*x8
+    del x77, x8
+    x83 = (p4y)*x18
+    del x18
+    x84 = (p4z)*x21
+    del x21
+    x85 = (-a4y) + x82 + x83 + x84
+    x86 = (1.0/numpy.sqrt((x76*x76) + (x81*x81) + (x85*x85)))
+    x87 = (2.0*p4y)*x25 + (2.0*p4z)*x26 - (2.0*p4x)*x0
+    del x0, x25, x26
+    x88 = ((1.0/2.0))*x85
+    del x85
+    x89 = 2.0*x82
+    del x82
+    x90 = ((1.0/2.0))*x76
+    del x76
+    x91 = ((1.0/2.0))*x81
+    del x81
+    x92 = 2.0*x78
+    del x78
+    x93 = 2.0*p4y
+    x94 = 2.0*p4z
+    jacobian = numpy.empty(_shape + (4, 3,))
+    jacobian[..., 0, 0] = x24*(x30*(2.0*x19 + 2.0*x22 + x29) - x27*x28)
+    del x19, x22
+    jacobian[..., 0, 1] = x24*(x27*x31 + x30*((x34)*x33 + (x36)*x35 - x32))
+    del x27, x30
+    jacobian[..., 0, 2] = x24*(x28*(2.0*x12 + 2.0*x15 + x32) + x31*((x36)*x20 + (x34)*x37 - x29))
+    del x12, x15, x24, x28, x29, x31, x32
+    jacobian[..., 1, 0] = x48*(x52*(2.0*x45 + 2.0*x46 + x51) - x49*x50)
+    del x45, x46
+    jacobian[..., 1, 1] = x48*(x49*x53 + x52*((x55)*x33 + (x56)*x35 - x54))
+    del x49, x52
+    jacobian[..., 1, 2] = x48*(x50*(2.0*x41 + 2.0*x42 + x54) + x53*((x56)*x20 + (x55)*x37 - x51))
+    del x41, x42, x48, x50, x51, x53, x54
+    jacobian[..., 2, 0] = x67*(x71*(2.0*x64 + 2.0*x65 + x70) - x68*x69)
+    del x64, x65
+    jacobian[..., 2, 1] = x67*(x68*x72 + x71*((x74)*x33 + (x75)*x35 - x73))
+    del x68, x71
+    jacobian[..., 2, 2] = x67*(x69*(2.0*x60 + 2.0*x61 + x73) + x72*((x75)*x20 + (x74)*x37 - x70))
+    del x60, x61, x67, x69, x70, x72, x73
+    jacobian[..., 3, 0] = x86*(x90*(2.0*x83 + 2.0*x84 + x89) - x87*x88)
+    del x83, x84
+    jacobian[..., 3, 1] = x86*(x87*x91 + x90*((x93)*x33 + (x94)*x35 - x92))
+    del x33, x35, x87, x90
+    jacobian[..., 3, 2] = x86*(x88*(2.0*x79 + 2.0*x80 + x92) + x91*((x94)*x20 + (x93)*x37 - x89))
+    del x20, x37, x79, x80, x86, x88, x89, x91, x92
+    return jacobian
+
+
+def legmodel_null_direction(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z):
+    """Unit left-null vector of the general model's leg Jacobian (the preload direction and the redundancy's projection).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        direction (..., 4): unit internal-force direction n (dimensionless), J_omega^T n = 0, the orientation of the symmetric model's null_direction
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = numpy.sin(theta_x)
+    x2 = numpy.cos(theta_y)
+    x3 = numpy.cos(theta_x)
+    x4 = numpy.cos(theta_z)
+    x5 = (p1x)*x2
+    x6 = numpy.sin(theta_z)
+    x7 = x1*x6
+    x8 = x3*x4
+    x9 = x0*x8 + x7
+    x10 = x1*x4
+    x11 = x0*x10 - x3*x6
+    x12 = x0*x7 + x8
+    del x7, x8
+    x13 = x0*x3*x6 - x10
+    del x10
+    x14 = (((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)*((-a1x) + (p1y)*x11 + (p1z)*x9 + x4*x5)) + (((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)*((-a1y) + (p1y)*x12 + (p1z)*x13 + x5*x6)) + (((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0)*((-a1z) + (p1y)*(x1*x2) + (p1z)*(x2*x3) - (p1x)*x0))
+    del x5
+    x15 = x2*x4
+    del x4
+    x16 = x2*x6
+    del x6
+    x17 = (a2x)*x15 + (a2y)*x16 - (a2z)*x0
+    x18 = x2*x3
+    x19 = (a2x)*x9 + (a2y)*x13 + (a2z)*x18
+    x20 = (p2z)*x17 - (p2x)*x19
+    x21 = (a4x)*x9 + (a4y)*x13 + (a4z)*x18
+    x22 = x1*x2
+    x23 = (a4x)*x11 + (a4y)*x12 + (a4z)*x22
+    x24 = (p4y)*x21 - (p4z)*x23
+    x25 = (a3x)*x15 + (a3y)*x16 - (a3z)*x0
+    x26 = (a3x)*x11 + (a3y)*x12 + (a3z)*x22
+    x27 = (p3x)*x26 - (p3y)*x25
+    x28 = x24*x27
+    x29 = (a2x)*x11 + (a2y)*x12 + (a2z)*x22
+    x30 = (p2x)*x29 - (p2y)*x17
+    del x17
+    x31 = (a4x)*x15 + (a4y)*x16 - (a4z)*x0
+    x32 = (p4z)*x31 - (p4x)*x21
+    del x21
+    x33 = (a3x)*x9 + (a3y)*x13 + (a3z)*x18
+    x34 = (p3y)*x33 - (p3z)*x26
+    del x26
+    x35 = x32*x34
+    x36 = (p2y)*x19 - (p2z)*x29
+    del x19, x29
+    x37 = (p4x)*x23 - (p4y)*x31
+    del x23, x31
+    x38 = (p3z)*x25 - (p3x)*x33
+    del x25, x33
+    x39 = x37*x38
+    x40 = x20*x28 + x30*x35 + x36*x39 - x20*x34*x37 - x24*x30*x38 - x27*x32*x36
+    x41 = (((-a2x) + (p2x)*x15 + (p2y)*x11 + (p2z)*x9)*((-a2x) + (p2x)*x15 + (p2y)*x11 + (p2z)*x9)) + (((-a2y) + (p2x)*x16 + (p2y)*x12 + (p2z)*x13)*((-a2y) + (p2x)*x16 + (p2y)*x12 + (p2z)*x13)) + (((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0)*((-a2z) + (p2y)*(x1*x2) + (p2z)*(x2*x3) - (p2x)*x0))
+    x42 = (a1x)*x15 + (a1y)*x16 - (a1z)*x0
+    x43 = (a1x)*x9 + (a1y)*x13 + (a1z)*x18
+    del x18
+    x44 = (p1z)*x42 - (p1x)*x43
+    x45 = (a1x)*x11 + (a1y)*x12 + (a1z)*x22
+    del x22
+    x46 = (p1x)*x45 - (p1y)*x42
+    del x42
+    x47 = (p1y)*x43 - (p1z)*x45
+    del x43, x45
+    x48 = x24*x38*x46 + x27*x32*x47 + x34*x37*x44 - x28*x44 - x35*x46 - x39*x47
+    del x28, x35, x39
+    x49 = (((-a3x) + (p3x)*x15 + (p3y)*x11 + (p3z)*x9)*((-a3x) + (p3x)*x15 + (p3y)*x11 + (p3z)*x9)) + (((-a3y) + (p3x)*x16 + (p3y)*x12 + (p3z)*x13)*((-a3y) + (p3x)*x16 + (p3y)*x12 + (p3z)*x13)) + (((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0)*((-a3z) + (p3y)*(x1*x2) + (p3z)*(x2*x3) - (p3x)*x0))
+    x50 = x30*x44
+    x51 = x36*x46
+    x52 = x20*x47
+    x53 = x24*x50 + x32*x51 + x37*x52 - x20*x24*x46 - x30*x32*x47 - x36*x37*x44
+    del x24, x32, x37
+    x54 = (((-a4x) + (p4x)*x15 + (p4y)*x11 + (p4z)*x9)*((-a4x) + (p4x)*x15 + (p4y)*x11 + (p4z)*x9)) + (((-a4y) + (p4x)*x16 + (p4y)*x12 + (p4z)*x13)*((-a4y) + (p4x)*x16 + (p4y)*x12 + (p4z)*x13)) + (((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0)*((-a4z) + (p4y)*(x1*x2) + (p4z)*(x2*x3) - (p4x)*x0))
+    del x0, x1, x11, x12, x13, x15, x16, x2, x3, x9
+    x55 = x20*x34*x46 + x27*x36*x44 + x30*x38*x47 - x27*x52 - x34*x50 - x38*x51
+    del x20, x27, x30, x34, x36, x38, x44, x46, x47, x50, x51, x52
+    x56 = (1.0/numpy.sqrt(x14*(x40*x40) + x41*(x48*x48) + x49*(x53*x53) + x54*(x55*x55)))
+    direction = numpy.empty(_shape + (4,))
+    direction[..., 0] = -numpy.sqrt(x14)*x40*x56
+    del x14, x40
+    direction[..., 1] = -numpy.sqrt(x41)*x48*x56
+    del x41, x48
+    direction[..., 2] = -numpy.sqrt(x49)*x53*x56
+    del x49, x53
+    direction[..., 3] = -numpy.sqrt(x54)*x55*x56
+    del x54, x55, x56
+    return direction
+
+
 def general_fk_seed_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
     """The model constants of general_fk_seed, computed once per model.
 
@@ -8152,6 +8443,720 @@ def fk_three_corrected_legs(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4, the
     rho_corrected[..., 3] = numpy.sqrt((rho_4*rho_4) + x29 + x38 + x39)
     del x29, x38, x39
     return rho_corrected
+
+
+def inverse_dynamics(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Inverse dynamics of the platform and a rigid load about the fixed rotation centre (Lagrange in the ZYX angles; EQUATIONS.md, 'Equations of motion').
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        torque (..., 3): torque about the rotation centre, base frame, that the legs must apply (N m): T = E^-T (M theta_ddot + c + G); leg forces f with J_omega^T f = T
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_y)
+    x1 = dtheta_y*dtheta_z
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = ddtheta_z*x3
+    x5 = x4 - ddtheta_x
+    x6 = numpy.cos(theta_x)
+    x7 = x0*x6
+    x8 = (dtheta_z*dtheta_z)
+    x9 = x3*x8
+    x10 = x7*x9
+    x11 = numpy.sin(theta_x)
+    x12 = x1*x3
+    del x1
+    x13 = x11*x12
+    x14 = ddtheta_y*x6 + ddtheta_z*x0*x11
+    x15 = x0*x11
+    x16 = x15*x9
+    del x9
+    x17 = x12*x6
+    del x12
+    x18 = ddtheta_y*x11 - ddtheta_z*x0*x6
+    x19 = numpy.cos(theta_z)
+    x20 = x19*x6
+    x21 = (g_z)*x0
+    x22 = numpy.sin(theta_z)
+    x23 = x11*x19
+    x24 = x23*x3
+    x25 = x11*x22
+    x26 = x25*x3
+    x27 = (g_x)*x24 + (g_y)*x20 + (g_y)*x26 + x11*x21 - (g_x)*(x22*x6)
+    x28 = (dtheta_y*dtheta_y)
+    x29 = x11*x6
+    x30 = x28*x29
+    x31 = (x6*x6)
+    x32 = 2.0*x2
+    x33 = x31*x32
+    x34 = (x0*x0)
+    x35 = x34*x8
+    x36 = x29*x35
+    x37 = x2 + x30 - x33 - x36
+    x38 = x20*x3
+    x39 = x22*x6
+    x40 = (g_x)*x25 + (g_x)*x38 + (g_y)*(x3*x39) + x21*x6 - (g_y)*x23
+    del x21
+    x41 = -x28
+    x42 = x28*x31
+    del x28
+    x43 = 2.0*x35
+    x44 = (I_xx)*(-x2 - x5) + (I_xy)*(x10 + x14 - 2.0*x13) + (I_xz)*(-x16 - 2.0*x17 - x18) + (I_yy)*x37 + (I_yz)*(4.0*x2*x29 + x35 + x41 + 2.0*x42 - x31*x43) + (h_z)*x27 - (I_zz)*x37 - (h_y)*x40
+    del x2, x35, x37
+    x45 = x0*x19
+    del x19
+    x46 = x0*x22
+    x47 = (g_x)*x45 + (g_y)*x46 - (g_z)*x3
+    x48 = -x16
+    del x16
+    x49 = dtheta_x*dtheta_y
+    x50 = x49*x6
+    x51 = dtheta_x*dtheta_z
+    x52 = x15*x51
+    x53 = x50 + x52
+    x54 = x48 + x53 - x17
+    x55 = x11*x49
+    del x11, x49
+    x56 = 2.0*x51
+    x57 = x33 + x36 - x30
+    del x30, x33, x36
+    x58 = (dtheta_x*dtheta_x)
+    x59 = x3*x56
+    x60 = x29*x32 + x42 - x31*x34*x8
+    del x29, x31, x42
+    x61 = (I_xy)*(x58 + x8 - x43 - x59 - x60) + (I_xz)*(-x5 - x57) + (I_yy)*x54 + (I_yz)*(x14 + x56*x7 - x10 - 2.0*x55) + (I_zz)*(-x17 - x18 - x53) + (h_y)*x47 - (I_xx)*x54 - (h_x)*x27
+    del x17, x27, x43, x5, x53, x54, x56
+    x62 = -x13
+    del x13
+    x63 = x10 + x55 + x62 - dtheta_x*dtheta_z*x0*x6
+    del x0, x10
+    x64 = (I_xy)*(ddtheta_x + x57 - x32 - x4) + (I_xz)*(x34*x8 + x59 - x41 - x58 - x60 - x8) + (I_yy)*(x14 + x51*x7 + x62 - x55) + (I_yz)*(-x18 - x48 - 2.0*x50 - 2.0*x52) + (I_zz)*x63 + (h_x)*x40 - (I_xx)*x63 - (h_z)*x47
+    del x14, x18, x32, x34, x4, x40, x41, x47, x48, x50, x51, x52, x55, x57, x58, x59, x60, x62, x63, x8
+    torque = numpy.empty(_shape + (3,))
+    torque[..., 0] = x44*x45 + x61*(x25 + x38) + x64*(x24 - x39)
+    del x24, x25, x38, x39, x45
+    torque[..., 1] = x44*x46 + x61*(x22*x3*x6 - x23) + x64*(x20 + x26)
+    del x20, x22, x23, x26, x46, x6
+    torque[..., 2] = x15*x64 + x61*x7 - x3*x44
+    del x15, x3, x44, x61, x64, x7
+    return torque
+
+
+def dynamics_regressor(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, g_x, g_y, g_z):
+    """Linear-in-parameters regressor of the inverse dynamics (load identification).
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        regressor (..., 3, 9): Y = dT/dp (N m per unit of p), row = base-frame torque component, column = I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2), h_x, h_y, h_z (kg m): T = Y p
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_y)
+    x1 = dtheta_y*dtheta_z
+    x2 = x0*x1
+    x3 = numpy.sin(theta_y)
+    x4 = ddtheta_z*x3
+    x5 = x4 - ddtheta_x
+    x6 = -x2 - x5
+    x7 = numpy.cos(theta_z)
+    x8 = x0*x7
+    x9 = numpy.sin(theta_x)
+    x10 = numpy.sin(theta_z)
+    x11 = x10*x9
+    x12 = numpy.cos(theta_x)
+    x13 = x12*x7
+    x14 = x13*x3
+    x15 = x11 + x14
+    x16 = x1*x3
+    del x1
+    x17 = x12*x16
+    x18 = x0*x9
+    x19 = (dtheta_z*dtheta_z)
+    x20 = x19*x3
+    x21 = x18*x20
+    x22 = -x21
+    x23 = dtheta_x*dtheta_y
+    x24 = x12*x23
+    x25 = dtheta_x*dtheta_z
+    x26 = x18*x25
+    x27 = x24 + x26
+    x28 = x22 + x27 - x17
+    x29 = -x28
+    x30 = x10*x12
+    x31 = x7*x9
+    del x7
+    x32 = x3*x31
+    x33 = x32 - x30
+    x34 = x23*x9
+    del x23
+    x35 = x16*x9
+    del x16
+    x36 = -x35
+    x37 = x0*x12
+    x38 = x20*x37
+    del x20
+    x39 = x34 + x36 + x38 - dtheta_x*dtheta_z*x0*x12
+    x40 = -x39
+    x41 = ddtheta_y*x12 + ddtheta_z*x0*x9
+    x42 = x38 + x41 - 2.0*x35
+    del x35
+    x43 = 2.0*x2
+    x44 = (dtheta_y*dtheta_y)
+    x45 = x12*x9
+    x46 = x44*x45
+    x47 = (x0*x0)
+    x48 = x19*x47
+    x49 = x45*x48
+    x50 = (x12*x12)
+    x51 = x43*x50
+    x52 = x49 + x51 - x46
+    x53 = ddtheta_x + x52 - x4 - x43
+    del x4
+    x54 = (dtheta_x*dtheta_x)
+    x55 = 2.0*x48
+    x56 = 2.0*x25*x3
+    x57 = x44*x50
+    x58 = x43*x45 + x57 - x19*x47*x50
+    del x43
+    x59 = x19 + x54 - x55 - x56 - x58
+    x60 = ddtheta_y*x9 - ddtheta_z*x0*x12
+    x61 = -2.0*x17 - x21 - x60
+    del x21
+    x62 = -x5 - x52
+    del x5, x52
+    x63 = -x44
+    del x44
+    x64 = x19*x47 + x56 - x19 - x54 - x58 - x63
+    del x19, x47, x54, x56, x58
+    x65 = x2 + x46 - x49 - x51
+    del x46, x49, x51
+    x66 = x25*x37
+    del x25
+    x67 = x36 + x41 + x66 - x34
+    del x36
+    x68 = x41 + 2.0*x66 - 2.0*x34 - x38
+    del x34, x38, x41, x66
+    x69 = -x22 - 2.0*x24 - 2.0*x26 - x60
+    del x22, x24, x26
+    x70 = 4.0*x2*x45 + x48 + 2.0*x57 + x63 - x50*x55
+    del x2, x45, x48, x50, x55, x57, x63
+    x71 = -x65
+    x72 = -x17 - x27 - x60
+    del x17, x27, x60
+    x73 = (g_z)*x0
+    x74 = (g_x)*x11 + (g_x)*x14 + (g_y)*(x3*x30) + x12*x73 - (g_y)*x31
+    del x14, x30
+    x75 = x11*x3
+    del x11
+    x76 = (g_x)*x32 + (g_y)*x13 + (g_y)*x75 + x73*x9 - (g_x)*(x10*x12)
+    del x32, x73, x9
+    x77 = -x76
+    x78 = x0*x10
+    del x0
+    x79 = (g_x)*x8 + (g_y)*x78 - (g_z)*x3
+    x80 = -x74
+    x81 = -x79
+    x82 = x13 + x75
+    del x13, x75
+    x83 = x10*x12*x3 - x31
+    del x10, x12, x31
+    regressor = numpy.empty(_shape + (3, 9,))
+    regressor[..., 0, 0] = x15*x29 + x33*x40 + x6*x8
+    regressor[..., 0, 1] = x15*x59 + x33*x53 + x42*x8
+    regressor[..., 0, 2] = x15*x62 + x33*x64 + x61*x8
+    regressor[..., 0, 3] = x15*x28 + x33*x67 + x65*x8
+    regressor[..., 0, 4] = x15*x68 + x33*x69 + x70*x8
+    regressor[..., 0, 5] = x15*x72 + x33*x39 + x71*x8
+    regressor[..., 0, 6] = x15*x77 + x33*x74
+    regressor[..., 0, 7] = x15*x79 + x8*x80
+    del x15
+    regressor[..., 0, 8] = x33*x81 + x76*x8
+    del x33, x8
+    regressor[..., 1, 0] = x29*x83 + x40*x82 + x6*x78
+    regressor[..., 1, 1] = x42*x78 + x53*x82 + x59*x83
+    regressor[..., 1, 2] = x61*x78 + x62*x83 + x64*x82
+    regressor[..., 1, 3] = x28*x83 + x65*x78 + x67*x82
+    regressor[..., 1, 4] = x68*x83 + x69*x82 + x70*x78
+    regressor[..., 1, 5] = x39*x82 + x71*x78 + x72*x83
+    regressor[..., 1, 6] = x74*x82 + x77*x83
+    regressor[..., 1, 7] = x78*x80 + x79*x83
+    del x83
+    regressor[..., 1, 8] = x76*x78 + x81*x82
+    del x78, x82
+    regressor[..., 2, 0] = x18*x40 + x29*x37 - x3*x6
+    del x29, x40, x6
+    regressor[..., 2, 1] = x18*x53 + x37*x59 - x3*x42
+    del x42, x53, x59
+    regressor[..., 2, 2] = x18*x64 + x37*x62 - x3*x61
+    del x61, x62, x64
+    regressor[..., 2, 3] = x18*x67 + x28*x37 - x3*x65
+    del x28, x65, x67
+    regressor[..., 2, 4] = x18*x69 + x37*x68 - x3*x70
+    del x68, x69, x70
+    regressor[..., 2, 5] = x18*x39 + x37*x72 - x3*x71
+    del x39, x71, x72
+    regressor[..., 2, 6] = x18*x74 + x37*x77
+    del x74, x77
+    regressor[..., 2, 7] = x37*x79 - x3*x80
+    del x37, x79, x80
+    regressor[..., 2, 8] = x18*x81 - x3*x76
+    del x18, x3, x76, x81
+    return regressor
+
+
+def dynamics_terms(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Lagrange's terms in the ZYX angles: M theta_ddot + c + G = E^T T (forward dynamics solves this for theta_ddot), and the energies.
+
+    Arguments, in this order:
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        mass_matrix (..., 3, 3): M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+        coriolis (..., 3): Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+        gravity_force (..., 3): gravity generalised forces G = dV/dtheta (N m)
+        kinetic (...): kinetic energy 1/2 theta_dot^T M theta_dot (J)
+        potential (...): potential energy -g . (S h) (J)
+    """
+    _shape = _broadcast_shape(theta_x, theta_y, theta_z, dtheta_x, dtheta_y, dtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = numpy.cos(theta_x)
+    x1 = (I_xy)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = (I_xz)*x2
+    x4 = x1 - x3
+    x5 = numpy.sin(theta_y)
+    x6 = (I_xx)*x5
+    x7 = numpy.cos(theta_y)
+    x8 = (I_xy)*x2
+    x9 = x7*x8
+    x10 = (I_xz)*x0
+    x11 = x10*x7
+    x12 = x11 + x9 - x6
+    x13 = (x0*x0)
+    x14 = (I_yy)*x13
+    x15 = (x2*x2)
+    x16 = (I_zz)*x15
+    x17 = x0*x2
+    x18 = 2.0*I_yz
+    x19 = (x18)*x17
+    x20 = x1*x5
+    x21 = (I_yz)*x7
+    x22 = x15*x21
+    x23 = x17*x7
+    x24 = (I_zz)*x23
+    x25 = (I_xz)*(x2*x5) + (I_yy)*(x0*x2*x7) + (I_yz)*(x13*x7) - x20 - x22 - x24
+    x26 = (x5*x5)
+    x27 = (I_xx)*x26
+    x28 = 2.0*x5
+    x29 = (x7*x7)
+    x30 = x15*x29
+    x31 = (I_yy)*x30
+    x32 = x13*x29
+    x33 = (I_zz)*x32
+    x34 = dtheta_z*x7
+    x35 = (I_xx)*x34
+    x36 = (dtheta_y*dtheta_y)
+    x37 = (I_yz)*x36
+    x38 = x17*x36
+    x39 = dtheta_y*dtheta_z
+    x40 = x28*x39
+    x41 = dtheta_y*x34
+    x42 = x3*x5
+    x43 = (dtheta_z*dtheta_z)
+    x44 = x43*x7
+    x45 = (I_yz)*x43
+    x46 = x29*x43
+    x47 = (dtheta_x*dtheta_x)
+    x48 = dtheta_x*dtheta_y
+    x49 = (x18)*x48
+    x50 = dtheta_x*dtheta_z
+    x51 = x28*x50
+    x52 = x17*x48
+    x53 = 2.0*I_zz
+    x54 = dtheta_x*x34
+    del x34
+    x55 = (I_yy)*x15
+    x56 = (I_zz)*x13
+    x57 = x17*x21
+    x58 = 4.0*x57
+    x59 = x26*x43
+    x60 = x44*x5
+    x61 = x48*x7
+    x62 = 2.0*x29*x39
+    x63 = x17*x29
+    x64 = (h_y)*x2
+    x65 = numpy.sin(theta_z)
+    x66 = (g_x)*x65
+    x67 = x64*x66
+    x68 = (h_z)*x0
+    x69 = x66*x68
+    x70 = (g_z)*x7
+    x71 = (h_y)*x0
+    x72 = numpy.cos(theta_z)
+    x73 = (g_x)*x72
+    x74 = x71*x73
+    x75 = (g_y)*x65
+    x76 = x71*x75
+    x77 = (h_x)*x5
+    x78 = (g_z)*x5
+    x79 = x7*x73
+    x80 = x7*x75
+    x81 = (h_x)*x7
+    x82 = (h_z)*x2
+    x83 = (g_y)*x72
+    x84 = ((1.0/2.0))*x43
+    x85 = ((1.0/2.0))*x36
+    x86 = x43*x5
+    x87 = x5*x73
+    x88 = x5*x75
+    mass_matrix = numpy.empty(_shape + (3, 3,))
+    mass_matrix[..., 0, 0] = I_xx
+    mass_matrix[..., 0, 1] = x4
+    mass_matrix[..., 0, 2] = x12
+    mass_matrix[..., 1, 0] = x4
+    del x4
+    mass_matrix[..., 1, 1] = x14 + x16 - x19
+    mass_matrix[..., 1, 2] = x25
+    mass_matrix[..., 2, 0] = x12
+    del x12
+    mass_matrix[..., 2, 1] = x25
+    del x25
+    mass_matrix[..., 2, 2] = x19*x29 + x27 + x31 + x33 - x11*x28 - x28*x9
+    del x19
+    coriolis = numpy.empty(_shape + (3,))
+    coriolis[..., 0] = (I_xy)*(x0*x43*x5*x7) + (I_yy)*(dtheta_y*dtheta_z*x15*x7) + (I_yy)*(x0*x2*x36) + (4.0*I_yz)*(dtheta_y*dtheta_z*x0*x2*x7) + (I_yz)*(x13*x36) + (I_yz)*(x15*x29*x43) + (I_zz)*(dtheta_y*dtheta_z*x13*x7) + (I_zz)*(x0*x2*x29*x43) - (I_yy)*(x17*x46) - (I_zz)*x38 - dtheta_y*x35 - x10*x40 - x14*x41 - x15*x37 - x16*x41 - x32*x45 - x40*x8 - x42*x44
+    del x32, x40
+    coriolis[..., 1] = dtheta_x*x35 + x10*x46 + x10*x51 + x14*x54 + x15*x49 + x16*x54 + x28*x43*x57 + x46*x8 + x51*x8 + (x53)*x52 + x55*x60 + x56*x60 - (2.0*I_yy)*x52 - x10*x47 - x10*x59 - x13*x49 - x44*x6 - x47*x8 - x50*x58 - x54*x55 - x54*x56 - x59*x8
+    del x35, x43, x44, x46, x49, x51, x57, x59, x60
+    coriolis[..., 2] = (2.0*I_xx)*(dtheta_y*dtheta_z*x5*x7) + (2.0*I_xy)*(dtheta_y*dtheta_z*x2*x26) + (I_xy)*(x0*x47*x7) + (2.0*I_xz)*(dtheta_x*dtheta_z*x2*x5*x7) + (2.0*I_xz)*(dtheta_y*dtheta_z*x0*x26) + (I_xz)*(x2*x36*x7) + (I_yy)*(dtheta_x*dtheta_y*x13*x7) + (2.0*I_yy)*(dtheta_x*dtheta_z*x0*x2*x29) + (2.0*I_yz)*(dtheta_x*dtheta_z*x13*x29) + (I_yz)*(x15*x36*x5) + (I_zz)*(dtheta_x*dtheta_y*x15*x7) + (I_zz)*(x0*x2*x36*x5) - (I_xx)*x61 - (I_yy)*(x38*x5) - x1*x36*x7 - x10*x62 - x13*x37*x5 - (x18)*(x30*x50) - 2.0*x20*x54 - 4.0*x21*x52 - x28*x41*x55 - x28*x41*x56 - x3*x47*x7 - x39*x5*x58 - (x53)*(x50*x63) - x55*x61 - x56*x61 - x62*x8
+    del x10, x15, x26, x28, x29, x30, x36, x38, x41, x52, x54, x55, x56, x58, x61, x62, x8
+    gravity_force = numpy.empty(_shape + (3,))
+    gravity_force[..., 0] = (g_x*h_z)*(x2*x5*x72) + (g_y*h_y)*(x2*x72) + (g_y*h_z)*(x0*x72) + (g_y*h_z)*(x2*x5*x65) + (g_z*h_z)*(x2*x7) - x5*x74 - x5*x76 - x67 - x69 - x70*x71
+    gravity_force[..., 1] = (g_z*h_x)*x7 + x64*x78 + x68*x78 + x73*x77 + x75*x77 - x64*x79 - x64*x80 - x68*x79 - x68*x80
+    del x7, x77, x78, x79, x80
+    gravity_force[..., 2] = x5*x67 + x5*x69 + x66*x81 + x74 + x76 - x5*x64*x83 - x5*x68*x83 - x73*x82 - x75*x82 - x81*x83
+    del x67, x69, x74, x76
+    kinetic = _full(_shape, (((1.0/2.0))*I_xx)*x47 + (I_yy)*(x23*x39) + x1*x48 + x11*x50 + x13*x21*x39 + x14*x85 + x16*x85 + x27*x84 + x31*x84 + x33*x84 + x39*x42 + x45*x63 + x50*x9 - x11*x86 - x17*x37 - x20*x39 - x22*x39 - x24*x39 - x3*x48 - x50*x6 - x86*x9)
+    del x1, x11, x13, x14, x16, x17, x20, x21, x22, x23, x24, x27, x3, x31, x33, x37, x39, x42, x45, x47, x48, x50, x6, x63, x84, x85, x86, x9
+    potential = _full(_shape, (g_x*h_y)*(x0*x65) + (g_y*h_z)*(x2*x72) + (g_z*h_x)*x5 - x64*x70 - x64*x87 - x64*x88 - x66*x82 - x68*x70 - x68*x87 - x68*x88 - x71*x83 - x73*x81 - x75*x81)
+    del x0, x2, x5, x64, x65, x66, x68, x70, x71, x72, x73, x75, x81, x82, x83, x87, x88
+    return DynamicsTerms(mass_matrix, coriolis, gravity_force, kinetic, potential)
+
+
+def inverse_dynamics_forces(A, B, C, D, E, F, G, sin_x, cos_x, sin_y, cos_y, sin_z, cos_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z):
+    """Inverse dynamics and the leg forces that produce it, in one pass, from the sines and cosines of the angles (src/c/dynamics.c computes them in a vector pass): the forces are min_norm + p direction for a preload p (N).
+
+    Arguments, in this order:
+        A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
+        sin_x, cos_x, sin_y, cos_y, sin_z, cos_z: sin, cos of theta_x, theta_y, theta_z (in this order)
+        dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+        ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+        I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+        g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+    Returns:
+        torque (..., 3): base-frame torque about the centre (N m), as inverse_dynamics
+        min_norm (..., 4): minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
+        direction (..., 4): unit preload direction n, J^T n = 0 (as null_direction)
+    """
+    _shape = _broadcast_shape(A, B, C, D, E, F, G, sin_x, cos_x, sin_y, cos_y, sin_z, cos_z, dtheta_x, dtheta_y, dtheta_z, ddtheta_x, ddtheta_y, ddtheta_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z, g_x, g_y, g_z)
+    x0 = cos_x*cos_z
+    x1 = sin_x*sin_z
+    x2 = sin_y*x1
+    x3 = x0 + x2
+    x4 = (F)*x3
+    x5 = cos_x*cos_y
+    x6 = (E)*x5
+    x7 = cos_z*sin_x
+    x8 = cos_x*sin_z
+    x9 = sin_y*x8
+    x10 = x9 - x7
+    x11 = (G)*x10
+    x12 = cos_y*sin_x
+    x13 = (D)*x12
+    x14 = x13 - x11
+    x15 = x14 + x6 - x4
+    x16 = cos_z*sin_x*sin_y - x8
+    del x8
+    x17 = (B)*x16
+    x18 = -x17
+    x19 = (E)*x10
+    x20 = sin_y*x0
+    x21 = x1 + x20
+    x22 = (C)*x21
+    x23 = (F)*x12
+    x24 = x19 + x23 - x22
+    x25 = (D)*x3
+    x26 = (G)*x5
+    x27 = (-A) + x25 + x26
+    x28 = -x18 - x24 - x27
+    x29 = numpy.sqrt(x28)
+    x30 = ((1.0/2.0))/x29
+    x31 = (F)*x16
+    x32 = (G)*x21
+    x33 = (C)*x5
+    x34 = (B)*x12
+    x35 = x33 + x34
+    x36 = (D)*x16
+    x37 = (E)*x21
+    x38 = (B)*x3
+    x39 = (C)*x10
+    x40 = x38 + x39
+    x41 = x19 + x22 + x23
+    del x23
+    x42 = -x17 - x27 - x41
+    del x27
+    x43 = numpy.sqrt(x42)
+    x44 = ((1.0/2.0))/x43
+    x45 = -x31
+    x46 = (-G)*x21
+    x47 = -x36
+    x48 = -x37
+    x49 = x14 + x4 - x6
+    del x14
+    x50 = (A) - x25 - x26
+    del x26
+    x51 = x17 + x24 + x50
+    del x24
+    x52 = numpy.sqrt(x51)
+    x53 = ((1.0/2.0))/x52
+    x54 = x34 - x33
+    x55 = x38 - x39
+    x56 = x18 + x41 + x50
+    del x18, x41, x50
+    x57 = numpy.sqrt(x56)
+    x58 = ((1.0/2.0))/x57
+    x59 = dtheta_y*dtheta_z
+    x60 = cos_y*x59
+    x61 = ddtheta_z*sin_y
+    x62 = x61 - ddtheta_x
+    x63 = (dtheta_z*dtheta_z)
+    x64 = sin_y*x63
+    x65 = x5*x64
+    x66 = sin_y*x59
+    x67 = sin_x*x66
+    x68 = cos_x*ddtheta_y + ddtheta_z*x12
+    x69 = x12*x64
+    del x64
+    x70 = cos_x*x66
+    del x66
+    x71 = ddtheta_y*sin_x - cos_x*cos_y*ddtheta_z
+    x72 = (g_x)*(sin_y*x7) + (g_y)*x0 + (g_y)*x2 + (g_z)*x12 - (g_x)*(cos_x*sin_z)
+    del x0, x2
+    x73 = (g_x)*x1 + (g_x)*x20 + (g_y)*x9 + (g_z)*x5 - (g_y)*x7
+    del x1, x20, x7, x9
+    x74 = (dtheta_y*dtheta_y)
+    x75 = cos_x*sin_x
+    x76 = (cos_y*cos_y)
+    x77 = x63*x76
+    x78 = (cos_x*cos_x)
+    x79 = 2.0*x60
+    x80 = x75*x77 + x78*x79 - x74*x75
+    x81 = x80 - x60
+    x82 = sin_x*x5*x59
+    del x59
+    x83 = x74*x78
+    x84 = 2.0*x77
+    x85 = (I_xx)*(-x60 - x62) + (I_xy)*(x65 + x68 - 2.0*x67) + (I_xz)*(-x69 - 2.0*x70 - x71) + (I_yz)*(x77 + 4.0*x82 + 2.0*x83 - x74 - x78*x84) + (I_zz)*x81 + (h_z)*x72 - (I_yy)*x81 - (h_y)*x73
+    del x60, x81
+    x86 = cos_y*cos_z
+    x87 = cos_y*sin_z
+    x88 = (g_x)*x86 + (g_y)*x87 - (g_z)*sin_y
+    x89 = -x69
+    del x69
+    x90 = dtheta_x*dtheta_y
+    x91 = cos_x*x90
+    x92 = dtheta_x*dtheta_z
+    x93 = x12*x92
+    x94 = x91 + x93
+    x95 = x89 + x94 - x70
+    x96 = -x65
+    del x65
+    x97 = sin_x*x90
+    del x90
+    x98 = 2.0*x92
+    x99 = 2.0*x82
+    del x82
+    x100 = sin_y*x98 - (dtheta_x*dtheta_x) - x63
+    x101 = (I_xy)*(x63*x76*x78 - x100 - x83 - x84 - x99) + (I_xz)*(-x62 - x80) + (I_yy)*x95 + (I_yz)*(x5*x98 + x68 + x96 - 2.0*x97) + (I_zz)*(-x70 - x71 - x94) + (h_y)*x88 - (I_xx)*x95 - (h_x)*x72
+    del x62, x63, x70, x72, x84, x94, x95, x98
+    x102 = x5*x92 - x97
+    del x92, x97
+    x103 = x102 + x67 + x96
+    del x96
+    x104 = (I_xx)*x103 + (I_xy)*(ddtheta_x + x80 - x61 - x79) + (I_xz)*(x100 + x74 + x77*x78 + x77 - x83 - x99) + (I_yy)*(x102 + x68 - x67) + (I_yz)*(-x71 - x89 - 2.0*x91 - 2.0*x93) + (h_x)*x73 - (I_zz)*x103 - (h_z)*x88
+    del x100, x102, x103, x61, x67, x68, x71, x73, x74, x77, x79, x80, x83, x88, x89, x91, x93, x99
+    x111 = 4.0*B
+    x112 = (D)*x76
+    x113 = (x111)*((sin_x*sin_x)*x112)
+    x114 = -x113*x39
+    x115 = 4.0*C
+    x116 = (E*x115)*(x76*x78)
+    del x78
+    x117 = x116*x38
+    x118 = (x3*x3)
+    x119 = (F*x111)*x118
+    x120 = (G*x115)*(x10*x10)
+    x121 = x120*x34
+    x122 = 4.0*x11
+    del x11
+    x123 = -x122*x33*x38
+    x124 = 4.0*x34
+    del x34
+    x125 = x124*x39*x4
+    x126 = (C*x111)*(x75*x76)
+    x127 = x126*x25
+    x128 = x114 + x119*x33 + x121 + x123 + x126*x19 + x127 - x117 - x125
+    del x126
+    x129 = x120*x31
+    del x120
+    x130 = x116*x36
+    del x116
+    x131 = x122*x4
+    del x122, x4
+    x132 = x131*x22
+    x133 = 4.0*x31
+    x134 = x133*x25*x33
+    del x25, x33
+    x135 = (4.0*E)*(x112*x75)
+    del x112, x75
+    x136 = x135*x22
+    del x22
+    x137 = x13*x133*x39
+    del x13, x133, x39
+    x138 = x130 + x132 + x137 - x129 - x134 - x136
+    x139 = x119*x32
+    del x119
+    x140 = x113*x37
+    del x113
+    x141 = x131*x17
+    del x131
+    x142 = x135*x17
+    del x135, x17
+    x143 = x124*x19*x32
+    del x124, x19
+    x144 = 4.0*x32*x38*x6
+    del x38, x6
+    x145 = x140 + x141 + x144 - x139 - x142 - x143
+    x146 = x128 + x138 + x145
+    x147 = x139 + x142 + x143 - x140 - x141 - x144
+    del x139, x140, x141, x142, x143, x144
+    x148 = x114 + x117 + x121 + x123 + x125 + x127 - (4.0*B*C*E)*(cos_x*sin_x*x10*x76) - (4.0*B*C*F)*(cos_x*cos_y*x118)
+    del x114, x117, x118, x121, x123, x125, x127, x76
+    x149 = -x138 - x147 - x148
+    del x138
+    x150 = x129 + x134 + x136 - x130 - x132 - x137
+    del x129, x130, x132, x134, x136, x137
+    x151 = -x145 - x148 - x150
+    del x145, x148
+    x152 = x128 + x147 + x150
+    del x128, x147, x150
+    x153 = 2.0/numpy.sqrt(4.0*(x146*x146)*x28 + 4.0*(x149*x149)*x56 + 4.0*(x151*x151)*x51 + 4.0*(x152*x152)*x42)
+    del x28, x42, x51, x56
+    p0 = x15*x30
+    p1 = x30*(x31 + x32 + x35)
+    p2 = x30*(-x36 - x37 - x40)
+    del x30
+    p3 = x15*x44
+    del x15
+    p4 = x44*(-x35 - x45 - x46)
+    del x35
+    p5 = x44*(x40 + x47 + x48)
+    del x40, x44
+    p6 = x49*x53
+    p7 = x53*(x32 + x45 + x54)
+    del x32, x45
+    p8 = x53*(-x36 - x48 - x55)
+    del x36, x48, x53
+    p9 = x49*x58
+    del x49
+    p10 = x58*(-x31 - x46 - x54)
+    del x31, x46, x54
+    p11 = x58*(x37 + x47 + x55)
+    del x37, x47, x55, x58
+    p12 = x101*x21 + x104*x16 + x85*x86
+    del x16, x21, x86
+    p13 = x10*x101 + x104*x3 + x85*x87
+    del x10, x3, x87
+    p14 = x101*x5 + x104*x12 - sin_y*x85
+    del x101, x104, x12, x5, x85
+    p15 = (p0*p0) + (p3*p3) + (p6*p6) + (p9*p9)
+    p19 = (p1*p1) + (p10*p10) + (p4*p4) + (p7*p7)
+    p23 = (p11*p11) + (p2*p2) + (p5*p5) + (p8*p8)
+    x105 = p0*p1 + p10*p9 + p3*p4 + p6*p7
+    x106 = p0*p2 + p11*p9 + p3*p5 + p6*p8
+    x107 = p1*p2 + p10*p11 + p4*p5 + p7*p8
+    p16 = x105
+    p17 = x106
+    p18 = x105
+    del x105
+    p20 = x107
+    p21 = x106
+    del x106
+    p22 = x107
+    del x107
+    p24 = p19*p23 - p20*p22
+    p28 = p15*p23 - p17*p21
+    del p21
+    p32 = p15*p19 - p16*p18
+    x108 = p17*p22 - p16*p23
+    del p22, p23
+    x109 = p16*p20 - p17*p19
+    del p19
+    x110 = p17*p18 - p15*p20
+    del p18, p20
+    p25 = x108
+    p26 = x109
+    p27 = x108
+    del x108
+    p29 = x110
+    p30 = x109
+    del x109
+    p31 = x110
+    del x110
+    p33 = (1.0/((p15*p24 + p16*p27 + p17*p30)))
+    del p15, p16, p17
+    p34 = p33*(p12*p24 + p13*p25 + p14*p26)
+    del p24, p25, p26
+    p35 = p33*(p12*p27 + p13*p28 + p14*p29)
+    del p27, p28, p29
+    p36 = p33*(p12*p30 + p13*p31 + p14*p32)
+    del p30, p31, p32, p33
+    torque = numpy.empty(_shape + (3,))
+    torque[..., 0] = p12
+    del p12
+    torque[..., 1] = p13
+    del p13
+    torque[..., 2] = p14
+    del p14
+    min_norm = numpy.empty(_shape + (4,))
+    min_norm[..., 0] = p0*p34 + p1*p35 + p2*p36
+    del p0, p1, p2
+    min_norm[..., 1] = p3*p34 + p35*p4 + p36*p5
+    del p3, p4, p5
+    min_norm[..., 2] = p34*p6 + p35*p7 + p36*p8
+    del p6, p7, p8
+    min_norm[..., 3] = p10*p35 + p11*p36 + p34*p9
+    del p10, p11, p34, p35, p36, p9
+    direction = numpy.empty(_shape + (4,))
+    direction[..., 0] = x146*x153*x29
+    del x146, x29
+    direction[..., 1] = x152*x153*x43
+    del x152, x43
+    direction[..., 2] = x151*x153*x52
+    del x151, x52
+    direction[..., 3] = x149*x153*x57
+    del x149, x153, x57
+    return InverseDynamicsForces(torque, min_norm, direction)
 
 
 def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

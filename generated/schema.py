@@ -40,6 +40,10 @@ class Status(IntEnum):
     def action(self) -> str:
         return ACTIONS[self.value]
 
+    def __str__(self) -> str:
+        # print() and f-strings show the name ("OK"), not the bare int of IntEnum.__str__
+        return self.name
+
 
 #: What each code means.
 REASONS = {

@@ -107,7 +107,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "bcd54ec67741c65b2519b7240724698709a1defacff7b28fd839b1049890767d"
+#define SHOULDER_SOURCE_SHA256 "9a7a5d6cc95d86a5567ea4cf28fcc2f2acc5a3e6a35137c3672497d89ac84a76"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -318,6 +318,44 @@ void shoulder_gen_legmodel_angular_jacobian(const double model[28], const double
  */
 void shoulder_gen_legmodel_null_direction(const double model[28], const double theta[3], double direction[4]);
 
+/* The model constants of general_fk_seed, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [53, row-major]: the coefficient-only subexpressions k0..k52 of general_fk_seed
+ */
+void shoulder_gen_general_fk_seed_constants(const double model[28], double constants[53]);
+/* The length of shoulder_gen_general_fk_seed_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE 53
+
+/* The model constants of general_fk_step, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [56, row-major]: the coefficient-only subexpressions k0..k55 of general_fk_step
+ */
+void shoulder_gen_general_fk_step_constants(const double model[28], double constants[56]);
+/* The length of shoulder_gen_general_fk_step_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE 56
+
+/* The model constants of general_fk_check, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [68, row-major]: the coefficient-only subexpressions k0..k67 of general_fk_check
+ */
+void shoulder_gen_general_fk_check_constants(const double model[28], double constants[68]);
+/* The length of shoulder_gen_general_fk_check_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE 68
+
+/* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out s11: entry s11 of S(theta)
+ *   out s12: entry s12 of S(theta)
+ *   out s13: entry s13 of S(theta)
+ *   out s21: entry s21 of S(theta)
+ *   out s22: entry s22 of S(theta)
+ *   out s23: entry s23 of S(theta)
+ *   out s31: entry s31 of S(theta)
+ *   out s32: entry s32 of S(theta)
+ *   out s33: entry s33 of S(theta)
+ */
+void shoulder_gen_general_fk_rotation(const double theta[3], double *s11, double *s12, double *s13, double *s21, double *s22, double *s23, double *s31, double *s32, double *s33);
+
 /* Every three-leg solution from legs 2, 3, 4 (leg 1 unused), in closed form: the pair's point on a line and a sphere, the other on a circle and one more plane (derivation/three_legs.py; exact for structured coefficients, C/B = E/D = G/F, else seeds of the nearest structured model).
  *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2)
  *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m); legs 1, 2 end at P1, legs 3, 4 at P2
@@ -397,6 +435,38 @@ void shoulder_gen_fk_three_step_3(const shoulder_coefficients *c, const double r
  *   out rho_corrected [4, row-major]: leg lengths of the nearest structured model whose squared legs match the model's to first order at theta (m): the closed-form candidates at them are the model's three-leg solutions near theta to first order
  */
 void shoulder_gen_fk_three_corrected_legs(const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_corrected[4]);
+
+/* Inverse dynamics of the platform and a rigid load about the fixed rotation centre (Lagrange in the ZYX angles; EQUATIONS.md, 'Equations of motion').
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+ *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out torque [3, row-major]: torque about the rotation centre, base frame, that the legs must apply (N m): T = E^-T (M theta_ddot + c + G); leg forces f with J_omega^T f = T
+ */
+void shoulder_gen_inverse_dynamics(const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double load[9], const double gravity[3], double torque[3]);
+
+/* Linear-in-parameters regressor of the inverse dynamics (load identification).
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  theta_ddot: ddtheta_x, ddtheta_y, ddtheta_z: angle accelerations d^2 theta / dt^2 (rad/s^2)
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out regressor [3x9, row-major]: Y = dT/dp (N m per unit of p), row = base-frame torque component, column = I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2), h_x, h_y, h_z (kg m): T = Y p
+ */
+void shoulder_gen_dynamics_regressor(const double theta[3], const double theta_dot[3], const double theta_ddot[3], const double gravity[3], double regressor[27]);
+
+/* Lagrange's terms in the ZYX angles: M theta_ddot + c + G = E^T T (forward dynamics solves this for theta_ddot), and the energies.
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   in  theta_dot: dtheta_x, dtheta_y, dtheta_z: angle rates d theta / dt (rad/s)
+ *   in  load: I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, h_x, h_y, h_z: inertia about the rotation centre I_xx, I_xy, I_xz, I_yy, I_yz, I_zz (kg m^2) and first moment h = m c (kg m), both in the moving frame
+ *   in  gravity: g_x, g_y, g_z: gravity acceleration g, base frame (m/s^2)
+ *   out mass_matrix [3x3, row-major]: M = E_b^T I E_b (kg m^2 per rad^2), symmetric, generalised (theta) coordinates
+ *   out coriolis [3, row-major]: Coriolis and centrifugal generalised forces c(theta, theta_dot) (N m)
+ *   out gravity_force [3, row-major]: gravity generalised forces G = dV/dtheta (N m)
+ *   out kinetic: kinetic energy 1/2 theta_dot^T M theta_dot (J)
+ *   out potential: potential energy -g . (S h) (J)
+ */
+void shoulder_gen_dynamics_terms(const double theta[3], const double theta_dot[3], const double load[9], const double gravity[3], double mass_matrix[9], double coriolis[3], double gravity_force[3], double *kinetic, double *potential);
 
 #ifdef __cplusplus
 }

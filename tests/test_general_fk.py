@@ -32,7 +32,7 @@ def test_steps_chosen_when_built(attach, k):
     """The smallest k that certifies every seeded exact pose at +-30 deg."""
     sh = Shoulder.from_legs(robot(attach))
     assert sh.steps == k
-    assert general.choose_steps(sh._m, H30) == k
+    assert general.choose_steps(sh.kernels.args, H30) == k
 
 
 @pytest.mark.parametrize("half", [H30, H60])

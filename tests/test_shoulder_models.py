@@ -53,7 +53,7 @@ def test_public_api_is_one_class():
     with pytest.raises(InputError, match="LegModel"):
         Shoulder.from_legs(Coefficients.paper())
     with pytest.raises(InputError, match="half_range"):
-        Shoulder(LegModel.paper(), half_range=math.pi / 3)
+        Shoulder(LegModel.paper(), half_range=1.1)  # pi/3 is allowed for every model
 
 
 def test_paper_models_differ_as_documented():

@@ -730,6 +730,8 @@ static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args)
         PyBuffer_Release(&vo[j]);
     }
     Py_RETURN_NONE;
+}
+
 /* ---- General-model FK, over src/c/general_fk.c ------------------------------------------ */
 #include "general_fk.h"
 

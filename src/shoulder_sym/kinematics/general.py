@@ -42,12 +42,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shoulder_sym.errors import GeometryError
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
 from shoulder_sym.kinematics import cbackend, forward
 from shoulder_sym.kinematics.strategies import _canonical
-from shoulder_sym.model import geometry as _geometry
 from shoulder_sym.status import Status
 
 #: Gauss-Newton on the angles (the current solver) stops when every angle moved less than
@@ -70,9 +68,6 @@ SCREENED_HALF_RANGE = schema.DEFAULT_HALF_RANGE
 #: :func:`model_error`'s factor on the sampled range (the sample's range is below the
 #: workspace's).
 MODEL_ERROR_MARGIN = 1.25
-#: The model's four-leg Jacobian must have cond <= this over the declared workspace (the
-#: symmetric model's bound, geometry.MAX_CONDITION).
-MAX_CONDITION = _geometry.MAX_CONDITION
 
 
 @lru_cache(maxsize=64)
@@ -635,17 +630,6 @@ def condition_number(params, half_range: float) -> float:
             return math.inf
         sv = np.linalg.svd(J, compute_uv=False)
         return float(np.max(sv[:, 0] / sv[:, -1]))
-
-
-def check_conditioning(params, half_range: float) -> float:
-    """:func:`condition_number`; GeometryError above MAX_CONDITION (the legs cannot tell
-    poses apart somewhere in the declared workspace)."""
-    cond = condition_number(params, half_range)
-    if not cond <= MAX_CONDITION:
-        raise GeometryError(f"the general model's four-leg Jacobian has condition number "
-                            f"{cond:.3g} within |theta_i| <= {half_range:.4g} rad, above the "
-                            f"bound {MAX_CONDITION:g}: the legs cannot resolve the pose")
-    return cond
 
 
 def gauss_newton(m: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = MAX_ITER,

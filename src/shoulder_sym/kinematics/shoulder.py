@@ -76,6 +76,13 @@ class Shoulder:
         return self._general is None
 
     @property
+    def steps(self) -> int:
+        """Gauss-Newton steps of the general model's fast pass, chosen when the model is
+        built (the smallest with no fallback on seeded exact poses); 0 for the symmetric
+        model, whose closed form needs none."""
+        return 0 if self._general is None else self._general.steps
+
+    @property
     def coefficient_tuple(self) -> tuple[float, ...]:
         """The eq 8 coefficients (A, B, C, D, E, F, G) in m^2, as the generated kernels and
         :mod:`shoulder_sym.kinematics.forward` take them (a general model's: its seed's)."""

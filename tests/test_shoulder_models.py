@@ -240,3 +240,16 @@ def test_no_call_circle_in_the_c_sources():
     api = (c_dir / "shoulder_kinematics.c").read_text()
     called = {name for name in defined if re.search(rf"\b{name}\s*\(", api)}
     assert not called, f"shoulder_kinematics.c calls back into fk_fast.c: {sorted(called)}"
+
+
+def test_faults_command_line_builds_and_runs_on_a_built_robot(capsys):
+    """python -m shoulder_sym.faults: every option parses (two tables once declared the
+    same flag), and the built-robot trust table runs through both backends."""
+    from shoulder_sym.faults import trust
+
+    with pytest.raises(SystemExit) as exc:
+        trust.main(["--help"])
+    assert exc.value.code == 0 and "--robot-error" in capsys.readouterr().out
+    assert trust.main(["--trust", "--robot-error", "1e-3", "--trust-n", "300"]) == 0
+    out = capsys.readouterr().out
+    assert "OK" in out and "1" in out

@@ -327,18 +327,17 @@ def three_leg_roots(shoulder: Shoulder, n: int = 200, starts: int = 200, seed: i
 def three_leg_models(args) -> list[tuple[str, Shoulder]]:
     """(label, Shoulder) of --three-legs: the symmetric model of --geometry (default the
     paper's A-G; another of TRUST_GEOMETRIES: a structured one), then --robots
-    simulated built robots (LegModel.paper() perturbed: attachments N(0, --robot-error^2),
-    offsets N(0, --offset-error^2), seeded by --seed) when --robot-error > 0."""
+    simulated built robots per --robot-error value (LegModel.paper() perturbed: attachments
+    N(0, error^2), offsets N(0, --robot-offset^2), seeded by --seed)."""
     from shoulder_sym.model.legmodel import LegModel, perturbed
 
     h = math.radians(args.half_range)
     models = [] if args.robots_only else [(args.geometry, _trust_shoulder(args.geometry, h))]
-    if args.robot_error > 0:
+    for error in args.robot_error or ():
         rng = np.random.default_rng(1000 + args.seed)
         for i in range(args.robots):
-            m = perturbed(LegModel.paper(), rng, args.robot_error, args.offset_error)
-            models.append((f"robot {i + 1} ({args.robot_error * 1e3:g} mm)",
-                           Shoulder(m, half_range=h)))
+            m = perturbed(LegModel.paper(), rng, error, args.robot_offset)
+            models.append((f"robot {i + 1} ({error * 1e3:g} mm)", Shoulder(m, half_range=h)))
     return models
 
 
@@ -378,7 +377,7 @@ def _three_leg_table(args) -> int:
             json.dump({"schema": "shoulder-sym/three-legs/2", "n": args.n,
                        "theta0_error": args.theta0_error, "theta0_sigma": args.theta0_sigma,
                        "no_theta0": args.no_theta0, "theta0_tol": tol,
-                       "robot_error": args.robot_error, "offset_error": args.offset_error,
+                       "robot_error": args.robot_error, "offset_error": args.robot_offset,
                        "factor": args.factor, "backend": args.backend, "rows": out}, fh,
                       indent=2)
     return 0
@@ -425,9 +424,11 @@ def main(argv=None) -> int:
                     help="--trust: instead, the general model (Shoulder.from_legs) on simulated "
                          "built robots with these attachment errors (m, e.g. 0.1e-3 1e-3 3e-3), "
                          "offsets N(0, --robot-offset^2), seeded by --seed; --trust-n samples "
-                         "per cell (exact legs, sigma 10 and 100 um; +-30 and +-60 deg)")
-    ap.add_argument("--robot-offset", type=float, default=1e-3,
-                    help="--robot-error: sensor offset error (m)")
+                         "per cell (exact legs, sigma 10 and 100 um; +-30 and +-60 deg). "
+                         "--three-legs / --three-leg-roots: also --robots built robots per "
+                         "attachment error")
+    ap.add_argument("--robot-offset", "--offset-error", dest="robot_offset", type=float,
+                    default=1e-3, help="--robot-error: sensor offset error (m, std)")
     ap.add_argument("--three-legs", action="store_true",
                     help="instead: the degraded mode's OK share and OK-but-wrong counts "
                          "(n poses per excluded leg, theta0 off by up to --theta0-error)")
@@ -458,11 +459,6 @@ def main(argv=None) -> int:
                     help="three legs: no theta0 (OK where one solution is in the workspace)")
     ap.add_argument("--sigmas", type=float, nargs="+", default=None,
                     help="three legs: the leg noise levels (m; default 0 and --sigma)")
-    ap.add_argument("--robot-error", type=float, default=0.0,
-                    help="three legs: also --robots simulated built robots, LegModel.paper() "
-                         "with attachment errors N(0, this^2) (m)")
-    ap.add_argument("--offset-error", type=float, default=1e-3,
-                    help="three legs: the built robots' sensor offset errors (m, std)")
     ap.add_argument("--robots", type=int, default=2, help="three legs: built robots")
     ap.add_argument("--robots-only", action="store_true",
                     help="three legs: the built robots only (not the paper's model)")

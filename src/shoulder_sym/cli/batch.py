@@ -28,13 +28,17 @@ THETA_COLUMNS = ("theta_x", "theta_y", "theta_z")
 RHO_COLUMNS = ("rho_1", "rho_2", "rho_3", "rho_4")
 
 
-def load_model(path: str, option: str = "--model") -> LegModel:
-    """The LegModel of a JSON file (``calibrate --out``); InputError naming the file."""
+def load_model(path: str, option: str = "--model", paper: bool = False) -> LegModel:
+    """The LegModel of a JSON file (``calibrate --out``), or with ``paper`` the word
+    "paper" for :meth:`LegModel.paper`; InputError naming the option and the file."""
+    if paper and path == "paper":
+        return LegModel.paper()
     try:
         text = Path(path).read_text()
     except OSError as exc:
-        raise InputError(f"{option} {path}: {exc.strerror} (expected a LegModel JSON file, "
-                         "as written by 'shoulder-sym calibrate --out')") from None
+        also = "'paper' or " if paper else ""
+        raise InputError(f"{option} {path}: {exc.strerror} (expected {also}a LegModel JSON "
+                         "file, as written by 'shoulder-sym calibrate --out')") from None
     try:
         return LegModel.from_json(text)
     except GeometryError as exc:

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from shoulder_sym.calibration import fit as cal
-from shoulder_sym.errors import GeometryError, InputError
+from shoulder_sym.cli.batch import load_model
+from shoulder_sym.errors import InputError
 from shoulder_sym.kinematics.legshoulder import GeneralLegs
 from shoulder_sym.kinematics.shoulder import DEFAULT_SIGMA
 from shoulder_sym.model.legmodel import PARAMETER_NAMES, LegModel
@@ -104,23 +105,9 @@ def read_csv(path: str, deg: bool) -> tuple[np.ndarray | None, np.ndarray]:
     return theta, data[:, 3:]
 
 
-def _nominal(text: str) -> LegModel:
-    if text == "paper":
-        return LegModel.paper()
-    try:
-        body = Path(text).read_text()
-    except OSError as exc:
-        raise InputError(f"--nominal {text}: {exc.strerror} (expected 'paper' or a LegModel "
-                         "JSON file)") from None
-    try:
-        return LegModel.from_json(body)
-    except GeometryError as exc:
-        raise InputError(f"--nominal {text}: {exc}") from None
-
-
 def run_calibrate(args, out) -> int:
     theta, rho = read_csv(args.file, args.deg)
-    nominal = _nominal(args.nominal)
+    nominal = load_model(args.nominal, "--nominal", paper=True)
     legs_only = args.legs_only or theta is None
     if legs_only:
         def tick(it: int, rms: float) -> None:

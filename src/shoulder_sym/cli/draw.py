@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from shoulder_sym.errors import GeometryError, InputError
-from shoulder_sym.model.legmodel import LegModel
+from shoulder_sym.cli.batch import load_model
+from shoulder_sym.errors import InputError
 
 
 def add_parser(sub, fmt) -> None:
@@ -37,21 +37,6 @@ def add_parser(sub, fmt) -> None:
     json_option(s)
 
 
-def _load(text: str, flag: str) -> LegModel:
-    if text == "paper":
-        return LegModel.paper()
-    try:
-        with open(text) as f:
-            body = f.read()
-    except OSError as exc:
-        raise InputError(f"{flag} {text}: {exc.strerror} (expected 'paper' or a LegModel "
-                         "JSON file, as calibrate --out writes)") from None
-    try:
-        return LegModel.from_json(body)
-    except GeometryError as exc:
-        raise InputError(f"{flag} {text}: {exc}") from None
-
-
 def run_draw(args, out) -> int:
     from shoulder_sym.figures import INSTALL_HINT, available
     from shoulder_sym.model import drawing
@@ -60,11 +45,12 @@ def run_draw(args, out) -> int:
         raise InputError(f"draw needs matplotlib: {INSTALL_HINT}")
     if args.exaggerate < 1.0:
         raise InputError(f"--exaggerate must be >= 1; got {args.exaggerate:g}")
-    model = _load(args.model, "--model")
+    model = load_model(args.model, "--model", paper=True)
     theta = np.radians(np.asarray(args.pose, dtype=float))
     models = [] if args.reference == "none" else [
         ("reference: symmetric (paper)" if args.reference == "paper"
-         else f"reference: {args.reference}", _load(args.reference, "--reference"))]
+         else f"reference: {args.reference}",
+         load_model(args.reference, "--reference", paper=True))]
     models.append(("model: symmetric (paper)" if args.model == "paper"
                    else f"model: {args.model}", model))
     try:

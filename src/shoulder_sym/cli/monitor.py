@@ -70,16 +70,12 @@ def read_log(path: str) -> tuple[np.ndarray | None, np.ndarray]:
 
 
 def _shoulder(model: str | None):
+    from shoulder_sym.cli.batch import load_model
     from shoulder_sym.kinematics.shoulder import Shoulder
-    from shoulder_sym.model.legmodel import LegModel
 
     if model is None:
         return Shoulder.paper(), "paper"
-    try:
-        text = Path(model).read_text()
-    except OSError as exc:
-        raise InputError(f"--model {model}: {exc.strerror}") from None
-    return Shoulder.from_legs(LegModel.from_json(text)), model
+    return Shoulder.from_legs(load_model(model)), model
 
 
 def run_monitor(args, out) -> int:

@@ -109,6 +109,14 @@ CONSTANTS = {
                           "theta0_tol (plus noise, every angle's max-abs distance): no "
                           "wrong branch is OK while |theta0 - truth| < THREE_MARGIN * "
                           "theta0_tol"),
+    "THREE_SEARCH_ITER": (30, "three-leg FK without a guess: Levenberg-Marquardt steps of the "
+                              "workspace search from each complex or unconverged closed-form "
+                              "seed (a workspace pose explaining the three legs within "
+                              "FACTOR * sigma that is no candidate: SINGULAR)"),
+    "THREE_SEARCH_LAMBDA": (1e-3, "three-leg FK: the workspace search's first "
+                                  "Levenberg-Marquardt damping (relative to diag J^T J)"),
+    "THREE_SEARCH_STEP_TOL": (1e-9, "three-leg FK: the workspace search from a seed stops "
+                                    "once a trial step moves every angle less (rad)"),
     "THREE_SAME_TOL": (1e-9, "three-leg FK: a complex-seeded candidate closer than this (rad, "
                              "every angle) to another one is the same pose"),
 }

@@ -83,6 +83,15 @@ extern "C" {
 /* three-leg FK: OK needs the chosen branch within theta0_tol of theta0 and every other branch further than THREE_MARGIN * theta0_tol (plus noise, every angle's max-abs distance): no wrong branch is OK while |theta0 - truth| < THREE_MARGIN * theta0_tol */
 #define SHOULDER_THREE_MARGIN 2.0
 
+/* three-leg FK without a guess: Levenberg-Marquardt steps of the workspace search from each complex or unconverged closed-form seed (a workspace pose explaining the three legs within FACTOR * sigma that is no candidate: SINGULAR) */
+#define SHOULDER_THREE_SEARCH_ITER 30
+
+/* three-leg FK: the workspace search's first Levenberg-Marquardt damping (relative to diag J^T J) */
+#define SHOULDER_THREE_SEARCH_LAMBDA 0.001
+
+/* three-leg FK: the workspace search from a seed stops once a trial step moves every angle less (rad) */
+#define SHOULDER_THREE_SEARCH_STEP_TOL 1e-09
+
 /* three-leg FK: a complex-seeded candidate closer than this (rad, every angle) to another one is the same pose */
 #define SHOULDER_THREE_SAME_TOL 1e-09
 

@@ -572,6 +572,109 @@ static void three_seeds(const shoulder_coefficients *c, const double rho[4], int
     }
 }
 
+/* x clipped to [-bound, bound], NaN kept (forward._clip). */
+static double clip_box(double x, double bound)
+{
+    return x < -bound ? -bound : (x > bound ? bound : x);
+}
+
+/* The three used legs' residual rho - ik(theta) r[3] (m) and Jacobian J[3][3] (m/rad, leg
+ * by angle) at theta (forward.symmetric_residual); returns |r|^2. */
+static double residual_three(const shoulder_coefficients *c, const double rho[4],
+                             int excluded_leg, const double theta[3], double r[3],
+                             double J[3][3])
+{
+    double ik[4], jac[12];
+    int i, k, m = 0;
+    shoulder_gen_ik(c, theta, ik);
+    shoulder_gen_ik_jacobian(c, theta, jac);
+    for (k = 0; k < 4; ++k) {
+        if (k == excluded_leg) continue;
+        r[m] = rho[k] - ik[k];
+        for (i = 0; i < 3; ++i) J[m][i] = jac[3 * k + i];
+        ++m;
+    }
+    return (r[0] * r[0] + r[1] * r[1]) + r[2] * r[2];
+}
+
+/* A^-1 b by Cramer's rule (forward._solve3, the same order of operations). */
+static void solve3(const double a[3][3], const double b[3], double x[3])
+{
+    const double c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+    const double c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+    const double c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+    const double det = (a[0][0] * c00 + a[0][1] * c01) + a[0][2] * c02;
+    const double c10 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
+    const double c11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
+    const double c12 = a[0][1] * a[2][0] - a[0][0] * a[2][1];
+    const double c20 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
+    const double c21 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
+    const double c22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    x[0] = ((c00 * b[0] + c10 * b[1]) + c20 * b[2]) / det;
+    x[1] = ((c01 * b[0] + c11 * b[1]) + c21 * b[2]) / det;
+    x[2] = ((c02 * b[0] + c12 * b[1]) + c22 * b[2]) / det;
+}
+
+/* forward.workspace_search from one seed: a local minimum of |rho3 - ik3(theta)| over the
+ * box |theta_i| <= bound by Levenberg-Marquardt (at most SHOULDER_THREE_SEARCH_ITER trial
+ * steps; an angle at a bound whose gradient points out is held there; a step is clipped
+ * into the box and kept only if it lowers |r|; stop once a trial step moves every angle
+ * less than SHOULDER_THREE_SEARCH_STEP_TOL or |r| <= SHOULDER_THREE_RESIDUAL_TOL).  x[3]
+ * gets the pose; returns |r| (m), NaN where the seed is not finite. */
+static double workspace_search(const shoulder_coefficients *c, const double rho[4],
+                               int excluded_leg, const double seed[3], double bound,
+                               double x[3])
+{
+    double r[3], J[3][3], f, lam = SHOULDER_THREE_SEARCH_LAMBDA;
+    int it, i, j, k;
+    for (i = 0; i < 3; ++i) x[i] = clip_box(seed[i], bound);
+    f = residual_three(c, rho, excluded_leg, x, r, J);
+    if (!isfinite(f)) return NAN;
+    for (it = 0; it < SHOULDER_THREE_SEARCH_ITER
+                 && !(f <= SHOULDER_THREE_RESIDUAL_TOL * SHOULDER_THREE_RESIDUAL_TOL); ++it) {
+        double g[3], a[3][3], d[3], xn[3], rn[3], Jn[3][3], fn;
+        int held[3], small = 1;
+        for (i = 0; i < 3; ++i) {
+            g[i] = (J[0][i] * r[0] + J[1][i] * r[1]) + J[2][i] * r[2];
+            held[i] = (x[i] >= bound && g[i] > 0.0) || (x[i] <= -bound && g[i] < 0.0);
+        }
+        for (i = 0; i < 3; ++i) {
+            for (j = 0; j < 3; ++j) {
+                a[i][j] = (J[0][i] * J[0][j] + J[1][i] * J[1][j]) + J[2][i] * J[2][j];
+            }
+        }
+        for (i = 0; i < 3; ++i) a[i][i] = a[i][i] + lam * a[i][i];
+        for (i = 0; i < 3; ++i) {
+            if (!held[i]) continue;
+            for (j = 0; j < 3; ++j) {
+                a[i][j] = 0.0;
+                a[j][i] = 0.0;
+            }
+            a[i][i] = 1.0;
+            g[i] = 0.0;
+        }
+        solve3(a, g, d);
+        for (i = 0; i < 3; ++i) {
+            xn[i] = clip_box(x[i] + d[i], bound);
+            if (!(fabs(xn[i] - x[i]) < SHOULDER_THREE_SEARCH_STEP_TOL)) small = 0;
+        }
+        fn = residual_three(c, rho, excluded_leg, xn, rn, Jn);
+        if (fn < f) {
+            for (i = 0; i < 3; ++i) {
+                x[i] = xn[i];
+                r[i] = rn[i];
+                for (k = 0; k < 3; ++k) J[i][k] = Jn[i][k];
+            }
+            f = fn;
+            lam = lam * 0.1;
+        } else {
+            lam = lam * 10.0;
+        }
+        if (small) break;
+    }
+    return sqrt(f);
+}
+
 int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4],
                           int excluded_leg, const double *theta0, double theta0_tol,
                           double sigma, double factor, double half_range, double theta[3],
@@ -579,7 +682,8 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
 {
     double rho[4], t0[3] = {0.0, 0.0, 0.0}, th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
     double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, res4, red, legs[4];
-    double null4[4], best_d, seed[THREE_CLOSED][3];
+    double null4[4], best_d, seed[THREE_CLOSED][3], search[THREE_CLOSED][3];
+    double search_res[THREE_CLOSED];
     const double zero[3] = {0.0, 0.0, 0.0};
     int real[THREE_SEEDS], conv[THREE_SEEDS], counted[THREE_SEEDS], plaus[THREE_SEEDS];
     int status, i, j, k, count = 0, nnear = 0, pick = 0, ill = 0, merging = 0, found = 0;
@@ -615,6 +719,15 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
         for (i = 0; i < 3; ++i) {
             const double r = factor * sigma * spread[j][i];
             radius[j][i] = isfinite(r) ? r : INFINITY;
+        }
+    }
+    /* without a guess: the workspace search from every complex or unconverged closed-form
+     * seed (before the deduplication changes real[]) */
+    for (j = 0; j < THREE_CLOSED; ++j) {
+        search_res[j] = NAN;
+        if (!guess && !(real[j] && conv[j])) {
+            search_res[j] = workspace_search(c, rho, excluded_leg, seed[j],
+                                             half_range + SHOULDER_WORKSPACE_TOL, search[j]);
         }
     }
     /* a pose an earlier candidate has is the same one (its realness too) */
@@ -664,14 +777,18 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
             }
             if (in) unresolved = 1;
         }
-        if (!guess && !real[j]) { /* any complex seed near the workspace, polished or not */
-            int in = 1;
-            for (i = 0; i < 3; ++i) {
-                if (!(fabs(seed[j][i]) <= half_range + SHOULDER_THREE_MARGIN * theta0_tol)) {
-                    in = 0;
+    }
+    /* a workspace pose found by the search that explains the three legs within the noise
+     * and is none of the candidates: a solution may be hidden there */
+    for (j = 0; j < THREE_CLOSED; ++j) {
+        if (search_res[j] <= factor * sigma) {
+            int same = 0;
+            for (k = 0; k < THREE_SEEDS; ++k) {
+                if (counted[k] && within(search[j], th[k], radius[k], SHOULDER_THREE_SAME_TOL)) {
+                    same = 1;
                 }
             }
-            if (in) unresolved = 1;
+            if (!same) unresolved = 1;
         }
     }
     /* the nearest plausible, else the nearest converged (numpy's argmin: the first least,

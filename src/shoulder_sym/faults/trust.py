@@ -446,11 +446,6 @@ def main(argv=None) -> int:
                     help="--monitor: healthy samples per sigma for the false-alarm rows")
     ap.add_argument("--workers", type=int, default=2, help="--monitor: processes")
     ap.add_argument("--plot", help="--monitor: also draw the figure into this PNG")
-    args = ap.parse_args(argv)
-    if args.monitor:
-        from shoulder_sym.faults import evaluation
-
-        return evaluation.main(args)
     ap.add_argument("--theta0-sigma", type=float, default=None,
                     help="three legs: theta0 = truth + N(0, this^2) rad instead of uniform")
     ap.add_argument("--theta0-tol", type=float, default=None,
@@ -468,6 +463,10 @@ def main(argv=None) -> int:
                          "--robot-error, built robots)")
     ap.add_argument("--starts", type=int, default=200, help="--three-leg-roots: starts/pose")
     args = ap.parse_args(argv)
+    if args.monitor:
+        from shoulder_sym.faults import evaluation
+
+        return evaluation.main(args)
     if args.three_leg_roots:
         print(f"three-leg roots: {args.n} exact poses per excluded leg in |theta| <= "
               f"{args.half_range:g} deg, {args.starts} multistart Newton runs each; missed = "

@@ -266,6 +266,9 @@ THREE_THETA0_TOL = schema.THREE_THETA0_TOL
 THREE_SAME_TOL = schema.THREE_SAME_TOL
 THREE_RESIDUAL_TOL = schema.THREE_RESIDUAL_TOL
 THREE_MARGIN = schema.THREE_MARGIN
+THREE_SEARCH_ITER = schema.THREE_SEARCH_ITER
+THREE_SEARCH_LAMBDA = schema.THREE_SEARCH_LAMBDA
+THREE_SEARCH_STEP_TOL = schema.THREE_SEARCH_STEP_TOL
 
 
 def three_leg_share(c: tuple, theta: np.ndarray, excluded: int) -> np.ndarray:
@@ -313,6 +316,12 @@ class ThreeLegCandidates(NamedTuple):
     counted: np.ndarray
     spread: np.ndarray
     seed: np.ndarray | None = None  # (n, M, 3) the seeds (rad); None: theta
+    #: (n, CLOSED_SEEDS, 3) rad: without a guess, the local minimum of the three legs'
+    #: residual in the workspace found from each complex or unconverged closed-form seed
+    #: (:func:`workspace_search`), NaN where not searched; None: no search
+    search: np.ndarray | None = None
+    #: (n, CLOSED_SEEDS) m: |rho3 - ik3(search)| (2-norm over the three used legs)
+    search_residual: np.ndarray | None = None
 
 
 def symmetric_step(c: tuple, excluded: int):
@@ -352,6 +361,116 @@ def legmodel_step(m: tuple, excluded: int):
     return step
 
 
+def symmetric_residual(c: tuple, excluded: int):
+    """The three used legs' residual and Jacobian of the eq 8 model (generated ``ik`` and
+    ``ik_jacobian``): a function of (rho (k, 4) m, theta (k, 3) rad) -> (rho3 - ik3(theta)
+    (k, 3) m, d ik3 / d theta (k, 3, 3) m/rad)."""
+    keep = [i for i in range(4) if i != excluded]
+
+    def residual(rho, theta):
+        k = theta.shape[0]
+        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
+        ik4 = np.reshape(gen.ik(*c, *cols), (k, 4))
+        J = np.reshape(gen.ik_jacobian(*c, *cols), (k, 4, 3))[:, keep]
+        return rho[:, keep] - ik4[:, keep], J
+    return residual
+
+
+def legmodel_residual(m: tuple, excluded: int):
+    """:func:`symmetric_residual` of a general leg model (parameters ``m``, generated
+    ``legmodel_ik`` and ``legmodel_ik_jacobian``)."""
+    keep = [i for i in range(4) if i != excluded]
+
+    def residual(rho, theta):
+        k = theta.shape[0]
+        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
+        ik4 = np.reshape(gen.legmodel_ik(*m, *cols), (k, 4))
+        J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
+        return rho[:, keep] - ik4[:, keep], J
+    return residual
+
+
+def _clip(x: np.ndarray, bound: float) -> np.ndarray:
+    """x clipped to [-bound, bound], NaN kept (as the C ternary)."""
+    return np.where(x < -bound, -bound, np.where(x > bound, bound, x))
+
+
+def workspace_search(residual, rho: np.ndarray, start: np.ndarray, bound: float):
+    """A local minimum of |rho3 - ik3(theta)| over the box |theta_i| <= ``bound`` from each
+    ``start`` (k, 3) rad: the start clipped into the box, then at most THREE_SEARCH_ITER
+    steps of Levenberg-Marquardt (J^T J + lambda diag(J^T J)) d = J^T r on the angles not
+    held at a bound (an angle at a bound whose gradient points out is held there), each
+    step clipped into the box and kept only if it lowers |r| (lambda / 10, else
+    lambda * 10, from THREE_SEARCH_LAMBDA); a start stops once a trial step moves every
+    angle less than THREE_SEARCH_STEP_TOL or |r| <= THREE_RESIDUAL_TOL (a root).
+    ``residual``: :func:`symmetric_residual` or :func:`legmodel_residual`.  Elementwise
+    arithmetic in the C twin's order (``workspace_search`` in src/c/shoulder_kinematics.c),
+    so both give the same bits.
+    Returns (theta (k, 3) rad, |r| (k) m)."""
+    x = _clip(start, bound)
+    r, J = residual(rho, x)
+    f = (r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1]) + r[:, 2] * r[:, 2]
+    lam = np.full(x.shape[0], THREE_SEARCH_LAMBDA)
+    active = np.flatnonzero(np.isfinite(f) & ~(f <= THREE_RESIDUAL_TOL**2))
+    for _ in range(THREE_SEARCH_ITER):
+        if active.size == 0:
+            break
+        xa, ra, Ja, fa, la = x[active], r[active], J[active], f[active], lam[active]
+        xn, rn, Jn, fn = _search_step(residual, rho[active], xa, ra, Ja, la, bound)
+        small = rows_all(np.abs(xn - xa) < THREE_SEARCH_STEP_TOL)
+        better = fn < fa
+        x[active] = np.where(better[:, None], xn, xa)
+        r[active] = np.where(better[:, None], rn, ra)
+        J[active] = np.where(better[:, None, None], Jn, Ja)
+        f[active] = np.where(better, fn, fa)
+        lam[active] = np.where(better, la * 0.1, la * 10.0)
+        stop = small | (f[active] <= THREE_RESIDUAL_TOL**2)
+        active = active[~stop]
+    return x, np.sqrt(f)
+
+
+def _search_step(residual, rho, x, r, J, lam, bound):
+    """One trial step of :func:`workspace_search` from x (k, 3) with residual r (k, 3) and
+    Jacobian J (k, 3, 3): (x_new, r_new, J_new, |r_new|^2)."""
+    g = (J[:, 0, :] * r[:, 0, None] + J[:, 1, :] * r[:, 1, None]) + J[:, 2, :] * r[:, 2, None]
+    held = ((x >= bound) & (g > 0)) | ((x <= -bound) & (g < 0))
+    A = np.empty((x.shape[0], 3, 3))
+    for i in range(3):
+        for j in range(3):
+            A[:, i, j] = (J[:, 0, i] * J[:, 0, j] + J[:, 1, i] * J[:, 1, j]) \
+                + J[:, 2, i] * J[:, 2, j]
+    for i in range(3):
+        A[:, i, i] = A[:, i, i] + lam * A[:, i, i]
+    for i in range(3):  # a held angle: its row and column of the identity, no step
+        A[:, i, :] = np.where(held[:, i, None], 0.0, A[:, i, :])
+        A[:, :, i] = np.where(held[:, i, None], 0.0, A[:, :, i])
+        A[:, i, i] = np.where(held[:, i], 1.0, A[:, i, i])
+    g = np.where(held, 0.0, g)
+    xn = _clip(x + _solve3(A, g), bound)
+    rn, Jn = residual(rho, xn)
+    return xn, rn, Jn, (rn[:, 0] * rn[:, 0] + rn[:, 1] * rn[:, 1]) + rn[:, 2] * rn[:, 2]
+
+
+def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A^-1 b for (k, 3, 3) and (k, 3) by Cramer's rule, elementwise in the C twin's order
+    (``solve3`` in src/c/shoulder_kinematics.c)."""
+    a = [[A[:, i, j] for j in range(3)] for i in range(3)]
+    c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1]
+    c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2]
+    c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0]
+    det = (a[0][0] * c00 + a[0][1] * c01) + a[0][2] * c02
+    c10 = a[0][2] * a[2][1] - a[0][1] * a[2][2]
+    c11 = a[0][0] * a[2][2] - a[0][2] * a[2][0]
+    c12 = a[0][1] * a[2][0] - a[0][0] * a[2][1]
+    c20 = a[0][1] * a[1][2] - a[0][2] * a[1][1]
+    c21 = a[0][2] * a[1][0] - a[0][0] * a[1][2]
+    c22 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([((c00 * b0 + c10 * b1) + c20 * b2) / det,
+                     ((c01 * b0 + c11 * b1) + c21 * b2) / det,
+                     ((c02 * b0 + c12 * b1) + c22 * b2) / det], axis=-1)
+
+
 def three_leg_seeds(c: tuple, rho: np.ndarray, excluded: int,
                     model=None) -> tuple[np.ndarray, np.ndarray]:
     """The closed-form seeds (n, 8, 3) rad and their real flags (n, 8) from the legs ``rho``
@@ -389,7 +508,7 @@ def three_leg_seeds(c: tuple, rho: np.ndarray, excluded: int,
 
 
 def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray,
-                         model=None) -> ThreeLegCandidates:
+                         model=None, half_range: float | None = None) -> ThreeLegCandidates:
     """All solutions of the three legs other than ``excluded`` (0-based): the eight
     closed-form seeds (:func:`three_leg_seeds`) and ``theta0`` as a ninth (a row of NaN:
     none), each polished by at most THREE_MAX_ITER Newton steps on the three legs
@@ -404,7 +523,13 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.nd
     The closed form is exact for structured coefficients (C/B = E/D = G/F); for others (the
     paper's printed values) its seeds come from the nearest structured model and the
     corrected seeds from that model matched to first order at each candidate
-    (tests/test_three_legs.py measures the enumeration against a multistart root search)."""
+    (tests/test_three_legs.py measures the enumeration against a multistart root search).
+
+    With ``half_range`` (rad), on the samples without a guess: from every complex or
+    unconverged closed-form seed, :func:`workspace_search` in the workspace |theta_i| <=
+    half_range + WORKSPACE_TOL (``search``, ``search_residual``): a pair of solutions there
+    that the noise made complex has no root to polish, but a pose that explains the legs
+    within the noise."""
     step = symmetric_step(c, excluded) if model is None else legmodel_step(model[0], excluded)
     n = rho.shape[0]
     seeds, real8 = three_leg_seeds(c, rho, excluded, model)
@@ -441,13 +566,27 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.nd
     # the seed: its root is there but unresolved); a complex or theta0 seed that did not
     # converge carries no pose
     counted = rows_all(np.isfinite(theta)) & (converged | real)
+    search = search_residual = None
+    if half_range is not None:
+        search = np.full((n, CLOSED_SEEDS, 3), np.nan)
+        search_residual = np.full((n, CLOSED_SEEDS), np.nan)
+        todo = ~rows_all(np.isfinite(theta0))[:, None] & ~(real[:, :CLOSED_SEEDS]
+                                                         & converged[:, :CLOSED_SEEDS])
+        rows, cols = np.nonzero(todo)
+        if rows.size:
+            fn = (symmetric_residual(c, excluded) if model is None
+                  else legmodel_residual(model[0], excluded))
+            with np.errstate(all="ignore"):
+                search[rows, cols], search_residual[rows, cols] = workspace_search(
+                    fn, rho[rows], seeds[rows, cols], half_range + schema.WORKSPACE_TOL)
     for j in range(1, M):  # a pose an earlier candidate has: the same (its realness too)
         for i in range(j):
             same = counted[:, i] & counted[:, j] & rows_all(
                 np.abs(theta[:, j] - theta[:, i]) <= THREE_SAME_TOL)
             real[:, i] |= same & real[:, j]
             counted[:, j] &= ~same
-    return ThreeLegCandidates(theta, real, converged, counted, spread, seeds)
+    return ThreeLegCandidates(theta, real, converged, counted, spread, seeds, search,
+                              search_residual)
 
 
 class ThreeLegs(NamedTuple):
@@ -475,7 +614,7 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sig
     (:func:`three_leg_candidates`) and choose by :func:`select_candidate`'s rule.
     ``theta0`` (n, 3) rad; a row of NaN: no guess (the workspace rule); ``model``: a general
     model's (parameters, offsets), see :func:`three_leg_candidates`."""
-    cand = three_leg_candidates(c, rho, excluded, theta0, model)
+    cand = three_leg_candidates(c, rho, excluded, theta0, model, half_range)
     return select_candidate(cand, theta0, sigma, factor, theta0_tol, half_range)
 
 
@@ -505,11 +644,13 @@ def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
     ``merging`` (another candidate within the sum of the two noise radii in every angle),
     ``incomplete`` (an odd number of candidates: real solutions come in an even number, so
     one was missed; or a complex closed-form seed whose polish failed lies within
-    THREE_MARGIN * theta0_tol of theta0, or without a guess any complex closed-form seed
-    lies within THREE_MARGIN * theta0_tol of the workspace: a near-singular pair there that
-    may be real; or the chosen
-    candidate was reached only from a complex seed or theta0: its partner may be
-    missing)."""
+    THREE_MARGIN * theta0_tol of theta0 (in the workspace without a guess): a near-singular
+    pair there that may be real; or, without a guess, the workspace search from a complex
+    or unconverged seed (``cand.search``, :func:`workspace_search`) found a workspace pose
+    that explains the three legs within the noise, |rho3 - ik3| <= factor * sigma, and is
+    not within a candidate's noise radius: a pair of solutions that the noise made complex,
+    one of them perhaps the truth; or the chosen candidate was reached only from a complex
+    seed or theta0: its partner may be missing)."""
     n = theta0.shape[0]
     m = cand.theta.shape[1]
     guess = rows_all(np.isfinite(theta0))
@@ -549,14 +690,19 @@ def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,
         unresolved = ~cand.real & ~cand.converged & np.where(
             g, rows_all(gap <= THREE_MARGIN * theta0_tol),
             rows_all(np.abs(cand.theta) <= half_range))
-        # without a guess: any complex closed-form seed within THREE_MARGIN * theta0_tol of
-        # the workspace (polished or not; a pair of the true model there, one of them in the
-        # workspace, can be complex at this noise, its polish then reaching another branch)
-        seed = cand.theta if cand.seed is None else cand.seed
-        unresolved |= ~g & ~cand.real & rows_all(
-            np.abs(seed) <= half_range + THREE_MARGIN * theta0_tol)
     unresolved[:, CLOSED_SEEDS:] = False
     odd |= rows_any(unresolved)
+    if cand.search is not None:
+        # without a guess: a workspace pose found from a complex or unconverged seed that
+        # explains the three legs within the noise and is none of the candidates (not within
+        # a candidate's noise radius): a solution may be hidden there
+        hidden = cand.search_residual <= factor * sigma
+        for j in range(m):
+            same = cand.counted[:, j, None] & rows_all(
+                np.abs(cand.search - cand.theta[:, j, None, :])
+                <= radius[:, j, None, :] + THREE_SAME_TOL)
+            hidden &= ~same
+        odd |= ~guess & rows_any(hidden)
     # the chosen one reached only from a complex seed or theta0: the closed form does not
     # resolve it, its partner (near-singular solutions come in pairs) may be missing
     odd |= ~cand.real[rows, pick]

@@ -238,17 +238,19 @@ def test_buffer_validation_in_the_extension():
 
 
 THREE_NAMES = ("THREE_MAX_ITER", "THREE_MAX_STEP", "THREE_STEP_TOL", "THREE_THETA0_TOL",
-               "THREE_SAME_TOL", "THREE_RESIDUAL_TOL", "THREE_MARGIN")
+               "THREE_SAME_TOL", "THREE_RESIDUAL_TOL", "THREE_MARGIN", "THREE_SEARCH_ITER",
+               "THREE_SEARCH_LAMBDA", "THREE_SEARCH_STEP_TOL")
 
 
 @pytest.mark.parametrize("sigma, half, guess", [
     (0.0, 0.5, "uniform"), (1e-5, 0.5, "uniform"), (0.0, PI3, "uniform"),
-    (1e-4, 0.5, "normal"), (1e-5, 0.5, "none"), (1e-4, 0.5, "tol")])
+    (1e-4, 0.5, "normal"), (1e-5, 0.5, "none"), (1e-4, 0.5, "tol"), (1e-4, 0.5, "none")])
 def test_fk_three_matches_numpy(sigma, half, guess):
     """The same seeds (libm atan2 in both), the same generated Newton steps and the same
     rule: statuses identical, angles and residuals equal (measured: bit for bit; bound
     1e-12 rad), with theta0 off by uniform(+-0.05) or N(0, 0.02) rad, without theta0 (the
-    workspace rule) and with a caller's theta0_tol."""
+    workspace rule and its workspace search; at sigma = 100 um checked with that sigma, so
+    the search's noise bound decides samples) and with a caller's theta0_tol."""
     for name in THREE_NAMES:  # the C header takes these from derivation/schema.py too
         assert getattr(forward, name) == getattr(schema, name), name
     s = Shoulder.paper(half_range=max(half, math.pi / 6))
@@ -262,10 +264,11 @@ def test_fk_three_matches_numpy(sigma, half, guess):
     rho = s.ik(th) + rng.normal(0.0, sigma, (n, 4))
     rho[::997, 1] = np.nan
     rho[5::1009, 2] = -0.1
+    check = 1e-4 if (guess, sigma) == ("none", 1e-4) else schema.DEFAULT_SIGMA
     for excluded in range(4):
         legs = tuple(k for k in range(4) if k != excluded)
-        ref = s.fk(rho, legs=legs, theta0=t0, errors="status", theta0_tol=tol)
-        out = cbackend.fk_three(s.coefficient_tuple, rho, excluded, t0, schema.DEFAULT_SIGMA,
+        ref = s.fk(rho, legs=legs, theta0=t0, errors="status", theta0_tol=tol, sigma=check)
+        out = cbackend.fk_three(s.coefficient_tuple, rho, excluded, t0, check,
                                 schema.DEFAULT_FACTOR, s.half_range, tol)
         assert np.array_equal(out.status, ref.status)
         ok = ref.status == Status.OK

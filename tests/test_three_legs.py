@@ -163,6 +163,69 @@ def test_without_theta0_rule_flags():
     assert empty.unreachable[0] and not empty.outside[0]
 
 
+#: The samples that were OK but 0.7-0.8 rad wrong without theta0 at sigma = 100 um before the
+#: workspace search: (excluded leg, index, truth (rad), legs with N(0, 1e-4^2) noise (m)) of
+#: python -m shoulder_sym.faults --three-legs --no-theta0 --sigmas 1e-4 -n 100000
+#: --backend c (seed 0).  The truth lies in the workspace near its boundary with a second
+#: solution just outside; the noise made the pair complex, so the one real branch in the
+#: workspace was the far one.
+HIDDEN = [
+    (0, 45497, (-0.49860647510823103, 0.2299444371232202, -0.47303551002441396),
+     (0.13242400019754452, 0.09053304661739925, 0.07497545483322877, 0.09733671228429976)),
+    (0, 91788, (-0.46607388203808453, 0.21233395654940546, -0.5219918539699752),
+     (0.13173058188922934, 0.08750540343241073, 0.0757160864015475, 0.09417518512347897)),
+    (1, 37588, (-0.4715284740139681, -0.22308907195675792, 0.5140896215661862),
+     (0.08797797154294625, 0.13225248784951743, 0.09512184759853014, 0.0751033230227836)),
+]
+
+
+@pytest.mark.parametrize("excluded, index, truth, rho", HIDDEN)
+def test_without_theta0_a_pair_made_complex_by_the_noise_is_singular(excluded, index, truth,
+                                                                      rho):
+    """Each former OK-but-wrong sample is SINGULAR now, in numpy and C: the workspace search
+    from the complex seeds finds a workspace pose within factor * sigma of the three legs
+    that is no candidate (the truth's neighbourhood); the one real branch in the workspace
+    is the far, wrong one.  Without the search (or with the old complex-seed rule) these
+    were OK."""
+    from shoulder_sym.kinematics import cbackend
+
+    legs = tuple(k for k in range(4) if k != excluded)
+    rho = np.array([rho])
+    res = PAPER.fk(rho, legs=legs, sigma=1e-4)
+    assert res.status[0] == Status.SINGULAR
+    out = cbackend.fk_three(PAPER.coefficient_tuple, rho, excluded, None, 1e-4,
+                            schema.DEFAULT_FACTOR, PAPER.half_range)
+    assert out.status[0] == Status.SINGULAR
+    c = PAPER.coefficient_tuple
+    cand = forward.three_leg_candidates(c, rho, excluded, np.full((1, 3), np.nan), None,
+                                        PAPER.half_range)
+    inside = cand.counted[0] & np.all(np.abs(cand.theta[0]) <= PAPER.half_range, axis=-1)
+    assert inside.sum() == 1  # the far branch alone: OK under the plain workspace rule
+    far = cand.theta[0][inside][0]
+    assert np.max(np.abs(far - truth)) > 0.5
+    hit = cand.search_residual[0] <= schema.DEFAULT_FACTOR * 1e-4
+    assert hit.any()
+    # the hidden pose is the truth's pair, near the truth, not the far branch
+    near = cand.search[0][hit]
+    assert np.min(np.max(np.abs(near - truth), axis=-1)) < 0.06
+
+
+def test_workspace_search_finds_roots_and_stays_in_the_box(rng):
+    """The search from a start near an exact root converges onto a root (|r| <= 1e-14 m),
+    that one where the three legs are well conditioned (1e-10 rad), and never leaves the box
+    |theta_i| <= bound, also from starts far outside."""
+    c = PAPER.coefficient_tuple
+    th = rng.uniform(-0.4, 0.4, (500, 3))
+    rho = PAPER.ik(th)
+    fn = forward.symmetric_residual(c, 3)
+    x, r = forward.workspace_search(fn, rho, th + rng.uniform(-0.01, 0.01, th.shape), 0.5)
+    assert np.max(r) <= 1e-14
+    good = np.max(three_leg_spread(PAPER, th, 3), axis=-1) < 100.0
+    assert good.mean() > 0.5 and np.max(np.abs(x - th)[good]) <= 1e-10
+    x, r = forward.workspace_search(fn, rho, rng.uniform(-3, 3, th.shape), 0.5)
+    assert np.all(np.abs(x) <= 0.5) and np.all(np.isfinite(r))
+
+
 def test_branches_in_the_result(rng):
     """legs= mode: FKResult.branches holds every distinct solution, nearest theta0 first
     (the chosen one where OK, the truth among them); None in four-leg mode."""
@@ -229,3 +292,14 @@ def test_residual_convergence_resolves_ill_conditioned_roots():
     assert np.all(cand.converged[0, :4])  # before: seeds 0, 1 not converged (stall)
     assert np.max(cand.spread[0, :4]) > 5e3
     assert schema.THREE_RESIDUAL_TOL == forward.THREE_RESIDUAL_TOL
+
+
+def test_three_leg_table_command_line(capsys):
+    """python -m shoulder_sym.faults --three-legs --no-theta0 --sigmas ... --backend c runs
+    (the three-leg options were once added after the first parse, which rejected them)."""
+    from shoulder_sym.faults import trust
+
+    assert trust.main(["--three-legs", "--no-theta0", "--sigmas", "1e-4", "-n", "40",
+                       "--backend", "c"]) == 0
+    out = capsys.readouterr().out
+    assert "no theta0" in out and "| paper | 123 | 0.0001 |" in out

@@ -78,6 +78,18 @@ CONSTANTS = {
     "REFINE_STEP_TOL": (1e-13, "Gauss-Newton on the four legs: converged when every angle "
                                "moved less (rad)"),
     "LEGMODEL_MAX_ITER": (30, "general-model FK: at most this many Gauss-Newton steps"),
+    "GENERAL_CERTIFY_TOL": (1e-10, "general-model FK: a sample's pass certifies convergence "
+                                   "when every component of the next Gauss-Newton step is at "
+                                   "most this (rad); the step is applied"),
+    "GENERAL_EXTEND_ITER": (10, "general-model FK: a sample the fast pass did not certify "
+                                "takes up to this many more Gauss-Newton steps (the check "
+                                "kernel, applied) before the current solver"),
+    "GENERAL_SCREEN_STEPS": (2, "general-model FK: a screened ambiguity candidate takes this "
+                                "many plain Gauss-Newton steps before its polish checks each "
+                                "step (none converges in fewer from a start that far)"),
+    "GENERAL_SAME_TOL": (1e-9, "general-model FK: a polished ambiguity candidate within this "
+                               "(rad, every angle) of the answer is the answer's own minimum "
+                               "(not distinct, no better fit)"),
     "LEGMODEL_STEP_TOL": (1e-13, "general-model FK: converged when every angle moved less "
                                  "(rad)"),
     "LEGMODEL_RCOND_MIN": (1e-8, "general-model FK: J^T J with a smaller reciprocal condition "

@@ -27,12 +27,20 @@ def backends():
     return ["numpy", "c"] if cbackend.available() else ["numpy"]
 
 
-@pytest.mark.parametrize("attach, k", [(1e-4, 2), (1e-3, 3), (3e-3, 4)])
+@pytest.mark.parametrize("attach, k", [(1e-4, 2), (1e-3, 2), (3e-3, 3)])
 def test_steps_chosen_when_built(attach, k):
-    """The smallest k that certifies every seeded exact pose at +-30 deg."""
+    """The smallest k that leaves at most EXTEND_SHARE of seeded exact poses at +-30 deg
+    uncertified (k - 1 leaves more)."""
     sh = Shoulder.from_legs(robot(attach))
     assert sh.steps == k
     assert general.choose_steps(sh.kernels.args, H30) == k
+    rho = sh.ik(general._poses(H30, general.BUILD_POSES, 0))
+
+    def share(steps):
+        p = general.fast_pass(sh.kernels.args, steps, rho)
+        return np.mean(~p.certified[p.cramer])
+
+    assert share(k) <= general.EXTEND_SHARE < share(k - 1)
 
 
 @pytest.mark.parametrize("half", [H30, H60])
@@ -131,3 +139,96 @@ def test_second_minimum_within_the_noise_is_not_the_answer():
         for be in backends():
             res = sh.fk(sh.ik(th), backend=be)
             assert res.ok.all() and np.max(np.abs(res.theta - th)) <= 1e-12
+
+
+def _full_rules(monkeypatch):
+    """general.py with the extension and the screen switched off: every sample the pass does
+    not answer takes the full rules (_resolve) - the reference for both stages."""
+    def no_extend(params, rho, p, rotation, code, *args):
+        code[code == general.EXTEND] = general.RESOLVE
+
+    def no_screen(params, c, rho, p, code, *args):
+        code[code == general.SCREEN] = general.RESOLVE
+
+    monkeypatch.setattr(general, "extend", no_extend)
+    monkeypatch.setattr(general, "screen", no_screen)
+
+
+def _count_resolved(monkeypatch):
+    seen = []
+    full = general._resolve
+
+    def counting(params, c, rho, *args):
+        seen.append(rho.shape[0])
+        return full(params, c, rho, *args)
+
+    monkeypatch.setattr(general, "_resolve", counting)
+    return seen
+
+
+@pytest.mark.parametrize("sigma", [1e-4, 3e-3])
+def test_extension_and_screen_agree_with_the_full_rules(sigma, monkeypatch):
+    """The extension (more steps where the pass did not certify) and the screen (only the
+    screened candidates polished) give the statuses of the full rules on every sample, the
+    same poses within 1e-10 rad, in numpy and C, and leave the full rules almost nothing.
+    sigma 100 um: most samples need more steps and many fire a screen (all harmless);
+    sigma 3 mm: the loose acceptance makes some screened candidates second accepted poses,
+    which the screen must hand to the full rules (some are then SINGULAR)."""
+    sh = Shoulder.from_legs(robot(1e-3))
+    th = poses(2000, H30, seed=11)
+    rho = sh.ik(th)
+    if sigma < 1e-3:
+        rho = rho + np.random.default_rng(12).normal(0, sigma, rho.shape)
+    seen = _count_resolved(monkeypatch)
+    out = {be: sh.fk(rho, sigma=sigma, backend=be) for be in backends()}
+    assert sum(seen) <= (0.01 if sigma < 1e-3 else 0.05) * len(th)  # numpy's share
+    monkeypatch.undo()
+    _full_rules(monkeypatch)
+    ref = sh.fk(rho, sigma=sigma)
+    if sigma > 1e-3:
+        assert np.sum(ref.status == Status.SINGULAR) >= 3  # the screen has work to hand on
+    for res in out.values():
+        assert np.array_equal(res.status, ref.status)
+        assert np.max(np.abs(res.theta[ref.ok] - ref.theta[ref.ok])) <= 1e-10
+
+
+def test_extension_takes_the_steps_a_larger_k_would():
+    """A sample the pass leaves uncertified ends where a pass with more steps ends (the same
+    kernels), bit for bit in numpy."""
+    sh = Shoulder.from_legs(robot(1e-3))
+    e = sh._general
+    rho = sh.ik(poses(3000, H30, seed=13)) + np.random.default_rng(14).normal(0, 1e-5,
+                                                                                (3000, 4))
+    S = np.empty((3000, 9))
+    p = general.fast_pass(e._m, e.steps, rho, None, S)
+    off = np.asarray(e._m[24:])
+    code = general.classify(p, rho, off, 1e-5, 5.0, H30, e.model_error)
+    ext = np.flatnonzero(code == general.EXTEND)
+    assert ext.size > 500
+    general.extend(e._m, rho, p, S, code, off, 1e-5, 5.0, H30, e.model_error, True)
+    assert np.all(code[ext] != general.EXTEND) and np.mean(code[ext] == general.RESOLVE) < 0.01
+    q = general.fast_pass(e._m, e.steps + 1, rho[ext])
+    one = q.certified  # certified after exactly one more step: the same bits
+    assert one.sum() > 0.5 * ext.size
+    assert np.array_equal(p.theta[ext[one]], q.theta[one])
+    assert np.array_equal(p.residual[ext[one]], q.residual[one])
+
+
+def test_single_sample_fast_paths_on_a_general_model():
+    """One plain sample takes single.general_one (C: one call on the prepared model; numpy:
+    the scalar kernels) and gets the batch answer bit for bit."""
+    from shoulder_sym.kinematics import single
+
+    sh = Shoulder.from_legs(robot(1e-3))
+    th = poses(40, H30, seed=15)
+    rho = sh.ik(th) + np.random.default_rng(16).normal(0, 1e-5, (40, 4))
+    for be in backends():
+        batch = sh.fk(rho, backend=be)
+        before = single.calls[f"general_{be}"]
+        for i in range(40):
+            one = sh.fk(rho[i], backend=be, errors="status")
+            assert one.status == batch.status[i]
+            assert np.array_equal(one.theta, batch.theta[i], equal_nan=True)
+            assert one.residual == batch.residual[i]
+            assert np.array_equal(one.detectable, batch.detectable[i], equal_nan=True)
+        assert single.calls[f"general_{be}"] - before >= 30

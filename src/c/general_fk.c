@@ -25,7 +25,13 @@ typedef struct {
     double residual[GENERAL_BLOCK], redundancy[GENERAL_BLOCK], null[4][GENERAL_BLOCK];
     double mirror[GENERAL_BLOCK], alt[2][GENERAL_BLOCK], qc[4][GENERAL_BLOCK];
     double reach[2][GENERAL_BLOCK], sin_angle[2][GENERAL_BLOCK];
+    /* as lanes (a compacted set of samples or candidates): their legs and owners */
+    double rho[4 * GENERAL_BLOCK];
+    size_t at[GENERAL_BLOCK];
 } general_block;
+
+/* What the batch loop does with a sample after a pass (classify). */
+enum { GENERAL_ANSWER, GENERAL_EXTEND, GENERAL_SCREEN, GENERAL_RESOLVE };
 
 void shoulder_general_init(shoulder_general *g, const double parameters[28], int steps,
                            double model_err)
@@ -101,7 +107,8 @@ static void step_pass(const double *restrict k_in, size_t n, const double *restr
     }
 }
 
-/* Pass 3: the check (the next step, leg check, mirror bound, atan2 arguments). */
+/* Pass 3: the check (the next step, leg check, mirror bound, atan2 arguments); the step is
+ * applied: b->S becomes S R(w). */
 GENERAL_PASS
 static void check_pass(const double *restrict k_in, size_t n, const double *restrict rho,
                        general_block *restrict b)
@@ -125,6 +132,7 @@ static void check_pass(const double *restrict k_in, size_t n, const double *rest
             b->x[j][i] = ax[j];
         }
         for (j = 0; j < 4; ++j) b->null[j][i] = nl[j];
+        for (j = 0; j < 9; ++j) b->S[j][i] = Sn[j];
         b->residual[i] = res;
         b->redundancy[i] = red;
         b->mirror[i] = mb;
@@ -136,6 +144,16 @@ static int all_finite(const double *x, int n)
     int k;
     for (k = 0; k < n; ++k) {
         if (!isfinite(x[k])) return 0;
+    }
+    return 1;
+}
+
+/* The S of sample (or lane) i is finite. */
+static int all_finite_col(const general_block *b, size_t i)
+{
+    int k;
+    for (k = 0; k < 9; ++k) {
+        if (!isfinite(b->S[k][i])) return 0;
     }
     return 1;
 }
@@ -483,26 +501,259 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
     return status;
 }
 
-size_t shoulder_general_fk_batch(const shoulder_general *g, size_t n, const double *rho,
-                                 const double *theta0, double sigma, double factor,
-                                 double half_range, double *theta, double *raw,
-                                 double *residual, double *redundancy, double *null,
-                                 int *status)
+static int certified_at(const general_block *b, size_t i)
 {
-    general_block b, sb;
+    return fabs(b->step[0][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
+           && fabs(b->step[1][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
+           && fabs(b->step[2][i]) <= SHOULDER_GENERAL_CERTIFY_TOL;
+}
+
+/* general.py's classify over samples [0, m) of the block: what each needs after its pass
+ * (started: from theta0, not from the seed).  Branch-free (one vector pass). */
+GENERAL_PASS
+static void classify_pass(const shoulder_general *restrict g, size_t m,
+                          const double *restrict r, const general_block *restrict b,
+                          int started, double sigma, double factor, double half_range,
+                          int *restrict code)
+{
+    const double o0 = g->legs.model[24], o1 = g->legs.model[25], o2 = g->legs.model[26];
+    const double o3 = g->legs.model[27];
+    const double alt_screen = SHOULDER_ALT_SCREEN * sigma + g->model_err;
+    const double mirror_screen = SHOULDER_MIRROR_SCREEN * sigma + g->model_err;
+    const double mirror2 = mirror_screen * mirror_screen;
+    const double bound = half_range + SHOULDER_WORKSPACE_TOL;
+    const double accept = SHOULDER_ACCEPT_FACTOR * sigma, fs = factor * sigma;
+    const double tol = SHOULDER_GENERAL_CERTIFY_TOL, sw = SHOULDER_CIRCLE_SWITCH;
+    const int to_screen = started || g->model_err == INFINITY ? GENERAL_RESOLVE : GENERAL_SCREEN;
+    size_t i;
+    for (i = 0; i < m; ++i) {
+        const double *ri = r + 4 * i;
+        const double e2 = 4.0 * b->residual[i] * b->residual[i]
+                          - b->redundancy[i] * b->redundancy[i];
+        const int valid = (ri[0] - o0 > 0.0) & (ri[0] < INFINITY) & (ri[1] - o1 > 0.0)
+                          & (ri[1] < INFINITY) & (ri[2] - o2 > 0.0) & (ri[2] < INFINITY)
+                          & (ri[3] - o3 > 0.0) & (ri[3] < INFINITY);
+        const int cramer = (fabs(b->sin_angle[0][i]) >= sw) & (fabs(b->sin_angle[1][i]) >= sw)
+                           & (b->reach[0][i] > 0.0) & (b->reach[1][i] > 0.0);
+        const int base = valid & (started | cramer);
+        const int cert = (fabs(b->step[0][i]) <= tol) & (fabs(b->step[1][i]) <= tol)
+                         & (fabs(b->step[2][i]) <= tol);
+        const int core = (sqrt(e2 > 0.0 ? e2 : 0.0) <= accept)
+                         & (fabs(b->redundancy[i]) <= fs) & (fabs(b->theta[0][i]) <= bound)
+                         & (fabs(b->theta[1][i]) <= bound) & (fabs(b->theta[2][i]) <= bound);
+        const int screened = ((!started) & ((b->alt[0][i] < alt_screen)
+                                            | (b->alt[1][i] < alt_screen)))
+                             | (b->mirror[i] < mirror2);
+        const int answered = screened ? to_screen : GENERAL_ANSWER;
+        const int certified = core ? answered : GENERAL_RESOLVE;
+        const int c = cert ? certified : GENERAL_EXTEND;
+        code[i] = base ? c : GENERAL_RESOLVE;
+    }
+}
+
+/* Move the check values of lane j of l into sample i of b. */
+static void take_lane(general_block *b, size_t i, const general_block *l, size_t j)
+{
+    int k;
+    for (k = 0; k < 3; ++k) {
+        b->step[k][i] = l->step[k][j];
+        b->y[k][i] = l->y[k][j];
+        b->x[k][i] = l->x[k][j];
+    }
+    for (k = 0; k < 4; ++k) b->null[k][i] = l->null[k][j];
+    b->residual[i] = l->residual[j];
+    b->redundancy[i] = l->redundancy[j];
+    b->mirror[i] = l->mirror[j];
+}
+
+static void copy_lane(general_block *l, size_t to, size_t from)
+{
+    int k;
+    for (k = 0; k < 9; ++k) l->S[k][to] = l->S[k][from];
+    for (k = 0; k < 4; ++k) l->rho[4 * to + (size_t)k] = l->rho[4 * from + (size_t)k];
+    l->at[to] = l->at[from];
+}
+
+/* general.py's extend: the samples of b marked GENERAL_EXTEND take up to
+ * SHOULDER_GENERAL_EXTEND_ITER more steps (the check kernel from their applied S) until
+ * one certifies; those are classified again, the others are GENERAL_RESOLVE. */
+static void extend(const shoulder_general *g, general_block *b, size_t m, const double *r,
+                   int *code, int started, double sigma, double factor, double half_range,
+                   general_block *l)
+{
+    size_t i, j, nl = 0, nd = 0, done[GENERAL_BLOCK];
+    int k, it, again[GENERAL_BLOCK];
+    for (i = 0; i < m; ++i) {
+        if (code[i] != GENERAL_EXTEND) continue;
+        code[i] = GENERAL_RESOLVE;
+        if (!(all_finite_col(b, i))) continue;
+        for (k = 0; k < 9; ++k) l->S[k][nl] = b->S[k][i];
+        for (k = 0; k < 4; ++k) l->rho[4 * nl + (size_t)k] = r[4 * i + (size_t)k];
+        l->at[nl++] = i;
+    }
+    for (it = 0; it < SHOULDER_GENERAL_EXTEND_ITER && nl > 0; ++it) {
+        size_t keep = 0;
+        check_pass(g->kcheck, nl, l->rho, l);
+        for (j = 0; j < nl; ++j) {
+            if (certified_at(l, j)) {
+                take_lane(b, l->at[j], l, j);
+                done[nd++] = l->at[j];
+            } else if (all_finite_col(l, j)) {
+                copy_lane(l, keep++, j);
+            }
+        }
+        nl = keep;
+    }
+    if (nd == 0) return;
+    for (j = 0; j < nd; ++j) { /* the angles of the certified ones, one vector atan2 pass */
+        for (k = 0; k < 3; ++k) {
+            l->y[k][j] = b->y[k][done[j]];
+            l->x[k][j] = b->x[k][done[j]];
+        }
+    }
+    for (k = 0; k < 3; ++k) shoulder_atan2_n(nd, l->y[k], l->x[k], l->theta[k], 1);
+    for (j = 0; j < nd; ++j) {
+        i = done[j];
+        for (k = 0; k < 3; ++k) b->theta[k][i] = l->theta[k][j];
+    }
+    classify_pass(g, m, r, b, started, sigma, factor, half_range, again);
+    for (j = 0; j < nd; ++j) {
+        i = done[j];
+        code[i] = again[i] == GENERAL_EXTEND ? GENERAL_RESOLVE : again[i];
+    }
+}
+
+/* Polish the candidate lanes of l (their S, legs and owners set): SHOULDER_GENERAL_SCREEN_STEPS
+ * plain steps, then the check kernel until each certifies, LEGMODEL_MAX_ITER steps in all
+ * (general.py's polish with plain steps); an owner i of b gets
+ * harmful[i] = 1 when one of its candidates certifies, passes the acceptance rules and is
+ * not the answer itself (some angle more than SHOULDER_GENERAL_SAME_TOL away). */
+static void polish_lanes(const shoulder_general *g, const general_block *b, general_block *l,
+                         size_t nl, double sigma, double factor, unsigned char *harmful)
+{
+    double py[3][GENERAL_BLOCK], px[3][GENERAL_BLOCK], pt[3][GENERAL_BLOCK];
+    size_t j, owner[GENERAL_BLOCK];
+    int it, k;
+    if (nl) {
+        size_t keep = 0;
+        for (it = 0; it < SHOULDER_GENERAL_SCREEN_STEPS; ++it) step_pass(g->kstep, nl, l->rho, l);
+        for (j = 0; j < nl; ++j) {
+            if (all_finite_col(l, j)) copy_lane(l, keep++, j);
+        }
+        nl = keep;
+    }
+    for (it = SHOULDER_GENERAL_SCREEN_STEPS; it < SHOULDER_LEGMODEL_MAX_ITER && nl > 0; ++it) {
+        size_t keep = 0, np = 0;
+        check_pass(g->kcheck, nl, l->rho, l);
+        for (j = 0; j < nl; ++j) {
+            if (certified_at(l, j)) {
+                if (fabs(l->redundancy[j]) <= factor * sigma
+                    && explained_of(l->residual[j], l->redundancy[j])
+                           <= SHOULDER_ACCEPT_FACTOR * sigma) { /* its angles, below */
+                    for (k = 0; k < 3; ++k) {
+                        py[k][np] = l->y[k][j];
+                        px[k][np] = l->x[k][j];
+                    }
+                    owner[np++] = l->at[j];
+                }
+            } else if (all_finite_col(l, j)) {
+                copy_lane(l, keep++, j);
+            }
+        }
+        if (np) {
+            for (k = 0; k < 3; ++k) shoulder_atan2_n(np, py[k], px[k], pt[k], 1);
+            for (j = 0; j < np; ++j) {
+                const size_t i = owner[j];
+                int same = 1;
+                for (k = 0; k < 3; ++k) {
+                    same = same && fabs(pt[k][j] - b->theta[k][i]) <= SHOULDER_GENERAL_SAME_TOL;
+                }
+                if (!same) harmful[i] = 1;
+            }
+        }
+        nl = keep;
+    }
+}
+
+/* A candidate start (angles) for owner i as lane nl of l; 1 if it was added. */
+static int add_start(general_block *l, size_t nl, size_t i, const double start[3],
+                     const double ri[4])
+{
+    double S[9];
+    int k;
+    if (!all_finite(start, 3)) return 0;
+    shoulder_gen_general_fk_rotation(start, &S[0], &S[1], &S[2], &S[3], &S[4], &S[5], &S[6],
+                                     &S[7], &S[8]);
+    if (!all_finite(S, 9)) return 0;
+    for (k = 0; k < 9; ++k) l->S[k][nl] = S[k];
+    for (k = 0; k < 4; ++k) l->rho[4 * nl + (size_t)k] = ri[k];
+    l->at[nl] = i;
+    return 1;
+}
+
+/* general.py's screen: the samples of b marked GENERAL_SCREEN (certified, accepted, in the
+ * plain workspace, but an ambiguity screen fired) polish the screened candidates only -
+ * the second closed form's row alternatives and the mirror, as _resolve would - and are
+ * answered where none of them is a second accepted pose (else GENERAL_RESOLVE). */
+static void screen(const shoulder_general *g, general_block *b, size_t m, const double *r,
+                   int *code, double sigma, double factor, general_block *l)
+{
+    const shoulder_legmodel *md = &g->legs;
+    const double alt_screen = SHOULDER_ALT_SCREEN * sigma + g->model_err;
+    const double mirror_screen = SHOULDER_MIRROR_SCREEN * sigma + g->model_err;
+    unsigned char harmful[GENERAL_BLOCK];
+    size_t i, nl = 0;
+    int k, any = 0;
+    for (i = 0; i < m; ++i) {
+        const double *ri = r + 4 * i;
+        double eff[4], start[3];
+        int s;
+        harmful[i] = 0;
+        if (code[i] != GENERAL_SCREEN) continue;
+        any = 1;
+        for (k = 0; k < 4; ++k) eff[k] = sqrt(b->qc[k][i]);
+        for (s = 0; s < 2; ++s) {
+            if (b->alt[s][i] < alt_screen && all_finite(eff, 4)) {
+                if (s == 0) shoulder_gen_fk_alternative_0(&md->seed, eff, start);
+                else shoulder_gen_fk_alternative_1(&md->seed, eff, start);
+                nl += (size_t)add_start(l, nl, i, start, ri);
+            }
+        }
+        if (b->mirror[i] < mirror_screen * mirror_screen) {
+            start[0] = -b->theta[0][i];
+            start[1] = -b->theta[1][i];
+            start[2] = b->theta[2][i];
+            nl += (size_t)add_start(l, nl, i, start, ri);
+        }
+        if (nl + 3 > GENERAL_BLOCK) {
+            polish_lanes(g, b, l, nl, sigma, factor, harmful);
+            nl = 0;
+        }
+    }
+    if (!any) return;
+    if (nl) polish_lanes(g, b, l, nl, sigma, factor, harmful);
+    for (i = 0; i < m; ++i) {
+        if (code[i] == GENERAL_SCREEN) code[i] = harmful[i] ? GENERAL_RESOLVE : GENERAL_ANSWER;
+    }
+}
+
+size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const double *rho,
+                                const double *theta0, double sigma, double factor,
+                                double half_range, shoulder_fk_result *out, int *status)
+{
+    general_block b, lanes;
     size_t s, bad = 0;
-    const double *offset = g->legs.model + 24;
+    const int started = theta0 != NULL; /* from theta0, not the seed */
     const int valid_args = sigma > 0.0 && isfinite(sigma) && factor > 0.0 && isfinite(factor)
                            && half_range > 0.0 && isfinite(half_range);
+    const double fs = factor * sigma;
     if (!valid_args) {
         size_t i;
         int k;
         for (i = 0; i < n; ++i) {
-            for (k = 0; k < 3; ++k) theta[3 * i + (size_t)k] = raw[3 * i + (size_t)k] = NAN;
-            residual[i] = redundancy[i] = NAN;
-            if (null) {
-                for (k = 0; k < 4; ++k) null[4 * i + (size_t)k] = NAN;
-            }
+            for (k = 0; k < 3; ++k) out[i].theta[k] = out[i].raw_theta[k] = NAN;
+            for (k = 0; k < 4; ++k) out[i].detectable[k] = NAN;
+            out[i].residual = out[i].redundancy = NAN;
             status[i] = SHOULDER_INVALID_ARGUMENT;
         }
         return n;
@@ -510,6 +761,7 @@ size_t shoulder_general_fk_batch(const shoulder_general *g, size_t n, const doub
     for (s = 0; s < n; s += GENERAL_BLOCK) {
         const size_t m = n - s < GENERAL_BLOCK ? n - s : GENERAL_BLOCK;
         const double *r = rho + 4 * s;
+        int code[GENERAL_BLOCK], any_extend = 0, any_screen = 0;
         size_t i;
         int j;
         seed_pass(g->kseed, m, r, &b);
@@ -517,59 +769,61 @@ size_t shoulder_general_fk_batch(const shoulder_general *g, size_t n, const doub
         for (j = 0; j < g->steps; ++j) step_pass(g->kstep, m, r, &b);
         check_pass(g->kcheck, m, r, &b);
         for (j = 0; j < 3; ++j) shoulder_atan2_n(m, b.y[j], b.x[j], b.theta[j], 1);
+        classify_pass(g, m, r, &b, started, sigma, factor, half_range, code);
+        for (i = 0; i < m; ++i) any_extend |= code[i] == GENERAL_EXTEND;
+        if (any_extend) extend(g, &b, m, r, code, started, sigma, factor, half_range, &lanes);
+        for (i = 0; i < m; ++i) any_screen |= code[i] == GENERAL_SCREEN;
+        if (any_screen) screen(g, &b, m, r, code, sigma, factor, &lanes);
+        /* every sample as answered (one straight pass), then the others redone */
+        for (i = 0; i < m; ++i) {
+            shoulder_fk_result *o = &out[s + i];
+            o->theta[0] = o->raw_theta[0] = b.theta[0][i];
+            o->theta[1] = o->raw_theta[1] = b.theta[1][i];
+            o->theta[2] = o->raw_theta[2] = b.theta[2][i];
+            o->residual = b.residual[i];
+            o->redundancy = b.redundancy[i];
+            o->detectable[0] = fs / fabs(b.null[0][i]);
+            o->detectable[1] = fs / fabs(b.null[1][i]);
+            o->detectable[2] = fs / fabs(b.null[2][i]);
+            o->detectable[3] = fs / fabs(b.null[3][i]);
+            status[s + i] = SHOULDER_OK;
+        }
         for (i = 0; i < m; ++i) {
             const double *ri = r + 4 * i;
-            const double alt_screen = SHOULDER_ALT_SCREEN * sigma + g->model_err;
-            const double mirror_screen = SHOULDER_MIRROR_SCREEN * sigma + g->model_err;
-            const int cert = fabs(b.step[0][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
-                             && fabs(b.step[1][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
-                             && fabs(b.step[2][i]) <= SHOULDER_GENERAL_CERTIFY_TOL;
-            const int cramer = fabs(b.sin_angle[0][i]) >= SHOULDER_CIRCLE_SWITCH
-                               && fabs(b.sin_angle[1][i]) >= SHOULDER_CIRCLE_SWITCH
-                               && b.reach[0][i] > 0.0 && b.reach[1][i] > 0.0;
             double th[3], res = b.residual[i], red = b.redundancy[i], nl[4], alt[2], qc[4];
-            int ok = cert && (theta0 != NULL || cramer), st, k;
+            int st, k;
+            if (code[i] == GENERAL_ANSWER) continue;
             for (k = 0; k < 3; ++k) th[k] = b.theta[k][i];
             for (k = 0; k < 4; ++k) nl[k] = b.null[k][i];
-            ok = ok && explained_of(res, red) <= SHOULDER_ACCEPT_FACTOR * sigma
-                 && fabs(red) <= factor * sigma;
-            alt[0] = b.alt[0][i];
-            alt[1] = b.alt[1][i];
-            if (theta0 == NULL) ok = ok && !(alt[0] < alt_screen) && !(alt[1] < alt_screen);
-            ok = ok && !(b.mirror[i] < mirror_screen * mirror_screen);
-            for (k = 0; k < 3; ++k) {
-                ok = ok && fabs(th[k]) <= half_range + SHOULDER_WORKSPACE_TOL;
-            }
-            for (k = 0; k < 4; ++k) {
-                ok = ok && ri[k] - offset[k] > 0.0 && ri[k] < INFINITY;
-            }
-            if (ok) {
-                st = SHOULDER_OK;
-            } else {
-                double seeded[3] = {0.0, 0.0, 0.0};
+            {
+                double seeded_th[3] = {0.0, 0.0, 0.0};
+                const int cramer = fabs(b.sin_angle[0][i]) >= SHOULDER_CIRCLE_SWITCH
+                                   && fabs(b.sin_angle[1][i]) >= SHOULDER_CIRCLE_SWITCH
+                                   && b.reach[0][i] > 0.0 && b.reach[1][i] > 0.0;
+                alt[0] = b.alt[0][i];
+                alt[1] = b.alt[1][i];
                 for (k = 0; k < 4; ++k) qc[k] = b.qc[k][i];
                 if (theta0) { /* the seeded answer: one more candidate */
                     size_t one = 1;
-                    seed_pass(g->kseed, one, ri, &sb);
-                    for (j = 0; j < g->steps; ++j) step_pass(g->kstep, one, ri, &sb);
-                    check_pass(g->kcheck, one, ri, &sb);
-                    for (k = 0; k < 3; ++k) seeded[k] = atan2(sb.y[k][0], sb.x[k][0]);
+                    seed_pass(g->kseed, one, ri, &lanes);
+                    for (j = 0; j < g->steps; ++j) step_pass(g->kstep, one, ri, &lanes);
+                    check_pass(g->kcheck, one, ri, &lanes);
+                    for (k = 0; k < 3; ++k) seeded_th[k] = atan2(lanes.y[k][0], lanes.x[k][0]);
                 }
-                st = resolve(g, ri, theta0 ? theta0 + 3 * (s + i) : NULL, seeded, cert,
-                             cramer, alt, qc, sigma, factor, half_range, th, &res, &red, nl);
+                st = resolve(g, ri, theta0 ? theta0 + 3 * (s + i) : NULL, seeded_th,
+                             certified_at(&b, i), cramer, alt, qc, sigma, factor, half_range,
+                             th, &res, &red, nl);
             }
-            for (k = 0; k < 3; ++k) {
-                raw[3 * (s + i) + (size_t)k] = th[k];
-                theta[3 * (s + i) + (size_t)k] = st == SHOULDER_OK ? th[k] : NAN;
-            }
-            residual[s + i] = res;
-            redundancy[s + i] = red;
-            if (null) {
-                for (k = 0; k < 4; ++k) null[4 * (s + i) + (size_t)k] = nl[k];
-            }
-            if (st == SHOULDER_NON_FINITE || st == SHOULDER_NON_POSITIVE) {
-                for (k = 0; k < 3; ++k) raw[3 * (s + i) + (size_t)k] = NAN;
-                residual[s + i] = redundancy[s + i] = NAN;
+            {
+                shoulder_fk_result *o = &out[s + i];
+                const int invalid = st == SHOULDER_NON_FINITE || st == SHOULDER_NON_POSITIVE;
+                for (k = 0; k < 3; ++k) {
+                    o->raw_theta[k] = invalid ? NAN : th[k];
+                    o->theta[k] = st == SHOULDER_OK ? th[k] : NAN;
+                }
+                o->residual = invalid ? NAN : res;
+                o->redundancy = invalid ? NAN : red;
+                for (k = 0; k < 4; ++k) o->detectable[k] = st == SHOULDER_OK ? fs / fabs(nl[k]) : NAN;
             }
             status[s + i] = st;
             if (st != SHOULDER_OK) ++bad;

@@ -20,14 +20,11 @@
 
 #include "legmodel.h"
 #include "shoulder_gen.h"
+#include "shoulder_kinematics.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-/* The check's next step certifies convergence when every component is at most this (rad);
- * shoulder_sym.general.CERTIFY_TOL. */
-#define SHOULDER_GENERAL_CERTIFY_TOL 1e-10
 
 /* A general model prepared for FK: fill with shoulder_general_init. */
 typedef struct {
@@ -45,17 +42,16 @@ void shoulder_general_init(shoulder_general *g, const double parameters[28], int
                            double model_err);
 
 /* FK over n samples rho (n x 4, m); theta0 (n x 3, rad) or NULL: start there instead of the
- * seed (the seeded answer is then one more ambiguity candidate).  Outputs (n x 3, n, n x 4,
- * n): theta (NaN unless OK), raw (the angles before the checks; NaN for NON_FINITE /
- * NON_POSITIVE input), residual, redundancy (m; NaN for invalid input), null (the unit
- * left-null vector; may be NULL), status.  Returns the non-OK count; sigma, factor,
- * half_range not finite and > 0: every sample SHOULDER_INVALID_ARGUMENT, outputs NaN.
- * The outputs must not overlap the inputs or each other. */
-size_t shoulder_general_fk_batch(const shoulder_general *g, size_t n, const double *rho,
-                                 const double *theta0, double sigma, double factor,
-                                 double half_range, double *theta, double *raw,
-                                 double *residual, double *redundancy, double *null,
-                                 int *status);
+ * seed (the seeded answer is then one more ambiguity candidate).  out[n]: the fields of
+ * shoulder_fk_result (theta NaN unless OK; raw_theta the angles before the checks;
+ * residual, redundancy m, NaN with raw_theta for NON_FINITE / NON_POSITIVE input;
+ * detectable factor * sigma / |n_k|, NaN unless OK), status[n].  Returns the non-OK
+ * count; sigma, factor, half_range not finite and > 0: every sample
+ * SHOULDER_INVALID_ARGUMENT, outputs NaN.  out and status must not overlap rho, theta0 or
+ * each other. */
+size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const double *rho,
+                                const double *theta0, double sigma, double factor,
+                                double half_range, shoulder_fk_result *out, int *status);
 
 #ifdef __cplusplus
 }

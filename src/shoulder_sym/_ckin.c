@@ -400,7 +400,10 @@ static PyObject *ckin_legmodel_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik(PyObject *self, PyObject *args);
 static PyObject *ckin_legmodel_ik_jacobian(PyObject *self, PyObject *args);
 /* General-model FK at the closed form's speed: over src/c/general_fk.c, at the end. */
+static PyObject *ckin_general_prepare(PyObject *self, PyObject *args);
 static PyObject *ckin_general_fk(PyObject *self, PyObject *args);
+static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args,
+                                       Py_ssize_t nargs);
 static PyObject *ckin_atan2_n(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args);
@@ -428,9 +431,14 @@ static PyMethodDef ckin_methods[] = {
      "legmodel_fk(model, rho, theta0_or_None, sigma, factor, half_range, theta, raw_theta, "
      "residual, redundancy, status) -> number of non-OK samples"},
     {"legmodel_ik", ckin_legmodel_ik, METH_VARARGS, "legmodel_ik(model, theta, rho_out)"},
+    {"general_prepare", ckin_general_prepare, METH_VARARGS,
+     "general_prepare(model, steps, model_err) -> bytes: the model prepared for general_fk "
+     "(shoulder_general_init), once per model"},
     {"general_fk", ckin_general_fk, METH_VARARGS,
-     "general_fk(model, steps, model_err, rho, theta0_or_None, sigma, factor, half_range, "
-     "theta, raw_theta, residual, redundancy, null, status) -> non-OK count"},
+     "general_fk(prepared, rho, theta0_or_None, sigma, factor, half_range, out (n x 12: "
+     "shoulder_fk_result), status) -> non-OK count"},
+    {"general_fk1_into", (PyCFunction)(void (*)(void))ckin_general_fk1_into, METH_FASTCALL,
+     "general_fk1_into(prepared, rho, sigma, factor, half_range, out (12 float64)) -> status"},
     {"legmodel_ik_jacobian", ckin_legmodel_ik_jacobian, METH_VARARGS,
      "legmodel_ik_jacobian(model, theta, jac_out)"},
     {"atan2_n", ckin_atan2_n, METH_VARARGS,
@@ -735,62 +743,118 @@ static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args)
 /* ---- General-model FK, over src/c/general_fk.c ------------------------------------------ */
 #include "general_fk.h"
 
-/* general_fk(model, steps, model_err, rho (n x 4), theta0 (n x 3) or None, sigma, factor,
- *            half_range, theta (n x 3), raw_theta (n x 3), residual (n), redundancy (n),
- *            null (n x 4), status (n, int)) -> number of samples whose status is not OK. */
+/* The prepared model of general_prepare: a bytes object holding one shoulder_general. */
+static int read_prepared(PyObject *obj, const shoulder_general **g)
+{
+    if (!PyBytes_Check(obj) || PyBytes_GET_SIZE(obj) != (Py_ssize_t)sizeof(shoulder_general)) {
+        PyErr_SetString(PyExc_TypeError, "prepared must be the bytes of general_prepare");
+        return -1;
+    }
+    *g = (const shoulder_general *)(const void *)PyBytes_AS_STRING(obj);
+    return 0;
+}
+
+/* general_prepare(model, steps, model_err) -> bytes (one shoulder_general). */
+static PyObject *ckin_general_prepare(PyObject *self, PyObject *args)
+{
+    shoulder_legmodel m;
+    PyObject *mo, *out;
+    double model_err;
+    int steps;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "Oid", &mo, &steps, &model_err) || parse_legmodel(mo, &m) < 0) {
+        return NULL;
+    }
+    out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(shoulder_general));
+    if (out == NULL) {
+        return NULL;
+    }
+    shoulder_general_init((shoulder_general *)(void *)PyBytes_AS_STRING(out), m.model, steps,
+                          model_err);
+    return out;
+}
+
+/* general_fk(prepared, rho (n x 4), theta0 (n x 3) or None, sigma, factor, half_range,
+ *            out (n x 12: shoulder_fk_result), status (n, int)) -> number of samples whose
+ *            status is not OK. */
 static PyObject *ckin_general_fk(PyObject *self, PyObject *args)
 {
-    shoulder_general g;
-    shoulder_legmodel m;
-    PyObject *mo, *t0, *o[7], *result = NULL;
-    Py_buffer v[7], v0;
-    double sigma, factor, half_range, model_err;
-    int steps;
+    const shoulder_general *g;
+    PyObject *po, *ro, *t0, *oo, *so, *result = NULL;
+    Py_buffer vr, vo, vs, v0;
+    double sigma, factor, half_range;
     Py_ssize_t n = 0;
     size_t bad;
-    int k, held = 0, have0 = 0;
-    static const char *const names[7] = {"rho", "theta", "raw_theta", "residual",
-                                         "redundancy", "null", "status"};
+    int have0 = 0;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OidOOdddOOOOOO", &mo, &steps, &model_err, &o[0], &t0, &sigma,
-                          &factor, &half_range, &o[1], &o[2], &o[3], &o[4], &o[5], &o[6])
-        || parse_legmodel(mo, &m) < 0) {
+    if (!PyArg_ParseTuple(args, "OOOdddOO", &po, &ro, &t0, &sigma, &factor, &half_range, &oo,
+                          &so)
+        || read_prepared(po, &g) < 0) {
         return NULL;
     }
-    shoulder_general_init(&g, m.model, steps, model_err);
-    if (get_buffer(o[0], &v[0], 0, 'd', -4, &n, names[0]) < 0) {
+    if (get_buffer(ro, &vr, 0, 'd', -4, &n, "rho") < 0) {
         return NULL;
     }
-    held = 1;
-    {
-        const Py_ssize_t sizes[7] = {0, 3 * n, 3 * n, n, n, 4 * n, n};
-        for (k = 1; k < 7; ++k) {
-            if (get_buffer(o[k], &v[k], 1, k == 6 ? 'i' : 'd', sizes[k], NULL, names[k]) < 0) {
-                goto fail;
-            }
-            held = k + 1;
-        }
+    if (get_buffer(oo, &vo, 1, 'd', FK_RESULT_DOUBLES * n, NULL, "out") < 0) {
+        goto fail_r;
+    }
+    if (get_buffer(so, &vs, 1, 'i', n, NULL, "status") < 0) {
+        goto fail_o;
     }
     if (t0 != Py_None) {
         if (get_buffer(t0, &v0, 0, 'd', 3 * n, NULL, "theta0") < 0) {
-            goto fail;
+            goto fail_s;
         }
         have0 = 1;
     }
     Py_BEGIN_ALLOW_THREADS
-    bad = shoulder_general_fk_batch(&g, (size_t)n, (const double *)v[0].buf,
-                                    have0 ? (const double *)v0.buf : NULL, sigma, factor,
-                                    half_range, (double *)v[1].buf, (double *)v[2].buf,
-                                    (double *)v[3].buf, (double *)v[4].buf, (double *)v[5].buf,
-                                    (int *)v[6].buf);
+    bad = shoulder_general_fk_full(g, (size_t)n, (const double *)vr.buf,
+                                   have0 ? (const double *)v0.buf : NULL, sigma, factor,
+                                   half_range, (shoulder_fk_result *)vo.buf, (int *)vs.buf);
     Py_END_ALLOW_THREADS
     result = PyLong_FromSize_t(bad);
     if (have0) {
         PyBuffer_Release(&v0);
     }
-fail:
-    for (k = 0; k < held; ++k) {
-        PyBuffer_Release(&v[k]);
-    }
+fail_s:
+    PyBuffer_Release(&vs);
+fail_o:
+    PyBuffer_Release(&vo);
+fail_r:
+    PyBuffer_Release(&vr);
     return result;
+}
+
+/* general_fk1_into(prepared, rho, sigma, factor, half_range, out) -> status: one sample, its
+ * 12 result doubles (the fields of shoulder_fk_result) written to `out` (a writable
+ * C-contiguous float64 buffer of 12); rho as for fk1.  Shoulder.fk's single-sample fast
+ * path on a general model. */
+static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    const shoulder_general *g;
+    double rho[4], v[3];
+    Py_buffer view;
+    int status, k;
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError,
+                        "general_fk1_into(prepared, rho, sigma, factor, half_range, out)");
+        return NULL;
+    }
+    if (read_prepared(args[0], &g) < 0 || read_rho(args[1], rho) < 0) {
+        return NULL;
+    }
+    for (k = 0; k < 3; ++k) {
+        v[k] = PyFloat_AsDouble(args[k + 2]);
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    if (get_buffer(args[5], &view, 1, 'd', FK_RESULT_DOUBLES, NULL, "out") < 0) {
+        return NULL;
+    }
+    shoulder_general_fk_full(g, 1, rho, NULL, v[0], v[1], v[2],
+                             (shoulder_fk_result *)view.buf, &status);
+    PyBuffer_Release(&view);
+    return PyLong_FromLong(status);
 }

@@ -256,12 +256,20 @@ def inverse_dynamics_forces(c: tuple, theta, theta_dot, theta_ddot, load, gravit
                                 torque, forces, min_norm, direction)
     return (torque.reshape(shape + (3,)), forces.reshape(shape + (4,)),
             min_norm.reshape(shape + (4,)), direction.reshape(shape + (4,)))
-def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, theta0,
-               sigma: float, factor: float, model_err: float) -> tuple:
+def general_prepare(params: tuple, steps: int, model_err: float) -> bytes:
+    """A general model (28 parameters, m), its fast-pass steps and screen allowance (m)
+    prepared for :func:`general_fk` (src/c/general_fk.c's shoulder_general_init, whose
+    constants are computed here once per model)."""
+    return _lib().general_prepare(tuple(float(v) for v in params), int(steps),
+                                  float(model_err))
+
+
+def general_fk(prepared: bytes, half_range: float, rho, theta0, sigma: float,
+               factor: float) -> tuple:
     """General-model FK in C (src/c/general_fk.c), the twin of
-    :func:`shoulder_sym.general.general_fk` (same arguments; ``c`` is recomputed in C from
-    the parameters).  Returns (theta, residual, redundancy, status, raw_theta, detectable)
-    over the rows of ``rho`` (n, 4) m."""
+    :func:`shoulder_sym.general.general_fk`, on a model from :func:`general_prepare`.
+    Returns (theta, residual, redundancy, status, raw_theta, detectable) over the rows of
+    ``rho`` (n, 4) m: views of one (n, 12) result array (shoulder_fk_result's fields)."""
     if not (type(sigma) is float and type(factor) is float and type(half_range) is float
             and 0.0 < sigma < math.inf and 0.0 < factor < math.inf
             and 0.0 < half_range < math.inf):  # validated floats skip the generic checks
@@ -270,18 +278,16 @@ def general_fk(params: tuple, c: tuple, steps: int, half_range: float, rho, thet
     r = _rows(rho, 4)
     n = r.shape[0]
     t0 = None if theta0 is None else _rows(theta0, 3)
-    theta, raw = np.empty((n, 3)), np.empty((n, 3))
-    residual, redundancy, null = np.empty(n), np.empty(n), np.empty((n, 4))
+    out = np.empty((n, 12))
     status = np.empty(n, dtype=np.intc)
-    lib.general_fk(tuple(params), int(steps), float(model_err), r, t0, sigma, factor,
-                   half_range, theta, raw, residual, redundancy, null, status)
-    status = status.astype(np.int64)
-    detectable = np.abs(null, out=null)
-    with np.errstate(divide="ignore"):
-        np.divide(factor * sigma, detectable, out=detectable)
-    if n == 1:
-        if status[0] != 0:
-            detectable[0] = np.nan
-    else:
-        detectable[status != 0] = np.nan
-    return theta, residual, redundancy, status, raw, detectable
+    lib.general_fk(prepared, r, t0, sigma, factor, half_range, out, status)
+    return (out[:, 0:3], out[:, 6], out[:, 7], status.astype(np.int64), out[:, 3:6],
+            out[:, 8:12])
+
+
+def general_fk_into(prepared: bytes, rho, sigma: float, factor: float, half_range: float,
+                    out: np.ndarray) -> int:
+    """One sample into ``out`` (a C-contiguous float64 (12,) array: the fields of
+    shoulder_fk_result); returns the status.  No validation beyond the C status checks
+    (the single-sample fast path of ``Shoulder.fk`` on a general model)."""
+    return _lib().general_fk1_into(prepared, rho, sigma, factor, half_range, out)

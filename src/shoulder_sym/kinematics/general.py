@@ -12,12 +12,17 @@ The route (kernels: derivation/general_fk.py):
    <= :data:`CERTIFY_TOL` rad), the step is applied, and the leg check, the mirror's
    leg-gap bound and the atan2 arguments come out of the same pass; one atan2 pass.
 
-``k`` is chosen when the model is built (:func:`choose_steps`: the smallest k for which
-seeded exact poses over the declared workspace all certify).  A sample is answered by this
-pass when it certainly passes every check (:func:`fast_ok`); the others go to
-:func:`_resolve`: the current solver (Gauss-Newton on the angles from the nearest symmetric
-model's full closed form, gauss_newton) where the pass did not certify, then
-the symmetric path's trust rules on the general model:
+``k`` is chosen when the model is built (:func:`choose_steps`: the smallest k that
+certifies all but EXTEND_SHARE of seeded exact poses over the declared workspace).  After
+the pass (:func:`classify`) a sample is answered when it certainly passes every check; a
+sample that only missed the certification takes up to EXTEND_ITER more steps
+(:func:`extend`, those samples only); a certified, accepted sample whose ambiguity screen
+fired polishes the screened candidates only and is answered when none of them is a second
+accepted pose (:func:`screen`: in practice the screened alternatives of a built robot
+converge back to the answer itself).  The others go to :func:`_resolve`: the current
+solver (Gauss-Newton on the angles from the nearest symmetric model's full closed form,
+gauss_newton) where the pass did not certify, then the symmetric path's trust rules on the
+general model:
 
 * acceptance over all four legs: converged and the explained part of the leg residual
   within ACCEPT_FACTOR sigma (else NOT_CONVERGED), |n . r| <= factor sigma (else
@@ -55,9 +60,22 @@ MAX_ITER = schema.LEGMODEL_MAX_ITER
 
 #: A sample's pass certifies convergence when every component of the next Gauss-Newton
 #: step is at most this (rad): far below any leg noise, and the step is applied.
-CERTIFY_TOL = 1e-10
+CERTIFY_TOL = schema.GENERAL_CERTIFY_TOL
+#: A sample the fast pass did not certify takes up to this many more steps (:func:`extend`).
+EXTEND_ITER = schema.GENERAL_EXTEND_ITER
+#: A polished screen candidate this close (rad, every angle) to the answer is the answer's
+#: own minimum (:func:`screen`).
+SAME_TOL = schema.GENERAL_SAME_TOL
+#: Plain steps of a screened candidate before its polish checks each step (:func:`screen`).
+SCREEN_STEPS = schema.GENERAL_SCREEN_STEPS
 #: :func:`choose_steps` tries k = 1..MAX_STEPS.
 MAX_STEPS = 20
+#: :func:`choose_steps`: the smallest k that leaves at most this share of seeded exact poses
+#: to :func:`extend` (one or two more steps each there, on those samples only).
+EXTEND_SHARE = 0.1
+#: What the pass leaves for a sample (:func:`classify`): answered, more steps, the screened
+#: candidates only, the full rules (:func:`_resolve`).
+ANSWER, EXTEND, SCREEN, RESOLVE = 0, 1, 2, 3
 #: Samples per pass (the kernels' temporaries of a chunk stay in cache).
 CHUNK = 8192
 #: Poses :func:`choose_steps` and :func:`model_error` sample in the declared workspace.
@@ -94,8 +112,9 @@ class Pass(NamedTuple):
     mirror_bound: np.ndarray
 
 
-def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None) -> Pass:
-    """The seed (or ``theta0``), ``k`` steps and the check on rows ``rho`` (n, 4) m."""
+def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None, rotation=None) -> Pass:
+    """The seed (or ``theta0``), ``k`` steps and the check on rows ``rho`` (n, 4) m;
+    ``rotation`` (n, 9), when given, receives the applied S of the check (row-major)."""
     n = rho.shape[0]
     out = Pass(np.empty((n, 3)), np.empty(n), np.empty(n), np.empty((n, 4)),
                np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty((n, 2)),
@@ -128,38 +147,125 @@ def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None) -> Pass:
         out.alt_margin[s:e] = seed.alt_margin
         out.q_corrected[s:e] = seed.q_corrected
         out.mirror_bound[s:e] = chk.mirror_bound
+        if rotation is not None:
+            for j, v in enumerate(chk[-9:]):
+                rotation[s:e, j] = v
     return out
 
 
-def fast_ok(p: Pass, rho: np.ndarray, offset: np.ndarray, sigma: float, factor: float,
-            half_range: float, model_err: float, seeded: bool = True) -> np.ndarray:
-    """Samples the fast pass answers: valid legs, certified, both closed forms on the
-    Cramer branch (when seeded), within ACCEPT_FACTOR sigma of the maximum-likelihood
-    pose, consistent, no ambiguity candidate passes its screen, in the plain workspace."""
+def classify(p: Pass, rho: np.ndarray, offset: np.ndarray, sigma: float, factor: float,
+             half_range: float, model_err: float, seeded: bool = True) -> np.ndarray:
+    """What each sample needs after the pass ``p`` (int8 codes): ANSWER where it certainly
+    passes every check (valid legs, certified, both closed forms on their Cramer branch when
+    ``seeded`` from them, within ACCEPT_FACTOR sigma of the maximum-likelihood pose,
+    consistent, in the plain workspace, no ambiguity screen fired); EXTEND where only the
+    certification is missing; SCREEN where only a screen fired (seeded, finite model_err);
+    RESOLVE otherwise.  src/c/general_fk.c's classify, the same rules."""
+    n = rho.shape[0]
+    code = np.full(n, RESOLVE, dtype=np.int8)
     with np.errstate(invalid="ignore"):
-        ok = p.certified.copy()
-        if seeded:
-            ok &= p.cramer
-        explained = np.sqrt(np.maximum(4 * p.residual * p.residual
-                                       - p.redundancy * p.redundancy, 0.0))
-        ok &= explained <= schema.ACCEPT_FACTOR * sigma
-        ok &= np.abs(p.redundancy) <= factor * sigma
-        if seeded:
-            alt = schema.ALT_SCREEN * sigma + model_err
-            ok &= ~(p.alt_margin[:, 0] < alt) & ~(p.alt_margin[:, 1] < alt)
-        mirror = schema.MIRROR_SCREEN * sigma + model_err
-        ok &= ~(p.mirror_bound < mirror * mirror)
-        bound = half_range + schema.WORKSPACE_TOL
-        for j in range(3):
-            ok &= np.abs(p.theta[:, j]) <= bound
+        base = np.ones(n, dtype=bool)
         for i in range(4):
             leg = rho[:, i]
-            ok &= (leg - offset[i] > 0) & (leg < np.inf)
-    return ok
+            base &= (leg - offset[i] > 0) & (leg < np.inf)
+        if seeded:
+            base &= p.cramer
+        explained = np.sqrt(np.maximum(4 * p.residual * p.residual
+                                       - p.redundancy * p.redundancy, 0.0))
+        core = base & p.certified & (explained <= schema.ACCEPT_FACTOR * sigma)
+        core &= np.abs(p.redundancy) <= factor * sigma
+        bound = half_range + schema.WORKSPACE_TOL
+        for j in range(3):
+            core &= np.abs(p.theta[:, j]) <= bound
+        mirror = schema.MIRROR_SCREEN * sigma + model_err
+        screened = p.mirror_bound < mirror * mirror
+        if seeded:
+            alt = schema.ALT_SCREEN * sigma + model_err
+            screened |= (p.alt_margin[:, 0] < alt) | (p.alt_margin[:, 1] < alt)
+    code[base & ~p.certified] = EXTEND
+    code[core & ~screened] = ANSWER
+    if seeded and model_err != math.inf:
+        code[core & screened] = SCREEN
+    return code
+
+
+def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: np.ndarray,
+           offset, sigma, factor, half_range, model_err, seeded: bool) -> None:
+    """The samples marked EXTEND take up to EXTEND_ITER more steps (the check kernel from
+    their applied S) until one certifies; ``p`` is updated there and they are classified
+    again, the others are RESOLVE (in place)."""
+    kc = constants(params)[2]
+    idx = np.flatnonzero(code == EXTEND)
+    code[idx] = RESOLVE
+    idx = idx[forward.rows_all(np.isfinite(rotation[idx]))]
+    S = rotation[idx]
+    cols = np.ascontiguousarray(rho[idx].T)
+    done = []
+    with np.errstate(all="ignore"):
+        for _ in range(EXTEND_ITER):
+            if idx.size == 0:
+                break
+            chk = gen.general_fk_check(*kc, *cols, *S.T)
+            step = np.abs(chk.step)
+            cert = (step[:, 0] <= CERTIFY_TOL) & (step[:, 1] <= CERTIFY_TOL) \
+                & (step[:, 2] <= CERTIFY_TOL)
+            if cert.any():
+                i = idx[cert]
+                p.theta[i] = np.arctan2(chk.atan2_y[cert], chk.atan2_x[cert])
+                p.residual[i], p.redundancy[i] = chk.residual[cert], chk.redundancy[cert]
+                p.null[i], p.mirror_bound[i] = chk.null[cert], chk.mirror_bound[cert]
+                p.certified[i] = True
+                done.append(i)
+            Sn = np.stack(chk[-9:], axis=-1)
+            alive = ~cert & forward.rows_all(np.isfinite(Sn))
+            idx, S, cols = idx[alive], Sn[alive], cols[:, alive]
+    if done:
+        i = np.concatenate(done)
+        again = classify(p, rho, offset, sigma, factor, half_range, model_err, seeded)[i]
+        code[i] = np.where(again == EXTEND, RESOLVE, again)
+
+
+def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
+           sigma: float, factor: float, model_err: float) -> None:
+    """The samples marked SCREEN (certified, accepted, in the plain workspace, but an
+    ambiguity screen fired) polish the screened candidates only - the second closed form's
+    row alternatives and the mirror, as :func:`_resolve` would - and are answered where
+    none of them is a second accepted pose, i.e. each either does not certify, fails the
+    acceptance rules, or is the answer itself (every angle within SAME_TOL); else RESOLVE
+    (in place)."""
+    idx = np.flatnonzero(code == SCREEN)
+    if idx.size == 0:
+        return
+    rows, starts = [], []
+    alt = schema.ALT_SCREEN * sigma + model_err
+    mirror = schema.MIRROR_SCREEN * sigma + model_err
+    with np.errstate(invalid="ignore"):
+        eff = np.sqrt(p.q_corrected[idx])
+        fin = forward.rows_all(np.isfinite(eff))
+        for kk, alternative in enumerate((gen.fk_alternative_0, gen.fk_alternative_1)):
+            sel = np.flatnonzero((p.alt_margin[idx, kk] < alt) & fin)
+            if sel.size:
+                rows.append(idx[sel])
+                starts.append(np.asarray(alternative(*c, *eff[sel].T)).reshape(-1, 3))
+        sel = idx[p.mirror_bound[idx] < mirror * mirror]
+        rows.append(sel)
+        starts.append(p.theta[sel] * np.array([-1.0, -1.0, 1.0]))
+    at, start = np.concatenate(rows), np.concatenate(starts)
+    harmful = np.zeros(rho.shape[0], dtype=bool)
+    if at.size:
+        cth, ccv, cres, cred, _ = polish(params, rho[at], start, SCREEN_STEPS)
+        with np.errstate(invalid="ignore"):
+            passes = ccv & (np.abs(cred) <= factor * sigma) & (
+                np.sqrt(np.maximum(4 * cres**2 - cred**2, 0.0))
+                <= schema.ACCEPT_FACTOR * sigma)
+            same = forward.rows_all(np.abs(cth - p.theta[at]) <= SAME_TOL)
+        harmful[at[passes & ~same]] = True
+    code[idx] = np.where(harmful[idx], RESOLVE, ANSWER)
 
 
 def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigma: float,
-               factor: float, model_err: float, backend: str = "numpy") -> tuple:
+               factor: float, model_err: float, backend: str = "numpy",
+               prepared: bytes | None = None) -> tuple:
     """FK of the general model ``params`` (28, m) over rows ``rho`` (n, 4) m.
 
     seed_coeffs: A-G (m^2) of the nearest symmetric model (``legmodel_nearest_coefficients``);
@@ -167,7 +273,8 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
     declared workspace; theta0: (n, 3) rad starts instead of the seed, or None; sigma (m),
     factor: the noise level and the consistency factor; model_err (m): the screen
     allowance for the nearest symmetric model's error (:func:`model_error`); backend
-    "numpy" or "c" (src/c/general_fk.c, validated by the caller).
+    "numpy" or "c" (src/c/general_fk.c, validated by the caller; ``prepared``: the model's
+    :func:`cbackend.general_prepare`, made here when not given).
     Returns (theta, residual, redundancy, status, raw_theta, detectable), flat (n, ...),
     theta and detectable NaN unless OK (statuses: module docstring and LegShoulder.fk).
     """
@@ -176,45 +283,65 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
     c = seed_coeffs if type(seed_coeffs) is tuple else tuple(float(v) for v in seed_coeffs)
     rho = np.ascontiguousarray(rho, dtype=np.float64)
     if backend == "c":
-        return cbackend.general_fk(params, c, k, half_range, rho, theta0, sigma, factor,
-                                   model_err)
+        if prepared is None:
+            prepared = cbackend.general_prepare(params, k, model_err)
+        return cbackend.general_fk(prepared, half_range, rho, theta0, sigma, factor)
     n = rho.shape[0]
     if n == 1 and theta0 is None:
         one = _one(params, k, rho[0].tolist(), sigma, factor, half_range, model_err)
         if one is not None:
             return one
     offset = np.asarray(params[24:])
-    theta, residual, redundancy = np.empty((n, 3)), np.empty(n), np.empty(n)
-    detectable = np.empty((n, 4))
+    out = np.empty((n, 12))  # the C backend's layout: theta, raw, residual, redundancy, detectable
+    theta, raw, residual, redundancy = out[:, 0:3], out[:, 3:6], out[:, 6], out[:, 7]
+    detectable = out[:, 8:12]
     status = np.zeros(n, dtype=np.int64)
-    rest, parts = [], []
+    rest, parts, rotations, codes = [], [], [], []
     fs = factor * sigma
+    seeded = theta0 is None
     for s in range(0, n, CHUNK):  # chunk by chunk: only the samples left over are kept
         e = min(n, s + CHUNK)
-        p = fast_pass(params, k, rho[s:e], None if theta0 is None else theta0[s:e])
-        ok = fast_ok(p, rho[s:e], offset, sigma, factor, half_range, model_err,
-                     theta0 is None)
+        r = rho[s:e]
+        S = np.empty((e - s, 9))
+        p = fast_pass(params, k, r, None if seeded else theta0[s:e], S)
+        code = classify(p, r, offset, sigma, factor, half_range, model_err, seeded)
         theta[s:e], residual[s:e], redundancy[s:e] = p.theta, p.residual, p.redundancy
         with np.errstate(divide="ignore"):
             np.divide(fs, np.abs(p.null), out=detectable[s:e])
-        i = np.flatnonzero(~ok)
+        i = np.flatnonzero(code != ANSWER)
         if i.size:
             rest.append(s + i)
             parts.append(Pass(*(v[i] for v in p)))
-    raw = theta.copy()
-    if rest:
+            rotations.append(S[i])
+            codes.append(code[i])
+    if rest:  # the samples left over, all chunks together (few: large arrays)
         rest = np.concatenate(rest)
         p = Pass(*(np.concatenate(v) for v in zip(*parts, strict=True)))
-        seeded = None
+        code, r = np.concatenate(codes), rho[rest]
+        if (code == EXTEND).any():
+            extend(params, r, p, np.concatenate(rotations), code, offset, sigma, factor,
+                   half_range, model_err, seeded)
+        if seeded:
+            screen(params, c, r, p, code, sigma, factor, model_err)
+        ok = code == ANSWER
+        if ok.any():
+            j = rest[ok]
+            theta[j], residual[j], redundancy[j] = p.theta[ok], p.residual[ok], p.redundancy[ok]
+            with np.errstate(divide="ignore"):
+                detectable[j] = fs / np.abs(p.null[ok])
+            rest, r = rest[~ok], r[~ok]
+            p = Pass(*(v[~ok] for v in p))
+    if len(rest):
+        seeded_pass = None
         if theta0 is not None:  # the seeded answer is one more candidate
-            seeded = fast_pass(params, k, rho[rest])
-        got = _resolve(params, c, rho[rest], p, None if theta0 is None else theta0[rest],
-                       seeded, sigma, factor, half_range, model_err)
+            seeded_pass = fast_pass(params, k, r)
+        got = _resolve(params, c, r, p, None if theta0 is None else theta0[rest],
+                       seeded_pass, sigma, factor, half_range, model_err)
         th, res, red, null, st = got
-        raw[rest], residual[rest], redundancy[rest], status[rest] = th, res, red, st
-        theta[rest] = th
+        theta[rest], residual[rest], redundancy[rest], status[rest] = th, res, red, st
         with np.errstate(divide="ignore"):
             detectable[rest] = fs / np.abs(null)
+        raw[:] = theta
         bad = rest[st != Status.OK]
         theta[bad] = np.nan
         detectable[bad] = np.nan
@@ -222,13 +349,15 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
         residual[invalid] = np.nan
         redundancy[invalid] = np.nan
         raw[invalid] = np.nan
+    else:
+        raw[:] = theta
     return theta, residual, redundancy, status, raw, detectable
 
 
 def _one(params, k, r, sigma, factor, half_range, model_err):
     """One sample through the scalar kernels (Python floats, the same operations as the
-    array kernels, bit for bit): general_fk's outputs where :func:`fast_ok` would answer
-    it, else None (the caller takes the array path)."""
+    array kernels, bit for bit; :func:`extend`'s steps where the pass did not certify):
+    general_fk's outputs where :func:`classify` would answer it, else None (the caller takes the array path)."""
     ks, kst, kc = constants(params)
     try:
         seed = gen.general_fk_seed_scalar(*ks, *r)
@@ -236,12 +365,20 @@ def _one(params, k, r, sigma, factor, half_range, model_err):
         for _ in range(k):
             S = gen.general_fk_step_scalar(*kst, *r, *S)
         chk = gen.general_fk_check_scalar(*kc, *r, *S)
+        tol, sw = CERTIFY_TOL, schema.CIRCLE_SWITCH
+        for _ in range(EXTEND_ITER + 1):  # extend's steps, as on an array
+            step = chk[0]
+            if abs(step[0]) <= tol and abs(step[1]) <= tol and abs(step[2]) <= tol:
+                break
+            S = chk[-9:]
+            if not all(math.isfinite(v) for v in S):
+                return None
+            chk = gen.general_fk_check_scalar(*kc, *r, *S)
+        else:
+            return None
     except (ZeroDivisionError, OverflowError):
         return None
     step, ay, ax, res, red, null, mirror_bound = chk[:7]
-    tol, sw = CERTIFY_TOL, schema.CIRCLE_SWITCH
-    if not (abs(step[0]) <= tol and abs(step[1]) <= tol and abs(step[2]) <= tol):
-        return None
     reach, sin_angle, alt = seed[10], seed[11], seed[12]
     if not (abs(sin_angle[0]) >= sw and abs(sin_angle[1]) >= sw and reach[0] > 0
             and reach[1] > 0):
@@ -529,12 +666,13 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
 POLISH_MAX_ITER = schema.LEGMODEL_MAX_ITER
 
 
-def polish(params: tuple, rho: np.ndarray, theta: np.ndarray) -> tuple:
-    """Gauss-Newton on the rotation (the check kernel, step by step) from ``theta`` (m, 3)
-    rad until the step certifies (<= CERTIFY_TOL) or POLISH_MAX_ITER steps: (theta,
-    converged, residual, redundancy, null), the leg check at the last S before its step."""
+def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0) -> tuple:
+    """Gauss-Newton on the rotation from ``theta`` (m, 3) rad: ``plain`` steps of the step
+    kernel, then the check kernel step by step until the step certifies (<= CERTIFY_TOL),
+    POLISH_MAX_ITER steps in all: (theta, converged, residual, redundancy, null), the leg
+    check at the last S before its step."""
     m = rho.shape[0]
-    kc = constants(params)[2]
+    _, kst, kc = constants(params)
     out_theta = np.full((m, 3), np.nan)
     conv = np.zeros(m, dtype=bool)
     res, red, null = np.full(m, np.nan), np.full(m, np.nan), np.full((m, 4), np.nan)
@@ -543,7 +681,14 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray) -> tuple:
         active = np.flatnonzero(forward.rows_all(np.isfinite(S)))
         S = S[active]
         cols = np.ascontiguousarray(rho[active].T)
-        for _ in range(POLISH_MAX_ITER):
+        if plain and active.size:
+            Sc = tuple(np.ascontiguousarray(S.T))
+            for _ in range(plain):
+                Sc = gen.general_fk_step(*kst, *cols, *Sc)
+            S = np.stack(Sc, axis=-1)
+            alive = forward.rows_all(np.isfinite(S))
+            active, S, cols = active[alive], S[alive], cols[:, alive]
+        for _ in range(POLISH_MAX_ITER - plain):
             if active.size == 0:
                 break
             chk = gen.general_fk_check(*kc, *cols, *S.T)
@@ -583,15 +728,22 @@ def _ik(params: tuple, theta: np.ndarray) -> np.ndarray:
 
 
 def choose_steps(params, half_range: float, n: int = BUILD_POSES, seed: int = 0) -> int:
-    """The smallest k in 1..MAX_STEPS for which the fast pass certifies every one of ``n``
-    seeded exact poses uniform in |theta_i| <= half_range whose closed forms are on their
-    Cramer branch (the others take the current solver whatever k); MAX_STEPS if none."""
+    """The smallest k in 1..MAX_STEPS for which the fast pass certifies all but at most
+    EXTEND_SHARE of ``n`` seeded exact poses uniform in |theta_i| <= half_range whose closed
+    forms are on their Cramer branch (the others take the current solver whatever k), and
+    the pass plus :func:`extend`'s EXTEND_ITER steps certifies every one; MAX_STEPS if
+    none.  Fewer steps for all and one or two more on a few samples costs less than one
+    more step for all."""
     params = tuple(float(v) for v in params)
     theta = _poses(half_range, n, seed)
     rho = _ik(params, theta)
     for k in range(1, MAX_STEPS + 1):
         p = fast_pass(params, k, rho)
-        if np.all(p.certified[p.cramer]):
+        cert = p.certified[p.cramer]
+        if cert.size == 0 or np.mean(~cert) > EXTEND_SHARE:
+            continue
+        q = fast_pass(params, k + EXTEND_ITER, rho)
+        if np.all(q.certified[q.cramer]):
             return k
     return MAX_STEPS
 

@@ -75,6 +75,13 @@ class GeneralLegs:
         #: largest condition number over the declared workspace (general.build)
         self.steps, self.model_error, self.condition = _build(self._m, self._c,
                                                               self.half_range)
+        self._prepared = None  # the C backend's prepared model, on first use
+
+    def prepared(self) -> bytes:
+        """The model prepared for the C backend (cbackend.general_prepare), made once."""
+        if self._prepared is None:
+            self._prepared = cbackend.general_prepare(self._m, self.steps, self.model_error)
+        return self._prepared
 
     # -- inverse kinematics and Jacobians -------------------------------------------------
     def ik(self, theta, *, backend: str = "numpy") -> np.ndarray:
@@ -191,9 +198,8 @@ class GeneralLegs:
 
     def _fk_c(self, flat, shape, theta0, sigma, factor, errors, method) -> FKResult:
         """fk through src/c/general_fk.c (the same rules as general.general_fk)."""
-        theta, residual, redundancy, status, raw, detectable = general.general_fk(
-            self._m, self._c, self.steps, self.half_range, flat, theta0, sigma, factor,
-            self.model_error, backend="c")
+        theta, residual, redundancy, status, raw, detectable = cbackend.general_fk(
+            self.prepared(), self.half_range, flat, theta0, sigma, factor)
         if errors == "raise" and not (status == Status.OK).all():
             raise_first(status, shape, flat)
         return FKResult._from_flat(shape, method, theta, residual, redundancy, status, raw,

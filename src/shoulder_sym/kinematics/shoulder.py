@@ -217,15 +217,19 @@ class Shoulder:
         sample (a float64 (4,) array or four floats) with the closed form's options takes
         :func:`single.fk_one` first: the same answer, without the batch pipeline.
         """
-        if (self._general is None and theta0 is None and method == "closed"
+        if (theta0 is None and method == "closed"
                 and refine is False and track is False and legs is None
                 and (errors is None or errors == "raise" or errors == "status")
                 and (sigma is DEFAULT_SIGMA or single.plain_positive(sigma))
                 and (factor is DEFAULT_FACTOR or single.plain_positive(factor))):
             sample = single.plain_sample(rho)
             if sample is not None:
-                parts = single.fk_one(self._c, self.half_range, sample, sigma, factor,
-                                      errors, backend)
+                if self._general is None:
+                    parts = single.fk_one(self._c, self.half_range, sample, sigma, factor,
+                                          errors, backend)
+                else:
+                    parts = single.general_one(self._general, sample, sigma, factor, errors,
+                                               backend)
                 if parts is not None:
                     return FKResult._direct(*parts, method="closed")
         opts = strategies.FKOptions.parse(method, refine=refine, sigma=sigma, factor=factor,

@@ -18,6 +18,11 @@ legs; sigma and factor plain positive floats), and returns the result's parts:
   :func:`strategies.run` does the work, so the answer is the general path's in every
   case.
 
+On a general model (:func:`general_one`): the C backend makes one call of
+``shoulder_general_fk_full`` on the model prepared once (``GeneralLegs.prepared``); numpy
+takes general.py's scalar kernels (``general._one``), which answer a sample the fast pass
+answers and leave the others to the batch pipeline.
+
 Returns None when the shortcut does not apply; the caller then takes the general path.
 """
 
@@ -29,7 +34,7 @@ import numpy as np
 
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
-from shoulder_sym.kinematics import cbackend, fast, strategies
+from shoulder_sym.kinematics import cbackend, fast, general, strategies
 from shoulder_sym.status import Status
 
 _F64 = np.dtype(np.float64)
@@ -43,7 +48,7 @@ _WORKSPACE_TOL, _CIRCLE_SWITCH, _ACCEPT_FACTOR = (schema.WORKSPACE_TOL, schema.C
                                                   schema.ACCEPT_FACTOR)
 _ALT_SCREEN, _MIRROR_SCREEN = schema.ALT_SCREEN, schema.MIRROR_SCREEN
 #: Counts the calls answered here (tests check that the shortcut is taken).
-calls = {"c": 0, "numpy": 0}
+calls = {"c": 0, "numpy": 0, "general_c": 0, "general_numpy": 0}
 
 
 def plain_sample(rho):
@@ -72,12 +77,21 @@ def plain_positive(x) -> bool:
 _fk1_into = [object(), None]  # a module no cbackend._ckin is
 
 
+_general_into = [object(), None]  # the same for general_fk1_into
+
+
 def _bind_fk1_into():
     """The extension's fk1_into, checked by cbackend.library() (BackendError if the extension
     is not built or stale)."""
     lib = cbackend.library()
     _fk1_into[:] = [cbackend._ckin, lib.fk1_into]
     return lib.fk1_into
+
+
+def _bind_general_into():
+    lib = cbackend.library()
+    _general_into[:] = [cbackend._ckin, lib.general_fk1_into]
+    return lib.general_fk1_into
 
 
 def fk_one(c: tuple, half_range: float, rho, sigma: float, factor: float, errors,
@@ -134,3 +148,30 @@ def _numpy_ok(c, half_range, rho, sigma, factor):
     calls["numpy"] += 1
     return (theta, np.array(residual), np.array(redundancy), _STATUS[_OK].copy(),
             theta.copy(), np.array((fs / abs(n1), fs / abs(n2), fs / abs(n3), fs / abs(n4))))
+
+
+def general_one(engine, rho, sigma: float, factor: float, errors, backend: str):
+    """:func:`fk_one` on a general model (``engine``: the Shoulder's GeneralLegs): the parts
+    of one plain sample's result, or None where the batch pipeline must answer."""
+    if backend == "c":
+        out = np.empty(12)  # the fields of shoulder_fk_result, in order
+        fk1 = _general_into[1] if _general_into[0] is cbackend._ckin else _bind_general_into()
+        st = fk1(engine.prepared(), rho, sigma, factor, engine.half_range, out)
+        calls["general_c"] += 1
+        parts = (out[0:3], out[6, ...], out[7, ...], _STATUS[st].copy(), out[3:6],
+                 out[8:12])
+        if st != _OK and errors != "status":
+            strategies.raise_first(parts[3].reshape(1), (),
+                                   np.array(rho, dtype=np.float64).reshape(1, 4))
+        return parts
+    if backend != "numpy":
+        return None
+    r = rho.tolist() if type(rho) is np.ndarray else list(rho)
+    one = general._one(engine._m, engine.steps, r, sigma, factor,
+                       engine.half_range, engine.model_error)
+    if one is None:
+        return None
+    calls["general_numpy"] += 1
+    theta, residual, redundancy, status, raw, detectable = one
+    return (theta[0], residual.reshape(()), redundancy.reshape(()), status.reshape(()),
+            raw[0], detectable[0])

@@ -75,10 +75,12 @@ def test_symmetric_model_is_the_paper_model(paper_geometry, other_geometry, rng)
         assert np.array_equal(a.status, b.status) and b.ok.all()
         assert np.max(np.abs(a.theta - b.theta)) <= 1e-14
         # noisy legs: both give the maximum-likelihood pose, the same redundancy residual
+        # (the general FK stops once the next Gauss-Newton step is <= GENERAL_CERTIFY_TOL =
+        # 1e-10 rad and applies it; with noise the rate is linear, ~1e-3 here: 1e-12 rad)
         noisy = rho + rng.normal(0, SIGMA, rho.shape)
         a, b = sym.fk(noisy, refine=True), gen_.fk(noisy)
         assert np.array_equal(a.status, b.status)
-        assert np.nanmax(np.abs(a.raw_theta - b.raw_theta)) <= 1e-14
+        assert np.nanmax(np.abs(a.raw_theta - b.raw_theta)) <= 1e-12
         assert np.max(np.abs(a.redundancy - b.redundancy)) <= 1e-14
         assert np.max(np.abs(a.residual - b.residual)) <= 1e-14
 
@@ -105,11 +107,12 @@ def test_redundancy_is_unit_normal_noise(nominal):
     assert np.std(res.redundancy) == pytest.approx(SIGMA, rel=0.05)
     J = sh.jacobian(res.raw_theta[:5])
     rho = sh.ik(res.raw_theta[:5])
-    # the residual left at the solution is orthogonal to the Jacobian's columns
+    # the residual left at the solution is orthogonal to the Jacobian's columns (to the
+    # certification: |J| |r| ~ 1e-6 here, J^T r within 1e-9 of that)
     noisy = rho + rng.normal(0, SIGMA, rho.shape)
     sol = sh.fk(noisy)
     r = noisy - sh.ik(sol.raw_theta)
-    assert np.max(np.abs(np.einsum("nki,nk->ni", sh.jacobian(sol.raw_theta), r))) <= 1e-17
+    assert np.max(np.abs(np.einsum("nki,nk->ni", sh.jacobian(sol.raw_theta), r))) <= 1e-15
     assert J.shape == (5, 4, 3)
 
 

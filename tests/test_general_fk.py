@@ -232,3 +232,28 @@ def test_single_sample_fast_paths_on_a_general_model():
             assert one.residual == batch.residual[i]
             assert np.array_equal(one.detectable, batch.detectable[i], equal_nan=True)
         assert single.calls[f"general_{be}"] - before >= 30
+
+
+def test_single_sample_bad_legs_and_prepared_model():
+    """Bad legs through the single-sample paths: FKError by default, the batch status with
+    errors="status"; the C binding refuses anything but the bytes of general_prepare."""
+    from shoulder_sym.errors import FKError
+
+    sh = Shoulder.from_legs(robot(1e-3))
+    good = sh.ik(np.zeros(3))
+    for bad, st in ((np.array([np.nan, *good[1:]]), Status.NON_FINITE),
+                    (np.array([*good[:3], -1.0]), Status.NON_POSITIVE),
+                    (good + np.array([0.0, 0.0, 0.0, 5e-3]), Status.INCONSISTENT)):
+        for be in backends():
+            with pytest.raises(FKError):
+                sh.fk(bad, backend=be)
+            one = sh.fk(bad, backend=be, errors="status")
+            assert one.status == st and np.isnan(one.theta).all()
+            assert one.status == sh.fk(bad[None], backend=be).status[0]
+    if cbackend.available():
+        lib = cbackend.library()
+        with pytest.raises(TypeError, match="general_prepare"):
+            lib.general_fk1_into(b"not a model", good, 1e-5, 5.0, H30, np.empty(12))
+        with pytest.raises(TypeError, match="general_prepare"):
+            lib.general_fk(sh._general._m, good[None], None, 1e-5, 5.0, H30, np.empty((1, 12)),
+                           np.empty(1, dtype=np.intc))

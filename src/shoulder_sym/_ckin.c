@@ -126,20 +126,25 @@ static int read_rho(PyObject *obj, double rho[4])
 
 /* The arguments of fk1 / fk1_into: coefficients, rho (4 numbers or a C-contiguous float64
  * buffer of 4, m), sigma, factor, half_range (floats). */
-static int parse_fk1(PyObject *const *args, shoulder_coefficients *c, double rho[4],
-                     double v[3])
+static int read_floats(PyObject *const *args, Py_ssize_t count, double *v)
 {
     Py_ssize_t k;
-    if (parse_coefficients(args[0], c) < 0 || read_rho(args[1], rho) < 0) {
-        return -1;
-    }
-    for (k = 0; k < 3; ++k) {
-        v[k] = PyFloat_AsDouble(args[k + 2]);
+    for (k = 0; k < count; ++k) {
+        v[k] = PyFloat_AsDouble(args[k]);
         if (v[k] == -1.0 && PyErr_Occurred()) {
             return -1;
         }
     }
     return 0;
+}
+
+static int parse_fk1(PyObject *const *args, shoulder_coefficients *c, double rho[4],
+                     double v[3])
+{
+    if (parse_coefficients(args[0], c) < 0 || read_rho(args[1], rho) < 0) {
+        return -1;
+    }
+    return read_floats(args + 2, 3, v);
 }
 
 /* fk1(coefficients, rho, sigma, factor, half_range)
@@ -834,21 +839,16 @@ static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args, Py
     const shoulder_general *g;
     double rho[4], v[3];
     Py_buffer view;
-    int status, k;
+    int status;
     (void)self;
     if (nargs != 6) {
         PyErr_SetString(PyExc_TypeError,
                         "general_fk1_into(prepared, rho, sigma, factor, half_range, out)");
         return NULL;
     }
-    if (read_prepared(args[0], &g) < 0 || read_rho(args[1], rho) < 0) {
+    if (read_prepared(args[0], &g) < 0 || read_rho(args[1], rho) < 0
+        || read_floats(args + 2, 3, v) < 0) {
         return NULL;
-    }
-    for (k = 0; k < 3; ++k) {
-        v[k] = PyFloat_AsDouble(args[k + 2]);
-        if (v[k] == -1.0 && PyErr_Occurred()) {
-            return NULL;
-        }
     }
     if (get_buffer(args[5], &view, 1, 'd', FK_RESULT_DOUBLES, NULL, "out") < 0) {
         return NULL;

@@ -296,9 +296,33 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
     theta, raw, residual, redundancy = out[:, 0:3], out[:, 3:6], out[:, 6], out[:, 7]
     detectable = out[:, 8:12]
     status = np.zeros(n, dtype=np.int64)
-    rest, parts, rotations, codes = [], [], [], []
+    rest, parts = [], []  # the samples for the full rules
+    pending = []  # (index, Pass, rotation, code) left over by chunks, not yet settled
     fs = factor * sigma
     seeded = theta0 is None
+
+    def settle():
+        """Extension and screen over the pending samples of several chunks together (large
+        arrays); answered ones written out, the others kept for the full rules."""
+        at = np.concatenate([v[0] for v in pending])
+        p = Pass(*(np.concatenate(v) for v in zip(*(v[1] for v in pending), strict=True)))
+        code, r = np.concatenate([v[3] for v in pending]), rho[at]
+        if (code == EXTEND).any():
+            extend(params, r, p, np.concatenate([v[2] for v in pending]), code, offset,
+                   sigma, factor, half_range, model_err, seeded)
+        if seeded:
+            screen(params, c, r, p, code, sigma, factor, model_err)
+        pending.clear()
+        ok = code == ANSWER
+        j = at[ok]
+        theta[j], residual[j], redundancy[j] = p.theta[ok], p.residual[ok], p.redundancy[ok]
+        with np.errstate(divide="ignore"):
+            detectable[j] = fs / np.abs(p.null[ok])
+        if not ok.all():
+            rest.append(at[~ok])
+            parts.append(Pass(*(v[~ok] for v in p)))
+
+    waiting = 0
     for s in range(0, n, CHUNK):  # chunk by chunk: only the samples left over are kept
         e = min(n, s + CHUNK)
         r = rho[s:e]
@@ -310,28 +334,15 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
             np.divide(fs, np.abs(p.null), out=detectable[s:e])
         i = np.flatnonzero(code != ANSWER)
         if i.size:
-            rest.append(s + i)
-            parts.append(Pass(*(v[i] for v in p)))
-            rotations.append(S[i])
-            codes.append(code[i])
-    if rest:  # the samples left over, all chunks together (few: large arrays)
+            pending.append((s + i, Pass(*(v[i] for v in p)), S[i], code[i]))
+            waiting += i.size
+        if waiting >= CHUNK or (e == n and pending):
+            settle()
+            waiting = 0
+    if rest:
         rest = np.concatenate(rest)
         p = Pass(*(np.concatenate(v) for v in zip(*parts, strict=True)))
-        code, r = np.concatenate(codes), rho[rest]
-        if (code == EXTEND).any():
-            extend(params, r, p, np.concatenate(rotations), code, offset, sigma, factor,
-                   half_range, model_err, seeded)
-        if seeded:
-            screen(params, c, r, p, code, sigma, factor, model_err)
-        ok = code == ANSWER
-        if ok.any():
-            j = rest[ok]
-            theta[j], residual[j], redundancy[j] = p.theta[ok], p.residual[ok], p.redundancy[ok]
-            with np.errstate(divide="ignore"):
-                detectable[j] = fs / np.abs(p.null[ok])
-            rest, r = rest[~ok], r[~ok]
-            p = Pass(*(v[~ok] for v in p))
-    if len(rest):
+        r = rho[rest]
         seeded_pass = None
         if theta0 is not None:  # the seeded answer is one more candidate
             seeded_pass = fast_pass(params, k, r)
@@ -357,7 +368,8 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
 def _one(params, k, r, sigma, factor, half_range, model_err):
     """One sample through the scalar kernels (Python floats, the same operations as the
     array kernels, bit for bit; :func:`extend`'s steps where the pass did not certify):
-    general_fk's outputs where :func:`classify` would answer it, else None (the caller takes the array path)."""
+    general_fk's outputs where :func:`classify` would answer it, else None (the caller
+    takes the array path)."""
     ks, kst, kc = constants(params)
     try:
         seed = gen.general_fk_seed_scalar(*ks, *r)

@@ -597,8 +597,9 @@ static double residual_three(const shoulder_coefficients *c, const double rho[4]
     return (r[0] * r[0] + r[1] * r[1]) + r[2] * r[2];
 }
 
-/* A^-1 b by Cramer's rule (forward._solve3, the same order of operations). */
-static void solve3(const double a[3][3], const double b[3], double x[3])
+/* A^-1 b by Cramer's rule (forward._solve3, the same order of operations); a is not
+ * changed (not const: a double[3][3] argument does not convert to const in ISO C99). */
+static void solve3(double a[3][3], const double b[3], double x[3])
 {
     const double c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
     const double c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];

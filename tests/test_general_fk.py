@@ -257,3 +257,47 @@ def test_single_sample_bad_legs_and_prepared_model():
         with pytest.raises(TypeError, match="general_prepare"):
             lib.general_fk(sh._general._m, good[None], None, 1e-5, 5.0, H30, np.empty((1, 12)),
                            np.empty(1, dtype=np.intc))
+
+
+def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
+    """A sample whose screen finds a second accepted pose only through its first screened
+    candidate (the first row alternative; the mirror converges back to the answer), run
+    alone and first in a batch, gets the full rules' status (SINGULAR) in both backends: C's
+    lanes hold that candidate at lane 0, which a compaction that skips a lane would drop."""
+    from shoulder_sym.generated import kinematics as gen
+    from shoulder_sym.generated import schema
+
+    sh = Shoulder.from_legs(robot(3e-3))
+    e, sigma = sh._general, 3e-3
+    rho = sh.ik(poses(4000, H30, seed=11))
+    p = general.fast_pass(e._m, e.steps, rho)
+    code = general.classify(p, rho, np.asarray(e._m[24:]), sigma, 5.0, e.half_range,
+                            e.model_error)
+    alt = schema.ALT_SCREEN * sigma + e.model_error
+    mirror = schema.MIRROR_SCREEN * sigma + e.model_error
+    idx = np.flatnonzero((code == general.SCREEN) & (p.alt_margin[:, 0] < alt)
+                         & (p.alt_margin[:, 1] >= alt) & (p.mirror_bound < mirror * mirror))
+    eff = np.sqrt(p.q_corrected[idx])
+    starts = (np.asarray(gen.fk_alternative_0(*e._c, *eff.T)).reshape(-1, 3),
+              p.theta[idx] * np.array([-1.0, -1.0, 1.0]))
+    harmful = []
+    for start in starts:
+        th, cv, res, red, _ = general.polish(e._m, rho[idx], start, general.SCREEN_STEPS)
+        with np.errstate(invalid="ignore"):
+            passes = cv & (np.abs(red) <= 5.0 * sigma) & (
+                np.sqrt(np.maximum(4 * res**2 - red**2, 0.0)) <= schema.ACCEPT_FACTOR * sigma)
+        harmful.append(passes & ~np.all(np.abs(th - p.theta[idx]) <= general.SAME_TOL, axis=1))
+    only_first = idx[harmful[0] & ~harmful[1]]
+    assert only_first.size >= 2
+    _full_rules(monkeypatch)
+    ref = sh.fk(rho[only_first], sigma=sigma, errors="status")
+    monkeypatch.undo()
+    assert (ref.status == Status.SINGULAR).all()
+    for be in backends():
+        for i in only_first:
+            assert sh.fk(rho[i:i + 1], sigma=sigma, backend=be, errors="status").status[0] \
+                == Status.SINGULAR
+            assert sh.fk(rho[i], sigma=sigma, backend=be, errors="status").status \
+                == Status.SINGULAR
+        batch = sh.fk(rho[only_first], sigma=sigma, backend=be, errors="status")
+        assert np.array_equal(batch.status, ref.status)

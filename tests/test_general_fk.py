@@ -301,3 +301,34 @@ def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
                 == Status.SINGULAR
         batch = sh.fk(rho[only_first], sigma=sigma, backend=be, errors="status")
         assert np.array_equal(batch.status, ref.status)
+
+
+@pytest.mark.skipif(not cbackend.available(), reason="C backend not built")
+def test_c_general_fk_runs_on_a_small_thread_stack():
+    """The C general FK keeps one 22 KB block on the stack (its lanes on the heap): it runs
+    in a thread with a 64 KiB stack, as the symmetric path does (two 69 KB blocks on the
+    stack crashed it below 192 KiB).  In a subprocess: a crash must not take pytest down."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import threading, numpy as np
+        from shoulder_sym import Shoulder
+        from shoulder_sym.model.legmodel import LegModel, perturbed
+        sh = Shoulder.from_legs(perturbed(LegModel.paper(), np.random.default_rng(7), 1e-3,
+                                          1e-3))
+        rho = sh.ik(np.random.default_rng(0).uniform(-0.5, 0.5, (500, 3)))
+        rho = rho + np.random.default_rng(1).normal(0, 1e-4, rho.shape)
+        ref = sh.fk(rho, sigma=1e-4, backend="c")
+        out = {}
+        threading.stack_size(64 * 1024)
+        t = threading.Thread(target=lambda: out.update(r=sh.fk(rho, sigma=1e-4, backend="c")))
+        t.start(); t.join()
+        assert np.array_equal(out["r"].theta, ref.theta, equal_nan=True)
+        assert np.array_equal(out["r"].status, ref.status)
+        print("ok")
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]

@@ -2,13 +2,15 @@
 #include "general_fk.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "shoulder_gen_inline.h"
 #include "vector_libm.h"
 
-/* Samples per block: the block's arrays stay in L1/L2 (not a power of two: no 4K aliasing). */
-#define GENERAL_BLOCK 200
+/* Samples per block: the block's arrays stay in L1 (not a power of two: no 4K aliasing), and
+ * one block (22 KB) on the stack fits a small thread stack (the lanes block is on the heap). */
+#define GENERAL_BLOCK 60
 /* The candidate search's grid of starts: home and (+-h/2)^3 (general.grid_starts). */
 #define GENERAL_GRID 9
 
@@ -737,11 +739,30 @@ static void screen(const shoulder_general *g, general_block *b, size_t m, const 
     }
 }
 
+/* The seeded answer of one sample (seed, the steps, the check, atan2): the passes' operations
+ * on one sample (the same generated inline kernels), for the candidates of a sample started
+ * from theta0. */
+static void seeded_answer(const shoulder_general *g, const double r[4], double th[3])
+{
+    double S[9], T[9], qc[4], reach[2], sa[2], alt[2], w[3], ay[3], ax[3], res, red, nl[4], mb;
+    int j, k;
+    shoulder_gen_general_fk_seed(g->kseed, r, &S[0], &S[1], &S[2], &S[3], &S[4], &S[5], &S[6],
+                                 &S[7], &S[8], qc, reach, sa, alt);
+    for (j = 0; j < g->steps; ++j) {
+        shoulder_gen_general_fk_step(g->kstep, r, S, &T[0], &T[1], &T[2], &T[3], &T[4], &T[5],
+                                     &T[6], &T[7], &T[8]);
+        for (k = 0; k < 9; ++k) S[k] = T[k];
+    }
+    shoulder_gen_general_fk_check(g->kcheck, r, S, w, ay, ax, &res, &red, nl, &mb, &T[0], &T[1],
+                                  &T[2], &T[3], &T[4], &T[5], &T[6], &T[7], &T[8]);
+    for (k = 0; k < 3; ++k) th[k] = atan2(ay[k], ax[k]);
+}
+
 size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const double *rho,
                                 const double *theta0, double sigma, double factor,
                                 double half_range, shoulder_fk_result *out, int *status)
 {
-    general_block b, lanes;
+    general_block b, *lanes = NULL; /* lanes: on the heap, on first use */
     size_t s, bad = 0;
     const int started = theta0 != NULL; /* from theta0, not the seed */
     const int valid_args = sigma > 0.0 && isfinite(sigma) && factor > 0.0 && isfinite(factor)
@@ -771,9 +792,16 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
         for (j = 0; j < 3; ++j) shoulder_atan2_n(m, b.y[j], b.x[j], b.theta[j], 1);
         classify_pass(g, m, r, &b, started, sigma, factor, half_range, code);
         for (i = 0; i < m; ++i) any_extend |= code[i] == GENERAL_EXTEND;
-        if (any_extend) extend(g, &b, m, r, code, started, sigma, factor, half_range, &lanes);
+        if (any_extend && lanes == NULL) lanes = malloc(sizeof *lanes);
+        if (any_extend && lanes) {
+            extend(g, &b, m, r, code, started, sigma, factor, half_range, lanes);
+        }
         for (i = 0; i < m; ++i) any_screen |= code[i] == GENERAL_SCREEN;
-        if (any_screen) screen(g, &b, m, r, code, sigma, factor, &lanes);
+        if (any_screen && lanes == NULL) lanes = malloc(sizeof *lanes);
+        if (any_screen && lanes) screen(g, &b, m, r, code, sigma, factor, lanes);
+        for (i = 0; i < m; ++i) { /* no memory for the lanes: the full rules (same answers) */
+            if (code[i] == GENERAL_EXTEND || code[i] == GENERAL_SCREEN) code[i] = GENERAL_RESOLVE;
+        }
         /* every sample as answered (one straight pass), then the others redone */
         for (i = 0; i < m; ++i) {
             shoulder_fk_result *o = &out[s + i];
@@ -803,13 +831,7 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
                 alt[0] = b.alt[0][i];
                 alt[1] = b.alt[1][i];
                 for (k = 0; k < 4; ++k) qc[k] = b.qc[k][i];
-                if (theta0) { /* the seeded answer: one more candidate */
-                    size_t one = 1;
-                    seed_pass(g->kseed, one, ri, &lanes);
-                    for (j = 0; j < g->steps; ++j) step_pass(g->kstep, one, ri, &lanes);
-                    check_pass(g->kcheck, one, ri, &lanes);
-                    for (k = 0; k < 3; ++k) seeded_th[k] = atan2(lanes.y[k][0], lanes.x[k][0]);
-                }
+                if (theta0) seeded_answer(g, ri, seeded_th); /* one more candidate */
                 st = resolve(g, ri, theta0 ? theta0 + 3 * (s + i) : NULL, seeded_th,
                              certified_at(&b, i), cramer, alt, qc, sigma, factor, half_range,
                              th, &res, &red, nl);
@@ -829,5 +851,6 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
             if (st != SHOULDER_OK) ++bad;
         }
     }
+    free(lanes);
     return bad;
 }

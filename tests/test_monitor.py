@@ -74,6 +74,20 @@ def test_hold_never_names_a_leg(leg):
     assert np.isnan(res.bias).all()
 
 
+@pytest.mark.parametrize("bias", (1e-3, 3e-3))
+def test_hold_identifiability_gate(bias):
+    """A 0.4 s hold with a bias on leg 2 at a loose threshold (lambda = 3): leg 3's
+    likelihood lead crosses lambda, and it is named (wrongly: every leg explains a hold)
+    at sample 398 (1 mm) / 286 (3 mm) when the gate D_ij >= 2 lambda is removed, and at
+    the same samples with the gate but without its pose-noise discount (the signatures'
+    jitter alone gives D ~ beta^2 N var(delta n)).  As built, no leg is named."""
+    _, rho = _readings(5, T=600, kind="hold")
+    rho[200:, 1] += bias
+    res = S.monitor(rho, SIGMA, isolation_error=0.05)
+    assert (res.leg == -1).all(), [(k, res.leg[k]) for k in np.flatnonzero(res.leg >= 0)[:1]]
+    assert res.alarm[-300:].all()
+
+
 def test_false_alarm_rate_bound_at_a_loose_configured_rate():
     """Mean false alarms per healthy sample <= the configured rate (here 0.05 so a short
     run measures it).  The bound (h = ln(K / rate) over the K CUSUMs) is conservative:

@@ -173,7 +173,7 @@ def _specs(quick: bool, healthy_samples: float):
     return specs
 
 
-def evaluate(quick: bool = False, healthy_samples: float = 1e6, workers: int = 2):
+def evaluate(quick: bool = False, healthy_samples: float = 1e6, workers: int = 1):
     """Every scenario, grouped: a list of (group, list of run dicts)."""
     specs = _specs(quick, healthy_samples)
     if workers > 1:

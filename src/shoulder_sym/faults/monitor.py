@@ -94,6 +94,12 @@ FIT_Z = 5.0
 DEFAULT_MAX_BIAS = 0.01
 #: Samples kept for the estimate from the onset to the alarm (ring buffer).
 DEFAULT_WINDOW = 512
+#: The identifiability gate discounts JITTER_DISCOUNT times the separation that the pose
+#: noise alone would produce (the signatures are evaluated at noisy poses: in a hold their
+#: jitter adds ~beta^2 N var(delta n) to D, growing without bound); the pose-noise
+#: covariance of the signatures is re-evaluated every JITTER_EVERY samples.
+JITTER_DISCOUNT = 2.0
+JITTER_EVERY = 16
 #: A reading repeated to the bit this many samples (the others changing) is stuck.
 DEFAULT_STUCK_SAMPLES = 8
 #: A streaming answer within this (rad, every angle) of the previous pose is taken as the
@@ -152,6 +158,21 @@ class _Kinematics:
             return np.asarray(self._null(theta), dtype=np.float64)
         u = np.linalg.svd(self.s.jacobian(theta))[0][..., :, 3]  # left null vector
         return u * np.where(u.sum(axis=-1) < 0, -1.0, 1.0)[..., None]
+
+    def jitter(self, theta) -> np.ndarray:
+        """(4, 4) covariance of the null direction n at the four-leg FK pose of noisy
+        readings (first order: G Cov(theta) G^T, G = dn/dtheta by central differences,
+        Cov(theta) = sigma^2 (J^T J)^-1)."""
+        th = np.asarray(theta, dtype=np.float64)
+        h = 1e-6
+        P = np.repeat(th[None, :], 6, axis=0)
+        P[0:3] += h * np.eye(3)
+        P[3:6] -= h * np.eye(3)
+        nn = self.null(P)
+        G = ((nn[0:3] - nn[3:6]) / (2 * h)).T  # (4, 3)
+        J = np.asarray(self.s.jacobian(th), dtype=np.float64)
+        cov = self.sigma ** 2 * np.linalg.inv(J.T @ J)
+        return G @ cov @ G.T
 
     def batch(self, rho: np.ndarray):
         """(theta (n, 3), redundancy (n), n (n, 4), usable (n)) of readings (n, 4)."""
@@ -258,6 +279,8 @@ class Monitor:
         self._buf_z = np.zeros(window)
         self._A, self._B, self._C = np.zeros(4), np.zeros(4), np.zeros(4)
         self._X = np.zeros((4, 4))
+        self._Xj = np.zeros((4, 4))   # sum of the signatures' pose-noise covariance
+        self._jit = np.zeros((4, 4))
         self._beta = np.zeros(4)
         self._live = np.zeros(4, dtype=bool)
         self._plausible = np.zeros(4, dtype=bool)
@@ -310,7 +333,7 @@ class Monitor:
 
     def _clear_sums(self) -> None:
         """Zero the least-squares sums (the estimates stay: the linearisation points)."""
-        for a in (self._A, self._B, self._C, self._X, self._R, self._Sfit):
+        for a in (self._A, self._B, self._C, self._X, self._Xj, self._R, self._Sfit):
             a.fill(0.0)
         self._n_fit = 0
         self._t_ref = self.t
@@ -423,6 +446,10 @@ class Monitor:
             self._clear_sums()
         nv = self._buf_n[(self.t - 1) % self.window]
         self._X += np.multiply.outer(nv, nv)
+        if self.leg < 0:
+            if self._age % JITTER_EVERY == 1 or JITTER_EVERY == 1:
+                self._jit[:] = self.kin.jitter(theta)
+            self._Xj += self._jit
         tau = (self.t - self._t_ref) * 1e-3
         self._n_fit += 1
         fitting = self._age > BURN_IN
@@ -512,10 +539,19 @@ class Monitor:
         for j in range(4):
             if j == best or not self._plausible[j] or X[j, j] <= 0:
                 continue
-            sep = beta[best] ** 2 * (X[best, best] - X[best, j] ** 2 / X[j, j])
-            if ll[best] - ll[j] < self.lam or sep < 2 * self.lam:
+            if ll[best] - ll[j] < self.lam or self._separation(best, j) < 2 * self.lam:
                 return -1
         return best
+
+    def _separation(self, i: int, j: int) -> float:
+        """D_ij = beta_i^2 (X_ii - X_ij^2 / X_jj) (the non-centrality of the i-vs-j test,
+        X the sum of n n^T since the fit started), less JITTER_DISCOUNT times the part
+        the pose noise of the signatures contributes in expectation (w^T Xj w, w = e_i -
+        (X_ij / X_jj) e_j): in a hold D is that part alone."""
+        X, Xj = self._X, self._Xj
+        c = X[i, j] / X[j, j]
+        noise = Xj[i, i] - 2 * c * Xj[i, j] + c * c * Xj[j, j]
+        return self._beta[i] ** 2 * (X[i, i] - X[i, j] * c - JITTER_DISCOUNT * noise)
 
     def _emit(self, alarm, leg, bias, std, theta, status) -> MonitorSample:
         if theta is None:

@@ -444,7 +444,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="--monitor: fewer runs")
     ap.add_argument("--healthy-samples", type=float, default=1e6,
                     help="--monitor: healthy samples per sigma for the false-alarm rows")
-    ap.add_argument("--workers", type=int, default=2, help="--monitor: processes")
+    ap.add_argument("--workers", type=int, default=1, help="--monitor: processes (default 1)")
     ap.add_argument("--plot", help="--monitor: also draw the figure into this PNG")
     args = ap.parse_args(argv)
     if args.monitor:

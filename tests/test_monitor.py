@@ -112,10 +112,10 @@ def test_dropout_and_stuck_give_three_leg_poses_and_recover():
     r[400:500, 2] = np.nan
     r[1200:1400, 0] = r[1200, 0]
     res = S.monitor(r, SIGMA)
-    # DROPOUT, or NO_POSE where the other three legs are (near) singular: n_3 ~ 0
+    # DROPOUT, or NO_POSE where the other three legs are (near) singular: |n_3| < 0.05
     assert np.isin(res.status[400:500], (MonitorStatus.DROPOUT, MonitorStatus.NO_POSE)).all()
     drop = np.flatnonzero(res.status == MonitorStatus.DROPOUT)
-    assert drop.size >= 80 and (res.leg[drop] == 2).all()
+    assert drop.size >= 60 and (res.leg[drop] == 2).all()
     k = Monitor(S, SIGMA).stuck_samples
     assert (res.status[1200 + k - 1:1400] == MonitorStatus.STUCK).all()
     assert (res.leg[1200 + k - 1:1400] == 0).all()
@@ -123,6 +123,25 @@ def test_dropout_and_stuck_give_three_leg_poses_and_recover():
     assert _three_leg_z(S, res.theta[1210:1400], theta[1210:1400], 0) < 6
     assert (res.status[520:1200] == MonitorStatus.HEALTHY).all()
     assert (res.status[1420:] == MonitorStatus.HEALTHY).all()
+
+
+def test_stuck_leg_through_a_three_leg_singularity():
+    """Leg 2 stuck from 0.5 s of a via-point path that passes where the other three legs
+    are singular (n_2 ~ 3e-4 at sample ~1724): the three-leg pose is given only where it
+    is trusted (NO_POSE near the singularity, re-acquired after it where one three-leg
+    solution lies in the workspace: STUCK again from sample 1914).  Every STUCK pose
+    within 0.01 rad of the truth (the earlier Newton tracker without trust checks left on
+    the other branch: 0.83 rad off; without only the |n_leg| check: 0.0107 rad)."""
+    from shoulder_sym.faults.evaluation import inject
+
+    rng = np.random.default_rng(1375)
+    theta = path("via", 3000, rng)[:2200]
+    rho = inject(S.ik(theta) + rng.normal(0.0, SIGMA, (2200, 4)), "stuck", 1, 0.0, rng)
+    res = S.monitor(rho, SIGMA)
+    stuck = res.status == MonitorStatus.STUCK
+    assert np.max(np.abs(res.theta[stuck] - theta[stuck])) < 0.01
+    assert np.isin(res.status[510:], (MonitorStatus.STUCK, MonitorStatus.NO_POSE)).all()
+    assert stuck[510:1650].all() and stuck[1950:].all()  # NO_POSE only near sample 1724
 
 
 def test_recovery_when_the_bias_clears():

@@ -105,6 +105,10 @@ DEFAULT_STUCK_SAMPLES = 8
 #: A streaming answer within this (rad, every angle) of the previous pose is taken as the
 #: tracked branch (1 kHz samples move ~1e-3 rad; the other branches are >= 0.1 rad away).
 TRACK_TOL = 0.02
+#: The three-leg pose (stuck or dropout) is trusted only where |n_leg| >= this: the three
+#: legs are near singular below it (their Jacobian's determinant is proportional to n_leg),
+#: two branches meet at n_leg = 0 and a tracker may leave on the wrong one.
+THREE_MIN_NULL = 0.05
 _USABLE = (int(Status.OK), int(Status.INCONSISTENT), int(Status.OUT_OF_WORKSPACE))
 
 
@@ -215,20 +219,42 @@ class _Kinematics:
             return None
         return (*theta[0].tolist(), float(red[0]), *n[0].tolist())
 
-    def three(self, rho: np.ndarray, leg: int, theta0: np.ndarray):
-        """Pose (3,) from the three legs other than ``leg`` (Newton from theta0), or None."""
+    def three(self, rho: np.ndarray, leg: int, theta0):
+        """Pose (3,) from the three legs other than ``leg``, or None (no trusted pose).
+
+        theta0 (3,) rad, the previous sample's trusted pose: Newton from it, accepted only
+        when it converges within TRACK_TOL of theta0 (the tracked branch) and the three
+        legs are not near singular there (|n_leg| >= THREE_MIN_NULL: at n_leg = 0 two
+        three-leg branches meet, and a tracker passing there may leave on the wrong one).
+        theta0 None (no trusted previous pose): Shoulder.fk's three-leg mode without a
+        guess, OK only where exactly one solution lies in the workspace."""
         keep = [k for k in range(4) if k != leg]
-        th = np.array(theta0, dtype=np.float64)
-        r = rho[keep]
-        for _ in range(12):
-            J = self.s.jacobian(th)[keep]
-            step = np.linalg.solve(J, r - self.s.ik(th)[keep])
-            th = th + step
-            if not np.all(np.isfinite(th)):
+        if theta0 is None:
+            res = self.s.fk(rho[None, :], legs=tuple(keep), errors="status",
+                            sigma=self.sigma)
+            if int(res.status[0]) != int(Status.OK):
                 return None
-            if np.max(np.abs(step)) < 1e-13:
-                return th
-        return th if np.max(np.abs(step)) < 1e-9 else None
+            th = np.asarray(res.theta[0], dtype=np.float64)
+        else:
+            th = np.array(theta0, dtype=np.float64)
+            r = rho[keep]
+            ok = False
+            for _ in range(12):
+                J = self.s.jacobian(th)[keep]
+                step = np.linalg.solve(J, r - self.s.ik(th)[keep])
+                th = th + step
+                if not np.all(np.isfinite(th)):
+                    return None
+                if np.max(np.abs(step)) < 1e-13:
+                    ok = True
+                    break
+            if not (ok or np.max(np.abs(step)) < 1e-9):
+                return None
+            if np.max(np.abs(th - theta0)) >= TRACK_TOL:
+                return None
+        if abs(float(self.null(th)[leg])) < THREE_MIN_NULL:
+            return None
+        return th
 
 
 class Monitor:
@@ -294,6 +320,7 @@ class Monitor:
         self._count = [0, 0, 0, 0]
         self.theta = (np.zeros(3) if theta0 is None
                       else as_float_array(theta0, "theta0", 3, "rad", finite=True).copy())
+        self._tracked = theta0 is not None  # self.theta is a trusted previous pose
         self.t = 0
         self._restart()
 
@@ -384,7 +411,7 @@ class Monitor:
             leg = bad[0] if bad else stuck[0]
             if self.mode != "healthy":
                 self._restart()
-            th = self.kin.three(np.array(r), leg, self.theta)
+            th = self.kin.three(np.array(r), leg, self.theta if self._tracked else None)
             if th is None:
                 return self._emit(True, leg, math.nan, math.nan, None, MonitorStatus.NO_POSE)
             return self._emit(True, leg, math.nan, math.nan, th,
@@ -556,7 +583,9 @@ class Monitor:
     def _emit(self, alarm, leg, bias, std, theta, status) -> MonitorSample:
         if theta is None:
             th = (math.nan, math.nan, math.nan)
+            self._tracked = False
         else:
+            self._tracked = True
             th = tuple(float(v) for v in theta)
             self.theta[:] = th
         return MonitorSample(alarm, leg, bias, std, th, int(status))

@@ -100,6 +100,12 @@ DEFAULT_WINDOW = 512
 #: covariance of the signatures is re-evaluated every JITTER_EVERY samples.
 JITTER_DISCOUNT = 2.0
 JITTER_EVERY = 16
+#: Before a leg is named over legs ruled out while undecided, those are refitted from
+#: REFIT_STARTS biases over +-max_bias (REFIT_ITERATIONS Gauss-Newton steps; a failed check
+#: is repeated every REFIT_EVERY samples): see Monitor._refit_check.
+REFIT_STARTS = 9
+REFIT_ITERATIONS = 8
+REFIT_EVERY = 32
 #: A reading repeated to the bit this many samples (the others changing) is stuck.
 DEFAULT_STUCK_SAMPLES = 8
 #: A streaming answer within this (rad, every angle) of the previous pose is taken as the
@@ -303,6 +309,7 @@ class Monitor:
         self._t2 = np.empty((self._P.size, 4))
         self._buf_n = np.zeros((window, 4))
         self._buf_z = np.zeros(window)
+        self._buf_r = np.zeros((window, 4))
         self._A, self._B, self._C = np.zeros(4), np.zeros(4), np.zeros(4)
         self._X = np.zeros((4, 4))
         self._Xj = np.zeros((4, 4))   # sum of the signatures' pose-noise covariance
@@ -356,6 +363,7 @@ class Monitor:
         with np.errstate(divide="ignore", invalid="ignore"):
             self._beta[:] = np.where(self._live, self._B / self._A, 0.0)
         self._age = 0
+        self._refit_next = 0
         self._clear_sums()
 
     def _clear_sums(self) -> None:
@@ -427,6 +435,7 @@ class Monitor:
         w = t % self.window
         self._buf_n[w] = n
         self._buf_z[w] = z
+        self._buf_r[w] = r
         self._filled += 1
         if self.mode == "healthy":
             nv = self._buf_n[w]
@@ -563,11 +572,66 @@ class Monitor:
             slope = (a0 * self._R[best, 2] - a1 * B[best]) / det
             if abs(slope) * math.sqrt(det / a0) > FIT_Z:
                 return -1
+        out = [j for j in range(4) if j != best and not (self._plausible[j] and self._live[j])]
         for j in range(4):
-            if j == best or not self._plausible[j] or X[j, j] <= 0:
+            if j == best or X[j, j] <= 0 or not (self._plausible[j] or j in out):
                 continue
-            if ll[best] - ll[j] < self.lam or self._separation(best, j) < 2 * self.lam:
+            if self._separation(best, j) < 2 * self.lam:
                 return -1
+            if self._plausible[j] and ll[best] - ll[j] < self.lam:
+                return -1
+        if out and not self._refit_check(best, out):
+            return -1
+        return best
+
+    def _refit_check(self, best: int, out: list) -> bool:
+        """Whether the legs ``out`` (ruled out while undecided: their bias model stopped
+        fitting, or their bias left +-max_bias) are ruled out by the data and not by
+        their linearisation: each is refitted from scratch over the last samples (up to
+        ``window``; Gauss-Newton on the exact model from REFIT_STARTS biases spread over
+        +-max_bias, every sample re-solved) and must trail ``best`` (refitted the same way
+        from its estimate) by lambda in log likelihood.  A hypothesis can start at a wrong
+        root of its redundancy equation (a weak signature at the biased pose) and die
+        there; without this check the surviving wrong leg was named (sigma 100 um, 5 mm).
+        Rate-limited: a failed check is repeated every REFIT_EVERY samples."""
+        if self.t < self._refit_next:
+            return False
+        k = min(self._n_fit, self.window, self._filled)
+        idx = np.arange(self.t - k, self.t) % self.window
+        rho = self._buf_r[idx]
+        ll_best = self._refit(rho, best, np.array([self._beta[best] * self.sigma]))
+        starts = np.linspace(-self.max_bias, self.max_bias, REFIT_STARTS)
+        for j in out:
+            if ll_best - self._refit(rho, j, starts) < self.lam:
+                self._refit_next = self.t + REFIT_EVERY
+                return False
+        return True
+
+    def _refit(self, rho: np.ndarray, leg: int, starts: np.ndarray) -> float:
+        """Largest log likelihood (-SSR / 2 of the compensated redundancies) of a constant
+        bias on ``leg`` over readings rho (k, 4), Gauss-Newton from each start (m); a
+        start whose fit leaves +-max_bias, or where more than a tenth of the samples have
+        no pose, is dropped (-inf if every start is)."""
+        k = rho.shape[0]
+        b = starts.astype(np.float64).copy()
+        best = -math.inf
+        for _ in range(REFIT_ITERATIONS):
+            rr = np.repeat(rho[None, :, :], b.size, axis=0)
+            rr[:, :, leg] -= b[:, None]
+            _, red, n, ok = self.kin.batch(rr.reshape(-1, 4))
+            z = np.where(ok, red / self.sigma, 0.0).reshape(b.size, k)
+            m = np.where(ok, n[:, leg], 0.0).reshape(b.size, k)
+            okk = ok.reshape(b.size, k)
+            good = (okk.sum(axis=1) >= 0.9 * k) & (np.abs(b) <= self.max_bias)
+            ssr = np.sum(z * z, axis=1)
+            if good.any():
+                best = max(best, float(np.max(-ssr[good] / 2)))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = self.sigma * np.sum(m * z, axis=1) / np.sum(m * m, axis=1)
+            step = np.where(np.isfinite(step), step, 0.0)
+            b = b + step
+            if np.max(np.abs(step)) < 1e-3 * self.sigma:
+                break
         return best
 
     def _separation(self, i: int, j: int) -> float:

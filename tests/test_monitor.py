@@ -88,6 +88,26 @@ def test_hold_identifiability_gate(bias):
     assert res.alarm[-300:].all()
 
 
+def test_ruled_out_legs_are_refitted_before_a_leg_is_named():
+    """A hypothesis can die of its linearisation (started at a wrong root of its
+    redundancy equation where the biased pose gives its leg a signature ~0: the full
+    evaluation had one such run at sigma 100 um, 5 mm, before the detection used a
+    predictable signature).  Here the true leg's hypothesis (leg 2, 1 mm) is forced out
+    while undecided: the monitor must not name the survivor.  Without the refit of the
+    ruled-out legs leg 1 was named (in 6 of 6 seeded runs)."""
+    rng = np.random.default_rng(0)
+    theta = path("via", 2000, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (2000, 4))
+    rho[300:, 1] += 1e-3
+    m = Monitor(S, SIGMA)
+    legs = []
+    for r in rho:
+        if m.mode == "bias" and m.leg < 0:
+            m._live[1] = m._plausible[1] = False
+        legs.append(m.update(r).leg)
+    assert set(legs) == {-1}, sorted(set(legs))
+
+
 def test_false_alarm_rate_bound_at_a_loose_configured_rate():
     """Mean false alarms per healthy sample <= the configured rate (here 0.05 so a short
     run measures it).  The bound (h = ln(K / rate) over the K CUSUMs) is conservative:
@@ -104,6 +124,24 @@ def test_false_alarm_rate_bound_at_a_loose_configured_rate():
     assert alarms <= 0.05 * samples
     assert alarms <= 0.005 * samples
     assert busy <= 300 * max(alarms, 1)
+
+
+def test_detection_uses_a_predictable_signature():
+    """Healthy readings at sigma 100 um, the same unit noise as at 10 um: the detection
+    statistic stays at its 10 um level (max 0.67 of the threshold here).  With the
+    signature n evaluated at the sample's own noisy pose (correlated with z through the
+    noise: the CUSUM with design bias 64 sigma on a leg with n ~ 0 picks it up) it crossed
+    the threshold at sample 771 (the full evaluation measured 30 false alarms per 1e6 at
+    100 um against the configured bound 1e-6)."""
+    rng = np.random.default_rng(1103)
+    theta = path("via", 10_000, rng)[:1500]
+    u = rng.normal(0.0, 1.0, (10_000, 4))[:1500]
+    stats = []
+    for sigma in (1e-5, 1e-4):
+        res = S.monitor(S.ik(theta) + sigma * u, sigma)
+        assert not res.alarm.any()
+        stats.append(np.nanmax(res.statistic))
+    assert stats[1] < 0.8 and abs(stats[1] - stats[0]) < 0.05, stats
 
 
 def test_dropout_and_stuck_give_three_leg_poses_and_recover():

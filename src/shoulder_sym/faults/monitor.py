@@ -328,6 +328,9 @@ class Monitor:
         self.theta = (np.zeros(3) if theta0 is None
                       else as_float_array(theta0, "theta0", 3, "rad", finite=True).copy())
         self._tracked = theta0 is not None  # self.theta is a trusted previous pose
+        self._n_prev = np.zeros(4)  # the last four-leg sample's signature (sample _n_prev_t)
+        self._n_prev_t = -2
+        self._n_last = np.zeros(4)
         self.t = 0
         self._restart()
 
@@ -437,8 +440,22 @@ class Monitor:
         self._buf_z[w] = z
         self._buf_r[w] = r
         self._filled += 1
+        prev_ok = self._n_prev_t == t - 1
+        np.copyto(self._n_last, self._n_prev)
+        np.copyto(self._n_prev, self._buf_n[w])
+        self._n_prev_t = t
+        if self.mode == "healthy" and not prev_ok:
+            # no four-leg sample just before this one (start, dropout, stuck): no
+            # predictable signature, no increment (the statistics carry over)
+            return self._emit(False, -1, math.nan, math.nan, (tx, ty, tz),
+                              MonitorStatus.HEALTHY)
         if self.mode == "healthy":
-            nv = self._buf_n[w]
+            # the previous sample's signature: n at this sample's (noisy) pose is
+            # correlated with z through the noise (at sigma 100 um that alone raised the
+            # false-alarm rate 30-fold above the bound); n_{t-1} is independent of z_t,
+            # so the CUSUM increments are exact log likelihood ratios of a predictable
+            # model and the Lorden bound holds
+            nv = self._n_last
             S = self._S
             np.multiply.outer(self._P, nv * z, out=self._t1)
             np.multiply.outer(self._Q, nv * nv, out=self._t2)

@@ -144,6 +144,41 @@ def test_detection_uses_a_predictable_signature():
     assert stats[1] < 0.8 and abs(stats[1] - stats[0]) < 0.05, stats
 
 
+def _noisy_leg(seed, kind, leg, T, T_used):
+    """Readings with leg ``leg``'s noise std 5 sigma from sample 500 (as the evaluation)."""
+    rng = np.random.default_rng(seed)
+    theta = path(kind, T, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (T, 4))
+    rho[500:, leg] += rng.normal(0.0, SIGMA * math.sqrt(24.0), T - 500)
+    return rho[:T_used]
+
+
+def test_noise_increase_names_its_leg():
+    """Leg 2's noise std 5x from sample 500 of a smooth path: NOISE declared, leg 2 named
+    (sample ~1018: the evaluation's run with seed 1436), never another leg, kept to the
+    end (the recovery test uses the named leg's variance model)."""
+    res = S.monitor(_noisy_leg(1436, "smooth", 1, 3000, 1800), SIGMA)
+    assert not res.alarm[:500].any()
+    named = np.flatnonzero(res.leg >= 0)
+    assert named.size and named[0] < 1200
+    assert (res.leg[named] == 1).all() and (res.leg[named[0]:] == 1).all()
+    assert (res.status[named] == MonitorStatus.NOISE).all() and np.isnan(res.bias).all()
+
+
+def test_noise_increase_in_a_hold_names_no_leg():
+    """In a hold n_i / n_j is constant and every leg's variance model explains a noise
+    increase.  At isolation_error 0.3 (lambda = 1.2) the likelihood lead alone names a
+    leg (leg 3 at sample 295 for noise on leg 2 without the expected-lead gate); with the
+    gate none."""
+    rng = np.random.default_rng(5)
+    theta = path("hold", 2000, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (2000, 4))
+    rho[200:, 1] += rng.normal(0.0, SIGMA * math.sqrt(24), 1800)
+    res = S.monitor(rho[:900], SIGMA, isolation_error=0.3)
+    assert (res.status[400:] == MonitorStatus.NOISE).all()
+    assert (res.leg == -1).all(), [(k, res.leg[k]) for k in np.flatnonzero(res.leg >= 0)[:1]]
+
+
 def test_dropout_and_stuck_give_three_leg_poses_and_recover():
     theta, rho = _readings(60)
     r = rho.copy()

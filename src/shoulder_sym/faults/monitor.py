@@ -14,10 +14,13 @@ configured sigma and i.i.d. Gaussian noise):
   likelihood ratio increments  s beta n_i z - beta^2 n_i^2 / 2  (beta = design bias / sigma,
   :data:`DESIGN_BIASES`), and one per leg for a noise increase (leg noise std times
   :data:`NOISE_RATIO`: z variance 1 + (q^2 - 1) n_i^2).  Alarm when a statistic reaches
-  h = ln(K / false_alarm_rate).  Guarantee (Shiryaev-Roberts / Lorden argument: the sum of
-  the K SR statistics minus K t is a martingale under no fault and bounds every e^S): the
-  mean time between false alarms on healthy data is >= 1 / false_alarm_rate samples.  The
-  bound is conservative (the measured rate is below it, see docs/monitor.md).
+  h = ln(K / false_alarm_rate).  The signature in the increments is the previous
+  sample's, n(theta_{t-1}): predictable, independent of z_t (n at the sample's own noisy
+  pose is correlated with z through the noise, enough at sigma 100 um to break the bound
+  30-fold).  Guarantee (Shiryaev-Roberts / Lorden argument: the sum of the K SR
+  statistics minus K t is a martingale under no fault and bounds every e^S): the mean time
+  between false alarms on healthy data is >= 1 / false_alarm_rate samples.  The bound is
+  conservative (the measured rate is below it, see docs/monitor.md).
 * **Isolation**: from the estimated onset (the alarming CUSUM's last restart, the samples
   kept in a ring buffer of ``window`` samples), one hypothesis per leg, "a constant bias
   b_i on leg i", fitted by recursive least squares on the *exact* model: each new sample
@@ -30,12 +33,22 @@ configured sigma and i.i.d. Gaussian noise):
   simple hypotheses) and (b) the motion since the onset separates i from j: the
   separation D_ij = beta_i^2 sum n_i^2 (1 - cos^2(n_i, n_j)) (the non-centrality of the
   i-vs-j test; l_i - l_j has mean D_ij / 2 and std sqrt(D_ij)) is >= 2 lambda (the
-  identifiability gate).  In a stationary hold the signatures are constant, cos^2 = 1 and
-  D = 0: every leg with n_j != 0 explains the readings and no leg is named ("undecided",
-  leg -1), however long the hold.  A leg is also ruled out when its bias model stops
-  explaining the data (a CUSUM on its standardised innovations reaches
+  identifiability gate).  The signatures are evaluated at noisy poses, and their jitter
+  adds ~beta^2 N var(delta n) to D (without bound in a hold): the gate discounts
+  JITTER_DISCOUNT = 2 times that expected part (the first-order pose-noise covariance of
+  n, re-evaluated every JITTER_EVERY samples).  In a stationary hold the signatures are
+  constant, cos^2 = 1 and D = 0: every leg with n_j != 0 explains the readings and no leg
+  is named ("undecided", leg -1), however long the hold.  A leg is also ruled out when its
+  bias model stops explaining the data (a CUSUM on its standardised innovations reaches
   h_fit = ln(4 * 4 / isolation_error)) or when its bias would have to exceed
-  ``max_bias`` by more than 5 std.
+  ``max_bias`` by more than 5 std; before a leg is named over ruled-out legs, those are
+  refitted from scratch over the window (a hypothesis can die of its linearisation) and
+  must trail it by lambda too.
+* **Noise increase**: after a noise alarm, hypothesis i is "leg i's noise variance is
+  (1 + v) sigma^2" (z_t ~ N(0, 1 + v n_i^2), v profiled) over the window since the
+  onset; leg i is named on the same two rules: a log-likelihood lead of lambda over
+  every other leg, and an expected lead (the Kullback-Leibler divergence to the best
+  variance on leg j, summed over the window) >= lambda.  No bias is estimated.
 * **Estimation**: the named leg's bias is the least-squares estimate over the window
   since the onset, with std sigma / sqrt(sum m_t^2) (m_t its signature at the compensated
   pose).
@@ -43,14 +56,20 @@ configured sigma and i.i.d. Gaussian noise):
   subtracted (exact, re-solved every sample).  Faults a bias cannot model: a non-finite
   reading (dropout) or a reading that repeats exactly for ``stuck_samples`` samples while
   the others change (stuck; with real noise a healthy reading never repeats to the bit)
-  give the three-leg pose of the other legs (Newton from the previous pose).
+  give the three-leg pose of the other legs: Newton from the previous trusted pose,
+  accepted within TRACK_TOL of it and where the three legs are not near singular
+  (|n_leg| >= THREE_MIN_NULL), else NO_POSE; after a NO_POSE the pose is re-acquired by
+  Shoulder.fk's three-leg mode without a guess (OK only where one solution lies in the
+  workspace).
 * **False alarms**: an undecided alarm whose bias is not significant on any leg after
   CLEAR_SAMPLES samples (log likelihood ratio < CLEAR_LLR) is withdrawn.
 * **Recovery**: when the named leg's compensated redundancy stops fitting (the bias
   cleared or changed: its innovation CUSUM fires), or, for a noise fault, when the
   variance is back to sigma^2 (a CUSUM of the reverse likelihood ratio), the monitor
-  restarts: healthy, every statistic at zero; a fault still present alarms again.  A drift
-  (ramp) is followed that way as a sequence of steps.
+  restarts: healthy, every statistic at zero; a fault still present alarms again (for a
+  named noisy leg the reverse test is against its fitted variance 1 + v n_leg^2).  A
+  drift (ramp) is followed that way as a sequence of steps; its leg is not named (the
+  constant-bias hypotheses do not fit a ramp: see docs/monitor.md).
 
 Not detectable at all: a bias on a leg whose n_i stays ~0 over the motion (in a hold at
 such a pose the bias is absorbed into the pose); the monitor then stays healthy and says
@@ -79,6 +98,10 @@ DEFAULT_ISOLATION_ERROR = 1e-6
 DESIGN_BIASES = (4.0, 16.0, 64.0, 256.0)
 #: Design std ratio of the noise-increase CUSUMs (leg noise std NOISE_RATIO * sigma).
 NOISE_RATIO = 3.0
+#: Noise isolation: the leg-noise variance increases v (in sigma^2) profiled over, and how
+#: often (samples) the test runs while no leg is named.
+NOISE_GRID = np.geomspace(0.1, 1e4, 41)
+NOISE_EVERY = 8
 #: Design mean shifts (sigma) of the innovation CUSUMs (model fit, recovery).
 FIT_SHIFTS = (1.0, 4.0)
 #: Samples after the alarm whose linearisation is discarded (the estimate converges in a
@@ -124,7 +147,7 @@ class MonitorStatus(IntEnum):
     HEALTHY = 0      #: no fault declared; theta: four-leg FK
     UNDECIDED = 1    #: bias fault declared, leg not identifiable yet; theta: four-leg FK
     BIAS = 2         #: leg named, bias estimated; theta: four legs, bias subtracted
-    NOISE = 3        #: redundancy noise above sigma (leg not named); theta: four-leg FK
+    NOISE = 3        #: redundancy noise above sigma (leg named once separated); theta: 4 legs
     STUCK = 4        #: a leg repeats its reading; theta: the other three legs
     DROPOUT = 5      #: a leg reading is not finite; theta: the other three legs
     NO_POSE = 6      #: no pose (two or more legs missing, FK failed); theta NaN
@@ -347,6 +370,7 @@ class Monitor:
         self.posterior.fill(0.0)
         self._Sfit.fill(0.0)
         self._Srec = 0.0
+        self._noise_v = 0.0
         self._filled = 0
         self.statistic = 0.0
         self.redundancy = math.nan
@@ -482,15 +506,75 @@ class Monitor:
                 return self._emit(True, -1, math.nan, math.nan, (tx, ty, tz),
                                   MonitorStatus.UNDECIDED)
         if self.mode == "noise":
-            q2 = self._q2  # back to sigma: the likelihood ratio of variance 1 vs q^2
+            # back to sigma: the likelihood ratio of z variance 1 against the fault's: q^2
+            # (the design ratio) while no leg is named, 1 + v n_leg^2 once leg is named
+            q2 = self._q2 if self.leg < 0 else 1.0 + self._noise_v * n[self.leg] ** 2
             self._Srec = max(0.0, self._Srec + 0.5 * math.log(q2) - 0.5 * z * z * (1 - 1 / q2))
             if self._Srec >= self.h:
                 self._restart()
                 return self._emit(False, -1, math.nan, math.nan, (tx, ty, tz),
                                   MonitorStatus.HEALTHY)
-            return self._emit(True, -1, math.nan, math.nan, (tx, ty, tz),
+            if self.leg < 0 and (self.t - self.onset) % NOISE_EVERY == 0:
+                self.leg = self._noise_leg()
+                if self.leg >= 0:
+                    self._Srec = 0.0
+            return self._emit(True, self.leg, math.nan, math.nan, (tx, ty, tz),
                               MonitorStatus.NOISE)
         return self._bias_step(r, (tx, ty, tz), z, n)
+
+    def _noise_leg(self) -> int:
+        """The leg whose noise increased, or -1: over the samples since the onset (up to
+        ``window``), hypothesis i is "leg i's noise variance is (1 + v) sigma^2": z_t ~
+        N(0, 1 + v n_i(t)^2), v profiled over NOISE_GRID.  Leg i is named when its log
+        likelihood leads every other leg's by lambda and the motion separates them: under
+        i's fitted model the expected lead over the best variance on leg j (the summed
+        Kullback-Leibler divergence, minimised over v' continuously) is >= lambda (the
+        analogue of D_ij >= 2 lambda; in a hold n_i / n_j is constant and it is 0)."""
+        k = min(self.t - self.onset, self._filled, self.window)
+        if k < 2:
+            return -1
+        idx = np.arange(self.t - k, self.t) % self.window
+        z2 = self._buf_z[idx] ** 2
+        n2 = self._buf_n[idx] ** 2                                   # (k, 4)
+        var = 1.0 + NOISE_GRID[None, None, :] * n2[:, :, None]       # (k, 4, G)
+        L = -0.5 * np.sum(np.log(var) + z2[:, None, None] / var, axis=0)  # (4, G)
+        g = np.argmax(L, axis=1)
+        ll = L[np.arange(4), g]
+        best = int(np.argmax(ll))
+        others = np.delete(np.arange(4), best)
+        if np.min(ll[best] - ll[others]) < self.lam:
+            return -1
+        a = 1.0 + NOISE_GRID[g[best]] * n2[:, best]                  # (k,)
+        for j in others:
+            if self._kl_min(a, n2[:, j]) < self.lam:
+                return -1
+        self._noise_v = float(NOISE_GRID[g[best]])
+        return best
+
+    @staticmethod
+    def _kl_min(a: np.ndarray, nj2: np.ndarray) -> float:
+        """min over v >= 0 of sum_t KL(N(0, a_t) || N(0, 1 + v nj2_t)) (golden section
+        on log(1 + v) over [0, ln(1 + 1e4)], after a coarse scan)."""
+        def f(u):
+            r = a / (1.0 + math.expm1(u) * nj2)
+            return 0.5 * float(np.sum(r - 1.0 - np.log(r)))
+        grid = np.linspace(0.0, math.log1p(1e4), 24)
+        vals = [f(u) for u in grid]
+        m = int(np.argmin(vals))
+        lo, hi = grid[max(m - 1, 0)], grid[min(m + 1, len(grid) - 1)]
+        phi = (math.sqrt(5.0) - 1.0) / 2.0
+        x1, x2 = hi - phi * (hi - lo), lo + phi * (hi - lo)
+        f1, f2 = f(x1), f(x2)
+        for _ in range(40):
+            if f1 < f2:
+                hi, x2, f2 = x2, x1, f1
+                x1 = hi - phi * (hi - lo)
+                f1 = f(x1)
+            else:
+                lo, x1, f1 = x1, x2, f2
+                x2 = lo + phi * (hi - lo)
+                f2 = f(x2)
+        return min(f1, f2, vals[m])
 
     def _bias_step(self, r: list, theta, z: float, n: tuple) -> MonitorSample:
         sigma, A, B, C, beta, R = self.sigma, self._A, self._B, self._C, self._beta, self._R

@@ -658,7 +658,7 @@ class Monitor:
 
     def _named(self) -> int:
         """The leg the data name (the rules of the module docstring), or -1."""
-        ll, X, beta, A, B, C = self._ll, self._X, self._beta, self._A, self._B, self._C
+        ll, X, A, B, C = self._ll, self._X, self._A, self._B, self._C
         best = int(np.argmax(np.where(self._live, ll, -np.inf)))
         if not self._live[best] or A[best] <= 0:
             return -1

@@ -74,6 +74,40 @@ def test_hold_never_names_a_leg(leg):
     assert np.isnan(res.bias).all()
 
 
+@pytest.mark.parametrize("bias", (1e-3, 3e-3))
+def test_hold_identifiability_gate(bias):
+    """A 0.4 s hold with a bias on leg 2 at a loose threshold (lambda = 3): leg 3's
+    likelihood lead crosses lambda, and it is named (wrongly: every leg explains a hold)
+    at sample 398 (1 mm) / 286 (3 mm) when the gate D_ij >= 2 lambda is removed, and at
+    the same samples with the gate but without its pose-noise discount (the signatures'
+    jitter alone gives D ~ beta^2 N var(delta n)).  As built, no leg is named."""
+    _, rho = _readings(5, T=600, kind="hold")
+    rho[200:, 1] += bias
+    res = S.monitor(rho, SIGMA, isolation_error=0.05)
+    assert (res.leg == -1).all(), [(k, res.leg[k]) for k in np.flatnonzero(res.leg >= 0)[:1]]
+    assert res.alarm[-300:].all()
+
+
+def test_ruled_out_legs_are_refitted_before_a_leg_is_named():
+    """A hypothesis can die of its linearisation (started at a wrong root of its
+    redundancy equation where the biased pose gives its leg a signature ~0: the full
+    evaluation had one such run at sigma 100 um, 5 mm, before the detection used a
+    predictable signature).  Here the true leg's hypothesis (leg 2, 1 mm) is forced out
+    while undecided: the monitor must not name the survivor.  Without the refit of the
+    ruled-out legs leg 1 was named (in 6 of 6 seeded runs)."""
+    rng = np.random.default_rng(0)
+    theta = path("via", 2000, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (2000, 4))
+    rho[300:, 1] += 1e-3
+    m = Monitor(S, SIGMA)
+    legs = []
+    for r in rho:
+        if m.mode == "bias" and m.leg < 0:
+            m._live[1] = m._plausible[1] = False
+        legs.append(m.update(r).leg)
+    assert set(legs) == {-1}, sorted(set(legs))
+
+
 def test_false_alarm_rate_bound_at_a_loose_configured_rate():
     """Mean false alarms per healthy sample <= the configured rate (here 0.05 so a short
     run measures it).  The bound (h = ln(K / rate) over the K CUSUMs) is conservative:
@@ -92,16 +126,69 @@ def test_false_alarm_rate_bound_at_a_loose_configured_rate():
     assert busy <= 300 * max(alarms, 1)
 
 
+def test_detection_uses_a_predictable_signature():
+    """Healthy readings at sigma 100 um, the same unit noise as at 10 um: the detection
+    statistic stays at its 10 um level (max 0.67 of the threshold here).  With the
+    signature n evaluated at the sample's own noisy pose (correlated with z through the
+    noise: the CUSUM with design bias 64 sigma on a leg with n ~ 0 picks it up) it crossed
+    the threshold at sample 771 (the full evaluation measured 30 false alarms per 1e6 at
+    100 um against the configured bound 1e-6)."""
+    rng = np.random.default_rng(1103)
+    theta = path("via", 10_000, rng)[:1500]
+    u = rng.normal(0.0, 1.0, (10_000, 4))[:1500]
+    stats = []
+    for sigma in (1e-5, 1e-4):
+        res = S.monitor(S.ik(theta) + sigma * u, sigma)
+        assert not res.alarm.any()
+        stats.append(np.nanmax(res.statistic))
+    assert stats[1] < 0.8 and abs(stats[1] - stats[0]) < 0.05, stats
+
+
+def _noisy_leg(seed, kind, leg, T, T_used):
+    """Readings with leg ``leg``'s noise std 5 sigma from sample 500 (as the evaluation)."""
+    rng = np.random.default_rng(seed)
+    theta = path(kind, T, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (T, 4))
+    rho[500:, leg] += rng.normal(0.0, SIGMA * math.sqrt(24.0), T - 500)
+    return rho[:T_used]
+
+
+def test_noise_increase_names_its_leg():
+    """Leg 2's noise std 5x from sample 500 of a smooth path: NOISE declared, leg 2 named
+    (sample ~1018: the evaluation's run with seed 1436), never another leg, kept to the
+    end (the recovery test uses the named leg's variance model)."""
+    res = S.monitor(_noisy_leg(1436, "smooth", 1, 3000, 1800), SIGMA)
+    assert not res.alarm[:500].any()
+    named = np.flatnonzero(res.leg >= 0)
+    assert named.size and named[0] < 1200
+    assert (res.leg[named] == 1).all() and (res.leg[named[0]:] == 1).all()
+    assert (res.status[named] == MonitorStatus.NOISE).all() and np.isnan(res.bias).all()
+
+
+def test_noise_increase_in_a_hold_names_no_leg():
+    """In a hold n_i / n_j is constant and every leg's variance model explains a noise
+    increase.  At isolation_error 0.3 (lambda = 1.2) the likelihood lead alone names a
+    leg (leg 3 at sample 295 for noise on leg 2 without the expected-lead gate); with the
+    gate none."""
+    rng = np.random.default_rng(5)
+    theta = path("hold", 2000, rng)
+    rho = S.ik(theta) + rng.normal(0.0, SIGMA, (2000, 4))
+    rho[200:, 1] += rng.normal(0.0, SIGMA * math.sqrt(24), 1800)
+    res = S.monitor(rho[:900], SIGMA, isolation_error=0.3)
+    assert (res.status[400:] == MonitorStatus.NOISE).all()
+    assert (res.leg == -1).all(), [(k, res.leg[k]) for k in np.flatnonzero(res.leg >= 0)[:1]]
+
+
 def test_dropout_and_stuck_give_three_leg_poses_and_recover():
     theta, rho = _readings(60)
     r = rho.copy()
     r[400:500, 2] = np.nan
     r[1200:1400, 0] = r[1200, 0]
     res = S.monitor(r, SIGMA)
-    # DROPOUT, or NO_POSE where the other three legs are (near) singular: n_3 ~ 0
+    # DROPOUT, or NO_POSE where the other three legs are (near) singular: |n_3| < 0.05
     assert np.isin(res.status[400:500], (MonitorStatus.DROPOUT, MonitorStatus.NO_POSE)).all()
     drop = np.flatnonzero(res.status == MonitorStatus.DROPOUT)
-    assert drop.size >= 80 and (res.leg[drop] == 2).all()
+    assert drop.size >= 60 and (res.leg[drop] == 2).all()
     k = Monitor(S, SIGMA).stuck_samples
     assert (res.status[1200 + k - 1:1400] == MonitorStatus.STUCK).all()
     assert (res.leg[1200 + k - 1:1400] == 0).all()
@@ -109,6 +196,25 @@ def test_dropout_and_stuck_give_three_leg_poses_and_recover():
     assert _three_leg_z(S, res.theta[1210:1400], theta[1210:1400], 0) < 6
     assert (res.status[520:1200] == MonitorStatus.HEALTHY).all()
     assert (res.status[1420:] == MonitorStatus.HEALTHY).all()
+
+
+def test_stuck_leg_through_a_three_leg_singularity():
+    """Leg 2 stuck from 0.5 s of a via-point path that passes where the other three legs
+    are singular (n_2 ~ 3e-4 at sample ~1724): the three-leg pose is given only where it
+    is trusted (NO_POSE near the singularity, re-acquired after it where one three-leg
+    solution lies in the workspace: STUCK again from sample 1914).  Every STUCK pose
+    within 0.01 rad of the truth (the earlier Newton tracker without trust checks left on
+    the other branch: 0.83 rad off; without only the |n_leg| check: 0.0107 rad)."""
+    from shoulder_sym.faults.evaluation import inject
+
+    rng = np.random.default_rng(1375)
+    theta = path("via", 3000, rng)[:2200]
+    rho = inject(S.ik(theta) + rng.normal(0.0, SIGMA, (2200, 4)), "stuck", 1, 0.0, rng)
+    res = S.monitor(rho, SIGMA)
+    stuck = res.status == MonitorStatus.STUCK
+    assert np.max(np.abs(res.theta[stuck] - theta[stuck])) < 0.01
+    assert np.isin(res.status[510:], (MonitorStatus.STUCK, MonitorStatus.NO_POSE)).all()
+    assert stuck[510:1650].all() and stuck[1950:].all()  # NO_POSE only near sample 1724
 
 
 def test_recovery_when_the_bias_clears():

@@ -14,10 +14,13 @@ configured sigma and i.i.d. Gaussian noise):
   likelihood ratio increments  s beta n_i z - beta^2 n_i^2 / 2  (beta = design bias / sigma,
   :data:`DESIGN_BIASES`), and one per leg for a noise increase (leg noise std times
   :data:`NOISE_RATIO`: z variance 1 + (q^2 - 1) n_i^2).  Alarm when a statistic reaches
-  h = ln(K / false_alarm_rate).  Guarantee (Shiryaev-Roberts / Lorden argument: the sum of
-  the K SR statistics minus K t is a martingale under no fault and bounds every e^S): the
-  mean time between false alarms on healthy data is >= 1 / false_alarm_rate samples.  The
-  bound is conservative (the measured rate is below it, see docs/monitor.md).
+  h = ln(K / false_alarm_rate).  The signature in the increments is the previous
+  sample's, n(theta_{t-1}): predictable, independent of z_t (n at the sample's own noisy
+  pose is correlated with z through the noise, enough at sigma 100 um to break the bound
+  30-fold).  Guarantee (Shiryaev-Roberts / Lorden argument: the sum of the K SR
+  statistics minus K t is a martingale under no fault and bounds every e^S): the mean time
+  between false alarms on healthy data is >= 1 / false_alarm_rate samples.  The bound is
+  conservative (the measured rate is below it, see docs/monitor.md).
 * **Isolation**: from the estimated onset (the alarming CUSUM's last restart, the samples
   kept in a ring buffer of ``window`` samples), one hypothesis per leg, "a constant bias
   b_i on leg i", fitted by recursive least squares on the *exact* model: each new sample
@@ -30,12 +33,22 @@ configured sigma and i.i.d. Gaussian noise):
   simple hypotheses) and (b) the motion since the onset separates i from j: the
   separation D_ij = beta_i^2 sum n_i^2 (1 - cos^2(n_i, n_j)) (the non-centrality of the
   i-vs-j test; l_i - l_j has mean D_ij / 2 and std sqrt(D_ij)) is >= 2 lambda (the
-  identifiability gate).  In a stationary hold the signatures are constant, cos^2 = 1 and
-  D = 0: every leg with n_j != 0 explains the readings and no leg is named ("undecided",
-  leg -1), however long the hold.  A leg is also ruled out when its bias model stops
-  explaining the data (a CUSUM on its standardised innovations reaches
+  identifiability gate).  The signatures are evaluated at noisy poses, and their jitter
+  adds ~beta^2 N var(delta n) to D (without bound in a hold): the gate discounts
+  JITTER_DISCOUNT = 2 times that expected part (the first-order pose-noise covariance of
+  n, re-evaluated every JITTER_EVERY samples).  In a stationary hold the signatures are
+  constant, cos^2 = 1 and D = 0: every leg with n_j != 0 explains the readings and no leg
+  is named ("undecided", leg -1), however long the hold.  A leg is also ruled out when its
+  bias model stops explaining the data (a CUSUM on its standardised innovations reaches
   h_fit = ln(4 * 4 / isolation_error)) or when its bias would have to exceed
-  ``max_bias`` by more than 5 std.
+  ``max_bias`` by more than 5 std; before a leg is named over ruled-out legs, those are
+  refitted from scratch over the window (a hypothesis can die of its linearisation) and
+  must trail it by lambda too.
+* **Noise increase**: after a noise alarm, hypothesis i is "leg i's noise variance is
+  (1 + v) sigma^2" (z_t ~ N(0, 1 + v n_i^2), v profiled) over the window since the
+  onset; leg i is named on the same two rules: a log-likelihood lead of lambda over
+  every other leg, and an expected lead (the Kullback-Leibler divergence to the best
+  variance on leg j, summed over the window) >= lambda.  No bias is estimated.
 * **Estimation**: the named leg's bias is the least-squares estimate over the window
   since the onset, with std sigma / sqrt(sum m_t^2) (m_t its signature at the compensated
   pose).
@@ -43,14 +56,20 @@ configured sigma and i.i.d. Gaussian noise):
   subtracted (exact, re-solved every sample).  Faults a bias cannot model: a non-finite
   reading (dropout) or a reading that repeats exactly for ``stuck_samples`` samples while
   the others change (stuck; with real noise a healthy reading never repeats to the bit)
-  give the three-leg pose of the other legs (Newton from the previous pose).
+  give the three-leg pose of the other legs: Newton from the previous trusted pose,
+  accepted within TRACK_TOL of it and where the three legs are not near singular
+  (|n_leg| >= THREE_MIN_NULL), else NO_POSE; after a NO_POSE the pose is re-acquired by
+  Shoulder.fk's three-leg mode without a guess (OK only where one solution lies in the
+  workspace).
 * **False alarms**: an undecided alarm whose bias is not significant on any leg after
   CLEAR_SAMPLES samples (log likelihood ratio < CLEAR_LLR) is withdrawn.
 * **Recovery**: when the named leg's compensated redundancy stops fitting (the bias
   cleared or changed: its innovation CUSUM fires), or, for a noise fault, when the
   variance is back to sigma^2 (a CUSUM of the reverse likelihood ratio), the monitor
-  restarts: healthy, every statistic at zero; a fault still present alarms again.  A drift
-  (ramp) is followed that way as a sequence of steps.
+  restarts: healthy, every statistic at zero; a fault still present alarms again (for a
+  named noisy leg the reverse test is against its fitted variance 1 + v n_leg^2).  A
+  drift (ramp) is followed that way as a sequence of steps; its leg is not named (the
+  constant-bias hypotheses do not fit a ramp: see docs/monitor.md).
 
 Not detectable at all: a bias on a leg whose n_i stays ~0 over the motion (in a hold at
 such a pose the bias is absorbed into the pose); the monitor then stays healthy and says
@@ -79,6 +98,10 @@ DEFAULT_ISOLATION_ERROR = 1e-6
 DESIGN_BIASES = (4.0, 16.0, 64.0, 256.0)
 #: Design std ratio of the noise-increase CUSUMs (leg noise std NOISE_RATIO * sigma).
 NOISE_RATIO = 3.0
+#: Noise isolation: the leg-noise variance increases v (in sigma^2) profiled over, and how
+#: often (samples) the test runs while no leg is named.
+NOISE_GRID = np.geomspace(0.1, 1e4, 41)
+NOISE_EVERY = 8
 #: Design mean shifts (sigma) of the innovation CUSUMs (model fit, recovery).
 FIT_SHIFTS = (1.0, 4.0)
 #: Samples after the alarm whose linearisation is discarded (the estimate converges in a
@@ -94,11 +117,27 @@ FIT_Z = 5.0
 DEFAULT_MAX_BIAS = 0.01
 #: Samples kept for the estimate from the onset to the alarm (ring buffer).
 DEFAULT_WINDOW = 512
+#: The identifiability gate discounts JITTER_DISCOUNT times the separation that the pose
+#: noise alone would produce (the signatures are evaluated at noisy poses: in a hold their
+#: jitter adds ~beta^2 N var(delta n) to D, growing without bound); the pose-noise
+#: covariance of the signatures is re-evaluated every JITTER_EVERY samples.
+JITTER_DISCOUNT = 2.0
+JITTER_EVERY = 16
+#: Before a leg is named over legs ruled out while undecided, those are refitted from
+#: REFIT_STARTS biases over +-max_bias (REFIT_ITERATIONS Gauss-Newton steps; a failed check
+#: is repeated every REFIT_EVERY samples): see Monitor._refit_check.
+REFIT_STARTS = 9
+REFIT_ITERATIONS = 8
+REFIT_EVERY = 32
 #: A reading repeated to the bit this many samples (the others changing) is stuck.
 DEFAULT_STUCK_SAMPLES = 8
 #: A streaming answer within this (rad, every angle) of the previous pose is taken as the
 #: tracked branch (1 kHz samples move ~1e-3 rad; the other branches are >= 0.1 rad away).
 TRACK_TOL = 0.02
+#: The three-leg pose (stuck or dropout) is trusted only where |n_leg| >= this: the three
+#: legs are near singular below it (their Jacobian's determinant is proportional to n_leg),
+#: two branches meet at n_leg = 0 and a tracker may leave on the wrong one.
+THREE_MIN_NULL = 0.05
 _USABLE = (int(Status.OK), int(Status.INCONSISTENT), int(Status.OUT_OF_WORKSPACE))
 
 
@@ -108,7 +147,7 @@ class MonitorStatus(IntEnum):
     HEALTHY = 0      #: no fault declared; theta: four-leg FK
     UNDECIDED = 1    #: bias fault declared, leg not identifiable yet; theta: four-leg FK
     BIAS = 2         #: leg named, bias estimated; theta: four legs, bias subtracted
-    NOISE = 3        #: redundancy noise above sigma (leg not named); theta: four-leg FK
+    NOISE = 3        #: redundancy noise above sigma (leg named once separated); theta: 4 legs
     STUCK = 4        #: a leg repeats its reading; theta: the other three legs
     DROPOUT = 5      #: a leg reading is not finite; theta: the other three legs
     NO_POSE = 6      #: no pose (two or more legs missing, FK failed); theta NaN
@@ -153,6 +192,21 @@ class _Kinematics:
         u = np.linalg.svd(self.s.jacobian(theta))[0][..., :, 3]  # left null vector
         return u * np.where(u.sum(axis=-1) < 0, -1.0, 1.0)[..., None]
 
+    def jitter(self, theta) -> np.ndarray:
+        """(4, 4) covariance of the null direction n at the four-leg FK pose of noisy
+        readings (first order: G Cov(theta) G^T, G = dn/dtheta by central differences,
+        Cov(theta) = sigma^2 (J^T J)^-1)."""
+        th = np.asarray(theta, dtype=np.float64)
+        h = 1e-6
+        P = np.repeat(th[None, :], 6, axis=0)
+        P[0:3] += h * np.eye(3)
+        P[3:6] -= h * np.eye(3)
+        nn = self.null(P)
+        G = ((nn[0:3] - nn[3:6]) / (2 * h)).T  # (4, 3)
+        J = np.asarray(self.s.jacobian(th), dtype=np.float64)
+        cov = self.sigma ** 2 * np.linalg.inv(J.T @ J)
+        return G @ cov @ G.T
+
     def batch(self, rho: np.ndarray):
         """(theta (n, 3), redundancy (n), n (n, 4), usable (n)) of readings (n, 4)."""
         res = self.s.fk(rho, errors="status", sigma=self.sigma, backend=self.backend)
@@ -194,20 +248,42 @@ class _Kinematics:
             return None
         return (*theta[0].tolist(), float(red[0]), *n[0].tolist())
 
-    def three(self, rho: np.ndarray, leg: int, theta0: np.ndarray):
-        """Pose (3,) from the three legs other than ``leg`` (Newton from theta0), or None."""
+    def three(self, rho: np.ndarray, leg: int, theta0):
+        """Pose (3,) from the three legs other than ``leg``, or None (no trusted pose).
+
+        theta0 (3,) rad, the previous sample's trusted pose: Newton from it, accepted only
+        when it converges within TRACK_TOL of theta0 (the tracked branch) and the three
+        legs are not near singular there (|n_leg| >= THREE_MIN_NULL: at n_leg = 0 two
+        three-leg branches meet, and a tracker passing there may leave on the wrong one).
+        theta0 None (no trusted previous pose): Shoulder.fk's three-leg mode without a
+        guess, OK only where exactly one solution lies in the workspace."""
         keep = [k for k in range(4) if k != leg]
-        th = np.array(theta0, dtype=np.float64)
-        r = rho[keep]
-        for _ in range(12):
-            J = self.s.jacobian(th)[keep]
-            step = np.linalg.solve(J, r - self.s.ik(th)[keep])
-            th = th + step
-            if not np.all(np.isfinite(th)):
+        if theta0 is None:
+            res = self.s.fk(rho[None, :], legs=tuple(keep), errors="status",
+                            sigma=self.sigma)
+            if int(res.status[0]) != int(Status.OK):
                 return None
-            if np.max(np.abs(step)) < 1e-13:
-                return th
-        return th if np.max(np.abs(step)) < 1e-9 else None
+            th = np.asarray(res.theta[0], dtype=np.float64)
+        else:
+            th = np.array(theta0, dtype=np.float64)
+            r = rho[keep]
+            ok = False
+            for _ in range(12):
+                J = self.s.jacobian(th)[keep]
+                step = np.linalg.solve(J, r - self.s.ik(th)[keep])
+                th = th + step
+                if not np.all(np.isfinite(th)):
+                    return None
+                if np.max(np.abs(step)) < 1e-13:
+                    ok = True
+                    break
+            if not (ok or np.max(np.abs(step)) < 1e-9):
+                return None
+            if np.max(np.abs(th - theta0)) >= TRACK_TOL:
+                return None
+        if abs(float(self.null(th)[leg])) < THREE_MIN_NULL:
+            return None
+        return th
 
 
 class Monitor:
@@ -256,8 +332,11 @@ class Monitor:
         self._t2 = np.empty((self._P.size, 4))
         self._buf_n = np.zeros((window, 4))
         self._buf_z = np.zeros(window)
+        self._buf_r = np.zeros((window, 4))
         self._A, self._B, self._C = np.zeros(4), np.zeros(4), np.zeros(4)
         self._X = np.zeros((4, 4))
+        self._Xj = np.zeros((4, 4))   # sum of the signatures' pose-noise covariance
+        self._jit = np.zeros((4, 4))
         self._beta = np.zeros(4)
         self._live = np.zeros(4, dtype=bool)
         self._plausible = np.zeros(4, dtype=bool)
@@ -271,6 +350,10 @@ class Monitor:
         self._count = [0, 0, 0, 0]
         self.theta = (np.zeros(3) if theta0 is None
                       else as_float_array(theta0, "theta0", 3, "rad", finite=True).copy())
+        self._tracked = theta0 is not None  # self.theta is a trusted previous pose
+        self._n_prev = np.zeros(4)  # the last four-leg sample's signature (sample _n_prev_t)
+        self._n_prev_t = -2
+        self._n_last = np.zeros(4)
         self.t = 0
         self._restart()
 
@@ -287,6 +370,7 @@ class Monitor:
         self.posterior.fill(0.0)
         self._Sfit.fill(0.0)
         self._Srec = 0.0
+        self._noise_v = 0.0
         self._filled = 0
         self.statistic = 0.0
         self.redundancy = math.nan
@@ -306,11 +390,12 @@ class Monitor:
         with np.errstate(divide="ignore", invalid="ignore"):
             self._beta[:] = np.where(self._live, self._B / self._A, 0.0)
         self._age = 0
+        self._refit_next = 0
         self._clear_sums()
 
     def _clear_sums(self) -> None:
         """Zero the least-squares sums (the estimates stay: the linearisation points)."""
-        for a in (self._A, self._B, self._C, self._X, self._R, self._Sfit):
+        for a in (self._A, self._B, self._C, self._X, self._Xj, self._R, self._Sfit):
             a.fill(0.0)
         self._n_fit = 0
         self._t_ref = self.t
@@ -361,7 +446,7 @@ class Monitor:
             leg = bad[0] if bad else stuck[0]
             if self.mode != "healthy":
                 self._restart()
-            th = self.kin.three(np.array(r), leg, self.theta)
+            th = self.kin.three(np.array(r), leg, self.theta if self._tracked else None)
             if th is None:
                 return self._emit(True, leg, math.nan, math.nan, None, MonitorStatus.NO_POSE)
             return self._emit(True, leg, math.nan, math.nan, th,
@@ -377,9 +462,24 @@ class Monitor:
         w = t % self.window
         self._buf_n[w] = n
         self._buf_z[w] = z
+        self._buf_r[w] = r
         self._filled += 1
+        prev_ok = self._n_prev_t == t - 1
+        np.copyto(self._n_last, self._n_prev)
+        np.copyto(self._n_prev, self._buf_n[w])
+        self._n_prev_t = t
+        if self.mode == "healthy" and not prev_ok:
+            # no four-leg sample just before this one (start, dropout, stuck): no
+            # predictable signature, no increment (the statistics carry over)
+            return self._emit(False, -1, math.nan, math.nan, (tx, ty, tz),
+                              MonitorStatus.HEALTHY)
         if self.mode == "healthy":
-            nv = self._buf_n[w]
+            # the previous sample's signature: n at this sample's (noisy) pose is
+            # correlated with z through the noise (at sigma 100 um that alone raised the
+            # false-alarm rate 30-fold above the bound); n_{t-1} is independent of z_t,
+            # so the CUSUM increments are exact log likelihood ratios of a predictable
+            # model and the Lorden bound holds
+            nv = self._n_last
             S = self._S
             np.multiply.outer(self._P, nv * z, out=self._t1)
             np.multiply.outer(self._Q, nv * nv, out=self._t2)
@@ -406,15 +506,75 @@ class Monitor:
                 return self._emit(True, -1, math.nan, math.nan, (tx, ty, tz),
                                   MonitorStatus.UNDECIDED)
         if self.mode == "noise":
-            q2 = self._q2  # back to sigma: the likelihood ratio of variance 1 vs q^2
+            # back to sigma: the likelihood ratio of z variance 1 against the fault's: q^2
+            # (the design ratio) while no leg is named, 1 + v n_leg^2 once leg is named
+            q2 = self._q2 if self.leg < 0 else 1.0 + self._noise_v * n[self.leg] ** 2
             self._Srec = max(0.0, self._Srec + 0.5 * math.log(q2) - 0.5 * z * z * (1 - 1 / q2))
             if self._Srec >= self.h:
                 self._restart()
                 return self._emit(False, -1, math.nan, math.nan, (tx, ty, tz),
                                   MonitorStatus.HEALTHY)
-            return self._emit(True, -1, math.nan, math.nan, (tx, ty, tz),
+            if self.leg < 0 and (self.t - self.onset) % NOISE_EVERY == 0:
+                self.leg = self._noise_leg()
+                if self.leg >= 0:
+                    self._Srec = 0.0
+            return self._emit(True, self.leg, math.nan, math.nan, (tx, ty, tz),
                               MonitorStatus.NOISE)
         return self._bias_step(r, (tx, ty, tz), z, n)
+
+    def _noise_leg(self) -> int:
+        """The leg whose noise increased, or -1: over the samples since the onset (up to
+        ``window``), hypothesis i is "leg i's noise variance is (1 + v) sigma^2": z_t ~
+        N(0, 1 + v n_i(t)^2), v profiled over NOISE_GRID.  Leg i is named when its log
+        likelihood leads every other leg's by lambda and the motion separates them: under
+        i's fitted model the expected lead over the best variance on leg j (the summed
+        Kullback-Leibler divergence, minimised over v' continuously) is >= lambda (the
+        analogue of D_ij >= 2 lambda; in a hold n_i / n_j is constant and it is 0)."""
+        k = min(self.t - self.onset, self._filled, self.window)
+        if k < 2:
+            return -1
+        idx = np.arange(self.t - k, self.t) % self.window
+        z2 = self._buf_z[idx] ** 2
+        n2 = self._buf_n[idx] ** 2                                   # (k, 4)
+        var = 1.0 + NOISE_GRID[None, None, :] * n2[:, :, None]       # (k, 4, G)
+        L = -0.5 * np.sum(np.log(var) + z2[:, None, None] / var, axis=0)  # (4, G)
+        g = np.argmax(L, axis=1)
+        ll = L[np.arange(4), g]
+        best = int(np.argmax(ll))
+        others = np.delete(np.arange(4), best)
+        if np.min(ll[best] - ll[others]) < self.lam:
+            return -1
+        a = 1.0 + NOISE_GRID[g[best]] * n2[:, best]                  # (k,)
+        for j in others:
+            if self._kl_min(a, n2[:, j]) < self.lam:
+                return -1
+        self._noise_v = float(NOISE_GRID[g[best]])
+        return best
+
+    @staticmethod
+    def _kl_min(a: np.ndarray, nj2: np.ndarray) -> float:
+        """min over v >= 0 of sum_t KL(N(0, a_t) || N(0, 1 + v nj2_t)) (golden section
+        on log(1 + v) over [0, ln(1 + 1e4)], after a coarse scan)."""
+        def f(u):
+            r = a / (1.0 + math.expm1(u) * nj2)
+            return 0.5 * float(np.sum(r - 1.0 - np.log(r)))
+        grid = np.linspace(0.0, math.log1p(1e4), 24)
+        vals = [f(u) for u in grid]
+        m = int(np.argmin(vals))
+        lo, hi = grid[max(m - 1, 0)], grid[min(m + 1, len(grid) - 1)]
+        phi = (math.sqrt(5.0) - 1.0) / 2.0
+        x1, x2 = hi - phi * (hi - lo), lo + phi * (hi - lo)
+        f1, f2 = f(x1), f(x2)
+        for _ in range(40):
+            if f1 < f2:
+                hi, x2, f2 = x2, x1, f1
+                x1 = hi - phi * (hi - lo)
+                f1 = f(x1)
+            else:
+                lo, x1, f1 = x1, x2, f2
+                x2 = lo + phi * (hi - lo)
+                f2 = f(x2)
+        return min(f1, f2, vals[m])
 
     def _bias_step(self, r: list, theta, z: float, n: tuple) -> MonitorSample:
         sigma, A, B, C, beta, R = self.sigma, self._A, self._B, self._C, self._beta, self._R
@@ -423,6 +583,10 @@ class Monitor:
             self._clear_sums()
         nv = self._buf_n[(self.t - 1) % self.window]
         self._X += np.multiply.outer(nv, nv)
+        if self.leg < 0:
+            if self._age % JITTER_EVERY == 1 or JITTER_EVERY == 1:
+                self._jit[:] = self.kin.jitter(theta)
+            self._Xj += self._jit
         tau = (self.t - self._t_ref) * 1e-3
         self._n_fit += 1
         fitting = self._age > BURN_IN
@@ -494,7 +658,7 @@ class Monitor:
 
     def _named(self) -> int:
         """The leg the data name (the rules of the module docstring), or -1."""
-        ll, X, beta, A, B, C = self._ll, self._X, self._beta, self._A, self._B, self._C
+        ll, X, A, B, C = self._ll, self._X, self._A, self._B, self._C
         best = int(np.argmax(np.where(self._live, ll, -np.inf)))
         if not self._live[best] or A[best] <= 0:
             return -1
@@ -509,18 +673,84 @@ class Monitor:
             slope = (a0 * self._R[best, 2] - a1 * B[best]) / det
             if abs(slope) * math.sqrt(det / a0) > FIT_Z:
                 return -1
+        out = [j for j in range(4) if j != best and not (self._plausible[j] and self._live[j])]
         for j in range(4):
-            if j == best or not self._plausible[j] or X[j, j] <= 0:
+            if j == best or X[j, j] <= 0 or not (self._plausible[j] or j in out):
                 continue
-            sep = beta[best] ** 2 * (X[best, best] - X[best, j] ** 2 / X[j, j])
-            if ll[best] - ll[j] < self.lam or sep < 2 * self.lam:
+            if self._separation(best, j) < 2 * self.lam:
                 return -1
+            if self._plausible[j] and ll[best] - ll[j] < self.lam:
+                return -1
+        if out and not self._refit_check(best, out):
+            return -1
         return best
+
+    def _refit_check(self, best: int, out: list) -> bool:
+        """Whether the legs ``out`` (ruled out while undecided: their bias model stopped
+        fitting, or their bias left +-max_bias) are ruled out by the data and not by
+        their linearisation: each is refitted from scratch over the last samples (up to
+        ``window``; Gauss-Newton on the exact model from REFIT_STARTS biases spread over
+        +-max_bias, every sample re-solved) and must trail ``best`` (refitted the same way
+        from its estimate) by lambda in log likelihood.  A hypothesis can start at a wrong
+        root of its redundancy equation (a weak signature at the biased pose) and die
+        there; without this check the surviving wrong leg was named (sigma 100 um, 5 mm).
+        Rate-limited: a failed check is repeated every REFIT_EVERY samples."""
+        if self.t < self._refit_next:
+            return False
+        k = min(self._n_fit, self.window, self._filled)
+        idx = np.arange(self.t - k, self.t) % self.window
+        rho = self._buf_r[idx]
+        ll_best = self._refit(rho, best, np.array([self._beta[best] * self.sigma]))
+        starts = np.linspace(-self.max_bias, self.max_bias, REFIT_STARTS)
+        for j in out:
+            if ll_best - self._refit(rho, j, starts) < self.lam:
+                self._refit_next = self.t + REFIT_EVERY
+                return False
+        return True
+
+    def _refit(self, rho: np.ndarray, leg: int, starts: np.ndarray) -> float:
+        """Largest log likelihood (-SSR / 2 of the compensated redundancies) of a constant
+        bias on ``leg`` over readings rho (k, 4), Gauss-Newton from each start (m); a
+        start whose fit leaves +-max_bias, or where more than a tenth of the samples have
+        no pose, is dropped (-inf if every start is)."""
+        k = rho.shape[0]
+        b = starts.astype(np.float64).copy()
+        best = -math.inf
+        for _ in range(REFIT_ITERATIONS):
+            rr = np.repeat(rho[None, :, :], b.size, axis=0)
+            rr[:, :, leg] -= b[:, None]
+            _, red, n, ok = self.kin.batch(rr.reshape(-1, 4))
+            z = np.where(ok, red / self.sigma, 0.0).reshape(b.size, k)
+            m = np.where(ok, n[:, leg], 0.0).reshape(b.size, k)
+            okk = ok.reshape(b.size, k)
+            good = (okk.sum(axis=1) >= 0.9 * k) & (np.abs(b) <= self.max_bias)
+            ssr = np.sum(z * z, axis=1)
+            if good.any():
+                best = max(best, float(np.max(-ssr[good] / 2)))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = self.sigma * np.sum(m * z, axis=1) / np.sum(m * m, axis=1)
+            step = np.where(np.isfinite(step), step, 0.0)
+            b = b + step
+            if np.max(np.abs(step)) < 1e-3 * self.sigma:
+                break
+        return best
+
+    def _separation(self, i: int, j: int) -> float:
+        """D_ij = beta_i^2 (X_ii - X_ij^2 / X_jj) (the non-centrality of the i-vs-j test,
+        X the sum of n n^T since the fit started), less JITTER_DISCOUNT times the part
+        the pose noise of the signatures contributes in expectation (w^T Xj w, w = e_i -
+        (X_ij / X_jj) e_j): in a hold D is that part alone."""
+        X, Xj = self._X, self._Xj
+        c = X[i, j] / X[j, j]
+        noise = Xj[i, i] - 2 * c * Xj[i, j] + c * c * Xj[j, j]
+        return self._beta[i] ** 2 * (X[i, i] - X[i, j] * c - JITTER_DISCOUNT * noise)
 
     def _emit(self, alarm, leg, bias, std, theta, status) -> MonitorSample:
         if theta is None:
             th = (math.nan, math.nan, math.nan)
+            self._tracked = False
         else:
+            self._tracked = True
             th = tuple(float(v) for v in theta)
             self.theta[:] = th
         return MonitorSample(alarm, leg, bias, std, th, int(status))

@@ -118,7 +118,10 @@ def test_ik_refuses_non_finite_rows_by_line(capsys, tmp_path):
     (["fk", "0.1", "0.1", "0.1", "0.1", "--input", "x.csv"], "not both"),
     (["ik", "0", "0", "0", "--output", "x.csv"], "--output goes with --input"),
     (["fk", "--input", "x.csv", "--json", "-"], "--json reports one sample"),
-    (["study", "--model", "robot.json"], "works with ik and fk only"),
+    (["study", "--model", "robot.json"], "does not work with study"),
+    (["workspace", "--model", "missing.json"], "--model missing.json"),
+    (["workspace", "--map", "cond", "--model", "missing.json"], "--model missing.json"),
+    (["coefficients", "--model", "missing.json"], "--model missing.json"),
     (["fk", "--model", "missing.json", "0.1", "0.1", "0.1", "0.1"], "missing.json"),
 ])
 def test_usage_errors(capsys, tmp_path, monkeypatch, argv, needle):
@@ -163,6 +166,44 @@ def test_model_file(capsys, tmp_path):
     code, _, err = run(capsys, "fk", "--model", tmp_path / "robot.json", "--method",
                        "quasi-closed", *rho[0])
     assert code == 2 and "symmetric model" in err
+
+
+def test_model_file_on_workspace_maps_and_coefficients(capsys, tmp_path):
+    """--model ROBOT.json on workspace (the scan), workspace --map and coefficients: the
+    general model's numbers, equal to the library's, and its file in the JSON "model"."""
+    import json
+
+    from shoulder_sym.statics.maps import compute_map
+
+    model = perturbed(LegModel.paper(), np.random.default_rng(1), 1e-3, 5e-4)
+    path = tmp_path / "robot.json"
+    path.write_text(model.to_json() + "\n")
+    sh = Shoulder.from_legs(model)
+    code, out, _ = run(capsys, "workspace", "--model", path, "--half-range", 20, "--step", 10,
+                       "--json", "-")
+    data = json.loads(out)
+    w = sh.workspace_scan(np.radians(20), np.radians(10))
+    assert code == 0 and data["n_poses"] == w.n_poses == 125
+    assert data["min_rcond"]["value"] == w.min_rcond
+    assert data["model"]["file"] == str(path) and data["model"]["source"] == "model"
+    assert data["model"]["legmodel_parameters_m"] == list(model.parameters)
+    paper = json.loads(run(capsys, "workspace", "--half-range", 20, "--step", 10,
+                           "--json", "-")[1])
+    assert paper["min_rcond"]["value"] != w.min_rcond  # the model file is used
+    code, out, _ = run(capsys, "workspace", "--map", "capacity", "--model", path,
+                       "--half-range", 20, "--step", 10, "--json", "-")
+    data = json.loads(out)
+    m = compute_map(sh, "capacity", 2, 0.0, np.radians(20), np.radians(10))
+    assert code == 0 and data["summary"] == json.loads(json.dumps(m.summary()))
+    assert data["model"]["file"] == str(path)
+    code, out, _ = run(capsys, "coefficients", "--model", path, "--starts", 4, "--json", "-")
+    data = json.loads(out)
+    assert code == 0 and data["model"]["file"] == str(path)
+    assert list(data["coefficients_m2"].values()) == list(sh.coefficients.as_tuple())
+    assert data["identified_geometries"]  # geometries of the nearest A-G
+    (tmp_path / "bad.json").write_text("{}")
+    code, _, err = run(capsys, "workspace", "--model", tmp_path / "bad.json")
+    assert code == 2 and "bad.json" in err
 
 
 def test_half_range_and_its_old_name(capsys):

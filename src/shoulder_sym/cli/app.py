@@ -79,7 +79,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="eq 8 coefficients A-G in m^2")
     m.add_argument("--model", metavar="ROBOT.json",
                    help="a general leg model: the LegModel JSON 'calibrate --out' writes "
-                        "(ik and fk only)")
+                        "(not with study)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -219,7 +219,7 @@ def _workspace_map_options(p: argparse.ArgumentParser) -> None:
 
 def _model(args) -> tuple[Coefficients, Geometry | None, str]:
     if getattr(args, "model", None) is not None:
-        raise UsageError(f"--model (a general leg model) works with ik and fk only; "
+        raise UsageError(f"--model (a general leg model) does not work with {args.command}; "
                          f"{args.command} needs the symmetric model (--geometry or "
                          "--coefficients)")
     if args.geometry is not None:
@@ -229,6 +229,17 @@ def _model(args) -> tuple[Coefficients, Geometry | None, str]:
     if args.coefficients is not None:
         return Coefficients(*args.coefficients), None, "coefficients"
     return Coefficients.paper(), None, "paper"
+
+
+def _any_model(args, half_range: float | None = None) -> tuple[Shoulder, dict]:
+    """(Shoulder of --model ROBOT.json, --geometry, --coefficients or the paper's A-G, its
+    JSON "model" object); half_range (rad) None: the Shoulder's default."""
+    kw = {} if half_range is None else {"half_range": half_range}
+    if getattr(args, "model", None) is not None:
+        model = batch.load_model(args.model)
+        return Shoulder.from_legs(model, **kw), batch.model_dict(args.model, model)
+    coef, geom, source = _model(args)
+    return Shoulder(coef, **kw), _model_dict(coef, geom, source)
 
 
 def _geometry_dict(g: Geometry) -> dict:
@@ -352,12 +363,7 @@ def _shoulder(args, values: list, half_range: float):
     if args.input is not None and args.json is not None:
         raise UsageError(f"{args.command}: --json reports one sample; with --input the "
                          "results go to --output (CSV, .npy or .npz)")
-    if args.model is not None:
-        model = batch.load_model(args.model)
-        return Shoulder.from_legs(model, half_range=half_range), batch.model_dict(args.model,
-                                                                                  model)
-    coef, geom, source = _model(args)
-    return Shoulder(coef, half_range=half_range), _model_dict(coef, geom, source)
+    return _any_model(args, half_range)
 
 
 def cmd_fk(args, out: _Output) -> int:
@@ -444,10 +450,17 @@ def cmd_study(args, out: _Output) -> int:
 
 
 def cmd_coefficients(args, out: _Output) -> int:
-    coef, geom, source = _model(args)
-    out.print(f"coefficients (m^2) of the {source}" + (
-        ": " + ", ".join(f"{k} = {_fmt(v)}" for k, v in _geometry_dict(geom).items())
-        if geom is not None else ""))
+    if args.model is not None:  # the nearest symmetric model's A-G
+        shoulder, model_json = _any_model(args)
+        coef, geom = shoulder.coefficients, None
+        out.print(f"coefficients (m^2) of the symmetric model nearest to {args.model} "
+                  "(legmodel_nearest_coefficients)")
+    else:
+        coef, geom, source = _model(args)
+        model_json = _model_dict(coef, geom, source)
+        out.print(f"coefficients (m^2) of the {source}" + (
+            ": " + ", ".join(f"{k} = {_fmt(v)}" for k, v in _geometry_dict(geom).items())
+            if geom is not None else ""))
     for k, v in _abc(coef.as_tuple()).items():
         out.print(f"  {k} = {v:.10g}")
     identified = None
@@ -461,7 +474,7 @@ def cmd_coefficients(args, out: _Output) -> int:
             identified.append({**d, "residual": r, "coefficients_m2": _abc(back)})
             out.print("  " + ", ".join(f"{k} = {v:.6g}" for k, v in d.items())
                       + f"; residual {r:.3g}")
-    out.write_json("coefficients", {"model": _model_dict(coef, geom, source),
+    out.write_json("coefficients", {"model": model_json,
                                     "coefficients_m2": _abc(coef.as_tuple()),
                                     "identified_geometries": identified})
     return 0
@@ -470,13 +483,13 @@ def cmd_coefficients(args, out: _Output) -> int:
 def cmd_workspace(args, out: _Output) -> int:
     if args.map is not None:
         return cmd_workspace_map(args, out)
-    coef, geom, source = _model(args)
+    shoulder, model_json = _any_model(args)
     poses = workspace.grid_size(args.half_range, args.step)
     if poses > MAX_SCAN_POSES:
         raise UsageError(f"--half-range {args.half_range:g} with --step {args.step:g} gives "
                          f"{poses} poses; expected at most {MAX_SCAN_POSES} (larger step)")
     print(f"scanning {poses} poses ...", file=sys.stderr)
-    w = Shoulder(coef).workspace_scan(math.radians(args.half_range), math.radians(args.step))
+    w = shoulder.workspace_scan(math.radians(args.half_range), math.radians(args.step))
 
     def pose(p) -> str:
         return "(" + ", ".join(f"{v:.4g}" for v in np.degrees(p)) + ") deg"
@@ -493,7 +506,7 @@ def cmd_workspace(args, out: _Output) -> int:
               f"|det| < {t['det']:g}: {len(w.flagged['det'])}; "
               f"round-trip error > {t['error']:g} rad: {len(w.flagged['error'])}")
     out.write_json("workspace", {
-        "model": _model_dict(coef, geom, source), "half_range_deg": args.half_range,
+        "model": model_json, "half_range_deg": args.half_range,
         "step_deg": args.step, "n_poses": w.n_poses,
         "min_rcond": {"value": w.min_rcond, "pose_deg": np.degrees(w.min_rcond_pose)},
         "max_cond_j": w.max_cond_j,
@@ -529,7 +542,7 @@ def cmd_workspace_map(args, out: _Output) -> int:
     from shoulder_sym.statics.maps import ANGLE_NAMES, compute_map, plot_map
     from shoulder_sym.study import plots
 
-    coef, geom, source = _model(args)
+    shoulder, model_json = _any_model(args)
     axis, value = _parse_slice(args.slice)
     n_axis = 2 * int(math.floor(args.half_range / args.step + 1e-9)) + 1
     if n_axis**2 > MAX_SCAN_POSES:
@@ -548,7 +561,7 @@ def cmd_workspace_map(args, out: _Output) -> int:
         if not target.parent.is_dir():
             raise UsageError(f"--plot {args.plot}: directory {str(target.parent)!r} does not "
                              "exist")
-    m = compute_map(Shoulder(coef), args.map, axis, value, math.radians(args.half_range),
+    m = compute_map(shoulder, args.map, axis, value, math.radians(args.half_range),
                     math.radians(args.step), limits=tuple(args.limits),
                     leg_stiffness=args.leg_stiffness)
     summary = m.summary()
@@ -570,7 +583,7 @@ def cmd_workspace_map(args, out: _Output) -> int:
             raise UsageError(f"--plot: cannot write {args.plot}: {exc}") from None
         out.print(f"wrote {args.plot}")
     out.write_json("workspace-map", {
-        "model": _model_dict(coef, geom, source), "kind": args.map, "label": m.label,
+        "model": model_json, "kind": args.map, "label": m.label,
         "unit": m.unit, "slice": {"angle": ANGLE_NAMES[axis], "deg": math.degrees(value)},
         "axes": [ANGLE_NAMES[k] for k in m.free_axes], "half_range_deg": args.half_range,
         "step_deg": args.step, "grid_deg": np.degrees(m.first), "params": m.params,

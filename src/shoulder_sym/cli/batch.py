@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shoulder_sym.cli import table
 from shoulder_sym.errors import GeometryError, InputError
 from shoulder_sym.model.legmodel import LegModel
 from shoulder_sym.serialization import FK_CSV_HEADER
@@ -54,82 +55,10 @@ def model_dict(path: str, model: LegModel) -> dict:
 # -- reading ------------------------------------------------------------------------------
 def read_table(path: str, columns: tuple[str, ...]) -> tuple[np.ndarray, list[str]]:
     """(values (n, k) float64, where[i]: 'line 7' / 'row 3' of row i) from a CSV, ``-``
-    (stdin) or ``.npy``; InputError naming the line for anything else."""
-    if path != "-" and path.endswith(".npy"):
-        return _read_npy(path, columns)
-    if path == "-":
-        text = sys.stdin.read()
-    else:
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise InputError(f"cannot read --input {path}: {exc.strerror}") from None
-        except UnicodeDecodeError:
-            raise InputError(f"--input {path} is not text (CSV); binary input must be a "
-                             ".npy file") from None
-    return _read_csv(text, "stdin" if path == "-" else path, columns)
-
-
-def _read_csv(text: str, name: str, columns: tuple[str, ...]):
-    k = len(columns)
-    pick: list[int] | None = None  # the columns used, set by the header or the first row
-    width = k  # fields every data line must have (the header's count, if there is one)
-    like = ""
-    rows, where = [], []
-    for n, line in enumerate(text.splitlines(), 1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        fields = [f.strip() for f in s.split(",")]
-        if pick is None:
-            header = [f.lower() for f in fields]
-            if any(c in header for c in columns) or not _numeric(fields[0]):
-                missing = [c for c in columns if c not in header]
-                if missing:
-                    raise InputError(f"{name} line {n}: the header names no column "
-                                     f"{', '.join(missing)} (expected {','.join(columns)})")
-                pick, width, like = [header.index(c) for c in columns], len(fields), "header"
-                continue
-            pick = list(range(k))
-        if len(fields) != width:
-            what = "as in the header" if like == "header" else f"({','.join(columns)})"
-            raise InputError(f"{name} line {n}: expected {width} comma-separated fields "
-                             f"{what}; got {len(fields)}: {s!r}")
-        try:
-            rows.append([float(fields[i]) for i in pick])
-        except ValueError:
-            bad = next(fields[i] for i in pick if not _numeric(fields[i]))
-            raise InputError(f"{name} line {n}: {bad!r} is not a number") from None
-        where.append(f"line {n}")
-    if not rows:
-        raise InputError(f"{name} holds no data rows (expected {','.join(columns)})")
-    return np.array(rows, dtype=np.float64).reshape(-1, k), where
-
-
-def _numeric(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _read_npy(path: str, columns: tuple[str, ...]):
-    try:
-        a = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read --input {path}: {exc}") from None
-    k = len(columns)
-    if a.dtype.names:
-        missing = [c for c in columns if c not in a.dtype.names]
-        if missing:
-            raise InputError(f"{path}: the structured array has no field {', '.join(missing)}")
-        a = np.stack([np.asarray(a[c], dtype=np.float64) for c in columns], axis=-1)
-    if a.ndim != 2 or a.shape[1] != k or not np.issubdtype(a.dtype, np.number) \
-            or np.issubdtype(a.dtype, np.complexfloating):
-        raise InputError(f"{path}: expected a real (n, {k}) array ({','.join(columns)}); "
-                         f"got {a.dtype} {a.shape}")
-    return np.asarray(a, dtype=np.float64), [f"row {i}" for i in range(a.shape[0])]
+    (stdin) or ``.npy``; InputError naming the line for anything else (cli.table.read:
+    a header selects the named columns, NaN allowed, an empty field is not a number)."""
+    return table.read(path, widths=(len(columns),), columns=columns, stdin=True, npy=True,
+                      option="--input")
 
 
 # -- writing ------------------------------------------------------------------------------

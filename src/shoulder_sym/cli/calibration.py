@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from shoulder_sym.calibration import fit as cal
+from shoulder_sym.cli import table
 from shoulder_sym.cli.batch import load_model
 from shoulder_sym.errors import InputError
 from shoulder_sym.kinematics.legshoulder import GeneralLegs
@@ -75,30 +76,10 @@ def add_parsers(sub, fmt) -> None:
 
 
 def read_csv(path: str, deg: bool) -> tuple[np.ndarray | None, np.ndarray]:
-    """(theta (n, 3) rad or None, rho (n, 4) m) from a 7- or 4-column CSV."""
-    try:
-        lines = Path(path).read_text().splitlines()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror}") from None
-    rows: list = []
-    header_seen = False
-    for k, line in enumerate(lines):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        try:
-            rows.append([float(f) for f in line.split(",")])
-        except ValueError:
-            if rows or header_seen:
-                raise InputError(f"{path} line {k + 1}: not numbers: {line!r}") from None
-            header_seen = True  # the first non-comment line may be a header
-    if not rows:
-        raise InputError(f"{path} holds no data rows")
-    width = {len(r) for r in rows}
-    if len(width) != 1 or width.pop() not in (4, 7):
-        raise InputError(f"{path}: every row needs 7 columns (theta_x, theta_y, theta_z, "
-                         f"rho_1..rho_4) or 4 (rho_1..rho_4); got widths "
-                         f"{sorted({len(r) for r in rows})}")
-    data = np.array(rows)
+    """(theta (n, 3) rad or None, rho (n, 4) m) from a 7- or 4-column CSV (cli.table.read:
+    a header line is skipped, an empty field is not a number)."""
+    data, _ = table.read(path, widths=(7, 4), layouts="7 columns (theta_x, theta_y, theta_z, "
+                         "rho_1..rho_4) or 4 (rho_1..rho_4)")
     if data.shape[1] == 4:
         return None, data
     theta = np.radians(data[:, :3]) if deg else data[:, :3]

@@ -8,10 +8,10 @@ header line is skipped; an empty field or "nan" is a dropout of that leg.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
+from shoulder_sym.cli import table
 from shoulder_sym.errors import InputError
 
 COLUMNS = ("sample", "t_s", "alarm", "leg", "bias_m", "bias_std_m", "theta_x_rad",
@@ -41,29 +41,10 @@ def add_parser(sub, fmt) -> None:
 
 
 def read_log(path: str) -> tuple[np.ndarray | None, np.ndarray]:
-    """(t (T,) s or None, rho (T, 4) m) of a 4- or 5-column CSV log."""
-    try:
-        lines = Path(path).read_text().splitlines()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror}") from None
-    rows: list = []
-    header_seen = False
-    for k, line in enumerate(lines):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        try:
-            rows.append([float(f) if f.strip() else math.nan for f in line.split(",")])
-        except ValueError:
-            if rows or header_seen:
-                raise InputError(f"{path} line {k + 1}: not numbers: {line!r}") from None
-            header_seen = True
-    if not rows:
-        raise InputError(f"{path} holds no data rows")
-    widths = sorted({len(r) for r in rows})
-    if len(widths) != 1 or widths[0] not in (4, 5):
-        raise InputError(f"{path}: every row needs 4 columns (rho_1..rho_4) or 5 (t, "
-                         f"rho_1..rho_4); got widths {widths}")
-    data = np.array(rows)
+    """(t (T,) s or None, rho (T, 4) m) of a 4- or 5-column CSV log (cli.table.read: a
+    header line is skipped, an empty field is a dropout: NaN)."""
+    data, _ = table.read(path, widths=(4, 5), empty="nan",
+                         layouts="4 columns (rho_1..rho_4) or 5 (t, rho_1..rho_4)")
     if data.shape[1] == 5:
         return data[:, 0], data[:, 1:]
     return None, data

@@ -362,3 +362,33 @@ def test_fix_gauge_recovers_the_frames_from_three_poses(nominal):
     before = np.sqrt(np.mean((c.poses - theta) ** 2))
     after = np.sqrt(np.mean((fixed.poses - theta) ** 2))
     assert after < before / 3
+
+
+def test_fix_gauge_covariance_includes_the_measured_poses_noise(nominal):
+    """fix_gauge(..., sigma_theta=s): the measured poses' noise turns the fitted frames and
+    with them every point; the covariance it adds (over sigma_theta=0) matches the spread of
+    the fixed parameters over 60 seeded draws of that noise (one self-calibration, 8
+    measured poses, s = 0.2 mrad): RMS std ratio within 20 % (measured 1.003; per parameter
+    0.77-1.23), about 0.1 of the self-calibration's own std."""
+    true, rng = robot(nominal, 13)
+    theta, rho = cal.simulate(true, 80, rng, SIGMA)
+    c = self_calibrate(rho, nominal, SIGMA)
+    rows = [3, 11, 17, 25, 40, 52, 61, 77]
+    st = 2e-4
+    noise = np.random.default_rng(99)
+    est = []
+    for k in range(60):
+        measured = theta[rows] + noise.normal(0, st, (len(rows), 3))
+        g = fix_gauge(c, measured, rows=rows, sigma_theta=st)
+        est.append(g.model.parameters)
+        if k == 0:
+            g0 = fix_gauge(c, measured, rows=rows)
+            extra = np.diag(g.covariance) - np.diag(g0.covariance)
+    spread = np.std(est, axis=0, ddof=1)[:24]  # the offsets do not turn
+    assert np.all(extra[:24] > 0) and np.all(extra[24:] == 0)
+    predicted = np.sqrt(extra[:24])
+    ratio = math.sqrt(np.mean((spread / predicted) ** 2))
+    assert 0.8 < ratio < 1.2, ratio
+    assert np.median(predicted / g0.std[:24]) > 0.05  # not negligible beside the rest
+    with pytest.raises(InputError, match="sigma_theta"):
+        fix_gauge(c, theta[rows], rows=rows, sigma_theta=-1.0)

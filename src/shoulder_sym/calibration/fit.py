@@ -581,7 +581,47 @@ def _polar(M: np.ndarray) -> np.ndarray:
     return U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
 
 
-def fix_gauge(calibration: Calibration, theta, rows=None) -> Calibration:
+def _gauge_sensitivity(x: np.ndarray, Se: np.ndarray, th: np.ndarray, Rb: np.ndarray,
+                       Rm: np.ndarray) -> np.ndarray:
+    """(28, 3m) d x_fixed / d theta_measured of :func:`fix_gauge`, linearised at its
+    solution (Rb, Rm): small rotations Rb exp([b]), Rm exp([m]) (b, m rotation vectors);
+    the residuals S'_k - Rb S_k(theta_k) Rm^T, linear in (b, m, theta), give
+    d(b, m) = -pinv(J_bm) J_theta d theta (Gauss-Newton), and the fixed parameters
+    (R_b^T a_i, R_m^T p_i) follow (central differences, step 1e-7 rad)."""
+    h = 1e-7
+    m = th.shape[0]
+
+    def resid(bm: np.ndarray, t: np.ndarray) -> np.ndarray:
+        B = Rb @ Rotation.from_rotvec(bm[:3]).as_matrix()
+        M = Rm @ Rotation.from_rotvec(bm[3:]).as_matrix()
+        return (Se - np.einsum("ij,njk,lk->nil", B, _rotations(t), M)).ravel()
+
+    def fixed(bm: np.ndarray) -> np.ndarray:
+        B = Rb @ Rotation.from_rotvec(bm[:3]).as_matrix()
+        M = Rm @ Rotation.from_rotvec(bm[3:]).as_matrix()
+        return np.concatenate([(x[:12].reshape(4, 3) @ B).ravel(),
+                               (x[12:24].reshape(4, 3) @ M).ravel(), x[24:]])
+
+    zero = np.zeros(6)
+    J_bm = np.empty((9 * m, 6))
+    J_x = np.empty((N_PARAMETERS, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        J_bm[:, j] = (resid(e, th) - resid(-e, th)) / (2 * h)
+        J_x[:, j] = (fixed(e) - fixed(-e)) / (2 * h)
+    J_th = np.empty((9 * m, 3 * m))
+    flat = th.ravel()
+    for j in range(3 * m):
+        e = np.zeros(3 * m)
+        e[j] = h
+        J_th[:, j] = (resid(zero, (flat + e).reshape(m, 3))
+                      - resid(zero, (flat - e).reshape(m, 3))) / (2 * h)
+    return -J_x @ np.linalg.lstsq(J_bm, J_th, rcond=None)[0]
+
+
+def fix_gauge(calibration: Calibration, theta, rows=None, *,
+              sigma_theta: float = 0.0) -> Calibration:
     """Fix the self-calibration gauge (the orientation of the base and moving frames) from
     measured poses: ``theta`` (m, 3) rad, measured (tracker, encoder) at the readings
     ``rows`` (m,) of the rho given to :func:`self_calibrate` (default: rows 0..m-1).
@@ -594,9 +634,17 @@ def fix_gauge(calibration: Calibration, theta, rows=None) -> Calibration:
     a second fixes R_m up to a rotation about the axis of S_1^T S_2, a third whose relative
     rotation has another axis removes that; fewer raise CalibrationError (and so do poses
     whose relative rotations are all about one axis).  Returns the calibration in the
-    measured poses' frames: model, poses and covariance rotated (the covariance does not
-    include the uncertainty of the two rotations themselves), ``gauge`` saying so.
+    measured poses' frames: model, poses and covariance rotated, ``gauge`` saying so.
+
+    sigma_theta (rad, >= 0): the std of each measured angle (i.i.d. N(0, sigma_theta^2),
+    the tracker's or encoders' noise).  The rotations fitted to noisy poses are off by
+    about sigma_theta / sqrt(m), which turns every base and platform point: the covariance
+    adds G G^T sigma_theta^2, G = d parameters / d theta (linearised at the solution, see
+    :func:`_gauge_sensitivity`).  0 (the default): the measured poses are taken as exact.
+    Not included: the estimated poses' own errors (from the leg noise, correlated with the
+    parameters), which also enter the fitted rotations.
     """
+    sigma_theta = _non_negative(sigma_theta, "sigma_theta", "rad")
     if calibration.poses is None:
         raise InputError("fix_gauge needs a self_calibrate result (with estimated poses); "
                          "calibrate() with measured poses has no free gauge")
@@ -638,6 +686,9 @@ def fix_gauge(calibration: Calibration, theta, rows=None) -> Calibration:
         T[3 * k:3 * k + 3, 3 * k:3 * k + 3] = Rb.T
         T[12 + 3 * k:15 + 3 * k, 12 + 3 * k:15 + 3 * k] = Rm.T
     cov = T @ calibration.covariance @ T.T
+    if sigma_theta > 0.0:
+        G = _gauge_sensitivity(x, Se, th, Rb, Rm)
+        cov = cov + sigma_theta**2 * (G @ G.T)
     poses = np.full_like(calibration.poses, np.nan)
     have = np.isfinite(calibration.poses).all(axis=1)
     S_all = np.einsum("ji,njk,kl->nil", Rb, _rotations(calibration.poses[have]), Rm)

@@ -66,3 +66,40 @@ def test_cli_draw(tmp_path, capsys, rng):
     assert "--model" in capsys.readouterr().err
     assert main(["draw", "--pose", "1", "2", "--out", str(png)]) == 2
     assert math.isfinite(legs[0])
+
+
+def test_cli_draw_colour_by_force(tmp_path, capsys, rng):
+    """draw --color force: the legs' forces at the pose for --torque and --preload, printed
+    and in the JSON, equal Shoulder.leg_forces of the model; the torque options without
+    --color force, and forces of the wrong shape, are refused."""
+    pytest.importorskip("matplotlib")
+    import json
+
+    from shoulder_sym import Shoulder
+    from shoulder_sym.model import drawing
+
+    robot = tmp_path / "robot.json"
+    model = perturbed(LegModel.paper(), rng, 1e-3, 5e-4)
+    robot.write_text(model.to_json())
+    png = tmp_path / "force.png"
+    assert main(["draw", "--model", str(robot), "--pose", "10", "-15", "20", "--color",
+                 "force", "--torque", "10", "-5", "2", "--preload", "50", "--out", str(png),
+                 "--json", str(tmp_path / "d.json")]) == 0
+    text = capsys.readouterr().out
+    th = np.radians([10.0, -15.0, 20.0])
+    want = Shoulder.from_legs(model).leg_forces(th, [10.0, -5.0, 2.0], preload=50.0).forces
+    data = json.loads((tmp_path / "d.json").read_text())
+    np.testing.assert_array_equal(data["forces_n"], want)
+    assert data["color"] == "force" and data["torque_nm"] == [10.0, -5.0, 2.0]
+    assert "leg forces f_1..f_4 (torque 10, -5, 2 N m, preload 50 N)" in text
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a preload alone moves every force along the null direction
+    f0 = drawing.leg_forces(model, th, [0.0, 0.0, 0.0], 0.0)
+    f1 = drawing.leg_forces(model, th, [0.0, 0.0, 0.0], 50.0)
+    np.testing.assert_allclose(f0, 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(f1), 50.0 * np.abs(Shoulder.from_legs(model)
+                                                         .null_direction(th)), rtol=1e-9)
+    assert main(["draw", "--torque", "1", "0", "0", "--out", str(png)]) == 2
+    assert "--color force" in capsys.readouterr().err
+    with pytest.raises(InputError, match="one \\(4,\\) array per model"):
+        drawing.plot_mechanism([("m", model)], th, tmp_path / "x.png", forces=[np.zeros(3)])

@@ -21,7 +21,8 @@ def add_parser(sub, fmt) -> None:
     s = sub.add_parser(
         "draw", formatter_class=fmt, help="3-D figure of the mechanism at a pose",
         description="Draw the mechanism at a pose: base points a_i, moving points S p_i, the "
-                    "legs coloured by their reading, the base and moving frames and the "
+                    "legs coloured by their reading (or force), the base and moving frames "
+                    "and the "
                     "rotation centre; the model next to a reference (default: the paper's "
                     "symmetric model), with how they differ. Needs matplotlib.")
     s.add_argument("--model", default="paper", metavar="paper|ROBOT.json",
@@ -33,6 +34,14 @@ def add_parser(sub, fmt) -> None:
     s.add_argument("--exaggerate", type=positive_float, default=1.0, metavar="K",
                    help="draw the model's points K times further from the reference's "
                         "(K >= 1; leg colours and printed numbers stay true)")
+    s.add_argument("--color", "--colour", choices=("length", "force"), default="length",
+                   help="colour the legs by their reading (length) or by their force (N) "
+                        "holding --torque with --preload")
+    s.add_argument("--torque", nargs=3, type=finite_float, default=[0.0, 0.0, 0.0],
+                   metavar=("TX", "TY", "TZ"),
+                   help="with --color force: torque (N m) about the centre, base frame")
+    s.add_argument("--preload", type=finite_float, default=0.0, metavar="N",
+                   help="with --color force: preload (N) along the legs' null direction")
     s.add_argument("--out", required=True, metavar="FILE.png", help="the figure to write")
     json_option(s)
 
@@ -53,8 +62,14 @@ def run_draw(args, out) -> int:
          load_model(args.reference, "--reference", paper=True))]
     models.append(("model: symmetric (paper)" if args.model == "paper"
                    else f"model: {args.model}", model))
+    forces = None
+    if args.color == "force":
+        forces = [drawing.leg_forces(m, theta, args.torque, args.preload) for _, m in models]
+    elif args.torque != [0.0, 0.0, 0.0] or args.preload != 0.0:
+        raise InputError("--torque and --preload go with --color force")
     try:
-        path = drawing.plot_mechanism(models, theta, args.out, exaggerate=args.exaggerate)
+        path = drawing.plot_mechanism(models, theta, args.out, exaggerate=args.exaggerate,
+                                      forces=forces)
     except OSError as exc:
         raise InputError(f"--out: cannot write {args.out}: {exc.strerror}") from None
     pose = ", ".join(f"{v:g}" for v in args.pose)
@@ -62,7 +77,14 @@ def run_draw(args, out) -> int:
     out.print(f"pose theta = ({pose}) deg")
     out.print("leg readings rho_1..rho_4: " + ", ".join(f"{v:.6f}" for v in g["legs"]) + " m")
     payload = {"pose_deg": list(args.pose), "model": args.model, "reference": args.reference,
-               "legs_m": g["legs"], "figure": str(path), "exaggerate": args.exaggerate}
+               "legs_m": g["legs"], "figure": str(path), "exaggerate": args.exaggerate,
+               "color": args.color}
+    if forces is not None:
+        out.print(f"leg forces f_1..f_4 (torque {', '.join(f'{v:g}' for v in args.torque)} "
+                  f"N m, preload {args.preload:g} N): "
+                  + ", ".join(f"{v:.6g}" for v in forces[-1]) + " N")
+        payload.update({"torque_nm": list(args.torque), "preload_n": args.preload,
+                        "forces_n": forces[-1]})
     if len(models) == 2:
         d = drawing.differences(models[0][1], model, theta)
         out.print(f"vs the reference: attachment points moved <= {1e3 * d['base_m']:.4g} mm "

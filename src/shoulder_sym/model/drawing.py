@@ -3,7 +3,8 @@
 One panel per model (e.g. the paper's symmetric model and a calibrated one), side by side
 at the same pose theta (rad, S = Rz Ry Rx): the base points a_i (squares, base frame), the
 moving points S p_i (circles), the four legs a_i -> S p_i coloured by their reading
-rho_i = |S p_i - a_i| + o_i (m, one colour scale for all panels), the base frame (thin
+rho_i = |S p_i - a_i| + o_i (m, one colour scale for all panels; or by their forces, N,
+for a torque and preload: :func:`leg_forces`), the base frame (thin
 axes) and the moving frame S (thick axes) at the rotation centre (a star at the origin,
 where both frames have their origin).  Legs 1, 2 end at P1, legs 3, 4 at P2 in the
 symmetric model.  Drawn through :func:`shoulder_sym.figures.new_figure` (Agg canvas).
@@ -23,6 +24,8 @@ from shoulder_sym.model.legmodel import LegModel
 
 #: Colour map of the leg readings.
 CMAP = "viridis"
+#: Colour map of the leg forces (diverging, centred on 0: push red, pull blue).
+FORCE_CMAP = "coolwarm"
 AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
 
 
@@ -39,10 +42,25 @@ def mechanism_points(model: LegModel, theta) -> dict:
             "legs": legs.reshape(4)}
 
 
+def leg_forces(model: LegModel, theta, torque, preload: float = 0.0) -> np.ndarray:
+    """(4,) leg forces (N, + = push) of ``model`` at pose theta (3,) rad holding
+    ``torque`` (3,) N m about the centre (base frame), with ``preload`` (N) along the null
+    direction: Shoulder.leg_forces (min-norm + preload n); NaN where singular."""
+    from shoulder_sym.kinematics.shoulder import Shoulder
+
+    th = as_float_array(theta, "theta", 3, "rad", finite=True)
+    tau = as_float_array(torque, "torque", 3, "N m", finite=True)
+    if th.shape != (3,) or tau.shape != (3,):
+        raise InputError(f"theta and torque must be one (3,) each; got {th.shape}, "
+                         f"{tau.shape}")
+    res = Shoulder.from_legs(model).leg_forces(th, tau, preload=float(preload))
+    return np.asarray(res.forces, dtype=float).reshape(4)
+
+
 def _draw_one(ax, g: dict, title: str, norm, cmap, scale: float) -> None:
     a, p, S = g["base"], g["moving"], g["rotation"]
     for k in range(4):
-        colour = cmap(norm(g["legs"][k]))
+        colour = cmap(norm(g["colour"][k]))
         ax.plot(*np.stack([a[k], p[k]]).T, color=colour, lw=3.0)
         ax.text(*(0.5 * (a[k] + p[k])), f" {k + 1}", fontsize=8)
     ax.scatter(*a.T, marker="s", s=40, color="0.3", label="base points a_i")
@@ -73,14 +91,17 @@ def differences(reference: LegModel, model: LegModel, theta) -> dict:
             "legs_m": g1["legs"] - g0["legs"]}
 
 
-def plot_mechanism(models, theta, path, *, exaggerate: float = 1.0) -> Path:
+def plot_mechanism(models, theta, path, *, exaggerate: float = 1.0,
+                   forces=None) -> Path:
     """Write a PNG with one 3-D panel per (label, LegModel) of ``models`` at pose theta
     (3,) rad; returns the path.  Equal axis scales over all panels; a colour bar of the leg
     readings (m); under each panel after the first, how its model differs from the first
     one (:func:`differences`, in mm).  ``exaggerate`` > 1 draws every later model's points
     that many times further from the first model's (calibration changes are ~1 mm on a
-    ~0.15 m mechanism; the leg colours and the printed numbers stay true).  Needs
-    matplotlib (``pip install 'shoulder-sym[plot]'``)."""
+    ~0.15 m mechanism; the leg colours and the printed numbers stay true).  ``forces``:
+    one (4,) array of leg forces (N) per model (e.g. :func:`leg_forces`): the legs are
+    coloured by them (a diverging scale symmetric about 0, FORCE_CMAP) instead of by their
+    readings.  Needs matplotlib (``pip install 'shoulder-sym[plot]'``)."""
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
@@ -94,11 +115,26 @@ def plot_mechanism(models, theta, path, *, exaggerate: float = 1.0) -> Path:
     for g in geoms[1:]:
         for key in ("base", "moving"):
             g[key] = geoms[0][key] + exaggerate * (g[key] - geoms[0][key])
-    legs = np.concatenate([g["legs"] for g in geoms])
-    lo, hi = float(legs.min()), float(legs.max())
-    pad = max(1e-6, 0.05 * (hi - lo))
-    norm = Normalize(lo - pad, hi + pad)
-    cmap = colormaps[CMAP]
+    if forces is None:
+        for g in geoms:
+            g["colour"] = g["legs"]
+        legs = np.concatenate([g["legs"] for g in geoms])
+        lo, hi = float(legs.min()), float(legs.max())
+        pad = max(1e-6, 0.05 * (hi - lo))
+        norm = Normalize(lo - pad, hi + pad)
+        cmap, bar = colormaps[CMAP], "leg reading rho_i (m)"
+    else:
+        forces = [np.asarray(f, dtype=float).reshape(-1) for f in forces]
+        if len(forces) != len(models) or any(f.shape != (4,) for f in forces):
+            raise InputError(f"forces must be one (4,) array per model ({len(models)}); got "
+                             f"{[f.shape for f in forces]}")
+        for g, f in zip(geoms, forces, strict=True):
+            g["colour"] = f
+        finite = np.concatenate(forces)
+        finite = finite[np.isfinite(finite)]
+        big = max(1e-9, float(np.max(np.abs(finite), initial=0.0)))
+        norm = Normalize(-1.05 * big, 1.05 * big)
+        cmap, bar = colormaps[FORCE_CMAP], "leg force f_i (N, + = push)"
     scale = 0.5 * float(np.max(np.linalg.norm(geoms[0]["base"], axis=1)))  # frame axes
     pts = np.concatenate([np.vstack([g["base"], g["moving"], np.zeros((1, 3)),
                                      scale * np.eye(3), scale * g["rotation"].T])
@@ -125,7 +161,7 @@ def plot_mechanism(models, theta, path, *, exaggerate: float = 1.0) -> Path:
         ax.locator_params(nbins=4)
     axes[0].legend(loc="upper left", fontsize=7)
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axes, shrink=0.6, label="leg reading rho_i (m)")
+    fig.colorbar(sm, ax=axes, shrink=0.6, label=bar)
     pose = ", ".join(f"{np.degrees(t):.4g}" for t in np.asarray(theta, float))
     fig.suptitle(f"pose theta = ({pose}) deg; thin dashed axes: base frame, thick: moving "
                  "frame S", fontsize=9)

@@ -392,3 +392,57 @@ def test_fix_gauge_covariance_includes_the_measured_poses_noise(nominal):
     assert np.median(predicted / g0.std[:24]) > 0.05  # not negligible beside the rest
     with pytest.raises(InputError, match="sigma_theta"):
         fix_gauge(c, theta[rows], rows=rows, sigma_theta=-1.0)
+
+
+def test_outlier_threshold_at_its_edge(nominal):
+    """A reading whose own chi-square (after the fit it is part of) is 30.6, between the
+    OUTLIER_TAIL = 1e-7 threshold 28.4 and the 1e-8 one 32.8, is dropped; at 26.5 it is
+    kept.  The error along its legs' left-null direction is found from three kept ones:
+    the fit is linear in the data, so that chi-square is a quadratic in the error's size."""
+    true, rng = robot(nominal, 2)
+    theta, rho = cal.simulate(true, 150, rng, SIGMA)
+    U = np.linalg.svd(cal._tjac(true.parameters, theta[77:78])[0])[0][:, 3]
+
+    def fitted(k):
+        r = rho.copy()
+        r[77] += k * SIGMA * U
+        c = self_calibrate(r, nominal, SIGMA)
+        if 77 in c.dropped:
+            return None, c
+        res = r[77] - cal._ik(c.model.parameters, c.poses[77:78])[0]
+        return float(res @ res) / SIGMA**2, c
+
+    ks = [3.0, 3.5, 4.0]
+    chi = [fitted(k)[0] for k in ks]
+    assert all(v is not None and v < 28 for v in chi)
+    poly = np.polyfit(ks, chi, 2)
+
+    def size_for(target):
+        roots = np.roots(poly - np.array([0.0, 0.0, target]))
+        return float(max(r.real for r in roots if abs(r.imag) < 1e-9))
+
+    got, c = fitted(size_for(26.5))
+    assert got == pytest.approx(26.5, abs=0.3) and c.dropped.size == 0
+    _, c = fitted(size_for(30.6))
+    assert c.dropped.tolist() == [77] and c.dropped_reason == ("outlier",)
+
+
+def test_strict_chi_square_at_its_edges(nominal):
+    """The fit does not depend on sigma (no pose noise), chi-square = cost / sigma^2: a
+    sigma that puts it midway between the CHI2_TAIL = 1e-9 quantile and the 1e-10 one (on
+    either side) is refused; one that puts it just inside the 1e-9 bounds passes."""
+    true, rng = robot(nominal, 12)
+    theta, rho = cal.simulate(true, 100, rng, SIGMA)
+    c = calibrate(theta, rho, nominal, SIGMA)
+    cost, dof = c.chi2 * SIGMA**2, c.dof
+    low, high = chi2_dist.ppf(1e-9, dof), chi2_dist.isf(1e-9, dof)
+    for target, refused in (
+            (0.5 * (high + chi2_dist.isf(1e-10, dof)), "does not explain"),
+            (0.5 * (low + chi2_dist.ppf(1e-10, dof)), "better than the stated noise"),
+            (0.98 * high, None), (1.02 * low, None)):
+        sigma = math.sqrt(cost / target)
+        if refused is None:
+            assert calibrate(theta, rho, nominal, sigma).chi2 == pytest.approx(target)
+        else:
+            with pytest.raises(CalibrationError, match=refused):
+                calibrate(theta, rho, nominal, sigma)

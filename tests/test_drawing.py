@@ -94,8 +94,10 @@ def test_cli_draw_colour_by_force(tmp_path, capsys, rng):
     assert "leg forces f_1..f_4 (torque 10, -5, 2 N m, preload 50 N)" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # a preload alone moves every force along the null direction
-    f0 = drawing.leg_forces(model, th, [0.0, 0.0, 0.0], 0.0)
-    f1 = drawing.leg_forces(model, th, [0.0, 0.0, 0.0], 50.0)
+    from shoulder_sym.cli.draw import leg_forces
+
+    f0 = leg_forces(model, th, [0.0, 0.0, 0.0], 0.0)
+    f1 = leg_forces(model, th, [0.0, 0.0, 0.0], 50.0)
     np.testing.assert_allclose(f0, 0.0, atol=1e-9)
     np.testing.assert_allclose(np.abs(f1), 50.0 * np.abs(Shoulder.from_legs(model)
                                                          .null_direction(th)), rtol=1e-9)

@@ -46,6 +46,17 @@ def add_parser(sub, fmt) -> None:
     json_option(s)
 
 
+def leg_forces(model, theta, torque, preload: float) -> np.ndarray:
+    """(4,) leg forces (N, + = push) of the LegModel ``model`` at pose theta (3,) rad
+    holding ``torque`` (3,) N m about the centre (base frame) with ``preload`` (N) along the
+    null direction: Shoulder.leg_forces (min-norm + preload n); NaN where singular."""
+    from shoulder_sym.kinematics.shoulder import Shoulder
+
+    res = Shoulder.from_legs(model).leg_forces(theta, np.asarray(torque, dtype=float),
+                                               preload=float(preload))
+    return np.asarray(res.forces, dtype=float).reshape(4)
+
+
 def run_draw(args, out) -> int:
     from shoulder_sym.figures import INSTALL_HINT, available
     from shoulder_sym.model import drawing
@@ -64,7 +75,7 @@ def run_draw(args, out) -> int:
                    else f"model: {args.model}", model))
     forces = None
     if args.color == "force":
-        forces = [drawing.leg_forces(m, theta, args.torque, args.preload) for _, m in models]
+        forces = [leg_forces(m, theta, args.torque, args.preload) for _, m in models]
     elif args.torque != [0.0, 0.0, 0.0] or args.preload != 0.0:
         raise InputError("--torque and --preload go with --color force")
     try:

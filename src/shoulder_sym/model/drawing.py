@@ -3,8 +3,9 @@
 One panel per model (e.g. the paper's symmetric model and a calibrated one), side by side
 at the same pose theta (rad, S = Rz Ry Rx): the base points a_i (squares, base frame), the
 moving points S p_i (circles), the four legs a_i -> S p_i coloured by their reading
-rho_i = |S p_i - a_i| + o_i (m, one colour scale for all panels; or by their forces, N,
-for a torque and preload: :func:`leg_forces`), the base frame (thin
+rho_i = |S p_i - a_i| + o_i (m, one colour scale for all panels; or by given leg forces,
+N, e.g. Shoulder.leg_forces for a torque: ``shoulder-sym draw --color force``), the base
+frame (thin
 axes) and the moving frame S (thick axes) at the rotation centre (a star at the origin,
 where both frames have their origin).  Legs 1, 2 end at P1, legs 3, 4 at P2 in the
 symmetric model.  Drawn through :func:`shoulder_sym.figures.new_figure` (Agg canvas).
@@ -40,21 +41,6 @@ def mechanism_points(model: LegModel, theta) -> dict:
     legs = np.asarray(gen.legmodel_ik(*model.parameters.tolist(), *th), dtype=float)
     return {"base": model.base.copy(), "moving": model.platform @ S.T, "rotation": S,
             "legs": legs.reshape(4)}
-
-
-def leg_forces(model: LegModel, theta, torque, preload: float = 0.0) -> np.ndarray:
-    """(4,) leg forces (N, + = push) of ``model`` at pose theta (3,) rad holding
-    ``torque`` (3,) N m about the centre (base frame), with ``preload`` (N) along the null
-    direction: Shoulder.leg_forces (min-norm + preload n); NaN where singular."""
-    from shoulder_sym.kinematics.shoulder import Shoulder
-
-    th = as_float_array(theta, "theta", 3, "rad", finite=True)
-    tau = as_float_array(torque, "torque", 3, "N m", finite=True)
-    if th.shape != (3,) or tau.shape != (3,):
-        raise InputError(f"theta and torque must be one (3,) each; got {th.shape}, "
-                         f"{tau.shape}")
-    res = Shoulder.from_legs(model).leg_forces(th, tau, preload=float(preload))
-    return np.asarray(res.forces, dtype=float).reshape(4)
 
 
 def _draw_one(ax, g: dict, title: str, norm, cmap, scale: float) -> None:
@@ -99,7 +85,7 @@ def plot_mechanism(models, theta, path, *, exaggerate: float = 1.0,
     one (:func:`differences`, in mm).  ``exaggerate`` > 1 draws every later model's points
     that many times further from the first model's (calibration changes are ~1 mm on a
     ~0.15 m mechanism; the leg colours and the printed numbers stay true).  ``forces``:
-    one (4,) array of leg forces (N) per model (e.g. :func:`leg_forces`): the legs are
+    one (4,) array of leg forces (N) per model (e.g. Shoulder.leg_forces): the legs are
     coloured by them (a diverging scale symmetric about 0, FORCE_CMAP) instead of by their
     readings.  Needs matplotlib (``pip install 'shoulder-sym[plot]'``)."""
     from matplotlib import colormaps

@@ -156,3 +156,23 @@ def test_converged_polish_leaves_no_explained_residual(symmetric):
     explained = np.sqrt(np.maximum(4 * res.residual[fine] ** 2 - res.redundancy[fine] ** 2, 0))
     assert fine.sum() > 1500
     assert np.max(explained) <= 1e-12
+
+
+def test_certified_fast_pass_leaves_no_explained_residual(general30):
+    """The general model's fast pass certifies at |step_i| <= CERTIFY_TOL = 1e-10 rad: the
+    explained residual of a certified sample is below 2e-11 m (20 000 poses at +-30 deg,
+    leg noise 0, 10 and 100 um; measured 1.1e-11 m), so a bound of ACCEPT_FACTOR sigma on
+    it binds only for sigma below ~5e-12 m."""
+    from shoulder_sym.kinematics import general as gk
+
+    g = general30._general
+    rng = np.random.default_rng(5)
+    th = rng.uniform(-math.pi / 6, math.pi / 6, (20000, 3))
+    worst, certified = 0.0, 0
+    for noise in (0.0, 1e-5, 1e-4):
+        rho = general30.ik(th) + rng.normal(0.0, noise, th.shape[:1] + (4,))
+        p = gk.fast_pass(g._m, g.steps, rho, None)
+        e = np.sqrt(np.maximum(4 * p.residual**2 - p.redundancy**2, 0.0))[p.certified]
+        worst, certified = max(worst, float(e.max())), certified + int(p.certified.sum())
+    assert certified > 20000
+    assert worst <= 2e-11

@@ -362,3 +362,87 @@ def test_fix_gauge_recovers_the_frames_from_three_poses(nominal):
     before = np.sqrt(np.mean((c.poses - theta) ** 2))
     after = np.sqrt(np.mean((fixed.poses - theta) ** 2))
     assert after < before / 3
+
+
+def test_fix_gauge_covariance_includes_the_measured_poses_noise(nominal):
+    """fix_gauge(..., sigma_theta=s): the measured poses' noise turns the fitted frames and
+    with them every point; the covariance it adds (over sigma_theta=0) matches the spread of
+    the fixed parameters over 60 seeded draws of that noise (one self-calibration, 8
+    measured poses, s = 0.2 mrad): RMS std ratio within 20 % (measured 1.003; per parameter
+    0.77-1.23), about 0.1 of the self-calibration's own std."""
+    true, rng = robot(nominal, 13)
+    theta, rho = cal.simulate(true, 80, rng, SIGMA)
+    c = self_calibrate(rho, nominal, SIGMA)
+    rows = [3, 11, 17, 25, 40, 52, 61, 77]
+    st = 2e-4
+    noise = np.random.default_rng(99)
+    est = []
+    for k in range(60):
+        measured = theta[rows] + noise.normal(0, st, (len(rows), 3))
+        g = fix_gauge(c, measured, rows=rows, sigma_theta=st)
+        est.append(g.model.parameters)
+        if k == 0:
+            g0 = fix_gauge(c, measured, rows=rows)
+            extra = np.diag(g.covariance) - np.diag(g0.covariance)
+    spread = np.std(est, axis=0, ddof=1)[:24]  # the offsets do not turn
+    assert np.all(extra[:24] > 0) and np.all(extra[24:] == 0)
+    predicted = np.sqrt(extra[:24])
+    ratio = math.sqrt(np.mean((spread / predicted) ** 2))
+    assert 0.8 < ratio < 1.2, ratio
+    assert np.median(predicted / g0.std[:24]) > 0.05  # not negligible beside the rest
+    with pytest.raises(InputError, match="sigma_theta"):
+        fix_gauge(c, theta[rows], rows=rows, sigma_theta=-1.0)
+
+
+def test_outlier_threshold_at_its_edge(nominal):
+    """A reading whose own chi-square (after the fit it is part of) is 30.6, between the
+    OUTLIER_TAIL = 1e-7 threshold 28.4 and the 1e-8 one 32.8, is dropped; at 26.5 it is
+    kept.  The error along its legs' left-null direction is found from three kept ones:
+    the fit is linear in the data, so that chi-square is a quadratic in the error's size."""
+    true, rng = robot(nominal, 2)
+    theta, rho = cal.simulate(true, 150, rng, SIGMA)
+    U = np.linalg.svd(cal._tjac(true.parameters, theta[77:78])[0])[0][:, 3]
+
+    def fitted(k):
+        r = rho.copy()
+        r[77] += k * SIGMA * U
+        c = self_calibrate(r, nominal, SIGMA)
+        if 77 in c.dropped:
+            return None, c
+        res = r[77] - cal._ik(c.model.parameters, c.poses[77:78])[0]
+        return float(res @ res) / SIGMA**2, c
+
+    ks = [3.0, 3.5, 4.0]
+    chi = [fitted(k)[0] for k in ks]
+    assert all(v is not None and v < 28 for v in chi)
+    poly = np.polyfit(ks, chi, 2)
+
+    def size_for(target):
+        roots = np.roots(poly - np.array([0.0, 0.0, target]))
+        return float(max(r.real for r in roots if abs(r.imag) < 1e-9))
+
+    got, c = fitted(size_for(26.5))
+    assert got == pytest.approx(26.5, abs=0.3) and c.dropped.size == 0
+    _, c = fitted(size_for(30.6))
+    assert c.dropped.tolist() == [77] and c.dropped_reason == ("outlier",)
+
+
+def test_strict_chi_square_at_its_edges(nominal):
+    """The fit does not depend on sigma (no pose noise), chi-square = cost / sigma^2: a
+    sigma that puts it midway between the CHI2_TAIL = 1e-9 quantile and the 1e-10 one (on
+    either side) is refused; one that puts it just inside the 1e-9 bounds passes."""
+    true, rng = robot(nominal, 12)
+    theta, rho = cal.simulate(true, 100, rng, SIGMA)
+    c = calibrate(theta, rho, nominal, SIGMA)
+    cost, dof = c.chi2 * SIGMA**2, c.dof
+    low, high = chi2_dist.ppf(1e-9, dof), chi2_dist.isf(1e-9, dof)
+    for target, refused in (
+            (0.5 * (high + chi2_dist.isf(1e-10, dof)), "does not explain"),
+            (0.5 * (low + chi2_dist.ppf(1e-10, dof)), "better than the stated noise"),
+            (0.98 * high, None), (1.02 * low, None)):
+        sigma = math.sqrt(cost / target)
+        if refused is None:
+            assert calibrate(theta, rho, nominal, sigma).chi2 == pytest.approx(target)
+        else:
+            with pytest.raises(CalibrationError, match=refused):
+                calibrate(theta, rho, nominal, sigma)

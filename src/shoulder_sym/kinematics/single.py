@@ -94,6 +94,16 @@ def _bind_general_into():
     return lib.general_fk1_into
 
 
+def _c_parts(out: np.ndarray, st: int, rho, errors) -> tuple:
+    """The result's parts as views of one shoulder_fk_result ``out`` (12,) and its status;
+    FKError naming the sample unless it is OK or ``errors`` is "status"."""
+    parts = (out[0:3], out[6, ...], out[7, ...], _STATUS[st].copy(), out[3:6], out[8:12])
+    if st != _OK and errors != "status":
+        strategies.raise_first(parts[3].reshape(1), (),
+                               np.array(rho, dtype=np.float64).reshape(1, 4))
+    return parts
+
+
 def fk_one(c: tuple, half_range: float, rho, sigma: float, factor: float, errors,
            backend: str):
     """(theta, residual, redundancy, status, raw_theta, detectable) of one plain sample
@@ -103,14 +113,8 @@ def fk_one(c: tuple, half_range: float, rho, sigma: float, factor: float, errors
     if backend == "c":
         out = np.empty(12)  # the fields of shoulder_fk_result, in order
         fk1 = _fk1_into[1] if _fk1_into[0] is cbackend._ckin else _bind_fk1_into()
-        st = fk1(c, rho, sigma, factor, half_range, out)
         calls["c"] += 1
-        parts = (out[0:3], out[6, ...], out[7, ...], _STATUS[st].copy(), out[3:6],
-                 out[8:12])
-        if st != _OK and errors != "status":
-            strategies.raise_first(parts[3].reshape(1), (),
-                                   np.array(rho, dtype=np.float64).reshape(1, 4))
-        return parts
+        return _c_parts(out, fk1(c, rho, sigma, factor, half_range, out), rho, errors)
     if backend == "numpy":
         return _numpy_ok(c, half_range, rho, sigma, factor)
     return None
@@ -156,14 +160,9 @@ def general_one(engine, rho, sigma: float, factor: float, errors, backend: str):
     if backend == "c":
         out = np.empty(12)  # the fields of shoulder_fk_result, in order
         fk1 = _general_into[1] if _general_into[0] is cbackend._ckin else _bind_general_into()
-        st = fk1(engine.prepared(), rho, sigma, factor, engine.half_range, out)
         calls["general_c"] += 1
-        parts = (out[0:3], out[6, ...], out[7, ...], _STATUS[st].copy(), out[3:6],
-                 out[8:12])
-        if st != _OK and errors != "status":
-            strategies.raise_first(parts[3].reshape(1), (),
-                                   np.array(rho, dtype=np.float64).reshape(1, 4))
-        return parts
+        st = fk1(engine.prepared(), rho, sigma, factor, engine.half_range, out)
+        return _c_parts(out, st, rho, errors)
     if backend != "numpy":
         return None
     r = rho.tolist() if type(rho) is np.ndarray else list(rho)

@@ -1,6 +1,7 @@
 /*
  * fk_internal.h: the per-sample checks of shoulder_kinematics.c that the FK loop and entry
- * points (fk_fast.c) call; shoulder_kinematics.c does not call fk_fast.c.
+ * points (fk_fast.c) call, and general_fk.c's canonical angles; shoulder_kinematics.c
+ * does not call fk_fast.c.
  * Not part of the public API.
  */
 #ifndef SHOULDER_FK_INTERNAL_H
@@ -28,6 +29,10 @@ typedef struct {
 int shoulder_internal_fk_checks(const shoulder_coefficients *c, const double rho[4],
                                 double sigma, double factor, double half_range,
                                 const shoulder_internal_first_pass *f, shoulder_fk_result *out);
+
+/* The ZYX angles th (rad) of the rotation they describe, canonical: theta_x, theta_z in
+ * [-pi, pi], |theta_y| <= pi/2 (strategies._canonical); in place.  Also general_fk.c's. */
+void shoulder_internal_canonical(double th[3]);
 
 /* 1 if sigma, factor and half_range are each finite and > 0. */
 int shoulder_internal_valid_checks(double sigma, double factor, double half_range);

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fk_internal.h"
 #include "shoulder_gen_inline.h"
 #include "vector_libm.h"
 
@@ -160,26 +161,6 @@ static int all_finite_col(const general_block *b, size_t i)
     return 1;
 }
 
-static const double TWO_PI = 6.283185307179586;
-
-static double wrap(double a)
-{
-    return a - TWO_PI * rint(a / TWO_PI);
-}
-
-/* strategies._canonical: theta_x, theta_z in [-pi, pi], |theta_y| <= pi/2. */
-static void canonical(double th[3])
-{
-    const double pi = 3.141592653589793;
-    int k;
-    for (k = 0; k < 3; ++k) th[k] = wrap(th[k]);
-    if (fabs(th[1]) > pi / 2) {
-        th[0] = wrap(th[0] + pi);
-        th[1] = th[1] > 0.0 ? pi - th[1] : -pi - th[1];
-        th[2] = wrap(th[2] + pi);
-    }
-}
-
 /* |J (other - theta)| / sigma with J the general leg Jacobian (4x3) at theta: the
  * operations of general.py's _cr_distance. */
 static double cr_distance(const double jac[12], const double theta[3], const double other[3],
@@ -257,7 +238,7 @@ static int solver(const shoulder_legmodel *m, const double work[4], const double
         for (k = 0; k < 3; ++k) th[k] = theta0[k];
     }
     conv = shoulder_legmodel_gauss_newton_(m, work, th);
-    if (all_finite(th, 3)) canonical(th);
+    if (all_finite(th, 3)) shoulder_internal_canonical(th);
     return conv;
 }
 

@@ -169,7 +169,7 @@ static double wrap(double a)
 /* The ZYX angles of the rotation th describes, canonical: theta_x, theta_z in [-pi, pi] and
  * |theta_y| <= pi/2 (the other set, (x + pi, +-pi - y, z + pi), mapped back), so that two
  * polishes that end on one rotation give one pose (strategies._canonical). */
-static void canonical(double th[3])
+void shoulder_internal_canonical(double th[3])
 {
     const double pi = 3.141592653589793;
     int k;
@@ -191,7 +191,7 @@ static int polish(const shoulder_coefficients *c, const double rho[4], const dou
     p->converged = gauss_newton(c, rho, p->theta, near);
     if (p->converged == POLISH_NEAR) return 0;
     if (isfinite(p->theta[0]) && isfinite(p->theta[1]) && isfinite(p->theta[2])) {
-        canonical(p->theta);
+        shoulder_internal_canonical(p->theta);
     }
     shoulder_gen_leg_check_jacobian(c, rho, p->theta, &p->residual, &p->redundancy, p->null,
                                     p->jac);

@@ -225,6 +225,21 @@ def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: 
         code[i] = np.where(again == EXTEND, RESOLVE, again)
 
 
+def _alternative_starts(c: tuple, q_corrected: np.ndarray, wanted) -> list:
+    """[(rows, starts (m, 3) rad)] of the second closed form's two row alternatives on the
+    corrected squared legs ``q_corrected`` (n, 4) m^2, where ``wanted[kk]`` (n) and those
+    legs are finite (the ambiguity candidates of :func:`screen` and :func:`_resolve`)."""
+    out = []
+    with np.errstate(invalid="ignore"):
+        eff = np.sqrt(q_corrected)
+        fin = forward.rows_all(np.isfinite(eff))
+        for kk, alternative in enumerate((gen.fk_alternative_0, gen.fk_alternative_1)):
+            sel = np.flatnonzero(wanted[kk] & fin)
+            if sel.size:
+                out.append((sel, np.asarray(alternative(*c, *eff[sel].T)).reshape(-1, 3)))
+    return out
+
+
 def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
            sigma: float, factor: float, model_err: float) -> None:
     """The samples marked SCREEN (certified, accepted, in the plain workspace, but an
@@ -240,13 +255,10 @@ def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
     alt = schema.ALT_SCREEN * sigma + model_err
     mirror = schema.MIRROR_SCREEN * sigma + model_err
     with np.errstate(invalid="ignore"):
-        eff = np.sqrt(p.q_corrected[idx])
-        fin = forward.rows_all(np.isfinite(eff))
-        for kk, alternative in enumerate((gen.fk_alternative_0, gen.fk_alternative_1)):
-            sel = np.flatnonzero((p.alt_margin[idx, kk] < alt) & fin)
-            if sel.size:
-                rows.append(idx[sel])
-                starts.append(np.asarray(alternative(*c, *eff[sel].T)).reshape(-1, 3))
+        for sel, start in _alternative_starts(c, p.q_corrected[idx],
+                                              p.alt_margin[idx].T < alt):
+            rows.append(idx[sel])
+            starts.append(start)
         sel = idx[p.mirror_bound[idx] < mirror * mirror]
         rows.append(sel)
         starts.append(p.theta[sel] * np.array([-1.0, -1.0, 1.0]))
@@ -573,13 +585,10 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     rows, starts = [], []
     if theta0 is None:
         with np.errstate(invalid="ignore"):
-            eff = np.sqrt(p.q_corrected)
-            for kk, alternative in enumerate((gen.fk_alternative_0, gen.fk_alternative_1)):
-                screen = (p.alt_margin[:, kk] < schema.ALT_SCREEN * sigma + model_err) | every
-                sel = np.flatnonzero(live & screen & forward.rows_all(np.isfinite(eff)))
-                if sel.size:
-                    rows.append(sel)
-                    starts.append(np.asarray(alternative(*c, *eff[sel].T)).reshape(-1, 3))
+            screen = (p.alt_margin.T < schema.ALT_SCREEN * sigma + model_err) | every
+            for sel, start in _alternative_starts(c, p.q_corrected, live & screen):
+                rows.append(sel)
+                starts.append(start)
         sel = np.flatnonzero(live & forward.rows_all(np.isfinite(other)))
         rows.append(sel)
         starts.append(other[sel])

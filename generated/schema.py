@@ -107,8 +107,11 @@ AMBIGUITY_FACTOR = 5.0
 #: Gauss-Newton on the four legs (refine, polish): at most this many steps
 REFINE_MAX_ITER = 20
 
-#: Gauss-Newton on the four legs: converged when every angle moved less (rad)
+#: Gauss-Newton on the four legs: stops (the pose to machine precision) once a step moved every angle less (rad)
 REFINE_STEP_TOL = 1e-13
+
+#: Gauss-Newton on the four legs: converged when its last step (the one that stopped it, or the REFINE_MAX_ITER-th) moved every angle less (rad): far above the step's rounding floor (~1e-16 rad), so that starts one ulp apart (numpy's and C's atan2) get one verdict, and below 2e-5 Cramer-Rao std for sigma >= 1 um (the paper's robot, +-60 deg: the std is >= 7.7 sigma rad/m)
+REFINE_CONVERGED_TOL = 1e-10
 
 #: general-model FK: at most this many Gauss-Newton steps
 LEGMODEL_MAX_ITER = 30

@@ -104,7 +104,10 @@ typedef struct {
 
 /* Gauss-Newton on rho - ik(theta) from th (updated in place), as forward.refine: at most
  * SHOULDER_REFINE_MAX_ITER steps (the generated gauss_newton_step: the normal equations in
- * closed form), converged when every |step| < SHOULDER_REFINE_STEP_TOL.
+ * closed form), stopping once every |step| < SHOULDER_REFINE_STEP_TOL; converged when that
+ * last step (or the SHOULDER_REFINE_MAX_ITER-th) has every |step| <
+ * SHOULDER_REFINE_CONVERGED_TOL (far above the step's rounding floor: a start one ulp
+ * away, as numpy's atan2 gives, gets the same verdict; see forward.refine).
  * Returns 1 if converged; stops (0) at a non-finite step.
  *
  * near (NULL: none): before each step, an iterate x within SHOULDER_NEAR_FACTOR Cramer-Rao
@@ -124,11 +127,11 @@ typedef struct {
 static int gauss_newton(const shoulder_coefficients *c, const double rho[4], double th[3],
                         const near_answer *near)
 {
-    double step[3];
+    double step[3], big = INFINITY; /* max |step| of the last step */
     int it, i;
     if (!isfinite(th[0]) || !isfinite(th[1]) || !isfinite(th[2])) return 0;
     for (it = 0; it < SHOULDER_REFINE_MAX_ITER; ++it) {
-        double big = 0.0;
+        big = 0.0;
         if (near
             && cramer_rao_distance(near->jac, near->theta, th, near->sigma)
                    < SHOULDER_NEAR_FACTOR) {
@@ -140,9 +143,9 @@ static int gauss_newton(const shoulder_coefficients *c, const double rho[4], dou
             th[i] += step[i];
             big = fabs(step[i]) > big ? fabs(step[i]) : big; /* finite: no fmax call */
         }
-        if (big < SHOULDER_REFINE_STEP_TOL) return 1;
+        if (big < SHOULDER_REFINE_STEP_TOL) break;
     }
-    return 0;
+    return big < SHOULDER_REFINE_CONVERGED_TOL;
 }
 
 /* |r - (n.r) n| (m) from the RMS residual and the redundancy n.r (strategies._explained). */

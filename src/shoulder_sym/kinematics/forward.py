@@ -23,9 +23,11 @@ import numpy as np
 from shoulder_sym.generated import kinematics as gen
 from shoulder_sym.generated import schema
 
-#: Gauss-Newton stops when every angle moved less than this (rad), after at most
-#: REFINE_MAX_ITER steps (derivation/schema.py, shared with the C polish step).
+#: Gauss-Newton stops when every angle moved less than REFINE_STEP_TOL (rad), after at
+#: most REFINE_MAX_ITER steps; it has converged when its last step moved every angle less
+#: than REFINE_CONVERGED_TOL (derivation/schema.py, shared with the C polish).
 REFINE_STEP_TOL = schema.REFINE_STEP_TOL
+REFINE_CONVERGED_TOL = schema.REFINE_CONVERGED_TOL
 REFINE_MAX_ITER = schema.REFINE_MAX_ITER
 
 
@@ -146,7 +148,15 @@ def refine(c: tuple, rho: np.ndarray, theta: np.ndarray,
            max_iter: int = REFINE_MAX_ITER) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Newton on rho - ik(theta) from ``theta`` (n, 3); returns (theta, converged).
     Each step is the generated ``gauss_newton_step`` (the normal equations in closed form,
-    as the C polish)."""
+    as the C polish).  It stops once a step moved every angle less than REFINE_STEP_TOL
+    (rad), after at most ``max_iter`` steps, and has converged when that last step moved
+    every angle less than REFINE_CONVERGED_TOL: a loose verdict on a tight iteration.  With
+    large residuals (a faulty leg) Gauss-Newton converges only linearly, and its last step
+    after REFINE_MAX_ITER steps spreads over every scale; tested against REFINE_STEP_TOL,
+    ~1e3 times its rounding floor, that verdict flipped with the last bit of the start (C
+    and numpy, whose atan2 differ by an ulp, gave different statuses on ~1 in 4e4 faulty
+    samples, tests/test_polish_verdict.py); at REFINE_CONVERGED_TOL the window is ~1e-6 of
+    the threshold.  The same rule as C's gauss_newton (shoulder_kinematics.c)."""
     theta, converged, _ = gauss_newton(c, rho, theta, max_iter)
     return theta, converged
 
@@ -157,16 +167,17 @@ def gauss_newton(c: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = R
     each step on the rows ``idx`` still iterating and returns a mask of those to stop
     there (neither converged nor stepped further).  Returns (theta, converged, stopped)."""
     theta = np.array(theta, dtype=np.float64, copy=True)
-    active = np.all(np.isfinite(theta), axis=-1)
-    converged = np.zeros(theta.shape[:-1], dtype=bool)
+    active = np.all(np.isfinite(theta), axis=-1)  # stepping, or stopped at a tiny step
+    done = np.zeros(theta.shape[:-1], dtype=bool)  # stopped by a step below REFINE_STEP_TOL
+    last = np.full(theta.shape[:-1], np.inf)  # max |component| of the last step (rad)
     stopped = np.zeros(theta.shape[:-1], dtype=bool)
     for _ in range(max_iter):
-        idx = np.flatnonzero(active & ~converged)
+        idx = np.flatnonzero(active & ~done)
         if stop is not None and idx.size:
-            done = stop(idx, theta[idx])
-            stopped[idx[done]] = True
-            active[idx[done]] = False
-            idx = idx[~done]
+            halt = stop(idx, theta[idx])
+            stopped[idx[halt]] = True
+            active[idx[halt]] = False
+            idx = idx[~halt]
         if idx.size == 0:
             break
         th = theta[idx]
@@ -176,7 +187,10 @@ def gauss_newton(c: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = R
         ok = np.all(np.isfinite(step), axis=-1)
         theta[idx[ok]] = th[ok] + step[ok]
         active[idx[~ok]] = False
-        converged[idx[ok]] = np.max(np.abs(step[ok]), axis=-1) < REFINE_STEP_TOL
+        big = np.max(np.abs(step[ok]), axis=-1)
+        last[idx[ok]] = big
+        done[idx[ok]] = big < REFINE_STEP_TOL
+    converged = active & (last < REFINE_CONVERGED_TOL)
     return theta, converged, stopped
 
 

@@ -84,6 +84,11 @@ CONSTANTS = {
                                     "apart (numpy's and C's atan2) get one verdict, and "
                                     "below 2e-5 Cramer-Rao std for sigma >= 1 um (the paper's "
                                     "robot, +-60 deg: the std is >= 7.7 sigma rad/m)"),
+    "REFINE_MAX_STEP": (2.0, "Gauss-Newton on the four legs: a step larger than this (rad, "
+                             "any angle) abandons the polish (not converged): it has left "
+                             "its start's neighbourhood, and from there the iterates are "
+                             "chaotic (a one-ulp change of the start, as between numpy's and "
+                             "C's atan2, sends them to different poses)"),
     "LEGMODEL_MAX_ITER": (30, "general-model FK: at most this many Gauss-Newton steps"),
     "GENERAL_CERTIFY_TOL": (1e-10, "general-model FK: a sample's pass certifies convergence "
                                    "when every component of the next Gauss-Newton step is at "

@@ -53,6 +53,9 @@ extern "C" {
 /* Gauss-Newton on the four legs: converged when its last step (the one that stopped it, or the REFINE_MAX_ITER-th) moved every angle less (rad): far above the step's rounding floor (~1e-16 rad), so that starts one ulp apart (numpy's and C's atan2) get one verdict, and below 2e-5 Cramer-Rao std for sigma >= 1 um (the paper's robot, +-60 deg: the std is >= 7.7 sigma rad/m) */
 #define SHOULDER_REFINE_CONVERGED_TOL 1e-10
 
+/* Gauss-Newton on the four legs: a step larger than this (rad, any angle) abandons the polish (not converged): it has left its start's neighbourhood, and from there the iterates are chaotic (a one-ulp change of the start, as between numpy's and C's atan2, sends them to different poses) */
+#define SHOULDER_REFINE_MAX_STEP 2.0
+
 /* general-model FK: at most this many Gauss-Newton steps */
 #define SHOULDER_LEGMODEL_MAX_ITER 30
 

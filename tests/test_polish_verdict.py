@@ -1,41 +1,32 @@
 """The Gauss-Newton polish's verdict (converged or not) on faulty legs, where it converges
 only linearly: the same in C and numpy, and unchanged by a one-ulp change of the start.
 
-Seeded set (:func:`faulty_legs`): poses uniform in |theta_i| <= 0.5 rad, i.i.d. N(0, sigma^2)
-noise on the four legs, sigma = 1 mm, and one leg (uniform) biased by 0.1-20 mm (uniform,
-either sign).  The verdict used to be "the last step moved every angle less than
-REFINE_STEP_TOL = 1e-13 rad", about 1e3 times the step's rounding floor: after
-REFINE_MAX_ITER linear steps the last one lands anywhere in 1e-13..1e-2 rad, and on ~1 in
-4e4 samples within rounding of 1e-13, so the verdict followed the last bit of the start
-(numpy's and C's atan2 differ by an ulp): the statuses differed (NOT_CONVERGED or OK).  It
-is now "the last step moved every angle less than REFINE_CONVERGED_TOL" (1e-10 rad;
-forward.refine, C's gauss_newton).  Old code, this file's sets: seed 1 sample 2041 OK in
-numpy and NOT_CONVERGED in C, seed 2 sample 4017 and seed 4 sample 9679 the reverse; the
-seed-1 polishes from one ulp above the closed form flip the verdict on 2 of 39,997.
+Seeded set (benchmarks/polish_agreement.py's ``faulty_legs``): poses uniform in
+|theta_i| <= 0.5 rad, i.i.d. N(0, sigma^2) noise on the four legs, sigma = 1 mm, and one leg
+(uniform) biased by 0.1-20 mm (uniform, either sign).  The verdict used to be "the last step
+moved every angle less than REFINE_STEP_TOL = 1e-13 rad", about 1e3 times the step's
+rounding floor: after REFINE_MAX_ITER linear steps the last one lands anywhere in
+1e-13..1e-2 rad, and on ~1 in 4e4 samples within rounding of 1e-13, so the verdict followed
+the last bit of the start (numpy's and C's atan2 differ by an ulp): the statuses differed
+(NOT_CONVERGED or OK).  It is now "the last step moved every angle less than
+REFINE_CONVERGED_TOL" (1e-10 rad; forward.refine, C's gauss_newton).  Old code, this file's
+sets: seed 1 sample 2041 OK in numpy and NOT_CONVERGED in C, seed 2 sample 4017 and seed 4
+sample 9679 the reverse; forward.refine from one ulp above the closed form flips the verdict
+on 3 of the set's 39,999 finite closed-form poses.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from polish_agreement import SIGMA, faulty_legs  # benchmarks/, the report's set
 
 from shoulder_sym import Shoulder, Status
 from shoulder_sym.kinematics import cbackend, forward
 
-SIGMA = 1e-3
 N = 40_000
 #: (seed, sample) of the sets whose statuses differed between C and numpy (old rule)
 DIFFERED = ((1, 2041), (2, 4017), (4, 9679))
-
-
-def faulty_legs(shoulder: Shoulder, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(theta (n, 3) rad, rho (n, 4) m): the module docstring's seeded faulty-leg set."""
-    rng = np.random.default_rng(seed)
-    theta = rng.uniform(-0.5, 0.5, (n, 3))
-    rho = shoulder.ik(theta) + rng.normal(0.0, SIGMA, (n, 4))
-    leg = rng.integers(0, 4, n)
-    rho[np.arange(n), leg] += rng.uniform(0.1e-3, 20e-3, n) * rng.choice([-1.0, 1.0], n)
-    return theta, rho
 
 
 @pytest.fixture(scope="module")
@@ -47,15 +38,15 @@ def shoulder():
 def legs(shoulder):
     """Seed 1's set and the samples of DIFFERED, (theta, rho)."""
     theta, rho = faulty_legs(shoulder, N, 1)
-    extra = [faulty_legs(shoulder, N, seed) for seed, _ in DIFFERED[1:]]
-    rows = [k for _, k in DIFFERED[1:]]
-    return (np.concatenate([theta] + [t[k:k + 1] for (t, _), k in zip(extra, rows)]),
-            np.concatenate([rho] + [r[k:k + 1] for (_, r), k in zip(extra, rows)]))
+    for seed, k in DIFFERED[1:]:
+        t, r = faulty_legs(shoulder, N, seed)
+        theta, rho = np.concatenate([theta, t[k:k + 1]]), np.concatenate([rho, r[k:k + 1]])
+    return theta, rho
 
 
 def test_verdict_ignores_the_last_bit_of_the_start(shoulder, legs):
     """forward.refine from the closed form and from one ulp above and below it: the same
-    converged flag on every sample (old rule: 2 of 39,997 flip one ulp up)."""
+    converged flag on every sample (old rule: 3 of 39,999 flip one ulp up)."""
     c = shoulder.coefficient_tuple
     _, rho = legs
     raw = forward.closed(c, rho).theta
@@ -123,3 +114,36 @@ def test_no_ok_answer_off_the_maximum_likelihood_pose(shoulder, legs):
     other = _minimum(c, r[far], ans[far])
     assert np.all(np.max(np.abs(ans[far] - other) / _std(c, other), axis=-1) <= 10.0)
     assert np.all(np.abs(forward.leg_check(c, r[far], other).redundancy) <= 6 * SIGMA)
+
+
+#: Trust-table samples (faults.trust_table's draws: seed 1, 10^5 poses in +-60 deg, sigma
+#: 100 um) of the g3a10 geometry whose C and numpy statuses differed: with the old verdict
+#: (first 9), and with the new verdict but no REFINE_MAX_STEP (the rest, and 1558, 18154,
+#: 56240, 63245, 64556, 70140 again).  In each an ambiguity candidate's polish (the mirror
+#: or an alternative of the closed form) wanders with steps of 1-1000 rad and, depending on
+#: the last bit of its start, lands on a distinct pose that explains the legs (SINGULAR) or
+#: does not (OK), or the answer's own polish does (NOT_CONVERGED).
+CHAOTIC = (563, 1558, 18154, 32930, 46198, 56240, 63245, 64556, 70140,
+           4063, 5441, 6219, 11423, 14476, 33263, 60627, 64926, 67910, 93248, 98263)
+
+
+def test_c_and_numpy_agree_where_candidate_polishes_were_chaotic():
+    """The g3a10 trust samples of CHAOTIC: C and numpy statuses identical (a polish step
+    above REFINE_MAX_STEP abandons the polish before the iterates go chaotic); the OK ones
+    within 10 Cramer-Rao std of the truth (the trust table's test)."""
+    import math
+
+    from shoulder_sym.faults.trust import _trust_shoulder
+
+    if not cbackend.available():
+        pytest.skip("the C extension is not built")
+    s = _trust_shoulder("g3a10", math.pi / 3)
+    rng = np.random.default_rng(1)
+    theta = rng.uniform(-math.pi / 3, math.pi / 3, (100_000, 3))
+    rho = s.ik(theta) + rng.normal(0.0, 1e-4, (100_000, 4))
+    rows = list(CHAOTIC)
+    a = s.fk(rho[rows], sigma=1e-4, backend="numpy")
+    b = s.fk(rho[rows], sigma=1e-4, backend="c")
+    assert np.array_equal(a.status, b.status), np.array(rows)[a.status != b.status]
+    sd = np.sqrt(np.diagonal(s.crlb(theta[rows], 1e-4), axis1=-2, axis2=-1))
+    assert np.all(np.max(np.abs(a.theta[a.ok] - theta[rows][a.ok]) / sd[a.ok], axis=-1) <= 10)

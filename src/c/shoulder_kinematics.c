@@ -108,7 +108,8 @@ typedef struct {
  * last step (or the SHOULDER_REFINE_MAX_ITER-th) has every |step| <
  * SHOULDER_REFINE_CONVERGED_TOL (far above the step's rounding floor: a start one ulp
  * away, as numpy's atan2 gives, gets the same verdict; see forward.refine).
- * Returns 1 if converged; stops (0) at a non-finite step.
+ * Returns 1 if converged; stops (0) at a step above SHOULDER_REFINE_MAX_STEP in some angle
+ * or not finite, th left at the iterate before it (beyond it the iterates are chaotic).
  *
  * near (NULL: none): before each step, an iterate x within SHOULDER_NEAR_FACTOR Cramer-Rao
  * units of near->theta stops the polish (POLISH_NEAR; strategies._polish_candidates, the
@@ -138,7 +139,9 @@ static int gauss_newton(const shoulder_coefficients *c, const double rho[4], dou
             return POLISH_NEAR;
         }
         shoulder_gen_gauss_newton_step(c, rho, th, step);
-        if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) return 0;
+        for (i = 0; i < 3; ++i) {
+            if (!(fabs(step[i]) <= SHOULDER_REFINE_MAX_STEP)) return 0; /* and finite */
+        }
         for (i = 0; i < 3; ++i) {
             th[i] += step[i];
             big = fabs(step[i]) > big ? fabs(step[i]) : big; /* finite: no fmax call */

@@ -28,6 +28,8 @@ from shoulder_sym.generated import schema
 #: than REFINE_CONVERGED_TOL (derivation/schema.py, shared with the C polish).
 REFINE_STEP_TOL = schema.REFINE_STEP_TOL
 REFINE_CONVERGED_TOL = schema.REFINE_CONVERGED_TOL
+#: A step larger than REFINE_MAX_STEP (rad, any angle) abandons the polish (not converged).
+REFINE_MAX_STEP = schema.REFINE_MAX_STEP
 REFINE_MAX_ITER = schema.REFINE_MAX_ITER
 
 
@@ -156,7 +158,10 @@ def refine(c: tuple, rho: np.ndarray, theta: np.ndarray,
     ~1e3 times its rounding floor, that verdict flipped with the last bit of the start (C
     and numpy, whose atan2 differ by an ulp, gave different statuses on ~1 in 4e4 faulty
     samples, tests/test_polish_verdict.py); at REFINE_CONVERGED_TOL the window is ~1e-6 of
-    the threshold.  The same rule as C's gauss_newton (shoulder_kinematics.c)."""
+    the threshold.  A step larger than REFINE_MAX_STEP in some angle (or not finite)
+    abandons the polish, not converged, at the iterate before it: beyond it the iterates
+    are chaotic, so a start one ulp away ends elsewhere.  The same rule as C's
+    gauss_newton (shoulder_kinematics.c)."""
     theta, converged, _ = gauss_newton(c, rho, theta, max_iter)
     return theta, converged
 
@@ -184,7 +189,7 @@ def gauss_newton(c: tuple, rho: np.ndarray, theta: np.ndarray, max_iter: int = R
         with np.errstate(all="ignore"):
             step = gen.gauss_newton_step(*c, *np.ascontiguousarray(rho[idx].T),
                                          *np.ascontiguousarray(th.T))
-        ok = np.all(np.isfinite(step), axis=-1)
+        ok = rows_all(np.abs(step) <= REFINE_MAX_STEP)  # and finite
         theta[idx[ok]] = th[ok] + step[ok]
         active[idx[~ok]] = False
         big = np.max(np.abs(step[ok]), axis=-1)

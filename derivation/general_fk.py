@@ -18,11 +18,16 @@ route here:
    ``R(v) = I + 2 ([v]x + [v]x^2) / (1 + |v|^2)``, ``v = w / 2`` (an exact rotation to
    first order in w, so Gauss-Newton's fixed point and its rate are unchanged): no
    trigonometry, S stays orthonormal to rounding.
-3. **Check** (``general_fk_check``): the same step once more; its size certifies
-   convergence (the runtime's tolerance), the step is applied, and the leg check (RMS
-   residual, redundancy n . r with n the unit left-null vector of the leg Jacobian, the
-   sign of ``legmodel_leg_check``), a lower bound of the mirror pose's leg gap and the
-   atan2 arguments of the angles come out of the same pass.
+3. **Check** (``general_fk_check``): one Newton step - the normal matrix with the legs'
+   second derivatives weighted by their residuals, ``H = J^T J - sum_i r_i d^2 l_i/dw^2``,
+   so that convergence is quadratic on noisy legs too (Gauss-Newton alone converges
+   linearly there, at a rate ~ |r| l'' / (J^T J): measured 2e-4 at 10 um, 2.5e-3 at
+   100 um on a 1 mm robot); its size certifies convergence (the runtime's tolerance: the
+   error after it is of order its square), the step is applied, and the leg check (RMS
+   residual and redundancy n . r of the residual after the step to second order,
+   r - J w - w^T l'' w / 2, n the unit left-null vector of the leg Jacobian, the sign of
+   ``legmodel_leg_check``), a lower bound of the mirror pose's leg gap and the atan2
+   arguments of the angles come out of the same pass.
 
 Every model-only subexpression is hoisted into a constants vector (codegen.hoist_constants)
 computed once per model, as for the symmetric fast kernel.
@@ -163,8 +168,8 @@ class _Chain:
 
 def _leg_terms(ch: _Chain, S: sp.Matrix) -> tuple:
     """Per leg at S: b_i = S^T a_i, l_i, k_i = b_i x p_i, residual r_i = rho_i - o_i - l_i,
-    and J_i = k_i / l_i (d rho_i / dw)."""
-    ls, ks, rs, Js = [], [], [], []
+    J_i = k_i / l_i (d rho_i / dw), b_i and 1 / l_i."""
+    ls, ks, rs, Js, bs, ils = [], [], [], [], [], []
     for i in range(4):
         a = sp.Matrix(list(lm.BASE[i]))
         p = sp.Matrix(list(lm.PLATFORM[i]))
@@ -180,7 +185,9 @@ def _leg_terms(ch: _Chain, S: sp.Matrix) -> tuple:
         ks.append(kk)
         rs.append(r)
         Js.append(J)
-    return ls, ks, rs, Js
+        bs.append(list(b))
+        ils.append(inv)
+    return ls, ks, rs, Js, bs, ils
 
 
 def _symmetric(ch: _Chain, M: sp.Matrix, name: str) -> sp.Matrix:
@@ -222,7 +229,7 @@ def step_outputs() -> dict:
     """One Gauss-Newton step on the rotation: S -> S R(w)."""
     ch = _Chain("_")
     S = _mat(ROT)
-    _, _, rs, Js = _leg_terms(ch, S)
+    _, _, rs, Js, _, _ = _leg_terms(ch, S)
     w = _step(ch, Js, rs)
     Sn = _update(ch, S, w)
     return {"definitions": tuple(ch.definitions), "rotation": tuple(Sn)}
@@ -233,14 +240,64 @@ def _minors(K) -> list:
             for i in range(4)]
 
 
+def leg_hessian(b, p, il, J) -> sp.Matrix:
+    """d^2 l / dw^2 at w = 0 of l(w) = |S R(w) p - a| (3x3, m/rad^2): with b = S^T a,
+    l^2 = E(w) = |R(w) p - b|^2 and R(w) = I + [w]x + [w]x^2 / 2 + O(w^3) (exp or the Cayley
+    rotation: equal to second order), d^2 l = E_jk / (2 l) - E_j E_k / (4 l^3) with
+    E_j / (2 l) = J_j, i.e. il (E_jk / 2 - J_j J_k), il = 1 / l."""
+    w = sp.symbols("_w0:3", real=True)
+    W = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    u = (sp.eye(3) + W + W * W / 2) * sp.Matrix(p) - sp.Matrix(b)
+    E = u.dot(u)
+    zero = dict.fromkeys(w, 0)
+    return sp.Matrix(3, 3, lambda j, k: sp.expand(sp.diff(E, w[j], w[k]).subs(zero)) * il / 2
+                     - il * J[j] * J[k])
+
+
+def _newton_step(ch: _Chain, Js, rs, hessians) -> tuple:
+    """(w, minors): w = H^-1 J^T r, H = J^T J - sum_i r_i d^2 l_i / dw^2 (the full Hessian
+    of |r|^2 / 2: Newton, quadratic also with noisy legs, where Gauss-Newton is linear at
+    a rate ~ |r| l'' / (J^T J)), by cofactors; minors: H's leading principal minors
+    (H_00, H_00 H_11 - H_01^2, det H), all > 0 where H is positive definite."""
+    J = sp.Matrix(Js)
+    r = sp.Matrix(rs)
+    H = J.T * J
+    for i in range(4):
+        H -= rs[i] * hessians[i]
+    N = _symmetric(ch, H, "H")
+    g = [ch.let(e, f"g{i}") for i, e in enumerate(J.T * r)]
+    adj = _symmetric(ch, N.adjugate(), "adj")
+    det = ch.let(sum(N[0, j] * adj[j, 0] for j in range(3)), "det")
+    inv_det = ch.let(1 / det, "inv_det")
+    w = tuple(ch.let(inv_det * sum(adj[i, j] * g[j] for j in range(3)), f"w{i}")
+              for i in range(3))
+    return w, (N[0, 0], adj[2, 2], det)
+
+
 @cache
-def check_outputs() -> dict:
-    """The step once more (its size certifies convergence), applied; the leg check at S;
-    the mirror's leg-gap bound at S; the atan2 arguments at the updated S."""
+def check_outputs(newton: bool = False) -> dict:
+    """One more step at S, applied (its size certifies convergence), the leg check, the
+    mirror's leg-gap bound at S and the atan2 arguments at the updated S.
+
+    newton=False (the polish of candidates): a Gauss-Newton step, the leg check at S.
+    newton=True (the fast pass): a Newton step (quadratic: the error after it is of order
+    |w|^2, also on noisy legs; trusted only where H is positive definite, the minors out),
+    the leg check of the residual after the step to second order,
+    r - J w - w^T l'' w / 2 (the null vector at S)."""
     ch = _Chain("_")
     S = _mat(ROT)
-    ls, ks, rs, Js = _leg_terms(ch, S)
-    w = _step(ch, Js, rs)
+    ls, ks, rs, Js, bs, ils = _leg_terms(ch, S)
+    minors = ()
+    if newton:
+        hess = [_symmetric(ch, leg_hessian(bs[i], lm.PLATFORM[i], ils[i], Js[i]), f"h{i}")
+                for i in range(4)]
+        w, minors = _newton_step(ch, Js, rs, hess)
+        wv = sp.Matrix(w)
+        after = [ch.let(rs[i] - sum(Js[i][j] * w[j] for j in range(3))
+                        - (wv.T * hess[i] * wv)[0, 0] / 2, f"ra{i}") for i in range(4)]
+    else:
+        w = _step(ch, Js, rs)
+        after = rs
     Sn = _update(ch, S, w)
     Sn = _mat([ch.let(e, f"Sn{k}") for k, e in enumerate(Sn)])
     # left null of J = diag(1/l) K: n_i = l_i m_i, m the signed minors of K (rows k_i);
@@ -250,8 +307,8 @@ def check_outputs() -> dict:
          for e in _minors(K)]
     n = [ch.let(ll * mi, f"n{i}") for i, (ll, mi) in enumerate(zip(ls, m, strict=True))]
     inv_n = ch.let(1 / sp.sqrt(sum(e**2 for e in n)), "inv_n")
-    redundancy = inv_n * sum(e * r for e, r in zip(n, rs, strict=True))
-    residual = sp.sqrt(sum(r**2 for r in rs)) / 2
+    redundancy = inv_n * sum(e * r for e, r in zip(n, after, strict=True))
+    residual = sp.sqrt(sum(r**2 for r in after)) / 2
     # the mirror F S F: its squared legs c_i - 2 a_i . (F S F) p_i; a lower bound of its
     # leg gap sum_i (rho_i - rho'_i)^2 >= sum_i d_i^2 / (2 (q_i + q'_i)), d_i = q_i - q'_i
     Sm = MIRROR * S * MIRROR
@@ -265,7 +322,7 @@ def check_outputs() -> dict:
         bound += d**2 / (2 * (qr + qm))
     atan2_args = tuple(a for th in theta_from_matrix(Sn) for a in th.args)
     return {"definitions": tuple(ch.definitions), "step": w, "atan2": atan2_args,
-            "residual": residual, "redundancy": redundancy,
+            "residual": residual, "redundancy": redundancy, "minors": minors,
             "null": tuple(e * inv_n for e in n), "mirror_bound": bound,
             "rotation": tuple(Sn)}
 
@@ -273,11 +330,49 @@ def check_outputs() -> dict:
 LEGMODEL_GROUP = "legmodel"
 
 
+def _check_spec(check: dict, name: str, newton: bool) -> FunctionSpec:
+    """The FunctionSpec of a check kernel (:func:`check_outputs`)."""
+    kind = "Newton" if newton else "Gauss-Newton"
+    where = ("after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S))"
+             if newton else "at S")
+    extra = ((Output("minors", check["minors"], (3,),
+                     "leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, "
+                     "m^6/rad^6): all > 0 where H is positive definite (a minimum)"),)
+             if newton else ())
+    return FunctionSpec(
+        name, (lm.MODEL_IN, lm.RHO_IN, ROT_IN),
+        (Output("step", check["step"], (3,),
+                f"the {kind} step w at S (rad, body rates): its size certifies "
+                "convergence"),
+         Output("atan2_y", check["atan2"][0::2], (3,),
+                "first atan2 arguments of theta_x, theta_y, theta_z at S R(w)"),
+         Output("atan2_x", check["atan2"][1::2], (3,), "the second atan2 arguments"),
+         Output("residual", (check["residual"],), (),
+                f"RMS over the legs of rho - ik {where} (m)"),
+         Output("redundancy", (check["redundancy"],), (),
+                f"n . (rho - ik) {where}, n the unit left-null vector of the leg Jacobian "
+                "at S (m)"),
+         Output("null", check["null"], (4,), "the unit left-null vector n at S"),
+         Output("mirror_bound", (check["mirror_bound"],), (),
+                "a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the "
+                "mirror pose (-theta_x, -theta_y, theta_z)"),
+         *extra,
+         *(Output(rn, (e,), (), f"entry {rn} of S R(w)")
+           for rn, e in zip(ROT_NAMES, check["rotation"], strict=True))),
+        (f"A check pass of general-model FK at S: one {kind} step "
+         + ("(H = J^T J - sum_i r_i d^2 l_i / dw^2, quadratic on noisy legs too) "
+            if newton else "")
+         + "(its size certifies convergence), applied; the leg check "
+         + ("after it" if newton else "at S")
+         + " and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w)."),
+        definitions=check["definitions"], split=False, inline=True, scalar=True,
+    )
+
+
 def general_fk_specs() -> list[FunctionSpec]:
     """The general FK kernels, each with its per-model constants hoisted."""
     seed = seed_outputs()
     step = step_outputs()
-    check = check_outputs()
     rot_outs = tuple(Output(name, (e,), (), f"entry {name} of the new S")
                      for name, e in zip(ROT_NAMES, seed["rotation"], strict=True))
     seed_spec = FunctionSpec(
@@ -308,31 +403,10 @@ def general_fk_specs() -> list[FunctionSpec]:
         "rotation (no trigonometry).",
         definitions=step["definitions"], split=False, inline=True, scalar=True,
     )
-    check_spec = FunctionSpec(
-        "general_fk_check", (lm.MODEL_IN, lm.RHO_IN, ROT_IN),
-        (Output("step", check["step"], (3,),
-                "the Gauss-Newton step w at S (rad, body rates): its size certifies "
-                "convergence"),
-         Output("atan2_y", check["atan2"][0::2], (3,),
-                "first atan2 arguments of theta_x, theta_y, theta_z at S R(w)"),
-         Output("atan2_x", check["atan2"][1::2], (3,), "the second atan2 arguments"),
-         Output("residual", (check["residual"],), (),
-                "RMS over the legs of rho - ik(S) (m)"),
-         Output("redundancy", (check["redundancy"],), (),
-                "n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)"),
-         Output("null", check["null"], (4,), "the unit left-null vector n at S"),
-         Output("mirror_bound", (check["mirror_bound"],), (),
-                "a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the "
-                "mirror pose (-theta_x, -theta_y, theta_z)"),
-         *(Output(name, (e,), (), f"entry {name} of S R(w)")
-           for name, e in zip(ROT_NAMES, check["rotation"], strict=True))),
-        "The check pass of general-model FK at S: one more Gauss-Newton step (certifies "
-        "convergence), applied; the leg check and the mirror's leg-gap bound at S; the "
-        "angles' atan2 arguments at S R(w).",
-        definitions=check["definitions"], split=False, inline=True, scalar=True,
-    )
+    check_spec = _check_spec(check_outputs(), "general_fk_check", False)
+    newton_spec = _check_spec(check_outputs(newton=True), "general_fk_newton", True)
     out = []
-    for spec in (seed_spec, step_spec, check_spec):
+    for spec in (seed_spec, step_spec, check_spec, newton_spec):
         out += list(hoist_constants(spec, f"{spec.name}_constants",
                                     f"The model constants of {spec.name}, computed once "
                                     "per model.", group=LEGMODEL_GROUP))

@@ -78,9 +78,16 @@ CONSTANTS = {
     "REFINE_STEP_TOL": (1e-13, "Gauss-Newton on the four legs: converged when every angle "
                                "moved less (rad)"),
     "LEGMODEL_MAX_ITER": (30, "general-model FK: at most this many Gauss-Newton steps"),
-    "GENERAL_CERTIFY_TOL": (1e-10, "general-model FK: a sample's pass certifies convergence "
-                                   "when every component of the next Gauss-Newton step is at "
-                                   "most this (rad); the step is applied"),
+    "GENERAL_CERTIFY_TOL": (1e-10, "general-model FK: the polish of a candidate certifies "
+                                   "convergence when every component of the next "
+                                   "Gauss-Newton step is at most this (rad); the step is "
+                                   "applied"),
+    "GENERAL_NEWTON_TOL": (3e-8, "general-model FK: the fast pass certifies convergence when "
+                                 "every component of its check's Newton step is at most this "
+                                 "(rad) and the Newton matrix is positive definite; the step "
+                                 "is applied, and Newton's quadratic convergence leaves an "
+                                 "error of order C tol^2 (C <= 7 measured at +-30 deg, ~30 "
+                                 "at +-60 deg: <= 3e-14 rad)"),
     "GENERAL_EXTEND_ITER": (10, "general-model FK: a sample the fast pass did not certify "
                                 "takes up to this many more Gauss-Newton steps (the check "
                                 "kernel, applied) before the current solver"),
@@ -90,6 +97,11 @@ CONSTANTS = {
     "GENERAL_SAME_TOL": (1e-9, "general-model FK: a polished ambiguity candidate within this "
                                "(rad, every angle) of the answer is the answer's own minimum "
                                "(not distinct, no better fit)"),
+    "GENERAL_NEAR_TOL": (1e-3, "general-model FK: a screened ambiguity candidate whose "
+                               "rotation after GENERAL_SCREEN_STEPS plain steps is within "
+                               "this of the answer's in every entry (about this in rad) "
+                               "has come back to the answer's basin: not polished further, "
+                               "never a second pose"),
     "LEGMODEL_STEP_TOL": (1e-13, "general-model FK: converged when every angle moved less "
                                  "(rad)"),
     "LEGMODEL_RCOND_MIN": (1e-8, "general-model FK: J^T J with a smaller reciprocal condition "

@@ -38,6 +38,7 @@ __all__ = [
     'FkThreeStep2',
     'FkThreeStep3',
     'GeneralFkCheck',
+    'GeneralFkNewton',
     'GeneralFkRotation',
     'GeneralFkSeed',
     'GeneralFkStep',
@@ -75,6 +76,9 @@ __all__ = [
     'general_fk_check',
     'general_fk_check_constants',
     'general_fk_check_scalar',
+    'general_fk_newton',
+    'general_fk_newton_constants',
+    'general_fk_newton_scalar',
     'general_fk_rotation',
     'general_fk_seed',
     'general_fk_seed_constants',
@@ -215,10 +219,32 @@ class GeneralFkCheck(NamedTuple):
     step: numpy.ndarray  #: (..., 3) the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
     atan2_y: numpy.ndarray  #: (..., 3) first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
     atan2_x: numpy.ndarray  #: (..., 3) the second atan2 arguments
-    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(S) (m)
-    redundancy: numpy.ndarray  #: (...) n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik at S (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik) at S, n the unit left-null vector of the leg Jacobian at S (m)
     null: numpy.ndarray  #: (..., 4) the unit left-null vector n at S
     mirror_bound: numpy.ndarray  #: (...) a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+    s11: numpy.ndarray  #: (...) entry s11 of S R(w)
+    s12: numpy.ndarray  #: (...) entry s12 of S R(w)
+    s13: numpy.ndarray  #: (...) entry s13 of S R(w)
+    s21: numpy.ndarray  #: (...) entry s21 of S R(w)
+    s22: numpy.ndarray  #: (...) entry s22 of S R(w)
+    s23: numpy.ndarray  #: (...) entry s23 of S R(w)
+    s31: numpy.ndarray  #: (...) entry s31 of S R(w)
+    s32: numpy.ndarray  #: (...) entry s32 of S R(w)
+    s33: numpy.ndarray  #: (...) entry s33 of S R(w)
+
+
+class GeneralFkNewton(NamedTuple):
+    """Outputs of :func:`general_fk_newton`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) the Newton step w at S (rad, body rates): its size certifies convergence
+    atan2_y: numpy.ndarray  #: (..., 3) first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+    atan2_x: numpy.ndarray  #: (..., 3) the second atan2 arguments
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)) (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik) after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)), n the unit left-null vector of the leg Jacobian at S (m)
+    null: numpy.ndarray  #: (..., 4) the unit left-null vector n at S
+    mirror_bound: numpy.ndarray  #: (...) a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+    minors: numpy.ndarray  #: (..., 3) leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, m^6/rad^6): all > 0 where H is positive definite (a minimum)
     s11: numpy.ndarray  #: (...) entry s11 of S R(w)
     s12: numpy.ndarray  #: (...) entry s12 of S R(w)
     s13: numpy.ndarray  #: (...) entry s13 of S R(w)
@@ -6286,7 +6312,7 @@ def general_fk_check_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x,
 
 
 def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
-    """The check pass of general-model FK at S: one more Gauss-Newton step (certifies convergence), applied; the leg check and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+    """A check pass of general-model FK at S: one Gauss-Newton step (its size certifies convergence), applied; the leg check at S and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
 
     Arguments, in this order:
         k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67: k0..k67: general_fk_check_constants(legmodel), computed once per model
@@ -6296,8 +6322,8 @@ def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13,
         step (..., 3): the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
         atan2_y (..., 3): first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
         atan2_x (..., 3): the second atan2 arguments
-        residual (...): RMS over the legs of rho - ik(S) (m)
-        redundancy (...): n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+        residual (...): RMS over the legs of rho - ik at S (m)
+        redundancy (...): n . (rho - ik) at S, n the unit left-null vector of the leg Jacobian at S (m)
         null (..., 4): the unit left-null vector n at S
         mirror_bound (...): a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
         s11 (...): entry s11 of S R(w)
@@ -6552,6 +6578,486 @@ def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13,
     s33 = _scalar(_shape, _Sn8)
     del _Sn8
     return GeneralFkCheck(step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, s11, s12, s13, s21, s22, s23, s31, s32, s33)
+
+
+def general_fk_newton_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """The model constants of general_fk_newton, computed once per model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constants (..., 80): the coefficient-only subexpressions k0..k79 of general_fk_newton
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    x0 = 2.0*p1x
+    x1 = 2.0*p1y
+    x2 = 2.0*p1z
+    x3 = 2.0*p2x
+    x4 = 2.0*p2y
+    x5 = 2.0*p2z
+    x6 = 2.0*p3x
+    x7 = 2.0*p3y
+    x8 = 2.0*p3z
+    x9 = 2.0*p4x
+    x10 = 2.0*p4y
+    x11 = 2.0*p4z
+    constants = numpy.empty(_shape + (80,))
+    constants[..., 0] = a1x
+    constants[..., 1] = a1y
+    constants[..., 2] = a1z
+    constants[..., 3] = -x0
+    constants[..., 4] = -x1
+    constants[..., 5] = -x2
+    constants[..., 6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z)
+    constants[..., 7] = p1z
+    constants[..., 8] = -p1y
+    constants[..., 9] = p1x
+    constants[..., 10] = -p1z
+    constants[..., 11] = p1y
+    constants[..., 12] = -p1x
+    constants[..., 13] = -o1
+    constants[..., 14] = a2x
+    constants[..., 15] = a2y
+    constants[..., 16] = a2z
+    constants[..., 17] = -x3
+    constants[..., 18] = -x4
+    constants[..., 19] = -x5
+    constants[..., 20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z)
+    constants[..., 21] = p2z
+    constants[..., 22] = -p2y
+    constants[..., 23] = p2x
+    constants[..., 24] = -p2z
+    constants[..., 25] = p2y
+    constants[..., 26] = -p2x
+    constants[..., 27] = -o2
+    constants[..., 28] = a3x
+    constants[..., 29] = a3y
+    constants[..., 30] = a3z
+    constants[..., 31] = -x6
+    constants[..., 32] = -x7
+    constants[..., 33] = -x8
+    constants[..., 34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z)
+    constants[..., 35] = p3z
+    constants[..., 36] = -p3y
+    constants[..., 37] = p3x
+    constants[..., 38] = -p3z
+    constants[..., 39] = p3y
+    constants[..., 40] = -p3x
+    constants[..., 41] = -o3
+    constants[..., 42] = a4x
+    constants[..., 43] = a4y
+    constants[..., 44] = a4z
+    constants[..., 45] = -x9
+    constants[..., 46] = -x10
+    constants[..., 47] = -x11
+    constants[..., 48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z)
+    constants[..., 49] = p4z
+    constants[..., 50] = -p4y
+    constants[..., 51] = p4x
+    constants[..., 52] = -p4z
+    constants[..., 53] = p4y
+    constants[..., 54] = -p4x
+    constants[..., 55] = -o4
+    constants[..., 56] = x1
+    constants[..., 57] = x2
+    constants[..., 58] = x0
+    constants[..., 59] = x4
+    constants[..., 60] = x5
+    constants[..., 61] = x3
+    constants[..., 62] = x7
+    constants[..., 63] = x8
+    constants[..., 64] = x6
+    constants[..., 65] = x10
+    constants[..., 66] = x11
+    constants[..., 67] = x9
+    constants[..., 68] = -a1z
+    constants[..., 69] = -a1x
+    constants[..., 70] = -a1y
+    constants[..., 71] = -a2z
+    constants[..., 72] = -a2x
+    constants[..., 73] = -a2y
+    constants[..., 74] = -a3z
+    constants[..., 75] = -a3x
+    constants[..., 76] = -a3y
+    constants[..., 77] = -a4z
+    constants[..., 78] = -a4x
+    constants[..., 79] = -a4y
+    return constants
+
+
+def general_fk_newton(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """A check pass of general-model FK at S: one Newton step (H = J^T J - sum_i r_i d^2 l_i / dw^2, quadratic on noisy legs too) (its size certifies convergence), applied; the leg check after it and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+
+    Arguments, in this order:
+        k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79: k0..k79: general_fk_newton_constants(legmodel), computed once per model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
+    Returns:
+        step (..., 3): the Newton step w at S (rad, body rates): its size certifies convergence
+        atan2_y (..., 3): first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+        atan2_x (..., 3): the second atan2 arguments
+        residual (...): RMS over the legs of rho - ik after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)) (m)
+        redundancy (...): n . (rho - ik) after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)), n the unit left-null vector of the leg Jacobian at S (m)
+        null (..., 4): the unit left-null vector n at S
+        mirror_bound (...): a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+        minors (..., 3): leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, m^6/rad^6): all > 0 where H is positive definite (a minimum)
+        s11 (...): entry s11 of S R(w)
+        s12 (...): entry s12 of S R(w)
+        s13 (...): entry s13 of S R(w)
+        s21 (...): entry s21 of S R(w)
+        s22 (...): entry s22 of S R(w)
+        s23 (...): entry s23 of S R(w)
+        s31 (...): entry s31 of S R(w)
+        s32 (...): entry s32 of S R(w)
+        s33 (...): entry s33 of S R(w)
+    """
+    _shape = _broadcast_shape(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33)
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x6 = (k13) + rho_1
+    x7 = (k14)*S11 + (k15)*S21
+    x8 = (k14)*S12 + (k15)*S22
+    x9 = (k16)*S33
+    x13 = (k27) + rho_2
+    x14 = (k28)*S11 + (k29)*S21
+    x15 = (k28)*S12 + (k29)*S22
+    x16 = (k30)*S33
+    x20 = (k41) + rho_3
+    x21 = (k42)*S11 + (k43)*S21
+    x22 = (k42)*S12 + (k43)*S22
+    x23 = (k44)*S33
+    x27 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = numpy.sqrt((k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02)
+    _il0 = (1.0/(_l0))
+    _r0 = x6 - _l0
+    _b10 = (k16)*S31 + x7
+    _b11 = (k16)*S32 + x8
+    _b12 = (k14)*S13 + (k15)*S23 + x9
+    _l1 = numpy.sqrt((k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12)
+    _il1 = (1.0/(_l1))
+    _r1 = x13 - _l1
+    _b20 = (k30)*S31 + x14
+    _b21 = (k30)*S32 + x15
+    _b22 = (k28)*S13 + (k29)*S23 + x16
+    _l2 = numpy.sqrt((k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22)
+    _il2 = (1.0/(_l2))
+    _r2 = x20 - _l2
+    _b30 = (k44)*S31 + x21
+    _b31 = (k44)*S32 + x22
+    _b32 = (k42)*S13 + (k43)*S23 + x23
+    _l3 = numpy.sqrt((k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32)
+    _il3 = (1.0/(_l3))
+    _r3 = x27 - _l3
+    _qm0 = (k6) + (k3)*((k68)*S31 + x0) + (k4)*((k68)*S32 + x1) + (k5)*((k69)*S13 + (k70)*S23 + x2)
+    del x0, x1, x2
+    _qr0 = (x6*x6)
+    del x6
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k71)*S31 + x7) + (k18)*((k71)*S32 + x8) + (k19)*((k72)*S13 + (k73)*S23 + x9)
+    del x7, x8, x9
+    _qr1 = (x13*x13)
+    del x13
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k74)*S31 + x14) + (k32)*((k74)*S32 + x15) + (k33)*((k75)*S13 + (k76)*S23 + x16)
+    del x14, x15, x16
+    _qr2 = (x20*x20)
+    del x20
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k77)*S31 + x21) + (k46)*((k77)*S32 + x22) + (k47)*((k78)*S13 + (k79)*S23 + x23)
+    del x21, x22, x23
+    _qr3 = (x27*x27)
+    del x27
+    _dm3 = _qr3 - _qm3
+    x3 = (k8)*_b02
+    x4 = (k10)*_b00
+    x5 = (k12)*_b01
+    x10 = (k22)*_b12
+    x11 = (k24)*_b10
+    x12 = (k26)*_b11
+    x17 = (k36)*_b22
+    x18 = (k38)*_b20
+    x19 = (k40)*_b21
+    x24 = (k50)*_b32
+    x25 = (k52)*_b30
+    x26 = (k54)*_b31
+    x29 = (k56)*_b01
+    x30 = (k57)*_b02
+    x34 = (k58)*_b00
+    x38 = (k59)*_b11
+    x39 = (k60)*_b12
+    x43 = (k61)*_b10
+    x47 = (k62)*_b21
+    x48 = (k63)*_b22
+    x52 = (k64)*_b20
+    x56 = (k65)*_b31
+    x57 = (k66)*_b32
+    x61 = (k67)*_b30
+    _k00 = (k7)*_b01 + x3
+    _k01 = (k9)*_b02 + x4
+    _k02 = (k11)*_b00 + x5
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _k10 = (k21)*_b11 + x10
+    _k11 = (k23)*_b12 + x11
+    _k12 = (k25)*_b10 + x12
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _k20 = (k35)*_b21 + x17
+    _k21 = (k37)*_b22 + x18
+    _k22 = (k39)*_b20 + x19
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _k30 = (k49)*_b31 + x24
+    _k31 = (k51)*_b32 + x25
+    _k32 = (k53)*_b30 + x26
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    x28 = (_J00*_J00)
+    x31 = _J00*_J01
+    x32 = _J00*_J02
+    x33 = (_J01*_J01)
+    x35 = _J01*_J02
+    x36 = (_J02*_J02)
+    x37 = (_J10*_J10)
+    x40 = _J10*_J11
+    x41 = _J10*_J12
+    x42 = (_J11*_J11)
+    x44 = _J11*_J12
+    x45 = (_J12*_J12)
+    x46 = (_J20*_J20)
+    x49 = _J20*_J21
+    x50 = _J20*_J22
+    x51 = (_J21*_J21)
+    x53 = _J21*_J22
+    x54 = (_J22*_J22)
+    x55 = (_J30*_J30)
+    x58 = _J30*_J31
+    x59 = _J30*_J32
+    x60 = (_J31*_J31)
+    x62 = _J31*_J32
+    x63 = (_J32*_J32)
+    x95 = _k21*_k32
+    x96 = _k22*_k30
+    x97 = _k20*_k31
+    x98 = _k00*_k11
+    x99 = _k01*_k12
+    x100 = _k02*_k10
+    _h000 = ((1.0/2.0))*_il0*(x29 + x30) - _il0*x28
+    _h001 = ((1.0/2.0))*_il0*((k8)*_b00 + x5) - _il0*x31
+    del _b00, x5
+    _h002 = ((1.0/2.0))*_il0*((k12)*_b02 + x4) - _il0*x32
+    del _b02, x4
+    _h011 = ((1.0/2.0))*_il0*(x30 + x34) - _il0*x33
+    del x30
+    _h012 = ((1.0/2.0))*_il0*((k10)*_b01 + x3) - _il0*x35
+    del _b01, x3
+    _h022 = ((1.0/2.0))*_il0*(x29 + x34) - _il0*x36
+    del _il0, x29, x34
+    _h100 = ((1.0/2.0))*_il1*(x38 + x39) - _il1*x37
+    _h101 = ((1.0/2.0))*_il1*((k22)*_b10 + x12) - _il1*x40
+    del _b10, x12
+    _h102 = ((1.0/2.0))*_il1*((k26)*_b12 + x11) - _il1*x41
+    del _b12, x11
+    _h111 = ((1.0/2.0))*_il1*(x39 + x43) - _il1*x42
+    del x39
+    _h112 = ((1.0/2.0))*_il1*((k24)*_b11 + x10) - _il1*x44
+    del _b11, x10
+    _h122 = ((1.0/2.0))*_il1*(x38 + x43) - _il1*x45
+    del _il1, x38, x43
+    _h200 = ((1.0/2.0))*_il2*(x47 + x48) - _il2*x46
+    _h201 = ((1.0/2.0))*_il2*((k36)*_b20 + x19) - _il2*x49
+    del _b20, x19
+    _h202 = ((1.0/2.0))*_il2*((k40)*_b22 + x18) - _il2*x50
+    del _b22, x18
+    _h211 = ((1.0/2.0))*_il2*(x48 + x52) - _il2*x51
+    del x48
+    _h212 = ((1.0/2.0))*_il2*((k38)*_b21 + x17) - _il2*x53
+    del _b21, x17
+    _h222 = ((1.0/2.0))*_il2*(x47 + x52) - _il2*x54
+    del _il2, x47, x52
+    _h300 = ((1.0/2.0))*_il3*(x56 + x57) - _il3*x55
+    _h301 = ((1.0/2.0))*_il3*((k50)*_b30 + x26) - _il3*x58
+    del _b30, x26
+    _h302 = ((1.0/2.0))*_il3*((k54)*_b32 + x25) - _il3*x59
+    del _b32, x25
+    _h311 = ((1.0/2.0))*_il3*(x57 + x61) - _il3*x60
+    del x57
+    _h312 = ((1.0/2.0))*_il3*((k52)*_b31 + x24) - _il3*x62
+    del _b31, x24
+    _h322 = ((1.0/2.0))*_il3*(x56 + x61) - _il3*x63
+    del _il3, x56, x61
+    _H00 = x28 + x37 + x46 + x55 - _h000*_r0 - _h100*_r1 - _h200*_r2 - _h300*_r3
+    del x28, x37, x46, x55
+    _H01 = x31 + x40 + x49 + x58 - _h001*_r0 - _h101*_r1 - _h201*_r2 - _h301*_r3
+    del x31, x40, x49, x58
+    _H02 = x32 + x41 + x50 + x59 - _h002*_r0 - _h102*_r1 - _h202*_r2 - _h302*_r3
+    del x32, x41, x50, x59
+    _H11 = x33 + x42 + x51 + x60 - _h011*_r0 - _h111*_r1 - _h211*_r2 - _h311*_r3
+    del x33, x42, x51, x60
+    _H12 = x35 + x44 + x53 + x62 - _h012*_r0 - _h112*_r1 - _h212*_r2 - _h312*_r3
+    del x35, x44, x53, x62
+    _H22 = x36 + x45 + x54 + x63 - _h022*_r0 - _h122*_r1 - _h222*_r2 - _h322*_r3
+    del x36, x45, x54, x63
+    _adj00 = _H11*_H22 - (_H12*_H12)
+    _adj01 = _H02*_H12 - _H01*_H22
+    _adj02 = _H01*_H12 - _H02*_H11
+    _adj11 = _H00*_H22 - (_H02*_H02)
+    del _H22
+    _adj12 = _H01*_H02 - _H00*_H12
+    del _H12
+    _adj22 = _H00*_H11 - (_H01*_H01)
+    del _H11
+    _det = _H00*_adj00 + _H01*_adj01 + _H02*_adj02
+    del _H01, _H02
+    _inv_det = (1.0/(_det))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    del _adj00
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    del _adj01, _adj11
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    del _adj02, _adj12, _g0, _g1, _g2, _inv_det
+    _n0 = _l0*(_k10*x95 + _k11*x96 + _k12*x97 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    del _l0
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x95 - _k01*x96 - _k02*x97)
+    del _l1, x95, x96, x97
+    _n2 = _l2*(_k30*x99 + _k31*x100 + _k32*x98 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    del _k30, _k31, _k32, _l2
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x99 - _k21*x100 - _k22*x98)
+    del _k00, _k01, _k02, _k10, _k11, _k12, _k20, _k21, _k22, _l3, x100, x98, x99
+    _inv_n = (1.0/numpy.sqrt((_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)))
+    x64 = ((1.0/2.0))*_w0
+    x65 = ((1.0/2.0))*_w1
+    x66 = ((1.0/2.0))*_w2
+    _ra0 = _r0 - _J00*_w0 - _J01*_w1 - _J02*_w2 - x64*(_h000*_w0 + _h001*_w1 + _h002*_w2) - x65*(_h001*_w0 + _h011*_w1 + _h012*_w2) - x66*(_h002*_w0 + _h012*_w1 + _h022*_w2)
+    del _J00, _J01, _J02, _h000, _h001, _h002, _h011, _h012, _h022, _r0
+    _ra1 = _r1 - _J10*_w0 - _J11*_w1 - _J12*_w2 - x64*(_h100*_w0 + _h101*_w1 + _h102*_w2) - x65*(_h101*_w0 + _h111*_w1 + _h112*_w2) - x66*(_h102*_w0 + _h112*_w1 + _h122*_w2)
+    del _J10, _J11, _J12, _h100, _h101, _h102, _h111, _h112, _h122, _r1
+    _ra2 = _r2 - _J20*_w0 - _J21*_w1 - _J22*_w2 - x64*(_h200*_w0 + _h201*_w1 + _h202*_w2) - x65*(_h201*_w0 + _h211*_w1 + _h212*_w2) - x66*(_h202*_w0 + _h212*_w1 + _h222*_w2)
+    del _J20, _J21, _J22, _h200, _h201, _h202, _h211, _h212, _h222, _r2
+    _ra3 = _r3 - _J30*_w0 - _J31*_w1 - _J32*_w2 - x64*(_h300*_w0 + _h301*_w1 + _h302*_w2) - x65*(_h301*_w0 + _h311*_w1 + _h312*_w2) - x66*(_h302*_w0 + _h312*_w1 + _h322*_w2)
+    del _J30, _J31, _J32, _h300, _h301, _h302, _h311, _h312, _h322, _r3
+    _v0 = x64
+    del x64
+    _v1 = x65
+    del x65
+    _v2 = x66
+    del x66
+    x67 = (_v0*_v0)
+    x68 = (_v1*_v1)
+    x69 = (_v2*_v2)
+    _f = 2.0/((1.0) + x67 + x68 + x69)
+    x70 = _f*_v2
+    del _v2
+    x71 = S12*x70
+    x72 = S13*_f
+    x73 = S12*_f
+    x74 = _v0*x73
+    x75 = S13*x70
+    x76 = S11*_f
+    x77 = S11*x70
+    x78 = _v1*x76
+    x79 = S22*x70
+    x80 = S23*_f
+    x81 = S22*_f
+    x82 = _v0*x81
+    x83 = S23*x70
+    x84 = S21*_f
+    x85 = S21*x70
+    x86 = _v1*x84
+    x87 = S32*x70
+    x88 = S33*_f
+    x89 = S32*_f
+    x90 = _v0*x89
+    x91 = S33*x70
+    x92 = S31*_f
+    del _f
+    x93 = S31*x70
+    del x70
+    x94 = _v1*x92
+    _Sn0 = S11 + _v0*x75 + _v1*x74 + x71 - _v1*x72 - x68*x76 - x69*x76
+    del x76
+    _Sn1 = S12 + _v0*x72 + _v0*x78 + _v1*x75 - x67*x73 - x69*x73 - x77
+    del x73, x75
+    _Sn2 = S13 + _v0*x77 + _v1*x71 + x78 - x67*x72 - x68*x72 - x74
+    del x71, x72, x74, x77, x78
+    _Sn3 = S21 + _v0*x83 + _v1*x82 + x79 - _v1*x80 - x68*x84 - x69*x84
+    del x84
+    _Sn4 = S22 + _v0*x80 + _v0*x86 + _v1*x83 - x67*x81 - x69*x81 - x85
+    del x81, x83
+    _Sn5 = S23 + _v0*x85 + _v1*x79 + x86 - x67*x80 - x68*x80 - x82
+    del x79, x80, x82, x85, x86
+    _Sn6 = S31 + _v0*x91 + _v1*x90 + x87 - _v1*x88 - x68*x92 - x69*x92
+    del x92
+    _Sn7 = S32 + _v0*x88 + _v0*x94 + _v1*x91 - x67*x89 - x69*x89 - x93
+    del x69, x89, x91
+    _Sn8 = S33 + _v0*x93 + _v1*x87 + x94 - x67*x88 - x68*x88 - x90
+    del _v0, _v1, x67, x68, x87, x88, x90, x93, x94
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = _w0
+    del _w0
+    step[..., 1] = _w1
+    del _w1
+    step[..., 2] = _w2
+    del _w2
+    atan2_y = numpy.empty(_shape + (3,))
+    atan2_y[..., 0] = _Sn7
+    atan2_y[..., 1] = -_Sn6
+    atan2_y[..., 2] = _Sn3
+    atan2_x = numpy.empty(_shape + (3,))
+    atan2_x[..., 0] = _Sn8
+    atan2_x[..., 1] = numpy.sqrt((_Sn0*_Sn0) + (_Sn3*_Sn3))
+    atan2_x[..., 2] = _Sn0
+    residual = _full(_shape, ((1.0/2.0))*numpy.sqrt((_ra0*_ra0) + (_ra1*_ra1) + (_ra2*_ra2) + (_ra3*_ra3)))
+    redundancy = _full(_shape, _inv_n*(_n0*_ra0 + _n1*_ra1 + _n2*_ra2 + _n3*_ra3))
+    del _ra0, _ra1, _ra2, _ra3
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = _inv_n*_n0
+    del _n0
+    null[..., 1] = _inv_n*_n1
+    del _n1
+    null[..., 2] = _inv_n*_n2
+    del _n2
+    null[..., 3] = _inv_n*_n3
+    del _inv_n, _n3
+    mirror_bound = _full(_shape, (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3))
+    del _dm0, _dm1, _dm2, _dm3, _qm0, _qm1, _qm2, _qm3, _qr0, _qr1, _qr2, _qr3
+    minors = numpy.empty(_shape + (3,))
+    minors[..., 0] = _H00
+    del _H00
+    minors[..., 1] = _adj22
+    del _adj22
+    minors[..., 2] = _det
+    del _det
+    s11 = _scalar(_shape, _Sn0)
+    del _Sn0
+    s12 = _scalar(_shape, _Sn1)
+    del _Sn1
+    s13 = _scalar(_shape, _Sn2)
+    del _Sn2
+    s21 = _scalar(_shape, _Sn3)
+    del _Sn3
+    s22 = _scalar(_shape, _Sn4)
+    del _Sn4
+    s23 = _scalar(_shape, _Sn5)
+    del _Sn5
+    s31 = _scalar(_shape, _Sn6)
+    del _Sn6
+    s32 = _scalar(_shape, _Sn7)
+    del _Sn7
+    s33 = _scalar(_shape, _Sn8)
+    del _Sn8
+    return GeneralFkNewton(step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, minors, s11, s12, s13, s21, s22, s23, s31, s32, s33)
 
 
 def general_fk_rotation(theta_x, theta_y, theta_z):
@@ -9904,6 +10410,260 @@ def general_fk_check_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k1
             _inv_n*(_n0*_r0 + _n1*_r1 + _n2*_r2 + _n3*_r3),
             (_inv_n*_n0, _inv_n*_n1, _inv_n*_n2, _inv_n*_n3),
             (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3),
+            _Sn0,
+            _Sn1,
+            _Sn2,
+            _Sn3,
+            _Sn4,
+            _Sn5,
+            _Sn6,
+            _Sn7,
+            _Sn8)
+
+
+def general_fk_newton_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """general_fk_newton on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, minors, s11, s12, s13, s21, s22, s23, s31, s32, s33;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array;
+    raises ZeroDivisionError where numpy would divide by zero.
+    """
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x6 = (k13) + rho_1
+    x7 = (k14)*S11 + (k15)*S21
+    x8 = (k14)*S12 + (k15)*S22
+    x9 = (k16)*S33
+    x13 = (k27) + rho_2
+    x14 = (k28)*S11 + (k29)*S21
+    x15 = (k28)*S12 + (k29)*S22
+    x16 = (k30)*S33
+    x20 = (k41) + rho_3
+    x21 = (k42)*S11 + (k43)*S21
+    x22 = (k42)*S12 + (k43)*S22
+    x23 = (k44)*S33
+    x27 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = (_sqrt(_r) if (_r := (k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02) >= 0.0 else _nan)
+    _il0 = (1.0/(_l0))
+    _r0 = x6 - _l0
+    _b10 = (k16)*S31 + x7
+    _b11 = (k16)*S32 + x8
+    _b12 = (k14)*S13 + (k15)*S23 + x9
+    _l1 = (_sqrt(_r) if (_r := (k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12) >= 0.0 else _nan)
+    _il1 = (1.0/(_l1))
+    _r1 = x13 - _l1
+    _b20 = (k30)*S31 + x14
+    _b21 = (k30)*S32 + x15
+    _b22 = (k28)*S13 + (k29)*S23 + x16
+    _l2 = (_sqrt(_r) if (_r := (k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22) >= 0.0 else _nan)
+    _il2 = (1.0/(_l2))
+    _r2 = x20 - _l2
+    _b30 = (k44)*S31 + x21
+    _b31 = (k44)*S32 + x22
+    _b32 = (k42)*S13 + (k43)*S23 + x23
+    _l3 = (_sqrt(_r) if (_r := (k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32) >= 0.0 else _nan)
+    _il3 = (1.0/(_l3))
+    _r3 = x27 - _l3
+    _qm0 = (k6) + (k3)*((k68)*S31 + x0) + (k4)*((k68)*S32 + x1) + (k5)*((k69)*S13 + (k70)*S23 + x2)
+    _qr0 = (x6*x6)
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k71)*S31 + x7) + (k18)*((k71)*S32 + x8) + (k19)*((k72)*S13 + (k73)*S23 + x9)
+    _qr1 = (x13*x13)
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k74)*S31 + x14) + (k32)*((k74)*S32 + x15) + (k33)*((k75)*S13 + (k76)*S23 + x16)
+    _qr2 = (x20*x20)
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k77)*S31 + x21) + (k46)*((k77)*S32 + x22) + (k47)*((k78)*S13 + (k79)*S23 + x23)
+    _qr3 = (x27*x27)
+    _dm3 = _qr3 - _qm3
+    x3 = (k8)*_b02
+    x4 = (k10)*_b00
+    x5 = (k12)*_b01
+    x10 = (k22)*_b12
+    x11 = (k24)*_b10
+    x12 = (k26)*_b11
+    x17 = (k36)*_b22
+    x18 = (k38)*_b20
+    x19 = (k40)*_b21
+    x24 = (k50)*_b32
+    x25 = (k52)*_b30
+    x26 = (k54)*_b31
+    x29 = (k56)*_b01
+    x30 = (k57)*_b02
+    x34 = (k58)*_b00
+    x38 = (k59)*_b11
+    x39 = (k60)*_b12
+    x43 = (k61)*_b10
+    x47 = (k62)*_b21
+    x48 = (k63)*_b22
+    x52 = (k64)*_b20
+    x56 = (k65)*_b31
+    x57 = (k66)*_b32
+    x61 = (k67)*_b30
+    _k00 = (k7)*_b01 + x3
+    _k01 = (k9)*_b02 + x4
+    _k02 = (k11)*_b00 + x5
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _k10 = (k21)*_b11 + x10
+    _k11 = (k23)*_b12 + x11
+    _k12 = (k25)*_b10 + x12
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _k20 = (k35)*_b21 + x17
+    _k21 = (k37)*_b22 + x18
+    _k22 = (k39)*_b20 + x19
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _k30 = (k49)*_b31 + x24
+    _k31 = (k51)*_b32 + x25
+    _k32 = (k53)*_b30 + x26
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    x28 = (_J00*_J00)
+    x31 = _J00*_J01
+    x32 = _J00*_J02
+    x33 = (_J01*_J01)
+    x35 = _J01*_J02
+    x36 = (_J02*_J02)
+    x37 = (_J10*_J10)
+    x40 = _J10*_J11
+    x41 = _J10*_J12
+    x42 = (_J11*_J11)
+    x44 = _J11*_J12
+    x45 = (_J12*_J12)
+    x46 = (_J20*_J20)
+    x49 = _J20*_J21
+    x50 = _J20*_J22
+    x51 = (_J21*_J21)
+    x53 = _J21*_J22
+    x54 = (_J22*_J22)
+    x55 = (_J30*_J30)
+    x58 = _J30*_J31
+    x59 = _J30*_J32
+    x60 = (_J31*_J31)
+    x62 = _J31*_J32
+    x63 = (_J32*_J32)
+    x95 = _k21*_k32
+    x96 = _k22*_k30
+    x97 = _k20*_k31
+    x98 = _k00*_k11
+    x99 = _k01*_k12
+    x100 = _k02*_k10
+    _h000 = ((1.0/2.0))*_il0*(x29 + x30) - _il0*x28
+    _h001 = ((1.0/2.0))*_il0*((k8)*_b00 + x5) - _il0*x31
+    _h002 = ((1.0/2.0))*_il0*((k12)*_b02 + x4) - _il0*x32
+    _h011 = ((1.0/2.0))*_il0*(x30 + x34) - _il0*x33
+    _h012 = ((1.0/2.0))*_il0*((k10)*_b01 + x3) - _il0*x35
+    _h022 = ((1.0/2.0))*_il0*(x29 + x34) - _il0*x36
+    _h100 = ((1.0/2.0))*_il1*(x38 + x39) - _il1*x37
+    _h101 = ((1.0/2.0))*_il1*((k22)*_b10 + x12) - _il1*x40
+    _h102 = ((1.0/2.0))*_il1*((k26)*_b12 + x11) - _il1*x41
+    _h111 = ((1.0/2.0))*_il1*(x39 + x43) - _il1*x42
+    _h112 = ((1.0/2.0))*_il1*((k24)*_b11 + x10) - _il1*x44
+    _h122 = ((1.0/2.0))*_il1*(x38 + x43) - _il1*x45
+    _h200 = ((1.0/2.0))*_il2*(x47 + x48) - _il2*x46
+    _h201 = ((1.0/2.0))*_il2*((k36)*_b20 + x19) - _il2*x49
+    _h202 = ((1.0/2.0))*_il2*((k40)*_b22 + x18) - _il2*x50
+    _h211 = ((1.0/2.0))*_il2*(x48 + x52) - _il2*x51
+    _h212 = ((1.0/2.0))*_il2*((k38)*_b21 + x17) - _il2*x53
+    _h222 = ((1.0/2.0))*_il2*(x47 + x52) - _il2*x54
+    _h300 = ((1.0/2.0))*_il3*(x56 + x57) - _il3*x55
+    _h301 = ((1.0/2.0))*_il3*((k50)*_b30 + x26) - _il3*x58
+    _h302 = ((1.0/2.0))*_il3*((k54)*_b32 + x25) - _il3*x59
+    _h311 = ((1.0/2.0))*_il3*(x57 + x61) - _il3*x60
+    _h312 = ((1.0/2.0))*_il3*((k52)*_b31 + x24) - _il3*x62
+    _h322 = ((1.0/2.0))*_il3*(x56 + x61) - _il3*x63
+    _H00 = x28 + x37 + x46 + x55 - _h000*_r0 - _h100*_r1 - _h200*_r2 - _h300*_r3
+    _H01 = x31 + x40 + x49 + x58 - _h001*_r0 - _h101*_r1 - _h201*_r2 - _h301*_r3
+    _H02 = x32 + x41 + x50 + x59 - _h002*_r0 - _h102*_r1 - _h202*_r2 - _h302*_r3
+    _H11 = x33 + x42 + x51 + x60 - _h011*_r0 - _h111*_r1 - _h211*_r2 - _h311*_r3
+    _H12 = x35 + x44 + x53 + x62 - _h012*_r0 - _h112*_r1 - _h212*_r2 - _h312*_r3
+    _H22 = x36 + x45 + x54 + x63 - _h022*_r0 - _h122*_r1 - _h222*_r2 - _h322*_r3
+    _adj00 = _H11*_H22 - (_H12*_H12)
+    _adj01 = _H02*_H12 - _H01*_H22
+    _adj02 = _H01*_H12 - _H02*_H11
+    _adj11 = _H00*_H22 - (_H02*_H02)
+    _adj12 = _H01*_H02 - _H00*_H12
+    _adj22 = _H00*_H11 - (_H01*_H01)
+    _det = _H00*_adj00 + _H01*_adj01 + _H02*_adj02
+    _inv_det = (1.0/(_det))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    _n0 = _l0*(_k10*x95 + _k11*x96 + _k12*x97 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x95 - _k01*x96 - _k02*x97)
+    _n2 = _l2*(_k30*x99 + _k31*x100 + _k32*x98 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x99 - _k21*x100 - _k22*x98)
+    _inv_n = (1.0/(_sqrt(_r) if (_r := (_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)) >= 0.0 else _nan))
+    x64 = ((1.0/2.0))*_w0
+    x65 = ((1.0/2.0))*_w1
+    x66 = ((1.0/2.0))*_w2
+    _ra0 = _r0 - _J00*_w0 - _J01*_w1 - _J02*_w2 - x64*(_h000*_w0 + _h001*_w1 + _h002*_w2) - x65*(_h001*_w0 + _h011*_w1 + _h012*_w2) - x66*(_h002*_w0 + _h012*_w1 + _h022*_w2)
+    _ra1 = _r1 - _J10*_w0 - _J11*_w1 - _J12*_w2 - x64*(_h100*_w0 + _h101*_w1 + _h102*_w2) - x65*(_h101*_w0 + _h111*_w1 + _h112*_w2) - x66*(_h102*_w0 + _h112*_w1 + _h122*_w2)
+    _ra2 = _r2 - _J20*_w0 - _J21*_w1 - _J22*_w2 - x64*(_h200*_w0 + _h201*_w1 + _h202*_w2) - x65*(_h201*_w0 + _h211*_w1 + _h212*_w2) - x66*(_h202*_w0 + _h212*_w1 + _h222*_w2)
+    _ra3 = _r3 - _J30*_w0 - _J31*_w1 - _J32*_w2 - x64*(_h300*_w0 + _h301*_w1 + _h302*_w2) - x65*(_h301*_w0 + _h311*_w1 + _h312*_w2) - x66*(_h302*_w0 + _h312*_w1 + _h322*_w2)
+    _v0 = x64
+    _v1 = x65
+    _v2 = x66
+    x67 = (_v0*_v0)
+    x68 = (_v1*_v1)
+    x69 = (_v2*_v2)
+    _f = 2.0/((1.0) + x67 + x68 + x69)
+    x70 = _f*_v2
+    x71 = S12*x70
+    x72 = S13*_f
+    x73 = S12*_f
+    x74 = _v0*x73
+    x75 = S13*x70
+    x76 = S11*_f
+    x77 = S11*x70
+    x78 = _v1*x76
+    x79 = S22*x70
+    x80 = S23*_f
+    x81 = S22*_f
+    x82 = _v0*x81
+    x83 = S23*x70
+    x84 = S21*_f
+    x85 = S21*x70
+    x86 = _v1*x84
+    x87 = S32*x70
+    x88 = S33*_f
+    x89 = S32*_f
+    x90 = _v0*x89
+    x91 = S33*x70
+    x92 = S31*_f
+    x93 = S31*x70
+    x94 = _v1*x92
+    _Sn0 = S11 + _v0*x75 + _v1*x74 + x71 - _v1*x72 - x68*x76 - x69*x76
+    _Sn1 = S12 + _v0*x72 + _v0*x78 + _v1*x75 - x67*x73 - x69*x73 - x77
+    _Sn2 = S13 + _v0*x77 + _v1*x71 + x78 - x67*x72 - x68*x72 - x74
+    _Sn3 = S21 + _v0*x83 + _v1*x82 + x79 - _v1*x80 - x68*x84 - x69*x84
+    _Sn4 = S22 + _v0*x80 + _v0*x86 + _v1*x83 - x67*x81 - x69*x81 - x85
+    _Sn5 = S23 + _v0*x85 + _v1*x79 + x86 - x67*x80 - x68*x80 - x82
+    _Sn6 = S31 + _v0*x91 + _v1*x90 + x87 - _v1*x88 - x68*x92 - x69*x92
+    _Sn7 = S32 + _v0*x88 + _v0*x94 + _v1*x91 - x67*x89 - x69*x89 - x93
+    _Sn8 = S33 + _v0*x93 + _v1*x87 + x94 - x67*x88 - x68*x88 - x90
+    return ((_w0, _w1, _w2),
+            (_Sn7, -_Sn6, _Sn3),
+            (_Sn8, (_sqrt(_r) if (_r := (_Sn0*_Sn0) + (_Sn3*_Sn3)) >= 0.0 else _nan), _Sn0),
+            ((1.0/2.0))*(_sqrt(_r) if (_r := (_ra0*_ra0) + (_ra1*_ra1) + (_ra2*_ra2) + (_ra3*_ra3)) >= 0.0 else _nan),
+            _inv_n*(_n0*_ra0 + _n1*_ra1 + _n2*_ra2 + _n3*_ra3),
+            (_inv_n*_n0, _inv_n*_n1, _inv_n*_n2, _inv_n*_n3),
+            (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3),
+            (_H00, _adj22, _det),
             _Sn0,
             _Sn1,
             _Sn2,

@@ -53,8 +53,11 @@ extern "C" {
 /* general-model FK: at most this many Gauss-Newton steps */
 #define SHOULDER_LEGMODEL_MAX_ITER 30
 
-/* general-model FK: a sample's pass certifies convergence when every component of the next Gauss-Newton step is at most this (rad); the step is applied */
+/* general-model FK: the polish of a candidate certifies convergence when every component of the next Gauss-Newton step is at most this (rad); the step is applied */
 #define SHOULDER_GENERAL_CERTIFY_TOL 1e-10
+
+/* general-model FK: the fast pass certifies convergence when every component of its check's Newton step is at most this (rad) and the Newton matrix is positive definite; the step is applied, and Newton's quadratic convergence leaves an error of order C tol^2 (C <= 7 measured at +-30 deg, ~30 at +-60 deg: <= 3e-14 rad) */
+#define SHOULDER_GENERAL_NEWTON_TOL 3e-08
 
 /* general-model FK: a sample the fast pass did not certify takes up to this many more Gauss-Newton steps (the check kernel, applied) before the current solver */
 #define SHOULDER_GENERAL_EXTEND_ITER 10
@@ -64,6 +67,9 @@ extern "C" {
 
 /* general-model FK: a polished ambiguity candidate within this (rad, every angle) of the answer is the answer's own minimum (not distinct, no better fit) */
 #define SHOULDER_GENERAL_SAME_TOL 1e-09
+
+/* general-model FK: a screened ambiguity candidate whose rotation after GENERAL_SCREEN_STEPS plain steps is within this of the answer's in every entry (about this in rad) has come back to the answer's basin: not polished further, never a second pose */
+#define SHOULDER_GENERAL_NEAR_TOL 0.001
 
 /* general-model FK: converged when every angle moved less (rad) */
 #define SHOULDER_LEGMODEL_STEP_TOL 1e-13
@@ -128,7 +134,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "9a7a5d6cc95d86a5567ea4cf28fcc2f2acc5a3e6a35137c3672497d89ac84a76"
+#define SHOULDER_SOURCE_SHA256 "c8af78b28b655d4a4a5c1f080ffa53f35fa119e76c00d56ffb0bd16619b0777e"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -362,6 +368,14 @@ void shoulder_gen_general_fk_step_constants(const double model[28], double const
 void shoulder_gen_general_fk_check_constants(const double model[28], double constants[68]);
 /* The length of shoulder_gen_general_fk_check_constants's output. */
 #define SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE 68
+
+/* The model constants of general_fk_newton, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [80, row-major]: the coefficient-only subexpressions k0..k79 of general_fk_newton
+ */
+void shoulder_gen_general_fk_newton_constants(const double model[28], double constants[80]);
+/* The length of shoulder_gen_general_fk_newton_constants's output. */
+#define SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE 80
 
 /* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx

@@ -610,15 +610,15 @@ SHOULDER_GEN_INLINE void shoulder_gen_general_fk_step(const double constants[56]
     *s33 = S33 + _v0*x26 + _v1*x20 + x27 - x0*x21 - x1*x21 - x23;
 }
 
-/* The check pass of general-model FK at S: one more Gauss-Newton step (certifies convergence), applied; the leg check and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+/* A check pass of general-model FK at S: one Gauss-Newton step (its size certifies convergence), applied; the leg check at S and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
  *   in  constants: k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67: k0..k67: general_fk_check_constants(legmodel), computed once per model
  *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
  *   in  rotation: S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
  *   out step [3, row-major]: the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
  *   out atan2_y [3, row-major]: first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
  *   out atan2_x [3, row-major]: the second atan2 arguments
- *   out residual: RMS over the legs of rho - ik(S) (m)
- *   out redundancy: n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+ *   out residual: RMS over the legs of rho - ik at S (m)
+ *   out redundancy: n . (rho - ik) at S, n the unit left-null vector of the leg Jacobian at S (m)
  *   out null [4, row-major]: the unit left-null vector n at S
  *   out mirror_bound: a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
  *   out s11: entry s11 of S R(w)
@@ -877,6 +877,380 @@ SHOULDER_GEN_INLINE void shoulder_gen_general_fk_check(const double constants[68
     null[2] = _inv_n*_n2;
     null[3] = _inv_n*_n3;
     *mirror_bound = (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3);
+    *s11 = _Sn0;
+    *s12 = _Sn1;
+    *s13 = _Sn2;
+    *s21 = _Sn3;
+    *s22 = _Sn4;
+    *s23 = _Sn5;
+    *s31 = _Sn6;
+    *s32 = _Sn7;
+    *s33 = _Sn8;
+}
+
+/* A check pass of general-model FK at S: one Newton step (H = J^T J - sum_i r_i d^2 l_i / dw^2, quadratic on noisy legs too) (its size certifies convergence), applied; the leg check after it and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+ *   in  constants: k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79: k0..k79: general_fk_newton_constants(legmodel), computed once per model
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  rotation: S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
+ *   out step [3, row-major]: the Newton step w at S (rad, body rates): its size certifies convergence
+ *   out atan2_y [3, row-major]: first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+ *   out atan2_x [3, row-major]: the second atan2 arguments
+ *   out residual: RMS over the legs of rho - ik after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)) (m)
+ *   out redundancy: n . (rho - ik) after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S)), n the unit left-null vector of the leg Jacobian at S (m)
+ *   out null [4, row-major]: the unit left-null vector n at S
+ *   out mirror_bound: a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+ *   out minors [3, row-major]: leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, m^6/rad^6): all > 0 where H is positive definite (a minimum)
+ *   out s11: entry s11 of S R(w)
+ *   out s12: entry s12 of S R(w)
+ *   out s13: entry s13 of S R(w)
+ *   out s21: entry s21 of S R(w)
+ *   out s22: entry s22 of S R(w)
+ *   out s23: entry s23 of S R(w)
+ *   out s31: entry s31 of S R(w)
+ *   out s32: entry s32 of S R(w)
+ *   out s33: entry s33 of S R(w)
+ */
+SHOULDER_GEN_INLINE void shoulder_gen_general_fk_newton(const double constants[80], const double rho[4], const double S[9], double step[3], double atan2_y[3], double atan2_x[3], double *residual, double *redundancy, double null[4], double *mirror_bound, double minors[3], double *s11, double *s12, double *s13, double *s21, double *s22, double *s23, double *s31, double *s32, double *s33)
+{
+    const double k0 = constants[0];
+    const double k1 = constants[1];
+    const double k2 = constants[2];
+    const double k3 = constants[3];
+    const double k4 = constants[4];
+    const double k5 = constants[5];
+    const double k6 = constants[6];
+    const double k7 = constants[7];
+    const double k8 = constants[8];
+    const double k9 = constants[9];
+    const double k10 = constants[10];
+    const double k11 = constants[11];
+    const double k12 = constants[12];
+    const double k13 = constants[13];
+    const double k14 = constants[14];
+    const double k15 = constants[15];
+    const double k16 = constants[16];
+    const double k17 = constants[17];
+    const double k18 = constants[18];
+    const double k19 = constants[19];
+    const double k20 = constants[20];
+    const double k21 = constants[21];
+    const double k22 = constants[22];
+    const double k23 = constants[23];
+    const double k24 = constants[24];
+    const double k25 = constants[25];
+    const double k26 = constants[26];
+    const double k27 = constants[27];
+    const double k28 = constants[28];
+    const double k29 = constants[29];
+    const double k30 = constants[30];
+    const double k31 = constants[31];
+    const double k32 = constants[32];
+    const double k33 = constants[33];
+    const double k34 = constants[34];
+    const double k35 = constants[35];
+    const double k36 = constants[36];
+    const double k37 = constants[37];
+    const double k38 = constants[38];
+    const double k39 = constants[39];
+    const double k40 = constants[40];
+    const double k41 = constants[41];
+    const double k42 = constants[42];
+    const double k43 = constants[43];
+    const double k44 = constants[44];
+    const double k45 = constants[45];
+    const double k46 = constants[46];
+    const double k47 = constants[47];
+    const double k48 = constants[48];
+    const double k49 = constants[49];
+    const double k50 = constants[50];
+    const double k51 = constants[51];
+    const double k52 = constants[52];
+    const double k53 = constants[53];
+    const double k54 = constants[54];
+    const double k55 = constants[55];
+    const double k56 = constants[56];
+    const double k57 = constants[57];
+    const double k58 = constants[58];
+    const double k59 = constants[59];
+    const double k60 = constants[60];
+    const double k61 = constants[61];
+    const double k62 = constants[62];
+    const double k63 = constants[63];
+    const double k64 = constants[64];
+    const double k65 = constants[65];
+    const double k66 = constants[66];
+    const double k67 = constants[67];
+    const double k68 = constants[68];
+    const double k69 = constants[69];
+    const double k70 = constants[70];
+    const double k71 = constants[71];
+    const double k72 = constants[72];
+    const double k73 = constants[73];
+    const double k74 = constants[74];
+    const double k75 = constants[75];
+    const double k76 = constants[76];
+    const double k77 = constants[77];
+    const double k78 = constants[78];
+    const double k79 = constants[79];
+    const double rho_1 = rho[0];
+    const double rho_2 = rho[1];
+    const double rho_3 = rho[2];
+    const double rho_4 = rho[3];
+    const double S11 = S[0];
+    const double S12 = S[1];
+    const double S13 = S[2];
+    const double S21 = S[3];
+    const double S22 = S[4];
+    const double S23 = S[5];
+    const double S31 = S[6];
+    const double S32 = S[7];
+    const double S33 = S[8];
+    const double x0 = (k0)*S11 + (k1)*S21;
+    const double x1 = (k0)*S12 + (k1)*S22;
+    const double x2 = (k2)*S33;
+    const double x6 = (k13) + rho_1;
+    const double x7 = (k14)*S11 + (k15)*S21;
+    const double x8 = (k14)*S12 + (k15)*S22;
+    const double x9 = (k16)*S33;
+    const double x13 = (k27) + rho_2;
+    const double x14 = (k28)*S11 + (k29)*S21;
+    const double x15 = (k28)*S12 + (k29)*S22;
+    const double x16 = (k30)*S33;
+    const double x20 = (k41) + rho_3;
+    const double x21 = (k42)*S11 + (k43)*S21;
+    const double x22 = (k42)*S12 + (k43)*S22;
+    const double x23 = (k44)*S33;
+    const double x27 = (k55) + rho_4;
+    const double _b00 = (k2)*S31 + x0;
+    const double _b01 = (k2)*S32 + x1;
+    const double _b02 = (k0)*S13 + (k1)*S23 + x2;
+    const double _l0 = sqrt((k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02);
+    const double _il0 = (1.0/(_l0));
+    const double _r0 = x6 - _l0;
+    const double _b10 = (k16)*S31 + x7;
+    const double _b11 = (k16)*S32 + x8;
+    const double _b12 = (k14)*S13 + (k15)*S23 + x9;
+    const double _l1 = sqrt((k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12);
+    const double _il1 = (1.0/(_l1));
+    const double _r1 = x13 - _l1;
+    const double _b20 = (k30)*S31 + x14;
+    const double _b21 = (k30)*S32 + x15;
+    const double _b22 = (k28)*S13 + (k29)*S23 + x16;
+    const double _l2 = sqrt((k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22);
+    const double _il2 = (1.0/(_l2));
+    const double _r2 = x20 - _l2;
+    const double _b30 = (k44)*S31 + x21;
+    const double _b31 = (k44)*S32 + x22;
+    const double _b32 = (k42)*S13 + (k43)*S23 + x23;
+    const double _l3 = sqrt((k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32);
+    const double _il3 = (1.0/(_l3));
+    const double _r3 = x27 - _l3;
+    const double _qm0 = (k6) + (k3)*((k68)*S31 + x0) + (k4)*((k68)*S32 + x1) + (k5)*((k69)*S13 + (k70)*S23 + x2);
+    const double _qr0 = (x6*x6);
+    const double _dm0 = _qr0 - _qm0;
+    const double _qm1 = (k20) + (k17)*((k71)*S31 + x7) + (k18)*((k71)*S32 + x8) + (k19)*((k72)*S13 + (k73)*S23 + x9);
+    const double _qr1 = (x13*x13);
+    const double _dm1 = _qr1 - _qm1;
+    const double _qm2 = (k34) + (k31)*((k74)*S31 + x14) + (k32)*((k74)*S32 + x15) + (k33)*((k75)*S13 + (k76)*S23 + x16);
+    const double _qr2 = (x20*x20);
+    const double _dm2 = _qr2 - _qm2;
+    const double _qm3 = (k48) + (k45)*((k77)*S31 + x21) + (k46)*((k77)*S32 + x22) + (k47)*((k78)*S13 + (k79)*S23 + x23);
+    const double _qr3 = (x27*x27);
+    const double _dm3 = _qr3 - _qm3;
+    const double x3 = (k8)*_b02;
+    const double x4 = (k10)*_b00;
+    const double x5 = (k12)*_b01;
+    const double x10 = (k22)*_b12;
+    const double x11 = (k24)*_b10;
+    const double x12 = (k26)*_b11;
+    const double x17 = (k36)*_b22;
+    const double x18 = (k38)*_b20;
+    const double x19 = (k40)*_b21;
+    const double x24 = (k50)*_b32;
+    const double x25 = (k52)*_b30;
+    const double x26 = (k54)*_b31;
+    const double x29 = (k56)*_b01;
+    const double x30 = (k57)*_b02;
+    const double x34 = (k58)*_b00;
+    const double x38 = (k59)*_b11;
+    const double x39 = (k60)*_b12;
+    const double x43 = (k61)*_b10;
+    const double x47 = (k62)*_b21;
+    const double x48 = (k63)*_b22;
+    const double x52 = (k64)*_b20;
+    const double x56 = (k65)*_b31;
+    const double x57 = (k66)*_b32;
+    const double x61 = (k67)*_b30;
+    const double _k00 = (k7)*_b01 + x3;
+    const double _k01 = (k9)*_b02 + x4;
+    const double _k02 = (k11)*_b00 + x5;
+    const double _J00 = _il0*_k00;
+    const double _J01 = _il0*_k01;
+    const double _J02 = _il0*_k02;
+    const double _k10 = (k21)*_b11 + x10;
+    const double _k11 = (k23)*_b12 + x11;
+    const double _k12 = (k25)*_b10 + x12;
+    const double _J10 = _il1*_k10;
+    const double _J11 = _il1*_k11;
+    const double _J12 = _il1*_k12;
+    const double _k20 = (k35)*_b21 + x17;
+    const double _k21 = (k37)*_b22 + x18;
+    const double _k22 = (k39)*_b20 + x19;
+    const double _J20 = _il2*_k20;
+    const double _J21 = _il2*_k21;
+    const double _J22 = _il2*_k22;
+    const double _k30 = (k49)*_b31 + x24;
+    const double _k31 = (k51)*_b32 + x25;
+    const double _k32 = (k53)*_b30 + x26;
+    const double _J30 = _il3*_k30;
+    const double _J31 = _il3*_k31;
+    const double _J32 = _il3*_k32;
+    const double _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3;
+    const double _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3;
+    const double _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3;
+    const double x28 = (_J00*_J00);
+    const double x31 = _J00*_J01;
+    const double x32 = _J00*_J02;
+    const double x33 = (_J01*_J01);
+    const double x35 = _J01*_J02;
+    const double x36 = (_J02*_J02);
+    const double x37 = (_J10*_J10);
+    const double x40 = _J10*_J11;
+    const double x41 = _J10*_J12;
+    const double x42 = (_J11*_J11);
+    const double x44 = _J11*_J12;
+    const double x45 = (_J12*_J12);
+    const double x46 = (_J20*_J20);
+    const double x49 = _J20*_J21;
+    const double x50 = _J20*_J22;
+    const double x51 = (_J21*_J21);
+    const double x53 = _J21*_J22;
+    const double x54 = (_J22*_J22);
+    const double x55 = (_J30*_J30);
+    const double x58 = _J30*_J31;
+    const double x59 = _J30*_J32;
+    const double x60 = (_J31*_J31);
+    const double x62 = _J31*_J32;
+    const double x63 = (_J32*_J32);
+    const double x95 = _k21*_k32;
+    const double x96 = _k22*_k30;
+    const double x97 = _k20*_k31;
+    const double x98 = _k00*_k11;
+    const double x99 = _k01*_k12;
+    const double x100 = _k02*_k10;
+    const double _h000 = ((1.0/2.0))*_il0*(x29 + x30) - _il0*x28;
+    const double _h001 = ((1.0/2.0))*_il0*((k8)*_b00 + x5) - _il0*x31;
+    const double _h002 = ((1.0/2.0))*_il0*((k12)*_b02 + x4) - _il0*x32;
+    const double _h011 = ((1.0/2.0))*_il0*(x30 + x34) - _il0*x33;
+    const double _h012 = ((1.0/2.0))*_il0*((k10)*_b01 + x3) - _il0*x35;
+    const double _h022 = ((1.0/2.0))*_il0*(x29 + x34) - _il0*x36;
+    const double _h100 = ((1.0/2.0))*_il1*(x38 + x39) - _il1*x37;
+    const double _h101 = ((1.0/2.0))*_il1*((k22)*_b10 + x12) - _il1*x40;
+    const double _h102 = ((1.0/2.0))*_il1*((k26)*_b12 + x11) - _il1*x41;
+    const double _h111 = ((1.0/2.0))*_il1*(x39 + x43) - _il1*x42;
+    const double _h112 = ((1.0/2.0))*_il1*((k24)*_b11 + x10) - _il1*x44;
+    const double _h122 = ((1.0/2.0))*_il1*(x38 + x43) - _il1*x45;
+    const double _h200 = ((1.0/2.0))*_il2*(x47 + x48) - _il2*x46;
+    const double _h201 = ((1.0/2.0))*_il2*((k36)*_b20 + x19) - _il2*x49;
+    const double _h202 = ((1.0/2.0))*_il2*((k40)*_b22 + x18) - _il2*x50;
+    const double _h211 = ((1.0/2.0))*_il2*(x48 + x52) - _il2*x51;
+    const double _h212 = ((1.0/2.0))*_il2*((k38)*_b21 + x17) - _il2*x53;
+    const double _h222 = ((1.0/2.0))*_il2*(x47 + x52) - _il2*x54;
+    const double _h300 = ((1.0/2.0))*_il3*(x56 + x57) - _il3*x55;
+    const double _h301 = ((1.0/2.0))*_il3*((k50)*_b30 + x26) - _il3*x58;
+    const double _h302 = ((1.0/2.0))*_il3*((k54)*_b32 + x25) - _il3*x59;
+    const double _h311 = ((1.0/2.0))*_il3*(x57 + x61) - _il3*x60;
+    const double _h312 = ((1.0/2.0))*_il3*((k52)*_b31 + x24) - _il3*x62;
+    const double _h322 = ((1.0/2.0))*_il3*(x56 + x61) - _il3*x63;
+    const double _H00 = x28 + x37 + x46 + x55 - _h000*_r0 - _h100*_r1 - _h200*_r2 - _h300*_r3;
+    const double _H01 = x31 + x40 + x49 + x58 - _h001*_r0 - _h101*_r1 - _h201*_r2 - _h301*_r3;
+    const double _H02 = x32 + x41 + x50 + x59 - _h002*_r0 - _h102*_r1 - _h202*_r2 - _h302*_r3;
+    const double _H11 = x33 + x42 + x51 + x60 - _h011*_r0 - _h111*_r1 - _h211*_r2 - _h311*_r3;
+    const double _H12 = x35 + x44 + x53 + x62 - _h012*_r0 - _h112*_r1 - _h212*_r2 - _h312*_r3;
+    const double _H22 = x36 + x45 + x54 + x63 - _h022*_r0 - _h122*_r1 - _h222*_r2 - _h322*_r3;
+    const double _adj00 = _H11*_H22 - (_H12*_H12);
+    const double _adj01 = _H02*_H12 - _H01*_H22;
+    const double _adj02 = _H01*_H12 - _H02*_H11;
+    const double _adj11 = _H00*_H22 - (_H02*_H02);
+    const double _adj12 = _H01*_H02 - _H00*_H12;
+    const double _adj22 = _H00*_H11 - (_H01*_H01);
+    const double _det = _H00*_adj00 + _H01*_adj01 + _H02*_adj02;
+    const double _inv_det = (1.0/(_det));
+    const double _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2);
+    const double _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2);
+    const double _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2);
+    const double _n0 = _l0*(_k10*x95 + _k11*x96 + _k12*x97 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30);
+    const double _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x95 - _k01*x96 - _k02*x97);
+    const double _n2 = _l2*(_k30*x99 + _k31*x100 + _k32*x98 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30);
+    const double _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x99 - _k21*x100 - _k22*x98);
+    const double _inv_n = (1.0/sqrt((_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)));
+    const double x64 = ((1.0/2.0))*_w0;
+    const double x65 = ((1.0/2.0))*_w1;
+    const double x66 = ((1.0/2.0))*_w2;
+    const double _ra0 = _r0 - _J00*_w0 - _J01*_w1 - _J02*_w2 - x64*(_h000*_w0 + _h001*_w1 + _h002*_w2) - x65*(_h001*_w0 + _h011*_w1 + _h012*_w2) - x66*(_h002*_w0 + _h012*_w1 + _h022*_w2);
+    const double _ra1 = _r1 - _J10*_w0 - _J11*_w1 - _J12*_w2 - x64*(_h100*_w0 + _h101*_w1 + _h102*_w2) - x65*(_h101*_w0 + _h111*_w1 + _h112*_w2) - x66*(_h102*_w0 + _h112*_w1 + _h122*_w2);
+    const double _ra2 = _r2 - _J20*_w0 - _J21*_w1 - _J22*_w2 - x64*(_h200*_w0 + _h201*_w1 + _h202*_w2) - x65*(_h201*_w0 + _h211*_w1 + _h212*_w2) - x66*(_h202*_w0 + _h212*_w1 + _h222*_w2);
+    const double _ra3 = _r3 - _J30*_w0 - _J31*_w1 - _J32*_w2 - x64*(_h300*_w0 + _h301*_w1 + _h302*_w2) - x65*(_h301*_w0 + _h311*_w1 + _h312*_w2) - x66*(_h302*_w0 + _h312*_w1 + _h322*_w2);
+    const double _v0 = x64;
+    const double _v1 = x65;
+    const double _v2 = x66;
+    const double x67 = (_v0*_v0);
+    const double x68 = (_v1*_v1);
+    const double x69 = (_v2*_v2);
+    const double _f = 2.0/((1.0) + x67 + x68 + x69);
+    const double x70 = _f*_v2;
+    const double x71 = S12*x70;
+    const double x72 = S13*_f;
+    const double x73 = S12*_f;
+    const double x74 = _v0*x73;
+    const double x75 = S13*x70;
+    const double x76 = S11*_f;
+    const double x77 = S11*x70;
+    const double x78 = _v1*x76;
+    const double x79 = S22*x70;
+    const double x80 = S23*_f;
+    const double x81 = S22*_f;
+    const double x82 = _v0*x81;
+    const double x83 = S23*x70;
+    const double x84 = S21*_f;
+    const double x85 = S21*x70;
+    const double x86 = _v1*x84;
+    const double x87 = S32*x70;
+    const double x88 = S33*_f;
+    const double x89 = S32*_f;
+    const double x90 = _v0*x89;
+    const double x91 = S33*x70;
+    const double x92 = S31*_f;
+    const double x93 = S31*x70;
+    const double x94 = _v1*x92;
+    const double _Sn0 = S11 + _v0*x75 + _v1*x74 + x71 - _v1*x72 - x68*x76 - x69*x76;
+    const double _Sn1 = S12 + _v0*x72 + _v0*x78 + _v1*x75 - x67*x73 - x69*x73 - x77;
+    const double _Sn2 = S13 + _v0*x77 + _v1*x71 + x78 - x67*x72 - x68*x72 - x74;
+    const double _Sn3 = S21 + _v0*x83 + _v1*x82 + x79 - _v1*x80 - x68*x84 - x69*x84;
+    const double _Sn4 = S22 + _v0*x80 + _v0*x86 + _v1*x83 - x67*x81 - x69*x81 - x85;
+    const double _Sn5 = S23 + _v0*x85 + _v1*x79 + x86 - x67*x80 - x68*x80 - x82;
+    const double _Sn6 = S31 + _v0*x91 + _v1*x90 + x87 - _v1*x88 - x68*x92 - x69*x92;
+    const double _Sn7 = S32 + _v0*x88 + _v0*x94 + _v1*x91 - x67*x89 - x69*x89 - x93;
+    const double _Sn8 = S33 + _v0*x93 + _v1*x87 + x94 - x67*x88 - x68*x88 - x90;
+    step[0] = _w0;
+    step[1] = _w1;
+    step[2] = _w2;
+    atan2_y[0] = _Sn7;
+    atan2_y[1] = -_Sn6;
+    atan2_y[2] = _Sn3;
+    atan2_x[0] = _Sn8;
+    atan2_x[1] = sqrt((_Sn0*_Sn0) + (_Sn3*_Sn3));
+    atan2_x[2] = _Sn0;
+    *residual = ((1.0/2.0))*sqrt((_ra0*_ra0) + (_ra1*_ra1) + (_ra2*_ra2) + (_ra3*_ra3));
+    *redundancy = _inv_n*(_n0*_ra0 + _n1*_ra1 + _n2*_ra2 + _n3*_ra3);
+    null[0] = _inv_n*_n0;
+    null[1] = _inv_n*_n1;
+    null[2] = _inv_n*_n2;
+    null[3] = _inv_n*_n3;
+    *mirror_bound = (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3);
+    minors[0] = _H00;
+    minors[1] = _adj22;
+    minors[2] = _det;
     *s11 = _Sn0;
     *s12 = _Sn1;
     *s13 = _Sn2;

@@ -159,10 +159,12 @@ def test_converged_polish_leaves_no_explained_residual(symmetric):
 
 
 def test_certified_fast_pass_leaves_no_explained_residual(general30):
-    """The general model's fast pass certifies at |step_i| <= CERTIFY_TOL = 1e-10 rad: the
-    explained residual of a certified sample is below 2e-11 m (20 000 poses at +-30 deg,
-    leg noise 0, 10 and 100 um; measured 1.1e-11 m), so a bound of ACCEPT_FACTOR sigma on
-    it binds only for sigma below ~5e-12 m."""
+    """The general model's fast pass certifies at a Newton step |step_i| <= NEWTON_TOL =
+    3e-8 rad, applied, its leg check the residual after the step to second order (the
+    null vector at the pose before it): the explained residual of a certified sample is
+    below 5e-11 m (20 000 poses at +-30 deg, leg noise 0, 10 and 100 um; measured
+    3.2e-11 m), so a bound of ACCEPT_FACTOR sigma on it binds only for sigma below
+    ~1e-11 m."""
     from shoulder_sym.kinematics import general as gk
 
     g = general30._general
@@ -175,4 +177,4 @@ def test_certified_fast_pass_leaves_no_explained_residual(general30):
         e = np.sqrt(np.maximum(4 * p.residual**2 - p.redundancy**2, 0.0))[p.certified]
         worst, certified = max(worst, float(e.max())), certified + int(p.certified.sum())
     assert certified > 20000
-    assert worst <= 2e-11
+    assert worst <= 5e-11

@@ -27,7 +27,7 @@ def backends():
     return ["numpy", "c"] if cbackend.available() else ["numpy"]
 
 
-@pytest.mark.parametrize("attach, k", [(1e-4, 2), (1e-3, 2), (3e-3, 3)])
+@pytest.mark.parametrize("attach, k", [(1e-4, 1), (1e-3, 2), (3e-3, 3)])
 def test_steps_chosen_when_built(attach, k):
     """The smallest k that leaves at most EXTEND_SHARE of seeded exact poses at +-30 deg
     uncertified (k - 1 leaves more)."""
@@ -131,14 +131,21 @@ def test_second_minimum_within_the_noise_is_not_the_answer():
     """Exact legs at +-60 deg where Gauss-Newton ends in a second minimum 0.02 rad from the
     truth, within the noise of it (Cramer-Rao distance < DISTINCT_FACTOR) but fitting the
     legs worse (residual ~1e-6 m): the candidate that fits better is the answer (found in
-    the 1e5-pose trust cells; before this rule these six came back OK 0.012-0.020 rad off)."""
+    the 1e5-pose trust cells; before this rule these six came back OK 0.012-0.020 rad off).
+    One of them (11560 of the 1 mm robot) is SINGULAR where the fast pass does not
+    certify: the current solver then ends at the truth, and the two minima are 6.04
+    Cramer-Rao units apart measured there (just over DISTINCT_FACTOR = 6): two distinct
+    poses within the noise, never an OK answer at the wrong one."""
     cases = ((1e-3, [9047, 11560, 84591]), (3e-3, [21893, 59050, 61361]))
     for attach, idx in cases:
         sh = Shoulder.from_legs(robot(attach), half_range=H60)
         th = poses(100_000, H60, seed=8)[idx]
         for be in backends():
-            res = sh.fk(sh.ik(th), backend=be)
-            assert res.ok.all() and np.max(np.abs(res.theta - th)) <= 1e-12
+            res = sh.fk(sh.ik(th), backend=be, errors="status")
+            assert set(np.unique(res.status)) <= {Status.OK, Status.SINGULAR}
+            assert res.ok.sum() >= len(idx) - 1
+            assert np.max(np.abs(res.theta[res.ok] - th[res.ok])) <= 1e-12
+            assert np.max(np.abs(res.raw_theta - th)) <= 1e-12
 
 
 def _full_rules(monkeypatch):
@@ -193,25 +200,30 @@ def test_extension_and_screen_agree_with_the_full_rules(sigma, monkeypatch):
 
 
 def test_extension_takes_the_steps_a_larger_k_would():
-    """A sample the pass leaves uncertified ends where a pass with more steps ends (the same
-    kernels), bit for bit in numpy."""
+    """A sample the pass leaves uncertified (100 um noise: Gauss-Newton's linear rate) ends
+    where one more Newton check from the pass's applied rotation ends (the same kernels),
+    bit for bit in numpy; the extension certifies almost all of them."""
+    from shoulder_sym.generated import kinematics as gen
+
     sh = Shoulder.from_legs(robot(1e-3))
     e = sh._general
-    rho = sh.ik(poses(3000, H30, seed=13)) + np.random.default_rng(14).normal(0, 1e-5,
+    rho = sh.ik(poses(3000, H30, seed=13)) + np.random.default_rng(14).normal(0, 1e-4,
                                                                                 (3000, 4))
     S = np.empty((3000, 9))
     p = general.fast_pass(e._m, e.steps, rho, None, S)
     off = np.asarray(e._m[24:])
-    code = general.classify(p, rho, off, 1e-5, 5.0, H30, e.model_error)
+    code = general.classify(p, rho, off, 1e-4, 5.0, H30, e.model_error)
     ext = np.flatnonzero(code == general.EXTEND)
-    assert ext.size > 500
-    general.extend(e._m, rho, p, S, code, off, 1e-5, 5.0, H30, e.model_error, True)
+    assert ext.size > 300
+    applied = S[ext].copy()
+    general.extend(e._m, rho, p, S, code, off, 1e-4, 5.0, H30, e.model_error, True)
     assert np.all(code[ext] != general.EXTEND) and np.mean(code[ext] == general.RESOLVE) < 0.01
-    q = general.fast_pass(e._m, e.steps + 1, rho[ext])
-    one = q.certified  # certified after exactly one more step: the same bits
-    assert one.sum() > 0.5 * ext.size
-    assert np.array_equal(p.theta[ext[one]], q.theta[one])
-    assert np.array_equal(p.residual[ext[one]], q.residual[one])
+    chk = gen.general_fk_newton(*general.constants(e._m)[3],
+                                *np.ascontiguousarray(rho[ext].T), *applied.T)
+    one = general.newton_certified(chk.step, chk.minors)  # after exactly one more
+    assert one.sum() > 0.9 * ext.size
+    assert np.array_equal(p.theta[ext[one]], np.arctan2(chk.atan2_y, chk.atan2_x)[one])
+    assert np.array_equal(p.residual[ext[one]], chk.residual[one])
 
 
 def test_single_sample_fast_paths_on_a_general_model():
@@ -282,7 +294,7 @@ def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
               p.theta[idx] * np.array([-1.0, -1.0, 1.0]))
     harmful = []
     for start in starts:
-        th, cv, res, red, _ = general.polish(e._m, rho[idx], start, general.SCREEN_STEPS)
+        th, cv, res, red, _, _ = general.polish(e._m, rho[idx], start, general.SCREEN_STEPS)
         with np.errstate(invalid="ignore"):
             passes = cv & (np.abs(red) <= 5.0 * sigma) & (
                 np.sqrt(np.maximum(4 * res**2 - red**2, 0.0)) <= schema.ACCEPT_FACTOR * sigma)
@@ -332,3 +344,91 @@ def test_c_general_fk_runs_on_a_small_thread_stack():
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+
+
+def _cayley(w):
+    """R(w) of derivation/general_fk.py (v = w / 2), an independent numpy form."""
+    v = np.asarray(w, dtype=float) / 2
+    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + 2 * (V + V @ V) / (1 + v @ v)
+
+
+def _cost(model, rho, S, w):
+    """|rho - o - |S R(w) p_i - a_i||^2 / 2, from the model's points (an oracle)."""
+    R = S @ _cayley(w)
+    legs = np.linalg.norm(model.platform @ R.T - model.base, axis=-1)
+    return 0.5 * np.sum((rho - model.offset - legs) ** 2)
+
+
+def test_newton_check_is_newtons_step_on_the_leg_cost():
+    """The check kernel's step is the Newton step of |r|^2 / 2 in body rates: against a
+    central-difference gradient and Hessian of the cost from the model's points (h = 1e-4
+    rad, relative error ~1e-8), at poses 2e-3 rad off the truth with 1 mm of leg noise
+    (where Newton and Gauss-Newton differ by ~1e-2 of the step); its minors are H's
+    leading principal minors."""
+    from shoulder_sym.generated import kinematics as gen
+
+    sh = Shoulder.from_legs(robot(1e-3))
+    model, e = sh.model, sh._general
+    rng = np.random.default_rng(21)
+    th = poses(20, H30, seed=22)
+    rho = sh.ik(th) + rng.normal(0, 1e-3, (20, 4))
+    kn = general.constants(e._m)[3]
+    h = 1e-4
+    eye = np.eye(3)
+    worst = gap = 0.0
+    for t, r in zip(th + rng.normal(0, 2e-3, th.shape), rho, strict=True):
+        S = np.stack(gen.general_fk_rotation(*t)).reshape(3, 3)
+        chk = gen.general_fk_newton_scalar(*kn, *r, *S.ravel())
+        f = lambda w: _cost(model, r, S, w)  # noqa: E731
+        g = np.array([(f(h * d) - f(-h * d)) / (2 * h) for d in eye])
+        H = np.array([[(f(h * (a + b)) - f(h * (a - b)) - f(h * (b - a)) + f(-h * (a + b)))
+                       / (4 * h * h) for b in eye] for a in eye])
+        w = -np.linalg.solve(H, g)
+        worst = max(worst, np.max(np.abs(np.array(chk[0]) - w)) / np.max(np.abs(w)))
+        minors = (H[0, 0], np.linalg.det(H[:2, :2]), np.linalg.det(H))
+        np.testing.assert_allclose(chk[7], minors, rtol=1e-5)
+        gn = np.linalg.solve(sum(np.outer(j, j) for j in _fd_jac(model, S, h)),
+                             _fd_jac(model, S, h).T @ (r - model.offset - _legs(model, S)))
+        gap = max(gap, np.max(np.abs(gn - w)) / np.max(np.abs(w)))
+    assert worst <= 1e-5
+    assert gap > 1e-3  # the test tells Newton from Gauss-Newton here
+
+
+def _legs(model, S):
+    return np.linalg.norm(model.platform @ S.T - model.base, axis=-1)
+
+
+def _fd_jac(model, S, h):
+    """d legs / dw (4, 3) by central differences."""
+    return np.stack([(_legs(model, S @ _cayley(h * d)) - _legs(model, S @ _cayley(-h * d)))
+                     / (2 * h) for d in np.eye(3)], axis=-1)
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-4, 1e-3])
+def test_certified_answers_converged_quadratically(noise):
+    """A certified fast-pass answer is the minimum to ~1e-14 rad also on noisy legs (where
+    Gauss-Newton's rate is linear: 2.5e-3 at 100 um): one more Newton step from its
+    applied rotation is below 1e-13 rad."""
+    from shoulder_sym.generated import kinematics as gen
+
+    sh = Shoulder.from_legs(robot(1e-3))
+    e = sh._general
+    rho = sh.ik(poses(4000, H30, seed=23)) + np.random.default_rng(24).normal(0, noise,
+                                                                                (4000, 4))
+    S = np.empty((4000, 9))
+    p = general.fast_pass(e._m, e.steps, rho, None, S)
+    assert p.certified.mean() > 0.1
+    chk = gen.general_fk_newton(*general.constants(e._m)[3],
+                                *np.ascontiguousarray(rho[p.certified].T), *S[p.certified].T)
+    assert np.max(np.abs(chk.step)) <= 1e-13
+
+
+def test_newton_certification_needs_a_minimum():
+    """The Newton check certifies only where the Newton matrix is positive definite (a
+    minimum, not a saddle that Newton's step also leads to): every leading minor > 0."""
+    step = np.zeros((4, 3))
+    minors = np.array([[1.0, 1.0, 1.0], [-1.0, 1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, 0.0]])
+    assert general.newton_certified(step, minors).tolist() == [True, False, False, False]
+    step[0, 2] = 2 * general.NEWTON_TOL
+    assert not general.newton_certified(step, minors)[0]

@@ -24,7 +24,7 @@
 typedef struct {
     double S[9][GENERAL_BLOCK];
     double y[3][GENERAL_BLOCK], x[3][GENERAL_BLOCK], theta[3][GENERAL_BLOCK];
-    double step[3][GENERAL_BLOCK];
+    double step[3][GENERAL_BLOCK], minors[3][GENERAL_BLOCK];
     double residual[GENERAL_BLOCK], redundancy[GENERAL_BLOCK], null[4][GENERAL_BLOCK];
     double mirror[GENERAL_BLOCK], alt[2][GENERAL_BLOCK], qc[4][GENERAL_BLOCK];
     double reach[2][GENERAL_BLOCK], sin_angle[2][GENERAL_BLOCK];
@@ -43,6 +43,7 @@ void shoulder_general_init(shoulder_general *g, const double parameters[28], int
     shoulder_gen_general_fk_seed_constants(g->legs.model, g->kseed);
     shoulder_gen_general_fk_step_constants(g->legs.model, g->kstep);
     shoulder_gen_general_fk_check_constants(g->legs.model, g->kcheck);
+    shoulder_gen_general_fk_newton_constants(g->legs.model, g->knewton);
     g->steps = steps < 0 ? 0 : steps;
     g->model_err = model_err;
 }
@@ -110,8 +111,8 @@ static void step_pass(const double *restrict k_in, size_t n, const double *restr
     }
 }
 
-/* Pass 3: the check (the next step, leg check, mirror bound, atan2 arguments); the step is
- * applied: b->S becomes S R(w). */
+/* The Gauss-Newton check of the polish (the next step, leg check, mirror bound, atan2
+ * arguments); the step is applied: b->S becomes S R(w). */
 GENERAL_PASS
 static void check_pass(const double *restrict k_in, size_t n, const double *restrict rho,
                        general_block *restrict b)
@@ -131,6 +132,40 @@ static void check_pass(const double *restrict k_in, size_t n, const double *rest
                                       &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6], &Sn[7], &Sn[8]);
         for (j = 0; j < 3; ++j) {
             b->step[j][i] = w[j];
+            b->y[j][i] = ay[j];
+            b->x[j][i] = ax[j];
+        }
+        for (j = 0; j < 4; ++j) b->null[j][i] = nl[j];
+        for (j = 0; j < 9; ++j) b->S[j][i] = Sn[j];
+        b->residual[i] = res;
+        b->redundancy[i] = red;
+        b->mirror[i] = mb;
+    }
+}
+
+/* Pass 3: the Newton check (the step and the Newton matrix's minors, leg check after the
+ * step, mirror bound, atan2 arguments); the step is applied: b->S becomes S R(w). */
+GENERAL_PASS
+static void newton_pass(const double *restrict k_in, size_t n, const double *restrict rho,
+                        general_block *restrict b)
+{
+    double k[SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE];
+    size_t i;
+    for (i = 0; i < SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
+    for (i = 0; i < n; ++i) {
+        double r[4], S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, mn[3], Sn[9];
+        int j;
+        r[0] = rho[4 * i];
+        r[1] = rho[4 * i + 1];
+        r[2] = rho[4 * i + 2];
+        r[3] = rho[4 * i + 3];
+        for (j = 0; j < 9; ++j) S[j] = b->S[j][i];
+        shoulder_gen_general_fk_newton(k, r, S, w, ay, ax, &res, &red, nl, &mb, mn, &Sn[0],
+                                       &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6], &Sn[7],
+                                       &Sn[8]);
+        for (j = 0; j < 3; ++j) {
+            b->step[j][i] = w[j];
+            b->minors[j][i] = mn[j];
             b->y[j][i] = ay[j];
             b->x[j][i] = ax[j];
         }
@@ -484,11 +519,21 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
     return status;
 }
 
+/* The polish's Gauss-Newton check certified lane i. */
 static int certified_at(const general_block *b, size_t i)
 {
     return fabs(b->step[0][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
            && fabs(b->step[1][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
            && fabs(b->step[2][i]) <= SHOULDER_GENERAL_CERTIFY_TOL;
+}
+
+/* The Newton check certified sample i (general.newton_certified). */
+static int newton_certified_at(const general_block *b, size_t i)
+{
+    return fabs(b->step[0][i]) <= SHOULDER_GENERAL_NEWTON_TOL
+           && fabs(b->step[1][i]) <= SHOULDER_GENERAL_NEWTON_TOL
+           && fabs(b->step[2][i]) <= SHOULDER_GENERAL_NEWTON_TOL && b->minors[0][i] > 0.0
+           && b->minors[1][i] > 0.0 && b->minors[2][i] > 0.0;
 }
 
 /* general.py's classify over samples [0, m) of the block: what each needs after its pass
@@ -506,7 +551,7 @@ static void classify_pass(const shoulder_general *restrict g, size_t m,
     const double mirror2 = mirror_screen * mirror_screen;
     const double bound = half_range + SHOULDER_WORKSPACE_TOL;
     const double accept = SHOULDER_ACCEPT_FACTOR * sigma, fs = factor * sigma;
-    const double tol = SHOULDER_GENERAL_CERTIFY_TOL, sw = SHOULDER_CIRCLE_SWITCH;
+    const double tol = SHOULDER_GENERAL_NEWTON_TOL, sw = SHOULDER_CIRCLE_SWITCH;
     const int to_screen = started || g->model_err == INFINITY ? GENERAL_RESOLVE : GENERAL_SCREEN;
     size_t i;
     for (i = 0; i < m; ++i) {
@@ -520,7 +565,8 @@ static void classify_pass(const shoulder_general *restrict g, size_t m,
                            & (b->reach[0][i] > 0.0) & (b->reach[1][i] > 0.0);
         const int base = valid & (started | cramer);
         const int cert = (fabs(b->step[0][i]) <= tol) & (fabs(b->step[1][i]) <= tol)
-                         & (fabs(b->step[2][i]) <= tol);
+                         & (fabs(b->step[2][i]) <= tol) & (b->minors[0][i] > 0.0)
+                         & (b->minors[1][i] > 0.0) & (b->minors[2][i] > 0.0);
         const int core = (sqrt(e2 > 0.0 ? e2 : 0.0) <= accept)
                          & (fabs(b->redundancy[i]) <= fs) & (fabs(b->theta[0][i]) <= bound)
                          & (fabs(b->theta[1][i]) <= bound) & (fabs(b->theta[2][i]) <= bound);
@@ -540,6 +586,7 @@ static void take_lane(general_block *b, size_t i, const general_block *l, size_t
     int k;
     for (k = 0; k < 3; ++k) {
         b->step[k][i] = l->step[k][j];
+        b->minors[k][i] = l->minors[k][j];
         b->y[k][i] = l->y[k][j];
         b->x[k][i] = l->x[k][j];
     }
@@ -576,9 +623,9 @@ static void extend(const shoulder_general *g, general_block *b, size_t m, const 
     }
     for (it = 0; it < SHOULDER_GENERAL_EXTEND_ITER && nl > 0; ++it) {
         size_t keep = 0;
-        check_pass(g->kcheck, nl, l->rho, l);
+        newton_pass(g->knewton, nl, l->rho, l);
         for (j = 0; j < nl; ++j) {
-            if (certified_at(l, j)) {
+            if (newton_certified_at(l, j)) {
                 take_lane(b, l->at[j], l, j);
                 done[nd++] = l->at[j];
             } else if (all_finite_col(l, j)) {
@@ -607,21 +654,38 @@ static void extend(const shoulder_general *g, general_block *b, size_t m, const 
 }
 
 /* Polish the candidate lanes of l (their S, legs and owners set): SHOULDER_GENERAL_SCREEN_STEPS
- * plain steps, then the check kernel until each certifies, LEGMODEL_MAX_ITER steps in all
+ * plain steps (a lane back at its owner's answer stops: returned), then the check kernel
+ * until each certifies, LEGMODEL_MAX_ITER steps in all
  * (general.py's polish with plain steps); an owner i of b gets
  * harmful[i] = 1 when one of its candidates certifies, passes the acceptance rules and is
  * not the answer itself (some angle more than SHOULDER_GENERAL_SAME_TOL away). */
+/* Lane j of l has come back to its owner's answer in b: every entry of its rotation within
+ * SHOULDER_GENERAL_NEAR_TOL of S(answer) (general.polish's `returned`). */
+static int returned(const general_block *b, const general_block *l, size_t j)
+{
+    const size_t i = l->at[j];
+    const double th[3] = {b->theta[0][i], b->theta[1][i], b->theta[2][i]};
+    double H[9];
+    int k;
+    shoulder_gen_general_fk_rotation(th, &H[0], &H[1], &H[2], &H[3], &H[4], &H[5], &H[6], &H[7],
+                                     &H[8]);
+    for (k = 0; k < 9; ++k) {
+        if (!(fabs(l->S[k][j] - H[k]) <= SHOULDER_GENERAL_NEAR_TOL)) return 0;
+    }
+    return 1;
+}
+
 static void polish_lanes(const shoulder_general *g, const general_block *b, general_block *l,
                          size_t nl, double sigma, double factor, unsigned char *harmful)
 {
     double py[3][GENERAL_BLOCK], px[3][GENERAL_BLOCK], pt[3][GENERAL_BLOCK];
     size_t j, owner[GENERAL_BLOCK];
     int it, k;
-    if (nl) {
+    if (nl) { /* the plain steps; a candidate back at its answer stops there, harmless */
         size_t keep = 0;
         for (it = 0; it < SHOULDER_GENERAL_SCREEN_STEPS; ++it) step_pass(g->kstep, nl, l->rho, l);
         for (j = 0; j < nl; ++j) {
-            if (all_finite_col(l, j)) copy_lane(l, keep++, j);
+            if (all_finite_col(l, j) && !returned(b, l, j)) copy_lane(l, keep++, j);
         }
         nl = keep;
     }
@@ -726,6 +790,7 @@ static void screen(const shoulder_general *g, general_block *b, size_t m, const 
 static void seeded_answer(const shoulder_general *g, const double r[4], double th[3])
 {
     double S[9], T[9], qc[4], reach[2], sa[2], alt[2], w[3], ay[3], ax[3], res, red, nl[4], mb;
+    double mn[3];
     int j, k;
     shoulder_gen_general_fk_seed(g->kseed, r, &S[0], &S[1], &S[2], &S[3], &S[4], &S[5], &S[6],
                                  &S[7], &S[8], qc, reach, sa, alt);
@@ -734,8 +799,8 @@ static void seeded_answer(const shoulder_general *g, const double r[4], double t
                                      &T[6], &T[7], &T[8]);
         for (k = 0; k < 9; ++k) S[k] = T[k];
     }
-    shoulder_gen_general_fk_check(g->kcheck, r, S, w, ay, ax, &res, &red, nl, &mb, &T[0], &T[1],
-                                  &T[2], &T[3], &T[4], &T[5], &T[6], &T[7], &T[8]);
+    shoulder_gen_general_fk_newton(g->knewton, r, S, w, ay, ax, &res, &red, nl, &mb, mn, &T[0],
+                                   &T[1], &T[2], &T[3], &T[4], &T[5], &T[6], &T[7], &T[8]);
     for (k = 0; k < 3; ++k) th[k] = atan2(ay[k], ax[k]);
 }
 
@@ -769,7 +834,7 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
         seed_pass(g->kseed, m, r, &b);
         if (theta0) start_pass(m, theta0 + 3 * s, &b);
         for (j = 0; j < g->steps; ++j) step_pass(g->kstep, m, r, &b);
-        check_pass(g->kcheck, m, r, &b);
+        newton_pass(g->knewton, m, r, &b);
         for (j = 0; j < 3; ++j) shoulder_atan2_n(m, b.y[j], b.x[j], b.theta[j], 1);
         classify_pass(g, m, r, &b, started, sigma, factor, half_range, code);
         for (i = 0; i < m; ++i) any_extend |= code[i] == GENERAL_EXTEND;
@@ -814,8 +879,8 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
                 for (k = 0; k < 4; ++k) qc[k] = b.qc[k][i];
                 if (theta0) seeded_answer(g, ri, seeded_th); /* one more candidate */
                 st = resolve(g, ri, theta0 ? theta0 + 3 * (s + i) : NULL, seeded_th,
-                             certified_at(&b, i), cramer, alt, qc, sigma, factor, half_range,
-                             th, &res, &red, nl);
+                             newton_certified_at(&b, i), cramer, alt, qc, sigma, factor,
+                             half_range, th, &res, &red, nl);
             }
             {
                 shoulder_fk_result *o = &out[s + i];

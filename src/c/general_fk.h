@@ -4,8 +4,9 @@
  *
  * Per sample: the generated seed (closed form of the nearest symmetric model, one model
  * correction, closed form again), `steps` generated Gauss-Newton steps on the rotation
- * matrix, the generated check pass (the next step certifies convergence, <=
- * SHOULDER_GENERAL_CERTIFY_TOL rad; the leg check; the mirror's leg-gap bound), atan2.
+ * matrix, the generated Newton check pass (its step certifies convergence, <=
+ * SHOULDER_GENERAL_NEWTON_TOL rad with a positive definite Newton matrix; the leg check;
+ * the mirror's leg-gap bound), atan2.
  * A sample that certainly passes every check is answered there; the others take the
  * current solver (src/c/legmodel.c) where the pass did not certify, and the symmetric
  * path's trust rules on the general model: acceptance over the four legs, the ambiguity
@@ -32,6 +33,7 @@ typedef struct {
     double kseed[SHOULDER_GEN_GENERAL_FK_SEED_CONSTANTS_SIZE];
     double kstep[SHOULDER_GEN_GENERAL_FK_STEP_CONSTANTS_SIZE];
     double kcheck[SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE];
+    double knewton[SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE];
     int steps;        /* Gauss-Newton steps of the fast pass (>= 0) */
     double model_err; /* screen allowance for the nearest symmetric model's error (m) */
 } shoulder_general;

@@ -8,9 +8,14 @@ The route (kernels: derivation/general_fk.py):
    that pose subtracted, the closed form again;
 2. ``k`` x ``general_fk_step``: Gauss-Newton on the rotation matrix (analytic Jacobian in
    body rates, 3x3 normal equations by cofactors, Cayley update: no trigonometry);
-3. ``general_fk_check``: the next step's size certifies convergence (every component
-   <= :data:`CERTIFY_TOL` rad), the step is applied, and the leg check, the mirror's
-   leg-gap bound and the atan2 arguments come out of the same pass; one atan2 pass.
+3. ``general_fk_newton``: a Newton step (Gauss-Newton's normal matrix plus the legs'
+   second derivatives weighted by their residuals: quadratic on noisy legs too, where
+   Gauss-Newton converges linearly); its size certifies convergence (every component
+   <= :data:`NEWTON_TOL` rad, and the Newton matrix positive definite: a minimum), the
+   step is applied, and the leg check (after the step), the mirror's leg-gap bound and
+   the atan2 arguments come out of the same pass; one atan2 pass.  The polish of
+   candidates (:func:`polish`) uses ``general_fk_check`` instead, Gauss-Newton certified
+   at :data:`CERTIFY_TOL` (a descent from far starts, where Newton may head for a saddle).
 
 ``k`` is chosen when the model is built (:func:`choose_steps`: the smallest k that
 certifies all but EXTEND_SHARE of seeded exact poses over the declared workspace).  After
@@ -61,11 +66,15 @@ MAX_ITER = schema.LEGMODEL_MAX_ITER
 #: A sample's pass certifies convergence when every component of the next Gauss-Newton
 #: step is at most this (rad): far below any leg noise, and the step is applied.
 CERTIFY_TOL = schema.GENERAL_CERTIFY_TOL
+#: The fast pass's Newton check certifies at this step size (rad).
+NEWTON_TOL = schema.GENERAL_NEWTON_TOL
 #: A sample the fast pass did not certify takes up to this many more steps (:func:`extend`).
 EXTEND_ITER = schema.GENERAL_EXTEND_ITER
 #: A polished screen candidate this close (rad, every angle) to the answer is the answer's
 #: own minimum (:func:`screen`).
 SAME_TOL = schema.GENERAL_SAME_TOL
+#: A screened candidate this close to the answer after its plain steps is the answer's.
+NEAR_TOL = schema.GENERAL_NEAR_TOL
 #: Plain steps of a screened candidate before its polish checks each step (:func:`screen`).
 SCREEN_STEPS = schema.GENERAL_SCREEN_STEPS
 #: :func:`choose_steps` tries k = 1..MAX_STEPS.
@@ -90,10 +99,20 @@ MODEL_ERROR_MARGIN = 1.25
 
 @lru_cache(maxsize=64)
 def constants(params: tuple) -> tuple:
-    """(seed, step, check) model constants of the generated kernels, once per model."""
+    """(seed, step, check, newton) model constants of the generated kernels, once per
+    model."""
     return tuple(tuple(float(v) for v in f(*params)) for f in
                  (gen.general_fk_seed_constants, gen.general_fk_step_constants,
-                  gen.general_fk_check_constants))
+                  gen.general_fk_check_constants, gen.general_fk_newton_constants))
+
+
+def newton_certified(step: np.ndarray, minors: np.ndarray) -> np.ndarray:
+    """(n) bool: the Newton check certifies - every |step_i| <= NEWTON_TOL rad (n, 3) and
+    every leading minor of the Newton matrix > 0 (n, 3)."""
+    step = np.abs(step)
+    return ((step[:, 0] <= NEWTON_TOL) & (step[:, 1] <= NEWTON_TOL)
+            & (step[:, 2] <= NEWTON_TOL) & (minors[:, 0] > 0) & (minors[:, 1] > 0)
+            & (minors[:, 2] > 0))
 
 
 class Pass(NamedTuple):
@@ -119,7 +138,7 @@ def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None, rotation=None
     out = Pass(np.empty((n, 3)), np.empty(n), np.empty(n), np.empty((n, 4)),
                np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty((n, 2)),
                np.empty((n, 4)), np.empty(n))
-    ks, kst, kc = constants(params)
+    ks, kst, _, kn = constants(params)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
         cols = tuple(np.ascontiguousarray(rho[s:e].T))
@@ -131,11 +150,9 @@ def fast_pass(params: tuple, k: int, rho: np.ndarray, theta0=None, rotation=None
                 S = gen.general_fk_rotation(*np.ascontiguousarray(theta0[s:e].T))
             for _ in range(k):
                 S = gen.general_fk_step(*kst, *cols, *S)
-            chk = gen.general_fk_check(*kc, *cols, *S)
+            chk = gen.general_fk_newton(*kn, *cols, *S)
             out.theta[s:e] = np.arctan2(chk.atan2_y, chk.atan2_x)
-            cert = np.abs(chk.step[:, 0]) <= CERTIFY_TOL
-            cert &= np.abs(chk.step[:, 1]) <= CERTIFY_TOL
-            cert &= np.abs(chk.step[:, 2]) <= CERTIFY_TOL
+            cert = newton_certified(chk.step, chk.minors)
             sw = schema.CIRCLE_SWITCH
             cramer = (np.abs(seed.sin_angle[:, 0]) >= sw) & (np.abs(seed.sin_angle[:, 1]) >= sw)
             cramer &= (seed.reach[:, 0] > 0) & (seed.reach[:, 1] > 0)
@@ -194,7 +211,7 @@ def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: 
     """The samples marked EXTEND take up to EXTEND_ITER more steps (the check kernel from
     their applied S) until one certifies; ``p`` is updated there and they are classified
     again, the others are RESOLVE (in place)."""
-    kc = constants(params)[2]
+    kn = constants(params)[3]
     idx = np.flatnonzero(code == EXTEND)
     code[idx] = RESOLVE
     idx = idx[forward.rows_all(np.isfinite(rotation[idx]))]
@@ -205,10 +222,8 @@ def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: 
         for _ in range(EXTEND_ITER):
             if idx.size == 0:
                 break
-            chk = gen.general_fk_check(*kc, *cols, *S.T)
-            step = np.abs(chk.step)
-            cert = (step[:, 0] <= CERTIFY_TOL) & (step[:, 1] <= CERTIFY_TOL) \
-                & (step[:, 2] <= CERTIFY_TOL)
+            chk = gen.general_fk_newton(*kn, *cols, *S.T)
+            cert = newton_certified(chk.step, chk.minors)
             if cert.any():
                 i = idx[cert]
                 p.theta[i] = np.arctan2(chk.atan2_y[cert], chk.atan2_x[cert])
@@ -265,13 +280,14 @@ def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
     at, start = np.concatenate(rows), np.concatenate(starts)
     harmful = np.zeros(rho.shape[0], dtype=bool)
     if at.size:
-        cth, ccv, cres, cred, _ = polish(params, rho[at], start, SCREEN_STEPS)
+        cth, ccv, cres, cred, _, back = polish(params, rho[at], start, SCREEN_STEPS,
+                                               p.theta[at])
         with np.errstate(invalid="ignore"):
             passes = ccv & (np.abs(cred) <= factor * sigma) & (
                 np.sqrt(np.maximum(4 * cres**2 - cred**2, 0.0))
                 <= schema.ACCEPT_FACTOR * sigma)
             same = forward.rows_all(np.abs(cth - p.theta[at]) <= SAME_TOL)
-        harmful[at[passes & ~same]] = True
+        harmful[at[passes & ~same & ~back]] = True
     code[idx] = np.where(harmful[idx], RESOLVE, ANSWER)
 
 
@@ -382,22 +398,23 @@ def _one(params, k, r, sigma, factor, half_range, model_err):
     array kernels, bit for bit; :func:`extend`'s steps where the pass did not certify):
     general_fk's outputs where :func:`classify` would answer it, else None (the caller
     takes the array path)."""
-    ks, kst, kc = constants(params)
+    ks, kst, _, kn = constants(params)
     try:
         seed = gen.general_fk_seed_scalar(*ks, *r)
         S = seed[:9]
         for _ in range(k):
             S = gen.general_fk_step_scalar(*kst, *r, *S)
-        chk = gen.general_fk_check_scalar(*kc, *r, *S)
-        tol, sw = CERTIFY_TOL, schema.CIRCLE_SWITCH
+        chk = gen.general_fk_newton_scalar(*kn, *r, *S)
+        tol, sw = NEWTON_TOL, schema.CIRCLE_SWITCH
         for _ in range(EXTEND_ITER + 1):  # extend's steps, as on an array
-            step = chk[0]
-            if abs(step[0]) <= tol and abs(step[1]) <= tol and abs(step[2]) <= tol:
+            step, mn = chk[0], chk[7]
+            if (abs(step[0]) <= tol and abs(step[1]) <= tol and abs(step[2]) <= tol
+                    and mn[0] > 0 and mn[1] > 0 and mn[2] > 0):
                 break
             S = chk[-9:]
             if not all(math.isfinite(v) for v in S):
                 return None
-            chk = gen.general_fk_check_scalar(*kc, *r, *S)
+            chk = gen.general_fk_newton_scalar(*kn, *r, *S)
         else:
             return None
     except (ZeroDivisionError, OverflowError):
@@ -615,7 +632,7 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     singular = np.zeros(m, dtype=bool)
     swapped = np.zeros(m, dtype=bool)
     if at.size:
-        cth, ccv, cres, cred, cnull = polish(params, work[at], start)
+        cth, ccv, cres, cred, cnull, _ = polish(params, work[at], start)
         cfin = forward.rows_all(np.isfinite(cth))
         with np.errstate(invalid="ignore"):
             passes = (ccv & cfin & (np.abs(cred) <= factor * sigma)
@@ -687,15 +704,32 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
 POLISH_MAX_ITER = schema.LEGMODEL_MAX_ITER
 
 
-def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0) -> tuple:
+class Polished(NamedTuple):
+    """:func:`polish`'s result over m candidates: theta (m, 3) rad, converged (m),
+    residual, redundancy (m) m, null (m, 4), returned (m): came back within NEAR_TOL of
+    its ``home`` after the plain steps (not polished further, not converged)."""
+
+    theta: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    redundancy: np.ndarray
+    null: np.ndarray
+    returned: np.ndarray
+
+
+def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
+           home: np.ndarray | None = None) -> Polished:
     """Gauss-Newton on the rotation from ``theta`` (m, 3) rad: ``plain`` steps of the step
     kernel, then the check kernel step by step until the step certifies (<= CERTIFY_TOL),
-    POLISH_MAX_ITER steps in all: (theta, converged, residual, redundancy, null), the leg
-    check at the last S before its step."""
+    POLISH_MAX_ITER steps in all; the leg check at the last S before its step.  ``home``
+    (m, 3) rad, with plain > 0: a candidate whose rotation after the plain steps is within
+    NEAR_TOL of S(home) in every entry has returned to that pose's basin and stops there
+    (``returned``)."""
     m = rho.shape[0]
-    _, kst, kc = constants(params)
+    _, kst, kc, _ = constants(params)
     out_theta = np.full((m, 3), np.nan)
     conv = np.zeros(m, dtype=bool)
+    back = np.zeros(m, dtype=bool)
     res, red, null = np.full(m, np.nan), np.full(m, np.nan), np.full((m, 4), np.nan)
     with np.errstate(all="ignore"):
         S = np.stack(gen.general_fk_rotation(*np.ascontiguousarray(theta.T)), axis=-1)
@@ -708,6 +742,12 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0) ->
                 Sc = gen.general_fk_step(*kst, *cols, *Sc)
             S = np.stack(Sc, axis=-1)
             alive = forward.rows_all(np.isfinite(S))
+            if home is not None:
+                H = np.stack(gen.general_fk_rotation(
+                    *np.ascontiguousarray(home[active].T)), axis=-1)
+                near = forward.rows_all(np.abs(S - H) <= NEAR_TOL)
+                back[active[near]] = True
+                alive &= ~near
             active, S, cols = active[alive], S[alive], cols[:, alive]
         for _ in range(POLISH_MAX_ITER - plain):
             if active.size == 0:
@@ -725,7 +765,7 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0) ->
                 res[i], red[i], null[i] = chk.residual[done], chk.redundancy[done], \
                     chk.null[done]
             active, S, cols = active[alive], Sn[alive], cols[:, alive]
-    return out_theta, conv, res, red, null
+    return Polished(out_theta, conv, res, red, null, back)
 
 
 def grid_starts(half_range: float) -> np.ndarray:

@@ -4,7 +4,7 @@ The general FK screens a certified, accepted sample whose second closed form's r
 alternatives or mirror pose might be a second accepted pose, and polishes those candidates
 (shoulder_sym.kinematics.general.screen).  A candidate whose rotation after the
 GENERAL_SCREEN_STEPS plain Gauss-Newton steps lies within GENERAL_NEAR_TOL of the answer's
-(every entry) stops there as the answer's own ("returned").  This script measures, on
+(every entry of the applied rotation) stops there as the answer's own ("returned").  This script measures, on
 seeded built robots (LegModel.paper() + N(0, attach^2) attachments, N(0, 1 mm^2) offsets,
 the tests' robots) at +-30 deg and legs with noise sigma (the FK's sigma too), over every
 screened candidate: its distance to the answer after the plain steps (max entry of the
@@ -57,15 +57,14 @@ def cell(sh: Shoulder, sigma: float, n: int, seed: int) -> dict:
     starts.append(p.theta[sel] * np.array([-1.0, -1.0, 1.0]))
     at, start = np.concatenate(rows), np.concatenate(starts)
     full = G.polish(e._m, rho[at], start, G.SCREEN_STEPS)
-    fast = G.polish(e._m, rho[at], start, G.SCREEN_STEPS, p.theta[at])
+    fast = G.polish(e._m, rho[at], start, G.SCREEN_STEPS, S[at])
     kst = G.constants(e._m)[1]
     with np.errstate(all="ignore"):
         Sc = gen.general_fk_rotation(*np.ascontiguousarray(start.T))
         cols = tuple(np.ascontiguousarray(rho[at].T))
         for _ in range(G.SCREEN_STEPS):
             Sc = gen.general_fk_step(*kst, *cols, *Sc)
-        home = gen.general_fk_rotation(*np.ascontiguousarray(p.theta[at].T))
-        d = np.max(np.abs(np.stack(Sc, -1) - np.stack(home, -1)), axis=1)
+        d = np.max(np.abs(np.stack(Sc, -1) - S[at]), axis=1)
         explained = np.sqrt(np.maximum(4 * full.residual**2 - full.redundancy**2, 0.0))
         passes = (full.converged & (np.abs(full.redundancy) <= schema.DEFAULT_FACTOR * sigma)
                   & (explained <= schema.ACCEPT_FACTOR * sigma))

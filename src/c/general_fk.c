@@ -580,10 +580,11 @@ static void classify_pass(const shoulder_general *restrict g, size_t m,
     }
 }
 
-/* Move the check values of lane j of l into sample i of b. */
+/* Move the check values and the applied rotation of lane j of l into sample i of b. */
 static void take_lane(general_block *b, size_t i, const general_block *l, size_t j)
 {
     int k;
+    for (k = 0; k < 9; ++k) b->S[k][i] = l->S[k][j];
     for (k = 0; k < 3; ++k) {
         b->step[k][i] = l->step[k][j];
         b->minors[k][i] = l->minors[k][j];
@@ -660,17 +661,13 @@ static void extend(const shoulder_general *g, general_block *b, size_t m, const 
  * harmful[i] = 1 when one of its candidates certifies, passes the acceptance rules and is
  * not the answer itself (some angle more than SHOULDER_GENERAL_SAME_TOL away). */
 /* Lane j of l has come back to its owner's answer in b: every entry of its rotation within
- * SHOULDER_GENERAL_NEAR_TOL of S(answer) (general.polish's `returned`). */
+ * SHOULDER_GENERAL_NEAR_TOL of the answer's applied rotation (general.polish's `returned`). */
 static int returned(const general_block *b, const general_block *l, size_t j)
 {
     const size_t i = l->at[j];
-    const double th[3] = {b->theta[0][i], b->theta[1][i], b->theta[2][i]};
-    double H[9];
     int k;
-    shoulder_gen_general_fk_rotation(th, &H[0], &H[1], &H[2], &H[3], &H[4], &H[5], &H[6], &H[7],
-                                     &H[8]);
     for (k = 0; k < 9; ++k) {
-        if (!(fabs(l->S[k][j] - H[k]) <= SHOULDER_GENERAL_NEAR_TOL)) return 0;
+        if (!(fabs(l->S[k][j] - b->S[k][i]) <= SHOULDER_GENERAL_NEAR_TOL)) return 0;
     }
     return 1;
 }

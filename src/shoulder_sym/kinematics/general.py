@@ -208,9 +208,9 @@ def classify(p: Pass, rho: np.ndarray, offset: np.ndarray, sigma: float, factor:
 
 def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: np.ndarray,
            offset, sigma, factor, half_range, model_err, seeded: bool) -> None:
-    """The samples marked EXTEND take up to EXTEND_ITER more steps (the check kernel from
-    their applied S) until one certifies; ``p`` is updated there and they are classified
-    again, the others are RESOLVE (in place)."""
+    """The samples marked EXTEND take up to EXTEND_ITER more steps (the Newton check from
+    their applied S) until one certifies; ``p`` and ``rotation`` (their applied S) are
+    updated there and they are classified again, the others are RESOLVE (in place)."""
     kn = constants(params)[3]
     idx = np.flatnonzero(code == EXTEND)
     code[idx] = RESOLVE
@@ -230,6 +230,7 @@ def extend(params: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray, code: 
                 p.residual[i], p.redundancy[i] = chk.residual[cert], chk.redundancy[cert]
                 p.null[i], p.mirror_bound[i] = chk.null[cert], chk.mirror_bound[cert]
                 p.certified[i] = True
+                rotation[i] = np.stack(chk[-9:], axis=-1)[cert]
                 done.append(i)
             Sn = np.stack(chk[-9:], axis=-1)
             alive = ~cert & forward.rows_all(np.isfinite(Sn))
@@ -255,8 +256,8 @@ def _alternative_starts(c: tuple, q_corrected: np.ndarray, wanted) -> list:
     return out
 
 
-def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
-           sigma: float, factor: float, model_err: float) -> None:
+def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, rotation: np.ndarray,
+           code: np.ndarray, sigma: float, factor: float, model_err: float) -> None:
     """The samples marked SCREEN (certified, accepted, in the plain workspace, but an
     ambiguity screen fired) polish the screened candidates only - the second closed form's
     row alternatives and the mirror, as :func:`_resolve` would - and are answered where
@@ -281,7 +282,7 @@ def screen(params: tuple, c: tuple, rho: np.ndarray, p: Pass, code: np.ndarray,
     harmful = np.zeros(rho.shape[0], dtype=bool)
     if at.size:
         cth, ccv, cres, cred, _, back = polish(params, rho[at], start, SCREEN_STEPS,
-                                               p.theta[at])
+                                               rotation[at])
         with np.errstate(invalid="ignore"):
             passes = ccv & (np.abs(cred) <= factor * sigma) & (
                 np.sqrt(np.maximum(4 * cres**2 - cred**2, 0.0))
@@ -335,11 +336,12 @@ def general_fk(params, seed_coeffs, k: int, half_range: float, rho, theta0, sigm
         at = np.concatenate([v[0] for v in pending])
         p = Pass(*(np.concatenate(v) for v in zip(*(v[1] for v in pending), strict=True)))
         code, r = np.concatenate([v[3] for v in pending]), rho[at]
+        rot = np.concatenate([v[2] for v in pending])
         if (code == EXTEND).any():
-            extend(params, r, p, np.concatenate([v[2] for v in pending]), code, offset,
-                   sigma, factor, half_range, model_err, seeded)
+            extend(params, r, p, rot, code, offset, sigma, factor, half_range, model_err,
+                   seeded)
         if seeded:
-            screen(params, c, r, p, code, sigma, factor, model_err)
+            screen(params, c, r, p, rot, code, sigma, factor, model_err)
         pending.clear()
         ok = code == ANSWER
         j = at[ok]
@@ -722,9 +724,9 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
     """Gauss-Newton on the rotation from ``theta`` (m, 3) rad: ``plain`` steps of the step
     kernel, then the check kernel step by step until the step certifies (<= CERTIFY_TOL),
     POLISH_MAX_ITER steps in all; the leg check at the last S before its step.  ``home``
-    (m, 3) rad, with plain > 0: a candidate whose rotation after the plain steps is within
-    NEAR_TOL of S(home) in every entry has returned to that pose's basin and stops there
-    (``returned``)."""
+    (m, 9) rotations (row-major), with plain > 0: a candidate whose rotation after the
+    plain steps is within NEAR_TOL of its home in every entry has returned to that pose's
+    basin and stops there (``returned``)."""
     m = rho.shape[0]
     _, kst, kc, _ = constants(params)
     out_theta = np.full((m, 3), np.nan)
@@ -743,9 +745,7 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
             S = np.stack(Sc, axis=-1)
             alive = forward.rows_all(np.isfinite(S))
             if home is not None:
-                H = np.stack(gen.general_fk_rotation(
-                    *np.ascontiguousarray(home[active].T)), axis=-1)
-                near = forward.rows_all(np.abs(S - H) <= NEAR_TOL)
+                near = forward.rows_all(np.abs(S - home[active]) <= NEAR_TOL)
                 back[active[near]] = True
                 alive &= ~near
             active, S, cols = active[alive], S[alive], cols[:, alive]

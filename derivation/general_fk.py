@@ -24,8 +24,8 @@ route here:
    linearly there, at a rate ~ |r| l'' / (J^T J): measured 2e-4 at 10 um, 2.5e-3 at
    100 um on a 1 mm robot); its size certifies convergence (the runtime's tolerance: the
    error after it is of order its square), the step is applied, and the leg check (RMS
-   residual and redundancy n . r of the residual after the step to second order,
-   r - J w - w^T l'' w / 2, n the unit left-null vector of the leg Jacobian, the sign of
+   residual and redundancy n . r of the residual after the step to first order,
+   r - J w, n the unit left-null vector of the leg Jacobian, the sign of
    ``legmodel_leg_check``), a lower bound of the mirror pose's leg gap and the atan2
    arguments of the angles come out of the same pass.
 
@@ -240,30 +240,40 @@ def _minors(K) -> list:
             for i in range(4)]
 
 
-def leg_hessian(b, p, il, J) -> sp.Matrix:
-    """d^2 l / dw^2 at w = 0 of l(w) = |S R(w) p - a| (3x3, m/rad^2): with b = S^T a,
-    l^2 = E(w) = |R(w) p - b|^2 and R(w) = I + [w]x + [w]x^2 / 2 + O(w^3) (exp or the Cayley
-    rotation: equal to second order), d^2 l = E_jk / (2 l) - E_j E_k / (4 l^3) with
-    E_j / (2 l) = J_j, i.e. il (E_jk / 2 - J_j J_k), il = 1 / l."""
+def leg_curvature(b, p) -> sp.Matrix:
+    """Q (3x3, m^2/rad^2): l^2 = E(w) = |R(w) p - b|^2 = l^2 + 2 k . w + w^T Q w + O(w^3),
+    b = S^T a, k = b x p, R(w) = I + [w]x + [w]x^2 / 2 + O(w^3) (exp or the Cayley rotation:
+    equal to second order).  Derived from E by differentiation (Q = E_jk / 2) and returned
+    in its compact form Q = (b . p) I - (b p^T + p b^T) / 2 (the identity is checked here).
+    The leg's second derivative follows: d^2 l / dw^2 = E_jk / (2 l) - J_j J_k / l =
+    (Q - J J^T) / l, J = k / l."""
     w = sp.symbols("_w0:3", real=True)
     W = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    u = (sp.eye(3) + W + W * W / 2) * sp.Matrix(p) - sp.Matrix(b)
+    bv, pv = sp.Matrix(b), sp.Matrix(p)
+    u = (sp.eye(3) + W + W * W / 2) * pv - bv
     E = u.dot(u)
     zero = dict.fromkeys(w, 0)
-    return sp.Matrix(3, 3, lambda j, k: sp.expand(sp.diff(E, w[j], w[k]).subs(zero)) * il / 2
-                     - il * J[j] * J[k])
+    derived = sp.Matrix(3, 3, lambda j, k: sp.diff(E, w[j], w[k]).subs(zero) / 2)
+    compact = bv.dot(pv) * sp.eye(3) - (bv * pv.T + pv * bv.T) / 2
+    if (derived - compact).applyfunc(sp.expand) != sp.zeros(3, 3):
+        raise AssertionError("the legs' curvature Q is not (b . p) I - sym(b p^T)")
+    return compact
 
 
-def _newton_step(ch: _Chain, Js, rs, hessians) -> tuple:
-    """(w, minors): w = H^-1 J^T r, H = J^T J - sum_i r_i d^2 l_i / dw^2 (the full Hessian
-    of |r|^2 / 2: Newton, quadratic also with noisy legs, where Gauss-Newton is linear at
-    a rate ~ |r| l'' / (J^T J)), by cofactors; minors: H's leading principal minors
-    (H_00, H_00 H_11 - H_01^2, det H), all > 0 where H is positive definite."""
+def _newton_step(ch: _Chain, Js, rs, ils, bs) -> tuple:
+    """(w, minors): w = H^-1 J^T r with the full Hessian of |r|^2 / 2,
+    H = J^T J - sum_i r_i d^2 l_i / dw^2 = sum_i (1 + c_i) J_i J_i^T - sum_i c_i Q_i,
+    c_i = r_i / l_i (:func:`leg_curvature`): Newton, quadratic also with noisy legs, where
+    Gauss-Newton is linear at a rate ~ |r| l'' / (J^T J); by cofactors.  minors: H's
+    leading principal minors (H_00, H_00 H_11 - H_01^2, det H), all > 0 where H is
+    positive definite."""
     J = sp.Matrix(Js)
     r = sp.Matrix(rs)
-    H = J.T * J
+    H = sp.zeros(3, 3)
     for i in range(4):
-        H -= rs[i] * hessians[i]
+        c = ch.let(rs[i] * ils[i], f"c{i}")
+        Ji = sp.Matrix(Js[i])
+        H += (1 + c) * (Ji * Ji.T) - c * leg_curvature(bs[i], lm.PLATFORM[i])
     N = _symmetric(ch, H, "H")
     g = [ch.let(e, f"g{i}") for i, e in enumerate(J.T * r)]
     adj = _symmetric(ch, N.adjugate(), "adj")
@@ -282,19 +292,18 @@ def check_outputs(newton: bool = False) -> dict:
     newton=False (the polish of candidates): a Gauss-Newton step, the leg check at S.
     newton=True (the fast pass): a Newton step (quadratic: the error after it is of order
     |w|^2, also on noisy legs; trusted only where H is positive definite, the minors out),
-    the leg check of the residual after the step to second order,
-    r - J w - w^T l'' w / 2 (the null vector at S)."""
+    the leg check of the residual after the step to first order, r - J w (the null
+    vector at S)."""
     ch = _Chain("_")
     S = _mat(ROT)
     ls, ks, rs, Js, bs, ils = _leg_terms(ch, S)
     minors = ()
     if newton:
-        hess = [_symmetric(ch, leg_hessian(bs[i], lm.PLATFORM[i], ils[i], Js[i]), f"h{i}")
-                for i in range(4)]
-        w, minors = _newton_step(ch, Js, rs, hess)
-        wv = sp.Matrix(w)
-        after = [ch.let(rs[i] - sum(Js[i][j] * w[j] for j in range(3))
-                        - (wv.T * hess[i] * wv)[0, 0] / 2, f"ra{i}") for i in range(4)]
+        w, minors = _newton_step(ch, Js, rs, ils, bs)
+        # to first order: the second-order term |w^T l'' w| / 2 is below 2e-16 m for a
+        # certified step (|w_i| <= GENERAL_NEWTON_TOL = 3e-8 rad, |l''| < 0.2 m)
+        after = [ch.let(rs[i] - sum(Js[i][j] * w[j] for j in range(3)), f"ra{i}")
+                 for i in range(4)]
     else:
         w = _step(ch, Js, rs)
         after = rs
@@ -333,8 +342,8 @@ LEGMODEL_GROUP = "legmodel"
 def _check_spec(check: dict, name: str, newton: bool) -> FunctionSpec:
     """The FunctionSpec of a check kernel (:func:`check_outputs`)."""
     kind = "Newton" if newton else "Gauss-Newton"
-    where = ("after the step to second order (r - J w - w^T l'' w / 2, r = rho - ik(S))"
-             if newton else "at S")
+    where = ("after the step to first order (r - J w, r = rho - ik(S))" if newton
+             else "at S")
     extra = ((Output("minors", check["minors"], (3,),
                      "leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, "
                      "m^6/rad^6): all > 0 where H is positive definite (a minimum)"),)

@@ -134,7 +134,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "c8af78b28b655d4a4a5c1f080ffa53f35fa119e76c00d56ffb0bd16619b0777e"
+#define SHOULDER_SOURCE_SHA256 "c83cb923264d7436b5301a536f374d20e239174b661afc1df3d4ddb5240b9b85"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 

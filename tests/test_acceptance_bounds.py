@@ -160,7 +160,7 @@ def test_converged_polish_leaves_no_explained_residual(symmetric):
 
 def test_certified_fast_pass_leaves_no_explained_residual(general30):
     """The general model's fast pass certifies at a Newton step |step_i| <= NEWTON_TOL =
-    3e-8 rad, applied, its leg check the residual after the step to second order (the
+    3e-8 rad, applied, its leg check the residual after the step to first order (the
     null vector at the pose before it): the explained residual of a certified sample is
     below 5e-11 m (20 000 poses at +-30 deg, leg noise 0, 10 and 100 um; measured
     3.2e-11 m), so a bound of ACCEPT_FACTOR sigma on it binds only for sigma below

@@ -38,6 +38,7 @@ __all__ = [
     'FkThreeStep2',
     'FkThreeStep3',
     'GeneralFkCheck',
+    'GeneralFkNewton',
     'GeneralFkRotation',
     'GeneralFkSeed',
     'GeneralFkStep',
@@ -75,6 +76,9 @@ __all__ = [
     'general_fk_check',
     'general_fk_check_constants',
     'general_fk_check_scalar',
+    'general_fk_newton',
+    'general_fk_newton_constants',
+    'general_fk_newton_scalar',
     'general_fk_rotation',
     'general_fk_seed',
     'general_fk_seed_constants',
@@ -215,10 +219,32 @@ class GeneralFkCheck(NamedTuple):
     step: numpy.ndarray  #: (..., 3) the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
     atan2_y: numpy.ndarray  #: (..., 3) first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
     atan2_x: numpy.ndarray  #: (..., 3) the second atan2 arguments
-    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik(S) (m)
-    redundancy: numpy.ndarray  #: (...) n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik at S (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik) at S, n the unit left-null vector of the leg Jacobian at S (m)
     null: numpy.ndarray  #: (..., 4) the unit left-null vector n at S
     mirror_bound: numpy.ndarray  #: (...) a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+    s11: numpy.ndarray  #: (...) entry s11 of S R(w)
+    s12: numpy.ndarray  #: (...) entry s12 of S R(w)
+    s13: numpy.ndarray  #: (...) entry s13 of S R(w)
+    s21: numpy.ndarray  #: (...) entry s21 of S R(w)
+    s22: numpy.ndarray  #: (...) entry s22 of S R(w)
+    s23: numpy.ndarray  #: (...) entry s23 of S R(w)
+    s31: numpy.ndarray  #: (...) entry s31 of S R(w)
+    s32: numpy.ndarray  #: (...) entry s32 of S R(w)
+    s33: numpy.ndarray  #: (...) entry s33 of S R(w)
+
+
+class GeneralFkNewton(NamedTuple):
+    """Outputs of :func:`general_fk_newton`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) the Newton step w at S (rad, body rates): its size certifies convergence
+    atan2_y: numpy.ndarray  #: (..., 3) first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+    atan2_x: numpy.ndarray  #: (..., 3) the second atan2 arguments
+    residual: numpy.ndarray  #: (...) RMS over the legs of rho - ik after the step to first order (r - J w, r = rho - ik(S)) (m)
+    redundancy: numpy.ndarray  #: (...) n . (rho - ik) after the step to first order (r - J w, r = rho - ik(S)), n the unit left-null vector of the leg Jacobian at S (m)
+    null: numpy.ndarray  #: (..., 4) the unit left-null vector n at S
+    mirror_bound: numpy.ndarray  #: (...) a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+    minors: numpy.ndarray  #: (..., 3) leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, m^6/rad^6): all > 0 where H is positive definite (a minimum)
     s11: numpy.ndarray  #: (...) entry s11 of S R(w)
     s12: numpy.ndarray  #: (...) entry s12 of S R(w)
     s13: numpy.ndarray  #: (...) entry s13 of S R(w)
@@ -6286,7 +6312,7 @@ def general_fk_check_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x,
 
 
 def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
-    """The check pass of general-model FK at S: one more Gauss-Newton step (certifies convergence), applied; the leg check and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+    """A check pass of general-model FK at S: one Gauss-Newton step (its size certifies convergence), applied; the leg check at S and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
 
     Arguments, in this order:
         k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67: k0..k67: general_fk_check_constants(legmodel), computed once per model
@@ -6296,8 +6322,8 @@ def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13,
         step (..., 3): the Gauss-Newton step w at S (rad, body rates): its size certifies convergence
         atan2_y (..., 3): first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
         atan2_x (..., 3): the second atan2 arguments
-        residual (...): RMS over the legs of rho - ik(S) (m)
-        redundancy (...): n . (rho - ik(S)), n the unit left-null vector of the leg Jacobian (m)
+        residual (...): RMS over the legs of rho - ik at S (m)
+        redundancy (...): n . (rho - ik) at S, n the unit left-null vector of the leg Jacobian at S (m)
         null (..., 4): the unit left-null vector n at S
         mirror_bound (...): a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
         s11 (...): entry s11 of S R(w)
@@ -6552,6 +6578,402 @@ def general_fk_check(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13,
     s33 = _scalar(_shape, _Sn8)
     del _Sn8
     return GeneralFkCheck(step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, s11, s12, s13, s21, s22, s23, s31, s32, s33)
+
+
+def general_fk_newton_constants(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4):
+    """The model constants of general_fk_newton, computed once per model.
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+    Returns:
+        constants (..., 80): the coefficient-only subexpressions k0..k79 of general_fk_newton
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4)
+    constants = numpy.empty(_shape + (80,))
+    constants[..., 0] = a1x
+    constants[..., 1] = a1y
+    constants[..., 2] = a1z
+    constants[..., 3] = -2.0*p1x
+    constants[..., 4] = -2.0*p1y
+    constants[..., 5] = -2.0*p1z
+    constants[..., 6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z)
+    constants[..., 7] = p1z
+    constants[..., 8] = -p1y
+    constants[..., 9] = p1x
+    constants[..., 10] = -p1z
+    constants[..., 11] = p1y
+    constants[..., 12] = -p1x
+    constants[..., 13] = -o1
+    constants[..., 14] = a2x
+    constants[..., 15] = a2y
+    constants[..., 16] = a2z
+    constants[..., 17] = -2.0*p2x
+    constants[..., 18] = -2.0*p2y
+    constants[..., 19] = -2.0*p2z
+    constants[..., 20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z)
+    constants[..., 21] = p2z
+    constants[..., 22] = -p2y
+    constants[..., 23] = p2x
+    constants[..., 24] = -p2z
+    constants[..., 25] = p2y
+    constants[..., 26] = -p2x
+    constants[..., 27] = -o2
+    constants[..., 28] = a3x
+    constants[..., 29] = a3y
+    constants[..., 30] = a3z
+    constants[..., 31] = -2.0*p3x
+    constants[..., 32] = -2.0*p3y
+    constants[..., 33] = -2.0*p3z
+    constants[..., 34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z)
+    constants[..., 35] = p3z
+    constants[..., 36] = -p3y
+    constants[..., 37] = p3x
+    constants[..., 38] = -p3z
+    constants[..., 39] = p3y
+    constants[..., 40] = -p3x
+    constants[..., 41] = -o3
+    constants[..., 42] = a4x
+    constants[..., 43] = a4y
+    constants[..., 44] = a4z
+    constants[..., 45] = -2.0*p4x
+    constants[..., 46] = -2.0*p4y
+    constants[..., 47] = -2.0*p4z
+    constants[..., 48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z)
+    constants[..., 49] = p4z
+    constants[..., 50] = -p4y
+    constants[..., 51] = p4x
+    constants[..., 52] = -p4z
+    constants[..., 53] = p4y
+    constants[..., 54] = -p4x
+    constants[..., 55] = -o4
+    constants[..., 56] = -(1.0/2.0)*p1y
+    constants[..., 57] = -(1.0/2.0)*p1x
+    constants[..., 58] = -(1.0/2.0)*p2y
+    constants[..., 59] = -(1.0/2.0)*p2x
+    constants[..., 60] = -(1.0/2.0)*p3y
+    constants[..., 61] = -(1.0/2.0)*p3x
+    constants[..., 62] = -(1.0/2.0)*p4y
+    constants[..., 63] = -(1.0/2.0)*p4x
+    constants[..., 64] = -(1.0/2.0)*p1z
+    constants[..., 65] = -(1.0/2.0)*p2z
+    constants[..., 66] = -(1.0/2.0)*p3z
+    constants[..., 67] = -(1.0/2.0)*p4z
+    constants[..., 68] = -a1z
+    constants[..., 69] = -a1x
+    constants[..., 70] = -a1y
+    constants[..., 71] = -a2z
+    constants[..., 72] = -a2x
+    constants[..., 73] = -a2y
+    constants[..., 74] = -a3z
+    constants[..., 75] = -a3x
+    constants[..., 76] = -a3y
+    constants[..., 77] = -a4z
+    constants[..., 78] = -a4x
+    constants[..., 79] = -a4y
+    return constants
+
+
+def general_fk_newton(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """A check pass of general-model FK at S: one Newton step (H = J^T J - sum_i r_i d^2 l_i / dw^2, quadratic on noisy legs too) (its size certifies convergence), applied; the leg check after it and the mirror's leg-gap bound at S; the angles' atan2 arguments at S R(w).
+
+    Arguments, in this order:
+        k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79: k0..k79: general_fk_newton_constants(legmodel), computed once per model
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        S11, S12, S13, S21, S22, S23, S31, S32, S33: rotation matrix S (row-major s11, s12, ..., s33), orthonormal
+    Returns:
+        step (..., 3): the Newton step w at S (rad, body rates): its size certifies convergence
+        atan2_y (..., 3): first atan2 arguments of theta_x, theta_y, theta_z at S R(w)
+        atan2_x (..., 3): the second atan2 arguments
+        residual (...): RMS over the legs of rho - ik after the step to first order (r - J w, r = rho - ik(S)) (m)
+        redundancy (...): n . (rho - ik) after the step to first order (r - J w, r = rho - ik(S)), n the unit left-null vector of the leg Jacobian at S (m)
+        null (..., 4): the unit left-null vector n at S
+        mirror_bound (...): a lower bound of |rho - ik(F S F)|^2 (m^2), F = diag(1, 1, -1): the mirror pose (-theta_x, -theta_y, theta_z)
+        minors (..., 3): leading principal minors of the Newton matrix H (m^2/rad^2, m^4/rad^4, m^6/rad^6): all > 0 where H is positive definite (a minimum)
+        s11 (...): entry s11 of S R(w)
+        s12 (...): entry s12 of S R(w)
+        s13 (...): entry s13 of S R(w)
+        s21 (...): entry s21 of S R(w)
+        s22 (...): entry s22 of S R(w)
+        s23 (...): entry s23 of S R(w)
+        s31 (...): entry s31 of S R(w)
+        s32 (...): entry s32 of S R(w)
+        s33 (...): entry s33 of S R(w)
+    """
+    _shape = _broadcast_shape(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33)
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x3 = (k13) + rho_1
+    x4 = (k14)*S11 + (k15)*S21
+    x5 = (k14)*S12 + (k15)*S22
+    x6 = (k16)*S33
+    x7 = (k27) + rho_2
+    x8 = (k28)*S11 + (k29)*S21
+    x9 = (k28)*S12 + (k29)*S22
+    x10 = (k30)*S33
+    x11 = (k41) + rho_3
+    x12 = (k42)*S11 + (k43)*S21
+    x13 = (k42)*S12 + (k43)*S22
+    x14 = (k44)*S33
+    x15 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = numpy.sqrt((k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    _r0 = x3 - _l0
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _b10 = (k16)*S31 + x4
+    _b11 = (k16)*S32 + x5
+    _b12 = (k14)*S13 + (k15)*S23 + x6
+    _l1 = numpy.sqrt((k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    _r1 = x7 - _l1
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _b20 = (k30)*S31 + x8
+    _b21 = (k30)*S32 + x9
+    _b22 = (k28)*S13 + (k29)*S23 + x10
+    _l2 = numpy.sqrt((k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    _r2 = x11 - _l2
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _b30 = (k44)*S31 + x12
+    _b31 = (k44)*S32 + x13
+    _b32 = (k42)*S13 + (k43)*S23 + x14
+    _l3 = numpy.sqrt((k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    _r3 = x15 - _l3
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _c0 = _il0*_r0
+    del _il0
+    _c1 = _il1*_r1
+    del _il1
+    _c2 = _il2*_r2
+    del _il2
+    _c3 = _il3*_r3
+    del _il3
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    _qm0 = (k6) + (k3)*((k68)*S31 + x0) + (k4)*((k68)*S32 + x1) + (k5)*((k69)*S13 + (k70)*S23 + x2)
+    del x0, x1, x2
+    _qr0 = (x3*x3)
+    del x3
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k71)*S31 + x4) + (k18)*((k71)*S32 + x5) + (k19)*((k72)*S13 + (k73)*S23 + x6)
+    del x4, x5, x6
+    _qr1 = (x7*x7)
+    del x7
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k74)*S31 + x8) + (k32)*((k74)*S32 + x9) + (k33)*((k75)*S13 + (k76)*S23 + x10)
+    del x10, x8, x9
+    _qr2 = (x11*x11)
+    del x11
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k77)*S31 + x12) + (k46)*((k77)*S32 + x13) + (k47)*((k78)*S13 + (k79)*S23 + x14)
+    del x12, x13, x14
+    _qr3 = (x15*x15)
+    del x15
+    _dm3 = _qr3 - _qm3
+    x16 = (1.0) + _c0
+    x17 = (1.0) + _c1
+    x18 = (1.0) + _c2
+    x19 = (1.0) + _c3
+    x20 = (k11)*_b01
+    x21 = (k7)*_b02
+    x22 = (k25)*_b11
+    x23 = (k21)*_b12
+    x24 = (k39)*_b21
+    x25 = (k35)*_b22
+    x26 = (k53)*_b31
+    x27 = (k49)*_b32
+    x28 = _J00*x16
+    x29 = _J10*x17
+    x30 = _J20*x18
+    x31 = _J30*x19
+    x32 = (k9)*_b00
+    x33 = (k23)*_b10
+    x34 = (k37)*_b20
+    x35 = (k51)*_b30
+    x64 = _k21*_k32
+    x65 = _k22*_k30
+    x66 = _k20*_k31
+    x67 = _k00*_k11
+    x68 = _k01*_k12
+    x69 = _k02*_k10
+    _H00 = (_J00*_J00)*x16 + (_J10*_J10)*x17 + (_J20*_J20)*x18 + (_J30*_J30)*x19 - _c0*(x20 + x21) - _c1*(x22 + x23) - _c2*(x24 + x25) - _c3*(x26 + x27)
+    _H01 = _J01*x28 + _J11*x29 + _J21*x30 + _J31*x31 - _c0*((k56)*_b00 + (k57)*_b01) - _c1*((k58)*_b10 + (k59)*_b11) - _c2*((k60)*_b20 + (k61)*_b21) - _c3*((k62)*_b30 + (k63)*_b31)
+    _H02 = _J02*x28 + _J12*x29 + _J22*x30 + _J32*x31 - _c0*((k64)*_b00 + (k57)*_b02) - _c1*((k65)*_b10 + (k59)*_b12) - _c2*((k66)*_b20 + (k61)*_b22) - _c3*((k67)*_b30 + (k63)*_b32)
+    del _b00, _b10, _b20, _b30, x28, x29, x30, x31
+    _H11 = (_J01*_J01)*x16 + (_J11*_J11)*x17 + (_J21*_J21)*x18 + (_J31*_J31)*x19 - _c0*(x21 + x32) - _c1*(x23 + x33) - _c2*(x25 + x34) - _c3*(x27 + x35)
+    del x21, x23, x25, x27
+    _H12 = _J01*_J02*x16 + _J11*_J12*x17 + _J21*_J22*x18 + _J31*_J32*x19 - _c0*((k64)*_b01 + (k56)*_b02) - _c1*((k65)*_b11 + (k58)*_b12) - _c2*((k66)*_b21 + (k60)*_b22) - _c3*((k67)*_b31 + (k62)*_b32)
+    del _b01, _b02, _b11, _b12, _b21, _b22, _b31, _b32
+    _H22 = (_J02*_J02)*x16 + (_J12*_J12)*x17 + (_J22*_J22)*x18 + (_J32*_J32)*x19 - _c0*(x20 + x32) - _c1*(x22 + x33) - _c2*(x24 + x34) - _c3*(x26 + x35)
+    del _c0, _c1, _c2, _c3, x16, x17, x18, x19, x20, x22, x24, x26, x32, x33, x34, x35
+    _adj00 = _H11*_H22 - (_H12*_H12)
+    _adj01 = _H02*_H12 - _H01*_H22
+    _adj02 = _H01*_H12 - _H02*_H11
+    _adj11 = _H00*_H22 - (_H02*_H02)
+    del _H22
+    _adj12 = _H01*_H02 - _H00*_H12
+    del _H12
+    _adj22 = _H00*_H11 - (_H01*_H01)
+    del _H11
+    _det = _H00*_adj00 + _H01*_adj01 + _H02*_adj02
+    del _H01, _H02
+    _inv_det = (1.0/(_det))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    del _adj00
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    del _adj01, _adj11
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    del _adj02, _adj12, _g0, _g1, _g2, _inv_det
+    _ra0 = _r0 - _J00*_w0 - _J01*_w1 - _J02*_w2
+    del _J00, _J01, _J02, _r0
+    _ra1 = _r1 - _J10*_w0 - _J11*_w1 - _J12*_w2
+    del _J10, _J11, _J12, _r1
+    _ra2 = _r2 - _J20*_w0 - _J21*_w1 - _J22*_w2
+    del _J20, _J21, _J22, _r2
+    _ra3 = _r3 - _J30*_w0 - _J31*_w1 - _J32*_w2
+    del _J30, _J31, _J32, _r3
+    _v0 = ((1.0/2.0))*_w0
+    _v1 = ((1.0/2.0))*_w1
+    _v2 = ((1.0/2.0))*_w2
+    _n0 = _l0*(_k10*x64 + _k11*x65 + _k12*x66 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    del _l0
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x64 - _k01*x65 - _k02*x66)
+    del _l1, x64, x65, x66
+    _n2 = _l2*(_k30*x68 + _k31*x69 + _k32*x67 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    del _k30, _k31, _k32, _l2
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x68 - _k21*x69 - _k22*x67)
+    del _k00, _k01, _k02, _k10, _k11, _k12, _k20, _k21, _k22, _l3, x67, x68, x69
+    _inv_n = (1.0/numpy.sqrt((_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)))
+    x36 = (_v0*_v0)
+    x37 = (_v1*_v1)
+    x38 = (_v2*_v2)
+    _f = 2.0/((1.0) + x36 + x37 + x38)
+    x39 = _f*_v2
+    del _v2
+    x40 = S12*x39
+    x41 = S13*_f
+    x42 = S12*_f
+    x43 = _v0*x42
+    x44 = S13*x39
+    x45 = S11*_f
+    x46 = S11*x39
+    x47 = _v1*x45
+    x48 = S22*x39
+    x49 = S23*_f
+    x50 = S22*_f
+    x51 = _v0*x50
+    x52 = S23*x39
+    x53 = S21*_f
+    x54 = S21*x39
+    x55 = _v1*x53
+    x56 = S32*x39
+    x57 = S33*_f
+    x58 = S32*_f
+    x59 = _v0*x58
+    x60 = S33*x39
+    x61 = S31*_f
+    del _f
+    x62 = S31*x39
+    del x39
+    x63 = _v1*x61
+    _Sn0 = S11 + _v0*x44 + _v1*x43 + x40 - _v1*x41 - x37*x45 - x38*x45
+    del x45
+    _Sn1 = S12 + _v0*x41 + _v0*x47 + _v1*x44 - x36*x42 - x38*x42 - x46
+    del x42, x44
+    _Sn2 = S13 + _v0*x46 + _v1*x40 + x47 - x36*x41 - x37*x41 - x43
+    del x40, x41, x43, x46, x47
+    _Sn3 = S21 + _v0*x52 + _v1*x51 + x48 - _v1*x49 - x37*x53 - x38*x53
+    del x53
+    _Sn4 = S22 + _v0*x49 + _v0*x55 + _v1*x52 - x36*x50 - x38*x50 - x54
+    del x50, x52
+    _Sn5 = S23 + _v0*x54 + _v1*x48 + x55 - x36*x49 - x37*x49 - x51
+    del x48, x49, x51, x54, x55
+    _Sn6 = S31 + _v0*x60 + _v1*x59 + x56 - _v1*x57 - x37*x61 - x38*x61
+    del x61
+    _Sn7 = S32 + _v0*x57 + _v0*x63 + _v1*x60 - x36*x58 - x38*x58 - x62
+    del x38, x58, x60
+    _Sn8 = S33 + _v0*x62 + _v1*x56 + x63 - x36*x57 - x37*x57 - x59
+    del _v0, _v1, x36, x37, x56, x57, x59, x62, x63
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = _w0
+    del _w0
+    step[..., 1] = _w1
+    del _w1
+    step[..., 2] = _w2
+    del _w2
+    atan2_y = numpy.empty(_shape + (3,))
+    atan2_y[..., 0] = _Sn7
+    atan2_y[..., 1] = -_Sn6
+    atan2_y[..., 2] = _Sn3
+    atan2_x = numpy.empty(_shape + (3,))
+    atan2_x[..., 0] = _Sn8
+    atan2_x[..., 1] = numpy.sqrt((_Sn0*_Sn0) + (_Sn3*_Sn3))
+    atan2_x[..., 2] = _Sn0
+    residual = _full(_shape, ((1.0/2.0))*numpy.sqrt((_ra0*_ra0) + (_ra1*_ra1) + (_ra2*_ra2) + (_ra3*_ra3)))
+    redundancy = _full(_shape, _inv_n*(_n0*_ra0 + _n1*_ra1 + _n2*_ra2 + _n3*_ra3))
+    del _ra0, _ra1, _ra2, _ra3
+    null = numpy.empty(_shape + (4,))
+    null[..., 0] = _inv_n*_n0
+    del _n0
+    null[..., 1] = _inv_n*_n1
+    del _n1
+    null[..., 2] = _inv_n*_n2
+    del _n2
+    null[..., 3] = _inv_n*_n3
+    del _inv_n, _n3
+    mirror_bound = _full(_shape, (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3))
+    del _dm0, _dm1, _dm2, _dm3, _qm0, _qm1, _qm2, _qm3, _qr0, _qr1, _qr2, _qr3
+    minors = numpy.empty(_shape + (3,))
+    minors[..., 0] = _H00
+    del _H00
+    minors[..., 1] = _adj22
+    del _adj22
+    minors[..., 2] = _det
+    del _det
+    s11 = _scalar(_shape, _Sn0)
+    del _Sn0
+    s12 = _scalar(_shape, _Sn1)
+    del _Sn1
+    s13 = _scalar(_shape, _Sn2)
+    del _Sn2
+    s21 = _scalar(_shape, _Sn3)
+    del _Sn3
+    s22 = _scalar(_shape, _Sn4)
+    del _Sn4
+    s23 = _scalar(_shape, _Sn5)
+    del _Sn5
+    s31 = _scalar(_shape, _Sn6)
+    del _Sn6
+    s32 = _scalar(_shape, _Sn7)
+    del _Sn7
+    s33 = _scalar(_shape, _Sn8)
+    del _Sn8
+    return GeneralFkNewton(step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, minors, s11, s12, s13, s21, s22, s23, s31, s32, s33)
 
 
 def general_fk_rotation(theta_x, theta_y, theta_z):
@@ -9904,6 +10326,209 @@ def general_fk_check_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k1
             _inv_n*(_n0*_r0 + _n1*_r1 + _n2*_r2 + _n3*_r3),
             (_inv_n*_n0, _inv_n*_n1, _inv_n*_n2, _inv_n*_n3),
             (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3),
+            _Sn0,
+            _Sn1,
+            _Sn2,
+            _Sn3,
+            _Sn4,
+            _Sn5,
+            _Sn6,
+            _Sn7,
+            _Sn8)
+
+
+def general_fk_newton_scalar(k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, rho_1, rho_2, rho_3, rho_4, S11, S12, S13, S21, S22, S23, S31, S32, S33):
+    """general_fk_newton on Python floats (one sample), the same operations as the numpy kernel.
+
+    Returns its outputs in order:
+    step, atan2_y, atan2_x, residual, redundancy, null, mirror_bound, minors, s11, s12, s13, s21, s22, s23, s31, s32, s33;
+    floats, vector outputs as tuples, an output of atan2 calls as one float64 array;
+    raises ZeroDivisionError where numpy would divide by zero.
+    """
+    x0 = (k0)*S11 + (k1)*S21
+    x1 = (k0)*S12 + (k1)*S22
+    x2 = (k2)*S33
+    x3 = (k13) + rho_1
+    x4 = (k14)*S11 + (k15)*S21
+    x5 = (k14)*S12 + (k15)*S22
+    x6 = (k16)*S33
+    x7 = (k27) + rho_2
+    x8 = (k28)*S11 + (k29)*S21
+    x9 = (k28)*S12 + (k29)*S22
+    x10 = (k30)*S33
+    x11 = (k41) + rho_3
+    x12 = (k42)*S11 + (k43)*S21
+    x13 = (k42)*S12 + (k43)*S22
+    x14 = (k44)*S33
+    x15 = (k55) + rho_4
+    _b00 = (k2)*S31 + x0
+    _b01 = (k2)*S32 + x1
+    _b02 = (k0)*S13 + (k1)*S23 + x2
+    _l0 = (_sqrt(_r) if (_r := (k6) + (k3)*_b00 + (k4)*_b01 + (k5)*_b02) >= 0.0 else _nan)
+    _il0 = (1.0/(_l0))
+    _k00 = (k7)*_b01 + (k8)*_b02
+    _k01 = (k10)*_b00 + (k9)*_b02
+    _k02 = (k11)*_b00 + (k12)*_b01
+    _r0 = x3 - _l0
+    _J00 = _il0*_k00
+    _J01 = _il0*_k01
+    _J02 = _il0*_k02
+    _b10 = (k16)*S31 + x4
+    _b11 = (k16)*S32 + x5
+    _b12 = (k14)*S13 + (k15)*S23 + x6
+    _l1 = (_sqrt(_r) if (_r := (k20) + (k17)*_b10 + (k18)*_b11 + (k19)*_b12) >= 0.0 else _nan)
+    _il1 = (1.0/(_l1))
+    _k10 = (k21)*_b11 + (k22)*_b12
+    _k11 = (k24)*_b10 + (k23)*_b12
+    _k12 = (k25)*_b10 + (k26)*_b11
+    _r1 = x7 - _l1
+    _J10 = _il1*_k10
+    _J11 = _il1*_k11
+    _J12 = _il1*_k12
+    _b20 = (k30)*S31 + x8
+    _b21 = (k30)*S32 + x9
+    _b22 = (k28)*S13 + (k29)*S23 + x10
+    _l2 = (_sqrt(_r) if (_r := (k34) + (k31)*_b20 + (k32)*_b21 + (k33)*_b22) >= 0.0 else _nan)
+    _il2 = (1.0/(_l2))
+    _k20 = (k35)*_b21 + (k36)*_b22
+    _k21 = (k38)*_b20 + (k37)*_b22
+    _k22 = (k39)*_b20 + (k40)*_b21
+    _r2 = x11 - _l2
+    _J20 = _il2*_k20
+    _J21 = _il2*_k21
+    _J22 = _il2*_k22
+    _b30 = (k44)*S31 + x12
+    _b31 = (k44)*S32 + x13
+    _b32 = (k42)*S13 + (k43)*S23 + x14
+    _l3 = (_sqrt(_r) if (_r := (k48) + (k45)*_b30 + (k46)*_b31 + (k47)*_b32) >= 0.0 else _nan)
+    _il3 = (1.0/(_l3))
+    _k30 = (k49)*_b31 + (k50)*_b32
+    _k31 = (k52)*_b30 + (k51)*_b32
+    _k32 = (k53)*_b30 + (k54)*_b31
+    _r3 = x15 - _l3
+    _J30 = _il3*_k30
+    _J31 = _il3*_k31
+    _J32 = _il3*_k32
+    _c0 = _il0*_r0
+    _c1 = _il1*_r1
+    _c2 = _il2*_r2
+    _c3 = _il3*_r3
+    _g0 = _J00*_r0 + _J10*_r1 + _J20*_r2 + _J30*_r3
+    _g1 = _J01*_r0 + _J11*_r1 + _J21*_r2 + _J31*_r3
+    _g2 = _J02*_r0 + _J12*_r1 + _J22*_r2 + _J32*_r3
+    _qm0 = (k6) + (k3)*((k68)*S31 + x0) + (k4)*((k68)*S32 + x1) + (k5)*((k69)*S13 + (k70)*S23 + x2)
+    _qr0 = (x3*x3)
+    _dm0 = _qr0 - _qm0
+    _qm1 = (k20) + (k17)*((k71)*S31 + x4) + (k18)*((k71)*S32 + x5) + (k19)*((k72)*S13 + (k73)*S23 + x6)
+    _qr1 = (x7*x7)
+    _dm1 = _qr1 - _qm1
+    _qm2 = (k34) + (k31)*((k74)*S31 + x8) + (k32)*((k74)*S32 + x9) + (k33)*((k75)*S13 + (k76)*S23 + x10)
+    _qr2 = (x11*x11)
+    _dm2 = _qr2 - _qm2
+    _qm3 = (k48) + (k45)*((k77)*S31 + x12) + (k46)*((k77)*S32 + x13) + (k47)*((k78)*S13 + (k79)*S23 + x14)
+    _qr3 = (x15*x15)
+    _dm3 = _qr3 - _qm3
+    x16 = (1.0) + _c0
+    x17 = (1.0) + _c1
+    x18 = (1.0) + _c2
+    x19 = (1.0) + _c3
+    x20 = (k11)*_b01
+    x21 = (k7)*_b02
+    x22 = (k25)*_b11
+    x23 = (k21)*_b12
+    x24 = (k39)*_b21
+    x25 = (k35)*_b22
+    x26 = (k53)*_b31
+    x27 = (k49)*_b32
+    x28 = _J00*x16
+    x29 = _J10*x17
+    x30 = _J20*x18
+    x31 = _J30*x19
+    x32 = (k9)*_b00
+    x33 = (k23)*_b10
+    x34 = (k37)*_b20
+    x35 = (k51)*_b30
+    x64 = _k21*_k32
+    x65 = _k22*_k30
+    x66 = _k20*_k31
+    x67 = _k00*_k11
+    x68 = _k01*_k12
+    x69 = _k02*_k10
+    _H00 = (_J00*_J00)*x16 + (_J10*_J10)*x17 + (_J20*_J20)*x18 + (_J30*_J30)*x19 - _c0*(x20 + x21) - _c1*(x22 + x23) - _c2*(x24 + x25) - _c3*(x26 + x27)
+    _H01 = _J01*x28 + _J11*x29 + _J21*x30 + _J31*x31 - _c0*((k56)*_b00 + (k57)*_b01) - _c1*((k58)*_b10 + (k59)*_b11) - _c2*((k60)*_b20 + (k61)*_b21) - _c3*((k62)*_b30 + (k63)*_b31)
+    _H02 = _J02*x28 + _J12*x29 + _J22*x30 + _J32*x31 - _c0*((k64)*_b00 + (k57)*_b02) - _c1*((k65)*_b10 + (k59)*_b12) - _c2*((k66)*_b20 + (k61)*_b22) - _c3*((k67)*_b30 + (k63)*_b32)
+    _H11 = (_J01*_J01)*x16 + (_J11*_J11)*x17 + (_J21*_J21)*x18 + (_J31*_J31)*x19 - _c0*(x21 + x32) - _c1*(x23 + x33) - _c2*(x25 + x34) - _c3*(x27 + x35)
+    _H12 = _J01*_J02*x16 + _J11*_J12*x17 + _J21*_J22*x18 + _J31*_J32*x19 - _c0*((k64)*_b01 + (k56)*_b02) - _c1*((k65)*_b11 + (k58)*_b12) - _c2*((k66)*_b21 + (k60)*_b22) - _c3*((k67)*_b31 + (k62)*_b32)
+    _H22 = (_J02*_J02)*x16 + (_J12*_J12)*x17 + (_J22*_J22)*x18 + (_J32*_J32)*x19 - _c0*(x20 + x32) - _c1*(x22 + x33) - _c2*(x24 + x34) - _c3*(x26 + x35)
+    _adj00 = _H11*_H22 - (_H12*_H12)
+    _adj01 = _H02*_H12 - _H01*_H22
+    _adj02 = _H01*_H12 - _H02*_H11
+    _adj11 = _H00*_H22 - (_H02*_H02)
+    _adj12 = _H01*_H02 - _H00*_H12
+    _adj22 = _H00*_H11 - (_H01*_H01)
+    _det = _H00*_adj00 + _H01*_adj01 + _H02*_adj02
+    _inv_det = (1.0/(_det))
+    _w0 = _inv_det*(_adj00*_g0 + _adj01*_g1 + _adj02*_g2)
+    _w1 = _inv_det*(_adj01*_g0 + _adj11*_g1 + _adj12*_g2)
+    _w2 = _inv_det*(_adj02*_g0 + _adj12*_g1 + _adj22*_g2)
+    _ra0 = _r0 - _J00*_w0 - _J01*_w1 - _J02*_w2
+    _ra1 = _r1 - _J10*_w0 - _J11*_w1 - _J12*_w2
+    _ra2 = _r2 - _J20*_w0 - _J21*_w1 - _J22*_w2
+    _ra3 = _r3 - _J30*_w0 - _J31*_w1 - _J32*_w2
+    _v0 = ((1.0/2.0))*_w0
+    _v1 = ((1.0/2.0))*_w1
+    _v2 = ((1.0/2.0))*_w2
+    _n0 = _l0*(_k10*x64 + _k11*x65 + _k12*x66 - _k10*_k22*_k31 - _k11*_k20*_k32 - _k12*_k21*_k30)
+    _n1 = _l1*(_k00*_k22*_k31 + _k01*_k20*_k32 + _k02*_k21*_k30 - _k00*x64 - _k01*x65 - _k02*x66)
+    _n2 = _l2*(_k30*x68 + _k31*x69 + _k32*x67 - _k00*_k12*_k31 - _k01*_k10*_k32 - _k02*_k11*_k30)
+    _n3 = _l3*(_k00*_k12*_k21 + _k01*_k10*_k22 + _k02*_k11*_k20 - _k20*x68 - _k21*x69 - _k22*x67)
+    _inv_n = (1.0/(_sqrt(_r) if (_r := (_n0*_n0) + (_n1*_n1) + (_n2*_n2) + (_n3*_n3)) >= 0.0 else _nan))
+    x36 = (_v0*_v0)
+    x37 = (_v1*_v1)
+    x38 = (_v2*_v2)
+    _f = 2.0/((1.0) + x36 + x37 + x38)
+    x39 = _f*_v2
+    x40 = S12*x39
+    x41 = S13*_f
+    x42 = S12*_f
+    x43 = _v0*x42
+    x44 = S13*x39
+    x45 = S11*_f
+    x46 = S11*x39
+    x47 = _v1*x45
+    x48 = S22*x39
+    x49 = S23*_f
+    x50 = S22*_f
+    x51 = _v0*x50
+    x52 = S23*x39
+    x53 = S21*_f
+    x54 = S21*x39
+    x55 = _v1*x53
+    x56 = S32*x39
+    x57 = S33*_f
+    x58 = S32*_f
+    x59 = _v0*x58
+    x60 = S33*x39
+    x61 = S31*_f
+    x62 = S31*x39
+    x63 = _v1*x61
+    _Sn0 = S11 + _v0*x44 + _v1*x43 + x40 - _v1*x41 - x37*x45 - x38*x45
+    _Sn1 = S12 + _v0*x41 + _v0*x47 + _v1*x44 - x36*x42 - x38*x42 - x46
+    _Sn2 = S13 + _v0*x46 + _v1*x40 + x47 - x36*x41 - x37*x41 - x43
+    _Sn3 = S21 + _v0*x52 + _v1*x51 + x48 - _v1*x49 - x37*x53 - x38*x53
+    _Sn4 = S22 + _v0*x49 + _v0*x55 + _v1*x52 - x36*x50 - x38*x50 - x54
+    _Sn5 = S23 + _v0*x54 + _v1*x48 + x55 - x36*x49 - x37*x49 - x51
+    _Sn6 = S31 + _v0*x60 + _v1*x59 + x56 - _v1*x57 - x37*x61 - x38*x61
+    _Sn7 = S32 + _v0*x57 + _v0*x63 + _v1*x60 - x36*x58 - x38*x58 - x62
+    _Sn8 = S33 + _v0*x62 + _v1*x56 + x63 - x36*x57 - x37*x57 - x59
+    return ((_w0, _w1, _w2),
+            (_Sn7, -_Sn6, _Sn3),
+            (_Sn8, (_sqrt(_r) if (_r := (_Sn0*_Sn0) + (_Sn3*_Sn3)) >= 0.0 else _nan), _Sn0),
+            ((1.0/2.0))*(_sqrt(_r) if (_r := (_ra0*_ra0) + (_ra1*_ra1) + (_ra2*_ra2) + (_ra3*_ra3)) >= 0.0 else _nan),
+            _inv_n*(_n0*_ra0 + _n1*_ra1 + _n2*_ra2 + _n3*_ra3),
+            (_inv_n*_n0, _inv_n*_n1, _inv_n*_n2, _inv_n*_n3),
+            (_dm0*_dm0)/(2.0*_qm0 + 2.0*_qr0) + (_dm1*_dm1)/(2.0*_qm1 + 2.0*_qr1) + (_dm2*_dm2)/(2.0*_qm2 + 2.0*_qr2) + (_dm3*_dm3)/(2.0*_qm3 + 2.0*_qr3),
+            (_H00, _adj22, _det),
             _Sn0,
             _Sn1,
             _Sn2,

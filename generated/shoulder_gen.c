@@ -4329,6 +4329,122 @@ void shoulder_gen_general_fk_check_constants(const double model[28], double cons
     constants[67] = -a4y;
 }
 
+/* The model constants of general_fk_newton, computed once per model.
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   out constants [80, row-major]: the coefficient-only subexpressions k0..k79 of general_fk_newton
+ */
+void shoulder_gen_general_fk_newton_constants(const double model[28], double constants[80])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double o1 = model[24];
+    const double o2 = model[25];
+    const double o3 = model[26];
+    const double o4 = model[27];
+    constants[0] = a1x;
+    constants[1] = a1y;
+    constants[2] = a1z;
+    constants[3] = -2.0*p1x;
+    constants[4] = -2.0*p1y;
+    constants[5] = -2.0*p1z;
+    constants[6] = (a1x*a1x) + (a1y*a1y) + (a1z*a1z) + (p1x*p1x) + (p1y*p1y) + (p1z*p1z);
+    constants[7] = p1z;
+    constants[8] = -p1y;
+    constants[9] = p1x;
+    constants[10] = -p1z;
+    constants[11] = p1y;
+    constants[12] = -p1x;
+    constants[13] = -o1;
+    constants[14] = a2x;
+    constants[15] = a2y;
+    constants[16] = a2z;
+    constants[17] = -2.0*p2x;
+    constants[18] = -2.0*p2y;
+    constants[19] = -2.0*p2z;
+    constants[20] = (a2x*a2x) + (a2y*a2y) + (a2z*a2z) + (p2x*p2x) + (p2y*p2y) + (p2z*p2z);
+    constants[21] = p2z;
+    constants[22] = -p2y;
+    constants[23] = p2x;
+    constants[24] = -p2z;
+    constants[25] = p2y;
+    constants[26] = -p2x;
+    constants[27] = -o2;
+    constants[28] = a3x;
+    constants[29] = a3y;
+    constants[30] = a3z;
+    constants[31] = -2.0*p3x;
+    constants[32] = -2.0*p3y;
+    constants[33] = -2.0*p3z;
+    constants[34] = (a3x*a3x) + (a3y*a3y) + (a3z*a3z) + (p3x*p3x) + (p3y*p3y) + (p3z*p3z);
+    constants[35] = p3z;
+    constants[36] = -p3y;
+    constants[37] = p3x;
+    constants[38] = -p3z;
+    constants[39] = p3y;
+    constants[40] = -p3x;
+    constants[41] = -o3;
+    constants[42] = a4x;
+    constants[43] = a4y;
+    constants[44] = a4z;
+    constants[45] = -2.0*p4x;
+    constants[46] = -2.0*p4y;
+    constants[47] = -2.0*p4z;
+    constants[48] = (a4x*a4x) + (a4y*a4y) + (a4z*a4z) + (p4x*p4x) + (p4y*p4y) + (p4z*p4z);
+    constants[49] = p4z;
+    constants[50] = -p4y;
+    constants[51] = p4x;
+    constants[52] = -p4z;
+    constants[53] = p4y;
+    constants[54] = -p4x;
+    constants[55] = -o4;
+    constants[56] = -(1.0/2.0)*p1y;
+    constants[57] = -(1.0/2.0)*p1x;
+    constants[58] = -(1.0/2.0)*p2y;
+    constants[59] = -(1.0/2.0)*p2x;
+    constants[60] = -(1.0/2.0)*p3y;
+    constants[61] = -(1.0/2.0)*p3x;
+    constants[62] = -(1.0/2.0)*p4y;
+    constants[63] = -(1.0/2.0)*p4x;
+    constants[64] = -(1.0/2.0)*p1z;
+    constants[65] = -(1.0/2.0)*p2z;
+    constants[66] = -(1.0/2.0)*p3z;
+    constants[67] = -(1.0/2.0)*p4z;
+    constants[68] = -a1z;
+    constants[69] = -a1x;
+    constants[70] = -a1y;
+    constants[71] = -a2z;
+    constants[72] = -a2x;
+    constants[73] = -a2y;
+    constants[74] = -a3z;
+    constants[75] = -a3x;
+    constants[76] = -a3y;
+    constants[77] = -a4z;
+    constants[78] = -a4x;
+    constants[79] = -a4y;
+}
+
 /* S = Rz(theta_z) Ry(theta_y) Rx(theta_x) (eq 4): a start of the general FK steps.
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
  *   out s11: entry s11 of S(theta)

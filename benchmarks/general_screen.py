@@ -4,9 +4,10 @@ The general FK screens a certified, accepted sample whose second closed form's r
 alternatives or mirror pose might be a second accepted pose, and polishes those candidates
 (shoulder_sym.kinematics.general.screen).  A candidate whose rotation after the
 GENERAL_SCREEN_STEPS plain Gauss-Newton steps lies within GENERAL_NEAR_TOL of the answer's
-(every entry of the applied rotation) stops there as the answer's own ("returned").  This script measures, on
-seeded built robots (LegModel.paper() + N(0, attach^2) attachments, N(0, 1 mm^2) offsets,
-the tests' robots) at +-30 deg and legs with noise sigma (the FK's sigma too), over every
+applied rotation (every entry) stops there as the answer's own ("returned").  This script
+measures, on seeded built robots (LegModel.paper() + N(0, attach^2) attachments,
+N(0, 1 mm^2) offsets, the tests' robots) at +-30 deg and legs with noise sigma (the FK's
+sigma too), over every
 screened candidate: its distance to the answer after the plain steps (max entry of the
 rotation difference), where its full polish ends (converged to the answer within
 GENERAL_SAME_TOL, or elsewhere), and how many are harmful (a second accepted pose).

@@ -380,7 +380,9 @@ def test_newton_check_is_newtons_step_on_the_leg_cost():
     for t, r in zip(th + rng.normal(0, 2e-3, th.shape), rho, strict=True):
         S = np.stack(gen.general_fk_rotation(*t)).reshape(3, 3)
         chk = gen.general_fk_newton_scalar(*kn, *r, *S.ravel())
-        f = lambda w: _cost(model, r, S, w)  # noqa: E731
+        def f(w, r=r, S=S):
+            return _cost(model, r, S, w)
+
         g = np.array([(f(h * d) - f(-h * d)) / (2 * h) for d in eye])
         H = np.array([[(f(h * (a + b)) - f(h * (a - b)) - f(h * (b - a)) + f(-h * (a + b)))
                        / (4 * h * h) for b in eye] for a in eye])

@@ -93,11 +93,12 @@ setup(
             "shoulder_sym._ckin",
             sources=["src/shoulder_sym/_ckin.c", "src/c/shoulder_kinematics.c",
                      "src/c/fk_fast.c", "src/c/legmodel.c", "src/c/general_fk.c",
+                     "src/c/general_three.c",
                      "src/c/vector_libm.c", "src/c/dynamics.c",
                      "generated/shoulder_gen.c"],
             include_dirs=["src/c", "generated"],
             depends=["src/c/shoulder_kinematics.h", "src/c/fk_internal.h", "src/c/legmodel.h",
-                     "src/c/general_fk.h", "src/c/dynamics.h",
+                     "src/c/general_fk.h", "src/c/general_three.h", "src/c/dynamics.h",
                      "src/c/vector_libm.h", "generated/shoulder_gen.h",
                      "generated/shoulder_gen_inline.h"],
             optional=True,  # build_extension above reports the failure itself

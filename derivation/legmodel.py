@@ -282,7 +282,6 @@ def legmodel_specs() -> list[FunctionSpec]:
             "The three-leg seed correction of a general model (derivation/legmodel.py, "
             "three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), "
             "q the eq 8 squared legs of the coefficients given (its nearest symmetric model).",
-            c=False,
         ),
         FunctionSpec(
             "legmodel_ik", (MODEL_IN, THETA_IN),

@@ -3075,6 +3075,93 @@ void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double c
     coefficients[6] = p1z*x5 + p2z*x6 + p3z*x7 + p4z*x8;
 }
 
+/* The three-leg seed correction of a general model (derivation/legmodel.py, three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), q the eq 8 squared legs of the coefficients given (its nearest symmetric model).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2) of the nearest symmetric model
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_seed [4, row-major]: leg lengths of the nearest symmetric model whose squared legs match the general model's to first order at theta (m)
+ */
+void shoulder_gen_legmodel_three_seed_legs(const double model[28], const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_seed[4])
+{
+    const double a1x = model[0];
+    const double a1y = model[1];
+    const double a1z = model[2];
+    const double a2x = model[3];
+    const double a2y = model[4];
+    const double a2z = model[5];
+    const double a3x = model[6];
+    const double a3y = model[7];
+    const double a3z = model[8];
+    const double a4x = model[9];
+    const double a4y = model[10];
+    const double a4z = model[11];
+    const double p1x = model[12];
+    const double p1y = model[13];
+    const double p1z = model[14];
+    const double p2x = model[15];
+    const double p2y = model[16];
+    const double p2z = model[17];
+    const double p3x = model[18];
+    const double p3y = model[19];
+    const double p3z = model[20];
+    const double p4x = model[21];
+    const double p4y = model[22];
+    const double p4z = model[23];
+    const double o1 = model[24];
+    const double o2 = model[25];
+    const double o3 = model[26];
+    const double o4 = model[27];
+    const double A = c->A;
+    const double B = c->B;
+    const double C = c->C;
+    const double D = c->D;
+    const double E = c->E;
+    const double F = c->F;
+    const double G = c->G;
+    const double rho_1 = rho[0];
+    const double rho_2 = rho[1];
+    const double rho_3 = rho[2];
+    const double rho_4 = rho[3];
+    const double theta_x = theta[0];
+    const double theta_y = theta[1];
+    const double theta_z = theta[2];
+    const double x0 = sin(theta_x);
+    const double x1 = sin(theta_z);
+    const double x2 = x0*x1;
+    const double x3 = sin(theta_y);
+    const double x4 = cos(theta_x);
+    const double x5 = cos(theta_z);
+    const double x6 = x4*x5;
+    const double x7 = x2 + x3*x6;
+    const double x8 = (C)*x7;
+    const double x9 = -x8;
+    const double x10 = cos(theta_y);
+    const double x11 = x10*x5;
+    const double x12 = x1*x10;
+    const double x13 = (a1z)*x10;
+    const double x14 = x2*x3 + x6;
+    const double x15 = x0*x5;
+    const double x16 = x15*x3 - x1*x4;
+    const double x17 = x1*x3*x4 - x15;
+    const double x18 = -A;
+    const double x19 = (D)*x14;
+    const double x20 = (B)*x16;
+    const double x21 = x10*x4;
+    const double x22 = (G)*x21;
+    const double x23 = (x18) + x19 + x22 - x20;
+    const double x24 = (E)*x17;
+    const double x25 = x0*x10;
+    const double x26 = (F)*x25;
+    const double x27 = x24 + x26;
+    const double x28 = (x18) + x19 + x20 + x22;
+    const double x29 = -x24 - x26;
+    rho_seed[0] = sqrt((-(a1x*a1x) - (a1y*a1y) - (a1z*a1z) - (p1x*p1x) - (p1y*p1y) - (p1z*p1z)) + (2.0*p1x)*((a1x)*x11 + (a1y)*x12 - (a1z)*x3) + (2.0*p1y)*((a1x)*x16 + (a1y)*x14 + x0*x13) + (2.0*p1z)*((a1x)*x7 + (a1y)*x17 + x13*x4) + (((-o1) + rho_1)*((-o1) + rho_1)) - x23 - x27 - x9);
+    rho_seed[1] = sqrt((-(a2x*a2x) - (a2y*a2y) - (a2z*a2z) - (p2x*p2x) - (p2y*p2y) - (p2z*p2z)) + (2.0*p2x)*((a2x)*x11 + (a2y)*x12 - (a2z)*x3) + (2.0*p2y)*((a2x)*x16 + (a2y)*x14 + (a2z)*x25) + (2.0*p2z)*((a2x)*x7 + (a2y)*x17 + (a2z)*x21) + (((-o2) + rho_2)*((-o2) + rho_2)) - x27 - x28 - x8);
+    rho_seed[2] = sqrt((-(a3x*a3x) - (a3y*a3y) - (a3z*a3z) - (p3x*p3x) - (p3y*p3y) - (p3z*p3z)) + (2.0*p3x)*((a3x)*x11 + (a3y)*x12 - (a3z)*x3) + (2.0*p3y)*((a3x)*x16 + (a3y)*x14 + (a3z)*x25) + (2.0*p3z)*((a3x)*x7 + (a3y)*x17 + (a3z)*x21) + (((-o3) + rho_3)*((-o3) + rho_3)) - x23 - x29 - x8);
+    rho_seed[3] = sqrt((-(a4x*a4x) - (a4y*a4y) - (a4z*a4z) - (p4x*p4x) - (p4y*p4y) - (p4z*p4z)) + (2.0*p4x)*((a4x)*x11 + (a4y)*x12 - (a4z)*x3) + (2.0*p4y)*((a4x)*x16 + (a4y)*x14 + (a4z)*x25) + (2.0*p4z)*((a4x)*x7 + (a4y)*x17 + (a4z)*x21) + (((-o4) + rho_4)*((-o4) + rho_4)) - x28 - x29 - x9);
+}
+
 /* Inverse kinematics of the general leg model (no symmetry assumed).
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
  *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx

@@ -128,7 +128,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "9a7a5d6cc95d86a5567ea4cf28fcc2f2acc5a3e6a35137c3672497d89ac84a76"
+#define SHOULDER_SOURCE_SHA256 "d3594b3c04541cea7474e210b02f90fcfe5fd326af0f903ff0dd2a96399493d3"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -285,6 +285,15 @@ void shoulder_gen_legmodel_from_geometry(const double geometry[5], double model[
  *   out coefficients [7, row-major]: A-G (m^2) of the nearest symmetric model (least squares on the squared form)
  */
 void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double coefficients[7]);
+
+/* The three-leg seed correction of a general model (derivation/legmodel.py, three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), q the eq 8 squared legs of the coefficients given (its nearest symmetric model).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2) of the nearest symmetric model
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_seed [4, row-major]: leg lengths of the nearest symmetric model whose squared legs match the general model's to first order at theta (m)
+ */
+void shoulder_gen_legmodel_three_seed_legs(const double model[28], const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_seed[4]);
 
 /* Inverse kinematics of the general leg model (no symmetry assumed).
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order

@@ -53,4 +53,73 @@ size_t shoulder_internal_fk_fast_batch(const shoulder_coefficients *c, size_t n,
                                        int *direct_status, shoulder_internal_sink sink,
                                        void *ctx);
 
+/* ---- The three-leg solve, on any model (shoulder_kinematics.c; the eq 8 model there,
+ * the general leg model in general_three.c): forward.three_leg_candidates and
+ * forward.select_candidate, the same rules and operations. */
+
+/* Seeds per sample: the four closed-form candidates, each re-solved at its corrected legs,
+ * and theta0 (forward.M, forward.CLOSED_SEEDS). */
+#define SHOULDER_INTERNAL_THREE_SEEDS 9
+#define SHOULDER_INTERNAL_THREE_CLOSED 8
+
+/* A model of the three-leg solve: ctx is passed to every function.
+ *   seeds      the eight closed-form seeds th[8][3] (rad) and their real flags real[8];
+ *   step       the Newton step on the three legs other than excluded_leg at theta: step[3]
+ *              (rad), the used legs' residuals res[3] (m), spread[3] = sqrt(diag
+ *              (J3^T J3)^-1) (rad/m);
+ *   residual   the used legs' residual r[3] (m) and Jacobian J[3][3] (m/rad) at theta;
+ *              returns |r|^2 ((r0^2 + r1^2) + r2^2);
+ *   leg_check  the four-leg redundancy n . r (m), r = rho - ik(theta) per leg legs[4] (m)
+ *              and the unit null vector null[4] at theta. */
+typedef struct {
+    const void *ctx;
+    void (*seeds)(const void *ctx, const double rho[4], int excluded_leg, double th[][3],
+                  int real[]);
+    void (*step)(const void *ctx, const double rho[4], int excluded_leg, const double theta[3],
+                 double step[3], double res[3], double spread[3]);
+    double (*residual)(const void *ctx, const double rho[4], int excluded_leg,
+                       const double theta[3], double r[3], double J[3][3]);
+    void (*leg_check)(const void *ctx, const double rho[4], const double theta[3],
+                      double *redundancy, double legs[4], double null[4]);
+} shoulder_internal_three_model;
+
+/* What the three-leg solve found for one sample: pose[3] the chosen candidate before the
+ * status (rad; NaN where none was chosen), residual the RMS of the three used legs' residuals
+ * there (m), redundancy the four-leg value (m, informational), null[4] the unit null vector
+ * there, branches[9][3] every distinct candidate nearest theta0 (home without one) first,
+ * NaN rows after them (rad). */
+typedef struct {
+    double pose[3], residual, redundancy, null[4];
+    double branches[SHOULDER_INTERNAL_THREE_SEEDS][3];
+} shoulder_internal_three_out;
+
+/* The three-leg solve of a sample whose inputs were checked (valid arguments, the used legs
+ * finite and positive, theta0 finite or NULL: no guess, the workspace rule): the status of
+ * shoulder_fk_three_tol's rules after its input checks, and *out. */
+int shoulder_internal_three(const shoulder_internal_three_model *m, const double rho[4],
+                            int excluded_leg, const double *theta0, double theta0_tol,
+                            double sigma, double factor, double half_range,
+                            shoulder_internal_three_out *out);
+
+/* The legs rho_seed[4] of the eq 8 seed model that match a general model's squared legs
+ * to first order at theta (from the sensors' rho). */
+typedef void (*shoulder_internal_seed_legs)(const void *ctx, const double rho[4],
+                                            const double theta[3], double rho_seed[4]);
+
+/* The eight closed-form seeds of the three legs other than excluded_leg
+ * (forward.three_leg_seeds) of the eq 8 model c: the four candidates at the legs base[4],
+ * then, for each candidate j, candidate j of the closed form at the legs corrected there
+ * (shoulder_gen_fk_three_corrected_legs of base, or with seed_legs of seed_legs(ctx, rho,
+ * candidate j): a general model's). */
+void shoulder_internal_three_seeds(const shoulder_coefficients *c, const double base[4],
+                                   shoulder_internal_seed_legs seed_legs, const void *ctx,
+                                   const double rho[4], int excluded_leg, double th[][3],
+                                   int real[]);
+
+/* A^-1 b by Cramer's rule (forward._solve3, the same order of operations); a not changed. */
+void shoulder_internal_solve3(double a[3][3], const double b[3], double x[3]);
+
+/* 1 if 0 < theta0_tol < pi / (2 SHOULDER_THREE_MARGIN). */
+int shoulder_internal_valid_tol(double theta0_tol);
+
 #endif /* SHOULDER_FK_INTERNAL_H */

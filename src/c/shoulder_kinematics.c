@@ -495,22 +495,22 @@ static const step_fn STEPS[4] = {shoulder_gen_fk_three_step_0, shoulder_gen_fk_t
 
 /* Seeds per sample: the four closed-form candidates, each re-solved at its corrected legs,
  * and theta0 (forward.M, forward.CLOSED_SEEDS). */
-#define THREE_SEEDS 9
-#define THREE_CLOSED 8
+#define THREE_SEEDS SHOULDER_INTERNAL_THREE_SEEDS
+#define THREE_CLOSED SHOULDER_INTERNAL_THREE_CLOSED
 
 static int all_finite3(const double x[3])
 {
     return isfinite(x[0]) && isfinite(x[1]) && isfinite(x[2]);
 }
 
-/* Polish th[3] by Newton on the three legs (at most SHOULDER_THREE_MAX_ITER steps, until
- * every |step| < SHOULDER_THREE_STEP_TOL or every used leg's residual is within
- * SHOULDER_THREE_RESIDUAL_TOL; a step above SHOULDER_THREE_MAX_STEP abandons the seed);
- * spread[3] gets sqrt(diag (J3^T J3)^-1) at the final pose (at the last pose tried if not
- * converged).  Returns 1 if converged; th is then the polished pose, else it is left at the
- * seed (forward.three_leg_candidates). */
-static int polish_three(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
-                        double th[3], double spread[3])
+/* Polish th[3] by Newton on the three legs (at most SHOULDER_THREE_MAX_ITER steps of the
+ * model's step, until every |step| < SHOULDER_THREE_STEP_TOL or every used leg's residual
+ * is within SHOULDER_THREE_RESIDUAL_TOL; a step above SHOULDER_THREE_MAX_STEP abandons the
+ * seed); spread[3] gets sqrt(diag (J3^T J3)^-1) at the final pose (at the last pose tried
+ * if not converged).  Returns 1 if converged; th is then the polished pose, else it is left
+ * at the seed (forward.three_leg_candidates). */
+static int polish_three(const shoulder_internal_three_model *m, const double rho[4],
+                        int excluded_leg, double th[3], double spread[3])
 {
     double x[3], step[3], res[3];
     int it, i;
@@ -522,7 +522,7 @@ static int polish_three(const shoulder_coefficients *c, const double rho[4], int
     for (it = 0; it < SHOULDER_THREE_MAX_ITER; ++it) {
         double big = 0.0;
         int small = 1;
-        STEPS[excluded_leg](c, rho, x, step, res, spread);
+        m->step(m->ctx, rho, excluded_leg, x, step, res, spread);
         for (i = 0; i < 3; ++i) {
             if (!(fabs(step[i]) <= SHOULDER_THREE_MAX_STEP)) return 0; /* and finite */
         }
@@ -533,7 +533,7 @@ static int polish_three(const shoulder_coefficients *c, const double rho[4], int
         }
         if (big < SHOULDER_THREE_STEP_TOL || small) {
             if (!all_finite3(x)) return 0;
-            STEPS[excluded_leg](c, rho, x, step, res, spread);
+            m->step(m->ctx, rho, excluded_leg, x, step, res, spread);
             for (i = 0; i < 3; ++i) th[i] = x[i];
             return 1;
         }
@@ -550,26 +550,47 @@ static int within(const double a[3], const double b[3], const double tol[3], dou
     return 1;
 }
 
-/* The eight closed-form seeds (forward.three_leg_seeds): the four candidates, then
- * candidate j of the closed form at the legs corrected at candidate j. */
-static void three_seeds(const shoulder_coefficients *c, const double rho[4], int excluded_leg,
-                        double th[THREE_CLOSED][3], int real[THREE_CLOSED])
+void shoulder_internal_three_seeds(const shoulder_coefficients *c, const double base[4],
+                                   shoulder_internal_seed_legs seed_legs, const void *ctx,
+                                   const double rho[4], int excluded_leg, double th[][3],
+                                   int real[])
 {
-    double args[24], disc[8], args2[24], disc2[8], rp[4];
+    double args[24], disc[8], args2[24], disc2[8], rs[4], rp[4];
     int i, j;
-    CANDIDATES[excluded_leg](c, rho, args, disc);
+    CANDIDATES[excluded_leg](c, base, args, disc);
     for (j = 0; j < 4; ++j) {
         for (i = 0; i < 3; ++i) th[j][i] = atan2(args[6 * j + 2 * i], args[6 * j + 2 * i + 1]);
         real[j] = disc[2 * j] >= 0.0 && disc[2 * j + 1] >= 0.0;
     }
     for (j = 0; j < 4; ++j) {
-        shoulder_gen_fk_three_corrected_legs(c, rho, th[j], rp);
+        if (seed_legs) {
+            seed_legs(ctx, rho, th[j], rs);
+            shoulder_gen_fk_three_corrected_legs(c, rs, th[j], rp);
+        } else {
+            shoulder_gen_fk_three_corrected_legs(c, base, th[j], rp);
+        }
         CANDIDATES[excluded_leg](c, rp, args2, disc2);
         for (i = 0; i < 3; ++i) {
             th[4 + j][i] = atan2(args2[6 * j + 2 * i], args2[6 * j + 2 * i + 1]);
         }
         real[4 + j] = disc2[2 * j] >= 0.0 && disc2[2 * j + 1] >= 0.0;
     }
+}
+
+/* The eight closed-form seeds of the eq 8 model (forward.three_leg_seeds): the four
+ * candidates, then candidate j of the closed form at the legs corrected at candidate j. */
+static void sym_seeds(const void *ctx, const double rho[4], int excluded_leg,
+                      double th[][3], int real[])
+{
+    shoulder_internal_three_seeds((const shoulder_coefficients *)ctx, rho, NULL, NULL, rho,
+                                  excluded_leg, th, real);
+}
+
+/* The eq 8 model's Newton step on three legs (forward.symmetric_step). */
+static void sym_step(const void *ctx, const double rho[4], int excluded_leg,
+                     const double theta[3], double step[3], double res[3], double spread[3])
+{
+    STEPS[excluded_leg]((const shoulder_coefficients *)ctx, rho, theta, step, res, spread);
 }
 
 /* x clipped to [-bound, bound], NaN kept (forward._clip). */
@@ -580,10 +601,10 @@ static double clip_box(double x, double bound)
 
 /* The three used legs' residual rho - ik(theta) r[3] (m) and Jacobian J[3][3] (m/rad, leg
  * by angle) at theta (forward.symmetric_residual); returns |r|^2. */
-static double residual_three(const shoulder_coefficients *c, const double rho[4],
-                             int excluded_leg, const double theta[3], double r[3],
-                             double J[3][3])
+static double sym_residual(const void *ctx, const double rho[4], int excluded_leg,
+                           const double theta[3], double r[3], double J[3][3])
 {
+    const shoulder_coefficients *c = (const shoulder_coefficients *)ctx;
     double ik[4], jac[12];
     int i, k, m = 0;
     shoulder_gen_ik(c, theta, ik);
@@ -597,9 +618,16 @@ static double residual_three(const shoulder_coefficients *c, const double rho[4]
     return (r[0] * r[0] + r[1] * r[1]) + r[2] * r[2];
 }
 
-/* A^-1 b by Cramer's rule (forward._solve3, the same order of operations); a is not
- * changed (not const: a double[3][3] argument does not convert to const in ISO C99). */
-static void solve3(double a[3][3], const double b[3], double x[3])
+/* The eq 8 leg check (forward.leg_check): redundancy, rho - ik per leg, the unit null. */
+static void sym_leg_check(const void *ctx, const double rho[4], const double theta[3],
+                          double *redundancy, double legs[4], double null4[4])
+{
+    double res4;
+    shoulder_gen_leg_check((const shoulder_coefficients *)ctx, rho, theta, &res4, redundancy,
+                           legs, null4);
+}
+
+void shoulder_internal_solve3(double a[3][3], const double b[3], double x[3])
 {
     const double c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
     const double c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
@@ -622,14 +650,14 @@ static void solve3(double a[3][3], const double b[3], double x[3])
  * into the box and kept only if it lowers |r|; stop once a trial step moves every angle
  * less than SHOULDER_THREE_SEARCH_STEP_TOL or |r| <= SHOULDER_THREE_RESIDUAL_TOL).  x[3]
  * gets the pose; returns |r| (m), NaN where the seed is not finite. */
-static double workspace_search(const shoulder_coefficients *c, const double rho[4],
+static double workspace_search(const shoulder_internal_three_model *m, const double rho[4],
                                int excluded_leg, const double seed[3], double bound,
                                double x[3])
 {
     double r[3], J[3][3], f, lam = SHOULDER_THREE_SEARCH_LAMBDA;
     int it, i, j, k;
     for (i = 0; i < 3; ++i) x[i] = clip_box(seed[i], bound);
-    f = residual_three(c, rho, excluded_leg, x, r, J);
+    f = m->residual(m->ctx, rho, excluded_leg, x, r, J);
     if (!isfinite(f)) return NAN;
     for (it = 0; it < SHOULDER_THREE_SEARCH_ITER
                  && !(f <= SHOULDER_THREE_RESIDUAL_TOL * SHOULDER_THREE_RESIDUAL_TOL); ++it) {
@@ -654,12 +682,12 @@ static double workspace_search(const shoulder_coefficients *c, const double rho[
             a[i][i] = 1.0;
             g[i] = 0.0;
         }
-        solve3(a, g, d);
+        shoulder_internal_solve3(a, g, d);
         for (i = 0; i < 3; ++i) {
             xn[i] = clip_box(x[i] + d[i], bound);
             if (!(fabs(xn[i] - x[i]) < SHOULDER_THREE_SEARCH_STEP_TOL)) small = 0;
         }
-        fn = residual_three(c, rho, excluded_leg, xn, rn, Jn);
+        fn = m->residual(m->ctx, rho, excluded_leg, xn, rn, Jn);
         if (fn < f) {
             for (i = 0; i < 3; ++i) {
                 x[i] = xn[i];
@@ -676,46 +704,31 @@ static double workspace_search(const shoulder_coefficients *c, const double rho[
     return sqrt(f);
 }
 
-int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4],
-                          int excluded_leg, const double *theta0, double theta0_tol,
-                          double sigma, double factor, double half_range, double theta[3],
-                          double *residual, double *redundancy)
+int shoulder_internal_three(const shoulder_internal_three_model *m, const double rho[4],
+                            int excluded_leg, const double *theta0, double theta0_tol,
+                            double sigma, double factor, double half_range,
+                            shoulder_internal_three_out *out)
 {
-    double rho[4], t0[3] = {0.0, 0.0, 0.0}, th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
-    double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, res4, red, legs[4];
+    double t0[3] = {0.0, 0.0, 0.0}, th[THREE_SEEDS][3], spread[THREE_SEEDS][3];
+    double radius[THREE_SEEDS][3], dist[THREE_SEEDS], best[3], sq = 0.0, red, legs[4];
     double null4[4], best_d, seed[THREE_CLOSED][3], search[THREE_CLOSED][3];
     double search_res[THREE_CLOSED];
     const double zero[3] = {0.0, 0.0, 0.0};
     int real[THREE_SEEDS], conv[THREE_SEEDS], counted[THREE_SEEDS], plaus[THREE_SEEDS];
-    int status, i, j, k, count = 0, nnear = 0, pick = 0, ill = 0, merging = 0, found = 0;
-    int unresolved = 0, has;
+    int order[THREE_SEEDS];
+    int status = SHOULDER_OK, i, j, k, count = 0, nnear = 0, pick = 0, ill = 0, merging = 0;
+    int found = 0, unresolved = 0, has;
     const int guess = theta0 != NULL;
-    /* Inputs first: theta may be theta0 (the warm start in place) or overlap rho. */
-    copy_in(rho, rho_in, 4);
     if (guess) copy_in(t0, theta0, 3);
-    set_nan(theta, 3);
-    if (residual) *residual = NAN;
-    if (redundancy) *redundancy = NAN;
-    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
-        || !(theta0_tol > 0.0 && theta0_tol < 3.141592653589793 / (2.0 * SHOULDER_THREE_MARGIN))) {
-        return SHOULDER_INVALID_ARGUMENT;
-    }
-    status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
-    if (status == SHOULDER_OK && !all_finite3(t0)) {
-        status = SHOULDER_NON_FINITE;
-    }
-    if (status != SHOULDER_OK) {
-        return status;
-    }
     /* every solution: the closed-form seeds and theta0, each polished */
-    three_seeds(c, rho, excluded_leg, th, real);
+    m->seeds(m->ctx, rho, excluded_leg, th, real);
     for (i = 0; i < 3; ++i) th[THREE_CLOSED][i] = guess ? t0[i] : NAN;
     real[THREE_CLOSED] = 0;
     for (j = 0; j < THREE_CLOSED; ++j) {
         for (i = 0; i < 3; ++i) seed[j][i] = th[j][i];
     }
     for (j = 0; j < THREE_SEEDS; ++j) {
-        conv[j] = polish_three(c, rho, excluded_leg, th[j], spread[j]);
+        conv[j] = polish_three(m, rho, excluded_leg, th[j], spread[j]);
         counted[j] = all_finite3(th[j]) && (conv[j] || real[j]);
         for (i = 0; i < 3; ++i) {
             const double r = factor * sigma * spread[j][i];
@@ -727,7 +740,7 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
     for (j = 0; j < THREE_CLOSED; ++j) {
         search_res[j] = NAN;
         if (!guess && !(real[j] && conv[j])) {
-            search_res[j] = workspace_search(c, rho, excluded_leg, seed[j],
+            search_res[j] = workspace_search(m, rho, excluded_leg, seed[j],
                                              half_range + SHOULDER_WORKSPACE_TOL, search[j]);
         }
     }
@@ -814,13 +827,10 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
             if (j != pick && counted[j] && within(th[j], best, both, 0.0)) merging = 1;
         }
     }
-    shoulder_gen_leg_check(c, rho, best, &res4, &red, legs, null4);
-    (void)res4;
+    m->leg_check(m->ctx, rho, best, &red, legs, null4);
     for (i = 0; i < 4; ++i) {
         if (i != excluded_leg) sq += legs[i] * legs[i];
     }
-    if (residual) *residual = sqrt(sq / 3.0);
-    if (redundancy) *redundancy = red;
     /* real solutions are even in number (eight complex, conjugate pairs): an odd count means
      * one was missed, perhaps the truth; or the chosen one was reached only from a complex
      * seed or theta0 (its partner may be missing) */
@@ -841,10 +851,69 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
             }
         }
     }
-    if (status == SHOULDER_OK) {
-        for (i = 0; i < 3; ++i) theta[i] = best[i];
+    for (i = 0; i < 3; ++i) out->pose[i] = best[i];
+    out->residual = sqrt(sq / 3.0);
+    out->redundancy = red;
+    for (i = 0; i < 4; ++i) out->null[i] = null4[i];
+    /* every distinct candidate, nearest theta0 (home without one) first: a stable sort by
+     * dist (numpy's argsort kind="stable"), NaN rows for the others */
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        int at = j;
+        while (at > 0 && dist[order[at - 1]] > dist[j]) {
+            order[at] = order[at - 1];
+            --at;
+        }
+        order[at] = j;
+    }
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        for (i = 0; i < 3; ++i) {
+            out->branches[j][i] = counted[order[j]] ? th[order[j]][i] : NAN;
+        }
     }
     return status;
+}
+
+int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4],
+                          int excluded_leg, const double *theta0, double theta0_tol,
+                          double sigma, double factor, double half_range, double theta[3],
+                          double *residual, double *redundancy)
+{
+    const shoulder_internal_three_model model = {c, sym_seeds, sym_step, sym_residual,
+                                                 sym_leg_check};
+    shoulder_internal_three_out out;
+    double rho[4], t0[3] = {0.0, 0.0, 0.0};
+    int status, i;
+    const int guess = theta0 != NULL;
+    /* Inputs first: theta may be theta0 (the warm start in place) or overlap rho. */
+    copy_in(rho, rho_in, 4);
+    if (guess) copy_in(t0, theta0, 3);
+    set_nan(theta, 3);
+    if (residual) *residual = NAN;
+    if (redundancy) *redundancy = NAN;
+    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
+        || !shoulder_internal_valid_tol(theta0_tol)) {
+        return SHOULDER_INVALID_ARGUMENT;
+    }
+    status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
+    if (status == SHOULDER_OK && !all_finite3(t0)) {
+        status = SHOULDER_NON_FINITE;
+    }
+    if (status != SHOULDER_OK) {
+        return status;
+    }
+    status = shoulder_internal_three(&model, rho, excluded_leg, guess ? t0 : NULL, theta0_tol,
+                                     sigma, factor, half_range, &out);
+    if (residual) *residual = out.residual;
+    if (redundancy) *redundancy = out.redundancy;
+    if (status == SHOULDER_OK) {
+        for (i = 0; i < 3; ++i) theta[i] = out.pose[i];
+    }
+    return status;
+}
+
+int shoulder_internal_valid_tol(double theta0_tol)
+{
+    return theta0_tol > 0.0 && theta0_tol < 3.141592653589793 / (2.0 * SHOULDER_THREE_MARGIN);
 }
 
 int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], int excluded_leg,

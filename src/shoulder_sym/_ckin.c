@@ -409,6 +409,8 @@ static PyObject *ckin_general_prepare(PyObject *self, PyObject *args);
 static PyObject *ckin_general_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args,
                                        Py_ssize_t nargs);
+/* General-model FK from three legs: over src/c/general_three.c, at the end. */
+static PyObject *ckin_general_three(PyObject *self, PyObject *args);
 static PyObject *ckin_atan2_n(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args);
@@ -444,6 +446,10 @@ static PyMethodDef ckin_methods[] = {
      "shoulder_fk_result), status) -> non-OK count"},
     {"general_fk1_into", (PyCFunction)(void (*)(void))ckin_general_fk1_into, METH_FASTCALL,
      "general_fk1_into(prepared, rho, sigma, factor, half_range, out (12 float64)) -> status"},
+    {"general_three", ckin_general_three, METH_VARARGS,
+     "general_three(model (28 floats), coefficients (7: its seed model's A..G), rho, "
+     "excluded_leg, theta0_or_None, theta0_tol, sigma, factor, half_range, out (n x 39: "
+     "shoulder_three_result), status) -> non-OK count"},
     {"legmodel_ik_jacobian", ckin_legmodel_ik_jacobian, METH_VARARGS,
      "legmodel_ik_jacobian(model, theta, jac_out)"},
     {"atan2_n", ckin_atan2_n, METH_VARARGS,
@@ -857,4 +863,79 @@ static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args, Py
                              (shoulder_fk_result *)view.buf, &status);
     PyBuffer_Release(&view);
     return PyLong_FromLong(status);
+}
+
+/* ---- General-model FK from three legs, over src/c/general_three.c ------------------------ */
+#include "general_three.h"
+
+/* shoulder_three_result is 39 doubles with no padding: Python passes an (n, 39) array. */
+#define THREE_RESULT_DOUBLES 39
+typedef char three_result_is_39_doubles[sizeof(shoulder_three_result)
+                                        == THREE_RESULT_DOUBLES * sizeof(double) ? 1 : -1];
+
+/* general_three(model (28), coefficients (7), rho (n x 4), excluded_leg, theta0 (n x 3) or
+ *               None, theta0_tol, sigma, factor, half_range, out (n x 39), status (n, int))
+ *   -> number of samples whose status is not OK.  The seed model is the coefficients given
+ *   (the Python model's nearest_coefficients, so that both backends seed alike). */
+static PyObject *ckin_general_three(PyObject *self, PyObject *args)
+{
+    shoulder_legmodel m;
+    PyObject *mo, *co, *ro, *t0, *oo, *so, *result = NULL;
+    Py_buffer vr, vo, vs, v0;
+    double theta0_tol, sigma, factor, half_range;
+    Py_ssize_t n = 0, k;
+    size_t bad;
+    int excluded, have0 = 0;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOiOddddOO", &mo, &co, &ro, &excluded, &t0, &theta0_tol,
+                          &sigma, &factor, &half_range, &oo, &so)
+        || parse_coefficients(co, &m.seed) < 0) {
+        return NULL;
+    }
+    if (!PyTuple_Check(mo) || PyTuple_GET_SIZE(mo) != 28) {
+        PyErr_SetString(PyExc_TypeError, "model must be a tuple of 28 floats (m)");
+        return NULL;
+    }
+    for (k = 0; k < 28; ++k) {
+        m.model[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(mo, k));
+        if (m.model[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    if (excluded < 0 || excluded > 3) {
+        PyErr_Format(PyExc_ValueError, "excluded_leg must be 0..3; got %d", excluded);
+        return NULL;
+    }
+    if (get_buffer(ro, &vr, 0, 'd', -4, &n, "rho") < 0) {
+        return NULL;
+    }
+    if (get_buffer(oo, &vo, 1, 'd', THREE_RESULT_DOUBLES * n, NULL, "out") < 0) {
+        goto fail_r;
+    }
+    if (get_buffer(so, &vs, 1, 'i', n, NULL, "status") < 0) {
+        goto fail_o;
+    }
+    if (t0 != Py_None) {
+        if (get_buffer(t0, &v0, 0, 'd', 3 * n, NULL, "theta0") < 0) {
+            goto fail_s;
+        }
+        have0 = 1;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    bad = shoulder_general_three_batch(&m, (size_t)n, (const double *)vr.buf, excluded,
+                                       have0 ? (const double *)v0.buf : NULL, theta0_tol,
+                                       sigma, factor, half_range,
+                                       (shoulder_three_result *)vo.buf, (int *)vs.buf);
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromSize_t(bad);
+    if (have0) {
+        PyBuffer_Release(&v0);
+    }
+fail_s:
+    PyBuffer_Release(&vs);
+fail_o:
+    PyBuffer_Release(&vo);
+fail_r:
+    PyBuffer_Release(&vr);
+    return result;
 }

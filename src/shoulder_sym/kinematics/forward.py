@@ -338,16 +338,26 @@ def symmetric_step(c: tuple, excluded: int):
 
 def _inverse3(J: np.ndarray) -> np.ndarray:
     """Inverses of 3x3 matrices (k, 3, 3) by cofactors (elementwise numpy, no LAPACK or
-    threaded BLAS): column j of J^-1 is the cross product of the other two rows / det."""
-    r0, r1, r2 = J[:, 0], J[:, 1], J[:, 2]
-    c0, c1, c2 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
-    det = np.sum(r0 * c0, axis=-1)
-    return np.stack([c0, c1, c2], axis=-1) / det[:, None, None]
+    threaded BLAS): column j of J^-1 is the cross product of rows j+1 and j+2 (cyclic) / det,
+    each product and sum in the C twin's order (general_step in src/c/general_three.c; not
+    np.cross or np.sum, whose order may depend on the platform's SIMD width)."""
+    r = [J[:, i] for i in range(3)]
+    cols = []
+    for j in range(3):
+        a, b = r[(j + 1) % 3], r[(j + 2) % 3]
+        cols.append(np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                              a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                              a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=-1))
+    c0 = cols[0]
+    det = (r[0][:, 0] * c0[:, 0] + r[0][:, 1] * c0[:, 1]) + r[0][:, 2] * c0[:, 2]
+    return np.stack(cols, axis=-1) / det[:, None, None]
 
 
 def legmodel_step(m: tuple, excluded: int):
     """:func:`symmetric_step` for a general leg model (parameters ``m``, generated
-    ``legmodel_ik`` and ``legmodel_ik_jacobian``): J3^-1 (rho3 - ik3(theta)) by cofactors."""
+    ``legmodel_ik`` and ``legmodel_ik_jacobian``): J3^-1 (rho3 - ik3(theta)) by cofactors,
+    spread_i = sqrt(sum_j (J3^-1)_ij^2), the sums in the C twin's order (general_step in
+    src/c/general_three.c: the same bits)."""
     keep = [i for i in range(4) if i != excluded]
 
     def step(rho, theta):
@@ -357,7 +367,10 @@ def legmodel_step(m: tuple, excluded: int):
         J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
         res = rho[:, keep] - ik4[:, keep]
         inv = _inverse3(J)
-        return (np.einsum("kij,kj->ki", inv, res), res, np.sqrt(np.sum(inv**2, axis=-1)))
+        st = (inv[:, :, 0] * res[:, 0, None] + inv[:, :, 1] * res[:, 1, None]) \
+            + inv[:, :, 2] * res[:, 2, None]
+        sq = inv * inv
+        return st, res, np.sqrt((sq[:, :, 0] + sq[:, :, 1]) + sq[:, :, 2])
     return step
 
 

@@ -61,10 +61,9 @@ class FKOptions:
         if method not in METHODS:
             raise InputError(f"method must be one of {METHODS}; got {method!r}")
         c_backend = use_c(backend)
-        if c_backend and (method != "closed" or refine or legs is not None):
-            raise InputError("backend='c' supports method='closed' with refine=False and no "
-                             f"legs only; got method={method!r}, refine={refine!r}, "
-                             f"legs={legs!r}")
+        if c_backend and (method != "closed" or refine):
+            raise InputError("backend='c' supports method='closed' with refine=False only; "
+                             f"got method={method!r}, refine={refine!r}")
         for name, value in (("refine", refine), ("track", track)):
             if not isinstance(value, (bool, np.bool_)):
                 raise InputError(f"{name} must be True or False; got {value!r}")
@@ -427,6 +426,9 @@ def _three_legs_run(c: tuple, half_range: float, flat: np.ndarray, t0: np.ndarra
         theta[s:e], residual[s:e] = est.theta, est.residual
         redundancy[s:e], null[s:e], branches[s:e] = est.redundancy, est.null, est.branches
         del est, rows  # not held while the next chunk runs
+    if not valid.all():  # no pose from the placeholder legs (as the C backend: NaN)
+        theta[~valid] = np.nan
+        branches[~valid] = np.nan
     none = np.zeros(n, dtype=bool)
     batch = Batch(work, theta, theta.copy(), residual, redundancy, null, status, valid, none,
                   np.zeros((n, 2), dtype=bool), None)
@@ -668,6 +670,15 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions, model=None):
     elif n == 0:  # an empty batch: empty results for every method and backend
         parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
                  np.empty((0, 3)), np.empty((0, 4)))
+    elif opts.backend == "c" and opts.excluded is not None:
+        if model is None:
+            raise InputError("backend='c' with legs= needs a general LegModel "
+                             "(Shoulder.from_legs); for the symmetric eq 8 model use "
+                             "backend='numpy' or cbackend.fk_three (statuses and poses, no "
+                             "branches)")
+        theta0_c = None if theta0 is None else t0
+        parts = cbackend.general_three(model[0], c, flat, opts.excluded, theta0_c,
+                                       opts.theta0_tol, opts.sigma, opts.factor, half_range)
     elif opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)
         parts = (out.theta, out.residual, out.redundancy, out.status, out.raw_theta,

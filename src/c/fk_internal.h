@@ -119,6 +119,11 @@ void shoulder_internal_three_seeds(const shoulder_coefficients *c, const double 
 /* A^-1 b by Cramer's rule (forward._solve3, the same order of operations); a not changed. */
 void shoulder_internal_solve3(double a[3][3], const double b[3], double x[3]);
 
+/* The fields of shoulder_three_result from the solve's *got and status: theta, detectable
+ * NaN unless SHOULDER_OK (detectable factor * sigma / |n_k|). */
+void shoulder_internal_three_result(const shoulder_internal_three_out *got, int status,
+                                    double factor, double sigma, shoulder_three_result *out);
+
 /* 1 if 0 < theta0_tol < pi / (2 SHOULDER_THREE_MARGIN). */
 int shoulder_internal_valid_tol(double theta0_tol);
 

@@ -134,18 +134,7 @@ int shoulder_general_three(const shoulder_legmodel *m, const double rho_in[4],
     }
     status = shoulder_internal_three(&model, rho, excluded_leg, theta0 ? t0 : NULL,
                                      theta0_tol, sigma, factor, half_range, &got);
-    for (i = 0; i < 3; ++i) {
-        out->raw_theta[i] = got.pose[i];
-        if (status == SHOULDER_OK) out->theta[i] = got.pose[i];
-    }
-    out->residual = got.residual;
-    out->redundancy = got.redundancy;
-    for (k = 0; k < 4; ++k) {
-        if (status == SHOULDER_OK) out->detectable[k] = factor * sigma / fabs(got.null[k]);
-    }
-    for (k = 0; k < SHOULDER_INTERNAL_THREE_SEEDS; ++k) {
-        for (i = 0; i < 3; ++i) out->branches[3 * k + i] = got.branches[k][i];
-    }
+    shoulder_internal_three_result(&got, status, factor, sigma, out);
     return status;
 }
 

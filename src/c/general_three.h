@@ -39,17 +39,7 @@
 extern "C" {
 #endif
 
-/* Everything the three-leg FK gives for one sample (39 doubles, in this order). */
-typedef struct {
-    double theta[3];      /* rad; NaN unless SHOULDER_OK */
-    double raw_theta[3];  /* the chosen candidate before the status (rad); NaN where none
-                           * was chosen and for invalid arguments or input */
-    double residual;      /* RMS of the three used legs' rho - ik(theta) (m) */
-    double redundancy;    /* the four-leg n . (rho - ik(theta)) (m), informational */
-    double detectable[4]; /* factor * sigma / |n_k| (m); NaN unless SHOULDER_OK */
-    double branches[27];  /* 9 x 3 (rad): every distinct candidate, nearest theta0 (home
-                           * without one) first, then NaN rows; NaN for invalid input */
-} shoulder_three_result;
+/* shoulder_three_result: shoulder_kinematics.h (shared with shoulder_fk_three_full). */
 
 /* One sample (see above); theta0 (rad) or NULL; theta0_tol (rad) the guess tolerance
  * (SHOULDER_THREE_THETA0_TOL by default in Python).  Returns the status; *out as described

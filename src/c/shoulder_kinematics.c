@@ -911,6 +911,72 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
     return status;
 }
 
+void shoulder_internal_three_result(const shoulder_internal_three_out *got, int status,
+                                    double factor, double sigma, shoulder_three_result *out)
+{
+    int i, k;
+    for (i = 0; i < 3; ++i) {
+        out->raw_theta[i] = got->pose[i];
+        out->theta[i] = status == SHOULDER_OK ? got->pose[i] : NAN;
+    }
+    out->residual = got->residual;
+    out->redundancy = got->redundancy;
+    for (k = 0; k < 4; ++k) {
+        out->detectable[k] = status == SHOULDER_OK ? factor * sigma / fabs(got->null[k]) : NAN;
+    }
+    for (k = 0; k < THREE_SEEDS; ++k) {
+        for (i = 0; i < 3; ++i) out->branches[3 * k + i] = got->branches[k][i];
+    }
+}
+
+int shoulder_fk_three_full(const shoulder_coefficients *c, const double rho_in[4],
+                           int excluded_leg, const double *theta0, double theta0_tol,
+                           double sigma, double factor, double half_range,
+                           shoulder_three_result *out)
+{
+    const shoulder_internal_three_model model = {c, sym_seeds, sym_step, sym_residual,
+                                                 sym_leg_check};
+    shoulder_internal_three_out got;
+    double rho[4], t0[3] = {0.0, 0.0, 0.0};
+    int status;
+    const int guess = theta0 != NULL;
+    copy_in(rho, rho_in, 4);
+    if (guess) copy_in(t0, theta0, 3);
+    set_nan((double *)out, sizeof(*out) / sizeof(double));
+    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
+        || !shoulder_internal_valid_tol(theta0_tol)) {
+        return SHOULDER_INVALID_ARGUMENT;
+    }
+    status = check_legs(rho, excluded_leg);
+    if (status == SHOULDER_OK && !all_finite3(t0)) {
+        status = SHOULDER_NON_FINITE;
+    }
+    if (status != SHOULDER_OK) {
+        return status;
+    }
+    status = shoulder_internal_three(&model, rho, excluded_leg, guess ? t0 : NULL, theta0_tol,
+                                     sigma, factor, half_range, &got);
+    shoulder_internal_three_result(&got, status, factor, sigma, out);
+    return status;
+}
+
+size_t shoulder_fk_three_full_batch(const shoulder_coefficients *c, size_t n,
+                                    const double *rho, int excluded_leg, const double *theta0,
+                                    double theta0_tol, double sigma, double factor,
+                                    double half_range, shoulder_three_result *out,
+                                    int *status)
+{
+    size_t i, bad = 0;
+    for (i = 0; i < n; ++i) {
+        const int s = shoulder_fk_three_full(c, rho + 4 * i, excluded_leg,
+                                             theta0 ? theta0 + 3 * i : NULL, theta0_tol,
+                                             sigma, factor, half_range, out + i);
+        if (status) status[i] = s;
+        if (s != SHOULDER_OK) ++bad;
+    }
+    return bad;
+}
+
 int shoulder_internal_valid_tol(double theta0_tol)
 {
     return theta0_tol > 0.0 && theta0_tol < 3.141592653589793 / (2.0 * SHOULDER_THREE_MARGIN);

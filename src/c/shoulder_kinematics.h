@@ -219,6 +219,28 @@ int shoulder_fk_three_ex(const shoulder_coefficients *c, const double rho[4], in
                          const double theta0[3], double sigma, double factor, double half_range,
                          double theta[3], double *residual, double *redundancy);
 
+/* Everything the three-leg FK gives for one sample (39 doubles, in this order). */
+typedef struct {
+    double theta[3];      /* rad; NaN unless SHOULDER_OK */
+    double raw_theta[3];  /* the chosen candidate before the status (rad); NaN where none
+                           * was chosen and for invalid arguments or input */
+    double residual;      /* RMS of the three used legs' rho - ik(theta) (m) */
+    double redundancy;    /* the four-leg n . (rho - ik(theta)) (m), informational */
+    double detectable[4]; /* factor * sigma / |n_k| (m); NaN unless SHOULDER_OK */
+    double branches[27];  /* 9 x 3 (rad): every distinct candidate, nearest theta0 (home
+                           * without one) first, then NaN rows; NaN for invalid input */
+} shoulder_three_result;
+
+/* shoulder_fk_three_tol with every output of Python's Shoulder.fk(rho, legs=...) in one
+ * struct (theta, raw_theta: the chosen candidate before the status, residual, redundancy,
+ * detectable, branches: every distinct candidate nearest theta0 first), the same status;
+ * raw_theta, branches NaN for invalid arguments or input.  out must not overlap rho or
+ * theta0. */
+int shoulder_fk_three_full(const shoulder_coefficients *c, const double rho[4],
+                           int excluded_leg, const double *theta0, double theta0_tol,
+                           double sigma, double factor, double half_range,
+                           shoulder_three_result *out);
+
 /* Batch loops (n samples, layouts as above; status n, each or NULL where noted).
  * shoulder_ik_batch: in place, rho may be theta (a buffer of 4 n doubles holding theta in
  * its first 3 n; samples run last to first so that rho's row i covers only read rows). */
@@ -247,6 +269,13 @@ size_t shoulder_fk_three_batch_tol(const shoulder_coefficients *c, size_t n, con
                                    double sigma, double factor, double half_range,
                                    double *theta, double *residual, double *redundancy,
                                    int *status);
+/* shoulder_fk_three_full over n samples (theta0 n x 3 or NULL); out n, status n (or NULL);
+ * returns the count of non-OK samples.  out and status must not overlap the inputs. */
+size_t shoulder_fk_three_full_batch(const shoulder_coefficients *c, size_t n,
+                                    const double *rho, int excluded_leg, const double *theta0,
+                                    double theta0_tol, double sigma, double factor,
+                                    double half_range, shoulder_three_result *out,
+                                    int *status);
 
 #ifdef __cplusplus
 }

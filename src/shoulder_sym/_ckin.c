@@ -409,8 +409,9 @@ static PyObject *ckin_general_prepare(PyObject *self, PyObject *args);
 static PyObject *ckin_general_fk(PyObject *self, PyObject *args);
 static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args,
                                        Py_ssize_t nargs);
-/* General-model FK from three legs: over src/c/general_three.c, at the end. */
-static PyObject *ckin_general_three(PyObject *self, PyObject *args);
+/* FK from three legs with every result field: over src/c/general_three.c (a general model)
+ * and shoulder_fk_three_full (the eq 8 model), at the end. */
+static PyObject *ckin_fk_three_full(PyObject *self, PyObject *args);
 static PyObject *ckin_atan2_n(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics(PyObject *self, PyObject *args);
 static PyObject *ckin_inverse_dynamics_forces(PyObject *self, PyObject *args);
@@ -446,10 +447,10 @@ static PyMethodDef ckin_methods[] = {
      "shoulder_fk_result), status) -> non-OK count"},
     {"general_fk1_into", (PyCFunction)(void (*)(void))ckin_general_fk1_into, METH_FASTCALL,
      "general_fk1_into(prepared, rho, sigma, factor, half_range, out (12 float64)) -> status"},
-    {"general_three", ckin_general_three, METH_VARARGS,
-     "general_three(model (28 floats), coefficients (7: its seed model's A..G), rho, "
-     "excluded_leg, theta0_or_None, theta0_tol, sigma, factor, half_range, out (n x 39: "
-     "shoulder_three_result), status) -> non-OK count"},
+    {"fk_three_full", ckin_fk_three_full, METH_VARARGS,
+     "fk_three_full(model (28 floats) or None, coefficients (7: A..G, a general model's "
+     "seed model's), rho, excluded_leg, theta0_or_None, theta0_tol, sigma, factor, "
+     "half_range, out (n x 39: shoulder_three_result), status) -> non-OK count"},
     {"legmodel_ik_jacobian", ckin_legmodel_ik_jacobian, METH_VARARGS,
      "legmodel_ik_jacobian(model, theta, jac_out)"},
     {"atan2_n", ckin_atan2_n, METH_VARARGS,
@@ -873,11 +874,13 @@ static PyObject *ckin_general_fk1_into(PyObject *self, PyObject *const *args, Py
 typedef char three_result_is_39_doubles[sizeof(shoulder_three_result)
                                         == THREE_RESULT_DOUBLES * sizeof(double) ? 1 : -1];
 
-/* general_three(model (28), coefficients (7), rho (n x 4), excluded_leg, theta0 (n x 3) or
- *               None, theta0_tol, sigma, factor, half_range, out (n x 39), status (n, int))
- *   -> number of samples whose status is not OK.  The seed model is the coefficients given
+/* fk_three_full(model (28) or None, coefficients (7), rho (n x 4), excluded_leg, theta0
+ *               (n x 3) or None, theta0_tol, sigma, factor, half_range, out (n x 39),
+ *               status (n, int)) -> number of samples whose status is not OK.
+ *   model None: the eq 8 model of the coefficients (shoulder_fk_three_full_batch); else the
+ *   general model (shoulder_general_three_batch) whose seed model is the coefficients given
  *   (the Python model's nearest_coefficients, so that both backends seed alike). */
-static PyObject *ckin_general_three(PyObject *self, PyObject *args)
+static PyObject *ckin_fk_three_full(PyObject *self, PyObject *args)
 {
     shoulder_legmodel m;
     PyObject *mo, *co, *ro, *t0, *oo, *so, *result = NULL;
@@ -885,18 +888,19 @@ static PyObject *ckin_general_three(PyObject *self, PyObject *args)
     double theta0_tol, sigma, factor, half_range;
     Py_ssize_t n = 0, k;
     size_t bad;
-    int excluded, have0 = 0;
+    int excluded, have0 = 0, general;
     (void)self;
     if (!PyArg_ParseTuple(args, "OOOiOddddOO", &mo, &co, &ro, &excluded, &t0, &theta0_tol,
                           &sigma, &factor, &half_range, &oo, &so)
         || parse_coefficients(co, &m.seed) < 0) {
         return NULL;
     }
-    if (!PyTuple_Check(mo) || PyTuple_GET_SIZE(mo) != 28) {
+    general = mo != Py_None;
+    if (general && (!PyTuple_Check(mo) || PyTuple_GET_SIZE(mo) != 28)) {
         PyErr_SetString(PyExc_TypeError, "model must be a tuple of 28 floats (m)");
         return NULL;
     }
-    for (k = 0; k < 28; ++k) {
+    for (k = 0; general && k < 28; ++k) {
         m.model[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(mo, k));
         if (m.model[k] == -1.0 && PyErr_Occurred()) {
             return NULL;
@@ -922,10 +926,17 @@ static PyObject *ckin_general_three(PyObject *self, PyObject *args)
         have0 = 1;
     }
     Py_BEGIN_ALLOW_THREADS
-    bad = shoulder_general_three_batch(&m, (size_t)n, (const double *)vr.buf, excluded,
-                                       have0 ? (const double *)v0.buf : NULL, theta0_tol,
-                                       sigma, factor, half_range,
-                                       (shoulder_three_result *)vo.buf, (int *)vs.buf);
+    if (general) {
+        bad = shoulder_general_three_batch(&m, (size_t)n, (const double *)vr.buf, excluded,
+                                           have0 ? (const double *)v0.buf : NULL, theta0_tol,
+                                           sigma, factor, half_range,
+                                           (shoulder_three_result *)vo.buf, (int *)vs.buf);
+    } else {
+        bad = shoulder_fk_three_full_batch(&m.seed, (size_t)n, (const double *)vr.buf,
+                                           excluded, have0 ? (const double *)v0.buf : NULL,
+                                           theta0_tol, sigma, factor, half_range,
+                                           (shoulder_three_result *)vo.buf, (int *)vs.buf);
+    }
     Py_END_ALLOW_THREADS
     result = PyLong_FromSize_t(bad);
     if (have0) {

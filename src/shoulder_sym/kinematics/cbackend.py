@@ -293,21 +293,21 @@ def general_fk_into(prepared: bytes, rho, sigma: float, factor: float, half_rang
     return _lib().general_fk1_into(prepared, rho, sigma, factor, half_range, out)
 
 
-#: Doubles per sample of :func:`general_three`'s result (shoulder_three_result: theta 3,
+#: Doubles per sample of :func:`fk_three_full`'s result (shoulder_three_result: theta 3,
 #: raw_theta 3, residual, redundancy, detectable 4, branches 9 x 3).
 THREE_RESULT_DOUBLES = 39
 
 
-def general_three(params: tuple, c: tuple, rho, excluded: int, theta0, theta0_tol: float,
+def fk_three_full(params, c: tuple, rho, excluded: int, theta0, theta0_tol: float,
                   sigma: float, factor: float, half_range: float) -> tuple:
-    """Three-leg FK of a general model in C (src/c/general_three.c), the twin of
-    ``Shoulder.from_legs(model).fk(rho, legs=..., theta0=..., theta0_tol=...)``
-    (:func:`shoulder_sym.kinematics.forward.three_legs` with the model): the same
-    statuses, fields and branches.  ``params``: the model's 28 parameters (m); ``c``: its
-    seed model's coefficients (A..G, m^2); rho (n, 4) m; theta0 (n, 3) rad or None (no
-    guess: the workspace rule, with the workspace search).  Returns (theta, residual,
-    redundancy, status, raw_theta, detectable, branches (n, 9, 3)): views of one (n, 39)
-    result array."""
+    """FK from the three legs other than ``excluded`` in C with every field of
+    ``Shoulder.fk(rho, legs=..., theta0=..., theta0_tol=...)`` (forward.three_legs): the
+    same statuses, fields and branches.  ``params`` None: the eq 8 model ``c``
+    (shoulder_fk_three_full in src/c/shoulder_kinematics.c); else a general model's 28
+    parameters (m) with ``c`` its seed model's coefficients (A..G, m^2; src/c/
+    general_three.c).  rho (n, 4) m; theta0 (n, 3) rad or None (no guess: the workspace
+    rule, with the workspace search).  Returns (theta, residual, redundancy, status,
+    raw_theta, detectable, branches (n, 9, 3)): views of one (n, 39) result array."""
     sigma, factor, half_range = _checks(sigma, factor, half_range)
     lib = _lib()
     r = _rows(rho, 4)
@@ -315,8 +315,8 @@ def general_three(params: tuple, c: tuple, rho, excluded: int, theta0, theta0_to
     t0 = None if theta0 is None else _rows(theta0, 3)
     out = np.empty((n, THREE_RESULT_DOUBLES))
     status = np.empty(n, dtype=np.intc)
-    lib.general_three(tuple(float(v) for v in params), tuple(float(v) for v in c), r,
-                      int(excluded), t0, float(theta0_tol), sigma, factor, half_range, out,
-                      status)
+    lib.fk_three_full(None if params is None else tuple(float(v) for v in params),
+                      tuple(float(v) for v in c), r, int(excluded), t0, float(theta0_tol),
+                      sigma, factor, half_range, out, status)
     return (out[:, 0:3], out[:, 6], out[:, 7], status.astype(np.int64), out[:, 3:6],
             out[:, 8:12], out[:, 12:39].reshape(n, 9, 3))

@@ -670,14 +670,9 @@ def run(c: tuple, half_range: float, rho, theta0, opts: FKOptions, model=None):
     elif n == 0:  # an empty batch: empty results for every method and backend
         parts = (np.empty((0, 3)), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64),
                  np.empty((0, 3)), np.empty((0, 4)))
-    elif opts.backend == "c" and opts.excluded is not None:
-        if model is None:
-            raise InputError("backend='c' with legs= needs a general LegModel "
-                             "(Shoulder.from_legs); for the symmetric eq 8 model use "
-                             "backend='numpy' or cbackend.fk_three (statuses and poses, no "
-                             "branches)")
-        theta0_c = None if theta0 is None else t0
-        parts = cbackend.general_three(model[0], c, flat, opts.excluded, theta0_c,
+    elif opts.backend == "c" and opts.excluded is not None:  # the C twin of three legs
+        parts = cbackend.fk_three_full(None if model is None else model[0], c, flat,
+                                       opts.excluded, None if theta0 is None else t0,
                                        opts.theta0_tol, opts.sigma, opts.factor, half_range)
     elif opts.backend == "c":
         out = cbackend.fk(c, flat, opts.sigma, opts.factor, half_range)

@@ -214,12 +214,11 @@ def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: fl
     workspace rule); leg noise N(0, sigma^2) on the legs (sigma = 0: exact data).
     OK-but-wrong: status OK and some |theta_hat_i - theta_i| > 10 sqrt(CRLB_ii) of the
     three legs at the truth, from the model's own Jacobian (exact data: > 1e-9 rad).
-    ``backend``: "numpy" (Shoulder.fk), "c" (cbackend.fk_three, the symmetric model only)
-    or "both" (numpy's figures; each row also counts the samples whose C status is not
-    numpy's: ``c_vs_numpy``).
+    ``backend``: "numpy" (Shoulder.fk), "c" (Shoulder.fk(..., backend="c"): the C twin,
+    symmetric or general model) or "both" (numpy's figures; each row also counts the
+    samples whose C status is not numpy's or whose OK poses differ by more than 1e-10 rad:
+    ``c_vs_numpy``, and the largest difference of the OK poses: ``c_numpy_max_diff`` rad).
     """
-    from shoulder_sym.kinematics import cbackend
-
     rng = np.random.default_rng(seed)
     h = shoulder.half_range
     theta = rng.uniform(-h, h, (n, 3))
@@ -237,16 +236,17 @@ def three_leg_reliability(shoulder: Shoulder, n: int = 100_000, theta0_error: fl
         legs = tuple(i for i in range(4) if i != k)
         row = {"excluded_leg": k + 1}
         if backend != "numpy":
-            if not shoulder.is_symmetric:
-                raise ValueError("the C three-leg solve is for the symmetric model only")
-            out = cbackend.fk_three(shoulder.coefficient_tuple, rho, k, theta0, check_sigma,
-                                    factor, h, theta0_tol)
+            out = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor,
+                              theta0_tol=theta0_tol, backend="c")
             est, status = out.theta, out.status
         if backend != "c":
             res = shoulder.fk(rho, legs=legs, theta0=theta0, sigma=check_sigma, factor=factor,
                               theta0_tol=theta0_tol)
             if backend == "both":
-                row["c_vs_numpy"] = int(np.sum(status != res.status))
+                both = (status == Status.OK) & res.ok
+                gap = np.max(np.abs(est[both] - res.theta[both]), axis=-1)
+                row["c_vs_numpy"] = int(np.sum(status != res.status) + np.sum(gap > 1e-10))
+                row["c_numpy_max_diff"] = float(np.max(gap)) if gap.size else 0.0
             est, status = res.theta, res.status
         ok = status == Status.OK
         err = np.abs(est - theta)
@@ -362,7 +362,7 @@ def _three_leg_table(args) -> int:
     for label, s in three_leg_models(args):
         for sigma in sigmas:
             rows = three_leg_reliability(s, args.n, args.theta0_error, sigma, args.factor,
-                                         args.seed, args.backend if s.is_symmetric else "numpy",
+                                         args.seed, args.backend,
                                          args.theta0_sigma, not args.no_theta0, tol)
             out[f"{label} / {sigma:g}"] = rows
             for r in rows:
@@ -435,7 +435,8 @@ def main(argv=None) -> int:
     ap.add_argument("--theta0-error", type=float, default=0.05,
                     help="three legs: max |theta0_i - theta_i| (rad), uniform")
     ap.add_argument("--backend", choices=("numpy", "c", "both"), default="numpy",
-                    help="three legs: numpy, C (symmetric models) or both (C != numpy counts)")
+                    help="three legs: numpy, C (Shoulder.fk backend='c', every model) or both "
+                         "(C != numpy: statuses, or OK poses > 1e-10 rad apart)")
     ap.add_argument("--half-range", type=float, default=30.0,
                     help="three legs: workspace half range (deg) the poses are drawn from")
     ap.add_argument("--monitor", action="store_true",

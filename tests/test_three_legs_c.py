@@ -173,3 +173,49 @@ def test_single_sample_and_empty_batch():
     assert type(e_np.value) is type(e_c.value) and str(e_np.value) == str(e_c.value)
     empty = ROBOT.fk(np.empty((0, 4)), legs=(0, 1, 2), backend="c")
     assert empty.theta.shape == (0, 3) and empty.branches.shape == (0, 9, 3)
+
+
+#: Samples of the built robot without theta0 at sigma = 100 um where the workspace search
+#: decides (SINGULAR with it, OK without: a workspace pose explains the three legs within
+#: the noise and is no branch): (excluded leg, truth (rad), legs (m)), found by comparing
+#: forward.select_candidate with and without the search on default_rng(0)'s 2e4 noisy poses.
+SEARCHED = [
+    (0, (0.05374286184435384, 0.3308959858023265, 0.17429191531424815),
+     (0.10023863421088088, 0.0764418531932334, 0.07668299696415042, 0.11129477700500401)),
+    (0, (0.09633684639762174, 0.3729410521910336, 0.2010000679523649),
+     (0.10218160367494843, 0.07471296249411521, 0.07730226804144574, 0.11573966754141853)),
+    (1, (0.10494364392307332, -0.3689219737145657, -0.1404605172194236),
+     (0.07240166206634686, 0.1031405523877148, 0.11774822603226932, 0.07592964640220377)),
+    (1, (0.37680485832335553, -0.3960554928872193, -0.09957944542261615),
+     (0.06961871244750407, 0.10966481628813615, 0.12490547087365227, 0.09224447305751218)),
+    (2, (-0.13677594995793801, -0.3630956240692973, 0.1673261913035684),
+     (0.07520125460285272, 0.11459193043027818, 0.10657036092553498, 0.07328094572046165)),
+    (2, (-0.5107571749924186, -0.36378653033427333, 0.13453312003194295),
+     (0.09893999342004269, 0.12533564418599322, 0.11429921143846267, 0.07327346965643629)),
+    (3, (-0.4607237177082174, 0.43763025027720803, -0.2308961178719401),
+     (0.1304950714001759, 0.09367663270561315, 0.07332921864683165, 0.1127986617624307)),
+    (3, (-0.2932855301742269, 0.39833925935893966, -0.09861537334004156),
+     (0.11855017414058497, 0.08620100851101593, 0.07277317258385299, 0.10837507393690922)),
+]
+
+
+@pytest.mark.parametrize("excluded, truth, rho", SEARCHED)
+def test_general_model_workspace_search_decides_in_c_too(excluded, truth, rho):
+    """Where the search decides, C is SINGULAR like numpy (the same fields); without the
+    search's flag the sample would be OK (checked on numpy's candidates)."""
+    from shoulder_sym.kinematics import forward
+
+    legs = tuple(k for k in range(4) if k != excluded)
+    r = np.array([rho])
+    a = ROBOT.fk(r, legs=legs, sigma=1e-4)
+    b = ROBOT.fk(r, legs=legs, sigma=1e-4, backend="c")
+    _same(a, b)
+    assert b.status[0] == Status.SINGULAR
+    g = ROBOT._general
+    nan = np.full((1, 3), np.nan)
+    cand = forward.three_leg_candidates(ROBOT._c, r, excluded, nan, (g._m, g._offset),
+                                        ROBOT.half_range)
+    plain = forward.select_candidate(cand._replace(search=None, search_residual=None), nan,
+                                     1e-4, schema.DEFAULT_FACTOR, schema.THREE_THETA0_TOL,
+                                     ROBOT.half_range)
+    assert plain.plausible[0] == 1 and not (plain.ambiguous | plain.incomplete)[0]

@@ -642,6 +642,26 @@ def general_rows(b: Bench, sizes, n_scalar: int) -> None:
 
             b.add(f"fk_general_{backend}_{n}", "FK", "general model (1 mm robot), batch",
                   backend, n, "sample", fn, check, repeats=9, memory=True)
+    # three legs on the general model (src/c/general_three.c against forward.three_legs):
+    # theta0 = truth + N(0, 0.02^2) rad, legs with N(0, (10 um)^2) noise
+    n3 = min(sizes[-1], 2000)
+    truth3 = theta_all[:n3]
+    rho3 = rho_all[:n3] + np.random.default_rng(SEED + 13).normal(0.0, 1e-5, (n3, 4))
+    start3 = truth3 + np.random.default_rng(SEED + 14).normal(0.0, 0.02, truth3.shape)
+    legs = "".join(str(k + 1) for k in THREE_LEGS)
+    for backend in ("numpy", "c"):
+        def fn3(backend=backend):
+            if backend == "c":
+                _need_c()
+            return g.fk(rho3, legs=THREE_LEGS, theta0=start3, sigma=1e-5, backend=backend)
+
+        def check3(res):
+            err, ok = _fk_error(res.theta, res.status, truth3)
+            return err, "rad vs true pose (10 um noise)", ok
+
+        b.add(f"fk_three_legs_general_{backend}", "IK",
+              f"three legs {legs}, general model (1 mm robot), theta0 ~ N(truth, 0.02^2), "
+              "10 um noise, batch", backend, n3, "sample", fn3, check3, repeats=5)
     rows1 = [np.array(r) for r in rho_all[:n_scalar]]
     truth1 = theta_all[:n_scalar]
 
@@ -1081,6 +1101,7 @@ def peers(big: int) -> dict:
                                 ("fk_fsolve_three_legs",
                                  "scipy fsolve per solve over this per sample", True)],
         "fk_fsolve_three_legs": [("fk_three_legs_c", "over the C three-leg Newton", False)],
+        "fk_three_legs_general_numpy": [("fk_three_legs_general_c", "over C", False)],
         "dynamics_forces_c": [("dynamics_fk_c", "over the C FK on the same poses", False)],
         "dynamics_forces_numpy": [("dynamics_forces_c", "over C", False)],
     }

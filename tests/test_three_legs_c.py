@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
+from shoulder_sym.generated import schema
 
 from shoulder_sym import InputError, LegModel, Shoulder, Status
-from shoulder_sym.generated import schema
 from shoulder_sym.kinematics import cbackend
 from shoulder_sym.model.legmodel import perturbed
 

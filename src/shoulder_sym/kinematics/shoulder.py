@@ -197,6 +197,9 @@ class Shoulder:
             "status" for a batch.
         backend: "numpy" or "c" (generated C99, the same statuses; method="closed" with
             refine=False only; raw_theta is NaN there for non-finite/non-positive input).
+            With legs= (either model, with or without theta0) the C twin of the three-leg
+            route (src/c/general_three.c, shoulder_fk_three_full): the same statuses, fields
+            and branches.
 
         theta0: (..., 3) rad, broadcast to rho's leading shape; validated (numeric, finite,
             that shape) for every method and backend, also where it is unused

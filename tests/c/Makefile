@@ -6,6 +6,8 @@
 # test_vector_libm_noomp: the vector build without -fopenmp-simd (it must compile clean and
 # still call libmvec: the test checks shoulder_vector_libm() against the symbols it links).
 # The portable builds go without -fopenmp-simd too (every source compiles clean either way).
+# test_general_three: the three-leg FK with every field (src/c/general_three.c on a built
+# robot, shoulder_fk_three_full on the eq 8 model), strict and sanitized.
 # test_shoulder_sanitized: the default build under -fsanitize=address,undefined (any report
 # is fatal); -O1 keeps its compile time down (~20 s CPU).
 # Run from the top level with `make ctest` (part of `make test`).
@@ -26,7 +28,8 @@ VLIBM := $(API)/vector_libm.c $(API)/vector_libm.h
 
 run: $(BUILD)/test_shoulder $(BUILD)/test_shoulder_portable $(BUILD)/test_vector_libm \
      $(BUILD)/test_vector_libm_portable $(BUILD)/test_vector_libm_noomp \
-     $(BUILD)/test_shoulder_sanitized $(BUILD)/test_dynamics $(BUILD)/test_dynamics_portable
+     $(BUILD)/test_shoulder_sanitized $(BUILD)/test_dynamics $(BUILD)/test_dynamics_portable \
+     $(BUILD)/test_general_three $(BUILD)/test_general_three_sanitized
 	./$(BUILD)/test_dynamics
 	./$(BUILD)/test_dynamics_portable
 	./$(BUILD)/test_shoulder
@@ -35,6 +38,8 @@ run: $(BUILD)/test_shoulder $(BUILD)/test_shoulder_portable $(BUILD)/test_vector
 	./$(BUILD)/test_vector_libm_portable
 	./$(BUILD)/test_vector_libm_noomp
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(BUILD)/test_shoulder_sanitized
+	./$(BUILD)/test_general_three
+	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(BUILD)/test_general_three_sanitized
 
 $(BUILD)/test_shoulder: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
@@ -47,6 +52,21 @@ $(BUILD)/test_shoulder_portable: test_shoulder.c $(SOURCES) $(API)/shoulder_kine
 $(BUILD)/test_shoulder_sanitized: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
 	$(CC) $(SANITIZE) -I$(API) -I$(GEN) -o $@ test_shoulder.c $(SOURCES) -lm
+
+# test_general_three: src/c/general_three.c (the general model's three-leg FK) over
+# legmodel.c and the shared three-leg core, strict and under the sanitizers.
+G3 := $(API)/general_three.c $(API)/legmodel.c $(SOURCES)
+G3_DEPS := test_general_three.c $(G3) $(API)/general_three.h $(API)/legmodel.h \
+           $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h \
+           $(GEN)/shoulder_gen_inline.h
+
+$(BUILD)/test_general_three: $(G3_DEPS)
+	mkdir -p $(BUILD)
+	$(CC) $(STRICT) -I$(API) -I$(GEN) -o $@ test_general_three.c $(G3) -lm
+
+$(BUILD)/test_general_three_sanitized: $(G3_DEPS)
+	mkdir -p $(BUILD)
+	$(CC) $(SANITIZE) -I$(API) -I$(GEN) -o $@ test_general_three.c $(G3) -lm
 
 # test_dynamics: src/c/dynamics.c (kinetics batch loops) over the generated kernels, both builds.
 DYN := $(API)/dynamics.c $(GEN)/shoulder_gen.c $(API)/vector_libm.c

@@ -220,22 +220,3 @@ def test_general_model_workspace_search_decides_in_c_too(excluded, truth, rho):
                                      ROBOT.half_range)
     assert plain.plausible[0] == 1 and not (plain.ambiguous | plain.incomplete)[0]
 
-
-def test_general_three_compiles_under_the_strict_c_flags():
-    """src/c/general_three.c (and the core it calls) compile clean under tests/c's strict
-    C99 flags (-Werror -pedantic -Wconversion -Wshadow), which setup.py does not use."""
-    import shutil
-    import subprocess
-    from pathlib import Path
-
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    root = Path(__file__).resolve().parents[1]
-    flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion",
-             "-Wshadow", "-ffp-contract=off", "-fsyntax-only", f"-I{root / 'src/c'}",
-             f"-I{root / 'generated'}"]
-    for name in ("general_three.c", "shoulder_kinematics.c"):
-        run = subprocess.run([cc, *flags, str(root / "src/c" / name)], capture_output=True,
-                             text=True)
-        assert run.returncode == 0, run.stderr

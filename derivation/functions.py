@@ -16,6 +16,7 @@ from .codegen import FunctionSpec, Output, hoist_constants
 from .dynamics import dynamics_specs
 from .general_fk import general_fk_specs
 from .legmodel import legmodel_specs
+from .legmodel_three import legmodel_three_specs
 from .model import (
     COEFFICIENT_SYMBOLS,
     GEOMETRY_SYMBOLS,
@@ -390,4 +391,5 @@ def specs() -> list[FunctionSpec]:
         *general_fk_specs(),  # its fast FK kernels (derivation/general_fk.py)
         *three_leg_specs(),
         *dynamics_specs(),  # kinetics: equations of motion (derivation/dynamics.py)
+        *legmodel_three_specs(),  # the general model's three-leg step (legmodel_three.py)
     ]

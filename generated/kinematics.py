@@ -46,6 +46,10 @@ __all__ = [
     'LegCheckJacobian',
     'LegmodelLegCheck',
     'LegmodelSquaredForm',
+    'LegmodelThreeStep0',
+    'LegmodelThreeStep1',
+    'LegmodelThreeStep2',
+    'LegmodelThreeStep3',
     'angular_jacobian',
     'coefficients',
     'coefficients_jacobian',
@@ -99,6 +103,10 @@ __all__ = [
     'legmodel_parameter_jacobian',
     'legmodel_squared_form',
     'legmodel_three_seed_legs',
+    'legmodel_three_step_0',
+    'legmodel_three_step_1',
+    'legmodel_three_step_2',
+    'legmodel_three_step_3',
     'null_direction',
     'quasi_closed_terms',
     'quasi_closed_theta',
@@ -320,6 +328,38 @@ class InverseDynamicsForces(NamedTuple):
     torque: numpy.ndarray  #: (..., 3) base-frame torque about the centre (N m), as inverse_dynamics
     min_norm: numpy.ndarray  #: (..., 4) minimum-norm leg forces J (J^T J)^-1 T (N, + = push), J = d rho / d omega
     direction: numpy.ndarray  #: (..., 4) unit preload direction n, J^T n = 0 (as null_direction)
+
+
+class LegmodelThreeStep0(NamedTuple):
+    """Outputs of :func:`legmodel_three_step_0`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 234 under the general model (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class LegmodelThreeStep1(NamedTuple):
+    """Outputs of :func:`legmodel_three_step_1`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 134 under the general model (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class LegmodelThreeStep2(NamedTuple):
+    """Outputs of :func:`legmodel_three_step_2`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 124 under the general model (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+
+
+class LegmodelThreeStep3(NamedTuple):
+    """Outputs of :func:`legmodel_three_step_3`, in order."""
+
+    step: numpy.ndarray  #: (..., 3) Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+    residual: numpy.ndarray  #: (..., 3) rho - ik(theta) of legs 123 under the general model (m)
+    spread: numpy.ndarray  #: (..., 3) sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
 
 
 def coefficients(l_b, l_p, l_d, l_k, alpha):
@@ -9157,6 +9197,686 @@ def inverse_dynamics_forces(A, B, C, D, E, F, G, sin_x, cos_x, sin_y, cos_y, sin
     direction[..., 3] = x149*x153*x57
     del x149, x153, x57
     return InverseDynamicsForces(torque, min_norm, direction)
+
+
+def legmodel_three_step_0(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 234 (leg 1 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 234 under the general model (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = (p2x)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = (-a2z) + (p2y)*(x2*x3) + (p2z)*(x3*x4) - x1
+    x6 = numpy.cos(theta_z)
+    x7 = (p2x)*x3
+    x8 = x6*x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2*x9
+    x11 = x4*x6
+    x12 = x0*x11 + x10
+    x13 = (p2z)*x12
+    x14 = x4*x9
+    x15 = x2*x6
+    x16 = x0*x15 - x14
+    x17 = (p2y)*x16
+    x18 = (-a2x) + x13 + x17 + x8
+    x19 = x7*x9
+    x20 = x0*x10 + x11
+    x21 = x15 - x0*x4*x9
+    x22 = -x21
+    x23 = (-a2y) + (p2y)*x20 + (p2z)*x22 + x19
+    x24 = numpy.sqrt((x18*x18) + (x23*x23) + (x5*x5))
+    x25 = (1.0/(x24))
+    x26 = x3*x4
+    x27 = 2.0*p2y
+    x28 = x2*x3
+    x29 = 2.0*p2z
+    x30 = ((1.0/2.0))*x5
+    del x5
+    x31 = -x16
+    x32 = ((1.0/2.0))*x18
+    del x18
+    x33 = -x20
+    x34 = ((1.0/2.0))*x23
+    del x23
+    x35 = x0*x2
+    x36 = x0*x4
+    x37 = 2.0*x1
+    del x1
+    x38 = (x27)*x3
+    x39 = (x29)*x3
+    x40 = (p3x)*x0
+    x41 = (-a3z) + (p3y)*(x2*x3) + (p3z)*(x3*x4) - x40
+    x42 = (p3x)*x3
+    x43 = x42*x6
+    x44 = (p3z)*x12
+    x45 = (p3y)*x16
+    x46 = (-a3x) + x43 + x44 + x45
+    x47 = x42*x9
+    x48 = (-a3y) + (p3y)*x20 + (p3z)*x22 + x47
+    x49 = numpy.sqrt((x41*x41) + (x46*x46) + (x48*x48))
+    x50 = (1.0/(x49))
+    x51 = 2.0*p3y
+    x52 = 2.0*p3z
+    x53 = ((1.0/2.0))*x41
+    del x41
+    x54 = ((1.0/2.0))*x46
+    del x46
+    x55 = ((1.0/2.0))*x48
+    del x48
+    x56 = 2.0*x40
+    del x40
+    x57 = (x51)*x3
+    x58 = (x52)*x3
+    x59 = (p4x)*x0
+    del x0
+    x60 = (-a4z) + (p4y)*(x2*x3) + (p4z)*(x3*x4) - x59
+    del x2, x4
+    x61 = (p4x)*x3
+    x62 = x6*x61
+    x63 = (p4z)*x12
+    x64 = (p4y)*x16
+    del x16
+    x65 = (-a4x) + x62 + x63 + x64
+    x66 = x61*x9
+    x67 = (-a4y) + (p4y)*x20 + (p4z)*x22 + x66
+    del x20
+    x68 = numpy.sqrt((x60*x60) + (x65*x65) + (x67*x67))
+    x69 = (1.0/(x68))
+    x70 = 2.0*p4y
+    x71 = 2.0*p4z
+    x72 = ((1.0/2.0))*x60
+    del x60
+    x73 = ((1.0/2.0))*x65
+    del x65
+    x74 = ((1.0/2.0))*x67
+    del x67
+    x75 = 2.0*x59
+    del x59
+    x76 = (x70)*x3
+    x77 = (x71)*x3
+    del x3
+    p0 = x25*(x30*((x27)*x26 - (x29)*x28) + x32*((x27)*x12 + (x29)*x31) + x34*((x27)*x22 + (x29)*x33))
+    p1 = x25*(x30*(-(x27)*x35 - (x29)*x36 - 2.0*x7) + x32*(x11*x39 + x15*x38 - x37*x6) + x34*(x10*x38 + x14*x39 - x37*x9))
+    del x30, x37, x38, x39, x7
+    p2 = x25*(x32*((x29)*x21 + (x27)*x33 - 2.0*x19) + x34*(2.0*x13 + 2.0*x17 + 2.0*x8))
+    del x13, x17, x19, x25, x32, x34, x8
+    p3 = x50*(x53*((x51)*x26 - (x52)*x28) + x54*((x51)*x12 + (x52)*x31) + x55*((x51)*x22 + (x52)*x33))
+    p4 = x50*(x53*(-(x51)*x35 - (x52)*x36 - 2.0*x42) + x54*(x11*x58 + x15*x57 - x56*x6) + x55*(x10*x57 + x14*x58 - x56*x9))
+    del x42, x53, x56, x57, x58
+    p5 = x50*(x54*((x52)*x21 + (x51)*x33 - 2.0*x47) + x55*(2.0*x43 + 2.0*x44 + 2.0*x45))
+    del x43, x44, x45, x47, x50, x54, x55
+    p6 = x69*(x72*((x70)*x26 - (x71)*x28) + x73*((x70)*x12 + (x71)*x31) + x74*((x70)*x22 + (x71)*x33))
+    del x12, x22, x26, x28, x31
+    p7 = x69*(x72*(-(x70)*x35 - (x71)*x36 - 2.0*x61) + x73*(x11*x77 + x15*x76 - x6*x75) + x74*(x10*x76 + x14*x77 - x75*x9))
+    del x10, x11, x14, x15, x35, x36, x6, x61, x72, x75, x76, x77, x9
+    p8 = x69*(x73*((x71)*x21 + (x70)*x33 - 2.0*x66) + x74*(2.0*x62 + 2.0*x63 + 2.0*x64))
+    del x21, x33, x62, x63, x64, x66, x69, x73, x74
+    p9 = (-o2) + rho_2 - x24
+    del x24
+    p10 = (-o3) + rho_3 - x49
+    del x49
+    p11 = (-o4) + rho_4 - x68
+    del x68
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x78 = (1.0/(p21))
+    x79 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x78*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x78*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x78*(p10*p19 + p11*p20 + p18*p9)
+    del x78
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x79*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x79*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x79*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x79
+    return LegmodelThreeStep0(step, residual, spread)
+
+
+def legmodel_three_step_1(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 134 (leg 2 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 134 under the general model (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = (p1x)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = (-a1z) + (p1y)*(x2*x3) + (p1z)*(x3*x4) - x1
+    x6 = numpy.cos(theta_z)
+    x7 = (p1x)*x3
+    x8 = x6*x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2*x9
+    x11 = x4*x6
+    x12 = x0*x11 + x10
+    x13 = (p1z)*x12
+    x14 = x4*x9
+    x15 = x2*x6
+    x16 = x0*x15 - x14
+    x17 = (p1y)*x16
+    x18 = (-a1x) + x13 + x17 + x8
+    x19 = x7*x9
+    x20 = x0*x10 + x11
+    x21 = x15 - x0*x4*x9
+    x22 = -x21
+    x23 = (-a1y) + (p1y)*x20 + (p1z)*x22 + x19
+    x24 = numpy.sqrt((x18*x18) + (x23*x23) + (x5*x5))
+    x25 = (1.0/(x24))
+    x26 = x3*x4
+    x27 = 2.0*p1y
+    x28 = x2*x3
+    x29 = 2.0*p1z
+    x30 = ((1.0/2.0))*x5
+    del x5
+    x31 = -x16
+    x32 = ((1.0/2.0))*x18
+    del x18
+    x33 = -x20
+    x34 = ((1.0/2.0))*x23
+    del x23
+    x35 = x0*x2
+    x36 = x0*x4
+    x37 = 2.0*x1
+    del x1
+    x38 = (x27)*x3
+    x39 = (x29)*x3
+    x40 = (p3x)*x0
+    x41 = (-a3z) + (p3y)*(x2*x3) + (p3z)*(x3*x4) - x40
+    x42 = (p3x)*x3
+    x43 = x42*x6
+    x44 = (p3z)*x12
+    x45 = (p3y)*x16
+    x46 = (-a3x) + x43 + x44 + x45
+    x47 = x42*x9
+    x48 = (-a3y) + (p3y)*x20 + (p3z)*x22 + x47
+    x49 = numpy.sqrt((x41*x41) + (x46*x46) + (x48*x48))
+    x50 = (1.0/(x49))
+    x51 = 2.0*p3y
+    x52 = 2.0*p3z
+    x53 = ((1.0/2.0))*x41
+    del x41
+    x54 = ((1.0/2.0))*x46
+    del x46
+    x55 = ((1.0/2.0))*x48
+    del x48
+    x56 = 2.0*x40
+    del x40
+    x57 = (x51)*x3
+    x58 = (x52)*x3
+    x59 = (p4x)*x0
+    del x0
+    x60 = (-a4z) + (p4y)*(x2*x3) + (p4z)*(x3*x4) - x59
+    del x2, x4
+    x61 = (p4x)*x3
+    x62 = x6*x61
+    x63 = (p4z)*x12
+    x64 = (p4y)*x16
+    del x16
+    x65 = (-a4x) + x62 + x63 + x64
+    x66 = x61*x9
+    x67 = (-a4y) + (p4y)*x20 + (p4z)*x22 + x66
+    del x20
+    x68 = numpy.sqrt((x60*x60) + (x65*x65) + (x67*x67))
+    x69 = (1.0/(x68))
+    x70 = 2.0*p4y
+    x71 = 2.0*p4z
+    x72 = ((1.0/2.0))*x60
+    del x60
+    x73 = ((1.0/2.0))*x65
+    del x65
+    x74 = ((1.0/2.0))*x67
+    del x67
+    x75 = 2.0*x59
+    del x59
+    x76 = (x70)*x3
+    x77 = (x71)*x3
+    del x3
+    p0 = x25*(x30*((x27)*x26 - (x29)*x28) + x32*((x27)*x12 + (x29)*x31) + x34*((x27)*x22 + (x29)*x33))
+    p1 = x25*(x30*(-(x27)*x35 - (x29)*x36 - 2.0*x7) + x32*(x11*x39 + x15*x38 - x37*x6) + x34*(x10*x38 + x14*x39 - x37*x9))
+    del x30, x37, x38, x39, x7
+    p2 = x25*(x32*((x29)*x21 + (x27)*x33 - 2.0*x19) + x34*(2.0*x13 + 2.0*x17 + 2.0*x8))
+    del x13, x17, x19, x25, x32, x34, x8
+    p3 = x50*(x53*((x51)*x26 - (x52)*x28) + x54*((x51)*x12 + (x52)*x31) + x55*((x51)*x22 + (x52)*x33))
+    p4 = x50*(x53*(-(x51)*x35 - (x52)*x36 - 2.0*x42) + x54*(x11*x58 + x15*x57 - x56*x6) + x55*(x10*x57 + x14*x58 - x56*x9))
+    del x42, x53, x56, x57, x58
+    p5 = x50*(x54*((x52)*x21 + (x51)*x33 - 2.0*x47) + x55*(2.0*x43 + 2.0*x44 + 2.0*x45))
+    del x43, x44, x45, x47, x50, x54, x55
+    p6 = x69*(x72*((x70)*x26 - (x71)*x28) + x73*((x70)*x12 + (x71)*x31) + x74*((x70)*x22 + (x71)*x33))
+    del x12, x22, x26, x28, x31
+    p7 = x69*(x72*(-(x70)*x35 - (x71)*x36 - 2.0*x61) + x73*(x11*x77 + x15*x76 - x6*x75) + x74*(x10*x76 + x14*x77 - x75*x9))
+    del x10, x11, x14, x15, x35, x36, x6, x61, x72, x75, x76, x77, x9
+    p8 = x69*(x73*((x71)*x21 + (x70)*x33 - 2.0*x66) + x74*(2.0*x62 + 2.0*x63 + 2.0*x64))
+    del x21, x33, x62, x63, x64, x66, x69, x73, x74
+    p9 = (-o1) + rho_1 - x24
+    del x24
+    p10 = (-o3) + rho_3 - x49
+    del x49
+    p11 = (-o4) + rho_4 - x68
+    del x68
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x78 = (1.0/(p21))
+    x79 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x78*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x78*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x78*(p10*p19 + p11*p20 + p18*p9)
+    del x78
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x79*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x79*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x79*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x79
+    return LegmodelThreeStep1(step, residual, spread)
+
+
+def legmodel_three_step_2(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 124 (leg 3 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 124 under the general model (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = (p1x)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = (-a1z) + (p1y)*(x2*x3) + (p1z)*(x3*x4) - x1
+    x6 = numpy.cos(theta_z)
+    x7 = (p1x)*x3
+    x8 = x6*x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2*x9
+    x11 = x4*x6
+    x12 = x0*x11 + x10
+    x13 = (p1z)*x12
+    x14 = x4*x9
+    x15 = x2*x6
+    x16 = x0*x15 - x14
+    x17 = (p1y)*x16
+    x18 = (-a1x) + x13 + x17 + x8
+    x19 = x7*x9
+    x20 = x0*x10 + x11
+    x21 = x15 - x0*x4*x9
+    x22 = -x21
+    x23 = (-a1y) + (p1y)*x20 + (p1z)*x22 + x19
+    x24 = numpy.sqrt((x18*x18) + (x23*x23) + (x5*x5))
+    x25 = (1.0/(x24))
+    x26 = x3*x4
+    x27 = 2.0*p1y
+    x28 = x2*x3
+    x29 = 2.0*p1z
+    x30 = ((1.0/2.0))*x5
+    del x5
+    x31 = -x16
+    x32 = ((1.0/2.0))*x18
+    del x18
+    x33 = -x20
+    x34 = ((1.0/2.0))*x23
+    del x23
+    x35 = x0*x2
+    x36 = x0*x4
+    x37 = 2.0*x1
+    del x1
+    x38 = (x27)*x3
+    x39 = (x29)*x3
+    x40 = (p2x)*x0
+    x41 = (-a2z) + (p2y)*(x2*x3) + (p2z)*(x3*x4) - x40
+    x42 = (p2x)*x3
+    x43 = x42*x6
+    x44 = (p2z)*x12
+    x45 = (p2y)*x16
+    x46 = (-a2x) + x43 + x44 + x45
+    x47 = x42*x9
+    x48 = (-a2y) + (p2y)*x20 + (p2z)*x22 + x47
+    x49 = numpy.sqrt((x41*x41) + (x46*x46) + (x48*x48))
+    x50 = (1.0/(x49))
+    x51 = 2.0*p2y
+    x52 = 2.0*p2z
+    x53 = ((1.0/2.0))*x41
+    del x41
+    x54 = ((1.0/2.0))*x46
+    del x46
+    x55 = ((1.0/2.0))*x48
+    del x48
+    x56 = 2.0*x40
+    del x40
+    x57 = (x51)*x3
+    x58 = (x52)*x3
+    x59 = (p4x)*x0
+    del x0
+    x60 = (-a4z) + (p4y)*(x2*x3) + (p4z)*(x3*x4) - x59
+    del x2, x4
+    x61 = (p4x)*x3
+    x62 = x6*x61
+    x63 = (p4z)*x12
+    x64 = (p4y)*x16
+    del x16
+    x65 = (-a4x) + x62 + x63 + x64
+    x66 = x61*x9
+    x67 = (-a4y) + (p4y)*x20 + (p4z)*x22 + x66
+    del x20
+    x68 = numpy.sqrt((x60*x60) + (x65*x65) + (x67*x67))
+    x69 = (1.0/(x68))
+    x70 = 2.0*p4y
+    x71 = 2.0*p4z
+    x72 = ((1.0/2.0))*x60
+    del x60
+    x73 = ((1.0/2.0))*x65
+    del x65
+    x74 = ((1.0/2.0))*x67
+    del x67
+    x75 = 2.0*x59
+    del x59
+    x76 = (x70)*x3
+    x77 = (x71)*x3
+    del x3
+    p0 = x25*(x30*((x27)*x26 - (x29)*x28) + x32*((x27)*x12 + (x29)*x31) + x34*((x27)*x22 + (x29)*x33))
+    p1 = x25*(x30*(-(x27)*x35 - (x29)*x36 - 2.0*x7) + x32*(x11*x39 + x15*x38 - x37*x6) + x34*(x10*x38 + x14*x39 - x37*x9))
+    del x30, x37, x38, x39, x7
+    p2 = x25*(x32*((x29)*x21 + (x27)*x33 - 2.0*x19) + x34*(2.0*x13 + 2.0*x17 + 2.0*x8))
+    del x13, x17, x19, x25, x32, x34, x8
+    p3 = x50*(x53*((x51)*x26 - (x52)*x28) + x54*((x51)*x12 + (x52)*x31) + x55*((x51)*x22 + (x52)*x33))
+    p4 = x50*(x53*(-(x51)*x35 - (x52)*x36 - 2.0*x42) + x54*(x11*x58 + x15*x57 - x56*x6) + x55*(x10*x57 + x14*x58 - x56*x9))
+    del x42, x53, x56, x57, x58
+    p5 = x50*(x54*((x52)*x21 + (x51)*x33 - 2.0*x47) + x55*(2.0*x43 + 2.0*x44 + 2.0*x45))
+    del x43, x44, x45, x47, x50, x54, x55
+    p6 = x69*(x72*((x70)*x26 - (x71)*x28) + x73*((x70)*x12 + (x71)*x31) + x74*((x70)*x22 + (x71)*x33))
+    del x12, x22, x26, x28, x31
+    p7 = x69*(x72*(-(x70)*x35 - (x71)*x36 - 2.0*x61) + x73*(x11*x77 + x15*x76 - x6*x75) + x74*(x10*x76 + x14*x77 - x75*x9))
+    del x10, x11, x14, x15, x35, x36, x6, x61, x72, x75, x76, x77, x9
+    p8 = x69*(x73*((x71)*x21 + (x70)*x33 - 2.0*x66) + x74*(2.0*x62 + 2.0*x63 + 2.0*x64))
+    del x21, x33, x62, x63, x64, x66, x69, x73, x74
+    p9 = (-o1) + rho_1 - x24
+    del x24
+    p10 = (-o2) + rho_2 - x49
+    del x49
+    p11 = (-o4) + rho_4 - x68
+    del x68
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x78 = (1.0/(p21))
+    x79 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x78*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x78*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x78*(p10*p19 + p11*p20 + p18*p9)
+    del x78
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x79*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x79*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x79*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x79
+    return LegmodelThreeStep2(step, residual, spread)
+
+
+def legmodel_three_step_3(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z):
+    """One Newton step on legs 123 (leg 4 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+
+    Arguments, in this order:
+        a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+        rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+        theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+    Returns:
+        step (..., 3): Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+        residual (..., 3): rho - ik(theta) of legs 123 under the general model (m)
+        spread (..., 3): sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+    """
+    _shape = _broadcast_shape(a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4, rho_1, rho_2, rho_3, rho_4, theta_x, theta_y, theta_z)
+    x0 = numpy.sin(theta_y)
+    x1 = (p1x)*x0
+    x2 = numpy.sin(theta_x)
+    x3 = numpy.cos(theta_y)
+    x4 = numpy.cos(theta_x)
+    x5 = (-a1z) + (p1y)*(x2*x3) + (p1z)*(x3*x4) - x1
+    x6 = numpy.cos(theta_z)
+    x7 = (p1x)*x3
+    x8 = x6*x7
+    x9 = numpy.sin(theta_z)
+    x10 = x2*x9
+    x11 = x4*x6
+    x12 = x0*x11 + x10
+    x13 = (p1z)*x12
+    x14 = x4*x9
+    x15 = x2*x6
+    x16 = x0*x15 - x14
+    x17 = (p1y)*x16
+    x18 = (-a1x) + x13 + x17 + x8
+    x19 = x7*x9
+    x20 = x0*x10 + x11
+    x21 = x15 - x0*x4*x9
+    x22 = -x21
+    x23 = (-a1y) + (p1y)*x20 + (p1z)*x22 + x19
+    x24 = numpy.sqrt((x18*x18) + (x23*x23) + (x5*x5))
+    x25 = (1.0/(x24))
+    x26 = x3*x4
+    x27 = 2.0*p1y
+    x28 = x2*x3
+    x29 = 2.0*p1z
+    x30 = ((1.0/2.0))*x5
+    del x5
+    x31 = -x16
+    x32 = ((1.0/2.0))*x18
+    del x18
+    x33 = -x20
+    x34 = ((1.0/2.0))*x23
+    del x23
+    x35 = x0*x2
+    x36 = x0*x4
+    x37 = 2.0*x1
+    del x1
+    x38 = (x27)*x3
+    x39 = (x29)*x3
+    x40 = (p2x)*x0
+    x41 = (-a2z) + (p2y)*(x2*x3) + (p2z)*(x3*x4) - x40
+    x42 = (p2x)*x3
+    x43 = x42*x6
+    x44 = (p2z)*x12
+    x45 = (p2y)*x16
+    x46 = (-a2x) + x43 + x44 + x45
+    x47 = x42*x9
+    x48 = (-a2y) + (p2y)*x20 + (p2z)*x22 + x47
+    x49 = numpy.sqrt((x41*x41) + (x46*x46) + (x48*x48))
+    x50 = (1.0/(x49))
+    x51 = 2.0*p2y
+    x52 = 2.0*p2z
+    x53 = ((1.0/2.0))*x41
+    del x41
+    x54 = ((1.0/2.0))*x46
+    del x46
+    x55 = ((1.0/2.0))*x48
+    del x48
+    x56 = 2.0*x40
+    del x40
+    x57 = (x51)*x3
+    x58 = (x52)*x3
+    x59 = (p3x)*x0
+    del x0
+    x60 = (-a3z) + (p3y)*(x2*x3) + (p3z)*(x3*x4) - x59
+    del x2, x4
+    x61 = (p3x)*x3
+    x62 = x6*x61
+    x63 = (p3z)*x12
+    x64 = (p3y)*x16
+    del x16
+    x65 = (-a3x) + x62 + x63 + x64
+    x66 = x61*x9
+    x67 = (-a3y) + (p3y)*x20 + (p3z)*x22 + x66
+    del x20
+    x68 = numpy.sqrt((x60*x60) + (x65*x65) + (x67*x67))
+    x69 = (1.0/(x68))
+    x70 = 2.0*p3y
+    x71 = 2.0*p3z
+    x72 = ((1.0/2.0))*x60
+    del x60
+    x73 = ((1.0/2.0))*x65
+    del x65
+    x74 = ((1.0/2.0))*x67
+    del x67
+    x75 = 2.0*x59
+    del x59
+    x76 = (x70)*x3
+    x77 = (x71)*x3
+    del x3
+    p0 = x25*(x30*((x27)*x26 - (x29)*x28) + x32*((x27)*x12 + (x29)*x31) + x34*((x27)*x22 + (x29)*x33))
+    p1 = x25*(x30*(-(x27)*x35 - (x29)*x36 - 2.0*x7) + x32*(x11*x39 + x15*x38 - x37*x6) + x34*(x10*x38 + x14*x39 - x37*x9))
+    del x30, x37, x38, x39, x7
+    p2 = x25*(x32*((x29)*x21 + (x27)*x33 - 2.0*x19) + x34*(2.0*x13 + 2.0*x17 + 2.0*x8))
+    del x13, x17, x19, x25, x32, x34, x8
+    p3 = x50*(x53*((x51)*x26 - (x52)*x28) + x54*((x51)*x12 + (x52)*x31) + x55*((x51)*x22 + (x52)*x33))
+    p4 = x50*(x53*(-(x51)*x35 - (x52)*x36 - 2.0*x42) + x54*(x11*x58 + x15*x57 - x56*x6) + x55*(x10*x57 + x14*x58 - x56*x9))
+    del x42, x53, x56, x57, x58
+    p5 = x50*(x54*((x52)*x21 + (x51)*x33 - 2.0*x47) + x55*(2.0*x43 + 2.0*x44 + 2.0*x45))
+    del x43, x44, x45, x47, x50, x54, x55
+    p6 = x69*(x72*((x70)*x26 - (x71)*x28) + x73*((x70)*x12 + (x71)*x31) + x74*((x70)*x22 + (x71)*x33))
+    del x12, x22, x26, x28, x31
+    p7 = x69*(x72*(-(x70)*x35 - (x71)*x36 - 2.0*x61) + x73*(x11*x77 + x15*x76 - x6*x75) + x74*(x10*x76 + x14*x77 - x75*x9))
+    del x10, x11, x14, x15, x35, x36, x6, x61, x72, x75, x76, x77, x9
+    p8 = x69*(x73*((x71)*x21 + (x70)*x33 - 2.0*x66) + x74*(2.0*x62 + 2.0*x63 + 2.0*x64))
+    del x21, x33, x62, x63, x64, x66, x69, x73, x74
+    p9 = (-o1) + rho_1 - x24
+    del x24
+    p10 = (-o2) + rho_2 - x49
+    del x49
+    p11 = (-o3) + rho_3 - x68
+    del x68
+    p12 = p4*p8 - p5*p7
+    p13 = p2*p7 - p1*p8
+    p14 = p1*p5 - p2*p4
+    p15 = p5*p6 - p3*p8
+    p16 = p0*p8 - p2*p6
+    del p8
+    p17 = p2*p3 - p0*p5
+    del p5
+    p18 = p3*p7 - p4*p6
+    p19 = p1*p6 - p0*p7
+    del p6, p7
+    p20 = p0*p4 - p1*p3
+    del p3, p4
+    p21 = p0*p12 + p1*p15 + p18*p2
+    del p0, p1, p2
+    x78 = (1.0/(p21))
+    x79 = (1.0/(abs(p21)))
+    del p21
+    step = numpy.empty(_shape + (3,))
+    step[..., 0] = x78*(p10*p13 + p11*p14 + p12*p9)
+    step[..., 1] = x78*(p10*p16 + p11*p17 + p15*p9)
+    step[..., 2] = x78*(p10*p19 + p11*p20 + p18*p9)
+    del x78
+    residual = numpy.empty(_shape + (3,))
+    residual[..., 0] = p9
+    del p9
+    residual[..., 1] = p10
+    del p10
+    residual[..., 2] = p11
+    del p11
+    spread = numpy.empty(_shape + (3,))
+    spread[..., 0] = x79*numpy.sqrt((p12*p12) + (p13*p13) + (p14*p14))
+    del p12, p13, p14
+    spread[..., 1] = x79*numpy.sqrt((p15*p15) + (p16*p16) + (p17*p17))
+    del p15, p16, p17
+    spread[..., 2] = x79*numpy.sqrt((p18*p18) + (p19*p19) + (p20*p20))
+    del p18, p19, p20, x79
+    return LegmodelThreeStep3(step, residual, spread)
 
 
 def fk_closed_scalar(A, B, C, D, E, F, G, rho_1, rho_2, rho_3, rho_4):

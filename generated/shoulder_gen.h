@@ -128,7 +128,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "d3594b3c04541cea7474e210b02f90fcfe5fd326af0f903ff0dd2a96399493d3"
+#define SHOULDER_SOURCE_SHA256 "6f2dde01cc9c31791133111e287499ff44581be89f8f74f11806cb7e57b04105"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -497,6 +497,46 @@ void shoulder_gen_dynamics_regressor(const double theta[3], const double theta_d
  *   out potential: potential energy -g . (S h) (J)
  */
 void shoulder_gen_dynamics_terms(const double theta[3], const double theta_dot[3], const double load[9], const double gravity[3], double mass_matrix[9], double coriolis[3], double gravity_force[3], double *kinetic, double *potential);
+
+/* One Newton step on legs 234 (leg 1 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 234 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_0(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 134 (leg 2 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 134 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_1(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 124 (leg 3 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 124 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_2(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 123 (leg 4 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 123 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_3(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
 
 #ifdef __cplusplus
 }

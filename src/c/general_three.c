@@ -61,31 +61,20 @@ static double general_residual(const void *ctx, const double rho[4], int exclude
     return (r[0] * r[0] + r[1] * r[1]) + r[2] * r[2];
 }
 
-/* The Newton step on the general model's three legs (forward.legmodel_step): J3^-1 r by
- * cofactors (forward._inverse3: column j of J3^-1 is the cross product of the other two
- * rows over det), spread_i = sqrt(sum_j (J3^-1)_ij^2); the same order of operations. */
+/* The generated Newton step of the general model on the three legs other than k
+ * (derivation/legmodel_three.py; forward.legmodel_step). */
+typedef void (*general_step_fn)(const double *, const double *, const double *, double *,
+                                double *, double *);
+static const general_step_fn GENERAL_STEPS[4] = {
+    shoulder_gen_legmodel_three_step_0, shoulder_gen_legmodel_three_step_1,
+    shoulder_gen_legmodel_three_step_2, shoulder_gen_legmodel_three_step_3};
+
 static void general_step(const void *ctx, const double rho[4], int excluded_leg,
                          const double theta[3], double step[3], double res[3],
                          double spread[3])
 {
-    double J[3][3], c[3][3], inv[3][3], det;
-    int i, j;
-    (void)general_residual(ctx, rho, excluded_leg, theta, res, J);
-    for (j = 0; j < 3; ++j) { /* c[j] = J[j+1] x J[j+2] (rows cyclic) */
-        const double *a = J[(j + 1) % 3], *b = J[(j + 2) % 3];
-        c[j][0] = a[1] * b[2] - a[2] * b[1];
-        c[j][1] = a[2] * b[0] - a[0] * b[2];
-        c[j][2] = a[0] * b[1] - a[1] * b[0];
-    }
-    det = (J[0][0] * c[0][0] + J[0][1] * c[0][1]) + J[0][2] * c[0][2];
-    for (i = 0; i < 3; ++i) {
-        for (j = 0; j < 3; ++j) inv[i][j] = c[j][i] / det;
-    }
-    for (i = 0; i < 3; ++i) {
-        step[i] = (inv[i][0] * res[0] + inv[i][1] * res[1]) + inv[i][2] * res[2];
-        spread[i] = sqrt((inv[i][0] * inv[i][0] + inv[i][1] * inv[i][1])
-                         + inv[i][2] * inv[i][2]);
-    }
+    const shoulder_legmodel *m = (const shoulder_legmodel *)ctx;
+    GENERAL_STEPS[excluded_leg](m->model, rho, theta, step, res, spread);
 }
 
 /* The general leg check (generated legmodel_leg_check). */

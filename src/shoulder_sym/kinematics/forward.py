@@ -339,8 +339,8 @@ def symmetric_step(c: tuple, excluded: int):
 def _inverse3(J: np.ndarray) -> np.ndarray:
     """Inverses of 3x3 matrices (k, 3, 3) by cofactors (elementwise numpy, no LAPACK or
     threaded BLAS): column j of J^-1 is the cross product of rows j+1 and j+2 (cyclic) / det,
-    each product and sum in the C twin's order (general_step in src/c/general_three.c; not
-    np.cross or np.sum, whose order may depend on the platform's SIMD width)."""
+    each product and sum in one fixed order (not np.cross or np.sum, whose order may depend
+    on the platform's SIMD width).  The three-leg spread of trust.three_leg_spread."""
     r = [J[:, i] for i in range(3)]
     cols = []
     for j in range(3):
@@ -354,23 +354,15 @@ def _inverse3(J: np.ndarray) -> np.ndarray:
 
 
 def legmodel_step(m: tuple, excluded: int):
-    """:func:`symmetric_step` for a general leg model (parameters ``m``, generated
-    ``legmodel_ik`` and ``legmodel_ik_jacobian``): J3^-1 (rho3 - ik3(theta)) by cofactors,
-    spread_i = sqrt(sum_j (J3^-1)_ij^2), the sums in the C twin's order (general_step in
-    src/c/general_three.c: the same bits)."""
-    keep = [i for i in range(4) if i != excluded]
+    """:func:`symmetric_step` for a general leg model (parameters ``m``): the generated
+    ``legmodel_three_step_k`` (derivation/legmodel_three.py; C: general_step in
+    src/c/general_three.c calls the same kernel): a function of (rho (k, 4) m, theta (k, 3)
+    rad) -> (step (k, 3) rad, residual (k, 3) m, spread (k, 3) rad/m)."""
+    fn = getattr(gen, f"legmodel_three_step_{excluded}")
 
     def step(rho, theta):
-        k = theta.shape[0]
-        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
-        ik4 = np.reshape(gen.legmodel_ik(*m, *cols), (k, 4))
-        J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
-        res = rho[:, keep] - ik4[:, keep]
-        inv = _inverse3(J)
-        st = (inv[:, :, 0] * res[:, 0, None] + inv[:, :, 1] * res[:, 1, None]) \
-            + inv[:, :, 2] * res[:, 2, None]
-        sq = inv * inv
-        return st, res, np.sqrt((sq[:, :, 0] + sq[:, :, 1]) + sq[:, :, 2])
+        out = fn(*m, *rho.T, *theta.T)
+        return out.step, out.residual, out.spread
     return step
 
 

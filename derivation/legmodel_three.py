@@ -1,0 +1,65 @@
+"""The general leg model's Newton step on three legs: the twin of ``fk_three_step_k``
+(derivation/three_legs.py, ``step_outputs``) on the general model's own legs
+rho_i = |S p_i - a_i| + o_i (derivation/legmodel.py).
+
+One kernel per excluded leg gives the step J3^-1 (rho3 - ik3(theta)), the three used legs'
+residuals and the three-leg Cramer-Rao spread sqrt(diag (J3^T J3)^-1), with J3 the general
+leg Jacobian's rows of the used legs: the polish of a general model's three-leg seeds
+(runtime ``forward.legmodel_step``, C ``general_step`` in src/c/general_three.c), the same
+generated operations in numpy and C.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import sympy as sp
+
+from .codegen import FunctionSpec, Output
+from .legmodel import MODEL_IN, RHO_IN, ik_expressions, ik_jacobian_expressions
+from .model import rho
+from .symmetric import THETA_IN
+from .three_legs import Chain
+
+
+@cache
+def legmodel_step_outputs(excluded: int) -> dict:
+    """Newton on the general model's three legs other than ``excluded`` at theta:
+    {"definitions": the placeholder chain, "step": J3^-1 (rho3 - ik3(theta)) (rad),
+    "residual": rho3 - ik3(theta) (m), "spread": sqrt(diag (J3^T J3)^-1) (rad/m)}, J3^-1 =
+    adj(J3) / det(J3) (the construction of three_legs.step_outputs)."""
+    ch = Chain()
+    keep = [i for i in range(4) if i != excluded]
+    ik = ik_expressions()
+    J = ik_jacobian_expressions()
+    J3 = sp.Matrix([[ch.let(J[i, j]) for j in range(3)] for i in keep])
+    res = ch.vec(rho[i] - ik[i] for i in keep)
+    adj = J3.adjugate()
+    adj = sp.Matrix(3, 3, lambda i, j: ch.let(adj[i, j]))
+    det = ch.let(sum(J3[0, j] * adj[j, 0] for j in range(3)))
+    step = tuple(sum(adj[i, j] * res[j] for j in range(3)) / det for i in range(3))
+    spread = tuple(sp.sqrt(sum(adj[i, j] ** 2 for j in range(3)) / det**2) for i in range(3))
+    return {"definitions": ch.definitions, "step": step, "residual": res, "spread": spread}
+
+
+def legmodel_three_specs() -> list[FunctionSpec]:
+    """``legmodel_three_step_k`` for k = 0..3 (the excluded leg, 0-based)."""
+    out = []
+    for k in range(4):
+        legs = "".join(str(i + 1) for i in range(4) if i != k)
+        step = legmodel_step_outputs(k)
+        out.append(FunctionSpec(
+            f"legmodel_three_step_{k}", (MODEL_IN, RHO_IN, THETA_IN),
+            (Output("step", step["step"], (3,),
+                    "Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs "
+                    "(rad)"),
+             Output("residual", step["residual"], (3,),
+                    f"rho - ik(theta) of legs {legs} under the general model (m)"),
+             Output("spread", step["spread"], (3,),
+                    "sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao "
+                    "standard deviation of each angle from these three legs")),
+            f"One Newton step on legs {legs} (leg {k + 1} unused) of a general leg model and "
+            "the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).",
+            definitions=tuple(step["definitions"]),
+        ))
+    return out

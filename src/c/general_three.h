@@ -11,7 +11,7 @@
  * legs matched to first order, shoulder_gen_legmodel_three_seed_legs, then
  * shoulder_gen_fk_three_corrected_legs), and theta0; each polished by at most
  * SHOULDER_THREE_MAX_ITER Newton steps on the general model's three legs
- * (shoulder_gen_legmodel_ik and _ik_jacobian, J3^-1 r by cofactors; |step| <
+ * (shoulder_gen_legmodel_three_step_k, derivation/legmodel_three.py; |step| <
  * SHOULDER_THREE_STEP_TOL or every used residual within SHOULDER_THREE_RESIDUAL_TOL
  * converged, a step above SHOULDER_THREE_MAX_STEP abandons the seed), deduplicated
  * (SHOULDER_THREE_SAME_TOL), then chosen by the rule of shoulder_fk_three_tol

@@ -140,7 +140,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "c83cb923264d7436b5301a536f374d20e239174b661afc1df3d4ddb5240b9b85"
+#define SHOULDER_SOURCE_SHA256 "41c61a0d9cd6078485cc8b6b566a674bde36fba557c4069e91f1c211c8225823"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 
@@ -297,6 +297,15 @@ void shoulder_gen_legmodel_from_geometry(const double geometry[5], double model[
  *   out coefficients [7, row-major]: A-G (m^2) of the nearest symmetric model (least squares on the squared form)
  */
 void shoulder_gen_legmodel_nearest_coefficients(const double model[28], double coefficients[7]);
+
+/* The three-leg seed correction of a general model (derivation/legmodel.py, three_seed_legs): rho'_i = sqrt((rho_i - o_i)^2 - |S p_i - a_i|^2 + q_i(theta)), q the eq 8 squared legs of the coefficients given (its nearest symmetric model).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  coefficients: A, B, C, D, E, F, G: eq 8 coefficients A, B, C, D, E, F, G (m^2) of the nearest symmetric model
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out rho_seed [4, row-major]: leg lengths of the nearest symmetric model whose squared legs match the general model's to first order at theta (m)
+ */
+void shoulder_gen_legmodel_three_seed_legs(const double model[28], const shoulder_coefficients *c, const double rho[4], const double theta[3], double rho_seed[4]);
 
 /* Inverse kinematics of the general leg model (no symmetry assumed).
  *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
@@ -508,6 +517,46 @@ void shoulder_gen_dynamics_regressor(const double theta[3], const double theta_d
  *   out potential: potential energy -g . (S h) (J)
  */
 void shoulder_gen_dynamics_terms(const double theta[3], const double theta_dot[3], const double load[9], const double gravity[3], double mass_matrix[9], double coriolis[3], double gravity_force[3], double *kinetic, double *potential);
+
+/* One Newton step on legs 234 (leg 1 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 234 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_0(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 134 (leg 2 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 134 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_1(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 124 (leg 3 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 124 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_2(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
+
+/* One Newton step on legs 123 (leg 4 unused) of a general leg model and the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).
+ *   in  legmodel: a1x, a1y, a1z, a2x, a2y, a2z, a3x, a3y, a3z, a4x, a4y, a4z, p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, o1, o2, o3, o4: general leg model (m): a_1..a_4 (base frame), p_1..p_4 (moving frame), offsets o_1..o_4; in C one array model[28] in this order
+ *   in  rho: rho_1, rho_2, rho_3, rho_4: leg lengths rho_1..rho_4 (m) as the sensors read them
+ *   in  theta: theta_x, theta_y, theta_z: ZYX angles theta_x, theta_y, theta_z (rad), S = Rz Ry Rx
+ *   out step [3, row-major]: Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs (rad)
+ *   out residual [3, row-major]: rho - ik(theta) of legs 123 under the general model (m)
+ *   out spread [3, row-major]: sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao standard deviation of each angle from these three legs
+ */
+void shoulder_gen_legmodel_three_step_3(const double model[28], const double rho[4], const double theta[3], double step[3], double residual[3], double spread[3]);
 
 #ifdef __cplusplus
 }

@@ -357,26 +357,31 @@ def symmetric_step(c: tuple, excluded: int):
 
 def _inverse3(J: np.ndarray) -> np.ndarray:
     """Inverses of 3x3 matrices (k, 3, 3) by cofactors (elementwise numpy, no LAPACK or
-    threaded BLAS): column j of J^-1 is the cross product of the other two rows / det."""
-    r0, r1, r2 = J[:, 0], J[:, 1], J[:, 2]
-    c0, c1, c2 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
-    det = np.sum(r0 * c0, axis=-1)
-    return np.stack([c0, c1, c2], axis=-1) / det[:, None, None]
+    threaded BLAS): column j of J^-1 is the cross product of rows j+1 and j+2 (cyclic) / det,
+    each product and sum in one fixed order (not np.cross or np.sum, whose order may depend
+    on the platform's SIMD width).  The three-leg spread of trust.three_leg_spread."""
+    r = [J[:, i] for i in range(3)]
+    cols = []
+    for j in range(3):
+        a, b = r[(j + 1) % 3], r[(j + 2) % 3]
+        cols.append(np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                              a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                              a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=-1))
+    c0 = cols[0]
+    det = (r[0][:, 0] * c0[:, 0] + r[0][:, 1] * c0[:, 1]) + r[0][:, 2] * c0[:, 2]
+    return np.stack(cols, axis=-1) / det[:, None, None]
 
 
 def legmodel_step(m: tuple, excluded: int):
-    """:func:`symmetric_step` for a general leg model (parameters ``m``, generated
-    ``legmodel_ik`` and ``legmodel_ik_jacobian``): J3^-1 (rho3 - ik3(theta)) by cofactors."""
-    keep = [i for i in range(4) if i != excluded]
+    """:func:`symmetric_step` for a general leg model (parameters ``m``): the generated
+    ``legmodel_three_step_k`` (derivation/legmodel_three.py; C: general_step in
+    src/c/general_three.c calls the same kernel): a function of (rho (k, 4) m, theta (k, 3)
+    rad) -> (step (k, 3) rad, residual (k, 3) m, spread (k, 3) rad/m)."""
+    fn = getattr(gen, f"legmodel_three_step_{excluded}")
 
     def step(rho, theta):
-        k = theta.shape[0]
-        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
-        ik4 = np.reshape(gen.legmodel_ik(*m, *cols), (k, 4))
-        J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
-        res = rho[:, keep] - ik4[:, keep]
-        inv = _inverse3(J)
-        return (np.einsum("kij,kj->ki", inv, res), res, np.sqrt(np.sum(inv**2, axis=-1)))
+        out = fn(*m, *rho.T, *theta.T)
+        return out.step, out.residual, out.spread
     return step
 
 

@@ -13,33 +13,17 @@ from __future__ import annotations
 
 from functools import cache
 
-import sympy as sp
-
 from .codegen import FunctionSpec, Output
 from .legmodel import MODEL_IN, RHO_IN, ik_expressions, ik_jacobian_expressions
-from .model import rho
 from .symmetric import THETA_IN
-from .three_legs import Chain
+from .three_legs import newton_outputs
 
 
 @cache
 def legmodel_step_outputs(excluded: int) -> dict:
-    """Newton on the general model's three legs other than ``excluded`` at theta:
-    {"definitions": the placeholder chain, "step": J3^-1 (rho3 - ik3(theta)) (rad),
-    "residual": rho3 - ik3(theta) (m), "spread": sqrt(diag (J3^T J3)^-1) (rad/m)}, J3^-1 =
-    adj(J3) / det(J3) (the construction of three_legs.step_outputs)."""
-    ch = Chain()
-    keep = [i for i in range(4) if i != excluded]
-    ik = ik_expressions()
-    J = ik_jacobian_expressions()
-    J3 = sp.Matrix([[ch.let(J[i, j]) for j in range(3)] for i in keep])
-    res = ch.vec(rho[i] - ik[i] for i in keep)
-    adj = J3.adjugate()
-    adj = sp.Matrix(3, 3, lambda i, j: ch.let(adj[i, j]))
-    det = ch.let(sum(J3[0, j] * adj[j, 0] for j in range(3)))
-    step = tuple(sum(adj[i, j] * res[j] for j in range(3)) / det for i in range(3))
-    spread = tuple(sp.sqrt(sum(adj[i, j] ** 2 for j in range(3)) / det**2) for i in range(3))
-    return {"definitions": ch.definitions, "step": step, "residual": res, "spread": spread}
+    """three_legs.newton_outputs of the general model's legs: {"definitions", "step" (rad),
+    "residual" (m), "spread" (rad/m)}."""
+    return newton_outputs(ik_expressions(), ik_jacobian_expressions(), excluded)
 
 
 def legmodel_three_specs() -> list[FunctionSpec]:

@@ -175,18 +175,14 @@ def corrected_legs() -> tuple:
                  for i in range(4))
 
 
-@cache
-def step_outputs(excluded: int) -> dict:
-    """Newton on the three legs other than ``excluded`` at theta: {"definitions": the
-    placeholder chain, "step": J3^-1 (rho3 - ik3(theta)) (rad), "residual": rho3 - ik3(theta)
-    (m), "spread": sqrt(diag (J3^T J3)^-1) (rad/m; sigma * spread is the Cramer-Rao standard
-    deviation of each angle from three legs with i.i.d. noise sigma)}."""
-    from .symmetric import ik_expressions, ik_jacobian_expressions
-
+def newton_outputs(ik, J, excluded: int) -> dict:
+    """Newton on the three legs other than ``excluded`` of the legs ``ik`` (4) with the
+    Jacobian ``J`` (4 x 3) at theta: {"definitions": the placeholder chain, "step": J3^-1
+    (rho3 - ik3(theta)) (rad), "residual": rho3 - ik3(theta) (m), "spread":
+    sqrt(diag (J3^T J3)^-1) (rad/m; sigma * spread is the Cramer-Rao standard deviation of
+    each angle from three legs with i.i.d. noise sigma)}, J3^-1 = adj(J3) / det(J3)."""
     ch = Chain()
     keep = [i for i in range(4) if i != excluded]
-    ik = ik_expressions()
-    J = ik_jacobian_expressions()
     J3 = sp.Matrix([[ch.let(J[i, j]) for j in range(3)] for i in keep])
     res = ch.vec(rho[i] - ik[i] for i in keep)
     adj = J3.adjugate()
@@ -195,6 +191,14 @@ def step_outputs(excluded: int) -> dict:
     step = tuple(sum(adj[i, j] * res[j] for j in range(3)) / det for i in range(3))
     spread = tuple(sp.sqrt(sum(adj[i, j] ** 2 for j in range(3)) / det**2) for i in range(3))
     return {"definitions": ch.definitions, "step": step, "residual": res, "spread": spread}
+
+
+@cache
+def step_outputs(excluded: int) -> dict:
+    """:func:`newton_outputs` of the symmetric model's legs (eq 8)."""
+    from .symmetric import ik_expressions, ik_jacobian_expressions
+
+    return newton_outputs(ik_expressions(), ik_jacobian_expressions(), excluded)
 
 
 def evaluate_chain(definitions, exprs, values: dict, digits: int):

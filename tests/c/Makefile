@@ -41,22 +41,22 @@ run: $(BUILD)/test_shoulder $(BUILD)/test_shoulder_portable $(BUILD)/test_vector
 	./$(BUILD)/test_general_three
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(BUILD)/test_general_three_sanitized
 
-$(BUILD)/test_shoulder: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
+$(BUILD)/test_shoulder: test_shoulder.c $(SOURCES) test_util.h $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
 	$(CC) $(STRICT) -I$(API) -I$(GEN) -o $@ test_shoulder.c $(SOURCES) -lm
 
-$(BUILD)/test_shoulder_portable: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
+$(BUILD)/test_shoulder_portable: test_shoulder.c $(SOURCES) test_util.h $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
 	$(CC) $(NOOMP) -DSHOULDER_NO_VECTOR_LIBM -I$(API) -I$(GEN) -o $@ test_shoulder.c $(SOURCES) -lm
 
-$(BUILD)/test_shoulder_sanitized: test_shoulder.c $(SOURCES) $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
+$(BUILD)/test_shoulder_sanitized: test_shoulder.c $(SOURCES) test_util.h $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h $(GEN)/shoulder_gen_inline.h
 	mkdir -p $(BUILD)
 	$(CC) $(SANITIZE) -I$(API) -I$(GEN) -o $@ test_shoulder.c $(SOURCES) -lm
 
 # test_general_three: src/c/general_three.c (the general model's three-leg FK) over
 # legmodel.c and the shared three-leg core, strict and under the sanitizers.
 G3 := $(API)/general_three.c $(API)/legmodel.c $(SOURCES)
-G3_DEPS := test_general_three.c $(G3) $(API)/general_three.h $(API)/legmodel.h \
+G3_DEPS := test_general_three.c test_util.h $(G3) $(API)/general_three.h $(API)/legmodel.h \
            $(API)/shoulder_kinematics.h $(API)/fk_internal.h $(GEN)/shoulder_gen.h \
            $(GEN)/shoulder_gen_inline.h
 

@@ -28,35 +28,7 @@
 #define PI_6 0.52359877559829887
 #define PI_3 1.0471975511965977
 
-static int failures = 0;
-
-static void check(int ok, const char *what)
-{
-    if (!ok) {
-        ++failures;
-        printf("FAIL: %s\n", what);
-    }
-}
-
-/* xorshift64*: a seeded, portable uniform in [lo, hi). */
-static double uniform(unsigned long long *state, double lo, double hi)
-{
-    unsigned long long x = *state;
-    x ^= x >> 12;
-    x ^= x << 25;
-    x ^= x >> 27;
-    *state = x;
-    return lo + (hi - lo) * (double)((x * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
-}
-
-static int all_nan(const double *x, int n)
-{
-    int k;
-    for (k = 0; k < n; ++k) {
-        if (!isnan(x[k])) return 0;
-    }
-    return 1;
-}
+#include "test_util.h"
 
 static const shoulder_coefficients PAPER = {0.0268, 0.0045, 0.0083, 0.0026, 0.0048, 0.0092,
                                             0.0169};

@@ -432,3 +432,93 @@ def test_newton_certification_needs_a_minimum():
     assert general.newton_certified(step, minors).tolist() == [True, False, False, False]
     step[0, 2] = 2 * general.NEWTON_TOL
     assert not general.newton_certified(step, minors)[0]
+
+
+def test_newton_check_does_not_certify_a_saddle_started_at():
+    """Exact legs at +-60 deg on a 1 mm robot where the leg cost has a saddle 0.02 rad from
+    the truth whose residual is all redundancy (3.5e-5 m, within factor * sigma at
+    sigma = 10 um): started there (theta0), Gauss-Newton and Newton both stay (zero
+    gradient); the answer must still be the truth, in numpy and C.  Three rules stand
+    between: the Newton matrix's minors, the full rules' own certification and the
+    second-minimum-within-the-noise rule (the saddle is 2.9e-5 m of legs from the truth,
+    not distinct at 10 um); dropping the minors from C's classify_pass or from
+    newton_certified_at alone does not make this fail (measured)."""
+    from shoulder_sym.generated import kinematics as gen
+
+    sh = Shoulder.from_legs(robot(1e-3, seed=1), half_range=H60)
+    truth = np.array([-0.12073089090739686, -0.08661499387747174, 1.0317795616849132])
+    r = sh.ik(truth)
+    kn = general.constants(sh._general._m)[3]
+    S = np.stack(gen.general_fk_rotation(-0.11051068296194438, -0.10398992742792341,
+                                         1.030039430553269))
+    for _ in range(20):  # Newton to the saddle (Newton converges to any stationary point)
+        chk = gen.general_fk_newton_scalar(*kn, *r, *S)
+        S = chk[-9:]
+    chk = gen.general_fk_newton_scalar(*kn, *r, *S)
+    saddle = np.arctan2(chk[1], chk[2])
+    assert max(abs(v) for v in chk[0]) <= 1e-13 and min(chk[7]) < 0  # stationary, not a min
+    assert abs(chk[4]) <= 5.0 * 1e-5 and np.max(np.abs(saddle - truth)) > 0.01
+    for be in backends():
+        res = sh.fk(r[None], theta0=saddle[None], sigma=1e-5, backend=be)
+        assert res.status[0] == Status.OK and np.max(np.abs(res.theta[0] - truth)) <= 1e-12, be
+
+
+def test_screened_candidates_come_back_to_the_answer():
+    """The near rule does its work: on the 1 mm robot at +-30 deg with 10 um of leg noise,
+    most screened candidates are within GENERAL_NEAR_TOL of the answer's applied rotation
+    after the GENERAL_SCREEN_STEPS plain steps (returned: 98.6 % in
+    benchmarks/general_screen.py; > 90 % of 3000 poses here), and every returned one,
+    polished in full, converges to the answer (within GENERAL_SAME_TOL).  (Comparing the
+    candidate's start instead of its rotation after the plain steps returns almost none.)"""
+    from shoulder_sym.generated import schema
+
+    sigma = 1e-5
+    sh = Shoulder.from_legs(robot(1e-3))
+    e = sh._general
+    rho = sh.ik(poses(3000, H30, seed=31)) + np.random.default_rng(32).normal(0, sigma,
+                                                                                (3000, 4))
+    off = np.asarray(e._m[24:])
+    S = np.empty((3000, 9))
+    p = general.fast_pass(e._m, e.steps, rho, None, S)
+    code = general.classify(p, rho, off, sigma, 5.0, H30, e.model_error)
+    general.extend(e._m, rho, p, S, code, off, sigma, 5.0, H30, e.model_error, True)
+    idx = np.flatnonzero(code == general.SCREEN)
+    rows, starts = [], []
+    for sel, start in general._alternative_starts(
+            e._c, p.q_corrected[idx],
+            p.alt_margin[idx].T < schema.ALT_SCREEN * sigma + e.model_error):
+        rows.append(idx[sel])
+        starts.append(start)
+    sel = idx[p.mirror_bound[idx] < (schema.MIRROR_SCREEN * sigma + e.model_error) ** 2]
+    rows.append(sel)
+    starts.append(p.theta[sel] * np.array([-1.0, -1.0, 1.0]))
+    at, start = np.concatenate(rows), np.concatenate(starts)
+    assert at.size > 100
+    fast = general.polish(e._m, rho[at], start, general.SCREEN_STEPS, S[at])
+    assert fast.returned.mean() > 0.9
+    assert not (fast.returned & fast.converged).any()
+    full = general.polish(e._m, rho[at], start, general.SCREEN_STEPS)
+    back = fast.returned
+    assert full.converged[back].all()
+    assert np.max(np.abs(full.theta[back] - p.theta[at[back]])) <= general.SAME_TOL
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: the Newton-certified answer's screened "
+                   "competitors are polished by Gauss-Newton, which at mm noise does not "
+                   "certify within LEGMODEL_MAX_ITER and then counts as harmless")
+def test_unconverged_competitor_is_not_harmless_at_3mm():
+    """+-30 deg, 1 mm robot (seed 1), sigma 3 mm: the Newton extension certifies a local
+    minimum 0.38 rad (10.6 Cramer-Rao std) from the truth (leg cost 1.057e-4 m^2), a screen
+    fires, and every screened candidate's Gauss-Newton polish fails to certify (rate ~0.65
+    a step near the truth), so the sample is answered OK; the truth's own minimum fits
+    better (1.022e-4 m^2, |n . r| = 1.0e-2 <= factor sigma, found by Newton or SciPy from the
+    truth): SINGULAR (or that pose) is due.  Before the Newton check (c5e45a4) this sample
+    was NOT_CONVERGED; the full rules (extension and screen off) give NOT_CONVERGED."""
+    sh = Shoulder.from_legs(robot(1e-3, seed=1))
+    truth = np.array([0.4634075965329444, 0.17596756279626835, 0.3892798120111606])
+    rho = np.array([0.0973983401183374, 0.08037728299770605, 0.08105352294971388,
+                    0.12335862029688015])
+    sd = np.sqrt(np.diag(sh.crlb(truth, 3e-3)))
+    for be in backends():
+        res = sh.fk(rho[None], sigma=3e-3, backend=be)
+        assert not (res.ok[0] and np.max(np.abs(res.theta[0] - truth) / sd) > 10), be

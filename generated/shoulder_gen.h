@@ -47,8 +47,14 @@ extern "C" {
 /* Gauss-Newton on the four legs (refine, polish): at most this many steps */
 #define SHOULDER_REFINE_MAX_ITER 20
 
-/* Gauss-Newton on the four legs: converged when every angle moved less (rad) */
+/* Gauss-Newton on the four legs: stops (the pose to machine precision) once a step moved every angle less (rad) */
 #define SHOULDER_REFINE_STEP_TOL 1e-13
+
+/* Gauss-Newton on the four legs: converged when its last step (the one that stopped it, or the REFINE_MAX_ITER-th) moved every angle less (rad): far above the step's rounding floor (~1e-16 rad), so that starts one ulp apart (numpy's and C's atan2) get one verdict, and below 2e-5 Cramer-Rao std for sigma >= 1 um (the paper's robot, +-60 deg: the std is >= 7.7 sigma rad/m) */
+#define SHOULDER_REFINE_CONVERGED_TOL 1e-10
+
+/* Gauss-Newton on the four legs: a step larger than this (rad, any angle) abandons the polish (not converged): it has left its start's neighbourhood, and from there the iterates are chaotic (a one-ulp change of the start, as between numpy's and C's atan2, sends them to different poses) */
+#define SHOULDER_REFINE_MAX_STEP 2.0
 
 /* general-model FK: at most this many Gauss-Newton steps */
 #define SHOULDER_LEGMODEL_MAX_ITER 30
@@ -134,7 +140,7 @@ typedef enum {
 typedef struct { double A, B, C, D, E, F, G; } shoulder_coefficients;
 
 /* SHA-256 of shoulder_gen.c as generated: lets a binding detect a stale build. */
-#define SHOULDER_SOURCE_SHA256 "c8af78b28b655d4a4a5c1f080ffa53f35fa119e76c00d56ffb0bd16619b0777e"
+#define SHOULDER_SOURCE_SHA256 "c83cb923264d7436b5301a536f374d20e239174b661afc1df3d4ddb5240b9b85"
 
 /* ---- Generated functions (one CSE pass each, shared with numpy) ---- */
 

@@ -104,8 +104,12 @@ typedef struct {
 
 /* Gauss-Newton on rho - ik(theta) from th (updated in place), as forward.refine: at most
  * SHOULDER_REFINE_MAX_ITER steps (the generated gauss_newton_step: the normal equations in
- * closed form), converged when every |step| < SHOULDER_REFINE_STEP_TOL.
- * Returns 1 if converged; stops (0) at a non-finite step.
+ * closed form), stopping once every |step| < SHOULDER_REFINE_STEP_TOL; converged when that
+ * last step (or the SHOULDER_REFINE_MAX_ITER-th) has every |step| <
+ * SHOULDER_REFINE_CONVERGED_TOL (far above the step's rounding floor: a start one ulp
+ * away, as numpy's atan2 gives, gets the same verdict; see forward.refine).
+ * Returns 1 if converged; stops (0) at a step above SHOULDER_REFINE_MAX_STEP in some angle
+ * or not finite, th left at the iterate before it (beyond it the iterates are chaotic).
  *
  * near (NULL: none): before each step, an iterate x within SHOULDER_NEAR_FACTOR Cramer-Rao
  * units of near->theta stops the polish (POLISH_NEAR; strategies._polish_candidates, the
@@ -124,25 +128,27 @@ typedef struct {
 static int gauss_newton(const shoulder_coefficients *c, const double rho[4], double th[3],
                         const near_answer *near)
 {
-    double step[3];
+    double step[3], big = INFINITY; /* max |step| of the last step */
     int it, i;
     if (!isfinite(th[0]) || !isfinite(th[1]) || !isfinite(th[2])) return 0;
     for (it = 0; it < SHOULDER_REFINE_MAX_ITER; ++it) {
-        double big = 0.0;
+        big = 0.0;
         if (near
             && cramer_rao_distance(near->jac, near->theta, th, near->sigma)
                    < SHOULDER_NEAR_FACTOR) {
             return POLISH_NEAR;
         }
         shoulder_gen_gauss_newton_step(c, rho, th, step);
-        if (!isfinite(step[0]) || !isfinite(step[1]) || !isfinite(step[2])) return 0;
+        for (i = 0; i < 3; ++i) {
+            if (!(fabs(step[i]) <= SHOULDER_REFINE_MAX_STEP)) return 0; /* and finite */
+        }
         for (i = 0; i < 3; ++i) {
             th[i] += step[i];
             big = fabs(step[i]) > big ? fabs(step[i]) : big; /* finite: no fmax call */
         }
-        if (big < SHOULDER_REFINE_STEP_TOL) return 1;
+        if (big < SHOULDER_REFINE_STEP_TOL) break;
     }
-    return 0;
+    return big < SHOULDER_REFINE_CONVERGED_TOL;
 }
 
 /* |r - (n.r) n| (m) from the RMS residual and the redundancy n.r (strategies._explained). */

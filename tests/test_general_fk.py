@@ -274,14 +274,20 @@ def test_single_sample_bad_legs_and_prepared_model():
 def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
     """A sample whose screen finds a second accepted pose only through its first screened
     candidate (the first row alternative; the mirror converges back to the answer), run
-    alone and first in a batch, gets the full rules' status (SINGULAR) in both backends: C's
-    lanes hold that candidate at lane 0, which a compaction that skips a lane would drop."""
+    alone and first in a batch, gets the full rules' status and pose in both backends: C's
+    lanes hold that candidate at lane 0.  (Since the polish finishes with Newton checks, the
+    samples where the first candidate alone is such a pose are second poses within the noise
+    that fit worse, and the full rules keep the answer OK; in 29 x 8000 poses none was left
+    where that candidate alone makes the sample SINGULAR, which is what caught a compaction
+    that skipped lane 0 before: this test no longer catches that bug.)"""
     from shoulder_sym.generated import kinematics as gen
     from shoulder_sym.generated import schema
 
     sh = Shoulder.from_legs(robot(3e-3))
     e, sigma = sh._general, 3e-3
-    rho = sh.ik(poses(4000, H30, seed=11))
+    # (with the polish's Newton finish the two candidates mostly reach the same second
+    # pose; 1 of 8000 such samples here)
+    rho = sh.ik(poses(8000, H30, seed=13))
     p = general.fast_pass(e._m, e.steps, rho)
     code = general.classify(p, rho, np.asarray(e._m[24:]), sigma, 5.0, e.half_range,
                             e.model_error)
@@ -300,17 +306,17 @@ def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
                 np.sqrt(np.maximum(4 * res**2 - red**2, 0.0)) <= schema.ACCEPT_FACTOR * sigma)
         harmful.append(passes & ~np.all(np.abs(th - p.theta[idx]) <= general.SAME_TOL, axis=1))
     only_first = idx[harmful[0] & ~harmful[1]]
-    assert only_first.size >= 2
+    assert only_first.size >= 1
     _full_rules(monkeypatch)
     ref = sh.fk(rho[only_first], sigma=sigma, errors="status")
     monkeypatch.undo()
-    assert (ref.status == Status.SINGULAR).all()
     for be in backends():
-        for i in only_first:
-            assert sh.fk(rho[i:i + 1], sigma=sigma, backend=be, errors="status").status[0] \
-                == Status.SINGULAR
+        for j, i in enumerate(only_first):
+            one = sh.fk(rho[i:i + 1], sigma=sigma, backend=be, errors="status")
+            assert one.status[0] == ref.status[j]
+            assert np.allclose(one.raw_theta[0], ref.raw_theta[j], rtol=0, atol=1e-10)
             assert sh.fk(rho[i], sigma=sigma, backend=be, errors="status").status \
-                == Status.SINGULAR
+                == ref.status[j]
         batch = sh.fk(rho[only_first], sigma=sigma, backend=be, errors="status")
         assert np.array_equal(batch.status, ref.status)
 
@@ -505,9 +511,6 @@ def test_screened_candidates_come_back_to_the_answer():
     assert np.max(np.abs(full.theta[back] - p.theta[at[back]])) <= general.SAME_TOL
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the Newton-certified answer's screened "
-                   "competitors are polished by Gauss-Newton, which at mm noise does not "
-                   "certify within LEGMODEL_MAX_ITER and then counts as harmless")
 def test_unconverged_competitor_is_not_harmless_at_3mm():
     """+-30 deg, 1 mm robot (seed 1), sigma 3 mm: the Newton extension certifies a local
     minimum 0.38 rad (10.6 Cramer-Rao std) from the truth (leg cost 1.057e-4 m^2), a screen
@@ -515,7 +518,10 @@ def test_unconverged_competitor_is_not_harmless_at_3mm():
     a step near the truth), so the sample is answered OK; the truth's own minimum fits
     better (1.022e-4 m^2, |n . r| = 1.0e-2 <= factor sigma, found by Newton or SciPy from the
     truth): SINGULAR (or that pose) is due.  Before the Newton check (c5e45a4) this sample
-    was NOT_CONVERGED; the full rules (extension and screen off) give NOT_CONVERGED."""
+    was NOT_CONVERGED.  The polish now finishes a candidate with Newton checks once its
+    Gauss-Newton step is within GENERAL_NEWTON_NEAR: the competitor certifies and the sample
+    is no longer OK at the wrong minimum (found by the adversarial review; this test failed
+    on the Gauss-Newton-only polish)."""
     sh = Shoulder.from_legs(robot(1e-3, seed=1))
     truth = np.array([0.4634075965329444, 0.17596756279626835, 0.3892798120111606])
     rho = np.array([0.0973983401183374, 0.08037728299770605, 0.08105352294971388,

@@ -220,3 +220,22 @@ def test_general_model_workspace_search_decides_in_c_too(excluded, truth, rho):
                                      ROBOT.half_range)
     assert plain.plausible[0] == 1 and not (plain.ambiguous | plain.incomplete)[0]
 
+
+
+def test_twin_of_a_split_pair_is_searched():
+    """A built robot (1 mm, the faults command's --seed 3) where the seed model's
+    near-double pair becomes two roots of the general model 0.055-0.066 rad apart and every
+    closed-form seed polishes to the one that is not the truth: without theta0 the
+    workspace search from each resolved seed's twin start (2 seed - root) finds the other,
+    so the sample is SINGULAR (two roots in the workspace) - before, these six came back OK
+    at the wrong root, in numpy and C alike."""
+    from shoulder_sym.model.legmodel import LegModel, perturbed
+
+    model = perturbed(LegModel.paper(), np.random.default_rng(1003), 1e-3, 1e-3)
+    sh = Shoulder(model, half_range=math.pi / 6)
+    theta = np.random.default_rng(3).uniform(-math.pi / 6, math.pi / 6, (10000, 3))
+    theta = theta[[95, 1528, 3398, 6070, 6266, 9299]]
+    rho = sh.ik(theta)
+    for backend in ("numpy", "c"):
+        res = sh.fk(rho, legs=(0, 1, 3), sigma=1e-5, errors="status", backend=backend)
+        assert np.all(res.status == Status.SINGULAR)

@@ -111,16 +111,16 @@ static void step_pass(const double *restrict k_in, size_t n, const double *restr
     }
 }
 
-/* The Gauss-Newton check of the polish (the next step, leg check, mirror bound, atan2
- * arguments); the step is applied: b->S becomes S R(w). */
+/* The Gauss-Newton check of the polish over samples [lo, n) (the next step, leg check,
+ * mirror bound, atan2 arguments); the step is applied: b->S becomes S R(w). */
 GENERAL_PASS
-static void check_pass(const double *restrict k_in, size_t n, const double *restrict rho,
-                       general_block *restrict b)
+static void check_pass(const double *restrict k_in, size_t lo, size_t n,
+                       const double *restrict rho, general_block *restrict b)
 {
     double k[SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE];
     size_t i;
     for (i = 0; i < SHOULDER_GEN_GENERAL_FK_CHECK_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
-    for (i = 0; i < n; ++i) {
+    for (i = lo; i < n; ++i) {
         double r[4], S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, Sn[9];
         int j;
         r[0] = rho[4 * i];
@@ -143,16 +143,17 @@ static void check_pass(const double *restrict k_in, size_t n, const double *rest
     }
 }
 
-/* Pass 3: the Newton check (the step and the Newton matrix's minors, leg check after the
- * step, mirror bound, atan2 arguments); the step is applied: b->S becomes S R(w). */
+/* Pass 3: the Newton check over samples [lo, n) (the step and the Newton matrix's minors,
+ * leg check after the step, mirror bound, atan2 arguments); the step is applied: b->S
+ * becomes S R(w). */
 GENERAL_PASS
-static void newton_pass(const double *restrict k_in, size_t n, const double *restrict rho,
-                        general_block *restrict b)
+static void newton_pass(const double *restrict k_in, size_t lo, size_t n,
+                        const double *restrict rho, general_block *restrict b)
 {
     double k[SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE];
     size_t i;
     for (i = 0; i < SHOULDER_GEN_GENERAL_FK_NEWTON_CONSTANTS_SIZE; ++i) k[i] = k_in[i];
-    for (i = 0; i < n; ++i) {
+    for (i = lo; i < n; ++i) {
         double r[4], S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, mn[3], Sn[9];
         int j;
         r[0] = rho[4 * i];
@@ -278,22 +279,42 @@ static int solver(const shoulder_legmodel *m, const double work[4], const double
 }
 
 /* general.py's polish: Gauss-Newton on the rotation (the check kernel, step by step) from
- * the angles theta (overwritten) until the step certifies or SHOULDER_LEGMODEL_MAX_ITER
- * steps; 1 if it certified (theta, residual, redundancy, null then set). */
+ * the angles theta (overwritten) until the step certifies, the Newton check from the first
+ * uncertified step within SHOULDER_GENERAL_NEWTON_NEAR (certified as the fast pass), or
+ * SHOULDER_LEGMODEL_MAX_ITER steps; 1 if it certified (theta, residual, redundancy, null
+ * then set). */
 static int polish(const shoulder_general *g, const double rho[4], double theta[3],
                   double *residual, double *redundancy, double null[4])
 {
-    double S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, Sn[9];
-    int it, k;
+    double S[9], w[3], ay[3], ax[3], res, red, nl[4], mb, mn[3], Sn[9];
+    int it, k, newton = 0;
     shoulder_gen_general_fk_rotation(theta, &S[0], &S[1], &S[2], &S[3], &S[4], &S[5], &S[6],
                                      &S[7], &S[8]);
     if (!all_finite(S, 9)) return 0;
     for (it = 0; it < SHOULDER_LEGMODEL_MAX_ITER; ++it) {
-        shoulder_gen_general_fk_check(g->kcheck, rho, S, w, ay, ax, &res, &red, nl, &mb, &Sn[0],
-                                      &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6], &Sn[7],
-                                      &Sn[8]);
-        if (fabs(w[0]) <= SHOULDER_GENERAL_CERTIFY_TOL && fabs(w[1]) <= SHOULDER_GENERAL_CERTIFY_TOL
-            && fabs(w[2]) <= SHOULDER_GENERAL_CERTIFY_TOL) {
+        int done;
+        if (newton) {
+            shoulder_gen_general_fk_newton(g->knewton, rho, S, w, ay, ax, &res, &red, nl, &mb, mn,
+                                           &Sn[0], &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5],
+                                           &Sn[6], &Sn[7], &Sn[8]);
+            done = fabs(w[0]) <= SHOULDER_GENERAL_NEWTON_TOL
+                   && fabs(w[1]) <= SHOULDER_GENERAL_NEWTON_TOL
+                   && fabs(w[2]) <= SHOULDER_GENERAL_NEWTON_TOL && mn[0] > 0.0 && mn[1] > 0.0
+                   && mn[2] > 0.0;
+        } else {
+            shoulder_gen_general_fk_check(g->kcheck, rho, S, w, ay, ax, &res, &red, nl, &mb,
+                                          &Sn[0], &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6],
+                                          &Sn[7], &Sn[8]);
+            done = fabs(w[0]) <= SHOULDER_GENERAL_CERTIFY_TOL
+                   && fabs(w[1]) <= SHOULDER_GENERAL_CERTIFY_TOL
+                   && fabs(w[2]) <= SHOULDER_GENERAL_CERTIFY_TOL;
+            if (!done && fabs(w[0]) <= SHOULDER_GENERAL_NEWTON_NEAR
+                && fabs(w[1]) <= SHOULDER_GENERAL_NEWTON_NEAR
+                && fabs(w[2]) <= SHOULDER_GENERAL_NEWTON_NEAR) {
+                newton = 1; /* from the next step on */
+            }
+        }
+        if (done) {
             for (k = 0; k < 3; ++k) theta[k] = atan2(ay[k], ax[k]);
             for (k = 0; k < 4; ++k) null[k] = nl[k];
             *residual = res;
@@ -624,7 +645,7 @@ static void extend(const shoulder_general *g, general_block *b, size_t m, const 
     }
     for (it = 0; it < SHOULDER_GENERAL_EXTEND_ITER && nl > 0; ++it) {
         size_t keep = 0;
-        newton_pass(g->knewton, nl, l->rho, l);
+        newton_pass(g->knewton, 0, nl, l->rho, l);
         for (j = 0; j < nl; ++j) {
             if (newton_certified_at(l, j)) {
                 take_lane(b, l->at[j], l, j);
@@ -676,7 +697,11 @@ static void polish_lanes(const shoulder_general *g, const general_block *b, gene
                          size_t nl, double sigma, double factor, unsigned char *harmful)
 {
     double py[3][GENERAL_BLOCK], px[3][GENERAL_BLOCK], pt[3][GENERAL_BLOCK];
-    size_t j, owner[GENERAL_BLOCK];
+    struct {
+        double S[9][GENERAL_BLOCK], rho[4 * GENERAL_BLOCK];
+        size_t at[GENERAL_BLOCK];
+    } tmp;
+    size_t j, ng, owner[GENERAL_BLOCK];
     int it, k;
     if (nl) { /* the plain steps; a candidate back at its answer stops there, harmless */
         size_t keep = 0;
@@ -686,11 +711,15 @@ static void polish_lanes(const shoulder_general *g, const general_block *b, gene
         }
         nl = keep;
     }
+    ng = nl;
+    /* lanes [0, ng): Gauss-Newton checks; [ng, nl): Newton checks (general.polish) */
     for (it = SHOULDER_GENERAL_SCREEN_STEPS; it < SHOULDER_LEGMODEL_MAX_ITER && nl > 0; ++it) {
-        size_t keep = 0, np = 0;
-        check_pass(g->kcheck, nl, l->rho, l);
+        size_t keep = 0, np = 0, nn = 0;
+        check_pass(g->kcheck, 0, ng, l->rho, l);
+        newton_pass(g->knewton, ng, nl, l->rho, l);
         for (j = 0; j < nl; ++j) {
-            if (certified_at(l, j)) {
+            const int gn = j < ng;
+            if (gn ? certified_at(l, j) : newton_certified_at(l, j)) {
                 if (fabs(l->redundancy[j]) <= factor * sigma
                     && explained_of(l->residual[j], l->redundancy[j])
                            <= SHOULDER_ACCEPT_FACTOR * sigma) { /* its angles, below */
@@ -701,8 +730,23 @@ static void polish_lanes(const shoulder_general *g, const general_block *b, gene
                     owner[np++] = l->at[j];
                 }
             } else if (all_finite_col(l, j)) {
-                copy_lane(l, keep++, j);
+                const int near = fabs(l->step[0][j]) <= SHOULDER_GENERAL_NEWTON_NEAR
+                                 && fabs(l->step[1][j]) <= SHOULDER_GENERAL_NEWTON_NEAR
+                                 && fabs(l->step[2][j]) <= SHOULDER_GENERAL_NEWTON_NEAR;
+                if (gn && !near) {
+                    copy_lane(l, keep++, j); /* stays Gauss-Newton */
+                } else { /* Newton from now on: kept aside, placed after the others */
+                    for (k = 0; k < 9; ++k) tmp.S[k][nn] = l->S[k][j];
+                    for (k = 0; k < 4; ++k) tmp.rho[4 * nn + (size_t)k] = l->rho[4 * j + (size_t)k];
+                    tmp.at[nn++] = l->at[j];
+                }
             }
+        }
+        ng = keep;
+        for (j = 0; j < nn; ++j) {
+            for (k = 0; k < 9; ++k) l->S[k][keep] = tmp.S[k][j];
+            for (k = 0; k < 4; ++k) l->rho[4 * keep + (size_t)k] = tmp.rho[4 * j + (size_t)k];
+            l->at[keep++] = tmp.at[j];
         }
         if (np) {
             for (k = 0; k < 3; ++k) shoulder_atan2_n(np, py[k], px[k], pt[k], 1);
@@ -831,7 +875,7 @@ size_t shoulder_general_fk_full(const shoulder_general *g, size_t n, const doubl
         seed_pass(g->kseed, m, r, &b);
         if (theta0) start_pass(m, theta0 + 3 * s, &b);
         for (j = 0; j < g->steps; ++j) step_pass(g->kstep, m, r, &b);
-        newton_pass(g->knewton, m, r, &b);
+        newton_pass(g->knewton, 0, m, r, &b);
         for (j = 0; j < 3; ++j) shoulder_atan2_n(m, b.y[j], b.x[j], b.theta[j], 1);
         classify_pass(g, m, r, &b, started, sigma, factor, half_range, code);
         for (i = 0; i < m; ++i) any_extend |= code[i] == GENERAL_EXTEND;

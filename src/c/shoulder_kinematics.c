@@ -742,11 +742,16 @@ int shoulder_internal_three(const shoulder_internal_three_model *m, const double
         }
     }
     /* without a guess: the workspace search from every complex or unconverged closed-form
-     * seed (before the deduplication changes real[]) */
+     * seed, and from every other one's twin start 2 seed - root (the far side of its root:
+     * a near-double pair of the seed model may polish to one root of the general model's
+     * two), before the deduplication changes real[] */
     for (j = 0; j < THREE_CLOSED; ++j) {
         search_res[j] = NAN;
-        if (!guess && !(real[j] && conv[j])) {
-            search_res[j] = workspace_search(m, rho, excluded_leg, seed[j],
+        if (!guess) {
+            double start[3];
+            const int resolved = real[j] && conv[j];
+            for (i = 0; i < 3; ++i) start[i] = resolved ? 2.0 * seed[j][i] - th[j][i] : seed[j][i];
+            search_res[j] = workspace_search(m, rho, excluded_leg, start,
                                              half_range + SHOULDER_WORKSPACE_TOL, search[j]);
         }
     }

@@ -550,10 +550,12 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.nd
     (tests/test_three_legs.py measures the enumeration against a multistart root search).
 
     With ``half_range`` (rad), on the samples without a guess: from every complex or
-    unconverged closed-form seed, :func:`workspace_search` in the workspace |theta_i| <=
-    half_range + WORKSPACE_TOL (``search``, ``search_residual``): a pair of solutions there
-    that the noise made complex has no root to polish, but a pose that explains the legs
-    within the noise."""
+    unconverged closed-form seed, and from every other one's twin start 2 seed - root,
+    :func:`workspace_search` in the workspace |theta_i| <= half_range + WORKSPACE_TOL
+    (``search``, ``search_residual``): a pair of solutions there that the noise made
+    complex has no root to polish, but a pose that explains the legs within the noise; a
+    pair the seed model has as a near-double root may come out of the polish as one root,
+    its twin on the far side."""
     step = symmetric_step(c, excluded) if model is None else legmodel_step(model[0], excluded)
     n = rho.shape[0]
     seeds, real8 = three_leg_seeds(c, rho, excluded, model)
@@ -594,15 +596,23 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.nd
     if half_range is not None:
         search = np.full((n, CLOSED_SEEDS, 3), np.nan)
         search_residual = np.full((n, CLOSED_SEEDS), np.nan)
-        todo = ~rows_all(np.isfinite(theta0))[:, None] & ~(real[:, :CLOSED_SEEDS]
-                                                         & converged[:, :CLOSED_SEEDS])
-        rows, cols = np.nonzero(todo)
+        free = ~rows_all(np.isfinite(theta0))[:, None]
+        resolved = real[:, :CLOSED_SEEDS] & converged[:, :CLOSED_SEEDS]
+        # a resolved seed searches from its twin start 2 seed - root, the far side of its
+        # root: where the general model splits a near-double pair of the seed model into two
+        # roots, its seeds may all reach one of them (measured: 0.055-0.066 rad apart on a
+        # 1 mm robot); the search finds the other
+        with np.errstate(all="ignore"):
+            start = np.where(resolved[..., None],
+                             2.0 * seeds[:, :CLOSED_SEEDS] - theta[:, :CLOSED_SEEDS],
+                             seeds[:, :CLOSED_SEEDS])
+        rows, cols = np.nonzero(np.broadcast_to(free, resolved.shape))
         if rows.size:
             fn = (symmetric_residual(c, excluded) if model is None
                   else legmodel_residual(model[0], excluded))
             with np.errstate(all="ignore"):
                 search[rows, cols], search_residual[rows, cols] = workspace_search(
-                    fn, rho[rows], seeds[rows, cols], half_range + schema.WORKSPACE_TOL)
+                    fn, rho[rows], start[rows, cols], half_range + schema.WORKSPACE_TOL)
     for j in range(1, M):  # a pose an earlier candidate has: the same (its realness too)
         for i in range(j):
             same = counted[:, i] & counted[:, j] & rows_all(

@@ -75,6 +75,8 @@ EXTEND_ITER = schema.GENERAL_EXTEND_ITER
 SAME_TOL = schema.GENERAL_SAME_TOL
 #: A screened candidate this close to the answer after its plain steps is the answer's.
 NEAR_TOL = schema.GENERAL_NEAR_TOL
+#: A polished candidate whose Gauss-Newton step is this small continues with Newton.
+NEWTON_NEAR = schema.GENERAL_NEWTON_NEAR
 #: Plain steps of a screened candidate before its polish checks each step (:func:`screen`).
 SCREEN_STEPS = schema.GENERAL_SCREEN_STEPS
 #: :func:`choose_steps` tries k = 1..MAX_STEPS.
@@ -722,13 +724,17 @@ class Polished(NamedTuple):
 def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
            home: np.ndarray | None = None) -> Polished:
     """Gauss-Newton on the rotation from ``theta`` (m, 3) rad: ``plain`` steps of the step
-    kernel, then the check kernel step by step until the step certifies (<= CERTIFY_TOL),
-    POLISH_MAX_ITER steps in all; the leg check at the last S before its step.  ``home``
+    kernel, then the check kernel step by step until the step certifies (<= CERTIFY_TOL);
+    a candidate whose Gauss-Newton step is within NEWTON_NEAR rad (every angle) but not
+    certified takes the Newton check from then on, certified like the fast pass
+    (:func:`newton_certified`): on noisy legs Gauss-Newton converges linearly, at 3 mm of
+    noise about 0.65x per step, and would not certify a competitor of a Newton-certified
+    answer in POLISH_MAX_ITER steps in all; the leg check of the certifying kernel.  ``home``
     (m, 9) rotations (row-major), with plain > 0: a candidate whose rotation after the
     plain steps is within NEAR_TOL of its home in every entry has returned to that pose's
     basin and stops there (``returned``)."""
     m = rho.shape[0]
-    _, kst, kc, _ = constants(params)
+    _, kst, kc, kn = constants(params)
     out_theta = np.full((m, 3), np.nan)
     conv = np.zeros(m, dtype=bool)
     back = np.zeros(m, dtype=bool)
@@ -749,22 +755,38 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
                 back[active[near]] = True
                 alive &= ~near
             active, S, cols = active[alive], S[alive], cols[:, alive]
+        newton = np.zeros(active.size, dtype=bool)  # the lanes past NEWTON_NEAR
         for _ in range(POLISH_MAX_ITER - plain):
             if active.size == 0:
                 break
-            chk = gen.general_fk_check(*kc, *cols, *S.T)
-            step = np.abs(chk.step)
-            done = (step[:, 0] <= CERTIFY_TOL) & (step[:, 1] <= CERTIFY_TOL) \
-                & (step[:, 2] <= CERTIFY_TOL)
-            Sn = np.stack(chk[-9:], axis=-1)
+            Sn = np.empty_like(S)
+            done = np.zeros(active.size, dtype=bool)
+            switch = np.zeros(active.size, dtype=bool)
+            for use_newton in (False, True):
+                lane = np.flatnonzero(newton == use_newton)
+                if lane.size == 0:
+                    continue
+                args = (*cols[:, lane], *S[lane].T)
+                if use_newton:
+                    chk = gen.general_fk_newton(*kn, *args)
+                    ok = newton_certified(chk.step, chk.minors)
+                else:
+                    chk = gen.general_fk_check(*kc, *args)
+                    step = np.abs(chk.step)
+                    ok = (step[:, 0] <= CERTIFY_TOL) & (step[:, 1] <= CERTIFY_TOL) \
+                        & (step[:, 2] <= CERTIFY_TOL)
+                    switch[lane] = ~ok & forward.rows_all(step <= NEWTON_NEAR)
+                Sn[lane] = np.stack(chk[-9:], axis=-1)
+                done[lane] = ok
+                if ok.any():
+                    i = active[lane[ok]]
+                    out_theta[i] = np.arctan2(chk.atan2_y[ok], chk.atan2_x[ok])
+                    conv[i] = True
+                    res[i], red[i], null[i] = chk.residual[ok], chk.redundancy[ok], \
+                        chk.null[ok]
             alive = forward.rows_all(np.isfinite(Sn)) & ~done
-            if done.any():
-                i = active[done]
-                out_theta[i] = np.arctan2(chk.atan2_y[done], chk.atan2_x[done])
-                conv[i] = True
-                res[i], red[i], null[i] = chk.residual[done], chk.redundancy[done], \
-                    chk.null[done]
-            active, S, cols = active[alive], Sn[alive], cols[:, alive]
+            newton |= switch
+            active, S, cols, newton = active[alive], Sn[alive], cols[:, alive], newton[alive]
     return Polished(out_theta, conv, res, red, null, back)
 
 

@@ -65,8 +65,8 @@ extern "C" {
 /* general-model FK: the fast pass certifies convergence when every component of its check's Newton step is at most this (rad) and the Newton matrix is positive definite; the step is applied, and Newton's quadratic convergence leaves an error of order C tol^2 (C <= 7 measured at +-30 deg, ~30 at +-60 deg: <= 3e-14 rad) */
 #define SHOULDER_GENERAL_NEWTON_TOL 3e-08
 
-/* general-model FK: a polished candidate whose Gauss-Newton step is at most this (rad, every angle) but not certified continues with Newton checks (certified as the fast pass): Newton's quadratic region, C |w| << 1 with C <= ~30 */
-#define SHOULDER_GENERAL_NEWTON_NEAR 0.01
+/* general-model FK: a polished candidate whose Gauss-Newton step is at most this (rad, every angle) but not certified continues with Newton checks (certified as the fast pass): Newton's quadratic region, C |w| << 1 with C <= ~30 (at 1e-2 a 3 mm robot's polish at +-60 deg, 100 um, went numpy and C different ways from 1-ulp different starts) */
+#define SHOULDER_GENERAL_NEWTON_NEAR 0.001
 
 /* general-model FK: a sample the fast pass did not certify takes up to this many more Gauss-Newton steps (the check kernel, applied) before the current solver */
 #define SHOULDER_GENERAL_EXTEND_ITER 10

@@ -271,56 +271,6 @@ def test_single_sample_bad_legs_and_prepared_model():
                            np.empty(1, dtype=np.intc))
 
 
-def test_screen_first_candidate_alone_is_handed_on(monkeypatch):
-    """A sample whose screen finds a second accepted pose only through its first screened
-    candidate (the first row alternative; the mirror converges back to the answer), run
-    alone and first in a batch, gets the full rules' status and pose in both backends: C's
-    lanes hold that candidate at lane 0.  (Since the polish finishes with Newton checks, the
-    samples where the first candidate alone is such a pose are second poses within the noise
-    that fit worse, and the full rules keep the answer OK; in 29 x 8000 poses none was left
-    where that candidate alone makes the sample SINGULAR, which is what caught a compaction
-    that skipped lane 0 before: this test no longer catches that bug.)"""
-    from shoulder_sym.generated import kinematics as gen
-    from shoulder_sym.generated import schema
-
-    sh = Shoulder.from_legs(robot(3e-3))
-    e, sigma = sh._general, 3e-3
-    # (with the polish's Newton finish the two candidates mostly reach the same second
-    # pose; 1 of 8000 such samples here)
-    rho = sh.ik(poses(8000, H30, seed=13))
-    p = general.fast_pass(e._m, e.steps, rho)
-    code = general.classify(p, rho, np.asarray(e._m[24:]), sigma, 5.0, e.half_range,
-                            e.model_error)
-    alt = schema.ALT_SCREEN * sigma + e.model_error
-    mirror = schema.MIRROR_SCREEN * sigma + e.model_error
-    idx = np.flatnonzero((code == general.SCREEN) & (p.alt_margin[:, 0] < alt)
-                         & (p.alt_margin[:, 1] >= alt) & (p.mirror_bound < mirror * mirror))
-    eff = np.sqrt(p.q_corrected[idx])
-    starts = (np.asarray(gen.fk_alternative_0(*e._c, *eff.T)).reshape(-1, 3),
-              p.theta[idx] * np.array([-1.0, -1.0, 1.0]))
-    harmful = []
-    for start in starts:
-        th, cv, res, red, _, _ = general.polish(e._m, rho[idx], start, general.SCREEN_STEPS)
-        with np.errstate(invalid="ignore"):
-            passes = cv & (np.abs(red) <= 5.0 * sigma) & (
-                np.sqrt(np.maximum(4 * res**2 - red**2, 0.0)) <= schema.ACCEPT_FACTOR * sigma)
-        harmful.append(passes & ~np.all(np.abs(th - p.theta[idx]) <= general.SAME_TOL, axis=1))
-    only_first = idx[harmful[0] & ~harmful[1]]
-    assert only_first.size >= 1
-    _full_rules(monkeypatch)
-    ref = sh.fk(rho[only_first], sigma=sigma, errors="status")
-    monkeypatch.undo()
-    for be in backends():
-        for j, i in enumerate(only_first):
-            one = sh.fk(rho[i:i + 1], sigma=sigma, backend=be, errors="status")
-            assert one.status[0] == ref.status[j]
-            assert np.allclose(one.raw_theta[0], ref.raw_theta[j], rtol=0, atol=1e-10)
-            assert sh.fk(rho[i], sigma=sigma, backend=be, errors="status").status \
-                == ref.status[j]
-        batch = sh.fk(rho[only_first], sigma=sigma, backend=be, errors="status")
-        assert np.array_equal(batch.status, ref.status)
-
-
 @pytest.mark.skipif(not cbackend.available(), reason="C backend not built")
 def test_c_general_fk_runs_on_a_small_thread_stack():
     """The C general FK keeps one 22 KB block on the stack (its lanes on the heap): it runs

@@ -152,7 +152,7 @@ def geometry_leg_lengths() -> tuple:
 
 def three_leg_specs() -> list[FunctionSpec]:
     """Per excluded leg k (0-based): its four closed-form candidates and the Newton step."""
-    from .three_legs import candidates, corrected_legs, step_outputs
+    from .three_legs import candidates, corrected_legs, newton_step_specs, step_outputs
 
     out = []
     for k in range(4):
@@ -178,13 +178,7 @@ def three_leg_specs() -> list[FunctionSpec]:
             ),
             FunctionSpec(
                 f"fk_three_step_{k}", (COEFF_IN, RHO_IN, THETA_IN),
-                (Output("step", step["step"], (3,),
-                        "Newton step J3^-1 (rho3 - ik3(theta)) on the three legs (rad)"),
-                 Output("residual", step["residual"], (3,),
-                        f"rho - ik(theta) of legs {legs} (m)"),
-                 Output("spread", step["spread"], (3,),
-                        "sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao "
-                        "standard deviation of each angle from these three legs")),
+                newton_step_specs(step, legs),
                 f"One Newton step on legs {legs} (leg {k + 1} unused) and the three-leg "
                 "Cramer-Rao spread at theta.",
                 definitions=tuple(step["definitions"]),

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from functools import cache
 
-from .codegen import FunctionSpec, Output
+from .codegen import FunctionSpec
 from .legmodel import MODEL_IN, RHO_IN, ik_expressions, ik_jacobian_expressions
 from .symmetric import THETA_IN
-from .three_legs import newton_outputs
+from .three_legs import newton_outputs, newton_step_specs
 
 
 @cache
@@ -34,14 +34,7 @@ def legmodel_three_specs() -> list[FunctionSpec]:
         step = legmodel_step_outputs(k)
         out.append(FunctionSpec(
             f"legmodel_three_step_{k}", (MODEL_IN, RHO_IN, THETA_IN),
-            (Output("step", step["step"], (3,),
-                    "Newton step J3^-1 (rho3 - ik3(theta)) on the general model's three legs "
-                    "(rad)"),
-             Output("residual", step["residual"], (3,),
-                    f"rho - ik(theta) of legs {legs} under the general model (m)"),
-             Output("spread", step["spread"], (3,),
-                    "sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao "
-                    "standard deviation of each angle from these three legs")),
+            newton_step_specs(step, legs, "general model"),
             f"One Newton step on legs {legs} (leg {k + 1} unused) of a general leg model and "
             "the three-leg Cramer-Rao spread at theta (derivation/legmodel_three.py).",
             definitions=tuple(step["definitions"]),

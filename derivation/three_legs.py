@@ -33,6 +33,7 @@ from functools import cache
 
 import sympy as sp
 
+from .codegen import Output
 from .model import THETA, A, B, C, D, E, F, G, rho
 from .reduction import derive_eq8
 
@@ -191,6 +192,20 @@ def newton_outputs(ik, J, excluded: int) -> dict:
     step = tuple(sum(adj[i, j] * res[j] for j in range(3)) / det for i in range(3))
     spread = tuple(sp.sqrt(sum(adj[i, j] ** 2 for j in range(3)) / det**2) for i in range(3))
     return {"definitions": ch.definitions, "step": step, "residual": res, "spread": spread}
+
+
+def newton_step_specs(step: dict, legs: str, model: str = "") -> tuple:
+    """The Outputs (step, residual, spread) of a :func:`newton_outputs` kernel on the legs
+    ``legs`` (e.g. "234"); ``model``: the legs' model in words ("" for eq 8's)."""
+    on = f" on the {model}'s three legs" if model else " on the three legs"
+    under = f" under the {model}" if model else ""
+    return (Output("step", step["step"], (3,),
+                   f"Newton step J3^-1 (rho3 - ik3(theta)){on} (rad)"),
+            Output("residual", step["residual"], (3,),
+                   f"rho - ik(theta) of legs {legs}{under} (m)"),
+            Output("spread", step["spread"], (3,),
+                   "sqrt(diag (J3^T J3)^-1) (rad/m): sigma * spread is the Cramer-Rao "
+                   "standard deviation of each angle from these three legs"))
 
 
 @cache

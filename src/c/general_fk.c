@@ -197,6 +197,20 @@ static int all_finite_col(const general_block *b, size_t i)
     return 1;
 }
 
+/* Every |w_i| <= tol (NaN: no), branch-free. */
+static int within3(double w0, double w1, double w2, double tol)
+{
+    return (fabs(w0) <= tol) & (fabs(w1) <= tol) & (fabs(w2) <= tol);
+}
+
+/* general.newton_certified: the Newton step w within SHOULDER_GENERAL_NEWTON_TOL and the
+ * Newton matrix positive definite (its leading minors m > 0), branch-free. */
+static int newton_certified(double w0, double w1, double w2, double m0, double m1, double m2)
+{
+    return within3(w0, w1, w2, SHOULDER_GENERAL_NEWTON_TOL) & (m0 > 0.0) & (m1 > 0.0)
+           & (m2 > 0.0);
+}
+
 /* |J (other - theta)| / sigma with J the general leg Jacobian (4x3) at theta: the
  * operations of general.py's _cr_distance. */
 static double cr_distance(const double jac[12], const double theta[3], const double other[3],
@@ -297,20 +311,13 @@ static int polish(const shoulder_general *g, const double rho[4], double theta[3
             shoulder_gen_general_fk_newton(g->knewton, rho, S, w, ay, ax, &res, &red, nl, &mb, mn,
                                            &Sn[0], &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5],
                                            &Sn[6], &Sn[7], &Sn[8]);
-            done = fabs(w[0]) <= SHOULDER_GENERAL_NEWTON_TOL
-                   && fabs(w[1]) <= SHOULDER_GENERAL_NEWTON_TOL
-                   && fabs(w[2]) <= SHOULDER_GENERAL_NEWTON_TOL && mn[0] > 0.0 && mn[1] > 0.0
-                   && mn[2] > 0.0;
+            done = newton_certified(w[0], w[1], w[2], mn[0], mn[1], mn[2]);
         } else {
             shoulder_gen_general_fk_check(g->kcheck, rho, S, w, ay, ax, &res, &red, nl, &mb,
                                           &Sn[0], &Sn[1], &Sn[2], &Sn[3], &Sn[4], &Sn[5], &Sn[6],
                                           &Sn[7], &Sn[8]);
-            done = fabs(w[0]) <= SHOULDER_GENERAL_CERTIFY_TOL
-                   && fabs(w[1]) <= SHOULDER_GENERAL_CERTIFY_TOL
-                   && fabs(w[2]) <= SHOULDER_GENERAL_CERTIFY_TOL;
-            if (!done && fabs(w[0]) <= SHOULDER_GENERAL_NEWTON_NEAR
-                && fabs(w[1]) <= SHOULDER_GENERAL_NEWTON_NEAR
-                && fabs(w[2]) <= SHOULDER_GENERAL_NEWTON_NEAR) {
+            done = within3(w[0], w[1], w[2], SHOULDER_GENERAL_CERTIFY_TOL);
+            if (!done && within3(w[0], w[1], w[2], SHOULDER_GENERAL_NEWTON_NEAR)) {
                 newton = 1; /* from the next step on */
             }
         }
@@ -543,18 +550,14 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
 /* The polish's Gauss-Newton check certified lane i. */
 static int certified_at(const general_block *b, size_t i)
 {
-    return fabs(b->step[0][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
-           && fabs(b->step[1][i]) <= SHOULDER_GENERAL_CERTIFY_TOL
-           && fabs(b->step[2][i]) <= SHOULDER_GENERAL_CERTIFY_TOL;
+    return within3(b->step[0][i], b->step[1][i], b->step[2][i], SHOULDER_GENERAL_CERTIFY_TOL);
 }
 
 /* The Newton check certified sample i (general.newton_certified). */
 static int newton_certified_at(const general_block *b, size_t i)
 {
-    return fabs(b->step[0][i]) <= SHOULDER_GENERAL_NEWTON_TOL
-           && fabs(b->step[1][i]) <= SHOULDER_GENERAL_NEWTON_TOL
-           && fabs(b->step[2][i]) <= SHOULDER_GENERAL_NEWTON_TOL && b->minors[0][i] > 0.0
-           && b->minors[1][i] > 0.0 && b->minors[2][i] > 0.0;
+    return newton_certified(b->step[0][i], b->step[1][i], b->step[2][i], b->minors[0][i],
+                            b->minors[1][i], b->minors[2][i]);
 }
 
 /* general.py's classify over samples [0, m) of the block: what each needs after its pass
@@ -572,7 +575,7 @@ static void classify_pass(const shoulder_general *restrict g, size_t m,
     const double mirror2 = mirror_screen * mirror_screen;
     const double bound = half_range + SHOULDER_WORKSPACE_TOL;
     const double accept = SHOULDER_ACCEPT_FACTOR * sigma, fs = factor * sigma;
-    const double tol = SHOULDER_GENERAL_NEWTON_TOL, sw = SHOULDER_CIRCLE_SWITCH;
+    const double sw = SHOULDER_CIRCLE_SWITCH;
     const int to_screen = started || g->model_err == INFINITY ? GENERAL_RESOLVE : GENERAL_SCREEN;
     size_t i;
     for (i = 0; i < m; ++i) {
@@ -585,9 +588,8 @@ static void classify_pass(const shoulder_general *restrict g, size_t m,
         const int cramer = (fabs(b->sin_angle[0][i]) >= sw) & (fabs(b->sin_angle[1][i]) >= sw)
                            & (b->reach[0][i] > 0.0) & (b->reach[1][i] > 0.0);
         const int base = valid & (started | cramer);
-        const int cert = (fabs(b->step[0][i]) <= tol) & (fabs(b->step[1][i]) <= tol)
-                         & (fabs(b->step[2][i]) <= tol) & (b->minors[0][i] > 0.0)
-                         & (b->minors[1][i] > 0.0) & (b->minors[2][i] > 0.0);
+        const int cert = newton_certified(b->step[0][i], b->step[1][i], b->step[2][i],
+                                          b->minors[0][i], b->minors[1][i], b->minors[2][i]);
         const int core = (sqrt(e2 > 0.0 ? e2 : 0.0) <= accept)
                          & (fabs(b->redundancy[i]) <= fs) & (fabs(b->theta[0][i]) <= bound)
                          & (fabs(b->theta[1][i]) <= bound) & (fabs(b->theta[2][i]) <= bound);
@@ -730,9 +732,8 @@ static void polish_lanes(const shoulder_general *g, const general_block *b, gene
                     owner[np++] = l->at[j];
                 }
             } else if (all_finite_col(l, j)) {
-                const int near = fabs(l->step[0][j]) <= SHOULDER_GENERAL_NEWTON_NEAR
-                                 && fabs(l->step[1][j]) <= SHOULDER_GENERAL_NEWTON_NEAR
-                                 && fabs(l->step[2][j]) <= SHOULDER_GENERAL_NEWTON_NEAR;
+                const int near = within3(l->step[0][j], l->step[1][j], l->step[2][j],
+                                         SHOULDER_GENERAL_NEWTON_NEAR);
                 if (gn && !near) {
                     copy_lane(l, keep++, j); /* stays Gauss-Newton */
                 } else { /* Newton from now on: kept aside, placed after the others */

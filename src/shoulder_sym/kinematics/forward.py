@@ -385,33 +385,30 @@ def legmodel_step(m: tuple, excluded: int):
     return step
 
 
-def symmetric_residual(c: tuple, excluded: int):
-    """The three used legs' residual and Jacobian of the eq 8 model (generated ``ik`` and
-    ``ik_jacobian``): a function of (rho (k, 4) m, theta (k, 3) rad) -> (rho3 - ik3(theta)
-    (k, 3) m, d ik3 / d theta (k, 3, 3) m/rad)."""
+def _three_residual(ik, ik_jacobian, params: tuple, excluded: int):
+    """The three used legs' residual and Jacobian of the legs ``ik`` (generated, with its
+    Jacobian ``ik_jacobian``) of the model ``params``: a function of (rho (k, 4) m, theta
+    (k, 3) rad) -> (rho3 - ik3(theta) (k, 3) m, d ik3 / d theta (k, 3, 3) m/rad)."""
     keep = [i for i in range(4) if i != excluded]
 
     def residual(rho, theta):
         k = theta.shape[0]
         cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
-        ik4 = np.reshape(gen.ik(*c, *cols), (k, 4))
-        J = np.reshape(gen.ik_jacobian(*c, *cols), (k, 4, 3))[:, keep]
+        ik4 = np.reshape(ik(*params, *cols), (k, 4))
+        J = np.reshape(ik_jacobian(*params, *cols), (k, 4, 3))[:, keep]
         return rho[:, keep] - ik4[:, keep], J
     return residual
+
+
+def symmetric_residual(c: tuple, excluded: int):
+    """:func:`_three_residual` of the eq 8 model (generated ``ik`` and ``ik_jacobian``)."""
+    return _three_residual(gen.ik, gen.ik_jacobian, c, excluded)
 
 
 def legmodel_residual(m: tuple, excluded: int):
-    """:func:`symmetric_residual` of a general leg model (parameters ``m``, generated
+    """:func:`_three_residual` of a general leg model (parameters ``m``, generated
     ``legmodel_ik`` and ``legmodel_ik_jacobian``)."""
-    keep = [i for i in range(4) if i != excluded]
-
-    def residual(rho, theta):
-        k = theta.shape[0]
-        cols = theta[0].tolist() if k == 1 else tuple(np.ascontiguousarray(theta.T))
-        ik4 = np.reshape(gen.legmodel_ik(*m, *cols), (k, 4))
-        J = np.reshape(gen.legmodel_ik_jacobian(*m, *cols), (k, 4, 3))[:, keep]
-        return rho[:, keep] - ik4[:, keep], J
-    return residual
+    return _three_residual(gen.legmodel_ik, gen.legmodel_ik_jacobian, m, excluded)
 
 
 def _clip(x: np.ndarray, bound: float) -> np.ndarray:

@@ -14,8 +14,9 @@ The route (kernels: derivation/general_fk.py):
    <= :data:`NEWTON_TOL` rad, and the Newton matrix positive definite: a minimum), the
    step is applied, and the leg check (after the step), the mirror's leg-gap bound and
    the atan2 arguments come out of the same pass; one atan2 pass.  The polish of
-   candidates (:func:`polish`) uses ``general_fk_check`` instead, Gauss-Newton certified
-   at :data:`CERTIFY_TOL` (a descent from far starts, where Newton may head for a saddle).
+   candidates (:func:`polish`) starts with ``general_fk_check`` instead, Gauss-Newton
+   certified at :data:`CERTIFY_TOL` (a descent from far starts, where Newton may head for
+   a saddle), and takes the Newton check once its step is within :data:`NEWTON_NEAR`.
 
 ``k`` is chosen when the model is built (:func:`choose_steps`: the smallest k that
 certifies all but EXTEND_SHARE of seeded exact poses over the declared workspace).  After
@@ -111,10 +112,7 @@ def constants(params: tuple) -> tuple:
 def newton_certified(step: np.ndarray, minors: np.ndarray) -> np.ndarray:
     """(n) bool: the Newton check certifies - every |step_i| <= NEWTON_TOL rad (n, 3) and
     every leading minor of the Newton matrix > 0 (n, 3)."""
-    step = np.abs(step)
-    return ((step[:, 0] <= NEWTON_TOL) & (step[:, 1] <= NEWTON_TOL)
-            & (step[:, 2] <= NEWTON_TOL) & (minors[:, 0] > 0) & (minors[:, 1] > 0)
-            & (minors[:, 2] > 0))
+    return forward.rows_all(np.abs(step) <= NEWTON_TOL) & forward.rows_all(minors > 0)
 
 
 class Pass(NamedTuple):

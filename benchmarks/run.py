@@ -363,7 +363,7 @@ def run_all(quick: bool, tmp: Path) -> Bench:
 
             b.add(f"fk_closed_{backend}_{n}", "FK", "closed form, batch", backend, n, "sample",
                   fn, check, repeats=9, memory=True)
-    general_rows(b, sizes, n_scalar)
+    general_rows(b, sizes, n_scalar, s)
     rho_noisy = rho_all + np.random.default_rng(SEED + 5).normal(0.0, NOISE, rho_all.shape)
     libs = builds_and_floors(b, s, rho_all, rho_noisy, theta_all, tmp)
     noisy_and_split(b, s, rho_all, rho_noisy, theta_all, libs["portable"])
@@ -619,14 +619,38 @@ def general_robot():
     return Shoulder.from_legs(model, half_range=math.pi / 6)
 
 
-def general_rows(b: Bench, sizes, n_scalar: int) -> None:
+def general_rows(b: Bench, sizes, n_scalar: int, s: Shoulder) -> None:
     """The general model (Shoulder.from_legs of a 1 mm robot), the same sizes and per-call
-    rows as the symmetric ones, in the same run (the ratios of the targets)."""
+    rows as the symmetric ones, in the same run; the batch targets' ratios from the
+    general and the symmetric (``s``) batch timed in turn on the same poses (a machine
+    whose speed drifts between two separate rows would skew their ratio: measured 1.77
+    against 2.6 interleaved on one run)."""
     g = general_robot()
     rng = np.random.default_rng(SEED + 12)
     theta_all = rng.uniform(-math.pi / 6, math.pi / 6, (sizes[-1], 3))
     rho_all = g.ik(theta_all)
     print(f"general model (1 mm robot, {g.steps} steps), batches", file=sys.stderr)
+    rho_sym = s.ik(theta_all)
+    for backend in ("numpy", "c"):
+        def fk_pair(shoulder, rho, backend=backend):
+            def fn():
+                if backend == "c":
+                    _need_c()
+                return shoulder.fk(rho, backend=backend)
+            return fn
+
+        def pair_check(res):
+            err, ok = _fk_error(res.theta, res.status, theta_all)
+            return err, "rad vs true pose", ok
+
+        if backend == "c" and not _c_ready():
+            continue
+        b.add_interleaved(
+            [(f"fk_pair_closed_{backend}", "FK", "closed form, batch, timed in turn with the "
+              "general model", backend, fk_pair(s, rho_sym)),
+             (f"fk_pair_general_{backend}", "FK", "general model (1 mm robot), batch, timed "
+              "in turn with the closed form", backend, fk_pair(g, rho_all))],
+            sizes[-1], "sample", pair_check, repeats=9)
     for backend in ("numpy", "c"):
         for n in (sizes[-1],):
             rho, truth = rho_all[:n], theta_all[:n]
@@ -944,13 +968,15 @@ def targets(b: Bench) -> list[dict]:
         "median of the paired ratios)", "dynamics_forces_c", DYNAMICS_OVER_FK_MAX, v,
         v is not None and v <= DYNAMICS_OVER_FK_MAX,
         f"x{v:,.2f}" if v is not None else "C backend not available")
-    # the general model (a 1 mm robot at +-30 deg) against the symmetric path, same run
-    ratio(f"general model C batch <= 2x the symmetric C batch per sample (n={big})",
-          f"fk_general_c_{big}", f"fk_general_c_{big}", f"fk_closed_c_{big}", GENERAL_C_MAX,
-          at_least=False)
-    ratio(f"general model numpy batch <= 3x the symmetric numpy batch (n={big})",
-          f"fk_general_numpy_{big}", f"fk_general_numpy_{big}", f"fk_closed_numpy_{big}",
-          GENERAL_NUMPY_MAX, at_least=False)
+    # the general model (a 1 mm robot at +-30 deg) against the symmetric path: the two
+    # batches timed in turn, the median of the paired ratios
+    for be, what, limit in (("c", "C", GENERAL_C_MAX), ("numpy", "numpy", GENERAL_NUMPY_MAX)):
+        pair = b.get(f"fk_pair_general_{be}")
+        v = pair and pair.get("paired_ratio") and 1.0 / pair["paired_ratio"]
+        add(f"general model {what} batch <= {limit:g}x the symmetric {what} batch per sample "
+            f"(n={big}; timed in turn: median of the paired ratios)",
+            f"fk_pair_general_{be}", limit, v, v is not None and v <= limit,
+            f"x{v:,.2f}" if v is not None else "row not available")
     for be in ("numpy", "c"):
         ratio(f"general model single call ({be}) <= 1.5x a symmetric one (median calls)",
               f"fk_general_scalar_{be}_each", f"fk_general_scalar_{be}_each",

@@ -273,7 +273,7 @@ def test_single_sample_bad_legs_and_prepared_model():
 
 @pytest.mark.skipif(not cbackend.available(), reason="C backend not built")
 def test_c_general_fk_runs_on_a_small_thread_stack():
-    """The C general FK keeps one 22 KB block on the stack (its lanes on the heap): it runs
+    """The C general FK keeps one 27 KB block on the stack (its lanes on the heap): it runs
     in a thread with a 64 KiB stack, as the symmetric path does (two 69 KB blocks on the
     stack crashed it below 192 KiB).  In a subprocess: a crash must not take pytest down."""
     import subprocess
@@ -480,3 +480,18 @@ def test_unconverged_competitor_is_not_harmless_at_3mm():
     for be in backends():
         res = sh.fk(rho[None], sigma=3e-3, backend=be)
         assert not (res.ok[0] and np.max(np.abs(res.theta[0] - truth) / sd) > 10), be
+
+
+def test_two_accepted_poses_are_singular_not_unreachable():
+    """+-60 deg, 0.1 mm robot (seed 2), sigma 3 mm, at the workspace's edge: the closed
+    form has no seed, and the current solver from home (Gauss-Newton at a rate near 1
+    there) converged in numpy but not in C (3e-6 rad apart after its 30 steps).  The grid's
+    candidates find two accepted poses (|n . r| 4.8 and 8.4 mm, within the ambiguity
+    limit): SINGULAR in both backends.  Before, C's unconverged answer made it UNREACHABLE
+    ("no rotation has these lengths") while numpy said SINGULAR (found by the adversarial
+    review; this test failed on the C backend)."""
+    sh = Shoulder.from_legs(robot(1e-4, seed=2), half_range=H60)
+    rho = np.array([0.1589728040141461, 0.11579111351734155, 0.15475590873084352,
+                    0.12725394723574202])
+    for be in backends():
+        assert sh.fk(rho[None], sigma=3e-3, backend=be).status[0] == Status.SINGULAR, be

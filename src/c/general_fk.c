@@ -9,9 +9,11 @@
 #include "shoulder_gen_inline.h"
 #include "vector_libm.h"
 
-/* Samples per block: the block's arrays stay in L1 (not a power of two: no 4K aliasing), and
- * one block (22 KB) on the stack fits a small thread stack (the lanes block is on the heap). */
-#define GENERAL_BLOCK 60
+/* Samples per block: a multiple of the widest vector (8 doubles: no scalar tail in the passes'
+ * loops; 72 against 60 measured ~5 % faster), not a power of two (no 4K aliasing); the
+ * block's arrays stay in L1, and one block (27 KB) on the stack fits a small thread stack
+ * (the lanes block is on the heap). */
+#define GENERAL_BLOCK 72
 /* The candidate search's grid of starts: home and (+-h/2)^3 (general.grid_starts). */
 #define GENERAL_GRID 9
 
@@ -531,7 +533,10 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
         fin = all_finite(th, 3);
         normal_at(m, fin ? th : zero, jac, N);
         rc = fin && all_finite(N, 9) ? shoulder_legmodel_rcond_sym3_(N) : 0.0;
-        if (status == SHOULDER_OK && seed_bad && !explains) status = SHOULDER_UNREACHABLE;
+        /* UNREACHABLE not where two accepted poses were found (general.py's _resolve) */
+        if (status == SHOULDER_OK && seed_bad && !explains && !singular) {
+            status = SHOULDER_UNREACHABLE;
+        }
         if (status == SHOULDER_OK
             && (ambiguous || !(rc >= SHOULDER_LEGMODEL_RCOND_MIN) || singular)) {
             status = SHOULDER_SINGULAR;

@@ -688,7 +688,10 @@ def _resolve(params, c, rho, p: Pass, theta0, seeded, sigma, factor, half_range,
     fin = forward.rows_all(np.isfinite(theta))
     _, N = _normal(params, np.where(fin[:, None], theta, 0.0))
     rcond = np.where(fin, _rcond(N), 0.0)
-    _flag(status, seed_bad & ~explains, Status.UNREACHABLE)
+    # no seed and an answer that does not explain the legs - unless two accepted poses were
+    # found (SINGULAR: the legs are reachable; the current solver, not converged there in
+    # one backend and converged in the other, must not decide between the two statuses)
+    _flag(status, seed_bad & ~explains & ~singular, Status.UNREACHABLE)
     _flag(status, ambiguous | ~(rcond >= schema.LEGMODEL_RCOND_MIN) | singular,
           Status.SINGULAR)
     _flag(status, ~conv, Status.NOT_CONVERGED)

@@ -161,6 +161,14 @@ CONSTANTS = {
                                     "once a trial step moves every angle less (rad)"),
     "THREE_SAME_TOL": (1e-9, "three-leg FK: a complex-seeded candidate closer than this (rad, "
                              "every angle) to another one is the same pose"),
+    "THREE_LOCAL_STEP": (0.03, "three-leg FK: before a lone plausible branch is OK, Newton from "
+                               "it displaced by +-d along each angle, d = THREE_LOCAL_STEP "
+                               "* 2^k, k < THREE_LOCAL_SCALES (rad): a root found there that "
+                               "is none of the candidates and lies within the margin of "
+                               "theta0 (in the workspace without one) is the near partner "
+                               "the enumeration missed (SINGULAR)"),
+    "THREE_LOCAL_SCALES": (3, "three-leg FK: the number of displacements of the local root "
+                              "search (THREE_LOCAL_STEP)"),
 }
 
 

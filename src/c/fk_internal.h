@@ -34,6 +34,12 @@ int shoulder_internal_fk_checks(const shoulder_coefficients *c, const double rho
  * [-pi, pi], |theta_y| <= pi/2 (strategies._canonical); in place.  Also general_fk.c's. */
 void shoulder_internal_canonical(double th[3]);
 
+/* Start j (0 <= j < SHOULDER_INTERNAL_GRID) of a search over the workspace |theta_i| <=
+ * half_range: home, then the eight points (+-h/2, +-h/2, +-h/2), x slowest
+ * (forward.grid_starts). */
+#define SHOULDER_INTERNAL_GRID 9
+void shoulder_internal_grid_start(int j, double half_range, double out[3]);
+
 /* 1 if sigma, factor and half_range are each finite and > 0. */
 int shoulder_internal_valid_checks(double sigma, double factor, double half_range);
 

@@ -14,8 +14,8 @@
  * block's arrays stay in L1, and one block (27 KB) on the stack fits a small thread stack
  * (the lanes block is on the heap). */
 #define GENERAL_BLOCK 72
-/* The candidate search's grid of starts: home and (+-h/2)^3 (general.grid_starts). */
-#define GENERAL_GRID 9
+/* The candidate search's grid of starts: home and (+-h/2)^3 (forward.grid_starts). */
+#define GENERAL_GRID SHOULDER_INTERNAL_GRID
 
 #if defined(__GNUC__) || defined(__clang__)
 #define GENERAL_PASS SHOULDER_TARGET_CLONES __attribute__((noinline))
@@ -441,15 +441,9 @@ static int resolve(const shoulder_general *g, const double rho_in[4], const doub
             }
         }
         if (every) {
-            const double h = 0.5 * half_range;
             int j;
-            starts[nstart][0] = starts[nstart][1] = starts[nstart][2] = 0.0;
-            ++nstart;
-            for (j = 0; j < 8; ++j) { /* (+-h, +-h, +-h), x slowest: general.grid_starts */
-                starts[nstart][0] = (j & 4) ? h : -h;
-                starts[nstart][1] = (j & 2) ? h : -h;
-                starts[nstart][2] = (j & 1) ? h : -h;
-                ++nstart;
+            for (j = 0; j < SHOULDER_INTERNAL_GRID; ++j) {
+                shoulder_internal_grid_start(j, half_range, starts[nstart++]);
             }
         }
         const double tiny = (1e-3 * sigma) * (1e-3 * sigma);

@@ -710,6 +710,79 @@ static double workspace_search(const shoulder_internal_three_model *m, const dou
     return sqrt(f);
 }
 
+void shoulder_internal_grid_start(int j, double half_range, double out[3])
+{
+    const double h = 0.5 * half_range;
+    if (j == 0) {
+        out[0] = out[1] = out[2] = 0.0;
+        return;
+    }
+    --j;
+    out[0] = (j & 4) ? h : -h;
+    out[1] = (j & 2) ? h : -h;
+    out[2] = (j & 1) ? h : -h;
+}
+
+/* Whether the root Newton reaches from x[3] is a new one that matters (local_root_hidden). */
+static int hidden_from(const shoulder_internal_three_model *m, const double rho[4],
+                       int excluded_leg, double x[3], double th[][3], const int counted[],
+                       int guess, const double t0[3], double theta0_tol, double sigma,
+                       double factor, double half_range)
+{
+    const double zero[3] = {0.0, 0.0, 0.0};
+    double spread[3], rad[3];
+    int i, j;
+    if (!polish_three(m, rho, excluded_leg, x, spread)) return 0;
+    for (i = 0; i < 3; ++i) {
+        const double r = factor * sigma * spread[i];
+        rad[i] = isfinite(r) ? r : INFINITY;
+    }
+    for (j = 0; j < THREE_SEEDS; ++j) {
+        if (counted[j] && within(x, th[j], zero, SHOULDER_THREE_SAME_TOL)) return 0;
+    }
+    if (guess) return within(x, t0, rad, SHOULDER_THREE_MARGIN * theta0_tol);
+    for (i = 0; i < 3; ++i) {
+        if (!(fabs(x[i]) <= half_range + SHOULDER_WORKSPACE_TOL + rad[i])) return 0;
+    }
+    return 1;
+}
+
+/* forward.local_root_hidden: Newton on the three legs from the chosen branch pick[3]
+ * displaced by +d and -d along each angle (d = SHOULDER_THREE_LOCAL_STEP * 2^k, k <
+ * SHOULDER_THREE_LOCAL_SCALES; forward.local_starts' order; without a guess also from the
+ * workspace grid) reaches a root that is none of the counted candidates (further than
+ * SHOULDER_THREE_SAME_TOL from each) and lies within the margin of theta0 (in the workspace
+ * without one): a near partner of a fold that every seed polished past. */
+static int local_root_hidden(const shoulder_internal_three_model *m, const double rho[4],
+                             int excluded_leg, const double pick[3], double th[][3],
+                             const int counted[], int guess, const double t0[3],
+                             double theta0_tol, double sigma, double factor, double half_range)
+{
+    int k, sg, ax, i;
+    double d = SHOULDER_THREE_LOCAL_STEP, x[3];
+    for (k = 0; k < SHOULDER_THREE_LOCAL_SCALES; ++k, d *= 2.0) {
+        for (sg = 0; sg < 2; ++sg) {
+            for (ax = 0; ax < 3; ++ax) {
+                for (i = 0; i < 3; ++i) x[i] = pick[i];
+                x[ax] += sg ? -d : d;
+                if (hidden_from(m, rho, excluded_leg, x, th, counted, guess, t0, theta0_tol,
+                                sigma, factor, half_range)) {
+                    return 1;
+                }
+            }
+        }
+    }
+    /* without a guess also the workspace grid: a missed root lies anywhere there */
+    for (k = 0; !guess && k < SHOULDER_INTERNAL_GRID; ++k) {
+        shoulder_internal_grid_start(k, half_range, x);
+        if (hidden_from(m, rho, excluded_leg, x, th, counted, guess, t0, theta0_tol, sigma,
+                        factor, half_range)) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
 int shoulder_internal_three(const shoulder_internal_three_model *m, const double rho[4],
                             int excluded_leg, const double *theta0, double theta0_tol,
                             double sigma, double factor, double half_range,
@@ -846,7 +919,10 @@ int shoulder_internal_three(const shoulder_internal_three_model *m, const double
      * one was missed, perhaps the truth; or the chosen one was reached only from a complex
      * seed or theta0 (its partner may be missing) */
     if (count >= 2 || (count > 0 && nnear >= 2) || ill || merging
-        || (count > 0 && (found % 2 == 1 || unresolved || !real[pick]))) {
+        || (count > 0 && (found % 2 == 1 || unresolved || !real[pick]))
+        || (count == 1
+            && local_root_hidden(m, rho, excluded_leg, best, th, counted, guess, t0,
+                                 theta0_tol, sigma, factor, half_range))) {
         status = SHOULDER_SINGULAR;
     } else if (count == 1 && !conv[pick]) {
         status = SHOULDER_NOT_CONVERGED;

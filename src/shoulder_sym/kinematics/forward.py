@@ -528,6 +528,45 @@ def three_leg_seeds(c: tuple, rho: np.ndarray, excluded: int,
             np.concatenate([real, real2.reshape(n, 4)], axis=1))
 
 
+def _three_step(c: tuple, excluded: int, model):
+    """The Newton step on the three legs other than ``excluded``: :func:`symmetric_step` of
+    ``c``, or :func:`legmodel_step` of a general ``model`` (parameters, offsets)."""
+    return symmetric_step(c, excluded) if model is None else legmodel_step(model[0], excluded)
+
+
+def _polish_three(step, r4: np.ndarray, start: np.ndarray) -> tuple:
+    """(theta, converged, spread) of Newton on the three legs (``step``) from each row of
+    ``start`` (m, 3) rad with legs ``r4`` (m, 4) m: at most THREE_MAX_ITER steps, until every
+    angle moves less than THREE_STEP_TOL or every used leg's residual is within
+    THREE_RESIDUAL_TOL; a step larger than THREE_MAX_STEP in some angle abandons the row.
+    ``spread`` (m, 3) is the step's at the final pose of the converged rows (src/c's
+    polish_three)."""
+    theta = start.copy()
+    m = theta.shape[0]
+    converged = np.zeros(m, dtype=bool)
+    spread = np.full((m, 3), np.nan)
+    with np.errstate(all="ignore"):
+        active = np.flatnonzero(rows_all(np.isfinite(theta)))
+        for _ in range(THREE_MAX_ITER):
+            if active.size == 0:
+                break
+            th, rr = theta[active], r4[active]
+            st, res, spr = step(rr, th)
+            spread[active] = spr
+            finite = rows_all(np.abs(st) <= THREE_MAX_STEP)  # and finite
+            moved = active[finite]
+            theta[moved] = th[finite] + st[finite]
+            done = finite & ((np.max(np.abs(st), axis=-1) < THREE_STEP_TOL)
+                             | rows_all(np.abs(res) <= THREE_RESIDUAL_TOL))
+            converged[active[done]] = True
+            active = active[finite & ~done]
+        conv = np.flatnonzero(converged)  # the spread at the final pose of the converged
+        if conv.size:
+            spread[conv] = step(r4[conv], theta[conv])[2]
+        converged &= rows_all(np.isfinite(theta))
+    return theta, converged, spread
+
+
 def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray,
                          model=None, half_range: float | None = None) -> ThreeLegCandidates:
     """All solutions of the three legs other than ``excluded`` (0-based): the eight
@@ -553,35 +592,14 @@ def three_leg_candidates(c: tuple, rho: np.ndarray, excluded: int, theta0: np.nd
     complex has no root to polish, but a pose that explains the legs within the noise; a
     pair the seed model has as a near-double root may come out of the polish as one root,
     its twin on the far side."""
-    step = symmetric_step(c, excluded) if model is None else legmodel_step(model[0], excluded)
+    step = _three_step(c, excluded, model)
     n = rho.shape[0]
     seeds, real8 = three_leg_seeds(c, rho, excluded, model)
     seeds = np.concatenate([seeds, theta0[:, None, :]], axis=1)
     real = np.zeros((n, M), dtype=bool)
     real[:, :CLOSED_SEEDS] = real8
-    theta = seeds.reshape(-1, 3).copy()
-    r4 = np.repeat(rho, M, axis=0)
-    converged = np.zeros(M * n, dtype=bool)
-    spread = np.full((M * n, 3), np.nan)
-    with np.errstate(all="ignore"):
-        active = np.flatnonzero(rows_all(np.isfinite(theta)))
-        for _ in range(THREE_MAX_ITER):
-            if active.size == 0:
-                break
-            th, rr = theta[active], r4[active]
-            st, res, spr = step(rr, th)
-            spread[active] = spr
-            finite = rows_all(np.abs(st) <= THREE_MAX_STEP)  # and finite
-            moved = active[finite]
-            theta[moved] = th[finite] + st[finite]
-            done = finite & ((np.max(np.abs(st), axis=-1) < THREE_STEP_TOL)
-                             | rows_all(np.abs(res) <= THREE_RESIDUAL_TOL))
-            converged[active[done]] = True
-            active = active[finite & ~done]
-        conv = np.flatnonzero(converged)  # the spread at the final pose of the converged
-        if conv.size:
-            spread[conv] = step(r4[conv], theta[conv])[2]
-        converged &= rows_all(np.isfinite(theta))
+    theta, converged, spread = _polish_three(step, np.repeat(rho, M, axis=0),
+                                             seeds.reshape(-1, 3))
     theta = np.where(converged[:, None], theta, seeds.reshape(-1, 3)).reshape(n, M, 3)
     converged = converged.reshape(n, M)
     spread = spread.reshape(n, M, 3)
@@ -646,7 +664,88 @@ def three_legs(c: tuple, rho: np.ndarray, excluded: int, theta0: np.ndarray, sig
     ``theta0`` (n, 3) rad; a row of NaN: no guess (the workspace rule); ``model``: a general
     model's (parameters, offsets), see :func:`three_leg_candidates`."""
     cand = three_leg_candidates(c, rho, excluded, theta0, model, half_range)
-    return select_candidate(cand, theta0, sigma, factor, theta0_tol, half_range)
+    sol = select_candidate(cand, theta0, sigma, factor, theta0_tol, half_range)
+    # a lone plausible branch, about to be OK: its near partner may be missing
+    alone = np.flatnonzero((sol.plausible == 1) & ~sol.ambiguous & ~sol.ill_conditioned
+                           & ~sol.merging & ~sol.incomplete)
+    if alone.size:
+        step = _three_step(c, excluded, model)
+        incomplete = sol.incomplete.copy()
+        for a in range(0, alone.size, LOCAL_BLOCK):  # its starts' arrays stay small
+            i = alone[a:a + LOCAL_BLOCK]
+            incomplete[i] |= local_root_hidden(step, rho[i], sol.theta[i], cand.theta[i],
+                                               cand.counted[i], theta0[i], sigma, factor,
+                                               theta0_tol, half_range)
+        sol = sol._replace(incomplete=incomplete)
+    return sol
+
+
+#: Samples per block of :func:`local_root_hidden` in :func:`three_legs` (27 starts each).
+LOCAL_BLOCK = 512
+
+
+def grid_starts(half_range: float) -> np.ndarray:
+    """Starts of a search over the workspace (9, 3) rad: home and the eight points
+    (+-h/2, +-h/2, +-h/2), h = half_range, x slowest (src/c's shoulder_internal_grid_start;
+    the general model's candidate search: with the alternatives and the mirror they find
+    every pose of exact legs at +-60 deg on 3 mm robots, 243 of 243 missed by the seed)."""
+    h = 0.5 * float(half_range)
+    corners = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
+    return np.array([(0.0, 0.0, 0.0), *corners])
+
+
+def local_starts(theta: np.ndarray) -> np.ndarray:
+    """(n, 6 THREE_LOCAL_SCALES, 3) rad: ``theta`` (n, 3) displaced by +d and -d along each
+    angle, d = THREE_LOCAL_STEP * 2^k for k < THREE_LOCAL_SCALES (src/c's order)."""
+    out = []
+    for k in range(schema.THREE_LOCAL_SCALES):
+        d = schema.THREE_LOCAL_STEP * 2.0**k
+        for sign in (1.0, -1.0):
+            for axis in range(3):
+                x = theta.copy()
+                x[:, axis] += sign * d
+                out.append(x)
+    return np.stack(out, axis=1)
+
+
+def local_root_hidden(step, rho: np.ndarray, pick: np.ndarray, cand_theta: np.ndarray,
+                      counted: np.ndarray, theta0: np.ndarray, sigma: float, factor: float,
+                      theta0_tol: float, half_range: float) -> np.ndarray:
+    """(n) bool: Newton on the three legs (``step``) from :func:`local_starts` of the chosen
+    branch ``pick`` (n, 3) rad (without a guess also from :func:`grid_starts`) reaches a
+    root that is none of the candidates (further than THREE_SAME_TOL from every counted
+    one; ``cand_theta`` (n, M, 3), ``counted`` (n, M): a distinct root within the chosen
+    one's noise radius is one the noise cannot tell from it) and that matters: within
+    THREE_MARGIN * theta0_tol plus its noise radius of theta0, or, without a guess (a row
+    of NaN), in the declared workspace.  Near a fold of the three legs two real roots lie
+    close together (measured on built robots: 0.015-0.066 rad apart), and every seed,
+    theta0 too, may polish onto the same one: without this the other, perhaps the truth,
+    goes unseen and the lone branch is OK (measured before: up to 6 OK-but-wrong per 1e5
+    samples with theta0, 25 without, on 1 and 3 mm robots; without a guess the missed
+    root lay 0.25-0.6 rad from every branch found, hence the grid)."""
+    n = pick.shape[0]
+    starts = local_starts(pick)
+    guess = rows_all(np.isfinite(theta0))
+    if not guess.all():  # without a guess also the workspace grid: a missed root lies
+        # anywhere in the workspace (measured: 0.25-0.6 rad from every branch found)
+        grid = np.where(guess[:, None, None], np.nan, grid_starts(half_range)[None])
+        starts = np.concatenate([starts, grid], axis=1)
+    s = starts.shape[1]
+    x, conv, spr = _polish_three(step, np.repeat(rho, s, axis=0), starts.reshape(-1, 3))
+    x, conv, spr = x.reshape(n, s, 3), conv.reshape(n, s), spr.reshape(n, s, 3)
+    with np.errstate(invalid="ignore"):
+        rad = factor * sigma * spr
+        rad = np.where(np.isfinite(rad), rad, np.inf)
+        new = conv.copy()
+        for j in range(cand_theta.shape[1]):
+            same = counted[:, j, None] & rows_all(
+                np.abs(x - cand_theta[:, j, None, :]) <= THREE_SAME_TOL)
+            new &= ~same
+        g = guess[:, None]
+        t0 = np.where(g, theta0, 0.0)[:, None, :]
+        near = np.where(g, rows_all(np.abs(x - t0) <= THREE_MARGIN * theta0_tol + rad),
+                        rows_all(np.abs(x) <= half_range + schema.WORKSPACE_TOL + rad))
+    return rows_any(new & near)
 
 
 def select_candidate(cand: ThreeLegCandidates, theta0: np.ndarray, sigma: float,

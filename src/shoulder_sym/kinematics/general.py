@@ -791,14 +791,8 @@ def polish(params: tuple, rho: np.ndarray, theta: np.ndarray, plain: int = 0,
     return Polished(out_theta, conv, res, red, null, back)
 
 
-def grid_starts(half_range: float) -> np.ndarray:
-    """The extra starts of the candidate search (9, 3) rad: home and the eight points
-    (+-h/2, +-h/2, +-h/2), h = half_range (measured: with the alternatives and the mirror
-    they find every pose of exact legs at +-60 deg on 3 mm robots, 243 of 243 missed by
-    the seed)."""
-    h = 0.5 * float(half_range)
-    corners = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
-    return np.array([(0.0, 0.0, 0.0), *corners])
+#: The extra starts of the candidate search (forward.grid_starts, shared with three legs).
+grid_starts = forward.grid_starts
 
 
 # -- building a model ---------------------------------------------------------------------

@@ -624,7 +624,7 @@ def general_rows(b: Bench, sizes, n_scalar: int, s: Shoulder) -> None:
     rows as the symmetric ones, in the same run; the batch targets' ratios from the
     general and the symmetric (``s``) batch timed in turn on the same poses (a machine
     whose speed drifts between two separate rows would skew their ratio: measured 1.77
-    against 2.6 interleaved on one run)."""
+    from two separate rows in one run, 2.5-2.9 interleaved)."""
     g = general_robot()
     rng = np.random.default_rng(SEED + 12)
     theta_all = rng.uniform(-math.pi / 6, math.pi / 6, (sizes[-1], 3))

@@ -960,6 +960,22 @@ int shoulder_internal_three(const shoulder_internal_three_model *m, const double
     return status;
 }
 
+/* The three-leg entry points' input checks (the symmetric model): the arguments, then the
+ * legs other than the excluded one (that sensor is known bad), then theta0 (t0: zeros
+ * without one). */
+static int three_inputs(const double rho[4], int excluded_leg, const double t0[3],
+                        double theta0_tol, double sigma, double factor, double half_range)
+{
+    int status;
+    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
+        || !shoulder_internal_valid_tol(theta0_tol)) {
+        return SHOULDER_INVALID_ARGUMENT;
+    }
+    status = check_legs(rho, excluded_leg);
+    if (status == SHOULDER_OK && !all_finite3(t0)) status = SHOULDER_NON_FINITE;
+    return status;
+}
+
 int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4],
                           int excluded_leg, const double *theta0, double theta0_tol,
                           double sigma, double factor, double half_range, double theta[3],
@@ -977,14 +993,7 @@ int shoulder_fk_three_tol(const shoulder_coefficients *c, const double rho_in[4]
     set_nan(theta, 3);
     if (residual) *residual = NAN;
     if (redundancy) *redundancy = NAN;
-    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
-        || !shoulder_internal_valid_tol(theta0_tol)) {
-        return SHOULDER_INVALID_ARGUMENT;
-    }
-    status = check_legs(rho, excluded_leg); /* the excluded sensor is known bad */
-    if (status == SHOULDER_OK && !all_finite3(t0)) {
-        status = SHOULDER_NON_FINITE;
-    }
+    status = three_inputs(rho, excluded_leg, t0, theta0_tol, sigma, factor, half_range);
     if (status != SHOULDER_OK) {
         return status;
     }
@@ -1030,14 +1039,7 @@ int shoulder_fk_three_full(const shoulder_coefficients *c, const double rho_in[4
     copy_in(rho, rho_in, 4);
     if (guess) copy_in(t0, theta0, 3);
     set_nan((double *)out, sizeof(*out) / sizeof(double));
-    if (excluded_leg < 0 || excluded_leg > 3 || !valid_checks(sigma, factor, half_range)
-        || !shoulder_internal_valid_tol(theta0_tol)) {
-        return SHOULDER_INVALID_ARGUMENT;
-    }
-    status = check_legs(rho, excluded_leg);
-    if (status == SHOULDER_OK && !all_finite3(t0)) {
-        status = SHOULDER_NON_FINITE;
-    }
+    status = three_inputs(rho, excluded_leg, t0, theta0_tol, sigma, factor, half_range);
     if (status != SHOULDER_OK) {
         return status;
     }
